@@ -1,0 +1,563 @@
+//! One FMU instance: the FMI 2.0 Co-Simulation state machine, value get/set through the
+//! variable table, stepping, FMU states and logging. Safe Rust apart from calling the
+//! importer's logger; the `extern "C"` entry points in [`super::api`] only convert pointers.
+
+use super::snapshot::Snapshot;
+use super::types::*;
+use crate::model::{Inputs, Simulation};
+use crate::variables::{self, Causality, Kind, Values, Var, Variability, Variable};
+use std::ffi::CString;
+
+/// FMI 2.0 Co-Simulation states (standard §4.2.4). `StepInProgress` never occurs: steps are
+/// synchronous.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// After `fmi2Instantiate` or `fmi2Reset`.
+    Instantiated,
+    /// Between enter and exit of initialisation mode.
+    InitializationMode,
+    /// Ready for `fmi2DoStep`.
+    StepComplete,
+    /// A step was discarded (never produced by this FMU).
+    StepFailed,
+    /// A step was cancelled (never produced by this FMU).
+    StepCanceled,
+    /// After `fmi2Terminate`.
+    Terminated,
+    /// After an error that stops the simulation (a failed step, an internal error).
+    Error,
+}
+
+use Phase::*;
+
+/// Outcome of an instance call, mapped to `fmi2Status` by the API layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// `fmi2OK`.
+    Ok,
+    /// `fmi2Warning`.
+    Warning,
+    /// `fmi2Error`.
+    Error,
+}
+
+impl Status {
+    /// The C status code.
+    pub fn code(self) -> fmi2Status {
+        match self {
+            Status::Ok => FMI2_OK,
+            Status::Warning => FMI2_WARNING,
+            Status::Error => FMI2_ERROR,
+        }
+    }
+}
+
+/// Log categories declared in `modelDescription.xml`, with their descriptions.
+pub const LOG_CATEGORIES: [(&str, &str); 4] = [
+    ("logStatusWarning", "Warnings: parameter sets that are valid but suspect (for example a bistable sensor)"),
+    ("logStatusError", "Errors: invalid calls, invalid values, failed steps"),
+    ("logStatusFatal", "Internal errors"),
+    ("logCalls", "Trace of the FMI calls made on the instance"),
+];
+
+const CAT_WARNING: usize = 0;
+const CAT_ERROR: usize = 1;
+const CAT_FATAL: usize = 2;
+const CAT_CALLS: usize = 3;
+
+/// Sends messages to the importer's logger, filtered by category.
+pub struct Logger {
+    callback: fmi2CallbackLogger,
+    environment: fmi2ComponentEnvironment,
+    instance_name: CString,
+    enabled: [bool; LOG_CATEGORIES.len()],
+}
+
+impl Logger {
+    /// A logger for `instance_name`; warnings and errors are on, the call trace follows
+    /// `logging_on`.
+    pub fn new(callback: fmi2CallbackLogger, environment: fmi2ComponentEnvironment, instance_name: &str, logging_on: bool) -> Self {
+        let instance_name = CString::new(instance_name.replace('\0', "")).unwrap_or_default();
+        Logger { callback, environment, instance_name, enabled: [true, true, true, logging_on] }
+    }
+
+    fn log(&self, category: usize, status: fmi2Status, message: &str) {
+        if !self.enabled[category] {
+            return;
+        }
+        let Some(cb) = self.callback else { return };
+        let cat = CString::new(LOG_CATEGORIES[category].0).unwrap_or_default();
+        let msg = CString::new(message.replace('\0', " ")).unwrap_or_default();
+        // SAFETY: the importer gave us this callback for this purpose; every string is a valid
+        // NUL-terminated buffer that outlives the call, and the message goes through "%s" so
+        // that '%' in it is not interpreted.
+        unsafe { cb(self.environment, self.instance_name.as_ptr(), status, cat.as_ptr(), c"%s".as_ptr(), msg.as_ptr()) };
+    }
+}
+
+/// One instance of the FMU.
+pub struct Instance {
+    /// Logger.
+    pub logger: Logger,
+    /// Current FMI state.
+    pub phase: Phase,
+    /// Stored parameter and input values.
+    pub values: Values,
+    /// Start time from `fmi2SetupExperiment` [s].
+    pub start_time: f64,
+    /// Stop time from `fmi2SetupExperiment`, if defined [s].
+    pub stop_time: Option<f64>,
+    /// The running simulation (from `fmi2ExitInitializationMode` on).
+    pub sim: Option<Simulation>,
+    /// First derivatives of `road.z_in` [m/s] and `actuator.f_ext` [N/s] for the next step.
+    pub input_rates: [f64; 2],
+    /// FMU states handed out and not yet freed (addresses of boxed [`Snapshot`]s).
+    pub live_states: Vec<usize>,
+}
+
+/// Error for an unknown value reference.
+fn unknown_vr(func: &str, vr: u32) -> String {
+    format!("{func}: unknown value reference {vr}")
+}
+
+impl Instance {
+    /// A freshly instantiated FMU.
+    pub fn new(logger: Logger) -> Self {
+        Instance { logger, phase: Instantiated, values: Values::default(), start_time: 0.0, stop_time: None, sim: None, input_rates: [0.0; 2], live_states: Vec::new() }
+    }
+
+    /// Logs an error and returns `Status::Error`.
+    pub fn error(&self, message: impl AsRef<str>) -> Status {
+        self.logger.log(CAT_ERROR, FMI2_ERROR, message.as_ref());
+        Status::Error
+    }
+
+    /// Logs a warning and returns `Status::Warning`.
+    pub fn warning(&self, message: impl AsRef<str>) -> Status {
+        self.logger.log(CAT_WARNING, FMI2_WARNING, message.as_ref());
+        Status::Warning
+    }
+
+    /// Logs an internal error (a caught panic) and puts the instance in the error state.
+    pub fn internal_error(&mut self, message: &str) {
+        self.logger.log(CAT_FATAL, FMI2_ERROR, &format!("internal error: {message}"));
+        self.phase = Error;
+    }
+
+    /// Logs a call trace line (category `logCalls`).
+    pub fn trace(&self, message: impl AsRef<str>) {
+        self.logger.log(CAT_CALLS, FMI2_OK, message.as_ref());
+    }
+
+    /// `Ok` if the current phase is one of `allowed`, else an error naming the call and phase.
+    pub fn require(&self, func: &str, allowed: &[Phase]) -> Result<(), Status> {
+        if allowed.contains(&self.phase) {
+            Ok(())
+        } else {
+            Err(self.error(format!("{func}: not allowed in state {:?} (allowed: {allowed:?})", self.phase)))
+        }
+    }
+
+    /// Current time [s].
+    pub fn time(&self) -> f64 {
+        self.sim.as_ref().map_or(self.start_time, |s| s.time)
+    }
+
+    /// `fmi2SetDebugLogging`.
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
+        if let Err(s) = self.require("fmi2SetDebugLogging", &[Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]) {
+            return s;
+        }
+        if categories.is_empty() {
+            self.logger.enabled = [on; LOG_CATEGORIES.len()];
+            return Status::Ok;
+        }
+        let mut idx = Vec::new();
+        for c in categories {
+            match LOG_CATEGORIES.iter().position(|(n, _)| n == c) {
+                Some(i) => idx.push(i),
+                None => {
+                    let known: Vec<_> = LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
+                    return self.error(format!("fmi2SetDebugLogging: unknown log category \"{c}\" (known: {})", known.join(", ")));
+                }
+            }
+        }
+        for i in idx {
+            self.logger.enabled[i] = on;
+        }
+        Status::Ok
+    }
+
+    /// `fmi2SetupExperiment`.
+    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
+        if let Err(s) = self.require("fmi2SetupExperiment", &[Instantiated]) {
+            return s;
+        }
+        if !start.is_finite() {
+            return self.error(format!("fmi2SetupExperiment: startTime = {start} is not finite"));
+        }
+        if let Some(stop) = stop {
+            if !(stop.is_finite() && stop >= start) {
+                return self.error(format!("fmi2SetupExperiment: stopTime = {stop} must be finite and ≥ startTime = {start}"));
+            }
+        }
+        if let Some(tol) = tolerance {
+            // The importer's tolerance becomes the integrator's relative tolerance.
+            let var = &variables::VARIABLES[Var::SolverRtol as usize];
+            if let Err(e) = var.check_real(tol) {
+                return self.error(format!("fmi2SetupExperiment: tolerance: {e}"));
+            }
+            self.values.real[Var::SolverRtol as usize] = tol;
+        }
+        self.start_time = start;
+        self.stop_time = stop;
+        Status::Ok
+    }
+
+    /// `fmi2EnterInitializationMode`.
+    pub fn enter_initialization_mode(&mut self) -> Status {
+        if let Err(s) = self.require("fmi2EnterInitializationMode", &[Instantiated]) {
+            return s;
+        }
+        self.phase = InitializationMode;
+        Status::Ok
+    }
+
+    /// A simulation at the start time built from the stored values.
+    fn build_simulation(&self) -> Result<(Simulation, Vec<String>), String> {
+        let params = variables::parameters(&self.values)?;
+        let warnings = params.check()?.into_iter().map(|w| w.0).collect();
+        let mut sim = Simulation::new(params, self.start_time);
+        sim.inputs = Inputs { z_in: self.values.r(Var::RoadZIn), f_ext: self.values.r(Var::ActuatorFExt), t_ref: self.start_time, ..sim.inputs };
+        Ok((sim, warnings))
+    }
+
+    /// `fmi2ExitInitializationMode`: validates the parameters and starts the simulation.
+    pub fn exit_initialization_mode(&mut self) -> Status {
+        if let Err(s) = self.require("fmi2ExitInitializationMode", &[InitializationMode]) {
+            return s;
+        }
+        match self.build_simulation() {
+            Err(e) => self.error(format!("fmi2ExitInitializationMode: invalid parameters: {e}")),
+            Ok((mut sim, warnings)) => {
+                // Input derivatives set before the start carry over.
+                sim.inputs.z_in_rate = self.input_rates[0];
+                sim.inputs.f_ext_rate = self.input_rates[1];
+                self.sim = Some(sim);
+                self.phase = StepComplete;
+                let mut status = Status::Ok;
+                for w in warnings {
+                    status = self.warning(w);
+                }
+                status
+            }
+        }
+    }
+
+    /// `fmi2Terminate`.
+    pub fn terminate(&mut self) -> Status {
+        if let Err(s) = self.require("fmi2Terminate", &[StepComplete, StepFailed, StepCanceled]) {
+            return s;
+        }
+        self.phase = Terminated;
+        Status::Ok
+    }
+
+    /// `fmi2Reset`: back to the instantiated state with start values; FMU states stay valid.
+    pub fn reset(&mut self) -> Status {
+        if let Err(s) = self.require("fmi2Reset", &[Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]) {
+            return s;
+        }
+        self.phase = Instantiated;
+        self.values = Values::default();
+        self.start_time = 0.0;
+        self.stop_time = None;
+        self.sim = None;
+        self.input_rates = [0.0; 2];
+        Status::Ok
+    }
+
+    fn lookup(&self, func: &str, vr: u32) -> Result<&'static Variable, Status> {
+        variables::lookup(vr).ok_or_else(|| self.error(unknown_vr(func, vr)))
+    }
+
+    const GET_PHASES: [Phase; 6] = [InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error];
+
+    /// `fmi2GetReal`.
+    pub fn get_real(&self, vrs: &[u32], out: &mut [f64]) -> Status {
+        if let Err(s) = self.require("fmi2GetReal", &Self::GET_PHASES) {
+            return s;
+        }
+        // Outputs come from the running simulation, or during initialisation from one built
+        // from the current values.
+        let mut pending: Option<Simulation> = None;
+        for (k, &vr) in vrs.iter().enumerate() {
+            let var = match self.lookup("fmi2GetReal", vr) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if !matches!(var.kind, Kind::Real { .. }) {
+                return self.error(format!("fmi2GetReal: {} (value reference {vr}) is not a Real", var.name));
+            }
+            out[k] = match var.causality {
+                Causality::Parameter | Causality::Input => self.values.real[vr as usize],
+                Causality::CalculatedParameter => self.values.calculated(var.id).unwrap_or(f64::NAN),
+                Causality::Independent => self.time(),
+                Causality::Output => {
+                    let sim = match (&self.sim, &mut pending) {
+                        (Some(s), _) => s,
+                        (None, Some(s)) => &*s,
+                        (None, slot) => match self.build_simulation() {
+                            Ok((s, _)) => &*slot.insert(s),
+                            Err(e) => return self.error(format!("fmi2GetReal: cannot compute {}: invalid parameters: {e}", var.name)),
+                        },
+                    };
+                    variables::output_value(&sim.outputs(), var.id).unwrap_or(f64::NAN)
+                }
+            };
+        }
+        Status::Ok
+    }
+
+    /// `fmi2GetInteger`.
+    pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Status {
+        if let Err(s) = self.require("fmi2GetInteger", &Self::GET_PHASES) {
+            return s;
+        }
+        for (k, &vr) in vrs.iter().enumerate() {
+            let var = match self.lookup("fmi2GetInteger", vr) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if !matches!(var.kind, Kind::Integer { .. }) {
+                return self.error(format!("fmi2GetInteger: {} (value reference {vr}) is not an Integer", var.name));
+            }
+            out[k] = self.values.int[vr as usize];
+        }
+        Status::Ok
+    }
+
+    /// Whether `var` may be set now; an error message says why not.
+    fn settable(&self, func: &str, var: &Variable) -> Result<(), String> {
+        let ok = match (var.causality, var.variability) {
+            (Causality::Parameter, Variability::Tunable) | (Causality::Input, _) => matches!(self.phase, Instantiated | InitializationMode | StepComplete),
+            (Causality::Parameter, _) => matches!(self.phase, Instantiated | InitializationMode),
+            _ => return Err(format!("{func}: {} is a {} and cannot be set", var.name, var.causality.as_str())),
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(format!("{func}: {} ({} {}) cannot be set in state {:?}", var.name, var.variability.as_str(), var.causality.as_str(), self.phase))
+        }
+    }
+
+    /// `fmi2SetReal`: all values are checked before any is applied.
+    pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
+        if let Err(s) = self.require("fmi2SetReal", &[Instantiated, InitializationMode, StepComplete]) {
+            return s;
+        }
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let var = match self.lookup("fmi2SetReal", vr) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if !matches!(var.kind, Kind::Real { .. }) {
+                return self.error(format!("fmi2SetReal: {} (value reference {vr}) is not a Real", var.name));
+            }
+            if let Err(e) = self.settable("fmi2SetReal", var).and_then(|_| var.check_real(v)) {
+                return self.error(if e.starts_with("fmi2") { e } else { format!("fmi2SetReal: {e}") });
+            }
+        }
+        let now = self.time();
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            self.values.real[vr as usize] = v;
+            if let Some(sim) = &mut self.sim {
+                let inputs = &mut sim.inputs;
+                match variables::VARIABLES[vr as usize].id {
+                    Var::Alpha => sim.params.alpha = v,
+                    Var::RoadZIn => {
+                        inputs.z_in = v;
+                        inputs.t_ref = now;
+                    }
+                    Var::ActuatorFExt => {
+                        inputs.f_ext = v;
+                        inputs.t_ref = now;
+                    }
+                    _ => {}
+                }
+            }
+        }
+        Status::Ok
+    }
+
+    /// `fmi2SetInteger`: all values are checked before any is applied.
+    pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
+        if let Err(s) = self.require("fmi2SetInteger", &[Instantiated, InitializationMode, StepComplete]) {
+            return s;
+        }
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let var = match self.lookup("fmi2SetInteger", vr) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if !matches!(var.kind, Kind::Integer { .. }) {
+                return self.error(format!("fmi2SetInteger: {} (value reference {vr}) is not an Integer", var.name));
+            }
+            if let Err(e) = self.settable("fmi2SetInteger", var).and_then(|_| var.check_integer(v)) {
+                return self.error(if e.starts_with("fmi2") { e } else { format!("fmi2SetInteger: {e}") });
+            }
+        }
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            self.values.int[vr as usize] = v;
+        }
+        Status::Ok
+    }
+
+    /// `fmi2GetBoolean`, `fmi2SetBoolean`, `fmi2GetString`, `fmi2SetString`: the model has no
+    /// such variables, so any value reference is unknown.
+    pub fn no_variables_of_type(&self, func: &str, vrs: &[u32], allowed: &[Phase]) -> Status {
+        if let Err(s) = self.require(func, allowed) {
+            return s;
+        }
+        match vrs.first() {
+            None => Status::Ok,
+            Some(&vr) => self.error(format!("{func}: unknown value reference {vr} (the model has no variables of this type)")),
+        }
+    }
+
+    /// `fmi2SetRealInputDerivatives`: first derivatives of inputs, applied over the next step.
+    pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Status {
+        let func = "fmi2SetRealInputDerivatives";
+        if let Err(s) = self.require(func, &[Instantiated, InitializationMode, StepComplete]) {
+            return s;
+        }
+        for ((&vr, &order), &v) in vrs.iter().zip(orders).zip(vals) {
+            let var = match self.lookup(func, vr) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if var.causality != Causality::Input {
+                return self.error(format!("{func}: {} is not an input", var.name));
+            }
+            if order != 1 {
+                return self.error(format!("{func}: derivative order {order} of {} is not supported (only order 1)", var.name));
+            }
+            if !v.is_finite() {
+                return self.error(format!("{func}: derivative of {} = {v} is not finite", var.name));
+            }
+        }
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let slot = if variables::VARIABLES[vr as usize].id == Var::RoadZIn { 0 } else { 1 };
+            self.input_rates[slot] = v;
+        }
+        if let Some(sim) = &mut self.sim {
+            sim.inputs.z_in_rate = self.input_rates[0];
+            sim.inputs.f_ext_rate = self.input_rates[1];
+        }
+        Status::Ok
+    }
+
+    /// `fmi2DoStep`: integrates from `t` to `t + h` with error control.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Status {
+        let func = "fmi2DoStep";
+        if let Err(s) = self.require(func, &[StepComplete]) {
+            return s;
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return self.error(format!("{func}: communicationStepSize = {h} must be finite and > 0"));
+        }
+        let now = self.time();
+        if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
+            return self.error(format!("{func}: currentCommunicationPoint = {t} s does not match the FMU's time {now} s"));
+        }
+        let t_end = t + h;
+        if let Some(stop) = self.stop_time {
+            if t_end > stop + 1e-9 * stop.abs().max(1.0) {
+                return self.error(format!("{func}: the step to {t_end} s goes past the stop time {stop} s set in fmi2SetupExperiment"));
+            }
+        }
+        let sim = self.sim.as_mut().expect("a simulation exists in StepComplete");
+        sim.time = t;
+        match sim.advance_to(t_end) {
+            Ok(()) => {
+                // The interpolated inputs hold their end-of-step values; rates apply to one step.
+                let inp = &mut sim.inputs;
+                inp.z_in += inp.z_in_rate * (t_end - inp.t_ref);
+                inp.f_ext += inp.f_ext_rate * (t_end - inp.t_ref);
+                inp.z_in_rate = 0.0;
+                inp.f_ext_rate = 0.0;
+                inp.t_ref = t_end;
+                self.values.real[Var::RoadZIn as usize] = inp.z_in;
+                self.values.real[Var::ActuatorFExt as usize] = inp.f_ext;
+                self.input_rates = [0.0; 2];
+                Status::Ok
+            }
+            Err(e) => {
+                self.phase = Error;
+                self.error(format!("{func}: integration from {t} s to {t_end} s failed: {e}"))
+            }
+        }
+    }
+
+    /// `fmi2GetRealOutputDerivatives` (order 1 only, `maxOutputDerivativeOrder = 1`).
+    pub fn get_output_derivatives(&self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> Status {
+        let func = "fmi2GetRealOutputDerivatives";
+        if let Err(s) = self.require(func, &[StepComplete, StepFailed, StepCanceled, Terminated, Error]) {
+            return s;
+        }
+        let Some(sim) = &self.sim else { return self.error(format!("{func}: no simulation is running")) };
+        let rates = sim.output_rates();
+        for (k, (&vr, &order)) in vrs.iter().zip(orders).enumerate() {
+            let var = match self.lookup(func, vr) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if var.causality != Causality::Output {
+                return self.error(format!("{func}: {} is not an output", var.name));
+            }
+            if order != 1 {
+                return self.error(format!("{func}: derivative order {order} of {} is not supported (maxOutputDerivativeOrder = 1)", var.name));
+            }
+            out[k] = variables::output_value(&rates, var.id).unwrap_or(f64::NAN);
+        }
+        Status::Ok
+    }
+
+    /// `fmi2GetRealStatus`: only `fmi2LastSuccessfulTime` is available.
+    pub fn get_real_status(&self, kind: fmi2StatusKind) -> Result<f64, Status> {
+        let func = "fmi2GetRealStatus";
+        self.require(func, &[StepComplete, StepFailed, StepCanceled, Terminated, Error])?;
+        if kind == FMI2_LAST_SUCCESSFUL_TIME {
+            Ok(self.time())
+        } else {
+            Err(self.error(format!("{func}: status kind {kind} is not available (only fmi2LastSuccessfulTime)")))
+        }
+    }
+
+    /// `fmi2GetBooleanStatus`: only `fmi2Terminated` is available (always false: the model
+    /// never asks to stop).
+    pub fn get_boolean_status(&self, kind: fmi2StatusKind) -> Result<bool, Status> {
+        let func = "fmi2GetBooleanStatus";
+        self.require(func, &[StepComplete, StepFailed, StepCanceled, Terminated, Error])?;
+        if kind == FMI2_TERMINATED {
+            Ok(false)
+        } else {
+            Err(self.error(format!("{func}: status kind {kind} is not available (only fmi2Terminated)")))
+        }
+    }
+
+    /// A copy of everything that defines this instance's future.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot { phase: self.phase, values: self.values.clone(), start_time: self.start_time, stop_time: self.stop_time, input_rates: self.input_rates, sim: self.sim.clone() }
+    }
+
+    /// Restores a snapshot taken by [`Instance::snapshot`].
+    pub fn restore(&mut self, s: &Snapshot) {
+        self.phase = s.phase;
+        self.values = s.values.clone();
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        self.input_rates = s.input_rates;
+        self.sim = s.sim.clone();
+    }
+}

@@ -1,0 +1,246 @@
+//! Dormand–Prince 5(4) embedded Runge–Kutta pair with FSAL and a PI step-size controller
+//! (Hairer, Nørsett & Wanner, "Solving ODEs I", §II.4 and §IV.2).
+//!
+//! Written here rather than taken from a crate because the FMU needs to stop exactly at every
+//! communication point, keep its step-size proposal across `fmi2DoStep` calls and store it in
+//! a serialised FMU state, so that a restored state continues bit for bit.
+
+/// Error-control settings: a step is accepted when the RMS over components of
+/// `err_i / (atol + rtol·max(|y_i|, |y_new_i|))` is ≤ 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerances {
+    /// Relative tolerance [-].
+    pub rtol: f64,
+    /// Absolute tolerance [state units: m and m/s].
+    pub atol: f64,
+}
+
+/// Why an integration stopped early.
+#[derive(Clone, Debug, PartialEq)]
+pub enum IntegrationError {
+    /// The step size fell below the floating-point resolution of time at `t` [s].
+    StepSizeUnderflow { t: f64 },
+    /// The state or its derivative became NaN or infinite at `t` [s].
+    NonFinite { t: f64 },
+    /// More than the allowed number of steps in one call.
+    TooManySteps { t: f64, steps: usize },
+}
+
+impl std::fmt::Display for IntegrationError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IntegrationError::StepSizeUnderflow { t } => write!(f, "step size underflow at t = {t} s (stiff or singular dynamics)"),
+            IntegrationError::NonFinite { t } => write!(f, "state became NaN or infinite at t = {t} s (the motion diverged)"),
+            IntegrationError::TooManySteps { t, steps } => write!(f, "more than {steps} integration steps in one communication step, stopped at t = {t} s"),
+        }
+    }
+}
+
+/// Counters of the work done, for benchmarks and diagnostics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Statistics {
+    /// Accepted steps.
+    pub accepted: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+}
+
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const B1: f64 = 35.0 / 384.0;
+const B3: f64 = 500.0 / 1113.0;
+const B4: f64 = 125.0 / 192.0;
+const B5: f64 = -2187.0 / 6784.0;
+const B6: f64 = 11.0 / 84.0;
+// Error coefficients: 5th-order minus embedded 4th-order weights.
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+
+/// Largest number of steps one call to [`Dopri5::advance`] may take.
+pub const MAX_STEPS_PER_CALL: usize = 5_000_000;
+
+/// Integrator state kept between calls: the step-size proposal and the controller's memory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dopri5 {
+    /// Step size to try next [s]; 0 means "choose one".
+    pub h: f64,
+    /// Error norm of the last accepted step (PI controller memory).
+    pub err_prev: f64,
+    /// Work counters.
+    pub stats: Statistics,
+}
+
+impl Default for Dopri5 {
+    fn default() -> Self {
+        Dopri5 { h: 0.0, err_prev: 1e-4, stats: Statistics::default() }
+    }
+}
+
+fn axpy<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> [f64; N] {
+    let mut out = *y;
+    for (c, k) in terms {
+        for i in 0..N {
+            out[i] += h * c * k[i];
+        }
+    }
+    out
+}
+
+impl Dopri5 {
+    /// Advances `y` from `t` to exactly `t_end` under `rhs(t, y)`, with error control.
+    pub fn advance<const N: usize, F>(&mut self, rhs: F, t: &mut f64, y: &mut [f64; N], t_end: f64, tol: Tolerances) -> Result<(), IntegrationError>
+    where
+        F: Fn(f64, &[f64; N]) -> [f64; N],
+    {
+        let span = t_end - *t;
+        if span <= 0.0 {
+            return Ok(());
+        }
+        if !(self.h > 0.0 && self.h.is_finite()) {
+            self.h = (1e-4f64).min(span);
+        }
+        let mut k1 = rhs(*t, y);
+        let mut steps = 0usize;
+        while *t < t_end {
+            steps += 1;
+            if steps > MAX_STEPS_PER_CALL {
+                return Err(IntegrationError::TooManySteps { t: *t, steps: MAX_STEPS_PER_CALL });
+            }
+            let remaining = t_end - *t;
+            // Land exactly on t_end; avoid a sliver of a last step.
+            let (h, last) = if self.h >= remaining * (1.0 - 1e-12) {
+                (remaining, true)
+            } else if self.h > 0.5 * remaining {
+                (0.5 * remaining, false)
+            } else {
+                (self.h, false)
+            };
+            if h <= f64::EPSILON * t.abs().max(1.0) * 4.0 {
+                return Err(IntegrationError::StepSizeUnderflow { t: *t });
+            }
+            let y2 = axpy(y, h, &[(A21, &k1)]);
+            let k2 = rhs(*t + C2 * h, &y2);
+            let y3 = axpy(y, h, &[(A31, &k1), (A32, &k2)]);
+            let k3 = rhs(*t + C3 * h, &y3);
+            let y4 = axpy(y, h, &[(A41, &k1), (A42, &k2), (A43, &k3)]);
+            let k4 = rhs(*t + C4 * h, &y4);
+            let y5 = axpy(y, h, &[(A51, &k1), (A52, &k2), (A53, &k3), (A54, &k4)]);
+            let k5 = rhs(*t + C5 * h, &y5);
+            let y6 = axpy(y, h, &[(A61, &k1), (A62, &k2), (A63, &k3), (A64, &k4), (A65, &k5)]);
+            let k6 = rhs(*t + h, &y6);
+            let y_new = axpy(y, h, &[(B1, &k1), (B3, &k3), (B4, &k4), (B5, &k5), (B6, &k6)]);
+            let t_new = if last { t_end } else { *t + h };
+            let k7 = rhs(t_new, &y_new);
+            let mut sum = 0.0;
+            for i in 0..N {
+                let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+                let sc = tol.atol + tol.rtol * y[i].abs().max(y_new[i].abs());
+                sum += (e / sc) * (e / sc);
+            }
+            let err = (sum / N as f64).sqrt();
+            if !err.is_finite() || y_new.iter().chain(k7.iter()).any(|v| !v.is_finite()) {
+                // Retry smaller; a genuinely diverging state is caught by the underflow check.
+                if y.iter().any(|v| !v.is_finite()) {
+                    return Err(IntegrationError::NonFinite { t: *t });
+                }
+                self.stats.rejected += 1;
+                self.h = h * 0.1;
+                continue;
+            }
+            // PI controller (Hairer's DOPRI5 constants).
+            const SAFETY: f64 = 0.9;
+            const ALPHA: f64 = 0.2 - 0.04 * 0.75;
+            const BETA: f64 = 0.04;
+            if err <= 1.0 {
+                let fac = if err == 0.0 { 5.0 } else { (SAFETY * err.powf(-ALPHA) * self.err_prev.powf(BETA)).clamp(0.2, 5.0) };
+                self.err_prev = err.max(1e-4);
+                *t = t_new;
+                *y = y_new;
+                k1 = k7;
+                self.stats.accepted += 1;
+                // Keep the proposal from the step size the controller chose, not the clipped one.
+                let base = if last && h < self.h { self.h } else { h };
+                self.h = base * if last && h < self.h { 1.0 } else { fac };
+            } else {
+                let fac = (SAFETY * err.powf(-0.2)).clamp(0.2, 1.0);
+                self.stats.rejected += 1;
+                self.h = h * fac;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn harmonic_oscillator_to_tolerance_and_exact_endpoint() {
+        // ẍ = −ω²x, x(0) = 1: x = cos ωt.
+        let w = 7.0;
+        let rhs = |_t: f64, y: &[f64; 2]| [y[1], -w * w * y[0]];
+        let mut ig = Dopri5::default();
+        let mut t = 0.0;
+        let mut y = [1.0, 0.0];
+        let tol = Tolerances { rtol: 1e-10, atol: 1e-12 };
+        for k in 1..=1000 {
+            let t_end = k as f64 * 0.01;
+            ig.advance(rhs, &mut t, &mut y, t_end, tol).unwrap();
+            assert_eq!(t, t_end);
+        }
+        let exact = (w * 10.0f64).cos();
+        assert!((y[0] - exact).abs() < 1e-8, "{} vs {exact}", y[0]);
+    }
+
+    #[test]
+    fn fifth_order_convergence_at_fixed_steps() {
+        // With loose tolerances forcing no rejections, halving h cuts the error ~32×.
+        let rhs = |t: f64, y: &[f64; 1]| [y[0] * t.cos()];
+        let run = |h: f64| {
+            let mut ig = Dopri5 { h, ..Default::default() };
+            let (mut t, mut y) = (0.0, [1.0]);
+            let tol = Tolerances { rtol: 1e3, atol: 1e3 };
+            let n = (2.0 / h).round() as usize;
+            for k in 1..=n {
+                ig.h = h;
+                ig.advance(rhs, &mut t, &mut y, k as f64 * h, tol).unwrap();
+            }
+            (y[0] - (2.0f64).sin().exp()).abs()
+        };
+        let ratio = run(0.1) / run(0.05);
+        assert!(ratio > 20.0 && ratio < 50.0, "ratio {ratio}");
+    }
+
+    #[test]
+    fn divergence_is_reported_not_hidden() {
+        // ẏ = y², y(0) = 1 blows up at t = 1.
+        let rhs = |_t: f64, y: &[f64; 1]| [y[0] * y[0]];
+        let mut ig = Dopri5::default();
+        let (mut t, mut y) = (0.0, [1.0]);
+        let r = ig.advance(rhs, &mut t, &mut y, 2.0, Tolerances { rtol: 1e-8, atol: 1e-10 });
+        assert!(r.is_err());
+        assert!(t <= 1.0 + 1e-9, "stopped at {t}");
+    }
+}

@@ -1,0 +1,284 @@
+//! The physics: pure safe Rust, no FFI. Parameters, the two plants, the road excitations, the
+//! integrator and the outputs the FMU reports.
+//!
+//! Each plant's equations are in one file: [`platform`] (paper §III–IV) and [`quarter_car`]
+//! (paper §VI). The sensor's spring law is in [`spring`]. All quantities are SI.
+
+pub mod excitation;
+pub mod integrator;
+pub mod platform;
+pub mod quarter_car;
+pub mod sensor;
+pub mod spring;
+pub mod state;
+
+use excitation::{Cosine, CosineSum};
+use integrator::{Dopri5, IntegrationError, Tolerances};
+use num_dual::{Dual64, DualNum};
+use platform::Platform;
+use quarter_car::QuarterCar;
+use sensor::Sensor;
+use state::{Forcing, State, BODY_V, BODY_X, N_STATES, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
+
+/// Which host plant carries the sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlantKind {
+    /// The 2-DOF platform of §III–IV.
+    Platform,
+    /// The quarter car with sensor feedback of §VI.
+    QuarterCar,
+}
+
+/// Where the road displacement comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RoadSource {
+    /// The FMU input `road.z_in`, linearly interpolated with its input derivative.
+    Input,
+    /// A sum of cosines (harmonic, multi-sine, random, ISO 8608).
+    Cosines(CosineSum),
+}
+
+/// Everything that defines a simulation run (SI units).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parameters {
+    /// Host plant.
+    pub plant: PlantKind,
+    /// Platform parameters (used when `plant` is the platform).
+    pub platform: Platform,
+    /// Quarter-car parameters (used when `plant` is the quarter car).
+    pub quarter_car: QuarterCar,
+    /// The sensor.
+    pub sensor: Sensor,
+    /// Feedback gain α [N/m] of `g = α·(x_body − x_sensor)`.
+    pub alpha: f64,
+    /// Road excitation.
+    pub road: RoadSource,
+    /// Initial state `[x_wheel, v_wheel, x_body, v_body, x_sensor, v_sensor]` [m, m/s].
+    pub initial_state: State<f64>,
+    /// Integrator tolerances.
+    pub tolerances: Tolerances,
+}
+
+/// A warning about a parameter set that is valid but probably not what the user wants.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Warning(pub String);
+
+impl Parameters {
+    /// Cross-parameter checks that single-variable ranges cannot express. An error names the
+    /// FMU variables involved.
+    pub fn check(&self) -> Result<Vec<Warning>, String> {
+        let s = &self.sensor.spring;
+        if s.lambda0 >= s.l0 {
+            return Err(format!(
+                "sensor.lambda0 = {} m must be smaller than sensor.l0 = {} m (the horizontal springs cannot be compressed beyond their free length)",
+                s.lambda0, s.l0
+            ));
+        }
+        let mut warnings = Vec::new();
+        let beta = s.beta();
+        if beta < 0.0 {
+            warnings.push(Warning(format!(
+                "sensor.lambda0 = {} m exceeds lambda0* = {:.6} m: the linear stiffness beta = {:.6} N/m is negative, the centre u = 0 is unstable and the sensor is bistable; it cannot measure absolute motion",
+                s.lambda0,
+                s.lambda0_star(),
+                beta
+            )));
+        }
+        Ok(warnings)
+    }
+}
+
+/// Everything the FMU reports at one instant. Generic so that dual numbers give exact time
+/// derivatives of every output.
+#[derive(Clone, Copy, Debug)]
+pub struct Outputs<T> {
+    /// Body (platform in plant 1) displacement [m].
+    pub body_x: T,
+    /// Body velocity [m/s].
+    pub body_v: T,
+    /// Body acceleration [m/s²].
+    pub body_a: T,
+    /// Wheel displacement [m]; in plant 1 the base displacement z.
+    pub wheel_x: T,
+    /// Sensor-mass absolute displacement [m].
+    pub sensor_x: T,
+    /// Sensor displacement relative to its frame, `u = x_sensor − x_body` [m].
+    pub sensor_u: T,
+    /// Measured force in the vertical spring, `F = k2·u` [N] (eq 6).
+    pub sensor_f: T,
+    /// The sensor's estimate of the body displacement, `x̂ = −F/k2 = −u` [m].
+    pub sensor_x_est: T,
+    /// Estimation error `x̂ − x_body` [m].
+    pub sensor_error: T,
+    /// Total actuator force `g = α·(x_body − x_sensor) + f_ext` [N].
+    pub actuator_g: T,
+    /// Suspension travel [m]: `x_body − x_wheel` (plant 2) or `x_body − z` (plant 1).
+    pub suspension_travel: T,
+    /// Tyre deflection `x_wheel − z` [m] (plant 2; 0 in plant 1).
+    pub tyre_deflection: T,
+    /// Road displacement z [m].
+    pub road_z: T,
+}
+
+/// The external inputs and their first derivatives, referenced to the time they were set.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Inputs {
+    /// `road.z_in` [m] at `t_ref`.
+    pub z_in: f64,
+    /// d`road.z_in`/dt [m/s].
+    pub z_in_rate: f64,
+    /// `actuator.f_ext` [N] at `t_ref`.
+    pub f_ext: f64,
+    /// d`actuator.f_ext`/dt [N/s].
+    pub f_ext_rate: f64,
+    /// Time the values refer to [s].
+    pub t_ref: f64,
+}
+
+/// A running simulation: parameters, time, state, inputs and integrator memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Simulation {
+    /// The parameters in force.
+    pub params: Parameters,
+    /// Current time [s].
+    pub time: f64,
+    /// Current state.
+    pub state: State<f64>,
+    /// Current inputs.
+    pub inputs: Inputs,
+    /// Integrator memory.
+    pub integrator: Dopri5,
+}
+
+impl Simulation {
+    /// A simulation at `start_time` [s] in the parameters' initial state.
+    pub fn new(params: Parameters, start_time: f64) -> Self {
+        let state = params.initial_state;
+        Simulation { params, time: start_time, state, inputs: Inputs { t_ref: start_time, ..Default::default() }, integrator: Dopri5::default() }
+    }
+
+    fn forcing<T: DualNum<Primitive = f64> + Copy>(params: &Parameters, inputs: &Inputs, t: T) -> Forcing<T> {
+        let dt = t - inputs.t_ref;
+        let f_ext = dt * inputs.f_ext_rate + inputs.f_ext;
+        match &params.road {
+            RoadSource::Input => Forcing { z: dt * inputs.z_in_rate + inputs.z_in, zdot: T::from(inputs.z_in_rate), f_ext },
+            RoadSource::Cosines(sum) => {
+                let (z, zdot) = sum.eval(t);
+                Forcing { z, zdot, f_ext }
+            }
+        }
+    }
+
+    fn derivatives<T: DualNum<Primitive = f64> + Copy>(params: &Parameters, x: &State<T>, f: &Forcing<T>) -> State<T> {
+        match params.plant {
+            PlantKind::Platform => params.platform.derivatives(&params.sensor, params.alpha, x, f),
+            PlantKind::QuarterCar => params.quarter_car.derivatives(&params.sensor, params.alpha, x, f),
+        }
+    }
+
+    /// State derivative at time `t` [s] and state `x`.
+    pub fn rhs(&self, t: f64, x: &State<f64>) -> State<f64> {
+        let f = Self::forcing(&self.params, &self.inputs, t);
+        Self::derivatives(&self.params, x, &f)
+    }
+
+    /// Integrates to `t_end` [s] (error-controlled), stopping exactly there.
+    pub fn advance_to(&mut self, t_end: f64) -> Result<(), IntegrationError> {
+        let params = &self.params;
+        let inputs = self.inputs;
+        let rhs = |t: f64, x: &State<f64>| {
+            let f = Self::forcing(params, &inputs, t);
+            Self::derivatives(params, x, &f)
+        };
+        self.integrator.advance(rhs, &mut self.time, &mut self.state, t_end, params.tolerances)
+    }
+
+    fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(&self, t: T, x: &State<T>) -> Outputs<T> {
+        let p = &self.params;
+        let f = Self::forcing(p, &self.inputs, t);
+        let d = Self::derivatives(p, x, &f);
+        let u = x[SENSOR_X] - x[BODY_X];
+        let zero = T::from(0.0);
+        let (wheel_x, travel, tyre) = match p.plant {
+            PlantKind::Platform => (f.z, x[BODY_X] - f.z, zero),
+            PlantKind::QuarterCar => (x[WHEEL_X], x[BODY_X] - x[WHEEL_X], x[WHEEL_X] - f.z),
+        };
+        Outputs {
+            body_x: x[BODY_X],
+            body_v: x[BODY_V],
+            body_a: d[BODY_V],
+            wheel_x,
+            sensor_x: x[SENSOR_X],
+            sensor_u: u,
+            sensor_f: u * p.sensor.spring.k2,
+            sensor_x_est: -u,
+            sensor_error: -u - x[BODY_X],
+            actuator_g: platform::actuator_force(p.alpha, x, &f),
+            suspension_travel: travel,
+            tyre_deflection: tyre,
+            road_z: f.z,
+        }
+    }
+
+    /// The outputs now.
+    pub fn outputs(&self) -> Outputs<f64> {
+        self.outputs_generic(self.time, &self.state)
+    }
+
+    /// First time derivatives of the outputs now, exact (forward-mode dual numbers along the
+    /// trajectory: the state is seeded with its derivative, time with 1).
+    pub fn output_rates(&self) -> Outputs<f64> {
+        let xdot = self.rhs(self.time, &self.state);
+        let mut x = [Dual64::from(0.0); N_STATES];
+        for i in 0..N_STATES {
+            x[i] = Dual64::new(self.state[i], xdot[i]);
+        }
+        let o = self.outputs_generic(Dual64::new(self.time, 1.0), &x);
+        Outputs {
+            body_x: o.body_x.eps,
+            body_v: o.body_v.eps,
+            body_a: o.body_a.eps,
+            wheel_x: o.wheel_x.eps,
+            sensor_x: o.sensor_x.eps,
+            sensor_u: o.sensor_u.eps,
+            sensor_f: o.sensor_f.eps,
+            sensor_x_est: o.sensor_x_est.eps,
+            sensor_error: o.sensor_error.eps,
+            actuator_g: o.actuator_g.eps,
+            suspension_travel: o.suspension_travel.eps,
+            tyre_deflection: o.tyre_deflection.eps,
+            road_z: o.road_z.eps,
+        }
+    }
+
+    /// Total mechanical energy [J] (kinetic + springs, the road taken as fixed at z):
+    /// conserved without damping, excitation and feedback.
+    pub fn energy(&self) -> f64 {
+        let p = &self.params;
+        let x = &self.state;
+        let f = Self::forcing(p, &self.inputs, self.time);
+        let u = x[SENSOR_X] - x[BODY_X];
+        let sensor = 0.5 * p.sensor.mass * x[SENSOR_V].powi(2) + p.sensor.spring.energy(u);
+        match p.plant {
+            PlantKind::Platform => {
+                let q = &p.platform;
+                let r = x[BODY_X] - f.z;
+                sensor + 0.5 * q.mass * x[BODY_V].powi(2) + 0.5 * q.k_lin * r * r + 0.25 * q.k_cubic * r.powi(4)
+            }
+            PlantKind::QuarterCar => {
+                let q = &p.quarter_car;
+                let tyre = x[WHEEL_X] - f.z;
+                let susp = x[WHEEL_X] - x[BODY_X];
+                sensor + 0.5 * q.wheel_mass * x[WHEEL_V].powi(2) + 0.5 * q.body_mass * x[BODY_V].powi(2) + 0.5 * q.tyre_k * tyre * tyre + 0.5 * q.suspension_k * susp * susp
+            }
+        }
+    }
+}
+
+/// A multi-sine term list from amplitude, frequency and phase arrays.
+pub fn multisine_terms(amplitudes: &[f64], omegas: &[f64], phases: &[f64]) -> Vec<Cosine> {
+    amplitudes.iter().zip(omegas).zip(phases).map(|((&amplitude, &omega), &phase)| Cosine { amplitude, omega, phase }).collect()
+}
+
+#[cfg(test)]
+mod tests;

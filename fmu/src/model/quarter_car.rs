@@ -1,0 +1,60 @@
+//! Plant 2, "quarter car": wheel, body and QZS sensor with sensor feedback (paper §VI,
+//! eqs 17–19; `shared/design/model.md` §3).
+//!
+//! ```text
+//! m1·ẍ1 = −K1(x1−z) − C1(ẋ1−ż) − K2(x1−x2) − C2(ẋ1−ẋ2) + g
+//! m2·ẍ2 = −K2(x2−x1) − C2(ẋ2−ẋ1) + f(u) + c_rel·u̇ − g
+//! m3·ẍ3 = −f(u) − c_rel·u̇ − c_abs·ẋ3
+//! u = x3 − x2,   g = α·(x2 − x3) + f_ext
+//! ```
+//! Wheel `x1`, body `x2`, sensor `x3`, road `z`. The sign convention of α is that of eqs 17–19
+//! (the paper's eqs 20–22 print the opposite sign): positive α pushes the body back toward its
+//! inertial position. The spring law `f` is exact or Taylor (the paper prints Taylor, eq 18–19).
+
+use super::platform::actuator_force;
+use super::sensor::Sensor;
+use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
+use num_dual::DualNum;
+
+/// Quarter-car parameters (SI units), defaults from the paper's §VI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QuarterCar {
+    /// Wheel (unsprung) mass m1 [kg].
+    pub wheel_mass: f64,
+    /// Body (sprung) mass m2 [kg].
+    pub body_mass: f64,
+    /// Tyre stiffness K1 [N/m].
+    pub tyre_k: f64,
+    /// Tyre damping C1 [N·s/m].
+    pub tyre_c: f64,
+    /// Suspension stiffness K2 [N/m].
+    pub suspension_k: f64,
+    /// Suspension damping C2 [N·s/m].
+    pub suspension_c: f64,
+}
+
+impl QuarterCar {
+    /// State derivative for state `x`, feedback gain `alpha` [N/m] and forcing `f`.
+    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(&self, sensor: &Sensor, alpha: f64, x: &State<T>, f: &Forcing<T>) -> State<T> {
+        let tyre = (x[WHEEL_X] - f.z) * self.tyre_k + (x[WHEEL_V] - f.zdot) * self.tyre_c;
+        let suspension = (x[WHEEL_X] - x[BODY_X]) * self.suspension_k + (x[WHEEL_V] - x[BODY_V]) * self.suspension_c;
+        let sf = sensor.forces(x[SENSOR_X], x[SENSOR_V], x[BODY_X], x[BODY_V]);
+        let g = actuator_force(alpha, x, f);
+        let a_wheel = (g - tyre - suspension) / self.wheel_mass;
+        let a_body = (suspension + sf.on_frame - g) / self.body_mass;
+        let a_sensor = (sf.inertial_damping - sf.on_frame) / sensor.mass;
+        [x[WHEEL_V], a_wheel, x[BODY_V], a_body, x[SENSOR_V], a_sensor]
+    }
+
+    /// Undamped natural frequencies [rad/s] of the passive quarter car without sensor
+    /// (wheel-hop and body modes), ascending.
+    pub fn natural_frequencies(&self) -> [f64; 2] {
+        let (m1, m2, k1, k2) = (self.wheel_mass, self.body_mass, self.tyre_k, self.suspension_k);
+        // det([k1+k2 − m1Ω², −k2; −k2, k2 − m2Ω²]) = 0
+        let a = m1 * m2;
+        let b = -((k1 + k2) * m2 + k2 * m1);
+        let c = k1 * k2;
+        let disc = (b * b - 4.0 * a * c).sqrt();
+        [((-b - disc) / (2.0 * a)).sqrt(), ((-b + disc) / (2.0 * a)).sqrt()]
+    }
+}

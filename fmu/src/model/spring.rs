@@ -1,0 +1,160 @@
+//! The QZS element: one vertical spring `k2` and two pre-compressed horizontal springs `k3`
+//! (paper §II–III, eqs 11–12; `shared/design/model.md` §1).
+//!
+//! Convention: `u` is the displacement of the sensor mass relative to its frame [m]. The springs
+//! push the sensor mass with `−f(u)` and the frame with `+f(u)`; `f` is odd in `u`.
+
+use num_dual::DualNum;
+
+/// Which restoring-force law the sensor uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ForceLaw {
+    /// Exact geometric law, eq 11: `f = k2·u − 2·k3·u·(l0 − s)/s`, `s = √(a² + u²)`.
+    Exact,
+    /// Cubic Taylor law, eq 12: `f = β·u + γ·u³`.
+    Taylor,
+}
+
+impl ForceLaw {
+    /// The law selected by the FMU's `sensor.force_law` code (1 exact, 2 Taylor).
+    pub fn from_code(code: i32) -> Option<Self> {
+        match code {
+            1 => Some(ForceLaw::Exact),
+            2 => Some(ForceLaw::Taylor),
+            _ => None,
+        }
+    }
+}
+
+/// Geometry and stiffness of the QZS element (SI units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QzsSpring {
+    /// Vertical spring stiffness k2 [N/m].
+    pub k2: f64,
+    /// Stiffness of each horizontal spring k3 [N/m].
+    pub k3: f64,
+    /// Free length of the horizontal springs l0 [m].
+    pub l0: f64,
+    /// Pre-compression of the horizontal springs λ0 [m]; their length at the centre is `l0 − λ0`.
+    pub lambda0: f64,
+    /// Force law in use.
+    pub law: ForceLaw,
+}
+
+impl QzsSpring {
+    /// Length of a horizontal spring at `u = 0`: `a = l0 − λ0` [m].
+    pub fn centre_length(&self) -> f64 {
+        self.l0 - self.lambda0
+    }
+
+    /// Linear stiffness at the centre, `β = k2 + 2k3 − 2k3·l0/a` [N/m] (eq 12).
+    pub fn beta(&self) -> f64 {
+        self.k2 + 2.0 * self.k3 - 2.0 * self.k3 * self.l0 / self.centre_length()
+    }
+
+    /// Cubic coefficient of the Taylor law, `γ = k3·l0/a³` [N/m³] (eq 12).
+    pub fn gamma(&self) -> f64 {
+        self.k3 * self.l0 / self.centre_length().powi(3)
+    }
+
+    /// Pre-compression that makes β = 0: `λ0* = k2·l0/(k2 + 2k3)` [m].
+    pub fn lambda0_star(&self) -> f64 {
+        self.k2 * self.l0 / (self.k2 + 2.0 * self.k3)
+    }
+
+    /// Restoring force `f(u)` [N] for a relative displacement `u` [m], in any dual number type
+    /// (plain `f64` for simulation, dual numbers for exact time derivatives).
+    pub fn force<T: DualNum<Primitive = f64> + Copy>(&self, u: T) -> T {
+        match self.law {
+            ForceLaw::Exact => {
+                let a = self.centre_length();
+                let s = (u * u + a * a).sqrt();
+                // k2·u − 2k3·u·(l0 − s)/s  =  (k2 + 2k3)·u − 2k3·l0·u/s
+                u * (self.k2 + 2.0 * self.k3) - u / s * (2.0 * self.k3 * self.l0)
+            }
+            ForceLaw::Taylor => u * self.beta() + u * u * u * self.gamma(),
+        }
+    }
+
+    /// Tangent stiffness `df/du` [N/m] at `u` [m].
+    pub fn stiffness(&self, u: f64) -> f64 {
+        match self.law {
+            ForceLaw::Exact => {
+                let a = self.centre_length();
+                let s = (u * u + a * a).sqrt();
+                self.k2 + 2.0 * self.k3 - 2.0 * self.k3 * self.l0 * a * a / (s * s * s)
+            }
+            ForceLaw::Taylor => self.beta() + 3.0 * self.gamma() * u * u,
+        }
+    }
+
+    /// Potential energy stored in the element at `u` [J], zero at `u = 0`.
+    pub fn energy(&self, u: f64) -> f64 {
+        match self.law {
+            ForceLaw::Exact => {
+                let a = self.centre_length();
+                let s = (u * u + a * a).sqrt();
+                // V = ½k2u² + k3·[(l0 − s)² − (l0 − a)²] for the two horizontal springs together.
+                0.5 * self.k2 * u * u + self.k3 * ((self.l0 - s).powi(2) - (self.l0 - a).powi(2))
+            }
+            ForceLaw::Taylor => 0.5 * self.beta() * u * u + 0.25 * self.gamma() * u.powi(4),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper(law: ForceLaw, lambda0: f64) -> QzsSpring {
+        QzsSpring { k2: 300.0, k3: 100.0, l0: 0.5, lambda0, law }
+    }
+
+    #[test]
+    fn qzs_condition_matches_closed_form() {
+        let s = paper(ForceLaw::Exact, 0.3);
+        assert!((s.lambda0_star() - 0.3).abs() < 1e-15);
+        assert!(s.beta().abs() < 1e-12);
+        // γ = k3·l0/a³ = 100·0.5/0.2³ = 6250 N/m³
+        assert!((s.gamma() - 6250.0).abs() < 1e-9);
+        // β for λ0 = 0.25: 300 + 200 − 200·0.5/0.25 = 100 N/m
+        assert!((paper(ForceLaw::Exact, 0.25).beta() - 100.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn taylor_overestimates_exact_as_in_the_design_notes() {
+        // model.md §1: 0.2 % at 1 cm, 4.7 % at 5 cm, 18 % at 10 cm, 41 % at 15 cm.
+        let exact = paper(ForceLaw::Exact, 0.3);
+        let taylor = paper(ForceLaw::Taylor, 0.3);
+        for (u, pct) in [(0.01f64, 0.2f64), (0.05, 4.7), (0.1, 18.0), (0.15, 41.0)] {
+            let over = (taylor.force(u) / exact.force(u) - 1.0) * 100.0;
+            assert!((over - pct).abs() < 0.5, "u={u}: {over} % vs {pct} %");
+        }
+    }
+
+    #[test]
+    fn exact_force_agrees_with_eq_11_as_printed() {
+        let s = paper(ForceLaw::Exact, 0.27);
+        for u in [-0.2, -0.03, 0.0, 0.004, 0.11] {
+            let a: f64 = s.l0 - s.lambda0;
+            let sl = (a * a + u * u).sqrt();
+            let printed = s.k2 * u - 2.0 * s.k3 * u * (s.l0 - sl) / sl;
+            assert!((s.force(u) - printed).abs() < 1e-12 * (1.0 + printed.abs()));
+        }
+    }
+
+    #[test]
+    fn stiffness_and_energy_are_consistent_with_force() {
+        for law in [ForceLaw::Exact, ForceLaw::Taylor] {
+            let s = paper(law, 0.28);
+            for u in [-0.12, -0.01, 0.0, 0.02, 0.09] {
+                let h = 1e-6;
+                let dfdu = (s.force(u + h) - s.force(u - h)) / (2.0 * h);
+                assert!((s.stiffness(u) - dfdu).abs() < 1e-5, "{law:?} u={u}");
+                let dvdu = (s.energy(u + h) - s.energy(u - h)) / (2.0 * h);
+                assert!((s.force(u) - dvdu).abs() < 1e-6, "{law:?} u={u}");
+            }
+            assert!((s.stiffness(0.0) - s.beta()).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,34 @@
+//! The state vector shared by both plants and the forcing acting on it.
+//!
+//! Layout `[x_wheel, v_wheel, x_body, v_body, x_sensor, v_sensor]`: absolute displacements [m]
+//! and velocities [m/s], positive up. In the platform plant the "body" is the platform `M1`
+//! and the wheel entries stay zero (the base is prescribed by the road).
+
+/// Number of entries in the state vector.
+pub const N_STATES: usize = 6;
+/// Index of the wheel displacement (quarter car only).
+pub const WHEEL_X: usize = 0;
+/// Index of the wheel velocity (quarter car only).
+pub const WHEEL_V: usize = 1;
+/// Index of the body (platform) displacement.
+pub const BODY_X: usize = 2;
+/// Index of the body (platform) velocity.
+pub const BODY_V: usize = 3;
+/// Index of the sensor-mass displacement.
+pub const SENSOR_X: usize = 4;
+/// Index of the sensor-mass velocity.
+pub const SENSOR_V: usize = 5;
+
+/// A state vector.
+pub type State<T> = [T; N_STATES];
+
+/// What drives the plant at one instant.
+#[derive(Clone, Copy, Debug)]
+pub struct Forcing<T> {
+    /// Road (base) displacement z [m].
+    pub z: T,
+    /// Road (base) velocity ż [m/s].
+    pub zdot: T,
+    /// External actuator force [N], same sign convention as the feedback force g.
+    pub f_ext: T,
+}

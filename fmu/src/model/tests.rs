@@ -1,0 +1,208 @@
+//! Tests of the model against analytic facts and independent integrations.
+
+use super::excitation::CosineSum;
+use super::integrator::Tolerances;
+use super::spring::{ForceLaw, QzsSpring};
+use super::*;
+
+fn paper_sensor(law: ForceLaw) -> Sensor {
+    Sensor { mass: 1.0, spring: QzsSpring { k2: 300.0, k3: 100.0, l0: 0.5, lambda0: 0.3, law }, c_rel: 2.0, c_abs: 0.0 }
+}
+
+fn paper_quarter_car(law: ForceLaw) -> Parameters {
+    Parameters {
+        plant: PlantKind::QuarterCar,
+        platform: Platform { mass: 15.0, k_lin: 5000.0, k_cubic: 1e5, c: 2.0 },
+        quarter_car: QuarterCar { wheel_mass: 100.0, body_mass: 1000.0, tyre_k: 101.1e3, tyre_c: 20.0, suspension_k: 42.7e3, suspension_c: 1095.0 },
+        sensor: paper_sensor(law),
+        alpha: 0.0,
+        road: RoadSource::Cosines(CosineSum::harmonic(0.035, 6.0)),
+        initial_state: [0.0; 6],
+        tolerances: Tolerances { rtol: 1e-10, atol: 1e-13 },
+    }
+}
+
+fn undamped(mut p: Parameters) -> Parameters {
+    p.platform.c = 0.0;
+    p.quarter_car.tyre_c = 0.0;
+    p.quarter_car.suspension_c = 0.0;
+    p.sensor.c_rel = 0.0;
+    p.sensor.c_abs = 0.0;
+    p.road = RoadSource::Cosines(CosineSum::default());
+    p
+}
+
+/// Classical RK4 at a fixed step: an independent reference integrator.
+fn rk4(sim: &Simulation, t_end: f64, h: f64) -> State<f64> {
+    let (mut t, mut y) = (sim.time, sim.state);
+    let n = ((t_end - t) / h).round() as usize;
+    let add = |y: &State<f64>, k: &State<f64>, c: f64| {
+        let mut o = *y;
+        for i in 0..N_STATES {
+            o[i] += c * k[i];
+        }
+        o
+    };
+    for _ in 0..n {
+        let k1 = sim.rhs(t, &y);
+        let k2 = sim.rhs(t + h / 2.0, &add(&y, &k1, h / 2.0));
+        let k3 = sim.rhs(t + h / 2.0, &add(&y, &k2, h / 2.0));
+        let k4 = sim.rhs(t + h, &add(&y, &k3, h));
+        for i in 0..N_STATES {
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        t += h;
+    }
+    y
+}
+
+#[test]
+fn corrected_coupled_resonance_equation() {
+    let platform = Platform { mass: 15.0, k_lin: 5000.0, k_cubic: 0.0, c: 0.0 };
+    // β = 0: Ω = 0 and √(k1l/M1), as the paper's text says.
+    let [lo, hi] = platform.coupled_resonances(1.44, 0.0);
+    assert_eq!(lo, 0.0);
+    assert!((hi - (5000.0f64 / 15.0).sqrt()).abs() < 1e-12);
+    // β > 0: each root makes det(K − Ω²M) vanish for K = [[k+β, −β], [−β, β]], M = diag(M1, M2).
+    for beta in [10.0, 100.0, 2000.0] {
+        for w in platform.coupled_resonances(1.44, beta) {
+            let w2 = w * w;
+            let det = (5000.0 + beta - 15.0 * w2) * (beta - 1.44 * w2) - beta * beta;
+            assert!(det.abs() < 1e-6 * 5000.0 * beta, "beta={beta} w={w} det={det}");
+        }
+    }
+}
+
+#[test]
+fn linear_platform_mode_oscillates_at_its_coupled_resonance() {
+    // Tiny k3 makes the sensor a linear spring β ≈ k2; k_cubic = 0; undamped. Started on a mode
+    // shape, the exact solution is x(t) = v·cos(Ωt).
+    let mut p = undamped(paper_quarter_car(ForceLaw::Exact));
+    p.plant = PlantKind::Platform;
+    p.platform.k_cubic = 0.0;
+    p.sensor.mass = 1.44;
+    p.sensor.spring = QzsSpring { k2: 300.0, k3: 1e-9, l0: 0.5, lambda0: 0.3, law: ForceLaw::Exact };
+    let beta = p.sensor.spring.beta();
+    for w in p.platform.coupled_resonances(1.44, beta) {
+        // Mode shape: (k + β − M1Ω²)·x1 = β·x2.
+        let x1 = 0.01;
+        let x2 = (5000.0 + beta - 15.0 * w * w) * x1 / beta;
+        p.initial_state = [0.0, 0.0, x1, 0.0, x2, 0.0];
+        let mut sim = Simulation::new(p.clone(), 0.0);
+        let amp = x1.abs().max(x2.abs());
+        for k in 1..=200 {
+            let t = k as f64 * 0.01;
+            sim.advance_to(t).unwrap();
+            let c = (w * t).cos();
+            assert!((sim.state[BODY_X] - x1 * c).abs() < 1e-7 * amp, "Ω={w} t={t}");
+            assert!((sim.state[SENSOR_X] - x2 * c).abs() < 1e-7 * amp, "Ω={w} t={t}");
+        }
+    }
+}
+
+#[test]
+fn quarter_car_natural_frequencies_make_the_determinant_vanish() {
+    let q = paper_quarter_car(ForceLaw::Exact).quarter_car;
+    let [body, hop] = q.natural_frequencies();
+    assert!(body > 5.0 && body < 6.0, "body mode {body}");
+    assert!(hop > 35.0 && hop < 40.0, "wheel hop {hop}");
+    for w in [body, hop] {
+        let w2 = w * w;
+        let det = (q.tyre_k + q.suspension_k - q.wheel_mass * w2) * (q.suspension_k - q.body_mass * w2) - q.suspension_k.powi(2);
+        assert!(det.abs() < 1e-6 * q.tyre_k * q.suspension_k);
+    }
+}
+
+#[test]
+fn energy_is_conserved_without_damping_excitation_and_feedback() {
+    for plant in [PlantKind::Platform, PlantKind::QuarterCar] {
+        for law in [ForceLaw::Exact, ForceLaw::Taylor] {
+            let mut p = undamped(paper_quarter_car(law));
+            p.plant = plant;
+            p.initial_state = [0.02, 0.0, -0.03, 0.1, 0.05, 0.0];
+            if plant == PlantKind::Platform {
+                p.initial_state[0] = 0.0;
+            }
+            let mut sim = Simulation::new(p, 0.0);
+            let e0 = sim.energy();
+            for k in 1..=100 {
+                sim.advance_to(k as f64 * 0.1).unwrap();
+                let drift = (sim.energy() - e0).abs() / e0;
+                assert!(drift < 1e-8, "{plant:?} {law:?}: drift {drift} at t = {}", sim.time);
+            }
+        }
+    }
+}
+
+#[test]
+fn default_tolerances_match_an_independent_fine_rk4_solution() {
+    // The FMU's defaults (rtol 1e-9, atol 1e-12) against RK4 at 20 µs, both plants, at the
+    // paper's parameters with a harmonic road near the body resonance and feedback on.
+    for plant in [PlantKind::Platform, PlantKind::QuarterCar] {
+        let mut p = paper_quarter_car(ForceLaw::Exact);
+        p.plant = plant;
+        p.alpha = 500.0;
+        p.tolerances = Tolerances { rtol: 1e-9, atol: 1e-12 };
+        if plant == PlantKind::Platform {
+            p.sensor.mass = 1.44;
+            p.sensor.c_rel = 0.0;
+            p.sensor.c_abs = 1.0;
+            p.alpha = 0.0;
+            p.road = RoadSource::Cosines(CosineSum::harmonic(0.003, 20.0));
+        }
+        let reference = rk4(&Simulation::new(p.clone(), 0.0), 5.0, 2e-5);
+        let mut sim = Simulation::new(p, 0.0);
+        for k in 1..=5000 {
+            sim.advance_to(k as f64 * 1e-3).unwrap();
+        }
+        let amp = sim.state.iter().step_by(2).fold(0.0f64, |m, v| m.max(v.abs())).max(1e-3);
+        for i in 0..N_STATES {
+            let scale = if i % 2 == 0 { amp } else { amp * 40.0 };
+            assert!((sim.state[i] - reference[i]).abs() < 1e-6 * scale, "{plant:?} state {i}: {} vs {}", sim.state[i], reference[i]);
+        }
+    }
+}
+
+#[test]
+fn output_rates_are_the_time_derivatives_of_the_outputs() {
+    let mut p = paper_quarter_car(ForceLaw::Exact);
+    p.alpha = 800.0;
+    let mut sim = Simulation::new(p, 0.0);
+    sim.advance_to(1.3).unwrap();
+    let rates = sim.output_rates();
+    let o = sim.outputs();
+    // Central difference of the outputs along the trajectory (one RK4 step each way).
+    let h = 1e-5;
+    let at = |dt: f64| {
+        let mut s = sim.clone();
+        s.state = rk4(&sim, 1.3 + dt, dt);
+        s.time = 1.3 + dt;
+        s.outputs()
+    };
+    let (oa, ob) = (at(h), at(-h));
+    let fd = |a: f64, b: f64| (a - b) / (2.0 * h);
+    assert!((rates.body_x - o.body_v).abs() < 1e-15);
+    assert!((rates.body_v - o.body_a).abs() < 1e-15);
+    for (name, r, a, b) in [
+        ("body.a", rates.body_a, oa.body_a, ob.body_a),
+        ("sensor.u", rates.sensor_u, oa.sensor_u, ob.sensor_u),
+        ("actuator.g", rates.actuator_g, oa.actuator_g, ob.actuator_g),
+        ("road.z", rates.road_z, oa.road_z, ob.road_z),
+        ("tyre.deflection", rates.tyre_deflection, oa.tyre_deflection, ob.tyre_deflection),
+    ] {
+        let d = fd(a, b);
+        assert!((r - d).abs() < 1e-5 * (1.0 + d.abs()), "{name}: dual {r} vs difference {d}");
+    }
+}
+
+#[test]
+fn invalid_and_bistable_sensors_are_reported() {
+    let mut p = paper_quarter_car(ForceLaw::Exact);
+    assert_eq!(p.check(), Ok(vec![]));
+    p.sensor.spring.lambda0 = 0.32;
+    let w = p.check().unwrap();
+    assert_eq!(w.len(), 1);
+    assert!(w[0].0.contains("bistable"));
+    p.sensor.spring.lambda0 = 0.5;
+    assert!(p.check().unwrap_err().contains("sensor.lambda0"));
+}
