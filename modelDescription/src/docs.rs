@@ -1,0 +1,83 @@
+//! `documentation/index.html`: what the model is, its equations, and its variables with units
+//! and defaults (from the variable table).
+
+use qzs_fmu::variables::{Kind, VARIABLES};
+use quick_xml::escape::escape;
+
+const EQUATIONS: &str = r#"
+<h2>The QZS sensor</h2>
+<p>A sensor mass m<sub>s</sub> hangs on a vertical spring k2 and two horizontal springs k3 of free
+length l0, pre-compressed by λ0 (length a = l0 − λ0 at the centre). With u the displacement of the
+sensor mass relative to its frame, the springs push the sensor with −f(u) and the frame with +f(u):</p>
+<pre>
+exact (eq 11):   f(u) = k2·u − 2·k3·u·(l0 − s)/s,   s = √(a² + u²)
+Taylor (eq 12):  f(u) = β·u + γ·u³,   β = k2 + 2k3 − 2k3·l0/a,   γ = k3·l0/a³
+QZS condition:   β = 0  ⇔  λ0* = k2·l0/(k2 + 2k3)
+</pre>
+<p>λ0 &gt; λ0* makes β negative: the centre is unstable, the sensor bistable. The FMU warns
+(fmi2Warning) when it starts with such a sensor. The measured signal is F = k2·u; the estimate
+of the host's absolute displacement is −u.</p>
+<p>Damping: <code>sensor.c_rel</code> acts on the velocity relative to the frame (a real device;
+the paper's §VI), <code>sensor.c_abs</code> on the absolute velocity (the paper's §IV, eq 3).</p>
+
+<h2>Plant 1: platform (paper §III–IV)</h2>
+<pre>
+M1·ẍ1 = −k_lin·(x1−z) − k_cubic·(x1−z)³ − c·(ẋ1−ż) + f(u) + c_rel·u̇ − g
+M2·ẍ2 = −f(u) − c_rel·u̇ − c_abs·ẋ2          u = x2 − x1
+</pre>
+<p>The paper's eq 4 prints the term −k2(x2−x1) twice; it appears once.</p>
+
+<h2>Plant 2: quarter car with sensor feedback (paper §VI)</h2>
+<pre>
+m1·ẍ1 = −K1(x1−z) − C1(ẋ1−ż) − K2(x1−x2) − C2(ẋ1−ẋ2) + g
+m2·ẍ2 = −K2(x2−x1) − C2(ẋ2−ẋ1) + f(u) + c_rel·u̇ − g
+m3·ẍ3 = −f(u) − c_rel·u̇ − c_abs·ẋ3          u = x3 − x2
+</pre>
+<p>Actuator: g = α·(x_body − x_sensor) + f_ext, +g on the wheel (plant 1: the base), −g on the
+body. With x_sensor ≈ 0 a positive α acts as a sky-hook spring. The paper's eqs 20–22 print the
+opposite sign of the α terms; eqs 17–19 are followed here.</p>
+
+<h2>Road excitation</h2>
+<ul>
+<li>0: input <code>road.z_in</code>, linearly interpolated with its first derivative
+(fmi2SetRealInputDerivatives, order 1) over each step;</li>
+<li>1: harmonic z0·cos(ωt);</li>
+<li>2: multi-sine Σ zᵢ·cos(ωᵢt + φᵢ), four components;</li>
+<li>3: band-limited zero-mean random signal in [ω_min, ω_max] with the given RMS: a random-phase
+multi-sine of N components (one at a random frequency in each of N equal bins), reproducible from
+<code>road.seed</code>;</li>
+<li>4: ISO 8608 road of class A–H at speed V, Gd(n) = Gd(n0)·(n/n0)⁻², n0 = 0.1 cycles/m,
+Gd(n0) = 16·4^(class−1)·10⁻⁶ m³, by harmonic superposition over [n_min, n_max].</li>
+</ul>
+
+<h2>Numerics</h2>
+<p>Each fmi2DoStep integrates with an error-controlled Dormand–Prince 5(4) pair (tolerances
+<code>solver.rtol</code>, <code>solver.atol</code>; a tolerance given to fmi2SetupExperiment sets
+<code>solver.rtol</code>) and stops exactly at the communication point, so results do not depend
+on the communication step. Output derivatives of order 1 are exact (dual numbers).</p>
+"#;
+
+/// The documentation page.
+pub fn index_html() -> String {
+    let mut rows = String::new();
+    for v in &VARIABLES {
+        let (ty, unit, start) = match v.kind {
+            Kind::Real { unit, start, .. } => ("Real", unit.unwrap_or(""), start.map(|s| format!("{s}")).unwrap_or_default()),
+            Kind::Integer { start, .. } => ("Integer", "", start.to_string()),
+        };
+        rows.push_str(&format!(
+            "<tr><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            v.vr(),
+            escape(v.name),
+            ty,
+            v.causality.as_str(),
+            v.variability.as_str(),
+            escape(unit),
+            escape(&start),
+            escape(v.description)
+        ));
+    }
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>QzsSensor FMU</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:auto}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 6px;font-size:90%}}</style></head><body>\n<h1>QzsSensor: a quasi-zero-stiffness vibration sensor and its host plants</h1>\n<p>FMI 2.0 Co-Simulation FMU of the QZS sensor of Zhao, Jing et al., “A Quasi-Zero-Stiffness-Based Sensor System in Vibration Measurement”, IEEE Trans. Ind. Electron. 61(10), 2014, on the paper's 2-DOF platform (plant 1) or on its quarter car with sensor feedback (plant 2). All quantities are SI.</p>\n{EQUATIONS}\n<h2>Variables</h2>\n<table><tr><th>VR</th><th>name</th><th>type</th><th>causality</th><th>variability</th><th>unit</th><th>start</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n"
+    )
+}

@@ -1,0 +1,179 @@
+//! `modelDescription.xml` (FMI 2.0 Co-Simulation), written from the variable table with
+//! quick-xml. Nothing here is maintained by hand: variables, units, model structure and log
+//! categories all come from `qzs_fmu::variables` and `qzs_fmu::fmi2`.
+
+use qzs_fmu::fmi2::instance::LOG_CATEGORIES;
+use qzs_fmu::variables::{self, Causality, Kind, VARIABLES};
+use qzs_fmu::MODEL_IDENTIFIER;
+use quick_xml::events::{BytesDecl, Event};
+use quick_xml::Writer;
+use std::collections::BTreeSet;
+use std::io;
+
+/// SI base-unit exponents `(kg, m, s, rad)` of every unit the table uses.
+pub fn base_unit(unit: &str) -> Option<[i32; 4]> {
+    Some(match unit {
+        "s" => [0, 0, 1, 0],
+        "m" => [0, 1, 0, 0],
+        "m/s" => [0, 1, -1, 0],
+        "m/s2" => [0, 1, -2, 0],
+        "kg" => [1, 0, 0, 0],
+        "N" => [1, 1, -2, 0],
+        "N/m" => [1, 0, -2, 0],
+        "N/m3" => [1, -2, -2, 0],
+        "N.s/m" => [1, 0, -1, 0],
+        "rad" => [0, 0, 0, 1],
+        "rad/s" => [0, 0, -1, 1],
+        "1/m" => [0, -1, 0, 0],
+        _ => return None,
+    })
+}
+
+/// Shortest text that reads back as exactly `v`.
+fn num(v: f64) -> String {
+    format!("{v:?}")
+}
+
+/// Default experiment: 10 s at a 1 ms communication step.
+pub const DEFAULT_STOP_TIME: f64 = 10.0;
+/// Default communication step [s].
+pub const DEFAULT_STEP: f64 = 1e-3;
+
+/// The complete `modelDescription.xml`.
+pub fn model_description() -> String {
+    let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
+    write(&mut w).expect("writing to a Vec cannot fail");
+    String::from_utf8(w.into_inner()).expect("UTF-8")
+}
+
+fn write(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
+    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    let guid = variables::guid();
+    let version = env!("CARGO_PKG_VERSION");
+    let tool = format!("qzs-model-description {version}");
+    w.create_element("fmiModelDescription")
+        .with_attributes([
+            ("fmiVersion", "2.0"),
+            ("modelName", MODEL_IDENTIFIER),
+            ("guid", guid.as_str()),
+            ("description", "Quasi-zero-stiffness vibration sensor (Zhao et al., IEEE TIE 2014) on a 2-DOF platform or a quarter car with sensor feedback"),
+            ("version", version),
+            ("generationTool", tool.as_str()),
+            ("variableNamingConvention", "structured"),
+            ("numberOfEventIndicators", "0"),
+        ])
+        .write_inner_content(|w| {
+            w.create_element("CoSimulation")
+                .with_attributes([
+                    ("modelIdentifier", MODEL_IDENTIFIER),
+                    ("needsExecutionTool", "false"),
+                    ("canHandleVariableCommunicationStepSize", "true"),
+                    ("canInterpolateInputs", "true"),
+                    ("maxOutputDerivativeOrder", "1"),
+                    ("canRunAsynchronuously", "false"),
+                    ("canBeInstantiatedOnlyOncePerProcess", "false"),
+                    ("canNotUseMemoryManagementFunctions", "true"),
+                    ("canGetAndSetFMUstate", "true"),
+                    ("canSerializeFMUstate", "true"),
+                    ("providesDirectionalDerivative", "false"),
+                ])
+                .write_empty()?;
+            write_units(w)?;
+            w.create_element("LogCategories").write_inner_content(|w| {
+                for (name, description) in LOG_CATEGORIES {
+                    w.create_element("Category").with_attributes([("name", name), ("description", description)]).write_empty()?;
+                }
+                Ok(())
+            })?;
+            let (stop, step) = (num(DEFAULT_STOP_TIME), num(DEFAULT_STEP));
+            w.create_element("DefaultExperiment")
+                .with_attributes([("startTime", "0.0"), ("stopTime", stop.as_str()), ("stepSize", step.as_str())])
+                .write_empty()?;
+            w.create_element("ModelVariables").write_inner_content(write_variables)?;
+            w.create_element("ModelStructure").write_inner_content(write_structure)?;
+            Ok(())
+        })?;
+    Ok(())
+}
+
+fn write_units(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
+    let units: BTreeSet<&str> = VARIABLES
+        .iter()
+        .filter_map(|v| match v.kind {
+            Kind::Real { unit, .. } => unit,
+            Kind::Integer { .. } => None,
+        })
+        .collect();
+    w.create_element("UnitDefinitions").write_inner_content(|w| {
+        for unit in units {
+            let exps = base_unit(unit).unwrap_or_else(|| panic!("unit {unit} has no base-unit definition"));
+            let attrs: Vec<(&str, String)> = ["kg", "m", "s", "rad"].iter().zip(exps).filter(|(_, e)| *e != 0).map(|(n, e)| (*n, e.to_string())).collect();
+            w.create_element("Unit").with_attribute(("name", unit)).write_inner_content(|w| {
+                w.create_element("BaseUnit").with_attributes(attrs.iter().map(|(n, e)| (*n, e.as_str()))).write_empty()?;
+                Ok(())
+            })?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+fn write_variables(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
+    for v in &VARIABLES {
+        let vr = v.vr().to_string();
+        let mut attrs: Vec<(&str, String)> = vec![("name", v.name.into()), ("valueReference", vr), ("description", v.description.into()), ("causality", v.causality.as_str().into()), ("variability", v.variability.as_str().into())];
+        match v.causality {
+            Causality::Parameter => attrs.push(("initial", "exact".into())),
+            Causality::CalculatedParameter | Causality::Output => attrs.push(("initial", "calculated".into())),
+            Causality::Input | Causality::Independent => {}
+        }
+        w.create_element("ScalarVariable").with_attributes(attrs.iter().map(|(n, s)| (*n, s.as_str()))).write_inner_content(|w| {
+            match v.kind {
+                Kind::Real { unit, start, min, max, .. } => {
+                    let mut a: Vec<(&str, String)> = Vec::new();
+                    if let Some(u) = unit {
+                        a.push(("unit", u.into()));
+                    }
+                    if min.is_finite() {
+                        a.push(("min", num(min)));
+                    }
+                    if max.is_finite() {
+                        a.push(("max", num(max)));
+                    }
+                    if let Some(s) = start {
+                        a.push(("start", num(s)));
+                    }
+                    w.create_element("Real").with_attributes(a.iter().map(|(n, s)| (*n, s.as_str()))).write_empty()?;
+                }
+                Kind::Integer { start, min, max } => {
+                    let (s, lo, hi) = (start.to_string(), min.to_string(), max.to_string());
+                    w.create_element("Integer").with_attributes([("min", lo.as_str()), ("max", hi.as_str()), ("start", s.as_str())]).write_empty()?;
+                }
+            }
+            Ok(())
+        })?;
+    }
+    Ok(())
+}
+
+fn write_structure(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
+    let index = |v: &variables::Variable| (v.vr() + 1).to_string();
+    w.create_element("Outputs").write_inner_content(|w| {
+        for v in VARIABLES.iter().filter(|v| v.causality == Causality::Output) {
+            let deps = variables::output_dependencies(v.id);
+            let d: Vec<String> = deps.iter().map(|&id| (id as u32 + 1).to_string()).collect();
+            let kinds: Vec<&str> = deps.iter().map(|_| "dependent").collect();
+            w.create_element("Unknown")
+                .with_attributes([("index", index(v).as_str()), ("dependencies", d.join(" ").as_str()), ("dependenciesKind", kinds.join(" ").as_str())])
+                .write_empty()?;
+        }
+        Ok(())
+    })?;
+    w.create_element("InitialUnknowns").write_inner_content(|w| {
+        for v in VARIABLES.iter().filter(|v| matches!(v.causality, Causality::Output | Causality::CalculatedParameter)) {
+            w.create_element("Unknown").with_attribute(("index", index(v).as_str())).write_empty()?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
