@@ -1,0 +1,199 @@
+//! A session with the QZS sensor FMU through the `fmi` crate (libloading): load the archive,
+//! set parameters by name, step, read outputs. Messages the FMU logs arrive through the `log`
+//! crate; [`MessageLog`] collects them.
+
+use anyhow::{anyhow, bail, Context, Result};
+use fmi::fmi2::import::Fmi2Import;
+use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
+use fmi::traits::FmiImport;
+use std::path::Path;
+use std::sync::{Mutex, OnceLock};
+
+/// One message the FMU sent to the importer's logger.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Message {
+    /// Instance name.
+    pub instance: String,
+    /// `log` level the status maps to (Error, Warn, Info, Trace).
+    pub level: log::Level,
+    /// The text.
+    pub text: String,
+}
+
+/// A `log` sink that keeps the FMU's messages and echoes warnings and errors to stderr when
+/// asked to.
+pub struct MessageLog {
+    messages: Mutex<Vec<Message>>,
+    echo: std::sync::atomic::AtomicBool,
+}
+
+static MESSAGE_LOG: OnceLock<&'static MessageLog> = OnceLock::new();
+
+impl MessageLog {
+    /// The process-wide message log, installed as the `log` logger on first use.
+    pub fn global() -> &'static MessageLog {
+        MESSAGE_LOG.get_or_init(|| {
+            let l: &'static MessageLog = Box::leak(Box::new(MessageLog { messages: Mutex::new(Vec::new()), echo: false.into() }));
+            if log::set_logger(l).is_ok() {
+                log::set_max_level(log::LevelFilter::Trace);
+            }
+            l
+        })
+    }
+
+    /// Echo warnings and errors to stderr from now on (or stop).
+    pub fn set_echo(&self, on: bool) {
+        self.echo.store(on, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Messages logged so far by instance `instance`.
+    pub fn for_instance(&self, instance: &str) -> Vec<Message> {
+        self.messages.lock().unwrap_or_else(|e| e.into_inner()).iter().filter(|m| m.instance == instance).cloned().collect()
+    }
+}
+
+impl log::Log for MessageLog {
+    fn enabled(&self, _: &log::Metadata) -> bool {
+        true
+    }
+    fn log(&self, record: &log::Record) {
+        // Only the FMI logger callback (module "logger") carries FMU messages.
+        if record.module_path() != Some("logger") {
+            return;
+        }
+        let m = Message { instance: record.target().to_string(), level: record.level(), text: record.args().to_string() };
+        if self.echo.load(std::sync::atomic::Ordering::Relaxed) && m.level <= log::Level::Warn {
+            eprintln!("[{}] {}: {}", m.level, m.instance, m.text);
+        }
+        self.messages.lock().unwrap_or_else(|e| e.into_inner()).push(m);
+    }
+    fn flush(&self) {}
+}
+
+/// A loaded FMU archive (extracted to a temporary folder, library loaded on instantiation).
+pub struct Fmu {
+    import: Fmi2Import,
+}
+
+impl Fmu {
+    /// Loads the `.fmu` at `path`.
+    pub fn load(path: &Path) -> Result<Fmu> {
+        MessageLog::global();
+        let import: Fmi2Import = fmi::import::from_path(path).with_context(|| format!("loading FMU {}", path.display()))?;
+        Ok(Fmu { import })
+    }
+
+    /// Value reference of the variable `name`.
+    pub fn vr(&self, name: &str) -> Result<u32> {
+        Ok(self.import.model_description().model_variable_by_name(name).map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?.value_reference)
+    }
+
+    /// A new Co-Simulation instance named `name`.
+    pub fn instantiate(&self, name: &str) -> Result<Session<'_>> {
+        let instance = self.import.instantiate_cs(name, false, false).map_err(|e| anyhow!("fmi2Instantiate of {name:?} failed: {e}"))?;
+        Ok(Session { fmu: self, instance, name: name.to_string(), time: 0.0 })
+    }
+
+    /// The raw import (for tests that exercise the C API directly).
+    pub fn import(&self) -> &Fmi2Import {
+        &self.import
+    }
+}
+
+/// One FMU instance being driven.
+pub struct Session<'a> {
+    fmu: &'a Fmu,
+    /// The `fmi` crate's instance.
+    pub instance: InstanceCS,
+    name: String,
+    /// Current communication time [s].
+    pub time: f64,
+}
+
+fn status<T>(what: &str, r: std::result::Result<T, fmi::fmi2::Fmi2Error>) -> Result<T> {
+    r.map_err(|e| anyhow!("{what} failed: {e}"))
+}
+
+impl<'a> Session<'a> {
+    /// Instance name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Messages this instance has logged.
+    pub fn messages(&self) -> Vec<Message> {
+        MessageLog::global().for_instance(&self.name)
+    }
+
+    /// Sets Real variables by name.
+    pub fn set_reals(&mut self, values: &[(&str, f64)]) -> Result<()> {
+        for (name, v) in values {
+            let vr = self.fmu.vr(name)?;
+            status(&format!("fmi2SetReal({name} = {v})"), self.instance.set_real(&[vr], &[*v]))?;
+        }
+        Ok(())
+    }
+
+    /// Sets Integer variables by name.
+    pub fn set_integers(&mut self, values: &[(&str, i32)]) -> Result<()> {
+        for (name, v) in values {
+            let vr = self.fmu.vr(name)?;
+            status(&format!("fmi2SetInteger({name} = {v})"), self.instance.set_integer(&[vr], &[*v]))?;
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetupExperiment` (no tolerance: the FMU's own `solver.rtol` applies), enter and
+    /// exit initialisation mode. Warnings from the FMU are kept in [`Session::messages`].
+    pub fn initialize(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<()> {
+        status("fmi2SetupExperiment", Common::setup_experiment(&mut self.instance, None, start_time, stop_time))?;
+        status("fmi2EnterInitializationMode", Common::enter_initialization_mode(&mut self.instance))?;
+        let r = Common::exit_initialization_mode(&mut self.instance);
+        if r.is_err() {
+            let why: Vec<String> = self.messages().into_iter().filter(|m| m.level == log::Level::Error).map(|m| m.text).collect();
+            bail!("fmi2ExitInitializationMode failed: {}", why.join("; "));
+        }
+        self.time = start_time;
+        Ok(())
+    }
+
+    /// One `fmi2DoStep` of `h` seconds.
+    pub fn step(&mut self, h: f64) -> Result<()> {
+        status(&format!("fmi2DoStep(t = {}, h = {h})", self.time), self.instance.do_step(self.time, h, true))?;
+        self.time += h;
+        Ok(())
+    }
+
+    /// Reads Real variables by value reference.
+    pub fn get_reals(&mut self, vrs: &[u32]) -> Result<Vec<f64>> {
+        let mut out = vec![0.0; vrs.len()];
+        status("fmi2GetReal", self.instance.get_real(vrs, &mut out))?;
+        Ok(out)
+    }
+
+    /// Steps from the current time to `t_end` at a communication step `h`, recording the
+    /// variables `names` after every step (and once at the start). Returns rows
+    /// `[time, values…]`.
+    pub fn record(&mut self, names: &[&str], t_end: f64, h: f64) -> Result<Vec<Vec<f64>>> {
+        let vrs: Vec<u32> = names.iter().map(|n| self.fmu.vr(n)).collect::<Result<_>>()?;
+        let n = ((t_end - self.time) / h).round() as usize;
+        let t0 = self.time;
+        let mut rows = Vec::with_capacity(n + 1);
+        let mut row = |s: &mut Self| -> Result<()> {
+            let mut r = vec![s.time];
+            r.extend(s.get_reals(&vrs)?);
+            rows.push(r);
+            Ok(())
+        };
+        row(self)?;
+        for k in 1..=n {
+            // Communication points from the start time, not accumulated, to avoid drift.
+            let target = t0 + k as f64 * h;
+            let step = target - self.time;
+            status(&format!("fmi2DoStep(t = {}, h = {step})", self.time), self.instance.do_step(self.time, step, true))?;
+            self.time = target;
+            row(self)?;
+        }
+        Ok(rows)
+    }
+}
