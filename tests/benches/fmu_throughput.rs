@@ -1,0 +1,37 @@
+//! Benchmark (not a test): simulated seconds per wall-clock second of the paper's quarter car at
+//! a 1 ms communication step through the `fmi` crate, and the time per `fmi2DoStep`.
+//! Run with `cargo bench -p qzs-integration-tests`.
+
+use qzs_integration_tests::load;
+use std::time::Instant;
+
+fn main() {
+    let fmu = load();
+    let cases: [(&str, &[(&str, i32)], &[(&str, f64)]); 4] = [
+        ("quarter car, harmonic road, α = 0", &[], &[]),
+        ("quarter car, harmonic road, α = 2000 N/m", &[], &[("controller.alpha", 2000.0)]),
+        ("quarter car, random road (256 components)", &[("road.source", 3)], &[("road.random.rms", 0.01)]),
+        ("platform (§IV), harmonic road", &[("plant", 1)], &[("sensor.m", 1.44), ("sensor.c_rel", 0.0), ("sensor.c_abs", 1.0), ("road.z0", 0.003), ("road.omega", 20.0)]),
+    ];
+    let (h, sim_seconds) = (1e-3, 60.0);
+    println!("{:<46} {:>14} {:>14} {:>12}", "case (1 ms communication step, 60 s)", "sim s / wall s", "µs per DoStep", "DoSteps");
+    for (name, ints, reals) in cases {
+        // Best of three runs.
+        let mut best = f64::INFINITY;
+        let n = (sim_seconds / h) as usize;
+        for rep in 0..3 {
+            let mut s = fmu.instantiate(&format!("bench-{rep}")).unwrap();
+            s.set_integers(ints).unwrap();
+            s.set_reals(reals).unwrap();
+            s.initialize(0.0, None).unwrap();
+            let start = Instant::now();
+            for k in 0..n {
+                let t = k as f64 * h;
+                s.time = t;
+                s.step(((k + 1) as f64 * h) - t).unwrap();
+            }
+            best = best.min(start.elapsed().as_secs_f64());
+        }
+        println!("{:<46} {:>14.0} {:>14.2} {:>12}", name, sim_seconds / best, best / n as f64 * 1e6, n);
+    }
+}

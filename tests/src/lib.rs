@@ -1,0 +1,110 @@
+//! Helpers for the integration tests: the packed FMU (built once per test process), a raw
+//! instance for calls the `fmi` crate does not wrap, and the closed-form linear frequency
+//! response used as an independent reference.
+
+use fmi::fmi2::binding::{fmi2Component, fmi2Status, Fmi2Binding};
+use fmi::fmi2::CallbackFunctions;
+use fmi::traits::FmiImport;
+use nalgebra::{Complex, DMatrix, DVector};
+use qzs_controller::fmu::Fmu;
+use std::ffi::CString;
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+/// Path of the packed FMU, built (release) and packed on first use in this process.
+pub fn fmu_path() -> PathBuf {
+    static PATH: OnceLock<PathBuf> = OnceLock::new();
+    PATH.get_or_init(|| qzs_model_description::build_fmu().expect("building and packing the FMU")).clone()
+}
+
+/// The FMU, loaded through the `fmi` crate.
+pub fn load() -> Fmu {
+    Fmu::load(&fmu_path()).expect("loading the FMU")
+}
+
+/// `fmi2OK`.
+pub const OK: fmi2Status = 0;
+/// `fmi2Warning`.
+pub const WARNING: fmi2Status = 1;
+/// `fmi2Error`.
+pub const ERROR: fmi2Status = 3;
+
+/// An instance driven through the raw C API of the loaded library.
+pub struct Raw {
+    /// The library's functions.
+    pub b: Fmi2Binding,
+    /// The component.
+    pub c: fmi2Component,
+    _callbacks: Box<CallbackFunctions>,
+}
+
+impl Raw {
+    /// Instantiates a Co-Simulation instance called `name` with the `fmi` crate's logger
+    /// callbacks (messages go to `log`, collected by `MessageLog`).
+    pub fn new(fmu: &Fmu, name: &str) -> Raw {
+        let b = fmu.import().binding("QzsSensor").expect("loading the shared library");
+        let callbacks = Box::<CallbackFunctions>::default();
+        let guid = CString::new(fmu.import().model_description().guid.as_str()).unwrap();
+        let c = Self::instantiate_with(&b, name, 1, &guid, &callbacks);
+        assert!(!c.is_null(), "fmi2Instantiate returned null");
+        Raw { b, c, _callbacks: callbacks }
+    }
+
+    /// Calls fmi2Instantiate with the given type and GUID (may return null).
+    pub fn instantiate_with(b: &Fmi2Binding, name: &str, fmu_type: i32, guid: &CString, callbacks: &CallbackFunctions) -> fmi2Component {
+        let name = CString::new(name).unwrap();
+        let res = CString::new("file:///tmp").unwrap();
+        unsafe { b.fmi2Instantiate(name.as_ptr(), fmu_type as _, guid.as_ptr(), res.as_ptr(), callbacks as *const CallbackFunctions as *const _, 0, 0) }
+    }
+
+    /// fmi2SetupExperiment(no tolerance, start 0, no stop), enter and exit initialisation.
+    pub fn init(&self) -> fmi2Status {
+        unsafe {
+            let s = self.b.fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0);
+            if s != OK {
+                return s;
+            }
+            let s = self.b.fmi2EnterInitializationMode(self.c);
+            if s != OK {
+                return s;
+            }
+            self.b.fmi2ExitInitializationMode(self.c)
+        }
+    }
+
+    /// fmi2SetReal of one value.
+    pub fn set_real(&self, vr: u32, v: f64) -> fmi2Status {
+        unsafe { self.b.fmi2SetReal(self.c, &vr, 1, &v) }
+    }
+
+    /// fmi2SetInteger of one value.
+    pub fn set_integer(&self, vr: u32, v: i32) -> fmi2Status {
+        unsafe { self.b.fmi2SetInteger(self.c, &vr, 1, &v) }
+    }
+
+    /// fmi2GetReal of one value.
+    pub fn get_real(&self, vr: u32) -> (fmi2Status, f64) {
+        let mut v = f64::NAN;
+        let s = unsafe { self.b.fmi2GetReal(self.c, &vr, 1, &mut v) };
+        (s, v)
+    }
+
+    /// fmi2DoStep.
+    pub fn do_step(&self, t: f64, h: f64) -> fmi2Status {
+        unsafe { self.b.fmi2DoStep(self.c, t, h, 1) }
+    }
+}
+
+impl Drop for Raw {
+    fn drop(&mut self) {
+        unsafe { self.b.fmi2FreeInstance(self.c) }
+    }
+}
+
+/// Closed-form steady-state response of a linear system `M·ẍ + C·ẋ + K·x = f·e^{iωt}`:
+/// the complex amplitudes `X = (K − ω²M + iωC)⁻¹·f`.
+pub fn linear_response(m: &DMatrix<f64>, c: &DMatrix<f64>, k: &DMatrix<f64>, f: &DVector<Complex<f64>>, omega: f64) -> DVector<Complex<f64>> {
+    let n = m.nrows();
+    let a = DMatrix::from_fn(n, n, |i, j| Complex::new(k[(i, j)] - omega * omega * m[(i, j)], omega * c[(i, j)]));
+    a.lu().solve(f).expect("non-singular dynamic stiffness")
+}
