@@ -342,7 +342,14 @@ impl Instance {
         let ok = match (var.causality, var.variability) {
             (Causality::Parameter, Variability::Tunable) | (Causality::Input, _) => matches!(self.phase, Instantiated | InitializationMode | StepComplete),
             (Causality::Parameter, _) => matches!(self.phase, Instantiated | InitializationMode),
-            _ => return Err(format!("{func}: {} is a {} and cannot be set", var.name, var.causality.as_str())),
+            (c, _) => {
+                let what = match c {
+                    Causality::Output => "an output",
+                    Causality::CalculatedParameter => "a calculated parameter",
+                    _ => "the independent variable",
+                };
+                return Err(format!("{func}: {} is {what} and cannot be set", var.name));
+            }
         };
         if ok {
             Ok(())
