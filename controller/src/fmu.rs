@@ -33,7 +33,10 @@ impl MessageLog {
     /// The process-wide message log, installed as the `log` logger on first use.
     pub fn global() -> &'static MessageLog {
         MESSAGE_LOG.get_or_init(|| {
-            let l: &'static MessageLog = Box::leak(Box::new(MessageLog { messages: Mutex::new(Vec::new()), echo: false.into() }));
+            let l: &'static MessageLog = Box::leak(Box::new(MessageLog {
+                messages: Mutex::new(Vec::new()),
+                echo: false.into(),
+            }));
             if log::set_logger(l).is_ok() {
                 log::set_max_level(log::LevelFilter::Trace);
             }
@@ -48,7 +51,13 @@ impl MessageLog {
 
     /// Messages logged so far by instance `instance`.
     pub fn for_instance(&self, instance: &str) -> Vec<Message> {
-        self.messages.lock().unwrap_or_else(|e| e.into_inner()).iter().filter(|m| m.instance == instance).cloned().collect()
+        self.messages
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .filter(|m| m.instance == instance)
+            .cloned()
+            .collect()
     }
 }
 
@@ -61,11 +70,18 @@ impl log::Log for MessageLog {
         if record.module_path() != Some("logger") {
             return;
         }
-        let m = Message { instance: record.target().to_string(), level: record.level(), text: record.args().to_string() };
+        let m = Message {
+            instance: record.target().to_string(),
+            level: record.level(),
+            text: record.args().to_string(),
+        };
         if self.echo.load(std::sync::atomic::Ordering::Relaxed) && m.level <= log::Level::Warn {
             eprintln!("[{}] {}: {}", m.level, m.instance, m.text);
         }
-        self.messages.lock().unwrap_or_else(|e| e.into_inner()).push(m);
+        self.messages
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(m);
     }
     fn flush(&self) {}
 }
@@ -79,19 +95,33 @@ impl Fmu {
     /// Loads the `.fmu` at `path`.
     pub fn load(path: &Path) -> Result<Fmu> {
         MessageLog::global();
-        let import: Fmi2Import = fmi::import::from_path(path).with_context(|| format!("loading FMU {}", path.display()))?;
+        let import: Fmi2Import = fmi::import::from_path(path)
+            .with_context(|| format!("loading FMU {}", path.display()))?;
         Ok(Fmu { import })
     }
 
     /// Value reference of the variable `name`.
     pub fn vr(&self, name: &str) -> Result<u32> {
-        Ok(self.import.model_description().model_variable_by_name(name).map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?.value_reference)
+        Ok(self
+            .import
+            .model_description()
+            .model_variable_by_name(name)
+            .map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?
+            .value_reference)
     }
 
     /// A new Co-Simulation instance named `name`.
     pub fn instantiate(&self, name: &str) -> Result<Session<'_>> {
-        let instance = self.import.instantiate_cs(name, false, false).map_err(|e| anyhow!("fmi2Instantiate of {name:?} failed: {e}"))?;
-        Ok(Session { fmu: self, instance, name: name.to_string(), time: 0.0 })
+        let instance = self
+            .import
+            .instantiate_cs(name, false, false)
+            .map_err(|e| anyhow!("fmi2Instantiate of {name:?} failed: {e}"))?;
+        Ok(Session {
+            fmu: self,
+            instance,
+            name: name.to_string(),
+            time: 0.0,
+        })
     }
 
     /// The raw import (for tests that exercise the C API directly).
@@ -129,7 +159,10 @@ impl<'a> Session<'a> {
     pub fn set_reals(&mut self, values: &[(&str, f64)]) -> Result<()> {
         for (name, v) in values {
             let vr = self.fmu.vr(name)?;
-            status(&format!("fmi2SetReal({name} = {v})"), self.instance.set_real(&[vr], &[*v]))?;
+            status(
+                &format!("fmi2SetReal({name} = {v})"),
+                self.instance.set_real(&[vr], &[*v]),
+            )?;
         }
         Ok(())
     }
@@ -138,7 +171,10 @@ impl<'a> Session<'a> {
     pub fn set_integers(&mut self, values: &[(&str, i32)]) -> Result<()> {
         for (name, v) in values {
             let vr = self.fmu.vr(name)?;
-            status(&format!("fmi2SetInteger({name} = {v})"), self.instance.set_integer(&[vr], &[*v]))?;
+            status(
+                &format!("fmi2SetInteger({name} = {v})"),
+                self.instance.set_integer(&[vr], &[*v]),
+            )?;
         }
         Ok(())
     }
@@ -146,11 +182,22 @@ impl<'a> Session<'a> {
     /// `fmi2SetupExperiment` (no tolerance: the FMU's own `solver.rtol` applies), enter and
     /// exit initialisation mode. Warnings from the FMU are kept in [`Session::messages`].
     pub fn initialize(&mut self, start_time: f64, stop_time: Option<f64>) -> Result<()> {
-        status("fmi2SetupExperiment", Common::setup_experiment(&mut self.instance, None, start_time, stop_time))?;
-        status("fmi2EnterInitializationMode", Common::enter_initialization_mode(&mut self.instance))?;
+        status(
+            "fmi2SetupExperiment",
+            Common::setup_experiment(&mut self.instance, None, start_time, stop_time),
+        )?;
+        status(
+            "fmi2EnterInitializationMode",
+            Common::enter_initialization_mode(&mut self.instance),
+        )?;
         let r = Common::exit_initialization_mode(&mut self.instance);
         if r.is_err() {
-            let why: Vec<String> = self.messages().into_iter().filter(|m| m.level == log::Level::Error).map(|m| m.text).collect();
+            let why: Vec<String> = self
+                .messages()
+                .into_iter()
+                .filter(|m| m.level == log::Level::Error)
+                .map(|m| m.text)
+                .collect();
             bail!("fmi2ExitInitializationMode failed: {}", why.join("; "));
         }
         self.time = start_time;
@@ -159,7 +206,10 @@ impl<'a> Session<'a> {
 
     /// One `fmi2DoStep` of `h` seconds.
     pub fn step(&mut self, h: f64) -> Result<()> {
-        status(&format!("fmi2DoStep(t = {}, h = {h})", self.time), self.instance.do_step(self.time, h, true))?;
+        status(
+            &format!("fmi2DoStep(t = {}, h = {h})", self.time),
+            self.instance.do_step(self.time, h, true),
+        )?;
         self.time += h;
         Ok(())
     }
@@ -175,7 +225,10 @@ impl<'a> Session<'a> {
     /// variables `names` after every step (and once at the start). Returns rows
     /// `[time, values…]`.
     pub fn record(&mut self, names: &[&str], t_end: f64, h: f64) -> Result<Vec<Vec<f64>>> {
-        let vrs: Vec<u32> = names.iter().map(|n| self.fmu.vr(n)).collect::<Result<_>>()?;
+        let vrs: Vec<u32> = names
+            .iter()
+            .map(|n| self.fmu.vr(n))
+            .collect::<Result<_>>()?;
         let n = ((t_end - self.time) / h).round() as usize;
         let t0 = self.time;
         let mut rows = Vec::with_capacity(n + 1);
@@ -190,7 +243,10 @@ impl<'a> Session<'a> {
             // Communication points from the start time, not accumulated, to avoid drift.
             let target = t0 + k as f64 * h;
             let step = target - self.time;
-            status(&format!("fmi2DoStep(t = {}, h = {step})", self.time), self.instance.do_step(self.time, step, true))?;
+            status(
+                &format!("fmi2DoStep(t = {}, h = {step})", self.time),
+                self.instance.do_step(self.time, step, true),
+            )?;
             self.time = target;
             row(self)?;
         }

@@ -8,7 +8,14 @@ use std::f64::consts::PI;
 use std::fmt::Write;
 
 /// Outputs whose first harmonic the report measures, in this order.
-pub const MEASURED: [&str; 6] = ["body.x", "sensor.u", "sensor.error", "suspension.travel", "tyre.deflection", "actuator.g"];
+pub const MEASURED: [&str; 6] = [
+    "body.x",
+    "sensor.u",
+    "sensor.error",
+    "suspension.travel",
+    "tyre.deflection",
+    "actuator.g",
+];
 
 /// Steady-state first-harmonic amplitudes at one road frequency.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,7 +43,15 @@ pub fn first_harmonic(t: &[f64], y: &[f64], omega: f64) -> (f64, f64) {
 /// Runs one instance at road frequency `omega` with the settings `reals`/`integers` applied,
 /// lets it settle for `settle` seconds, then measures over `periods` periods sampled at 64 points
 /// per period.
-pub fn harmonic_point(fmu: &Fmu, name: &str, reals: &[(&str, f64)], integers: &[(&str, i32)], omega: f64, settle: f64, periods: usize) -> Result<HarmonicPoint> {
+pub fn harmonic_point(
+    fmu: &Fmu,
+    name: &str,
+    reals: &[(&str, f64)],
+    integers: &[(&str, i32)],
+    omega: f64,
+    settle: f64,
+    periods: usize,
+) -> Result<HarmonicPoint> {
     let mut s: Session = fmu.instantiate(name)?;
     s.set_integers(integers)?;
     s.set_reals(reals)?;
@@ -59,7 +74,11 @@ pub fn harmonic_point(fmu: &Fmu, name: &str, reals: &[(&str, f64)], integers: &[
             body_phase = (-b).atan2(a);
         }
     }
-    Ok(HarmonicPoint { omega, amplitude, body_phase })
+    Ok(HarmonicPoint {
+        omega,
+        amplitude,
+        body_phase,
+    })
 }
 
 /// The report text for the paper's quarter car with gains `alphas` at frequencies `omegas`.
@@ -67,7 +86,12 @@ pub fn quarter_car_report(fmu: &Fmu, z0: f64, alphas: &[f64], omegas: &[f64]) ->
     let mut out = String::new();
     let mut probe = fmu.instantiate("report-design")?;
     probe.initialize(0.0, None)?;
-    let names = ["sensor.beta", "sensor.gamma", "sensor.lambda0_star", "sensor.lambda0"];
+    let names = [
+        "sensor.beta",
+        "sensor.gamma",
+        "sensor.lambda0_star",
+        "sensor.lambda0",
+    ];
     let vrs: Vec<u32> = names.iter().map(|n| fmu.vr(n)).collect::<Result<_>>()?;
     let d = probe.get_reals(&vrs)?;
     drop(probe);
@@ -76,8 +100,15 @@ pub fn quarter_car_report(fmu: &Fmu, z0: f64, alphas: &[f64], omegas: &[f64]) ->
     writeln!(out, "Road z = {z0}·cos(ωt) m; steady-state first harmonics through the FMU (fmi crate), 40 s settling, 8 periods measured")?;
     for &alpha in alphas {
         writeln!(out)?;
-        writeln!(out, "α = {alpha} N/m   (g = α·(x2 − x3): +g on wheel, −g on body)")?;
-        writeln!(out, "{:>8} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10}", "ω rad/s", "|X2|/z0", "phase°", "|x2| mm", "|u| mm", "|err|/|x2|", "travel mm", "|g| N")?;
+        writeln!(
+            out,
+            "α = {alpha} N/m   (g = α·(x2 − x3): +g on wheel, −g on body)"
+        )?;
+        writeln!(
+            out,
+            "{:>8} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "ω rad/s", "|X2|/z0", "phase°", "|x2| mm", "|u| mm", "|err|/|x2|", "travel mm", "|g| N"
+        )?;
         let mut peak = (0.0, 0.0);
         for (i, &w) in omegas.iter().enumerate() {
             let reals = [("controller.alpha", alpha), ("road.z0", z0)];
@@ -86,9 +117,24 @@ pub fn quarter_car_report(fmu: &Fmu, z0: f64, alphas: &[f64], omegas: &[f64]) ->
             if x2 / z0 > peak.1 {
                 peak = (w, x2 / z0);
             }
-            writeln!(out, "{:>8.2} {:>9.3} {:>9.1} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>10.1}", w, x2 / z0, p.body_phase.to_degrees(), x2 * 1e3, u * 1e3, err / x2, travel * 1e3, g)?;
+            writeln!(
+                out,
+                "{:>8.2} {:>9.3} {:>9.1} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
+                w,
+                x2 / z0,
+                p.body_phase.to_degrees(),
+                x2 * 1e3,
+                u * 1e3,
+                err / x2,
+                travel * 1e3,
+                g
+            )?;
         }
-        writeln!(out, "peak body transmissibility on this grid: {:.3} at ω = {:.2} rad/s", peak.1, peak.0)?;
+        writeln!(
+            out,
+            "peak body transmissibility on this grid: {:.3} at ω = {:.2} rad/s",
+            peak.1, peak.0
+        )?;
     }
     Ok(out)
 }

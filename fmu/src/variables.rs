@@ -70,7 +70,13 @@ impl Variability {
 pub enum Kind {
     /// `fmi2Real`. `start` is `None` for calculated values. A value must be ≥ `min` (or > `min`
     /// when `min_exclusive`) and ≤ `max`.
-    Real { unit: Option<&'static str>, start: Option<f64>, min: f64, max: f64, min_exclusive: bool },
+    Real {
+        unit: Option<&'static str>,
+        start: Option<f64>,
+        min: f64,
+        max: f64,
+        min_exclusive: bool,
+    },
     /// `fmi2Integer` with an inclusive range.
     Integer { start: i32, min: i32, max: i32 },
 }
@@ -103,14 +109,27 @@ impl Variable {
         if !v.is_finite() {
             return Err(format!("{} = {v} is not a finite number", self.name));
         }
-        if let Kind::Real { min, max, min_exclusive, unit, .. } = self.kind {
+        if let Kind::Real {
+            min,
+            max,
+            min_exclusive,
+            unit,
+            ..
+        } = self.kind
+        {
             let u = unit.map(|u| format!(" {u}")).unwrap_or_default();
             if (min_exclusive && v <= min) || v < min {
                 let rel = if min_exclusive { ">" } else { "≥" };
-                return Err(format!("{} = {v}{u} is out of range: it must be {rel} {min}{u}", self.name));
+                return Err(format!(
+                    "{} = {v}{u} is out of range: it must be {rel} {min}{u}",
+                    self.name
+                ));
             }
             if v > max {
-                return Err(format!("{} = {v}{u} is out of range: it must be ≤ {max}{u}", self.name));
+                return Err(format!(
+                    "{} = {v}{u} is out of range: it must be ≤ {max}{u}",
+                    self.name
+                ));
             }
         }
         Ok(())
@@ -120,7 +139,10 @@ impl Variable {
     pub fn check_integer(&self, v: i32) -> Result<(), String> {
         if let Kind::Integer { min, max, .. } = self.kind {
             if v < min || v > max {
-                return Err(format!("{} = {v} is out of range: it must be in [{min}, {max}]", self.name));
+                return Err(format!(
+                    "{} = {v} is out of range: it must be in [{min}, {max}]",
+                    self.name
+                ));
             }
         }
         Ok(())
@@ -138,79 +160,217 @@ macro_rules! define_vars {
 }
 
 define_vars!(
-    Time, Plant, SensorForceLaw, RoadSourceCode, RoadSeed, RandomComponents, IsoClass,
-    PlatformM, PlatformKLin, PlatformKCubic, PlatformC,
-    WheelM, BodyM, TyreK, TyreC, SuspensionK, SuspensionC,
-    SensorM, SensorK2, SensorK3, SensorL0, SensorLambda0, SensorCRel, SensorCAbs,
-    Alpha, RoadZ0, RoadOmega,
-    MsAmp1, MsAmp2, MsAmp3, MsAmp4, MsOmega1, MsOmega2, MsOmega3, MsOmega4, MsPhase1, MsPhase2, MsPhase3, MsPhase4,
-    RandomRms, RandomOmegaMin, RandomOmegaMax, IsoSpeed, IsoNMin, IsoNMax,
-    WheelX0, WheelV0, BodyX0, BodyV0, SensorX0, SensorV0,
-    SolverRtol, SolverAtol,
-    SensorBeta, SensorGamma, SensorLambda0Star,
-    RoadZIn, ActuatorFExt,
-    BodyX, BodyV, BodyA, WheelX, SensorX, SensorU, SensorF, SensorXEst, SensorError, ActuatorG, SuspensionTravel, TyreDeflection, RoadZ,
+    Time,
+    Plant,
+    SensorForceLaw,
+    RoadSourceCode,
+    RoadSeed,
+    RandomComponents,
+    IsoClass,
+    PlatformM,
+    PlatformKLin,
+    PlatformKCubic,
+    PlatformC,
+    WheelM,
+    BodyM,
+    TyreK,
+    TyreC,
+    SuspensionK,
+    SuspensionC,
+    SensorM,
+    SensorK2,
+    SensorK3,
+    SensorL0,
+    SensorLambda0,
+    SensorCRel,
+    SensorCAbs,
+    Alpha,
+    RoadZ0,
+    RoadOmega,
+    MsAmp1,
+    MsAmp2,
+    MsAmp3,
+    MsAmp4,
+    MsOmega1,
+    MsOmega2,
+    MsOmega3,
+    MsOmega4,
+    MsPhase1,
+    MsPhase2,
+    MsPhase3,
+    MsPhase4,
+    RandomRms,
+    RandomOmegaMin,
+    RandomOmegaMax,
+    IsoSpeed,
+    IsoNMin,
+    IsoNMax,
+    WheelX0,
+    WheelV0,
+    BodyX0,
+    BodyV0,
+    SensorX0,
+    SensorV0,
+    SolverRtol,
+    SolverAtol,
+    SensorBeta,
+    SensorGamma,
+    SensorLambda0Star,
+    RoadZIn,
+    ActuatorFExt,
+    BodyX,
+    BodyV,
+    BodyA,
+    WheelX,
+    SensorX,
+    SensorU,
+    SensorF,
+    SensorXEst,
+    SensorError,
+    ActuatorG,
+    SuspensionTravel,
+    TyreDeflection,
+    RoadZ,
 );
 
 const INF: f64 = f64::INFINITY;
 
-const fn int(id: Var, name: &'static str, start: i32, min: i32, max: i32, description: &'static str) -> Variable {
-    Variable { id, name, causality: Causality::Parameter, variability: Variability::Fixed, kind: Kind::Integer { start, min, max }, description }
-}
-
-/// A fixed Real parameter with `min ≤ v` (or `min < v` when `min_exclusive`).
-const fn par(id: Var, name: &'static str, unit: &'static str, start: f64, min: f64, min_exclusive: bool, description: &'static str) -> Variable {
+const fn int(
+    id: Var,
+    name: &'static str,
+    start: i32,
+    min: i32,
+    max: i32,
+    description: &'static str,
+) -> Variable {
     Variable {
         id,
         name,
         causality: Causality::Parameter,
         variability: Variability::Fixed,
-        kind: Kind::Real { unit: Some(unit), start: Some(start), min, max: INF, min_exclusive },
+        kind: Kind::Integer { start, min, max },
         description,
     }
 }
 
-const fn positive(id: Var, name: &'static str, unit: &'static str, start: f64, description: &'static str) -> Variable {
+/// A fixed Real parameter with `min ≤ v` (or `min < v` when `min_exclusive`).
+const fn par(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    start: f64,
+    min: f64,
+    min_exclusive: bool,
+    description: &'static str,
+) -> Variable {
+    Variable {
+        id,
+        name,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        kind: Kind::Real {
+            unit: Some(unit),
+            start: Some(start),
+            min,
+            max: INF,
+            min_exclusive,
+        },
+        description,
+    }
+}
+
+const fn positive(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    start: f64,
+    description: &'static str,
+) -> Variable {
     par(id, name, unit, start, 0.0, true, description)
 }
 
-const fn non_negative(id: Var, name: &'static str, unit: &'static str, start: f64, description: &'static str) -> Variable {
+const fn non_negative(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    start: f64,
+    description: &'static str,
+) -> Variable {
     par(id, name, unit, start, 0.0, false, description)
 }
 
-const fn any(id: Var, name: &'static str, unit: &'static str, start: f64, description: &'static str) -> Variable {
+const fn any(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    start: f64,
+    description: &'static str,
+) -> Variable {
     par(id, name, unit, start, -INF, false, description)
 }
 
-const fn calculated(id: Var, name: &'static str, unit: &'static str, description: &'static str) -> Variable {
+const fn calculated(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    description: &'static str,
+) -> Variable {
     Variable {
         id,
         name,
         causality: Causality::CalculatedParameter,
         variability: Variability::Fixed,
-        kind: Kind::Real { unit: Some(unit), start: None, min: -INF, max: INF, min_exclusive: false },
+        kind: Kind::Real {
+            unit: Some(unit),
+            start: None,
+            min: -INF,
+            max: INF,
+            min_exclusive: false,
+        },
         description,
     }
 }
 
-const fn input(id: Var, name: &'static str, unit: &'static str, description: &'static str) -> Variable {
+const fn input(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    description: &'static str,
+) -> Variable {
     Variable {
         id,
         name,
         causality: Causality::Input,
         variability: Variability::Continuous,
-        kind: Kind::Real { unit: Some(unit), start: Some(0.0), min: -INF, max: INF, min_exclusive: false },
+        kind: Kind::Real {
+            unit: Some(unit),
+            start: Some(0.0),
+            min: -INF,
+            max: INF,
+            min_exclusive: false,
+        },
         description,
     }
 }
 
-const fn out(id: Var, name: &'static str, unit: &'static str, description: &'static str) -> Variable {
+const fn out(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    description: &'static str,
+) -> Variable {
     Variable {
         id,
         name,
         causality: Causality::Output,
         variability: Variability::Continuous,
-        kind: Kind::Real { unit: Some(unit), start: None, min: -INF, max: INF, min_exclusive: false },
+        kind: Kind::Real {
+            unit: Some(unit),
+            start: None,
+            min: -INF,
+            max: INF,
+            min_exclusive: false,
+        },
         description,
     }
 }
@@ -346,7 +506,10 @@ pub struct Values {
 impl Default for Values {
     /// The start values.
     fn default() -> Self {
-        let mut v = Values { real: vec![0.0; VARIABLES.len()], int: vec![0; VARIABLES.len()] };
+        let mut v = Values {
+            real: vec![0.0; VARIABLES.len()],
+            int: vec![0; VARIABLES.len()],
+        };
         for var in &VARIABLES {
             match var.kind {
                 Kind::Real { start, .. } => v.real[var.vr() as usize] = start.unwrap_or(0.0),
@@ -403,7 +566,11 @@ pub fn parameters(v: &Values) -> Result<Parameters, String> {
             Kind::Integer { .. } => var.check_integer(v.i(var.id))?,
         }
     }
-    let plant = if v.i(Plant) == 1 { PlantKind::Platform } else { PlantKind::QuarterCar };
+    let plant = if v.i(Plant) == 1 {
+        PlantKind::Platform
+    } else {
+        PlantKind::QuarterCar
+    };
     let seed = v.i(RoadSeed) as u64;
     let components = v.i(RandomComponents) as usize;
     let road = match v.i(RoadSourceCode) {
@@ -413,26 +580,48 @@ pub fn parameters(v: &Values) -> Result<Parameters, String> {
             let amps = [v.r(MsAmp1), v.r(MsAmp2), v.r(MsAmp3), v.r(MsAmp4)];
             let omegas = [v.r(MsOmega1), v.r(MsOmega2), v.r(MsOmega3), v.r(MsOmega4)];
             let phases = [v.r(MsPhase1), v.r(MsPhase2), v.r(MsPhase3), v.r(MsPhase4)];
-            RoadSource::Cosines(CosineSum::multisine(&multisine_terms(&amps, &omegas, &phases)))
+            RoadSource::Cosines(CosineSum::multisine(&multisine_terms(
+                &amps, &omegas, &phases,
+            )))
         }
         3 => {
             let (lo, hi) = (v.r(RandomOmegaMin), v.r(RandomOmegaMax));
             if lo >= hi {
                 return Err(format!("road.random.omega_min = {lo} rad/s must be smaller than road.random.omega_max = {hi} rad/s"));
             }
-            RoadSource::Cosines(CosineSum::band_limited_random(v.r(RandomRms), lo, hi, components, seed))
+            RoadSource::Cosines(CosineSum::band_limited_random(
+                v.r(RandomRms),
+                lo,
+                hi,
+                components,
+                seed,
+            ))
         }
         _ => {
             let (lo, hi) = (v.r(IsoNMin), v.r(IsoNMax));
             if lo >= hi {
-                return Err(format!("road.iso.n_min = {lo} 1/m must be smaller than road.iso.n_max = {hi} 1/m"));
+                return Err(format!(
+                    "road.iso.n_min = {lo} 1/m must be smaller than road.iso.n_max = {hi} 1/m"
+                ));
             }
-            RoadSource::Cosines(CosineSum::iso8608(v.i(IsoClass), v.r(IsoSpeed), lo, hi, components, seed))
+            RoadSource::Cosines(CosineSum::iso8608(
+                v.i(IsoClass),
+                v.r(IsoSpeed),
+                lo,
+                hi,
+                components,
+                seed,
+            ))
         }
     };
     let p = Parameters {
         plant,
-        platform: Platform { mass: v.r(PlatformM), k_lin: v.r(PlatformKLin), k_cubic: v.r(PlatformKCubic), c: v.r(PlatformC) },
+        platform: Platform {
+            mass: v.r(PlatformM),
+            k_lin: v.r(PlatformKLin),
+            k_cubic: v.r(PlatformKCubic),
+            c: v.r(PlatformC),
+        },
         quarter_car: QuarterCar {
             wheel_mass: v.r(WheelM),
             body_mass: v.r(BodyM),
@@ -441,18 +630,34 @@ pub fn parameters(v: &Values) -> Result<Parameters, String> {
             suspension_k: v.r(SuspensionK),
             suspension_c: v.r(SuspensionC),
         },
-        sensor: Sensor { mass: v.r(SensorM), spring: v.spring(), c_rel: v.r(SensorCRel), c_abs: v.r(SensorCAbs) },
+        sensor: Sensor {
+            mass: v.r(SensorM),
+            spring: v.spring(),
+            c_rel: v.r(SensorCRel),
+            c_abs: v.r(SensorCAbs),
+        },
         alpha: v.r(Alpha),
         road,
         initial_state: [
-            if plant == PlantKind::QuarterCar { v.r(WheelX0) } else { 0.0 },
-            if plant == PlantKind::QuarterCar { v.r(WheelV0) } else { 0.0 },
+            if plant == PlantKind::QuarterCar {
+                v.r(WheelX0)
+            } else {
+                0.0
+            },
+            if plant == PlantKind::QuarterCar {
+                v.r(WheelV0)
+            } else {
+                0.0
+            },
             v.r(BodyX0),
             v.r(BodyV0),
             v.r(SensorX0),
             v.r(SensorV0),
         ],
-        tolerances: Tolerances { rtol: v.r(SolverRtol), atol: v.r(SolverAtol) },
+        tolerances: Tolerances {
+            rtol: v.r(SolverRtol),
+            atol: v.r(SolverAtol),
+        },
     };
     p.check()?;
     Ok(p)
@@ -509,7 +714,12 @@ mod tests {
     fn value_references_are_table_positions_and_names_unique() {
         for (i, v) in VARIABLES.iter().enumerate() {
             assert_eq!(v.vr() as usize, i, "{} is out of place", v.name);
-            assert_eq!(VARIABLES.iter().filter(|w| w.name == v.name).count(), 1, "{} twice", v.name);
+            assert_eq!(
+                VARIABLES.iter().filter(|w| w.name == v.name).count(),
+                1,
+                "{} twice",
+                v.name
+            );
             assert!(!v.description.is_empty());
         }
     }
@@ -538,7 +748,9 @@ mod tests {
         let mut v = Values::default();
         v.int[RoadSourceCode as usize] = 3;
         v.real[RandomOmegaMin as usize] = 70.0;
-        assert!(parameters(&v).unwrap_err().contains("road.random.omega_min"));
+        assert!(parameters(&v)
+            .unwrap_err()
+            .contains("road.random.omega_min"));
         let mut v = Values::default();
         v.real[TyreC as usize] = -1.0;
         assert!(parameters(&v).unwrap_err().contains("tyre.c"));

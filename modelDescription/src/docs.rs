@@ -1,8 +1,8 @@
 //! `documentation/index.html`: what the model is, its equations, and its variables with units
 //! and defaults (from the variable table).
 
-use qzs_fmu::variables::{Kind, VARIABLES};
 use quick_xml::escape::escape;
+use qzs_fmu::variables::{Kind, VARIABLES};
 
 const EQUATIONS: &str = r#"
 <h2>The QZS sensor</h2>
@@ -62,7 +62,11 @@ pub fn index_html() -> String {
     let mut rows = String::new();
     for v in &VARIABLES {
         let (ty, unit, start) = match v.kind {
-            Kind::Real { unit, start, .. } => ("Real", unit.unwrap_or(""), start.map(|s| format!("{s}")).unwrap_or_default()),
+            Kind::Real { unit, start, .. } => (
+                "Real",
+                unit.unwrap_or(""),
+                start.map(|s| format!("{s}")).unwrap_or_default(),
+            ),
             Kind::Integer { start, .. } => ("Integer", "", start.to_string()),
         };
         rows.push_str(&format!(

@@ -30,19 +30,28 @@ pub fn platform_folder() -> &'static str {
 /// documentation into the archive `out` (written to a temporary file, then renamed, so that a
 /// reader never sees half an archive).
 pub fn pack_fmu(shared_lib: &Path, out: &Path) -> io::Result<()> {
-    let binary = std::fs::read(shared_lib).map_err(|e| io::Error::new(e.kind(), format!("reading {}: {e}", shared_lib.display())))?;
+    let binary = std::fs::read(shared_lib)
+        .map_err(|e| io::Error::new(e.kind(), format!("reading {}: {e}", shared_lib.display())))?;
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir)?;
     }
     let tmp = out.with_extension(format!("fmu.tmp{}", std::process::id()));
     {
         let mut zip = zip::ZipWriter::new(File::create(&tmp)?);
-        let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+        let opts =
+            SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
         zip.start_file("modelDescription.xml", opts)?;
         zip.write_all(xml::model_description().as_bytes())?;
         zip.add_directory("binaries/", opts)?;
         zip.add_directory(format!("binaries/{}/", platform_folder()), opts)?;
-        zip.start_file(format!("binaries/{}/{MODEL_IDENTIFIER}{}", platform_folder(), std::env::consts::DLL_SUFFIX), opts.unix_permissions(0o755))?;
+        zip.start_file(
+            format!(
+                "binaries/{}/{MODEL_IDENTIFIER}{}",
+                platform_folder(),
+                std::env::consts::DLL_SUFFIX
+            ),
+            opts.unix_permissions(0o755),
+        )?;
         zip.write_all(&binary)?;
         zip.add_directory("documentation/", opts)?;
         zip.start_file("documentation/index.html", opts)?;
@@ -54,12 +63,18 @@ pub fn pack_fmu(shared_lib: &Path, out: &Path) -> io::Result<()> {
 
 /// The workspace root (the folder holding the top-level `Cargo.toml`).
 pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("crate lives in the workspace").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("crate lives in the workspace")
+        .to_path_buf()
 }
 
 /// Where [`build_fmu`] writes the archive: `target/fmu/QzsSensor.fmu`.
 pub fn default_fmu_path() -> PathBuf {
-    workspace_root().join("target").join("fmu").join(format!("{MODEL_IDENTIFIER}.fmu"))
+    workspace_root()
+        .join("target")
+        .join("fmu")
+        .join(format!("{MODEL_IDENTIFIER}.fmu"))
 }
 
 /// Compiles the FMU's shared library in release mode and packs `target/fmu/QzsSensor.fmu`.
@@ -72,13 +87,27 @@ pub fn build_fmu() -> io::Result<PathBuf> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let status = Command::new(cargo)
         .current_dir(&root)
-        .args(["build", "--quiet", "--release", "--lib", "-p", "qzs-fmu", "--target-dir"])
+        .args([
+            "build",
+            "--quiet",
+            "--release",
+            "--lib",
+            "-p",
+            "qzs-fmu",
+            "--target-dir",
+        ])
         .arg(&target)
         .status()?;
     if !status.success() {
-        return Err(io::Error::other(format!("building the qzs-fmu shared library failed ({status})")));
+        return Err(io::Error::other(format!(
+            "building the qzs-fmu shared library failed ({status})"
+        )));
     }
-    let lib = target.join("release").join(format!("{}qzs_fmu{}", std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX));
+    let lib = target.join("release").join(format!(
+        "{}qzs_fmu{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    ));
     let out = default_fmu_path();
     pack_fmu(&lib, &out)?;
     Ok(out)
@@ -93,7 +122,15 @@ mod tests {
     fn every_unit_has_a_definition_and_every_variable_is_written() {
         let x = xml::model_description();
         for v in &VARIABLES {
-            assert!(x.contains(&format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr())), "{}", v.name);
+            assert!(
+                x.contains(&format!(
+                    "name=\"{}\" valueReference=\"{}\"",
+                    v.name,
+                    v.vr()
+                )),
+                "{}",
+                v.name
+            );
         }
         assert_eq!(x.matches("<ScalarVariable").count(), VARIABLES.len());
         assert!(x.contains(&qzs_fmu::variables::guid()));
@@ -103,7 +140,11 @@ mod tests {
     fn documentation_lists_every_variable() {
         let html = docs::index_html();
         for v in &VARIABLES {
-            assert!(html.contains(&format!("<code>{}</code>", v.name)), "{}", v.name);
+            assert!(
+                html.contains(&format!("<code>{}</code>", v.name)),
+                "{}",
+                v.name
+            );
         }
     }
 }

@@ -2,11 +2,11 @@
 //! quick-xml. Nothing here is maintained by hand: variables, units, model structure and log
 //! categories all come from `qzs_fmu::variables` and `qzs_fmu::fmi2`.
 
+use quick_xml::events::{BytesDecl, Event};
+use quick_xml::Writer;
 use qzs_fmu::fmi2::instance::LOG_CATEGORIES;
 use qzs_fmu::variables::{self, Causality, Kind, VARIABLES};
 use qzs_fmu::MODEL_IDENTIFIER;
-use quick_xml::events::{BytesDecl, Event};
-use quick_xml::Writer;
 use std::collections::BTreeSet;
 use std::io;
 
@@ -104,54 +104,89 @@ fn write_units(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
             Kind::Integer { .. } => None,
         })
         .collect();
-    w.create_element("UnitDefinitions").write_inner_content(|w| {
-        for unit in units {
-            let exps = base_unit(unit).unwrap_or_else(|| panic!("unit {unit} has no base-unit definition"));
-            let attrs: Vec<(&str, String)> = ["kg", "m", "s", "rad"].iter().zip(exps).filter(|(_, e)| *e != 0).map(|(n, e)| (*n, e.to_string())).collect();
-            w.create_element("Unit").with_attribute(("name", unit)).write_inner_content(|w| {
-                w.create_element("BaseUnit").with_attributes(attrs.iter().map(|(n, e)| (*n, e.as_str()))).write_empty()?;
-                Ok(())
-            })?;
-        }
-        Ok(())
-    })?;
+    w.create_element("UnitDefinitions")
+        .write_inner_content(|w| {
+            for unit in units {
+                let exps = base_unit(unit)
+                    .unwrap_or_else(|| panic!("unit {unit} has no base-unit definition"));
+                let attrs: Vec<(&str, String)> = ["kg", "m", "s", "rad"]
+                    .iter()
+                    .zip(exps)
+                    .filter(|(_, e)| *e != 0)
+                    .map(|(n, e)| (*n, e.to_string()))
+                    .collect();
+                w.create_element("Unit")
+                    .with_attribute(("name", unit))
+                    .write_inner_content(|w| {
+                        w.create_element("BaseUnit")
+                            .with_attributes(attrs.iter().map(|(n, e)| (*n, e.as_str())))
+                            .write_empty()?;
+                        Ok(())
+                    })?;
+            }
+            Ok(())
+        })?;
     Ok(())
 }
 
 fn write_variables(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
     for v in &VARIABLES {
         let vr = v.vr().to_string();
-        let mut attrs: Vec<(&str, String)> = vec![("name", v.name.into()), ("valueReference", vr), ("description", v.description.into()), ("causality", v.causality.as_str().into()), ("variability", v.variability.as_str().into())];
+        let mut attrs: Vec<(&str, String)> = vec![
+            ("name", v.name.into()),
+            ("valueReference", vr),
+            ("description", v.description.into()),
+            ("causality", v.causality.as_str().into()),
+            ("variability", v.variability.as_str().into()),
+        ];
         match v.causality {
             Causality::Parameter => attrs.push(("initial", "exact".into())),
-            Causality::CalculatedParameter | Causality::Output => attrs.push(("initial", "calculated".into())),
+            Causality::CalculatedParameter | Causality::Output => {
+                attrs.push(("initial", "calculated".into()))
+            }
             Causality::Input | Causality::Independent => {}
         }
-        w.create_element("ScalarVariable").with_attributes(attrs.iter().map(|(n, s)| (*n, s.as_str()))).write_inner_content(|w| {
-            match v.kind {
-                Kind::Real { unit, start, min, max, .. } => {
-                    let mut a: Vec<(&str, String)> = Vec::new();
-                    if let Some(u) = unit {
-                        a.push(("unit", u.into()));
+        w.create_element("ScalarVariable")
+            .with_attributes(attrs.iter().map(|(n, s)| (*n, s.as_str())))
+            .write_inner_content(|w| {
+                match v.kind {
+                    Kind::Real {
+                        unit,
+                        start,
+                        min,
+                        max,
+                        ..
+                    } => {
+                        let mut a: Vec<(&str, String)> = Vec::new();
+                        if let Some(u) = unit {
+                            a.push(("unit", u.into()));
+                        }
+                        if min.is_finite() {
+                            a.push(("min", num(min)));
+                        }
+                        if max.is_finite() {
+                            a.push(("max", num(max)));
+                        }
+                        if let Some(s) = start {
+                            a.push(("start", num(s)));
+                        }
+                        w.create_element("Real")
+                            .with_attributes(a.iter().map(|(n, s)| (*n, s.as_str())))
+                            .write_empty()?;
                     }
-                    if min.is_finite() {
-                        a.push(("min", num(min)));
+                    Kind::Integer { start, min, max } => {
+                        let (s, lo, hi) = (start.to_string(), min.to_string(), max.to_string());
+                        w.create_element("Integer")
+                            .with_attributes([
+                                ("min", lo.as_str()),
+                                ("max", hi.as_str()),
+                                ("start", s.as_str()),
+                            ])
+                            .write_empty()?;
                     }
-                    if max.is_finite() {
-                        a.push(("max", num(max)));
-                    }
-                    if let Some(s) = start {
-                        a.push(("start", num(s)));
-                    }
-                    w.create_element("Real").with_attributes(a.iter().map(|(n, s)| (*n, s.as_str()))).write_empty()?;
                 }
-                Kind::Integer { start, min, max } => {
-                    let (s, lo, hi) = (start.to_string(), min.to_string(), max.to_string());
-                    w.create_element("Integer").with_attributes([("min", lo.as_str()), ("max", hi.as_str()), ("start", s.as_str())]).write_empty()?;
-                }
-            }
-            Ok(())
-        })?;
+                Ok(())
+            })?;
     }
     Ok(())
 }
@@ -159,21 +194,36 @@ fn write_variables(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
 fn write_structure(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
     let index = |v: &variables::Variable| (v.vr() + 1).to_string();
     w.create_element("Outputs").write_inner_content(|w| {
-        for v in VARIABLES.iter().filter(|v| v.causality == Causality::Output) {
+        for v in VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+        {
             let deps = variables::output_dependencies(v.id);
             let d: Vec<String> = deps.iter().map(|&id| (id as u32 + 1).to_string()).collect();
             let kinds: Vec<&str> = deps.iter().map(|_| "dependent").collect();
             w.create_element("Unknown")
-                .with_attributes([("index", index(v).as_str()), ("dependencies", d.join(" ").as_str()), ("dependenciesKind", kinds.join(" ").as_str())])
+                .with_attributes([
+                    ("index", index(v).as_str()),
+                    ("dependencies", d.join(" ").as_str()),
+                    ("dependenciesKind", kinds.join(" ").as_str()),
+                ])
                 .write_empty()?;
         }
         Ok(())
     })?;
-    w.create_element("InitialUnknowns").write_inner_content(|w| {
-        for v in VARIABLES.iter().filter(|v| matches!(v.causality, Causality::Output | Causality::CalculatedParameter)) {
-            w.create_element("Unknown").with_attribute(("index", index(v).as_str())).write_empty()?;
-        }
-        Ok(())
-    })?;
+    w.create_element("InitialUnknowns")
+        .write_inner_content(|w| {
+            for v in VARIABLES.iter().filter(|v| {
+                matches!(
+                    v.causality,
+                    Causality::Output | Causality::CalculatedParameter
+                )
+            }) {
+                w.create_element("Unknown")
+                    .with_attribute(("index", index(v).as_str()))
+                    .write_empty()?;
+            }
+            Ok(())
+        })?;
     Ok(())
 }

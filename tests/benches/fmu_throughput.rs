@@ -5,16 +5,44 @@
 use qzs_integration_tests::load;
 use std::time::Instant;
 
+/// A benchmark case: name, Integer settings, Real settings.
+type Case = (
+    &'static str,
+    &'static [(&'static str, i32)],
+    &'static [(&'static str, f64)],
+);
+
 fn main() {
     let fmu = load();
-    let cases: [(&str, &[(&str, i32)], &[(&str, f64)]); 4] = [
+    let cases: [Case; 4] = [
         ("quarter car, harmonic road, α = 0", &[], &[]),
-        ("quarter car, harmonic road, α = 2000 N/m", &[], &[("controller.alpha", 2000.0)]),
-        ("quarter car, random road (256 components)", &[("road.source", 3)], &[("road.random.rms", 0.01)]),
-        ("platform (§IV), harmonic road", &[("plant", 1)], &[("sensor.m", 1.44), ("sensor.c_rel", 0.0), ("sensor.c_abs", 1.0), ("road.z0", 0.003), ("road.omega", 20.0)]),
+        (
+            "quarter car, harmonic road, α = 2000 N/m",
+            &[],
+            &[("controller.alpha", 2000.0)],
+        ),
+        (
+            "quarter car, random road (256 components)",
+            &[("road.source", 3)],
+            &[("road.random.rms", 0.01)],
+        ),
+        (
+            "platform (§IV), harmonic road",
+            &[("plant", 1)],
+            &[
+                ("sensor.m", 1.44),
+                ("sensor.c_rel", 0.0),
+                ("sensor.c_abs", 1.0),
+                ("road.z0", 0.003),
+                ("road.omega", 20.0),
+            ],
+        ),
     ];
     let (h, sim_seconds) = (1e-3, 60.0);
-    println!("{:<46} {:>14} {:>14} {:>12}", "case (1 ms communication step, 60 s)", "sim s / wall s", "µs per DoStep", "DoSteps");
+    println!(
+        "{:<46} {:>14} {:>14} {:>12}",
+        "case (1 ms communication step, 60 s)", "sim s / wall s", "µs per DoStep", "DoSteps"
+    );
     for (name, ints, reals) in cases {
         // Best of three runs.
         let mut best = f64::INFINITY;
@@ -32,6 +60,12 @@ fn main() {
             }
             best = best.min(start.elapsed().as_secs_f64());
         }
-        println!("{:<46} {:>14.0} {:>14.2} {:>12}", name, sim_seconds / best, best / n as f64 * 1e6, n);
+        println!(
+            "{:<46} {:>14.0} {:>14.2} {:>12}",
+            name,
+            sim_seconds / best,
+            best / n as f64 * 1e6,
+            n
+        );
     }
 }

@@ -14,7 +14,8 @@ use std::sync::OnceLock;
 /// Path of the packed FMU, built (release) and packed on first use in this process.
 pub fn fmu_path() -> PathBuf {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
-    PATH.get_or_init(|| qzs_model_description::build_fmu().expect("building and packing the FMU")).clone()
+    PATH.get_or_init(|| qzs_model_description::build_fmu().expect("building and packing the FMU"))
+        .clone()
 }
 
 /// The FMU, loaded through the `fmi` crate.
@@ -42,19 +43,42 @@ impl Raw {
     /// Instantiates a Co-Simulation instance called `name` with the `fmi` crate's logger
     /// callbacks (messages go to `log`, collected by `MessageLog`).
     pub fn new(fmu: &Fmu, name: &str) -> Raw {
-        let b = fmu.import().binding("QzsSensor").expect("loading the shared library");
+        let b = fmu
+            .import()
+            .binding("QzsSensor")
+            .expect("loading the shared library");
         let callbacks = Box::<CallbackFunctions>::default();
         let guid = CString::new(fmu.import().model_description().guid.as_str()).unwrap();
         let c = Self::instantiate_with(&b, name, 1, &guid, &callbacks);
         assert!(!c.is_null(), "fmi2Instantiate returned null");
-        Raw { b, c, _callbacks: callbacks }
+        Raw {
+            b,
+            c,
+            _callbacks: callbacks,
+        }
     }
 
     /// Calls fmi2Instantiate with the given type and GUID (may return null).
-    pub fn instantiate_with(b: &Fmi2Binding, name: &str, fmu_type: i32, guid: &CString, callbacks: &CallbackFunctions) -> fmi2Component {
+    pub fn instantiate_with(
+        b: &Fmi2Binding,
+        name: &str,
+        fmu_type: i32,
+        guid: &CString,
+        callbacks: &CallbackFunctions,
+    ) -> fmi2Component {
         let name = CString::new(name).unwrap();
         let res = CString::new("file:///tmp").unwrap();
-        unsafe { b.fmi2Instantiate(name.as_ptr(), fmu_type as _, guid.as_ptr(), res.as_ptr(), callbacks as *const CallbackFunctions as *const _, 0, 0) }
+        unsafe {
+            b.fmi2Instantiate(
+                name.as_ptr(),
+                fmu_type as _,
+                guid.as_ptr(),
+                res.as_ptr(),
+                callbacks as *const CallbackFunctions as *const _,
+                0,
+                0,
+            )
+        }
     }
 
     /// fmi2SetupExperiment(no tolerance, start 0, no stop), enter and exit initialisation.
@@ -103,8 +127,16 @@ impl Drop for Raw {
 
 /// Closed-form steady-state response of a linear system `M·ẍ + C·ẋ + K·x = f·e^{iωt}`:
 /// the complex amplitudes `X = (K − ω²M + iωC)⁻¹·f`.
-pub fn linear_response(m: &DMatrix<f64>, c: &DMatrix<f64>, k: &DMatrix<f64>, f: &DVector<Complex<f64>>, omega: f64) -> DVector<Complex<f64>> {
+pub fn linear_response(
+    m: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    k: &DMatrix<f64>,
+    f: &DVector<Complex<f64>>,
+    omega: f64,
+) -> DVector<Complex<f64>> {
     let n = m.nrows();
-    let a = DMatrix::from_fn(n, n, |i, j| Complex::new(k[(i, j)] - omega * omega * m[(i, j)], omega * c[(i, j)]));
+    let a = DMatrix::from_fn(n, n, |i, j| {
+        Complex::new(k[(i, j)] - omega * omega * m[(i, j)], omega * c[(i, j)])
+    });
     a.lu().solve(f).expect("non-singular dynamic stiffness")
 }

@@ -8,7 +8,13 @@ use qzs_integration_tests::{load, Raw, ERROR, OK, WARNING};
 use std::ffi::CString;
 
 fn last_error(name: &str) -> String {
-    MessageLog::global().for_instance(name).into_iter().filter(|m| m.level == log::Level::Error).map(|m| m.text).next_back().unwrap_or_default()
+    MessageLog::global()
+        .for_instance(name)
+        .into_iter()
+        .filter(|m| m.level == log::Level::Error)
+        .map(|m| m.text)
+        .next_back()
+        .unwrap_or_default()
 }
 
 #[test]
@@ -26,7 +32,11 @@ fn calls_in_the_wrong_state_are_errors_with_a_message() {
         assert_eq!(r.init(), OK);
         // Step mode: fixed parameters and setup are refused, tunable α and inputs accepted.
         assert_eq!(r.set_real(fmu.vr("sensor.lambda0").unwrap(), 0.29), ERROR);
-        assert!(last_error("wrong-state").contains("sensor.lambda0"), "{}", last_error("wrong-state"));
+        assert!(
+            last_error("wrong-state").contains("sensor.lambda0"),
+            "{}",
+            last_error("wrong-state")
+        );
         assert_eq!(r.set_integer(fmu.vr("plant").unwrap(), 1), ERROR);
         assert_eq!(r.set_real(fmu.vr("controller.alpha").unwrap(), 100.0), OK);
         assert_eq!(r.set_real(fmu.vr("actuator.f_ext").unwrap(), 5.0), OK);
@@ -39,12 +49,20 @@ fn calls_in_the_wrong_state_are_errors_with_a_message() {
         assert!(last_error("wrong-state").contains("does not match"));
         assert_eq!(r.do_step(0.0, 0.0), ERROR);
         assert_eq!(r.do_step(0.0, f64::NAN), ERROR);
-        assert_eq!(r.do_step(0.0, 1e-3), OK, "the instance survives rejected calls");
+        assert_eq!(
+            r.do_step(0.0, 1e-3),
+            OK,
+            "the instance survives rejected calls"
+        );
         assert_eq!(r.b.fmi2Terminate(r.c), OK);
         assert_eq!(r.do_step(1e-3, 1e-3), ERROR);
         assert_eq!(r.get_real(vr).0, OK, "values can be read after terminate");
         assert_eq!(r.b.fmi2Reset(r.c), OK);
-        assert_eq!(r.get_real(vr).0, ERROR, "reset returns to the instantiated state");
+        assert_eq!(
+            r.get_real(vr).0,
+            ERROR,
+            "reset returns to the instantiated state"
+        );
         assert_eq!(r.init(), OK);
         assert_eq!(r.do_step(0.0, 1e-3), OK);
     }
@@ -57,7 +75,11 @@ fn bad_values_and_references_are_rejected_and_named() {
     unsafe {
         assert_eq!(r.set_real(10_000, 1.0), ERROR);
         assert!(last_error("bad-values").contains("unknown value reference 10000"));
-        assert_eq!(r.set_real(fmu.vr("plant").unwrap(), 1.0), ERROR, "plant is an Integer");
+        assert_eq!(
+            r.set_real(fmu.vr("plant").unwrap(), 1.0),
+            ERROR,
+            "plant is an Integer"
+        );
         assert_eq!(r.set_real(fmu.vr("sensor.m").unwrap(), f64::NAN), ERROR);
         assert!(last_error("bad-values").contains("sensor.m = NaN is not a finite number"));
         assert_eq!(r.set_real(fmu.vr("body.m").unwrap(), -3.0), ERROR);
@@ -66,23 +88,49 @@ fn bad_values_and_references_are_rejected_and_named() {
         assert!(last_error("bad-values").contains("road.source = 7 is out of range"));
         // A batch with one bad value changes nothing.
         let vrs = [fmu.vr("tyre.k").unwrap(), fmu.vr("tyre.c").unwrap()];
-        assert_eq!(r.b.fmi2SetReal(r.c, vrs.as_ptr(), 2, [1.0, -1.0].as_ptr()), ERROR);
+        assert_eq!(
+            r.b.fmi2SetReal(r.c, vrs.as_ptr(), 2, [1.0, -1.0].as_ptr()),
+            ERROR
+        );
         // Null arrays.
-        assert_eq!(r.b.fmi2SetReal(r.c, std::ptr::null(), 1, [1.0].as_ptr()), ERROR);
+        assert_eq!(
+            r.b.fmi2SetReal(r.c, std::ptr::null(), 1, [1.0].as_ptr()),
+            ERROR
+        );
         assert!(last_error("bad-values").contains("null pointer"));
-        assert_eq!(r.b.fmi2GetReal(r.c, std::ptr::null(), 0, std::ptr::null_mut()), ERROR, "not allowed before initialisation, even when empty");
+        assert_eq!(
+            r.b.fmi2GetReal(r.c, std::ptr::null(), 0, std::ptr::null_mut()),
+            ERROR,
+            "not allowed before initialisation, even when empty"
+        );
         // Cross-parameter conditions are checked when initialisation ends; nothing is lost.
         assert_eq!(r.set_real(fmu.vr("sensor.lambda0").unwrap(), 0.6), OK);
         assert_eq!(r.init(), ERROR);
-        assert!(last_error("bad-values").contains("sensor.lambda0 = 0.6 m must be smaller than sensor.l0 = 0.5 m"), "{}", last_error("bad-values"));
-        assert_eq!(r.set_real(fmu.vr("sensor.lambda0").unwrap(), 0.3), OK, "still in initialisation mode: fix and retry");
+        assert!(
+            last_error("bad-values")
+                .contains("sensor.lambda0 = 0.6 m must be smaller than sensor.l0 = 0.5 m"),
+            "{}",
+            last_error("bad-values")
+        );
+        assert_eq!(
+            r.set_real(fmu.vr("sensor.lambda0").unwrap(), 0.3),
+            OK,
+            "still in initialisation mode: fix and retry"
+        );
         assert_eq!(r.b.fmi2ExitInitializationMode(r.c), OK);
         let (s, tyre_k) = r.get_real(fmu.vr("tyre.k").unwrap());
-        assert_eq!((s, tyre_k), (OK, 101.1e3), "the rejected batch left tyre.k alone");
+        assert_eq!(
+            (s, tyre_k),
+            (OK, 101.1e3),
+            "the rejected batch left tyre.k alone"
+        );
         // Null component and foreign pointers.
         assert_eq!(r.b.fmi2DoStep(std::ptr::null_mut(), 0.0, 1e-3, 1), ERROR);
         let mut bogus = 0u64;
-        assert_eq!(r.b.fmi2DoStep(&mut bogus as *mut u64 as *mut _, 0.0, 1e-3, 1), ERROR);
+        assert_eq!(
+            r.b.fmi2DoStep(&mut bogus as *mut u64 as *mut _, 0.0, 1e-3, 1),
+            ERROR
+        );
     }
 }
 
@@ -92,8 +140,17 @@ fn bistable_sensor_gives_a_warning() {
     let r = Raw::new(&fmu, "bistable");
     assert_eq!(r.set_real(fmu.vr("sensor.lambda0").unwrap(), 0.32), OK);
     assert_eq!(r.init(), WARNING);
-    let warn: Vec<String> = MessageLog::global().for_instance("bistable").into_iter().filter(|m| m.level == log::Level::Warn).map(|m| m.text).collect();
-    assert!(warn.iter().any(|w| w.contains("bistable") && w.contains("lambda0* = 0.300000")), "{warn:?}");
+    let warn: Vec<String> = MessageLog::global()
+        .for_instance("bistable")
+        .into_iter()
+        .filter(|m| m.level == log::Level::Warn)
+        .map(|m| m.text)
+        .collect();
+    assert!(
+        warn.iter()
+            .any(|w| w.contains("bistable") && w.contains("lambda0* = 0.300000")),
+        "{warn:?}"
+    );
     let (_, beta) = r.get_real(fmu.vr("sensor.beta").unwrap());
     assert!((beta - (300.0 + 200.0 - 200.0 * 0.5 / 0.18)).abs() < 1e-9);
 }
@@ -105,7 +162,10 @@ fn instantiation_checks_type_guid_and_name() {
     let callbacks = CallbackFunctions::default();
     let guid = CString::new(fmu.import().model_description().guid.as_str()).unwrap();
     let bad = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
-    assert!(Raw::instantiate_with(&b, "me", 0, &guid, &callbacks).is_null(), "Model Exchange is refused");
+    assert!(
+        Raw::instantiate_with(&b, "me", 0, &guid, &callbacks).is_null(),
+        "Model Exchange is refused"
+    );
     assert!(last_error("me").contains("Co-Simulation only"));
     assert!(Raw::instantiate_with(&b, "guid", 1, &bad, &callbacks).is_null());
     assert!(last_error("guid").contains("does not match"));
@@ -116,8 +176,18 @@ fn instantiation_checks_type_guid_and_name() {
         b.fmi2FreeInstance(ok);
         // After free the pointer is stale: an error, not a crash.
         assert_eq!(b.fmi2Terminate(ok), ERROR);
-        assert_eq!(std::ffi::CStr::from_ptr(b.fmi2GetVersion()).to_str().unwrap(), "2.0");
-        assert_eq!(std::ffi::CStr::from_ptr(b.fmi2GetTypesPlatform()).to_str().unwrap(), "default");
+        assert_eq!(
+            std::ffi::CStr::from_ptr(b.fmi2GetVersion())
+                .to_str()
+                .unwrap(),
+            "2.0"
+        );
+        assert_eq!(
+            std::ffi::CStr::from_ptr(b.fmi2GetTypesPlatform())
+                .to_str()
+                .unwrap(),
+            "default"
+        );
     }
 }
 
@@ -136,10 +206,19 @@ fn logging_follows_set_debug_logging_and_categories() {
         let cat = CString::new("logCalls").unwrap();
         assert_eq!(r.b.fmi2SetDebugLogging(r.c, 1, 1, &cat.as_ptr()), OK);
         assert_eq!(r.set_real(fmu.vr("sensor.m").unwrap(), 2.0), OK);
-        assert!(MessageLog::global().for_instance("logging").iter().any(|m| m.text == "fmi2SetReal"), "call trace is on");
+        assert!(
+            MessageLog::global()
+                .for_instance("logging")
+                .iter()
+                .any(|m| m.text == "fmi2SetReal"),
+            "call trace is on"
+        );
         assert_eq!(r.set_real(fmu.vr("sensor.m").unwrap(), -1.0), ERROR);
         let n = count();
-        assert!(MessageLog::global().for_instance("logging")[n - 1].text == "fmi2SetReal", "errors are still off");
+        assert!(
+            MessageLog::global().for_instance("logging")[n - 1].text == "fmi2SetReal",
+            "errors are still off"
+        );
         let unknown = CString::new("logNoSuchThing").unwrap();
         assert_eq!(r.b.fmi2SetDebugLogging(r.c, 1, 1, &unknown.as_ptr()), ERROR);
     }
@@ -153,7 +232,10 @@ fn unsupported_functions_return_errors() {
     unsafe {
         let vr = fmu.vr("body.x").unwrap();
         let mut out = 0.0;
-        assert_eq!(r.b.fmi2GetDirectionalDerivative(r.c, &vr, 1, &vr, 1, &1.0, &mut out), ERROR);
+        assert_eq!(
+            r.b.fmi2GetDirectionalDerivative(r.c, &vr, 1, &vr, 1, &1.0, &mut out),
+            ERROR
+        );
         assert_eq!(r.b.fmi2CancelStep(r.c), ERROR);
         let mut st = 0;
         assert_eq!(r.b.fmi2GetStatus(r.c, 0, &mut st), ERROR);
@@ -192,8 +274,21 @@ fn output_derivatives_are_the_rates_of_the_outputs() {
     step_to(0.7);
     let (mut d, orders) = (vec![0.0; vrs.len()], vec![1; vrs.len()]);
     unsafe {
-        assert_eq!(r.b.fmi2GetRealOutputDerivatives(r.c, vrs.as_ptr(), vrs.len(), orders.as_ptr(), d.as_mut_ptr()), OK);
-        assert_eq!(r.b.fmi2GetRealOutputDerivatives(r.c, vrs.as_ptr(), 1, [2].as_ptr(), d.as_mut_ptr()), ERROR, "order 2 is beyond maxOutputDerivativeOrder");
+        assert_eq!(
+            r.b.fmi2GetRealOutputDerivatives(
+                r.c,
+                vrs.as_ptr(),
+                vrs.len(),
+                orders.as_ptr(),
+                d.as_mut_ptr()
+            ),
+            OK
+        );
+        assert_eq!(
+            r.b.fmi2GetRealOutputDerivatives(r.c, vrs.as_ptr(), 1, [2].as_ptr(), d.as_mut_ptr()),
+            ERROR,
+            "order 2 is beyond maxOutputDerivativeOrder"
+        );
     }
     let now: Vec<f64> = vrs.iter().map(|&v| r.get_real(v).1).collect();
     step_to(0.7 + h);
@@ -201,7 +296,13 @@ fn output_derivatives_are_the_rates_of_the_outputs() {
     assert_eq!(d[0], now[1], "d(body.x)/dt is body.v");
     for k in 0..names.len() {
         let fd = (after[k] - before[k]) / (2.0 * h);
-        assert!((d[k] - fd).abs() < 1e-5 * fd.abs().max(1e-3), "{}: {} vs central difference {}", names[k], d[k], fd);
+        assert!(
+            (d[k] - fd).abs() < 1e-5 * fd.abs().max(1e-3),
+            "{}: {} vs central difference {}",
+            names[k],
+            d[k],
+            fd
+        );
     }
 }
 
@@ -222,7 +323,10 @@ fn input_derivatives_interpolate_the_road_within_a_step() {
             assert_eq!(r.set_real(zin, z0 * (w * t).cos()), OK);
             if derivatives {
                 let rate = -z0 * w * (w * t).sin();
-                assert_eq!(unsafe { r.b.fmi2SetRealInputDerivatives(r.c, &zin, 1, &1, &rate) }, OK);
+                assert_eq!(
+                    unsafe { r.b.fmi2SetRealInputDerivatives(r.c, &zin, 1, &1, &rate) },
+                    OK
+                );
             }
             assert_eq!(r.do_step(t, h), OK);
         }
@@ -232,15 +336,27 @@ fn input_derivatives_interpolate_the_road_within_a_step() {
     let linear = run(0, true, "interp-linear");
     let held = run(0, false, "interp-held");
     let (e_lin, e_held) = ((linear - exact).abs(), (held - exact).abs());
-    assert!(e_lin < 1e-3 * exact.abs(), "interpolated input: {linear} vs {exact}");
-    assert!(e_lin * 5.0 < e_held, "derivatives must help: {e_lin} vs held {e_held}");
+    assert!(
+        e_lin < 1e-3 * exact.abs(),
+        "interpolated input: {linear} vs {exact}"
+    );
+    assert!(
+        e_lin * 5.0 < e_held,
+        "derivatives must help: {e_lin} vs held {e_held}"
+    );
     let r = Raw::new(&fmu, "interp-bad");
     let zin = fmu.vr("road.z_in").unwrap();
     unsafe {
-        assert_eq!(r.b.fmi2SetRealInputDerivatives(r.c, &zin, 1, &2, &1.0), ERROR);
+        assert_eq!(
+            r.b.fmi2SetRealInputDerivatives(r.c, &zin, 1, &2, &1.0),
+            ERROR
+        );
         assert!(last_error("interp-bad").contains("order 2"));
         let body = fmu.vr("body.x").unwrap();
-        assert_eq!(r.b.fmi2SetRealInputDerivatives(r.c, &body, 1, &1, &1.0), ERROR);
+        assert_eq!(
+            r.b.fmi2SetRealInputDerivatives(r.c, &body, 1, &1, &1.0),
+            ERROR
+        );
     }
 }
 
@@ -254,14 +370,31 @@ fn fmu_state_calls_check_their_pointers() {
         let mut s: fmi::fmi2::binding::fmi2FMUstate = std::ptr::null_mut();
         assert_eq!(r.b.fmi2GetFMUstate(r.c, &mut s), OK);
         assert!(!s.is_null());
-        assert_eq!(other.b.fmi2SetFMUstate(other.c, s), ERROR, "a state of another instance is refused");
+        assert_eq!(
+            other.b.fmi2SetFMUstate(other.c, s),
+            ERROR,
+            "a state of another instance is refused"
+        );
         let mut size = 0usize;
         assert_eq!(r.b.fmi2SerializedFMUstateSize(r.c, s, &mut size), OK);
         let mut buf = vec![0 as std::os::raw::c_char; size + 3];
-        assert_eq!(r.b.fmi2SerializeFMUstate(r.c, s, buf.as_mut_ptr(), size + 3), ERROR, "wrong buffer size");
-        assert_eq!(r.b.fmi2SerializeFMUstate(r.c, s, buf.as_mut_ptr(), size), OK);
+        assert_eq!(
+            r.b.fmi2SerializeFMUstate(r.c, s, buf.as_mut_ptr(), size + 3),
+            ERROR,
+            "wrong buffer size"
+        );
+        assert_eq!(
+            r.b.fmi2SerializeFMUstate(r.c, s, buf.as_mut_ptr(), size),
+            OK
+        );
         let mut s2: fmi::fmi2::binding::fmi2FMUstate = std::ptr::null_mut();
-        assert_eq!(other.b.fmi2DeSerializeFMUstate(other.c, buf.as_ptr(), size, &mut s2), OK, "serialised states move between instances");
+        assert_eq!(
+            other
+                .b
+                .fmi2DeSerializeFMUstate(other.c, buf.as_ptr(), size, &mut s2),
+            OK,
+            "serialised states move between instances"
+        );
         assert_eq!(other.b.fmi2SetFMUstate(other.c, s2), OK);
         assert_eq!(other.do_step(0.0, 1e-3), OK);
         assert_eq!(r.b.fmi2FreeFMUstate(r.c, &mut s), OK);

@@ -24,13 +24,32 @@ fn quarter_car_small_amplitude_follows_the_closed_form_linear_response() {
     let (alpha, z0, w) = (300.0, 5e-6, 6.0);
     let m = DMatrix::from_row_slice(3, 3, &[m1, 0.0, 0.0, 0.0, m2, 0.0, 0.0, 0.0, m3]);
     let c = DMatrix::from_row_slice(3, 3, &[c1 + c2, -c2, 0.0, -c2, c2 + c3, -c3, 0.0, -c3, c3]);
-    let k = DMatrix::from_row_slice(3, 3, &[k1 + k2, -k2 - alpha, alpha, -k2, k2 + beta + alpha, -beta - alpha, 0.0, -beta, beta]);
-    let f = DVector::from_vec(vec![Complex::new(k1, w * c1) * z0, Complex::new(0.0, 0.0), Complex::new(0.0, 0.0)]);
+    let k = DMatrix::from_row_slice(
+        3,
+        3,
+        &[
+            k1 + k2,
+            -k2 - alpha,
+            alpha,
+            -k2,
+            k2 + beta + alpha,
+            -beta - alpha,
+            0.0,
+            -beta,
+            beta,
+        ],
+    );
+    let f = DVector::from_vec(vec![
+        Complex::new(k1, w * c1) * z0,
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+    ]);
     let x = linear_response(&m, &c, &k, &f, w);
     for law in [1, 2] {
         let fmu = load();
         let mut s = fmu.instantiate(&format!("linear-qc-{law}")).unwrap();
-        s.set_integers(&[("plant", 2), ("sensor.force_law", law)]).unwrap();
+        s.set_integers(&[("plant", 2), ("sensor.force_law", law)])
+            .unwrap();
         s.set_reals(&[
             ("sensor.lambda0", lambda0),
             ("controller.alpha", alpha),
@@ -52,7 +71,12 @@ fn quarter_car_small_amplitude_follows_the_closed_form_linear_response() {
             let expected = [e(x[1]), e(x[0]), e(x[2]), e(x[2] - x[1])];
             for (j, name) in OUT.iter().enumerate() {
                 let err = (row[j + 1] - expected[j]).abs() / amp;
-                assert!(err < 1e-6, "law {law}, {name} at t = {t}: {} vs {} (relative {err:.2e})", row[j + 1], expected[j]);
+                assert!(
+                    err < 1e-6,
+                    "law {law}, {name} at t = {t}: {} vs {} (relative {err:.2e})",
+                    row[j + 1],
+                    expected[j]
+                );
             }
         }
     }
@@ -96,7 +120,12 @@ fn platform_small_amplitude_follows_the_closed_form_linear_response() {
         let expected = [e(x[0]), z0 * (w * t).cos(), e(x[1]), e(x[1] - x[0])];
         for (j, name) in OUT.iter().enumerate() {
             let err = (row[j + 1] - expected[j]).abs() / amp;
-            assert!(err < 1e-6, "{name} at t = {t}: {} vs {} (relative {err:.2e})", row[j + 1], expected[j]);
+            assert!(
+                err < 1e-6,
+                "{name} at t = {t}: {} vs {} (relative {err:.2e})",
+                row[j + 1],
+                expected[j]
+            );
         }
     }
 }
@@ -108,7 +137,8 @@ fn results_do_not_depend_on_the_communication_step() {
     let mut reference = None;
     for (k, h) in [1e-3, 1e-2, 0.1, 0.5].into_iter().enumerate() {
         let mut s = fmu.instantiate(&format!("step-{k}")).unwrap();
-        s.set_reals(&[("controller.alpha", 1000.0), ("road.omega", 5.5)]).unwrap();
+        s.set_reals(&[("controller.alpha", 1000.0), ("road.omega", 5.5)])
+            .unwrap();
         s.initialize(0.0, None).unwrap();
         let rows = run(&mut s, 4.0, h);
         let last = rows.last().unwrap().clone();
@@ -118,14 +148,21 @@ fn results_do_not_depend_on_the_communication_step() {
             Some(r) => {
                 for j in 1..last.len() {
                     let scale = r[1..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                    assert!((last[j] - r[j]).abs() < 1e-7 * scale, "h = {h}: {} {} vs {}", OUT[j - 1], last[j], r[j]);
+                    assert!(
+                        (last[j] - r[j]).abs() < 1e-7 * scale,
+                        "h = {h}: {} {} vs {}",
+                        OUT[j - 1],
+                        last[j],
+                        r[j]
+                    );
                 }
             }
         }
     }
     // An irregular schedule lands on the same state too.
     let mut s = fmu.instantiate("step-irregular").unwrap();
-    s.set_reals(&[("controller.alpha", 1000.0), ("road.omega", 5.5)]).unwrap();
+    s.set_reals(&[("controller.alpha", 1000.0), ("road.omega", 5.5)])
+        .unwrap();
     s.initialize(0.0, None).unwrap();
     for h in [0.3, 0.0007, 1.2, 0.4993, 0.25, 1.75] {
         s.step(h).unwrap();
@@ -134,7 +171,13 @@ fn results_do_not_depend_on_the_communication_step() {
     let v = s.get_reals(&vrs).unwrap();
     let r = reference.unwrap();
     for j in 0..v.len() {
-        assert!((v[j] - r[j + 1]).abs() < 1e-7 * r[1].abs().max(1e-3), "irregular schedule: {} {} vs {}", OUT[j], v[j], r[j + 1]);
+        assert!(
+            (v[j] - r[j + 1]).abs() < 1e-7 * r[1].abs().max(1e-3),
+            "irregular schedule: {} {} vs {}",
+            OUT[j],
+            v[j],
+            r[j + 1]
+        );
     }
 }
 
@@ -142,8 +185,10 @@ fn results_do_not_depend_on_the_communication_step() {
 fn fmu_states_and_serialized_states_reproduce_the_trajectory_exactly() {
     let fmu = load();
     let mut s = fmu.instantiate("state-a").unwrap();
-    s.set_integers(&[("road.source", 3), ("road.seed", 42)]).unwrap();
-    s.set_reals(&[("controller.alpha", 700.0), ("road.random.rms", 0.01)]).unwrap();
+    s.set_integers(&[("road.source", 3), ("road.seed", 42)])
+        .unwrap();
+    s.set_reals(&[("controller.alpha", 700.0), ("road.random.rms", 0.01)])
+        .unwrap();
     s.initialize(0.0, None).unwrap();
     run(&mut s, 1.0, 1e-3);
     let saved = s.instance.get_fmu_state().unwrap();
@@ -165,14 +210,23 @@ fn fmu_states_and_serialized_states_reproduce_the_trajectory_exactly() {
     let mut flipped = bytes.clone();
     flipped[200] ^= 0x40;
     assert!(t.instance.deserialize_fmu_state(&flipped).is_err());
-    assert!(t.instance.deserialize_fmu_state(&bytes[..bytes.len() - 1]).is_err());
+    assert!(t
+        .instance
+        .deserialize_fmu_state(&bytes[..bytes.len() - 1])
+        .is_err());
     let mut version = bytes.clone();
     version[8] = 9;
     assert!(t.instance.deserialize_fmu_state(&version).is_err());
     assert!(t.instance.deserialize_fmu_state(&[]).is_err());
     let messages: Vec<String> = t.messages().into_iter().map(|m| m.text).collect();
-    assert!(messages.iter().any(|m| m.contains("checksum")), "{messages:?}");
-    assert!(messages.iter().any(|m| m.contains("format version 9")), "{messages:?}");
+    assert!(
+        messages.iter().any(|m| m.contains("checksum")),
+        "{messages:?}"
+    );
+    assert!(
+        messages.iter().any(|m| m.contains("format version 9")),
+        "{messages:?}"
+    );
 }
 
 #[test]
@@ -209,8 +263,14 @@ fn instances_are_independent() {
             rows.push(row(s));
         }
     }
-    assert_eq!(ra, a_alone, "instance a, interleaved with b, must match its solo run exactly");
-    assert_eq!(rb, b_alone, "instance b, interleaved with a, must match its solo run exactly");
+    assert_eq!(
+        ra, a_alone,
+        "instance a, interleaved with b, must match its solo run exactly"
+    );
+    assert_eq!(
+        rb, b_alone,
+        "instance b, interleaved with a, must match its solo run exactly"
+    );
     assert_ne!(a_alone.last(), b_alone.last());
 }
 
@@ -219,7 +279,8 @@ fn random_and_iso_roads_are_reproducible_from_the_seed() {
     let fmu = load();
     let road = |source: i32, seed: i32, name: &str| {
         let mut s = fmu.instantiate(name).unwrap();
-        s.set_integers(&[("road.source", source), ("road.seed", seed)]).unwrap();
+        s.set_integers(&[("road.source", source), ("road.seed", seed)])
+            .unwrap();
         s.initialize(0.0, None).unwrap();
         s.record(&["road.z", "body.x"], 2.0, 1e-2).unwrap()
     };
@@ -229,6 +290,9 @@ fn random_and_iso_roads_are_reproducible_from_the_seed() {
         let c = road(source, 6, &format!("seed-{source}-c"));
         assert_eq!(a, b, "source {source}: same seed, same signal");
         assert_ne!(a, c, "source {source}: different seed, different signal");
-        assert!(a.iter().any(|r| r[1].abs() > 1e-4), "source {source}: the road moves");
+        assert!(
+            a.iter().any(|r| r[1].abs() > 1e-4),
+            "source {source}: the road moves"
+        );
     }
 }

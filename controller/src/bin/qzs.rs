@@ -8,7 +8,11 @@ use qzs_controller::report;
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "qzs", version, about = "QZS vibration sensor: FMU, analysis and controller design")]
+#[command(
+    name = "qzs",
+    version,
+    about = "QZS vibration sensor: FMU, analysis and controller design"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -41,9 +45,16 @@ fn main() -> Result<()> {
     MessageLog::global().set_echo(true);
     match cli.command {
         Command::Pack => println!("{}", qzs_model_description::build_fmu()?.display()),
-        Command::Run { fmu, alpha, omega, z0 } => {
+        Command::Run {
+            fmu,
+            alpha,
+            omega,
+            z0,
+        } => {
             if let Some(w) = omega.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
-                anyhow::bail!("--omega: every frequency must be a finite number > 0 rad/s, got {w}");
+                anyhow::bail!(
+                    "--omega: every frequency must be a finite number > 0 rad/s, got {w}"
+                );
             }
             if !(z0.is_finite() && z0 >= 0.0) {
                 anyhow::bail!("--z0: the road amplitude must be a finite number ≥ 0 m, got {z0}");

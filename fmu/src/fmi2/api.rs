@@ -21,11 +21,18 @@ fn is_live(c: fmi2Component) -> bool {
 }
 
 fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
-    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "unknown panic".into())
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
 }
 
 /// Runs `f` on the instance behind `c`, catching panics.
-fn with_instance(c: fmi2Component, func: &str, f: impl FnOnce(&mut Instance) -> Status) -> fmi2Status {
+fn with_instance(
+    c: fmi2Component,
+    func: &str,
+    f: impl FnOnce(&mut Instance) -> Status,
+) -> fmi2Status {
     if c.is_null() || !is_live(c) {
         return FMI2_ERROR;
     }
@@ -49,7 +56,13 @@ fn with_instance(c: fmi2Component, func: &str, f: impl FnOnce(&mut Instance) -> 
 ///
 /// # Safety
 /// `ptr` must point to `n` valid elements when not null.
-unsafe fn slice<'a, T>(inst: &Instance, func: &str, what: &str, ptr: *const T, n: usize) -> Result<&'a [T], Status> {
+unsafe fn slice<'a, T>(
+    inst: &Instance,
+    func: &str,
+    what: &str,
+    ptr: *const T,
+    n: usize,
+) -> Result<&'a [T], Status> {
     if n == 0 {
         Ok(&[])
     } else if ptr.is_null() {
@@ -63,7 +76,13 @@ unsafe fn slice<'a, T>(inst: &Instance, func: &str, what: &str, ptr: *const T, n
 ///
 /// # Safety
 /// `ptr` must point to `n` valid elements when not null.
-unsafe fn slice_mut<'a, T>(inst: &Instance, func: &str, what: &str, ptr: *mut T, n: usize) -> Result<&'a mut [T], Status> {
+unsafe fn slice_mut<'a, T>(
+    inst: &Instance,
+    func: &str,
+    what: &str,
+    ptr: *mut T,
+    n: usize,
+) -> Result<&'a mut [T], Status> {
     if n == 0 {
         Ok(&mut [])
     } else if ptr.is_null() {
@@ -109,7 +128,11 @@ pub unsafe extern "C" fn fmi2Instantiate(
             return std::ptr::null_mut();
         }
         let cb = *functions;
-        let name = if instance_name.is_null() { String::new() } else { CStr::from_ptr(instance_name).to_string_lossy().into_owned() };
+        let name = if instance_name.is_null() {
+            String::new()
+        } else {
+            CStr::from_ptr(instance_name).to_string_lossy().into_owned()
+        };
         let logger = Logger::new(cb.logger, cb.component_environment, &name, logging_on != 0);
         let probe = Instance::new(logger);
         if instance_name.is_null() || name.is_empty() {
@@ -121,13 +144,20 @@ pub unsafe extern "C" fn fmi2Instantiate(
             return std::ptr::null_mut();
         }
         let expected = variables::guid();
-        let given = if guid.is_null() { String::new() } else { CStr::from_ptr(guid).to_string_lossy().into_owned() };
+        let given = if guid.is_null() {
+            String::new()
+        } else {
+            CStr::from_ptr(guid).to_string_lossy().into_owned()
+        };
         if given != expected {
             probe.error(format!("fmi2Instantiate: GUID \"{given}\" does not match this binary's \"{expected}\" (modelDescription.xml and binary are from different builds)"));
             return std::ptr::null_mut();
         }
         let ptr = Box::into_raw(Box::new(probe));
-        LIVE_INSTANCES.lock().unwrap_or_else(|e| e.into_inner()).push(ptr as usize);
+        LIVE_INSTANCES
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(ptr as usize);
         (*ptr).trace("fmi2Instantiate");
         ptr as fmi2Component
     }));
@@ -140,7 +170,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
         let mut live = LIVE_INSTANCES.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(pos) = live.iter().position(|&p| p == c as usize) else { return };
+        let Some(pos) = live.iter().position(|&p| p == c as usize) else {
+            return;
+        };
         live.swap_remove(pos);
         drop(live);
         let inst = Box::from_raw(c as *mut Instance);
@@ -153,9 +185,20 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
 /// # Safety
 /// Pointer arguments must be null or valid as the FMI 2.0 standard describes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetDebugLogging(c: fmi2Component, logging_on: fmi2Boolean, n: usize, categories: *const fmi2String) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    logging_on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
     with_instance(c, "fmi2SetDebugLogging", |inst| {
-        let cats = tri!(slice(inst, "fmi2SetDebugLogging", "categories", categories, n));
+        let cats = tri!(slice(
+            inst,
+            "fmi2SetDebugLogging",
+            "categories",
+            categories,
+            n
+        ));
         let mut names = Vec::with_capacity(n);
         for &p in cats {
             if p.is_null() {
@@ -170,22 +213,39 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(c: fmi2Component, logging_on: fmi2B
 /// # Safety
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetupExperiment(c: fmi2Component, tolerance_defined: fmi2Boolean, tolerance: fmi2Real, start: fmi2Real, stop_defined: fmi2Boolean, stop: fmi2Real) -> fmi2Status {
-    with_instance(c, "fmi2SetupExperiment", |inst| inst.setup_experiment((tolerance_defined != 0).then_some(tolerance), start, (stop_defined != 0).then_some(stop)))
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    tolerance_defined: fmi2Boolean,
+    tolerance: fmi2Real,
+    start: fmi2Real,
+    stop_defined: fmi2Boolean,
+    stop: fmi2Real,
+) -> fmi2Status {
+    with_instance(c, "fmi2SetupExperiment", |inst| {
+        inst.setup_experiment(
+            (tolerance_defined != 0).then_some(tolerance),
+            start,
+            (stop_defined != 0).then_some(stop),
+        )
+    })
 }
 
 /// # Safety
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2EnterInitializationMode", |inst| inst.enter_initialization_mode())
+    with_instance(c, "fmi2EnterInitializationMode", |inst| {
+        inst.enter_initialization_mode()
+    })
 }
 
 /// # Safety
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2ExitInitializationMode", |inst| inst.exit_initialization_mode())
+    with_instance(c, "fmi2ExitInitializationMode", |inst| {
+        inst.exit_initialization_mode()
+    })
 }
 
 /// # Safety
@@ -205,7 +265,12 @@ pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     with_instance(c, "fmi2GetReal", |inst| {
         let vrs = tri!(slice(inst, "fmi2GetReal", "vr", vr, nvr));
         let out = tri!(slice_mut(inst, "fmi2GetReal", "value", value, nvr));
@@ -216,7 +281,12 @@ pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueRefer
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Integer) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
     with_instance(c, "fmi2GetInteger", |inst| {
         let vrs = tri!(slice(inst, "fmi2GetInteger", "vr", vr, nvr));
         let out = tri!(slice_mut(inst, "fmi2GetInteger", "value", value, nvr));
@@ -224,13 +294,29 @@ pub unsafe extern "C" fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueRe
     })
 }
 
-const GET_PHASES: [Phase; 6] = [Phase::InitializationMode, Phase::StepComplete, Phase::StepFailed, Phase::StepCanceled, Phase::Terminated, Phase::Error];
-const SET_PHASES: [Phase; 3] = [Phase::Instantiated, Phase::InitializationMode, Phase::StepComplete];
+const GET_PHASES: [Phase; 6] = [
+    Phase::InitializationMode,
+    Phase::StepComplete,
+    Phase::StepFailed,
+    Phase::StepCanceled,
+    Phase::Terminated,
+    Phase::Error,
+];
+const SET_PHASES: [Phase; 3] = [
+    Phase::Instantiated,
+    Phase::InitializationMode,
+    Phase::StepComplete,
+];
 
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, _value: *mut fmi2Boolean) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *mut fmi2Boolean,
+) -> fmi2Status {
     with_instance(c, "fmi2GetBoolean", |inst| {
         let vrs = tri!(slice(inst, "fmi2GetBoolean", "vr", vr, nvr));
         inst.no_variables_of_type("fmi2GetBoolean", vrs, &GET_PHASES)
@@ -240,7 +326,12 @@ pub unsafe extern "C" fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueRe
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, _value: *mut fmi2String) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *mut fmi2String,
+) -> fmi2Status {
     with_instance(c, "fmi2GetString", |inst| {
         let vrs = tri!(slice(inst, "fmi2GetString", "vr", vr, nvr));
         inst.no_variables_of_type("fmi2GetString", vrs, &GET_PHASES)
@@ -250,7 +341,12 @@ pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueRef
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
     with_instance(c, "fmi2SetReal", |inst| {
         let vrs = tri!(slice(inst, "fmi2SetReal", "vr", vr, nvr));
         let vals = tri!(slice(inst, "fmi2SetReal", "value", value, nvr));
@@ -261,7 +357,12 @@ pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueRefer
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Integer) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
     with_instance(c, "fmi2SetInteger", |inst| {
         let vrs = tri!(slice(inst, "fmi2SetInteger", "vr", vr, nvr));
         let vals = tri!(slice(inst, "fmi2SetInteger", "value", value, nvr));
@@ -272,7 +373,12 @@ pub unsafe extern "C" fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueRe
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, _value: *const fmi2Boolean) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *const fmi2Boolean,
+) -> fmi2Status {
     with_instance(c, "fmi2SetBoolean", |inst| {
         let vrs = tri!(slice(inst, "fmi2SetBoolean", "vr", vr, nvr));
         inst.no_variables_of_type("fmi2SetBoolean", vrs, &SET_PHASES)
@@ -282,7 +388,12 @@ pub unsafe extern "C" fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueRe
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, _value: *const fmi2String) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *const fmi2String,
+) -> fmi2Status {
     with_instance(c, "fmi2SetString", |inst| {
         let vrs = tri!(slice(inst, "fmi2SetString", "vr", vr, nvr));
         inst.no_variables_of_type("fmi2SetString", vrs, &SET_PHASES)
@@ -298,7 +409,12 @@ fn owns(inst: &Instance, s: fmi2FMUstate) -> bool {
 ///
 /// # Safety
 /// `state` must be valid for writes.
-unsafe fn store_state(inst: &mut Instance, func: &str, state: *mut fmi2FMUstate, snap: Snapshot) -> Status {
+unsafe fn store_state(
+    inst: &mut Instance,
+    func: &str,
+    state: *mut fmi2FMUstate,
+    snap: Snapshot,
+) -> Status {
     let current = *state;
     if current.is_null() {
         let p = Box::into_raw(Box::new(snap));
@@ -309,11 +425,21 @@ unsafe fn store_state(inst: &mut Instance, func: &str, state: *mut fmi2FMUstate,
         *(current as *mut Snapshot) = snap;
         Status::Ok
     } else {
-        inst.error(format!("{func}: *FMUstate is neither null nor a state of this instance"))
+        inst.error(format!(
+            "{func}: *FMUstate is neither null nor a state of this instance"
+        ))
     }
 }
 
-const STATE_PHASES: [Phase; 7] = [Phase::Instantiated, Phase::InitializationMode, Phase::StepComplete, Phase::StepFailed, Phase::StepCanceled, Phase::Terminated, Phase::Error];
+const STATE_PHASES: [Phase; 7] = [
+    Phase::Instantiated,
+    Phase::InitializationMode,
+    Phase::StepComplete,
+    Phase::StepFailed,
+    Phase::StepCanceled,
+    Phase::Terminated,
+    Phase::Error,
+];
 
 /// # Safety
 /// `state` must be null or valid for reads and writes.
@@ -347,7 +473,10 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) 
 /// # Safety
 /// `state` must be null or valid for reads and writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe extern "C" fn fmi2FreeFMUstate(
+    c: fmi2Component,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
     with_instance(c, "fmi2FreeFMUstate", |inst| {
         if state.is_null() || (*state).is_null() {
             return Status::Ok;
@@ -366,10 +495,15 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUs
 /// # Safety
 /// `size` must be valid for writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
     with_instance(c, "fmi2SerializedFMUstateSize", |inst| {
         if !owns(inst, state) {
-            return inst.error("fmi2SerializedFMUstateSize: FMUstate is not a state of this instance");
+            return inst
+                .error("fmi2SerializedFMUstateSize: FMUstate is not a state of this instance");
         }
         if size.is_null() {
             return inst.error("fmi2SerializedFMUstateSize: argument size is a null pointer");
@@ -382,7 +516,12 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi
 /// # Safety
 /// `bytes` must hold `size` writable bytes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
     with_instance(c, "fmi2SerializeFMUstate", |inst| {
         if !owns(inst, state) {
             return inst.error("fmi2SerializeFMUstate: FMUstate is not a state of this instance");
@@ -391,7 +530,13 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUs
         if size != data.len() {
             return inst.error(format!("fmi2SerializeFMUstate: buffer of {size} bytes given, the state needs exactly {} (fmi2SerializedFMUstateSize)", data.len()));
         }
-        let out = tri!(slice_mut(inst, "fmi2SerializeFMUstate", "serializedState", bytes as *mut u8, size));
+        let out = tri!(slice_mut(
+            inst,
+            "fmi2SerializeFMUstate",
+            "serializedState",
+            bytes as *mut u8,
+            size
+        ));
         out.copy_from_slice(&data);
         Status::Ok
     })
@@ -400,12 +545,23 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUs
 /// # Safety
 /// `bytes` must hold `size` readable bytes; `state` must be valid for reads and writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: usize, state: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
     with_instance(c, "fmi2DeSerializeFMUstate", |inst| {
         if state.is_null() {
             return inst.error("fmi2DeSerializeFMUstate: argument FMUstate is a null pointer");
         }
-        let data = tri!(slice(inst, "fmi2DeSerializeFMUstate", "serializedState", bytes as *const u8, size));
+        let data = tri!(slice(
+            inst,
+            "fmi2DeSerializeFMUstate",
+            "serializedState",
+            bytes as *const u8,
+            size
+        ));
         match Snapshot::deserialize(data) {
             Ok(snap) => store_state(inst, "fmi2DeSerializeFMUstate", state, snap),
             Err(e) => inst.error(format!("fmi2DeSerializeFMUstate: {e}")),
@@ -425,13 +581,23 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dv_known: *const fmi2Real,
     _dv_unknown: *mut fmi2Real,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetDirectionalDerivative", |inst| inst.error("fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative = false)"))
+    with_instance(c, "fmi2GetDirectionalDerivative", |inst| {
+        inst.error(
+            "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative = false)",
+        )
+    })
 }
 
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, order: *const fmi2Integer, value: *const fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *const fmi2Real,
+) -> fmi2Status {
     let func = "fmi2SetRealInputDerivatives";
     with_instance(c, func, |inst| {
         let vrs = tri!(slice(inst, func, "vr", vr, nvr));
@@ -444,7 +610,13 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *cons
 /// # Safety
 /// Arrays must hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, order: *const fmi2Integer, value: *mut fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     let func = "fmi2GetRealOutputDerivatives";
     with_instance(c, func, |inst| {
         let vrs = tri!(slice(inst, func, "vr", vr, nvr));
@@ -457,7 +629,12 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: fmi2Component, vr: *con
 /// # Safety
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2DoStep(c: fmi2Component, t: fmi2Real, h: fmi2Real, _no_set_fmu_state_prior: fmi2Boolean) -> fmi2Status {
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    t: fmi2Real,
+    h: fmi2Real,
+    _no_set_fmu_state_prior: fmi2Boolean,
+) -> fmi2Status {
     with_instance(c, "fmi2DoStep", |inst| inst.do_step(t, h))
 }
 
@@ -465,20 +642,34 @@ pub unsafe extern "C" fn fmi2DoStep(c: fmi2Component, t: fmi2Real, h: fmi2Real, 
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2CancelStep", |inst| inst.error("fmi2CancelStep: not allowed: fmi2DoStep is synchronous and never returns fmi2Pending"))
+    with_instance(c, "fmi2CancelStep", |inst| {
+        inst.error(
+            "fmi2CancelStep: not allowed: fmi2DoStep is synchronous and never returns fmi2Pending",
+        )
+    })
 }
 
 /// # Safety
 /// `value` must be valid for writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, _value: *mut fmi2Status) -> fmi2Status {
-    with_instance(c, "fmi2GetStatus", |inst| inst.error(format!("fmi2GetStatus: status kind {kind} is not available: fmi2DoStep is synchronous and never returns fmi2Pending")))
+pub unsafe extern "C" fn fmi2GetStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    _value: *mut fmi2Status,
+) -> fmi2Status {
+    with_instance(c, "fmi2GetStatus", |inst| {
+        inst.error(format!("fmi2GetStatus: status kind {kind} is not available: fmi2DoStep is synchronous and never returns fmi2Pending"))
+    })
 }
 
 /// # Safety
 /// `value` must be valid for writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetRealStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     with_instance(c, "fmi2GetRealStatus", |inst| {
         if value.is_null() {
             return inst.error("fmi2GetRealStatus: argument value is a null pointer");
@@ -492,14 +683,24 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKin
 /// # Safety
 /// `value` must be valid for writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, kind: fmi2StatusKind, _value: *mut fmi2Integer) -> fmi2Status {
-    with_instance(c, "fmi2GetIntegerStatus", |inst| inst.error(format!("fmi2GetIntegerStatus: status kind {kind} is not available (FMI 2.0 defines no integer status)")))
+pub unsafe extern "C" fn fmi2GetIntegerStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    _value: *mut fmi2Integer,
+) -> fmi2Status {
+    with_instance(c, "fmi2GetIntegerStatus", |inst| {
+        inst.error(format!("fmi2GetIntegerStatus: status kind {kind} is not available (FMI 2.0 defines no integer status)"))
+    })
 }
 
 /// # Safety
 /// `value` must be valid for writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
     with_instance(c, "fmi2GetBooleanStatus", |inst| {
         if value.is_null() {
             return inst.error("fmi2GetBooleanStatus: argument value is a null pointer");
@@ -513,10 +714,19 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2Status
 /// # Safety
 /// `value` must be valid for writes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, kind: fmi2StatusKind, _value: *mut fmi2String) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetStringStatus(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    _value: *mut fmi2String,
+) -> fmi2Status {
     with_instance(c, "fmi2GetStringStatus", |inst| {
-        let what = if kind == FMI2_PENDING_STATUS { "fmi2PendingStatus: no step is ever pending" } else { "only fmi2PendingStatus is defined" };
-        inst.error(format!("fmi2GetStringStatus: status kind {kind} is not available ({what})"))
+        let what = if kind == FMI2_PENDING_STATUS {
+            "fmi2PendingStatus: no step is ever pending"
+        } else {
+            "only fmi2PendingStatus is defined"
+        };
+        inst.error(format!(
+            "fmi2GetStringStatus: status kind {kind} is not available ({what})"
+        ))
     })
 }
-

@@ -54,8 +54,14 @@ impl Status {
 
 /// Log categories declared in `modelDescription.xml`, with their descriptions.
 pub const LOG_CATEGORIES: [(&str, &str); 4] = [
-    ("logStatusWarning", "Warnings: parameter sets that are valid but suspect (for example a bistable sensor)"),
-    ("logStatusError", "Errors: invalid calls, invalid values, failed steps"),
+    (
+        "logStatusWarning",
+        "Warnings: parameter sets that are valid but suspect (for example a bistable sensor)",
+    ),
+    (
+        "logStatusError",
+        "Errors: invalid calls, invalid values, failed steps",
+    ),
     ("logStatusFatal", "Internal errors"),
     ("logCalls", "Trace of the FMI calls made on the instance"),
 ];
@@ -76,9 +82,19 @@ pub struct Logger {
 impl Logger {
     /// A logger for `instance_name`; warnings and errors are on, the call trace follows
     /// `logging_on`.
-    pub fn new(callback: fmi2CallbackLogger, environment: fmi2ComponentEnvironment, instance_name: &str, logging_on: bool) -> Self {
+    pub fn new(
+        callback: fmi2CallbackLogger,
+        environment: fmi2ComponentEnvironment,
+        instance_name: &str,
+        logging_on: bool,
+    ) -> Self {
         let instance_name = CString::new(instance_name.replace('\0', "")).unwrap_or_default();
-        Logger { callback, environment, instance_name, enabled: [true, true, true, logging_on] }
+        Logger {
+            callback,
+            environment,
+            instance_name,
+            enabled: [true, true, true, logging_on],
+        }
     }
 
     fn log(&self, category: usize, status: fmi2Status, message: &str) {
@@ -91,7 +107,16 @@ impl Logger {
         // SAFETY: the importer gave us this callback for this purpose; every string is a valid
         // NUL-terminated buffer that outlives the call, and the message goes through "%s" so
         // that '%' in it is not interpreted.
-        unsafe { cb(self.environment, self.instance_name.as_ptr(), status, cat.as_ptr(), c"%s".as_ptr(), msg.as_ptr()) };
+        unsafe {
+            cb(
+                self.environment,
+                self.instance_name.as_ptr(),
+                status,
+                cat.as_ptr(),
+                c"%s".as_ptr(),
+                msg.as_ptr(),
+            )
+        };
     }
 }
 
@@ -123,7 +148,16 @@ fn unknown_vr(func: &str, vr: u32) -> String {
 impl Instance {
     /// A freshly instantiated FMU.
     pub fn new(logger: Logger) -> Self {
-        Instance { logger, phase: Instantiated, values: Values::default(), start_time: 0.0, stop_time: None, sim: None, input_rates: [0.0; 2], live_states: Vec::new() }
+        Instance {
+            logger,
+            phase: Instantiated,
+            values: Values::default(),
+            start_time: 0.0,
+            stop_time: None,
+            sim: None,
+            input_rates: [0.0; 2],
+            live_states: Vec::new(),
+        }
     }
 
     /// Logs an error and returns `Status::Error`.
@@ -140,7 +174,8 @@ impl Instance {
 
     /// Logs an internal error (a caught panic) and puts the instance in the error state.
     pub fn internal_error(&mut self, message: &str) {
-        self.logger.log(CAT_FATAL, FMI2_ERROR, &format!("internal error: {message}"));
+        self.logger
+            .log(CAT_FATAL, FMI2_ERROR, &format!("internal error: {message}"));
         self.phase = Error;
     }
 
@@ -154,7 +189,10 @@ impl Instance {
         if allowed.contains(&self.phase) {
             Ok(())
         } else {
-            Err(self.error(format!("{func}: not allowed in state {:?} (allowed: {allowed:?})", self.phase)))
+            Err(self.error(format!(
+                "{func}: not allowed in state {:?} (allowed: {allowed:?})",
+                self.phase
+            )))
         }
     }
 
@@ -165,7 +203,18 @@ impl Instance {
 
     /// `fmi2SetDebugLogging`.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
-        if let Err(s) = self.require("fmi2SetDebugLogging", &[Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]) {
+        if let Err(s) = self.require(
+            "fmi2SetDebugLogging",
+            &[
+                Instantiated,
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                StepCanceled,
+                Terminated,
+                Error,
+            ],
+        ) {
             return s;
         }
         if categories.is_empty() {
@@ -178,7 +227,10 @@ impl Instance {
                 Some(i) => idx.push(i),
                 None => {
                     let known: Vec<_> = LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
-                    return self.error(format!("fmi2SetDebugLogging: unknown log category \"{c}\" (known: {})", known.join(", ")));
+                    return self.error(format!(
+                        "fmi2SetDebugLogging: unknown log category \"{c}\" (known: {})",
+                        known.join(", ")
+                    ));
                 }
             }
         }
@@ -189,12 +241,19 @@ impl Instance {
     }
 
     /// `fmi2SetupExperiment`.
-    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Status {
         if let Err(s) = self.require("fmi2SetupExperiment", &[Instantiated]) {
             return s;
         }
         if !start.is_finite() {
-            return self.error(format!("fmi2SetupExperiment: startTime = {start} is not finite"));
+            return self.error(format!(
+                "fmi2SetupExperiment: startTime = {start} is not finite"
+            ));
         }
         if let Some(stop) = stop {
             if !(stop.is_finite() && stop >= start) {
@@ -228,7 +287,12 @@ impl Instance {
         let params = variables::parameters(&self.values)?;
         let warnings = params.check()?.into_iter().map(|w| w.0).collect();
         let mut sim = Simulation::new(params, self.start_time);
-        sim.inputs = Inputs { z_in: self.values.r(Var::RoadZIn), f_ext: self.values.r(Var::ActuatorFExt), t_ref: self.start_time, ..sim.inputs };
+        sim.inputs = Inputs {
+            z_in: self.values.r(Var::RoadZIn),
+            f_ext: self.values.r(Var::ActuatorFExt),
+            t_ref: self.start_time,
+            ..sim.inputs
+        };
         Ok((sim, warnings))
     }
 
@@ -238,7 +302,9 @@ impl Instance {
             return s;
         }
         match self.build_simulation() {
-            Err(e) => self.error(format!("fmi2ExitInitializationMode: invalid parameters: {e}")),
+            Err(e) => self.error(format!(
+                "fmi2ExitInitializationMode: invalid parameters: {e}"
+            )),
             Ok((mut sim, warnings)) => {
                 // Input derivatives set before the start carry over.
                 sim.inputs.z_in_rate = self.input_rates[0];
@@ -265,7 +331,18 @@ impl Instance {
 
     /// `fmi2Reset`: back to the instantiated state with start values; FMU states stay valid.
     pub fn reset(&mut self) -> Status {
-        if let Err(s) = self.require("fmi2Reset", &[Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]) {
+        if let Err(s) = self.require(
+            "fmi2Reset",
+            &[
+                Instantiated,
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                StepCanceled,
+                Terminated,
+                Error,
+            ],
+        ) {
             return s;
         }
         self.phase = Instantiated;
@@ -281,7 +358,14 @@ impl Instance {
         variables::lookup(vr).ok_or_else(|| self.error(unknown_vr(func, vr)))
     }
 
-    const GET_PHASES: [Phase; 6] = [InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error];
+    const GET_PHASES: [Phase; 6] = [
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        StepCanceled,
+        Terminated,
+        Error,
+    ];
 
     /// `fmi2GetReal`.
     pub fn get_real(&self, vrs: &[u32], out: &mut [f64]) -> Status {
@@ -297,11 +381,16 @@ impl Instance {
                 Err(s) => return s,
             };
             if !matches!(var.kind, Kind::Real { .. }) {
-                return self.error(format!("fmi2GetReal: {} (value reference {vr}) is not a Real", var.name));
+                return self.error(format!(
+                    "fmi2GetReal: {} (value reference {vr}) is not a Real",
+                    var.name
+                ));
             }
             out[k] = match var.causality {
                 Causality::Parameter | Causality::Input => self.values.real[vr as usize],
-                Causality::CalculatedParameter => self.values.calculated(var.id).unwrap_or(f64::NAN),
+                Causality::CalculatedParameter => {
+                    self.values.calculated(var.id).unwrap_or(f64::NAN)
+                }
                 Causality::Independent => self.time(),
                 Causality::Output => {
                     let sim = match (&self.sim, &mut pending) {
@@ -309,7 +398,12 @@ impl Instance {
                         (None, Some(s)) => &*s,
                         (None, slot) => match self.build_simulation() {
                             Ok((s, _)) => &*slot.insert(s),
-                            Err(e) => return self.error(format!("fmi2GetReal: cannot compute {}: invalid parameters: {e}", var.name)),
+                            Err(e) => {
+                                return self.error(format!(
+                                    "fmi2GetReal: cannot compute {}: invalid parameters: {e}",
+                                    var.name
+                                ))
+                            }
                         },
                     };
                     variables::output_value(&sim.outputs(), var.id).unwrap_or(f64::NAN)
@@ -330,7 +424,10 @@ impl Instance {
                 Err(s) => return s,
             };
             if !matches!(var.kind, Kind::Integer { .. }) {
-                return self.error(format!("fmi2GetInteger: {} (value reference {vr}) is not an Integer", var.name));
+                return self.error(format!(
+                    "fmi2GetInteger: {} (value reference {vr}) is not an Integer",
+                    var.name
+                ));
             }
             out[k] = self.values.int[vr as usize];
         }
@@ -340,7 +437,9 @@ impl Instance {
     /// Whether `var` may be set now; an error message says why not.
     fn settable(&self, func: &str, var: &Variable) -> Result<(), String> {
         let ok = match (var.causality, var.variability) {
-            (Causality::Parameter, Variability::Tunable) | (Causality::Input, _) => matches!(self.phase, Instantiated | InitializationMode | StepComplete),
+            (Causality::Parameter, Variability::Tunable) | (Causality::Input, _) => {
+                matches!(self.phase, Instantiated | InitializationMode | StepComplete)
+            }
             (Causality::Parameter, _) => matches!(self.phase, Instantiated | InitializationMode),
             (c, _) => {
                 let what = match c {
@@ -354,13 +453,22 @@ impl Instance {
         if ok {
             Ok(())
         } else {
-            Err(format!("{func}: {} ({} {}) cannot be set in state {:?}", var.name, var.variability.as_str(), var.causality.as_str(), self.phase))
+            Err(format!(
+                "{func}: {} ({} {}) cannot be set in state {:?}",
+                var.name,
+                var.variability.as_str(),
+                var.causality.as_str(),
+                self.phase
+            ))
         }
     }
 
     /// `fmi2SetReal`: all values are checked before any is applied.
     pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
-        if let Err(s) = self.require("fmi2SetReal", &[Instantiated, InitializationMode, StepComplete]) {
+        if let Err(s) = self.require(
+            "fmi2SetReal",
+            &[Instantiated, InitializationMode, StepComplete],
+        ) {
             return s;
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
@@ -369,10 +477,20 @@ impl Instance {
                 Err(s) => return s,
             };
             if !matches!(var.kind, Kind::Real { .. }) {
-                return self.error(format!("fmi2SetReal: {} (value reference {vr}) is not a Real", var.name));
+                return self.error(format!(
+                    "fmi2SetReal: {} (value reference {vr}) is not a Real",
+                    var.name
+                ));
             }
-            if let Err(e) = self.settable("fmi2SetReal", var).and_then(|_| var.check_real(v)) {
-                return self.error(if e.starts_with("fmi2") { e } else { format!("fmi2SetReal: {e}") });
+            if let Err(e) = self
+                .settable("fmi2SetReal", var)
+                .and_then(|_| var.check_real(v))
+            {
+                return self.error(if e.starts_with("fmi2") {
+                    e
+                } else {
+                    format!("fmi2SetReal: {e}")
+                });
             }
         }
         let now = self.time();
@@ -399,7 +517,10 @@ impl Instance {
 
     /// `fmi2SetInteger`: all values are checked before any is applied.
     pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
-        if let Err(s) = self.require("fmi2SetInteger", &[Instantiated, InitializationMode, StepComplete]) {
+        if let Err(s) = self.require(
+            "fmi2SetInteger",
+            &[Instantiated, InitializationMode, StepComplete],
+        ) {
             return s;
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
@@ -408,10 +529,20 @@ impl Instance {
                 Err(s) => return s,
             };
             if !matches!(var.kind, Kind::Integer { .. }) {
-                return self.error(format!("fmi2SetInteger: {} (value reference {vr}) is not an Integer", var.name));
+                return self.error(format!(
+                    "fmi2SetInteger: {} (value reference {vr}) is not an Integer",
+                    var.name
+                ));
             }
-            if let Err(e) = self.settable("fmi2SetInteger", var).and_then(|_| var.check_integer(v)) {
-                return self.error(if e.starts_with("fmi2") { e } else { format!("fmi2SetInteger: {e}") });
+            if let Err(e) = self
+                .settable("fmi2SetInteger", var)
+                .and_then(|_| var.check_integer(v))
+            {
+                return self.error(if e.starts_with("fmi2") {
+                    e
+                } else {
+                    format!("fmi2SetInteger: {e}")
+                });
             }
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
@@ -428,7 +559,9 @@ impl Instance {
         }
         match vrs.first() {
             None => Status::Ok,
-            Some(&vr) => self.error(format!("{func}: unknown value reference {vr} (the model has no variables of this type)")),
+            Some(&vr) => self.error(format!(
+                "{func}: unknown value reference {vr} (the model has no variables of this type)"
+            )),
         }
     }
 
@@ -447,14 +580,24 @@ impl Instance {
                 return self.error(format!("{func}: {} is not an input", var.name));
             }
             if order != 1 {
-                return self.error(format!("{func}: derivative order {order} of {} is not supported (only order 1)", var.name));
+                return self.error(format!(
+                    "{func}: derivative order {order} of {} is not supported (only order 1)",
+                    var.name
+                ));
             }
             if !v.is_finite() {
-                return self.error(format!("{func}: derivative of {} = {v} is not finite", var.name));
+                return self.error(format!(
+                    "{func}: derivative of {} = {v} is not finite",
+                    var.name
+                ));
             }
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
-            let slot = if variables::VARIABLES[vr as usize].id == Var::RoadZIn { 0 } else { 1 };
+            let slot = if variables::VARIABLES[vr as usize].id == Var::RoadZIn {
+                0
+            } else {
+                1
+            };
             self.input_rates[slot] = v;
         }
         if let Some(sim) = &mut self.sim {
@@ -471,11 +614,15 @@ impl Instance {
             return s;
         }
         if !(h.is_finite() && h > 0.0) {
-            return self.error(format!("{func}: communicationStepSize = {h} must be finite and > 0"));
+            return self.error(format!(
+                "{func}: communicationStepSize = {h} must be finite and > 0"
+            ));
         }
         let now = self.time();
         if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
-            return self.error(format!("{func}: currentCommunicationPoint = {t} s does not match the FMU's time {now} s"));
+            return self.error(format!(
+                "{func}: currentCommunicationPoint = {t} s does not match the FMU's time {now} s"
+            ));
         }
         let t_end = t + h;
         if let Some(stop) = self.stop_time {
@@ -483,7 +630,10 @@ impl Instance {
                 return self.error(format!("{func}: the step to {t_end} s goes past the stop time {stop} s set in fmi2SetupExperiment"));
             }
         }
-        let sim = self.sim.as_mut().expect("a simulation exists in StepComplete");
+        let sim = self
+            .sim
+            .as_mut()
+            .expect("a simulation exists in StepComplete");
         sim.time = t;
         match sim.advance_to(t_end) {
             Ok(()) => {
@@ -501,7 +651,9 @@ impl Instance {
             }
             Err(e) => {
                 self.phase = Error;
-                self.error(format!("{func}: integration from {t} s to {t_end} s failed: {e}"))
+                self.error(format!(
+                    "{func}: integration from {t} s to {t_end} s failed: {e}"
+                ))
             }
         }
     }
@@ -509,10 +661,15 @@ impl Instance {
     /// `fmi2GetRealOutputDerivatives` (order 1 only, `maxOutputDerivativeOrder = 1`).
     pub fn get_output_derivatives(&self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> Status {
         let func = "fmi2GetRealOutputDerivatives";
-        if let Err(s) = self.require(func, &[StepComplete, StepFailed, StepCanceled, Terminated, Error]) {
+        if let Err(s) = self.require(
+            func,
+            &[StepComplete, StepFailed, StepCanceled, Terminated, Error],
+        ) {
             return s;
         }
-        let Some(sim) = &self.sim else { return self.error(format!("{func}: no simulation is running")) };
+        let Some(sim) = &self.sim else {
+            return self.error(format!("{func}: no simulation is running"));
+        };
         let rates = sim.output_rates();
         for (k, (&vr, &order)) in vrs.iter().zip(orders).enumerate() {
             let var = match self.lookup(func, vr) {
@@ -533,11 +690,16 @@ impl Instance {
     /// `fmi2GetRealStatus`: only `fmi2LastSuccessfulTime` is available.
     pub fn get_real_status(&self, kind: fmi2StatusKind) -> Result<f64, Status> {
         let func = "fmi2GetRealStatus";
-        self.require(func, &[StepComplete, StepFailed, StepCanceled, Terminated, Error])?;
+        self.require(
+            func,
+            &[StepComplete, StepFailed, StepCanceled, Terminated, Error],
+        )?;
         if kind == FMI2_LAST_SUCCESSFUL_TIME {
             Ok(self.time())
         } else {
-            Err(self.error(format!("{func}: status kind {kind} is not available (only fmi2LastSuccessfulTime)")))
+            Err(self.error(format!(
+                "{func}: status kind {kind} is not available (only fmi2LastSuccessfulTime)"
+            )))
         }
     }
 
@@ -545,17 +707,29 @@ impl Instance {
     /// never asks to stop).
     pub fn get_boolean_status(&self, kind: fmi2StatusKind) -> Result<bool, Status> {
         let func = "fmi2GetBooleanStatus";
-        self.require(func, &[StepComplete, StepFailed, StepCanceled, Terminated, Error])?;
+        self.require(
+            func,
+            &[StepComplete, StepFailed, StepCanceled, Terminated, Error],
+        )?;
         if kind == FMI2_TERMINATED {
             Ok(false)
         } else {
-            Err(self.error(format!("{func}: status kind {kind} is not available (only fmi2Terminated)")))
+            Err(self.error(format!(
+                "{func}: status kind {kind} is not available (only fmi2Terminated)"
+            )))
         }
     }
 
     /// A copy of everything that defines this instance's future.
     pub fn snapshot(&self) -> Snapshot {
-        Snapshot { phase: self.phase, values: self.values.clone(), start_time: self.start_time, stop_time: self.stop_time, input_rates: self.input_rates, sim: self.sim.clone() }
+        Snapshot {
+            phase: self.phase,
+            values: self.values.clone(),
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            input_rates: self.input_rates,
+            sim: self.sim.clone(),
+        }
     }
 
     /// Restores a snapshot taken by [`Instance::snapshot`].

@@ -45,7 +45,15 @@ const MAGIC: &[u8; 8] = b"QZSSTATE";
 /// Current serialisation format version.
 pub const FORMAT_VERSION: u32 = 1;
 
-const PHASES: [Phase; 7] = [Phase::Instantiated, Phase::InitializationMode, Phase::StepComplete, Phase::StepFailed, Phase::StepCanceled, Phase::Terminated, Phase::Error];
+const PHASES: [Phase; 7] = [
+    Phase::Instantiated,
+    Phase::InitializationMode,
+    Phase::StepComplete,
+    Phase::StepFailed,
+    Phase::StepCanceled,
+    Phase::Terminated,
+    Phase::Error,
+];
 
 struct Reader<'a> {
     data: &'a [u8],
@@ -54,7 +62,11 @@ struct Reader<'a> {
 
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        let end = self.pos.checked_add(n).filter(|&e| e <= self.data.len()).ok_or("serialised state is truncated")?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.data.len())
+            .ok_or("serialised state is truncated")?;
         let s = &self.data[self.pos..end];
         self.pos = end;
         Ok(s)
@@ -63,20 +75,29 @@ impl<'a> Reader<'a> {
         Ok(self.take(1)?[0])
     }
     fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
     fn u64(&mut self) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
     fn i32(&mut self) -> Result<i32, String> {
-        Ok(i32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(i32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
     fn f64(&mut self) -> Result<f64, String> {
         let v = f64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes"));
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(format!("serialised state holds a non-finite number at byte {}", self.pos - 8))
+            Err(format!(
+                "serialised state holds a non-finite number at byte {}",
+                self.pos - 8
+            ))
         }
     }
 }
@@ -89,7 +110,12 @@ impl Snapshot {
         b.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         b.extend_from_slice(variables::guid().as_bytes());
         b.extend_from_slice(&(VARIABLES.len() as u32).to_le_bytes());
-        b.push(PHASES.iter().position(|p| *p == self.phase).expect("known phase") as u8);
+        b.push(
+            PHASES
+                .iter()
+                .position(|p| *p == self.phase)
+                .expect("known phase") as u8,
+        );
         b.extend_from_slice(&self.start_time.to_le_bytes());
         b.push(self.stop_time.is_some() as u8);
         b.extend_from_slice(&self.stop_time.unwrap_or(0.0).to_le_bytes());
@@ -107,7 +133,15 @@ impl Snapshot {
             Some(s) => {
                 b.push(1);
                 let i = &s.inputs;
-                let reals = [s.time].into_iter().chain(s.state).chain([i.z_in, i.z_in_rate, i.f_ext, i.f_ext_rate, i.t_ref, s.integrator.h, s.integrator.err_prev]);
+                let reals = [s.time].into_iter().chain(s.state).chain([
+                    i.z_in,
+                    i.z_in_rate,
+                    i.f_ext,
+                    i.f_ext_rate,
+                    i.t_ref,
+                    s.integrator.h,
+                    s.integrator.err_prev,
+                ]);
                 for v in reals {
                     b.extend_from_slice(&v.to_le_bytes());
                 }
@@ -123,7 +157,10 @@ impl Snapshot {
     /// Parses and validates serialised bytes; the error says what is wrong.
     pub fn deserialize(data: &[u8]) -> Result<Snapshot, String> {
         if data.len() < MAGIC.len() + 8 {
-            return Err(format!("serialised state is {} bytes long, too short to be a state", data.len()));
+            return Err(format!(
+                "serialised state is {} bytes long, too short to be a state",
+                data.len()
+            ));
         }
         let (body, crc) = data.split_at(data.len() - 4);
         let mut r = Reader { data: body, pos: 0 };
@@ -142,9 +179,14 @@ impl Snapshot {
         }
         let n = r.u32()? as usize;
         if n != VARIABLES.len() {
-            return Err(format!("serialised state has {n} variables, the model has {}", VARIABLES.len()));
+            return Err(format!(
+                "serialised state has {n} variables, the model has {}",
+                VARIABLES.len()
+            ));
         }
-        let phase = *PHASES.get(r.u8()? as usize).ok_or("serialised state has an unknown FMI state code")?;
+        let phase = *PHASES
+            .get(r.u8()? as usize)
+            .ok_or("serialised state has an unknown FMI state code")?;
         let start_time = r.f64()?;
         let stop_defined = r.u8()?;
         let stop = r.f64()?;
@@ -160,29 +202,58 @@ impl Snapshot {
         let sim = match running {
             0 => None,
             1 => {
-                let params = variables::parameters(&values).map_err(|e| format!("serialised state has invalid parameters: {e}"))?;
+                let params = variables::parameters(&values)
+                    .map_err(|e| format!("serialised state has invalid parameters: {e}"))?;
                 let time = r.f64()?;
                 let mut state = [0.0; 6];
                 for x in state.iter_mut() {
                     *x = r.f64()?;
                 }
-                let inputs = Inputs { z_in: r.f64()?, z_in_rate: r.f64()?, f_ext: r.f64()?, f_ext_rate: r.f64()?, t_ref: r.f64()? };
+                let inputs = Inputs {
+                    z_in: r.f64()?,
+                    z_in_rate: r.f64()?,
+                    f_ext: r.f64()?,
+                    f_ext_rate: r.f64()?,
+                    t_ref: r.f64()?,
+                };
                 let (h, err_prev) = (r.f64()?, r.f64()?);
-                let stats = Statistics { accepted: r.u64()?, rejected: r.u64()? };
+                let stats = Statistics {
+                    accepted: r.u64()?,
+                    rejected: r.u64()?,
+                };
                 if h < 0.0 || err_prev <= 0.0 {
                     return Err("serialised state has an invalid integrator step size".into());
                 }
-                Some(Simulation { params, time, state, inputs, integrator: Dopri5 { h, err_prev, stats } })
+                Some(Simulation {
+                    params,
+                    time,
+                    state,
+                    inputs,
+                    integrator: Dopri5 { h, err_prev, stats },
+                })
             }
             _ => return Err("serialised state is corrupt (bad simulation flag)".into()),
         };
         if r.pos != body.len() {
-            return Err(format!("serialised state has {} bytes more than its content", body.len() - r.pos));
+            return Err(format!(
+                "serialised state has {} bytes more than its content",
+                body.len() - r.pos
+            ));
         }
         let needs_sim = !matches!(phase, Phase::Instantiated | Phase::InitializationMode);
         if needs_sim != sim.is_some() {
-            return Err(format!("serialised state is inconsistent: state {phase:?} with{} a running simulation", if sim.is_some() { "" } else { "out" }));
+            return Err(format!(
+                "serialised state is inconsistent: state {phase:?} with{} a running simulation",
+                if sim.is_some() { "" } else { "out" }
+            ));
         }
-        Ok(Snapshot { phase, values, start_time, stop_time: (stop_defined != 0).then_some(stop), input_rates, sim })
+        Ok(Snapshot {
+            phase,
+            values,
+            start_time,
+            stop_time: (stop_defined != 0).then_some(stop),
+            input_rates,
+            sim,
+        })
     }
 }

@@ -50,17 +50,35 @@ pub struct CosineSum {
 impl CosineSum {
     /// `z0·cos(ω·t)`.
     pub fn harmonic(z0: f64, omega: f64) -> Self {
-        CosineSum { terms: vec![Cosine { amplitude: z0, omega, phase: 0.0 }] }
+        CosineSum {
+            terms: vec![Cosine {
+                amplitude: z0,
+                omega,
+                phase: 0.0,
+            }],
+        }
     }
 
     /// The given terms; terms of zero amplitude are dropped.
     pub fn multisine(terms: &[Cosine]) -> Self {
-        CosineSum { terms: terms.iter().copied().filter(|c| c.amplitude != 0.0).collect() }
+        CosineSum {
+            terms: terms
+                .iter()
+                .copied()
+                .filter(|c| c.amplitude != 0.0)
+                .collect(),
+        }
     }
 
     /// Band-limited zero-mean random signal with the given RMS [m] in `[omega_min, omega_max]`
     /// [rad/s], from `components` jittered random-phase cosines drawn from `seed`.
-    pub fn band_limited_random(rms: f64, omega_min: f64, omega_max: f64, components: usize, seed: u64) -> Self {
+    pub fn band_limited_random(
+        rms: f64,
+        omega_min: f64,
+        omega_max: f64,
+        components: usize,
+        seed: u64,
+    ) -> Self {
         let n = components.max(1);
         let amplitude = rms * (2.0 / n as f64).sqrt();
         let bin = (omega_max - omega_min) / n as f64;
@@ -69,7 +87,11 @@ impl CosineSum {
             .map(|i| {
                 let omega = omega_min + (i as f64 + rng.random::<f64>()) * bin;
                 let phase = 2.0 * PI * rng.random::<f64>();
-                Cosine { amplitude, omega, phase }
+                Cosine {
+                    amplitude,
+                    omega,
+                    phase,
+                }
             })
             .collect();
         CosineSum { terms }
@@ -77,7 +99,14 @@ impl CosineSum {
 
     /// ISO 8608 road of `class` (1 = A … 8 = H) over spatial frequencies `[n_min, n_max]`
     /// [cycles/m], driven at `speed` [m/s], from `components` jittered cosines drawn from `seed`.
-    pub fn iso8608(class: i32, speed: f64, n_min: f64, n_max: f64, components: usize, seed: u64) -> Self {
+    pub fn iso8608(
+        class: i32,
+        speed: f64,
+        n_min: f64,
+        n_max: f64,
+        components: usize,
+        seed: u64,
+    ) -> Self {
         let n = components.max(1);
         let dn = (n_max - n_min) / n as f64;
         let gd0 = iso8608_gd_n0(class);
@@ -87,7 +116,11 @@ impl CosineSum {
                 let ni = n_min + (i as f64 + rng.random::<f64>()) * dn;
                 let phase = 2.0 * PI * rng.random::<f64>();
                 let gd = gd0 * (ni / ISO8608_N0).powi(-2);
-                Cosine { amplitude: (2.0 * gd * dn).sqrt(), omega: 2.0 * PI * ni * speed, phase }
+                Cosine {
+                    amplitude: (2.0 * gd * dn).sqrt(),
+                    omega: 2.0 * PI * ni * speed,
+                    phase,
+                }
             })
             .collect();
         CosineSum { terms }
@@ -107,7 +140,10 @@ impl CosineSum {
 
     /// Mean-square value over a long time, `Σ Aᵢ²/2` [m²] (distinct frequencies).
     pub fn mean_square(&self) -> f64 {
-        self.terms.iter().map(|c| 0.5 * c.amplitude * c.amplitude).sum()
+        self.terms
+            .iter()
+            .map(|c| 0.5 * c.amplitude * c.amplitude)
+            .sum()
     }
 
     /// Highest angular frequency in the sum [rad/s] (0 for an empty sum).

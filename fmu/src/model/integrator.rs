@@ -93,7 +93,11 @@ pub struct Dopri5 {
 
 impl Default for Dopri5 {
     fn default() -> Self {
-        Dopri5 { h: 0.0, err_prev: 1e-4, stats: Statistics::default() }
+        Dopri5 {
+            h: 0.0,
+            err_prev: 1e-4,
+            stats: Statistics::default(),
+        }
     }
 }
 
@@ -109,7 +113,14 @@ fn axpy<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> [f6
 
 impl Dopri5 {
     /// Advances `y` from `t` to exactly `t_end` under `rhs(t, y)`, with error control.
-    pub fn advance<const N: usize, F>(&mut self, rhs: F, t: &mut f64, y: &mut [f64; N], t_end: f64, tol: Tolerances) -> Result<(), IntegrationError>
+    pub fn advance<const N: usize, F>(
+        &mut self,
+        rhs: F,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        tol: Tolerances,
+    ) -> Result<(), IntegrationError>
     where
         F: Fn(f64, &[f64; N]) -> [f64; N],
     {
@@ -125,7 +136,10 @@ impl Dopri5 {
         while *t < t_end {
             steps += 1;
             if steps > MAX_STEPS_PER_CALL {
-                return Err(IntegrationError::TooManySteps { t: *t, steps: MAX_STEPS_PER_CALL });
+                return Err(IntegrationError::TooManySteps {
+                    t: *t,
+                    steps: MAX_STEPS_PER_CALL,
+                });
             }
             let remaining = t_end - *t;
             // Land exactly on t_end; avoid a sliver of a last step.
@@ -147,14 +161,23 @@ impl Dopri5 {
             let k4 = rhs(*t + C4 * h, &y4);
             let y5 = axpy(y, h, &[(A51, &k1), (A52, &k2), (A53, &k3), (A54, &k4)]);
             let k5 = rhs(*t + C5 * h, &y5);
-            let y6 = axpy(y, h, &[(A61, &k1), (A62, &k2), (A63, &k3), (A64, &k4), (A65, &k5)]);
+            let y6 = axpy(
+                y,
+                h,
+                &[(A61, &k1), (A62, &k2), (A63, &k3), (A64, &k4), (A65, &k5)],
+            );
             let k6 = rhs(*t + h, &y6);
-            let y_new = axpy(y, h, &[(B1, &k1), (B3, &k3), (B4, &k4), (B5, &k5), (B6, &k6)]);
+            let y_new = axpy(
+                y,
+                h,
+                &[(B1, &k1), (B3, &k3), (B4, &k4), (B5, &k5), (B6, &k6)],
+            );
             let t_new = if last { t_end } else { *t + h };
             let k7 = rhs(t_new, &y_new);
             let mut sum = 0.0;
             for i in 0..N {
-                let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+                let e = h
+                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
                 let sc = tol.atol + tol.rtol * y[i].abs().max(y_new[i].abs());
                 sum += (e / sc) * (e / sc);
             }
@@ -173,7 +196,11 @@ impl Dopri5 {
             const ALPHA: f64 = 0.2 - 0.04 * 0.75;
             const BETA: f64 = 0.04;
             if err <= 1.0 {
-                let fac = if err == 0.0 { 5.0 } else { (SAFETY * err.powf(-ALPHA) * self.err_prev.powf(BETA)).clamp(0.2, 5.0) };
+                let fac = if err == 0.0 {
+                    5.0
+                } else {
+                    (SAFETY * err.powf(-ALPHA) * self.err_prev.powf(BETA)).clamp(0.2, 5.0)
+                };
                 self.err_prev = err.max(1e-4);
                 *t = t_new;
                 *y = y_new;
@@ -204,7 +231,10 @@ mod tests {
         let mut ig = Dopri5::default();
         let mut t = 0.0;
         let mut y = [1.0, 0.0];
-        let tol = Tolerances { rtol: 1e-10, atol: 1e-12 };
+        let tol = Tolerances {
+            rtol: 1e-10,
+            atol: 1e-12,
+        };
         for k in 1..=1000 {
             let t_end = k as f64 * 0.01;
             ig.advance(rhs, &mut t, &mut y, t_end, tol).unwrap();
@@ -219,9 +249,15 @@ mod tests {
         // With loose tolerances forcing no rejections, halving h cuts the error ~32×.
         let rhs = |t: f64, y: &[f64; 1]| [y[0] * t.cos()];
         let run = |h: f64| {
-            let mut ig = Dopri5 { h, ..Default::default() };
+            let mut ig = Dopri5 {
+                h,
+                ..Default::default()
+            };
             let (mut t, mut y) = (0.0, [1.0]);
-            let tol = Tolerances { rtol: 1e3, atol: 1e3 };
+            let tol = Tolerances {
+                rtol: 1e3,
+                atol: 1e3,
+            };
             let n = (2.0 / h).round() as usize;
             for k in 1..=n {
                 ig.h = h;
@@ -239,7 +275,16 @@ mod tests {
         let rhs = |_t: f64, y: &[f64; 1]| [y[0] * y[0]];
         let mut ig = Dopri5::default();
         let (mut t, mut y) = (0.0, [1.0]);
-        let r = ig.advance(rhs, &mut t, &mut y, 2.0, Tolerances { rtol: 1e-8, atol: 1e-10 });
+        let r = ig.advance(
+            rhs,
+            &mut t,
+            &mut y,
+            2.0,
+            Tolerances {
+                rtol: 1e-8,
+                atol: 1e-10,
+            },
+        );
         assert!(r.is_err());
         assert!(t <= 1.0 + 1e-9, "stopped at {t}");
     }

@@ -154,14 +154,31 @@ impl Simulation {
     /// A simulation at `start_time` [s] in the parameters' initial state.
     pub fn new(params: Parameters, start_time: f64) -> Self {
         let state = params.initial_state;
-        Simulation { params, time: start_time, state, inputs: Inputs { t_ref: start_time, ..Default::default() }, integrator: Dopri5::default() }
+        Simulation {
+            params,
+            time: start_time,
+            state,
+            inputs: Inputs {
+                t_ref: start_time,
+                ..Default::default()
+            },
+            integrator: Dopri5::default(),
+        }
     }
 
-    fn forcing<T: DualNum<Primitive = f64> + Copy>(params: &Parameters, inputs: &Inputs, t: T) -> Forcing<T> {
+    fn forcing<T: DualNum<Primitive = f64> + Copy>(
+        params: &Parameters,
+        inputs: &Inputs,
+        t: T,
+    ) -> Forcing<T> {
         let dt = t - inputs.t_ref;
         let f_ext = dt * inputs.f_ext_rate + inputs.f_ext;
         match &params.road {
-            RoadSource::Input => Forcing { z: dt * inputs.z_in_rate + inputs.z_in, zdot: T::from(inputs.z_in_rate), f_ext },
+            RoadSource::Input => Forcing {
+                z: dt * inputs.z_in_rate + inputs.z_in,
+                zdot: T::from(inputs.z_in_rate),
+                f_ext,
+            },
             RoadSource::Cosines(sum) => {
                 let (z, zdot) = sum.eval(t);
                 Forcing { z, zdot, f_ext }
@@ -169,10 +186,20 @@ impl Simulation {
         }
     }
 
-    fn derivatives<T: DualNum<Primitive = f64> + Copy>(params: &Parameters, x: &State<T>, f: &Forcing<T>) -> State<T> {
+    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+        params: &Parameters,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> State<T> {
         match params.plant {
-            PlantKind::Platform => params.platform.derivatives(&params.sensor, params.alpha, x, f),
-            PlantKind::QuarterCar => params.quarter_car.derivatives(&params.sensor, params.alpha, x, f),
+            PlantKind::Platform => params
+                .platform
+                .derivatives(&params.sensor, params.alpha, x, f),
+            PlantKind::QuarterCar => {
+                params
+                    .quarter_car
+                    .derivatives(&params.sensor, params.alpha, x, f)
+            }
         }
     }
 
@@ -190,10 +217,20 @@ impl Simulation {
             let f = Self::forcing(params, &inputs, t);
             Self::derivatives(params, x, &f)
         };
-        self.integrator.advance(rhs, &mut self.time, &mut self.state, t_end, params.tolerances)
+        self.integrator.advance(
+            rhs,
+            &mut self.time,
+            &mut self.state,
+            t_end,
+            params.tolerances,
+        )
     }
 
-    fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(&self, t: T, x: &State<T>) -> Outputs<T> {
+    fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        t: T,
+        x: &State<T>,
+    ) -> Outputs<T> {
         let p = &self.params;
         let f = Self::forcing(p, &self.inputs, t);
         let d = Self::derivatives(p, x, &f);
@@ -263,13 +300,20 @@ impl Simulation {
             PlantKind::Platform => {
                 let q = &p.platform;
                 let r = x[BODY_X] - f.z;
-                sensor + 0.5 * q.mass * x[BODY_V].powi(2) + 0.5 * q.k_lin * r * r + 0.25 * q.k_cubic * r.powi(4)
+                sensor
+                    + 0.5 * q.mass * x[BODY_V].powi(2)
+                    + 0.5 * q.k_lin * r * r
+                    + 0.25 * q.k_cubic * r.powi(4)
             }
             PlantKind::QuarterCar => {
                 let q = &p.quarter_car;
                 let tyre = x[WHEEL_X] - f.z;
                 let susp = x[WHEEL_X] - x[BODY_X];
-                sensor + 0.5 * q.wheel_mass * x[WHEEL_V].powi(2) + 0.5 * q.body_mass * x[BODY_V].powi(2) + 0.5 * q.tyre_k * tyre * tyre + 0.5 * q.suspension_k * susp * susp
+                sensor
+                    + 0.5 * q.wheel_mass * x[WHEEL_V].powi(2)
+                    + 0.5 * q.body_mass * x[BODY_V].powi(2)
+                    + 0.5 * q.tyre_k * tyre * tyre
+                    + 0.5 * q.suspension_k * susp * susp
             }
         }
     }
@@ -277,7 +321,16 @@ impl Simulation {
 
 /// A multi-sine term list from amplitude, frequency and phase arrays.
 pub fn multisine_terms(amplitudes: &[f64], omegas: &[f64], phases: &[f64]) -> Vec<Cosine> {
-    amplitudes.iter().zip(omegas).zip(phases).map(|((&amplitude, &omega), &phase)| Cosine { amplitude, omega, phase }).collect()
+    amplitudes
+        .iter()
+        .zip(omegas)
+        .zip(phases)
+        .map(|((&amplitude, &omega), &phase)| Cosine {
+            amplitude,
+            omega,
+            phase,
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -30,11 +30,18 @@ pub struct Platform {
 
 impl Platform {
     /// State derivative for state `x`, feedback gain `alpha` [N/m] and forcing `f`.
-    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(&self, sensor: &Sensor, alpha: f64, x: &State<T>, f: &Forcing<T>) -> State<T> {
+    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        sensor: &Sensor,
+        alpha: f64,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> State<T> {
         let rel = x[BODY_X] - f.z;
         let sf = sensor.forces(x[SENSOR_X], x[SENSOR_V], x[BODY_X], x[BODY_V]);
         let g = actuator_force(alpha, x, f);
-        let support = rel * self.k_lin + rel * rel * rel * self.k_cubic + (x[BODY_V] - f.zdot) * self.c;
+        let support =
+            rel * self.k_lin + rel * rel * rel * self.k_cubic + (x[BODY_V] - f.zdot) * self.c;
         let a_body = (sf.on_frame - support - g) / self.mass;
         let a_sensor = (sf.inertial_damping - sf.on_frame) / sensor.mass;
         let zero = T::from(0.0);
@@ -65,6 +72,10 @@ impl Platform {
 
 /// Total actuator force `g = α·(x_body − x_sensor) + f_ext` [N]: +g on the wheel (or base), −g
 /// on the body (platform). Positive α is a sky-hook spring: `x_sensor ≈ 0` gives `g ≈ α·x_body`.
-pub fn actuator_force<T: DualNum<Primitive = f64> + Copy>(alpha: f64, x: &State<T>, f: &Forcing<T>) -> T {
+pub fn actuator_force<T: DualNum<Primitive = f64> + Copy>(
+    alpha: f64,
+    x: &State<T>,
+    f: &Forcing<T>,
+) -> T {
     (x[BODY_X] - x[SENSOR_X]) * alpha + f.f_ext
 }

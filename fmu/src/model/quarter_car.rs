@@ -35,26 +35,48 @@ pub struct QuarterCar {
 
 impl QuarterCar {
     /// State derivative for state `x`, feedback gain `alpha` [N/m] and forcing `f`.
-    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(&self, sensor: &Sensor, alpha: f64, x: &State<T>, f: &Forcing<T>) -> State<T> {
+    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        sensor: &Sensor,
+        alpha: f64,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> State<T> {
         let tyre = (x[WHEEL_X] - f.z) * self.tyre_k + (x[WHEEL_V] - f.zdot) * self.tyre_c;
-        let suspension = (x[WHEEL_X] - x[BODY_X]) * self.suspension_k + (x[WHEEL_V] - x[BODY_V]) * self.suspension_c;
+        let suspension = (x[WHEEL_X] - x[BODY_X]) * self.suspension_k
+            + (x[WHEEL_V] - x[BODY_V]) * self.suspension_c;
         let sf = sensor.forces(x[SENSOR_X], x[SENSOR_V], x[BODY_X], x[BODY_V]);
         let g = actuator_force(alpha, x, f);
         let a_wheel = (g - tyre - suspension) / self.wheel_mass;
         let a_body = (suspension + sf.on_frame - g) / self.body_mass;
         let a_sensor = (sf.inertial_damping - sf.on_frame) / sensor.mass;
-        [x[WHEEL_V], a_wheel, x[BODY_V], a_body, x[SENSOR_V], a_sensor]
+        [
+            x[WHEEL_V],
+            a_wheel,
+            x[BODY_V],
+            a_body,
+            x[SENSOR_V],
+            a_sensor,
+        ]
     }
 
     /// Undamped natural frequencies [rad/s] of the passive quarter car without sensor
     /// (wheel-hop and body modes), ascending.
     pub fn natural_frequencies(&self) -> [f64; 2] {
-        let (m1, m2, k1, k2) = (self.wheel_mass, self.body_mass, self.tyre_k, self.suspension_k);
+        let (m1, m2, k1, k2) = (
+            self.wheel_mass,
+            self.body_mass,
+            self.tyre_k,
+            self.suspension_k,
+        );
         // det([k1+k2 − m1Ω², −k2; −k2, k2 − m2Ω²]) = 0
         let a = m1 * m2;
         let b = -((k1 + k2) * m2 + k2 * m1);
         let c = k1 * k2;
         let disc = (b * b - 4.0 * a * c).sqrt();
-        [((-b - disc) / (2.0 * a)).sqrt(), ((-b + disc) / (2.0 * a)).sqrt()]
+        [
+            ((-b - disc) / (2.0 * a)).sqrt(),
+            ((-b + disc) / (2.0 * a)).sqrt(),
+        ]
     }
 }

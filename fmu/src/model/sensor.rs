@@ -29,9 +29,18 @@ pub struct SensorForces<T> {
 impl Sensor {
     /// Forces for sensor displacement/velocity `x_s, v_s` and frame displacement/velocity
     /// `x_f, v_f` (absolute, [m] and [m/s]); `u = x_s − x_f`.
-    pub fn forces<T: DualNum<Primitive = f64> + Copy>(&self, x_s: T, v_s: T, x_f: T, v_f: T) -> SensorForces<T> {
+    pub fn forces<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x_s: T,
+        v_s: T,
+        x_f: T,
+        v_f: T,
+    ) -> SensorForces<T> {
         let u = x_s - x_f;
         let udot = v_s - v_f;
-        SensorForces { on_frame: self.spring.force(u) + udot * self.c_rel, inertial_damping: -(v_s * self.c_abs) }
+        SensorForces {
+            on_frame: self.spring.force(u) + udot * self.c_rel,
+            inertial_damping: -(v_s * self.c_abs),
+        }
     }
 }

@@ -107,7 +107,13 @@ mod tests {
     use super::*;
 
     fn paper(law: ForceLaw, lambda0: f64) -> QzsSpring {
-        QzsSpring { k2: 300.0, k3: 100.0, l0: 0.5, lambda0, law }
+        QzsSpring {
+            k2: 300.0,
+            k3: 100.0,
+            l0: 0.5,
+            lambda0,
+            law,
+        }
     }
 
     #[test]

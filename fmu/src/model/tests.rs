@@ -6,19 +6,45 @@ use super::spring::{ForceLaw, QzsSpring};
 use super::*;
 
 fn paper_sensor(law: ForceLaw) -> Sensor {
-    Sensor { mass: 1.0, spring: QzsSpring { k2: 300.0, k3: 100.0, l0: 0.5, lambda0: 0.3, law }, c_rel: 2.0, c_abs: 0.0 }
+    Sensor {
+        mass: 1.0,
+        spring: QzsSpring {
+            k2: 300.0,
+            k3: 100.0,
+            l0: 0.5,
+            lambda0: 0.3,
+            law,
+        },
+        c_rel: 2.0,
+        c_abs: 0.0,
+    }
 }
 
 fn paper_quarter_car(law: ForceLaw) -> Parameters {
     Parameters {
         plant: PlantKind::QuarterCar,
-        platform: Platform { mass: 15.0, k_lin: 5000.0, k_cubic: 1e5, c: 2.0 },
-        quarter_car: QuarterCar { wheel_mass: 100.0, body_mass: 1000.0, tyre_k: 101.1e3, tyre_c: 20.0, suspension_k: 42.7e3, suspension_c: 1095.0 },
+        platform: Platform {
+            mass: 15.0,
+            k_lin: 5000.0,
+            k_cubic: 1e5,
+            c: 2.0,
+        },
+        quarter_car: QuarterCar {
+            wheel_mass: 100.0,
+            body_mass: 1000.0,
+            tyre_k: 101.1e3,
+            tyre_c: 20.0,
+            suspension_k: 42.7e3,
+            suspension_c: 1095.0,
+        },
         sensor: paper_sensor(law),
         alpha: 0.0,
         road: RoadSource::Cosines(CosineSum::harmonic(0.035, 6.0)),
         initial_state: [0.0; 6],
-        tolerances: Tolerances { rtol: 1e-10, atol: 1e-13 },
+        tolerances: Tolerances {
+            rtol: 1e-10,
+            atol: 1e-13,
+        },
     }
 }
 
@@ -58,7 +84,12 @@ fn rk4(sim: &Simulation, t_end: f64, h: f64) -> State<f64> {
 
 #[test]
 fn corrected_coupled_resonance_equation() {
-    let platform = Platform { mass: 15.0, k_lin: 5000.0, k_cubic: 0.0, c: 0.0 };
+    let platform = Platform {
+        mass: 15.0,
+        k_lin: 5000.0,
+        k_cubic: 0.0,
+        c: 0.0,
+    };
     // β = 0: Ω = 0 and √(k1l/M1), as the paper's text says.
     let [lo, hi] = platform.coupled_resonances(1.44, 0.0);
     assert_eq!(lo, 0.0);
@@ -68,7 +99,10 @@ fn corrected_coupled_resonance_equation() {
         for w in platform.coupled_resonances(1.44, beta) {
             let w2 = w * w;
             let det = (5000.0 + beta - 15.0 * w2) * (beta - 1.44 * w2) - beta * beta;
-            assert!(det.abs() < 1e-6 * 5000.0 * beta, "beta={beta} w={w} det={det}");
+            assert!(
+                det.abs() < 1e-6 * 5000.0 * beta,
+                "beta={beta} w={w} det={det}"
+            );
         }
     }
 }
@@ -81,7 +115,13 @@ fn linear_platform_mode_oscillates_at_its_coupled_resonance() {
     p.plant = PlantKind::Platform;
     p.platform.k_cubic = 0.0;
     p.sensor.mass = 1.44;
-    p.sensor.spring = QzsSpring { k2: 300.0, k3: 1e-9, l0: 0.5, lambda0: 0.3, law: ForceLaw::Exact };
+    p.sensor.spring = QzsSpring {
+        k2: 300.0,
+        k3: 1e-9,
+        l0: 0.5,
+        lambda0: 0.3,
+        law: ForceLaw::Exact,
+    };
     let beta = p.sensor.spring.beta();
     for w in p.platform.coupled_resonances(1.44, beta) {
         // Mode shape: (k + β − M1Ω²)·x1 = β·x2.
@@ -94,8 +134,14 @@ fn linear_platform_mode_oscillates_at_its_coupled_resonance() {
             let t = k as f64 * 0.01;
             sim.advance_to(t).unwrap();
             let c = (w * t).cos();
-            assert!((sim.state[BODY_X] - x1 * c).abs() < 1e-7 * amp, "Ω={w} t={t}");
-            assert!((sim.state[SENSOR_X] - x2 * c).abs() < 1e-7 * amp, "Ω={w} t={t}");
+            assert!(
+                (sim.state[BODY_X] - x1 * c).abs() < 1e-7 * amp,
+                "Ω={w} t={t}"
+            );
+            assert!(
+                (sim.state[SENSOR_X] - x2 * c).abs() < 1e-7 * amp,
+                "Ω={w} t={t}"
+            );
         }
     }
 }
@@ -108,7 +154,9 @@ fn quarter_car_natural_frequencies_make_the_determinant_vanish() {
     assert!(hop > 35.0 && hop < 40.0, "wheel hop {hop}");
     for w in [body, hop] {
         let w2 = w * w;
-        let det = (q.tyre_k + q.suspension_k - q.wheel_mass * w2) * (q.suspension_k - q.body_mass * w2) - q.suspension_k.powi(2);
+        let det = (q.tyre_k + q.suspension_k - q.wheel_mass * w2)
+            * (q.suspension_k - q.body_mass * w2)
+            - q.suspension_k.powi(2);
         assert!(det.abs() < 1e-6 * q.tyre_k * q.suspension_k);
     }
 }
@@ -128,7 +176,11 @@ fn energy_is_conserved_without_damping_excitation_and_feedback() {
             for k in 1..=100 {
                 sim.advance_to(k as f64 * 0.1).unwrap();
                 let drift = (sim.energy() - e0).abs() / e0;
-                assert!(drift < 1e-8, "{plant:?} {law:?}: drift {drift} at t = {}", sim.time);
+                assert!(
+                    drift < 1e-8,
+                    "{plant:?} {law:?}: drift {drift} at t = {}",
+                    sim.time
+                );
             }
         }
     }
@@ -142,7 +194,10 @@ fn default_tolerances_match_an_independent_fine_rk4_solution() {
         let mut p = paper_quarter_car(ForceLaw::Exact);
         p.plant = plant;
         p.alpha = 500.0;
-        p.tolerances = Tolerances { rtol: 1e-9, atol: 1e-12 };
+        p.tolerances = Tolerances {
+            rtol: 1e-9,
+            atol: 1e-12,
+        };
         if plant == PlantKind::Platform {
             p.sensor.mass = 1.44;
             p.sensor.c_rel = 0.0;
@@ -155,10 +210,18 @@ fn default_tolerances_match_an_independent_fine_rk4_solution() {
         for k in 1..=5000 {
             sim.advance_to(k as f64 * 1e-3).unwrap();
         }
-        let amp = sim.state.iter().step_by(2).fold(0.0f64, |m, v| m.max(v.abs())).max(1e-3);
-        for i in 0..N_STATES {
+        let amp = sim
+            .state
+            .iter()
+            .step_by(2)
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1e-3);
+        for (i, (got, want)) in sim.state.iter().zip(&reference).enumerate() {
             let scale = if i % 2 == 0 { amp } else { amp * 40.0 };
-            assert!((sim.state[i] - reference[i]).abs() < 1e-6 * scale, "{plant:?} state {i}: {} vs {}", sim.state[i], reference[i]);
+            assert!(
+                (got - want).abs() < 1e-6 * scale,
+                "{plant:?} state {i}: {got} vs {want}"
+            );
         }
     }
 }
@@ -188,10 +251,18 @@ fn output_rates_are_the_time_derivatives_of_the_outputs() {
         ("sensor.u", rates.sensor_u, oa.sensor_u, ob.sensor_u),
         ("actuator.g", rates.actuator_g, oa.actuator_g, ob.actuator_g),
         ("road.z", rates.road_z, oa.road_z, ob.road_z),
-        ("tyre.deflection", rates.tyre_deflection, oa.tyre_deflection, ob.tyre_deflection),
+        (
+            "tyre.deflection",
+            rates.tyre_deflection,
+            oa.tyre_deflection,
+            ob.tyre_deflection,
+        ),
     ] {
         let d = fd(a, b);
-        assert!((r - d).abs() < 1e-5 * (1.0 + d.abs()), "{name}: dual {r} vs difference {d}");
+        assert!(
+            (r - d).abs() < 1e-5 * (1.0 + d.abs()),
+            "{name}: dual {r} vs difference {d}"
+        );
     }
 }
 

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Installs what the project needs on a fresh Debian machine with Rust and Python 3.11:
+# libclang (bindgen, for the `fmi` crate's FMI headers) and a Python venv in .venv with the
+# packages in python-check/requirements.txt. Safe to run again: it skips what is there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 && ! ls /usr/lib/x86_64-linux-gnu/libclang*.so* >/dev/null 2>&1; then
+    echo "setup: installing libclang-dev (needed by bindgen in the fmi crate)"
+    SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libclang-dev >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ] || ! cmp -s python-check/requirements.txt .venv/.requirements 2>/dev/null; then
+    echo "setup: creating .venv with python-check/requirements.txt"
+    python3 -m venv .venv
+    .venv/bin/pip install -q --upgrade pip
+    .venv/bin/pip install -q -r python-check/requirements.txt
+    cp python-check/requirements.txt .venv/.requirements
+fi
