@@ -57,6 +57,51 @@ Gd(n0) = 16·4^(class−1)·10⁻⁶ m³, by harmonic superposition over [n_min,
 on the communication step. Output derivatives of order 1 are exact (dual numbers).</p>
 "#;
 
+/// The variable table as Markdown rows (for the README): VR, name, type, causality,
+/// variability, unit, start, description.
+pub fn markdown_table() -> String {
+    let mut out = String::from("| VR | name | type | causality | variability | unit | start | description |\n|---|---|---|---|---|---|---|---|\n");
+    for v in &VARIABLES {
+        let (ty, unit, start) = match v.kind {
+            Kind::Real { unit, start, .. } => (
+                "Real",
+                unit.unwrap_or(""),
+                start.map(|s| format!("{s}")).unwrap_or_default(),
+            ),
+            Kind::Integer { start, .. } => ("Integer", "", start.to_string()),
+        };
+        out.push_str(&markdown_row(
+            v.vr(),
+            v.name,
+            ty,
+            v.causality.as_str(),
+            v.variability.as_str(),
+            unit,
+            &start,
+            v.description,
+        ));
+    }
+    out
+}
+
+/// One row of [`markdown_table`].
+#[allow(clippy::too_many_arguments)]
+pub fn markdown_row(
+    vr: u32,
+    name: &str,
+    ty: &str,
+    causality: &str,
+    variability: &str,
+    unit: &str,
+    start: &str,
+    description: &str,
+) -> String {
+    format!(
+        "| {vr} | `{name}` | {ty} | {causality} | {variability} | {unit} | {start} | {} |\n",
+        description.replace('|', "\\|")
+    )
+}
+
 /// The documentation page.
 pub fn index_html() -> String {
     let mut rows = String::new();

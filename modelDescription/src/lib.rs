@@ -137,6 +137,15 @@ mod tests {
     }
 
     #[test]
+    fn readme_variable_table_is_the_generated_one() {
+        let readme =
+            std::fs::read_to_string(workspace_root().join("README.md")).expect("README.md");
+        for row in docs::markdown_table().lines() {
+            assert!(readme.contains(row), "README.md lacks or has a stale row (regenerate with `qzs-pack --markdown`):\n{row}");
+        }
+    }
+
+    #[test]
     fn documentation_lists_every_variable() {
         let html = docs::index_html();
         for v in &VARIABLES {

@@ -1,5 +1,5 @@
 //! `qzs-pack`: builds the FMU's shared library and writes `target/fmu/QzsSensor.fmu`
-//! (`--xml` prints modelDescription.xml instead).
+//! (`--xml` prints modelDescription.xml, `--markdown` the variable table, instead).
 
 use std::process::ExitCode;
 
@@ -10,8 +10,12 @@ fn main() -> ExitCode {
             print!("{}", qzs_model_description::xml::model_description());
             ExitCode::SUCCESS
         }
+        Some("--markdown") => {
+            print!("{}", qzs_model_description::docs::markdown_table());
+            ExitCode::SUCCESS
+        }
         Some("--help") | Some("-h") => {
-            println!("usage: qzs-pack          build and pack target/fmu/QzsSensor.fmu\n       qzs-pack --xml    print modelDescription.xml");
+            println!("usage: qzs-pack          build and pack target/fmu/QzsSensor.fmu\n       qzs-pack --xml    print modelDescription.xml\n       qzs-pack --markdown  print the variable table as Markdown");
             ExitCode::SUCCESS
         }
         Some(other) => {
