@@ -1,6 +1,6 @@
 //! `modelDescription.xml` (FMI 2.0 Co-Simulation), written from the variable table with
-//! quick-xml. Nothing here is maintained by hand: variables, units, model structure and log
-//! categories all come from `qzs_fmu::variables` and `qzs_fmu::fmi2`.
+//! quick-xml. Nothing here is maintained by hand: variables, units, types, model structure and
+//! log categories all come from `qzs_fmu::variables` and `qzs_fmu::fmi2`.
 
 use quick_xml::events::{BytesDecl, Event};
 use quick_xml::Writer;
@@ -10,23 +10,34 @@ use qzs_fmu::MODEL_IDENTIFIER;
 use std::collections::BTreeSet;
 use std::io;
 
-/// SI base-unit exponents `(kg, m, s, rad)` of every unit the table uses.
-pub fn base_unit(unit: &str) -> Option<[i32; 4]> {
+/// The physical quantity (also the TypeDefinitions type name) and the SI base-unit exponents
+/// `(kg, m, s, rad)` of every unit the table uses.
+pub fn unit_info(unit: &str) -> Option<(&'static str, [i32; 4])> {
     Some(match unit {
-        "s" => [0, 0, 1, 0],
-        "m" => [0, 1, 0, 0],
-        "m/s" => [0, 1, -1, 0],
-        "m/s2" => [0, 1, -2, 0],
-        "kg" => [1, 0, 0, 0],
-        "N" => [1, 1, -2, 0],
-        "N/m" => [1, 0, -2, 0],
-        "N/m3" => [1, -2, -2, 0],
-        "N.s/m" => [1, 0, -1, 0],
-        "rad" => [0, 0, 0, 1],
-        "rad/s" => [0, 0, -1, 1],
-        "1/m" => [0, -1, 0, 0],
+        "s" => ("Time", [0, 0, 1, 0]),
+        "m" => ("Length", [0, 1, 0, 0]),
+        "m/s" => ("Velocity", [0, 1, -1, 0]),
+        "m/s2" => ("Acceleration", [0, 1, -2, 0]),
+        "kg" => ("Mass", [1, 0, 0, 0]),
+        "N" => ("Force", [1, 1, -2, 0]),
+        "N/m" => ("TranslationalSpringConstant", [1, 0, -2, 0]),
+        "N/m3" => ("CubicSpringConstant", [1, -2, -2, 0]),
+        "N.s/m" => ("TranslationalDampingConstant", [1, 0, -1, 0]),
+        "rad" => ("Angle", [0, 0, 0, 1]),
+        "rad/s" => ("AngularFrequency", [0, 0, -1, 1]),
+        "1/m" => ("SpatialFrequency", [0, -1, 0, 0]),
         _ => return None,
     })
+}
+
+fn used_units() -> BTreeSet<&'static str> {
+    VARIABLES
+        .iter()
+        .filter_map(|v| match v.kind {
+            Kind::Real { unit, .. } => unit,
+            Kind::Integer { .. } => None,
+        })
+        .collect()
 }
 
 /// Shortest text that reads back as exactly `v`.
@@ -97,17 +108,11 @@ fn write(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
 }
 
 fn write_units(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
-    let units: BTreeSet<&str> = VARIABLES
-        .iter()
-        .filter_map(|v| match v.kind {
-            Kind::Real { unit, .. } => unit,
-            Kind::Integer { .. } => None,
-        })
-        .collect();
+    let units = used_units();
     w.create_element("UnitDefinitions")
         .write_inner_content(|w| {
-            for unit in units {
-                let exps = base_unit(unit)
+            for &unit in &units {
+                let (_, exps) = unit_info(unit)
                     .unwrap_or_else(|| panic!("unit {unit} has no base-unit definition"));
                 let attrs: Vec<(&str, String)> = ["kg", "m", "s", "rad"]
                     .iter()
@@ -120,6 +125,21 @@ fn write_units(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
                     .write_inner_content(|w| {
                         w.create_element("BaseUnit")
                             .with_attributes(attrs.iter().map(|(n, e)| (*n, e.as_str())))
+                            .write_empty()?;
+                        Ok(())
+                    })?;
+            }
+            Ok(())
+        })?;
+    w.create_element("TypeDefinitions")
+        .write_inner_content(|w| {
+            for &unit in &units {
+                let (quantity, _) = unit_info(unit).expect("checked above");
+                w.create_element("SimpleType")
+                    .with_attribute(("name", quantity))
+                    .write_inner_content(|w| {
+                        w.create_element("Real")
+                            .with_attributes([("quantity", quantity), ("unit", unit)])
                             .write_empty()?;
                         Ok(())
                     })?;
