@@ -1,7 +1,10 @@
 //! # qzs-controller
 //!
-//! Drives the QZS sensor FMU through a real FMI 2.0 importer (the libloading-based `fmi`
-//! crate) and reports on the paper's plants.
+//! Analysis and design tools for the QZS sensor: harmonic balance with continuation and
+//! stability ([`hb`]) on the FMU's own model code ([`plants`]), and the FMU driven through a
+//! real FMI 2.0 importer, the libloading-based `fmi` crate ([`fmu`]).
 
 pub mod fmu;
+pub mod hb;
+pub mod plants;
 pub mod report;

@@ -1,0 +1,362 @@
+//! Multi-harmonic balance for periodically forced mechanical systems `ẍ = a(x, ẋ, t)`.
+//!
+//! Each degree of freedom is `x(t) = c0 + Σ_{k=1..H} (a_k·cos kωt + b_k·sin kωt)`; the constant
+//! term and even harmonics are kept. The nonlinear accelerations are evaluated by alternating
+//! frequency–time (AFT): on `N = 4H + 4` samples of one period, projected back with a real FFT
+//! (`realfft`). The Jacobian is analytic: the model's accelerations are differentiated with dual
+//! numbers at every sample. Newton's method with a backtracking line search solves the
+//! residual `R(X) = D²X − AFT(a) = 0`.
+//!
+//! Coefficient layout: dof-major, each dof `[c0, a1, b1, a2, b2, …]` (length `2H + 1`).
+
+pub mod continuation;
+pub mod stability;
+pub mod sweep;
+
+use nalgebra::{DMatrix, DVector};
+use num_dual::{Dual64, DualNum};
+use realfft::{RealFftPlanner, RealToComplex};
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+/// A periodically forced mechanical system with `dofs()` degrees of freedom.
+pub trait Oscillator: Sync {
+    /// Number of degrees of freedom.
+    fn dofs(&self) -> usize;
+    /// Accelerations `out = a(x, v, t)` [m/s²] at positions `x` [m], velocities `v` [m/s] and time
+    /// `t` [s] under excitation of angular frequency `omega` [rad/s]. Generic over dual numbers so
+    /// that the Jacobian is exact.
+    fn accelerations<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &[T],
+        v: &[T],
+        t: f64,
+        omega: f64,
+        out: &mut [T],
+    );
+}
+
+/// Harmonic-balance discretisation: number of harmonics and the AFT machinery.
+pub struct HarmonicBalance {
+    /// Number of harmonics H.
+    pub harmonics: usize,
+    /// Number of time samples per period N.
+    pub samples: usize,
+    fft: Arc<dyn RealToComplex<f64>>,
+    /// Samples → coefficients, `(2H+1) × N`.
+    project: DMatrix<f64>,
+    /// Coefficients → positions at the samples, `N × (2H+1)` (for unit ω).
+    synth: DMatrix<f64>,
+    /// Coefficients → velocities at the samples, `N × (2H+1)` (for unit ω).
+    synth_rate: DMatrix<f64>,
+}
+
+/// Why a harmonic-balance solve failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum HbError {
+    /// Newton's method did not converge.
+    NoConvergence {
+        /// Iterations made.
+        iterations: usize,
+        /// Final residual norm.
+        residual: f64,
+    },
+    /// The Jacobian is singular.
+    Singular,
+}
+
+impl std::fmt::Display for HbError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            HbError::NoConvergence { iterations, residual } => write!(f, "harmonic balance did not converge in {iterations} Newton iterations (residual {residual:.3e})"),
+            HbError::Singular => write!(f, "harmonic-balance Jacobian is singular"),
+        }
+    }
+}
+
+impl std::error::Error for HbError {}
+
+impl HarmonicBalance {
+    /// A discretisation with `harmonics` harmonics (≥ 1) and `N = 4H + 4` samples.
+    pub fn new(harmonics: usize) -> Self {
+        let h = harmonics.max(1);
+        let n = 4 * h + 4;
+        let m = 2 * h + 1;
+        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(n);
+        let theta = |j: usize| 2.0 * PI * j as f64 / n as f64;
+        let mut project = DMatrix::zeros(m, n);
+        let mut synth = DMatrix::zeros(n, m);
+        let mut synth_rate = DMatrix::zeros(n, m);
+        for j in 0..n {
+            let th = theta(j);
+            project[(0, j)] = 1.0 / n as f64;
+            synth[(j, 0)] = 1.0;
+            for k in 1..=h {
+                let (s, c) = (k as f64 * th).sin_cos();
+                project[(2 * k - 1, j)] = 2.0 * c / n as f64;
+                project[(2 * k, j)] = 2.0 * s / n as f64;
+                synth[(j, 2 * k - 1)] = c;
+                synth[(j, 2 * k)] = s;
+                synth_rate[(j, 2 * k - 1)] = -(k as f64) * s;
+                synth_rate[(j, 2 * k)] = k as f64 * c;
+            }
+        }
+        HarmonicBalance {
+            harmonics: h,
+            samples: n,
+            fft,
+            project,
+            synth,
+            synth_rate,
+        }
+    }
+
+    /// Coefficients per dof, `2H + 1`.
+    pub fn per_dof(&self) -> usize {
+        2 * self.harmonics + 1
+    }
+
+    /// Time of sample `j` [s] at frequency `omega`.
+    pub fn sample_time(&self, j: usize, omega: f64) -> f64 {
+        2.0 * PI * j as f64 / (self.samples as f64 * omega)
+    }
+
+    /// Positions and velocities at the samples: `(x[j][d], v[j][d])`.
+    fn synthesize(
+        &self,
+        dofs: usize,
+        coeffs: &DVector<f64>,
+        omega: f64,
+    ) -> (DMatrix<f64>, DMatrix<f64>) {
+        let m = self.per_dof();
+        let c = DMatrix::from_fn(m, dofs, |i, d| coeffs[d * m + i]);
+        (&self.synth * &c, &self.synth_rate * &c * omega)
+    }
+
+    /// Residual `R(X) = D²X − AFT(a)` [m/s²] at frequency `omega`.
+    pub fn residual<O: Oscillator>(
+        &self,
+        sys: &O,
+        coeffs: &DVector<f64>,
+        omega: f64,
+    ) -> DVector<f64> {
+        let n = sys.dofs();
+        let m = self.per_dof();
+        let (xs, vs) = self.synthesize(n, coeffs, omega);
+        // Accelerations at every sample, then one real FFT per dof.
+        let mut acc = vec![vec![0.0; self.samples]; n];
+        let mut out = vec![0.0; n];
+        let (mut xj, mut vj) = (vec![0.0; n], vec![0.0; n]);
+        for j in 0..self.samples {
+            for d in 0..n {
+                xj[d] = xs[(j, d)];
+                vj[d] = vs[(j, d)];
+            }
+            sys.accelerations(&xj, &vj, self.sample_time(j, omega), omega, &mut out);
+            for d in 0..n {
+                acc[d][j] = out[d];
+            }
+        }
+        let mut r = DVector::zeros(n * m);
+        let mut spectrum = self.fft.make_output_vec();
+        let scale = 1.0 / self.samples as f64;
+        for (d, a) in acc.iter_mut().enumerate() {
+            self.fft
+                .process(a, &mut spectrum)
+                .expect("FFT buffer sizes match the plan");
+            let base = d * m;
+            r[base] = -spectrum[0].re * scale;
+            for k in 1..=self.harmonics {
+                let (ak, bk) = (2.0 * spectrum[k].re * scale, -2.0 * spectrum[k].im * scale);
+                let w2 = (k as f64 * omega).powi(2);
+                r[base + 2 * k - 1] = -w2 * coeffs[base + 2 * k - 1] - ak;
+                r[base + 2 * k] = -w2 * coeffs[base + 2 * k] - bk;
+            }
+        }
+        r
+    }
+
+    /// Analytic Jacobian `∂R/∂X` at frequency `omega`.
+    pub fn jacobian<O: Oscillator>(
+        &self,
+        sys: &O,
+        coeffs: &DVector<f64>,
+        omega: f64,
+    ) -> DMatrix<f64> {
+        let n = sys.dofs();
+        let m = self.per_dof();
+        let (xs, vs) = self.synthesize(n, coeffs, omega);
+        let mut jac = DMatrix::zeros(n * m, n * m);
+        for d in 0..n {
+            for k in 1..=self.harmonics {
+                let w2 = (k as f64 * omega).powi(2);
+                jac[(d * m + 2 * k - 1, d * m + 2 * k - 1)] = -w2;
+                jac[(d * m + 2 * k, d * m + 2 * k)] = -w2;
+            }
+        }
+        let mut xj = vec![Dual64::from(0.0); n];
+        let mut vj = vec![Dual64::from(0.0); n];
+        let mut out = vec![Dual64::from(0.0); n];
+        // ∂a_d/∂x_e and ∂a_d/∂v_e at sample j, from 2n dual evaluations.
+        let mut ax = DMatrix::zeros(n, n);
+        let mut av = DMatrix::zeros(n, n);
+        for j in 0..self.samples {
+            let t = self.sample_time(j, omega);
+            for e in 0..2 * n {
+                for d in 0..n {
+                    xj[d] = Dual64::new(xs[(j, d)], if e == d { 1.0 } else { 0.0 });
+                    vj[d] = Dual64::new(vs[(j, d)], if e == n + d { 1.0 } else { 0.0 });
+                }
+                sys.accelerations(&xj, &vj, t, omega, &mut out);
+                for d in 0..n {
+                    if e < n {
+                        ax[(d, e)] = out[d].eps;
+                    } else {
+                        av[(d, e - n)] = out[d].eps;
+                    }
+                }
+            }
+            // J[(d,i),(e,l)] −= P[i,j]·(Ax[d,e]·E[j,l] + Av[d,e]·ω·Ė[j,l])
+            for d in 0..n {
+                for e in 0..n {
+                    let (cx, cv) = (ax[(d, e)], av[(d, e)] * omega);
+                    if cx == 0.0 && cv == 0.0 {
+                        continue;
+                    }
+                    for l in 0..m {
+                        let g = cx * self.synth[(j, l)] + cv * self.synth_rate[(j, l)];
+                        if g == 0.0 {
+                            continue;
+                        }
+                        for i in 0..m {
+                            jac[(d * m + i, e * m + l)] -= self.project[(i, j)] * g;
+                        }
+                    }
+                }
+            }
+        }
+        jac
+    }
+
+    /// Solves `R(X) = 0` from `guess` by Newton's method with a backtracking line search.
+    pub fn solve<O: Oscillator>(
+        &self,
+        sys: &O,
+        guess: &DVector<f64>,
+        omega: f64,
+    ) -> Result<(DVector<f64>, usize), HbError> {
+        newton(
+            |x| self.residual(sys, x, omega),
+            |x| self.jacobian(sys, x, omega),
+            guess,
+            1e-11,
+            50,
+        )
+    }
+}
+
+/// Newton's method with backtracking: converged when the step is below `tol` relative to the
+/// solution (and the residual does not grow).
+pub fn newton<R, J>(
+    residual: R,
+    jacobian: J,
+    guess: &DVector<f64>,
+    tol: f64,
+    max_iter: usize,
+) -> Result<(DVector<f64>, usize), HbError>
+where
+    R: Fn(&DVector<f64>) -> DVector<f64>,
+    J: Fn(&DVector<f64>) -> DMatrix<f64>,
+{
+    let mut x = guess.clone();
+    let mut r = residual(&x);
+    let mut rn = r.norm();
+    for it in 1..=max_iter {
+        let jac = jacobian(&x);
+        let dx = jac.lu().solve(&(-&r)).ok_or(HbError::Singular)?;
+        let mut lambda = 1.0;
+        let mut accepted = false;
+        for _ in 0..12 {
+            let trial = &x + &dx * lambda;
+            let rt = residual(&trial);
+            let rtn = rt.norm();
+            if rtn.is_finite()
+                && (rtn <= rn * (1.0 - 1e-4 * lambda)
+                    || rtn < 1e-300
+                    || lambda == 1.0 && rtn <= rn * 1.0001)
+            {
+                x = trial;
+                r = rt;
+                rn = rtn;
+                accepted = true;
+                break;
+            }
+            lambda *= 0.5;
+        }
+        if !accepted {
+            return Err(HbError::NoConvergence {
+                iterations: it,
+                residual: rn,
+            });
+        }
+        if dx.norm() * lambda <= tol * (1.0 + x.norm()) {
+            return Ok((x, it));
+        }
+    }
+    Err(HbError::NoConvergence {
+        iterations: max_iter,
+        residual: rn,
+    })
+}
+
+/// A harmonic-balance solution at one parameter value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HbSolution {
+    /// Excitation frequency ω [rad/s].
+    pub omega: f64,
+    /// Continuation parameter value (ω itself for frequency sweeps).
+    pub param: f64,
+    /// Coefficients (dof-major, `[c0, a1, b1, …]` per dof).
+    pub coeffs: DVector<f64>,
+    /// Number of harmonics.
+    pub harmonics: usize,
+}
+
+impl HbSolution {
+    /// Coefficients of dof `d`.
+    pub fn dof(&self, d: usize) -> &[f64] {
+        let m = 2 * self.harmonics + 1;
+        &self.coeffs.as_slice()[d * m..(d + 1) * m]
+    }
+
+    /// Positions and velocities at `t = 0`: `x = c0 + Σ a_k`, `v = ω Σ k·b_k`.
+    pub fn initial_state(&self, dofs: usize) -> (Vec<f64>, Vec<f64>) {
+        (0..dofs)
+            .map(|d| {
+                let c = self.dof(d);
+                let x = c[0] + (1..=self.harmonics).map(|k| c[2 * k - 1]).sum::<f64>();
+                let v = self.omega
+                    * (1..=self.harmonics)
+                        .map(|k| k as f64 * c[2 * k])
+                        .sum::<f64>();
+                (x, v)
+            })
+            .unzip()
+    }
+}
+
+/// Harmonic `k` of a signal given by coefficients `[c0, a1, b1, …]`: `(a_k, b_k)` (k ≥ 1) or
+/// `(c0, 0)`.
+pub fn harmonic(c: &[f64], k: usize) -> (f64, f64) {
+    if k == 0 {
+        (c[0], 0.0)
+    } else {
+        (c[2 * k - 1], c[2 * k])
+    }
+}
+
+/// Amplitude `√(a² + b²)` and phase `atan2(−b, a)` [rad] of `a·cos ωt + b·sin ωt`
+/// (so the signal is `A·cos(ωt + φ)`).
+pub fn amplitude_phase(a: f64, b: f64) -> (f64, f64) {
+    (a.hypot(b), (-b).atan2(a))
+}

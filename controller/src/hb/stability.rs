@@ -1,0 +1,95 @@
+//! Stability of periodic solutions by Floquet multipliers: the variational equations are
+//! integrated over one period (classical RK4, fixed steps) from the harmonic-balance initial
+//! state, and the eigenvalues of the monodromy matrix are computed.
+
+use super::{HbSolution, Oscillator};
+use nalgebra::DMatrix;
+use num_dual::Dual64;
+use std::f64::consts::PI;
+
+/// A solution counts as stable when its largest multiplier modulus is below `1 + MARGIN`
+/// (a quasi-zero-stiffness sensor has a multiplier close to 1 at small amplitude).
+pub const MARGIN: f64 = 1e-6;
+
+/// First-order right-hand side `[v, a(x, v, t)]` and its Jacobian.
+fn rhs_and_jacobian<O: Oscillator>(
+    sys: &O,
+    y: &[f64],
+    t: f64,
+    omega: f64,
+) -> (Vec<f64>, DMatrix<f64>) {
+    let n = sys.dofs();
+    let mut f = vec![0.0; 2 * n];
+    let mut jac = DMatrix::zeros(2 * n, 2 * n);
+    let mut out = vec![Dual64::from(0.0); n];
+    for e in 0..2 * n {
+        let x: Vec<Dual64> = (0..n)
+            .map(|d| Dual64::new(y[d], if e == d { 1.0 } else { 0.0 }))
+            .collect();
+        let v: Vec<Dual64> = (0..n)
+            .map(|d| Dual64::new(y[n + d], if e == n + d { 1.0 } else { 0.0 }))
+            .collect();
+        sys.accelerations(&x, &v, t, omega, &mut out);
+        for d in 0..n {
+            jac[(n + d, e)] = out[d].eps;
+            if e == 0 {
+                f[n + d] = out[d].re;
+            }
+        }
+    }
+    for d in 0..n {
+        f[d] = y[n + d];
+        jac[(d, n + d)] = 1.0;
+    }
+    (f, jac)
+}
+
+/// Floquet multipliers' moduli (descending) of the periodic solution `sol` of `sys`, from
+/// `steps_per_period` RK4 steps.
+pub fn floquet_multipliers<O: Oscillator>(
+    sys: &O,
+    sol: &HbSolution,
+    steps_per_period: usize,
+) -> Vec<f64> {
+    let n = sys.dofs();
+    let m = 2 * n;
+    let (x0, v0) = sol.initial_state(n);
+    let mut y: Vec<f64> = x0.into_iter().chain(v0).collect();
+    let mut phi = DMatrix::<f64>::identity(m, m);
+    let period = 2.0 * PI / sol.omega;
+    let h = period / steps_per_period as f64;
+    let omega = sol.omega;
+    let add = |a: &[f64], k: &[f64], c: f64| {
+        a.iter()
+            .zip(k)
+            .map(|(a, k)| a + c * k)
+            .collect::<Vec<f64>>()
+    };
+    for s in 0..steps_per_period {
+        let t = s as f64 * h;
+        let (k1, j1) = rhs_and_jacobian(sys, &y, t, omega);
+        let p1 = &j1 * &phi;
+        let y2 = add(&y, &k1, h / 2.0);
+        let (k2, j2) = rhs_and_jacobian(sys, &y2, t + h / 2.0, omega);
+        let p2 = &j2 * (&phi + &p1 * (h / 2.0));
+        let y3 = add(&y, &k2, h / 2.0);
+        let (k3, j3) = rhs_and_jacobian(sys, &y3, t + h / 2.0, omega);
+        let p3 = &j3 * (&phi + &p2 * (h / 2.0));
+        let y4 = add(&y, &k3, h);
+        let (k4, j4) = rhs_and_jacobian(sys, &y4, t + h, omega);
+        let p4 = &j4 * (&phi + &p3 * h);
+        for i in 0..m {
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        phi += (p1 + p2 * 2.0 + p3 * 2.0 + p4) * (h / 6.0);
+    }
+    let mut moduli: Vec<f64> = phi.complex_eigenvalues().iter().map(|c| c.norm()).collect();
+    moduli.sort_by(|a, b| b.total_cmp(a));
+    moduli
+}
+
+/// Largest Floquet multiplier modulus, with enough steps for the harmonics in use.
+pub fn max_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
+    let steps = (64 * sol.harmonics).max(400);
+    floquet_multipliers(sys, sol, steps)[0]
+}

@@ -1,0 +1,99 @@
+//! What a slow up-sweep and down-sweep of the parameter would follow on a branch with folds,
+//! and where they jump.
+
+use super::continuation::Branch;
+
+/// A jump of a sweep from one stable part of the branch to another.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Jump {
+    /// Parameter value where the jump happens (the fold).
+    pub param: f64,
+    /// Branch index the sweep leaves.
+    pub from: usize,
+    /// Branch index the sweep lands on.
+    pub to: usize,
+}
+
+/// The path of one sweep: branch indices in the order visited, and its jumps.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sweep {
+    /// Branch point indices, in sweep order.
+    pub path: Vec<usize>,
+    /// Jumps.
+    pub jumps: Vec<Jump>,
+}
+
+/// Sweeps the parameter up (`up = true`) or down along stable points. Where the branch folds
+/// back (or turns unstable) the sweep jumps to the stable point at the nearest parameter
+/// value beyond the fold, on the part of the branch the sweep has not yet passed, choosing the
+/// response closest to the one it leaves (by `measure`). Stability must have been computed.
+pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep {
+    let pts = &branch.points;
+    let p = |i: usize| pts[i].solution.param;
+    let stable = |i: usize| pts[i].stable().unwrap_or(true);
+    let forward = |a: f64, b: f64| if up { b > a } else { b < a };
+    let n = pts.len();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| p(a).total_cmp(&p(b)));
+    if !up {
+        order.reverse();
+    }
+    let Some(&first) = order.iter().find(|&&i| stable(i)) else {
+        return Sweep {
+            path: vec![],
+            jumps: vec![],
+        };
+    };
+    let mut path = vec![first];
+    let mut jumps = vec![];
+    let mut cur = first;
+    loop {
+        // Continue along the branch in whichever arclength direction moves the parameter forward.
+        let next = [cur.wrapping_sub(1), cur + 1]
+            .into_iter()
+            .filter(|&j| j < n && forward(p(cur), p(j)) && stable(j))
+            .min_by(|&a, &b| (p(a) - p(cur)).abs().total_cmp(&(p(b) - p(cur)).abs()));
+        if let Some(j) = next {
+            if path.contains(&j) {
+                break;
+            }
+            path.push(j);
+            cur = j;
+            continue;
+        }
+        // Fold or loss of stability: land on the closest-in-response stable point just beyond.
+        let here = p(cur);
+        let target = (0..n)
+            .filter(|&j| stable(j) && forward(here, p(j)) && !path.contains(&j))
+            .min_by(|&a, &b| {
+                let da = (p(a) - here).abs();
+                let db = (p(b) - here).abs();
+                da.total_cmp(&db).then(
+                    (measure(a) - measure(cur))
+                        .abs()
+                        .total_cmp(&(measure(b) - measure(cur)).abs()),
+                )
+            });
+        let Some(first_beyond) = target else { break };
+        // Among stable points within one step of the nearest, prefer the closest response.
+        let tol = (p(first_beyond) - here).abs() * 1.5 + 1e-12;
+        let landing = (0..n)
+            .filter(|&j| {
+                stable(j) && forward(here, p(j)) && (p(j) - here).abs() <= tol && !path.contains(&j)
+            })
+            .min_by(|&a, &b| {
+                (measure(a) - measure(cur))
+                    .abs()
+                    .total_cmp(&(measure(b) - measure(cur)).abs())
+            })
+            .unwrap_or(first_beyond);
+        jumps.push(Jump {
+            param: here,
+            from: cur,
+            to: landing,
+        });
+        path.push(landing);
+        cur = landing;
+    }
+    Sweep { path, jumps }
+}

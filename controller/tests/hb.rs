@@ -1,0 +1,349 @@
+//! Harmonic balance, continuation, stability and sweeps against analytic results.
+
+use nalgebra::{Complex, DMatrix, DVector};
+use num_dual::DualNum;
+use qzs_controller::hb::continuation::{continue_branch, Family, Settings};
+use qzs_controller::hb::stability::max_multiplier;
+use qzs_controller::hb::sweep::sweep;
+use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
+use qzs_controller::plants::{output_coeffs, PlantSystem};
+use qzs_fmu::model::excitation::CosineSum;
+use qzs_fmu::model::integrator::Tolerances;
+use qzs_fmu::model::platform::Platform;
+use qzs_fmu::model::quarter_car::QuarterCar;
+use qzs_fmu::model::sensor::Sensor;
+use qzs_fmu::model::spring::{ForceLaw, QzsSpring};
+use qzs_fmu::model::{Parameters, PlantKind, RoadSource};
+
+/// ẍ + c·ẋ + k·x + γ·x³ = F·cos ωt.
+#[derive(Clone)]
+struct Duffing {
+    c: f64,
+    k: f64,
+    gamma: f64,
+    f: f64,
+}
+
+impl Oscillator for Duffing {
+    fn dofs(&self) -> usize {
+        1
+    }
+    fn accelerations<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &[T],
+        v: &[T],
+        t: f64,
+        omega: f64,
+        out: &mut [T],
+    ) {
+        out[0] = -(v[0] * self.c) - x[0] * self.k - x[0] * x[0] * x[0] * self.gamma
+            + (omega * t).cos() * self.f;
+    }
+}
+
+struct OmegaFamily(Duffing);
+impl Family for OmegaFamily {
+    type Sys = Duffing;
+    fn system(&self, _: f64) -> Duffing {
+        self.0.clone()
+    }
+    fn omega(&self, p: f64) -> f64 {
+        p
+    }
+}
+
+const DUFFING: Duffing = Duffing {
+    c: 0.05,
+    k: 1.0,
+    gamma: 0.5,
+    f: 0.1,
+};
+
+/// First-order (single-harmonic) frequency–amplitude relation, solved for ω on the outer
+/// side (`+`) of the peak: [(k + ¾γA² − ω²)² + (cω)²]·A² = F².
+fn omega_outer(d: &Duffing, a: f64) -> Option<f64> {
+    let kk = d.k + 0.75 * d.gamma * a * a;
+    let b = 2.0 * kk - d.c * d.c;
+    let disc = b * b - 4.0 * (kk * kk - d.f * d.f / (a * a));
+    (disc >= 0.0).then(|| ((b + disc.sqrt()) / 2.0).sqrt())
+}
+
+/// Local extrema of ω_outer(A): the analytic fold frequencies (golden-section refined).
+fn analytic_folds(d: &Duffing) -> Vec<f64> {
+    let grid: Vec<f64> = (1..20000).map(|i| i as f64 * 1e-4).collect();
+    let w: Vec<Option<f64>> = grid.iter().map(|&a| omega_outer(d, a)).collect();
+    let mut folds = vec![];
+    for i in 1..grid.len() - 1 {
+        if let (Some(a), Some(b), Some(c)) = (w[i - 1], w[i], w[i + 1]) {
+            if (b - a) * (c - b) < 0.0 {
+                let sign = if b > a { -1.0 } else { 1.0 };
+                let (mut lo, mut hi) = (grid[i - 1], grid[i + 1]);
+                let g = |x: f64| sign * omega_outer(d, x).unwrap();
+                for _ in 0..100 {
+                    let (m1, m2) = (lo + (hi - lo) * 0.382, lo + (hi - lo) * 0.618);
+                    if g(m1) < g(m2) {
+                        hi = m2
+                    } else {
+                        lo = m1
+                    }
+                }
+                folds.push(omega_outer(d, 0.5 * (lo + hi)).unwrap());
+            }
+        }
+    }
+    folds
+}
+
+#[test]
+fn duffing_single_harmonic_matches_the_analytic_first_order_curve_folds_and_backbone() {
+    let d = DUFFING;
+    let hb = HarmonicBalance::new(1);
+    let guess = DVector::from_vec(vec![0.0, d.f / (d.k - 0.25), 0.0]);
+    let branch = continue_branch(
+        &hb,
+        &OmegaFamily(d.clone()),
+        &guess,
+        Settings::new(0.5, 2.0),
+    )
+    .unwrap();
+    assert!(branch.stopped.is_none(), "{:?}", branch.stopped);
+    // Every point satisfies the first-order relation.
+    for p in &branch.points {
+        let (a, w) = (
+            p.solution.coeffs[1].hypot(p.solution.coeffs[2]),
+            p.solution.omega,
+        );
+        let lhs = ((d.k + 0.75 * d.gamma * a * a - w * w).powi(2) + (d.c * w).powi(2)) * a * a;
+        assert!(
+            (lhs - d.f * d.f).abs() < 1e-10 * d.f * d.f,
+            "ω = {w}: relation off by {}",
+            lhs - d.f * d.f
+        );
+        assert!(
+            p.solution.coeffs[0].abs() < 1e-12,
+            "no constant term for a symmetric system"
+        );
+    }
+    // Two folds, at the analytic frequencies.
+    let analytic = analytic_folds(&d);
+    assert_eq!(analytic.len(), 2, "{analytic:?}");
+    assert_eq!(branch.folds.len(), 2, "{:?}", branch.folds);
+    let mut found: Vec<f64> = branch.folds.iter().map(|f| f.param).collect();
+    found.sort_by(f64::total_cmp);
+    let mut expected = analytic.clone();
+    expected.sort_by(f64::total_cmp);
+    for (f, e) in found.iter().zip(&expected) {
+        assert!((f - e).abs() < 1e-4 * e, "fold at {f} vs analytic {e}");
+    }
+    // Backbone: at the peak amplitude, ω² = k + ¾γA² − c²/2.
+    let peak = branch
+        .points
+        .iter()
+        .map(|p| {
+            (
+                p.solution.coeffs[1].hypot(p.solution.coeffs[2]),
+                p.solution.omega,
+            )
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .unwrap();
+    let backbone = (d.k + 0.75 * d.gamma * peak.0 * peak.0 - d.c * d.c / 2.0).sqrt();
+    assert!(
+        (peak.1 - backbone).abs() < 2e-3 * backbone,
+        "peak at ω = {} vs backbone {backbone}",
+        peak.1
+    );
+}
+
+#[test]
+fn duffing_stability_and_sweeps_jump_at_the_folds() {
+    let d = DUFFING;
+    let hb = HarmonicBalance::new(3);
+    let guess = DVector::from_vec(vec![0.0, d.f / (d.k - 0.25), 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let mut branch = continue_branch(
+        &hb,
+        &OmegaFamily(d.clone()),
+        &guess,
+        Settings::new(0.5, 2.0),
+    )
+    .unwrap();
+    for p in branch.points.iter_mut() {
+        p.max_multiplier = Some(max_multiplier(&d, &p.solution));
+    }
+    assert_eq!(branch.folds.len(), 2);
+    let (f1, f2) = (branch.folds[0].index, branch.folds[1].index);
+    let (w1, w2) = (branch.folds[0].param, branch.folds[1].param);
+    // Stable outside the folds, unstable between them (the middle branch); points within 0.2 %
+    // of a fold frequency are left out (the multiplier crosses 1 there).
+    for (i, p) in branch.points.iter().enumerate() {
+        let w = p.solution.omega;
+        if (w - w1).abs() < 2e-3 * w1 || (w - w2).abs() < 2e-3 * w2 {
+            continue;
+        }
+        let expected = !(i > f1 && i < f2);
+        assert_eq!(
+            p.stable(),
+            Some(expected),
+            "point {i} at ω = {w}: max multiplier {:?}",
+            p.max_multiplier
+        );
+    }
+    let amp =
+        |i: usize| branch.points[i].solution.coeffs[1].hypot(branch.points[i].solution.coeffs[2]);
+    let up = sweep(&branch, true, amp);
+    let down = sweep(&branch, false, amp);
+    assert_eq!(up.jumps.len(), 1);
+    assert_eq!(down.jumps.len(), 1);
+    let (upper_fold, lower_fold) = (
+        branch.folds[0].param.max(branch.folds[1].param),
+        branch.folds[0].param.min(branch.folds[1].param),
+    );
+    assert!(
+        (up.jumps[0].param - upper_fold).abs() < 0.02,
+        "up-sweep jumps down at {} (fold {upper_fold})",
+        up.jumps[0].param
+    );
+    assert!(
+        (down.jumps[0].param - lower_fold).abs() < 0.02,
+        "down-sweep jumps up at {} (fold {lower_fold})",
+        down.jumps[0].param
+    );
+    assert!(
+        amp(up.jumps[0].to) < amp(up.jumps[0].from),
+        "the up-sweep drops"
+    );
+    assert!(
+        amp(down.jumps[0].to) > amp(down.jumps[0].from),
+        "the down-sweep jumps up"
+    );
+}
+
+fn paper_quarter_car(lambda0: f64, alpha: f64, z0: f64) -> PlantSystem {
+    PlantSystem {
+        params: Parameters {
+            plant: PlantKind::QuarterCar,
+            platform: Platform {
+                mass: 15.0,
+                k_lin: 5000.0,
+                k_cubic: 1e5,
+                c: 2.0,
+            },
+            quarter_car: QuarterCar {
+                wheel_mass: 100.0,
+                body_mass: 1000.0,
+                tyre_k: 101.1e3,
+                tyre_c: 20.0,
+                suspension_k: 42.7e3,
+                suspension_c: 1095.0,
+            },
+            sensor: Sensor {
+                mass: 1.0,
+                spring: QzsSpring {
+                    k2: 300.0,
+                    k3: 100.0,
+                    l0: 0.5,
+                    lambda0,
+                    law: ForceLaw::Exact,
+                },
+                c_rel: 2.0,
+                c_abs: 0.0,
+            },
+            alpha,
+            road: RoadSource::Cosines(CosineSum::default()),
+            initial_state: [0.0; 6],
+            tolerances: Tolerances {
+                rtol: 1e-9,
+                atol: 1e-12,
+            },
+        },
+        z0,
+    }
+}
+
+#[test]
+fn small_amplitude_limit_equals_the_closed_form_linear_response() {
+    // Independent matrices of the linearised quarter car (as in the paper's eqs 17–19, β for
+    // the spring), against harmonic balance at z0 = 1 µm.
+    let (lambda0, alpha, z0) = (0.25, 400.0, 1e-6);
+    let beta: f64 = 300.0 + 200.0 - 200.0 * 0.5 / (0.5 - lambda0);
+    let sys = paper_quarter_car(lambda0, alpha, z0);
+    let hb = HarmonicBalance::new(3);
+    for w in [2.0, 5.5, 8.0, 30.0] {
+        let m = DMatrix::from_row_slice(3, 3, &[100.0, 0.0, 0.0, 0.0, 1000.0, 0.0, 0.0, 0.0, 1.0]);
+        let c = DMatrix::from_row_slice(
+            3,
+            3,
+            &[1115.0, -1095.0, 0.0, -1095.0, 1097.0, -2.0, 0.0, -2.0, 2.0],
+        );
+        let k = DMatrix::from_row_slice(
+            3,
+            3,
+            &[
+                143.8e3,
+                -42.7e3 - alpha,
+                alpha,
+                -42.7e3,
+                42.7e3 + beta + alpha,
+                -beta - alpha,
+                0.0,
+                -beta,
+                beta,
+            ],
+        );
+        let a = DMatrix::from_fn(3, 3, |i, j| {
+            Complex::new(k[(i, j)] - w * w * m[(i, j)], w * c[(i, j)])
+        });
+        let f = DVector::from_vec(vec![
+            Complex::new(101.1e3, 20.0 * w) * z0,
+            Complex::new(0.0, 0.0),
+            Complex::new(0.0, 0.0),
+        ]);
+        let x = a.lu().solve(&f).unwrap();
+        let sol = sys.solve(&hb, w).unwrap();
+        let lin = sys.linear_response(w);
+        for d in 0..3 {
+            let (a1, b1) = (sol.dof(d)[1], sol.dof(d)[2]);
+            let hb_c = Complex::new(a1, -b1);
+            assert!(
+                (hb_c - x[d]).norm() < 1e-6 * x[d].norm(),
+                "ω = {w}, dof {d}: HB {hb_c} vs closed form {}",
+                x[d]
+            );
+            assert!(
+                (lin[d] - x[d]).norm() < 1e-9 * x[d].norm(),
+                "ω = {w}, dof {d}: linearised model {} vs matrices {}",
+                lin[d],
+                x[d]
+            );
+        }
+    }
+}
+
+#[test]
+fn harmonic_balance_converges_in_the_number_of_harmonics() {
+    // The paper's quarter car at z0 = 35 mm (β = 0): the sensor strokes several centimetres
+    // and its cubic spring makes higher harmonics matter.
+    let sys = paper_quarter_car(0.3, 0.0, 0.035);
+    let w = 4.0;
+    let amps: Vec<f64> = [1, 3, 5, 7, 9]
+        .iter()
+        .map(|&h| {
+            let hb = HarmonicBalance::new(h);
+            let sol = sys.solve(&hb, w).unwrap();
+            let u = output_coeffs(&sys, &sol, "sensor.u").unwrap();
+            amplitude_phase(u[1], u[2]).0
+        })
+        .collect();
+    let diffs: Vec<f64> = amps
+        .windows(2)
+        .map(|p| (p[1] - p[0]).abs() / amps[4])
+        .collect();
+    assert!(diffs[0] > 1e-6, "harmonics matter at this point: {diffs:?}");
+    for k in 1..diffs.len() {
+        assert!(
+            diffs[k] < diffs[k - 1] * 0.5,
+            "no convergence in H: {diffs:?}"
+        );
+    }
+    assert!(diffs[3] < 1e-6, "H = 9 is converged to 1e-6: {diffs:?}");
+}
