@@ -4,7 +4,12 @@
 //! stability ([`hb`]) on the FMU's own model code ([`plants`]), and the FMU driven through a
 //! real FMI 2.0 importer, the libloading-based `fmi` crate ([`fmu`]).
 
+pub mod analysis;
+pub mod config;
+pub mod figures;
 pub mod fmu;
 pub mod hb;
 pub mod plants;
+pub mod plot;
 pub mod report;
+pub mod table;

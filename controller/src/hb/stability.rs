@@ -46,19 +46,21 @@ fn rhs_and_jacobian<O: Oscillator>(
 
 /// Floquet multipliers' moduli (descending) of the periodic solution `sol` of `sys`, from
 /// `steps_per_period` RK4 steps.
-pub fn floquet_multipliers<O: Oscillator>(
-    sys: &O,
-    sol: &HbSolution,
-    steps_per_period: usize,
-) -> Vec<f64> {
+pub fn floquet_multipliers<O: Oscillator>(sys: &O, sol: &HbSolution, steps_per_period: usize) -> Vec<f64> {
+    let (x0, v0) = sol.initial_state(sys.dofs());
+    let y: Vec<f64> = x0.into_iter().chain(v0).collect();
+    floquet_from_state(sys, &y, sol.omega, steps_per_period)
+}
+
+/// Floquet multipliers' moduli (descending) along the trajectory from state `y0 = [x, v]` at
+/// `t = 0` over one period of the excitation at `omega`.
+pub fn floquet_from_state<O: Oscillator>(sys: &O, y0: &[f64], omega: f64, steps_per_period: usize) -> Vec<f64> {
     let n = sys.dofs();
     let m = 2 * n;
-    let (x0, v0) = sol.initial_state(n);
-    let mut y: Vec<f64> = x0.into_iter().chain(v0).collect();
+    let mut y = y0.to_vec();
     let mut phi = DMatrix::<f64>::identity(m, m);
-    let period = 2.0 * PI / sol.omega;
+    let period = 2.0 * PI / omega;
     let h = period / steps_per_period as f64;
-    let omega = sol.omega;
     let add = |a: &[f64], k: &[f64], c: f64| {
         a.iter()
             .zip(k)

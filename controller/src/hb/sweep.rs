@@ -12,6 +12,9 @@ pub struct Jump {
     pub from: usize,
     /// Branch index the sweep lands on.
     pub to: usize,
+    /// Whether the branch folds back here (a saddle-node); otherwise it continues but loses
+    /// stability (a secondary bifurcation: the sweep leaves for a branch not continued here).
+    pub at_fold: bool,
 }
 
 /// The path of one sweep: branch indices in the order visited, and its jumps.
@@ -63,6 +66,7 @@ pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep
         }
         // Fold or loss of stability: land on the closest-in-response stable point just beyond.
         let here = p(cur);
+        let continues_unstable = [cur.wrapping_sub(1), cur + 1].into_iter().any(|j| j < n && forward(here, p(j)) && !stable(j) && !path.contains(&j));
         let target = (0..n)
             .filter(|&j| stable(j) && forward(here, p(j)) && !path.contains(&j))
             .min_by(|&a, &b| {
@@ -87,11 +91,7 @@ pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep
                     .total_cmp(&(measure(b) - measure(cur)).abs())
             })
             .unwrap_or(first_beyond);
-        jumps.push(Jump {
-            param: here,
-            from: cur,
-            to: landing,
-        });
+        jumps.push(Jump { param: here, from: cur, to: landing, at_fold: !continues_unstable });
         path.push(landing);
         cur = landing;
     }

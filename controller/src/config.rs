@@ -1,0 +1,182 @@
+//! Parameter sets: the FMU's variables (same names, units and ranges, from its variable table)
+//! read from TOML files and `--set name=value` overrides. Dotted names and TOML tables are the
+//! same thing: `[sensor] lambda0 = 0.28` sets `sensor.lambda0`.
+
+use anyhow::{anyhow, bail, Context, Result};
+use qzs_fmu::model::Parameters;
+use qzs_fmu::variables::{self, Causality, Kind, Values};
+use std::path::Path;
+
+/// A parameter set: stored values of every FMU parameter, starting from the FMU's defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// The values, indexed by value reference.
+    pub values: Values,
+    /// Names explicitly set, in order (for reports and for passing on to the FMU).
+    pub set: Vec<String>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config { values: Values::default(), set: Vec::new() }
+    }
+}
+
+fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+    for (k, v) in table {
+        let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        match v {
+            toml::Value::Table(t) => flatten(&name, t, out),
+            other => out.push((name, other.clone())),
+        }
+    }
+}
+
+impl Config {
+    /// Reads a TOML file on top of the current values.
+    pub fn load_file(&mut self, path: &Path) -> Result<()> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
+        let table: toml::Table = text.parse().map_err(|e| anyhow!("{}: not valid TOML: {e}", path.display()))?;
+        let mut entries = Vec::new();
+        flatten("", &table, &mut entries);
+        for (name, value) in entries {
+            let v = match &value {
+                toml::Value::Integer(i) => *i as f64,
+                toml::Value::Float(f) => *f,
+                other => bail!("{}: field {name} must be a number, got {other}", path.display()),
+            };
+            self.set_value(&name, v, matches!(value, toml::Value::Integer(_))).with_context(|| format!("in {}", path.display()))?;
+        }
+        Ok(())
+    }
+
+    /// Applies `name=value`.
+    pub fn apply_assignment(&mut self, assignment: &str) -> Result<()> {
+        let (name, value) = assignment.split_once('=').ok_or_else(|| anyhow!("--set {assignment:?}: expected name=value, e.g. sensor.lambda0=0.28"))?;
+        let (name, value) = (name.trim(), value.trim());
+        let v: f64 = value.parse().map_err(|_| anyhow!("--set {name}: {value:?} is not a number"))?;
+        let is_int = !value.contains(['.', 'e', 'E']);
+        self.set_value(name, v, is_int).with_context(|| format!("in --set {assignment}"))
+    }
+
+    /// Sets one parameter by its FMU name, checking name, type and range.
+    pub fn set_value(&mut self, name: &str, v: f64, written_as_integer: bool) -> Result<()> {
+        let var = variables::by_name(name).ok_or_else(|| {
+            let mut close: Vec<(usize, &str)> = variables::VARIABLES
+                .iter()
+                .filter(|w| w.causality == Causality::Parameter)
+                .map(|w| (strsim::levenshtein(w.name, name), w.name))
+                .filter(|(d, _)| *d <= 3)
+                .collect();
+            close.sort();
+            let names: Vec<&str> = close.iter().take(3).map(|(_, n)| *n).collect();
+            anyhow!("unknown parameter {name:?}{}", if names.is_empty() { String::new() } else { format!(" (did you mean {}?)", names.join(", ")) })
+        })?;
+        if var.causality != Causality::Parameter {
+            bail!("{name} is not a parameter (it is a {}) and cannot be configured", var.causality.as_str());
+        }
+        match var.kind {
+            Kind::Real { .. } => {
+                var.check_real(v).map_err(|e| anyhow!("{e}"))?;
+                self.values.real[var.vr() as usize] = v;
+            }
+            Kind::Integer { .. } => {
+                if !written_as_integer || v.fract() != 0.0 {
+                    bail!("{name} is an integer parameter, got {v}");
+                }
+                var.check_integer(v as i32).map_err(|e| anyhow!("{e}"))?;
+                self.values.int[var.vr() as usize] = v as i32;
+            }
+        }
+        if !self.set.iter().any(|s| s == name) {
+            self.set.push(name.to_string());
+        }
+        Ok(())
+    }
+
+    /// A config from an optional file and `--set` assignments.
+    pub fn from_sources(file: Option<&Path>, sets: &[String]) -> Result<Config> {
+        let mut c = Config::default();
+        if let Some(f) = file {
+            c.load_file(f)?;
+        }
+        for s in sets {
+            c.apply_assignment(s)?;
+        }
+        Ok(c)
+    }
+
+    /// The model parameters, with every cross-parameter check of the FMU.
+    pub fn parameters(&self) -> Result<Parameters> {
+        variables::parameters(&self.values).map_err(|e| anyhow!("invalid parameter set: {e}"))
+    }
+
+    /// A Real value by name.
+    pub fn real(&self, name: &str) -> f64 {
+        self.values.real[variables::by_name(name).expect("known name").vr() as usize]
+    }
+
+    /// An Integer value by name.
+    pub fn int(&self, name: &str) -> i32 {
+        self.values.int[variables::by_name(name).expect("known name").vr() as usize]
+    }
+
+    /// The explicitly set values as (name, value) pairs split by type, for an FMU instance.
+    pub fn assignments(&self) -> (Vec<(&'static str, f64)>, Vec<(&'static str, i32)>) {
+        let (mut reals, mut ints) = (vec![], vec![]);
+        for name in &self.set {
+            let var = variables::by_name(name).expect("validated");
+            match var.kind {
+                Kind::Real { .. } => reals.push((var.name, self.values.real[var.vr() as usize])),
+                Kind::Integer { .. } => ints.push((var.name, self.values.int[var.vr() as usize])),
+            }
+        }
+        (reals, ints)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_configs_name_the_field_and_the_range() {
+        let mut c = Config::default();
+        let e = format!("{:#}", c.apply_assignment("sensor.m=-2").unwrap_err());
+        assert!(e.contains("sensor.m = -2 kg is out of range: it must be > 0 kg"), "{e}");
+        let e = format!("{:#}", c.apply_assignment("sensor.lamda0=0.2").unwrap_err());
+        assert!(e.contains("unknown parameter \"sensor.lamda0\" (did you mean sensor.lambda0?)"), "{e}");
+        let e = format!("{:#}", c.apply_assignment("plant=1.5").unwrap_err());
+        assert!(e.contains("plant is an integer parameter"), "{e}");
+        let e = format!("{:#}", c.apply_assignment("body.x=1").unwrap_err());
+        assert!(e.contains("not a parameter"), "{e}");
+        c.apply_assignment("sensor.lambda0=0.55").unwrap();
+        let e = format!("{:#}", c.parameters().unwrap_err());
+        assert!(e.contains("sensor.lambda0 = 0.55 m must be smaller than sensor.l0 = 0.5 m"), "{e}");
+    }
+
+    #[test]
+    fn toml_tables_and_dotted_keys_set_fmu_parameters() {
+        let dir = std::env::temp_dir().join(format!("qzs-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("c.toml");
+        std::fs::write(&f, "plant = 1\nroad.z0 = 0.003\n[sensor]\nm = 1.44\nlambda0 = 0.28\n").unwrap();
+        let c = Config::from_sources(Some(&f), &["controller.alpha=10".into()]).unwrap();
+        assert_eq!(c.int("plant"), 1);
+        assert_eq!(c.real("sensor.m"), 1.44);
+        assert_eq!(c.real("road.z0"), 0.003);
+        assert_eq!(c.real("controller.alpha"), 10.0);
+        std::fs::write(&f, "[sensor]\nk2 = \"stiff\"\n").unwrap();
+        let e = format!("{:#}", Config::from_sources(Some(&f), &[]).unwrap_err());
+        assert!(e.contains("field sensor.k2 must be a number"), "{e}");
+    }
+
+    #[test]
+    fn shipped_paper_configs_are_valid() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        for name in ["paper-sec4-platform.toml", "paper-sec6-quarter-car.toml"] {
+            let c = Config::from_sources(Some(&root.join(name)), &[]).unwrap();
+            c.parameters().unwrap();
+        }
+    }
+}

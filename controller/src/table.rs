@@ -1,0 +1,164 @@
+//! Result tables and their three output formats: an aligned text table, CSV and JSON.
+
+use serde_json::json;
+use std::fmt::Write;
+
+/// A cell: a number or a text.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Cell {
+    /// A number (printed with 6 significant digits in tables, full precision in CSV/JSON).
+    Num(f64),
+    /// A text.
+    Text(String),
+}
+
+impl From<f64> for Cell {
+    fn from(v: f64) -> Self {
+        Cell::Num(v)
+    }
+}
+
+impl From<&str> for Cell {
+    fn from(v: &str) -> Self {
+        Cell::Text(v.to_string())
+    }
+}
+
+impl From<String> for Cell {
+    fn from(v: String) -> Self {
+        Cell::Text(v)
+    }
+}
+
+impl From<bool> for Cell {
+    fn from(v: bool) -> Self {
+        Cell::Text(if v { "yes" } else { "no" }.into())
+    }
+}
+
+/// Output format of a command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Aligned columns.
+    Table,
+    /// Comma-separated values.
+    Csv,
+    /// JSON: an object with `title`, `columns`, `rows`, `notes`.
+    Json,
+}
+
+/// A titled table with notes.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Table {
+    /// Title.
+    pub title: String,
+    /// Column headers (with units).
+    pub columns: Vec<String>,
+    /// Rows.
+    pub rows: Vec<Vec<Cell>>,
+    /// Lines of text shown after the table (folds, jumps, warnings).
+    pub notes: Vec<String>,
+}
+
+fn short(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e-3 && v.abs() < 1e6 {
+        let s = format!("{v:.6}");
+        let s = s.trim_end_matches('0').trim_end_matches('.').to_string();
+        if s.len() > 10 {
+            format!("{v:.4e}")
+        } else {
+            s
+        }
+    } else {
+        format!("{v:.4e}")
+    }
+}
+
+impl Table {
+    /// An empty table.
+    pub fn new(title: impl Into<String>, columns: &[&str]) -> Self {
+        Table { title: title.into(), columns: columns.iter().map(|c| c.to_string()).collect(), rows: vec![], notes: vec![] }
+    }
+
+    /// Appends a row.
+    pub fn push(&mut self, row: Vec<Cell>) {
+        self.rows.push(row);
+    }
+
+    /// Renders in `format`.
+    pub fn render(&self, format: Format) -> String {
+        match format {
+            Format::Table => self.text(),
+            Format::Csv => self.csv(),
+            Format::Json => serde_json::to_string_pretty(&self.json()).expect("serialisable") + "\n",
+        }
+    }
+
+    fn text(&self) -> String {
+        let cells: Vec<Vec<String>> = self.rows.iter().map(|r| r.iter().map(|c| match c {
+            Cell::Num(v) => short(*v),
+            Cell::Text(t) => t.clone(),
+        }).collect()).collect();
+        let widths: Vec<usize> = (0..self.columns.len()).map(|j| cells.iter().map(|r| r.get(j).map_or(0, |s| s.chars().count())).chain([self.columns[j].chars().count()]).max().unwrap_or(0)).collect();
+        let mut out = String::new();
+        if !self.title.is_empty() {
+            writeln!(out, "{}", self.title).ok();
+        }
+        // Numeric columns right-aligned, text columns left-aligned.
+        let numeric: Vec<bool> = (0..self.columns.len()).map(|j| self.rows.iter().all(|r| matches!(r.get(j), Some(Cell::Num(_)) | None))).collect();
+        let line = |row: &[String]| {
+            row.iter()
+                .enumerate()
+                .map(|(j, c)| if numeric[j] { format!("{c:>w$}", w = widths[j]) } else { format!("{c:<w$}", w = widths[j]) })
+                .collect::<Vec<_>>()
+                .join("  ")
+                .trim_end()
+                .to_string()
+        };
+        writeln!(out, "{}", line(&self.columns)).ok();
+        for r in &cells {
+            writeln!(out, "{}", line(r)).ok();
+        }
+        for n in &self.notes {
+            writeln!(out, "{n}").ok();
+        }
+        out
+    }
+
+    /// CSV (notes as `#` comment lines after the data).
+    pub fn csv(&self) -> String {
+        let esc = |s: &str| if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() };
+        let mut out = self.columns.iter().map(|c| esc(c)).collect::<Vec<_>>().join(",") + "\n";
+        for r in &self.rows {
+            let line: Vec<String> = r.iter().map(|c| match c {
+                Cell::Num(v) => format!("{v:e}"),
+                Cell::Text(t) => esc(t),
+            }).collect();
+            out += &(line.join(",") + "\n");
+        }
+        for n in &self.notes {
+            out += &format!("# {n}\n");
+        }
+        out
+    }
+
+    fn json(&self) -> serde_json::Value {
+        let rows: Vec<serde_json::Value> = self.rows.iter().map(|r| serde_json::Value::Array(r.iter().map(|c| match c {
+            Cell::Num(v) if v.is_finite() => json!(v),
+            Cell::Num(_) => serde_json::Value::Null,
+            Cell::Text(t) => json!(t),
+        }).collect())).collect();
+        json!({ "title": self.title, "columns": self.columns, "rows": rows, "notes": self.notes })
+    }
+
+    /// Column `name` as numbers (NaN for text cells).
+    pub fn column(&self, name: &str) -> Vec<f64> {
+        let j = self.columns.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"));
+        self.rows.iter().map(|r| match r[j] {
+            Cell::Num(v) => v,
+            Cell::Text(_) => f64::NAN,
+        }).collect()
+    }
+}
