@@ -18,13 +18,20 @@ pub struct Config {
 
 impl Default for Config {
     fn default() -> Self {
-        Config { values: Values::default(), set: Vec::new() }
+        Config {
+            values: Values::default(),
+            set: Vec::new(),
+        }
     }
 }
 
 fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
     for (k, v) in table {
-        let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
         match v {
             toml::Value::Table(t) => flatten(&name, t, out),
             other => out.push((name, other.clone())),
@@ -35,28 +42,40 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
 impl Config {
     /// Reads a TOML file on top of the current values.
     pub fn load_file(&mut self, path: &Path) -> Result<()> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
-        let table: toml::Table = text.parse().map_err(|e| anyhow!("{}: not valid TOML: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading config {}", path.display()))?;
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e| anyhow!("{}: not valid TOML: {e}", path.display()))?;
         let mut entries = Vec::new();
         flatten("", &table, &mut entries);
         for (name, value) in entries {
             let v = match &value {
                 toml::Value::Integer(i) => *i as f64,
                 toml::Value::Float(f) => *f,
-                other => bail!("{}: field {name} must be a number, got {other}", path.display()),
+                other => bail!(
+                    "{}: field {name} must be a number, got {other}",
+                    path.display()
+                ),
             };
-            self.set_value(&name, v, matches!(value, toml::Value::Integer(_))).with_context(|| format!("in {}", path.display()))?;
+            self.set_value(&name, v, matches!(value, toml::Value::Integer(_)))
+                .with_context(|| format!("in {}", path.display()))?;
         }
         Ok(())
     }
 
     /// Applies `name=value`.
     pub fn apply_assignment(&mut self, assignment: &str) -> Result<()> {
-        let (name, value) = assignment.split_once('=').ok_or_else(|| anyhow!("--set {assignment:?}: expected name=value, e.g. sensor.lambda0=0.28"))?;
+        let (name, value) = assignment.split_once('=').ok_or_else(|| {
+            anyhow!("--set {assignment:?}: expected name=value, e.g. sensor.lambda0=0.28")
+        })?;
         let (name, value) = (name.trim(), value.trim());
-        let v: f64 = value.parse().map_err(|_| anyhow!("--set {name}: {value:?} is not a number"))?;
+        let v: f64 = value
+            .parse()
+            .map_err(|_| anyhow!("--set {name}: {value:?} is not a number"))?;
         let is_int = !value.contains(['.', 'e', 'E']);
-        self.set_value(name, v, is_int).with_context(|| format!("in --set {assignment}"))
+        self.set_value(name, v, is_int)
+            .with_context(|| format!("in --set {assignment}"))
     }
 
     /// Sets one parameter by its FMU name, checking name, type and range.
@@ -70,10 +89,20 @@ impl Config {
                 .collect();
             close.sort();
             let names: Vec<&str> = close.iter().take(3).map(|(_, n)| *n).collect();
-            anyhow!("unknown parameter {name:?}{}", if names.is_empty() { String::new() } else { format!(" (did you mean {}?)", names.join(", ")) })
+            anyhow!(
+                "unknown parameter {name:?}{}",
+                if names.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (did you mean {}?)", names.join(", "))
+                }
+            )
         })?;
         if var.causality != Causality::Parameter {
-            bail!("{name} is not a parameter (it is a {}) and cannot be configured", var.causality.as_str());
+            bail!(
+                "{name} is not a parameter (it is a {}) and cannot be configured",
+                var.causality.as_str()
+            );
         }
         match var.kind {
             Kind::Real { .. } => {
@@ -143,16 +172,25 @@ mod tests {
     fn bad_configs_name_the_field_and_the_range() {
         let mut c = Config::default();
         let e = format!("{:#}", c.apply_assignment("sensor.m=-2").unwrap_err());
-        assert!(e.contains("sensor.m = -2 kg is out of range: it must be > 0 kg"), "{e}");
+        assert!(
+            e.contains("sensor.m = -2 kg is out of range: it must be > 0 kg"),
+            "{e}"
+        );
         let e = format!("{:#}", c.apply_assignment("sensor.lamda0=0.2").unwrap_err());
-        assert!(e.contains("unknown parameter \"sensor.lamda0\" (did you mean sensor.lambda0?)"), "{e}");
+        assert!(
+            e.contains("unknown parameter \"sensor.lamda0\" (did you mean sensor.lambda0?)"),
+            "{e}"
+        );
         let e = format!("{:#}", c.apply_assignment("plant=1.5").unwrap_err());
         assert!(e.contains("plant is an integer parameter"), "{e}");
         let e = format!("{:#}", c.apply_assignment("body.x=1").unwrap_err());
         assert!(e.contains("not a parameter"), "{e}");
         c.apply_assignment("sensor.lambda0=0.55").unwrap();
         let e = format!("{:#}", c.parameters().unwrap_err());
-        assert!(e.contains("sensor.lambda0 = 0.55 m must be smaller than sensor.l0 = 0.5 m"), "{e}");
+        assert!(
+            e.contains("sensor.lambda0 = 0.55 m must be smaller than sensor.l0 = 0.5 m"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -160,7 +198,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("qzs-config-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let f = dir.join("c.toml");
-        std::fs::write(&f, "plant = 1\nroad.z0 = 0.003\n[sensor]\nm = 1.44\nlambda0 = 0.28\n").unwrap();
+        std::fs::write(
+            &f,
+            "plant = 1\nroad.z0 = 0.003\n[sensor]\nm = 1.44\nlambda0 = 0.28\n",
+        )
+        .unwrap();
         let c = Config::from_sources(Some(&f), &["controller.alpha=10".into()]).unwrap();
         assert_eq!(c.int("plant"), 1);
         assert_eq!(c.real("sensor.m"), 1.44);

@@ -79,7 +79,12 @@ fn short(v: f64) -> String {
 impl Table {
     /// An empty table.
     pub fn new(title: impl Into<String>, columns: &[&str]) -> Self {
-        Table { title: title.into(), columns: columns.iter().map(|c| c.to_string()).collect(), rows: vec![], notes: vec![] }
+        Table {
+            title: title.into(),
+            columns: columns.iter().map(|c| c.to_string()).collect(),
+            rows: vec![],
+            notes: vec![],
+        }
     }
 
     /// Appends a row.
@@ -92,26 +97,57 @@ impl Table {
         match format {
             Format::Table => self.text(),
             Format::Csv => self.csv(),
-            Format::Json => serde_json::to_string_pretty(&self.json()).expect("serialisable") + "\n",
+            Format::Json => {
+                serde_json::to_string_pretty(&self.json()).expect("serialisable") + "\n"
+            }
         }
     }
 
     fn text(&self) -> String {
-        let cells: Vec<Vec<String>> = self.rows.iter().map(|r| r.iter().map(|c| match c {
-            Cell::Num(v) => short(*v),
-            Cell::Text(t) => t.clone(),
-        }).collect()).collect();
-        let widths: Vec<usize> = (0..self.columns.len()).map(|j| cells.iter().map(|r| r.get(j).map_or(0, |s| s.chars().count())).chain([self.columns[j].chars().count()]).max().unwrap_or(0)).collect();
+        let cells: Vec<Vec<String>> = self
+            .rows
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .map(|c| match c {
+                        Cell::Num(v) => short(*v),
+                        Cell::Text(t) => t.clone(),
+                    })
+                    .collect()
+            })
+            .collect();
+        let widths: Vec<usize> = (0..self.columns.len())
+            .map(|j| {
+                cells
+                    .iter()
+                    .map(|r| r.get(j).map_or(0, |s| s.chars().count()))
+                    .chain([self.columns[j].chars().count()])
+                    .max()
+                    .unwrap_or(0)
+            })
+            .collect();
         let mut out = String::new();
         if !self.title.is_empty() {
             writeln!(out, "{}", self.title).ok();
         }
         // Numeric columns right-aligned, text columns left-aligned.
-        let numeric: Vec<bool> = (0..self.columns.len()).map(|j| self.rows.iter().all(|r| matches!(r.get(j), Some(Cell::Num(_)) | None))).collect();
+        let numeric: Vec<bool> = (0..self.columns.len())
+            .map(|j| {
+                self.rows
+                    .iter()
+                    .all(|r| matches!(r.get(j), Some(Cell::Num(_)) | None))
+            })
+            .collect();
         let line = |row: &[String]| {
             row.iter()
                 .enumerate()
-                .map(|(j, c)| if numeric[j] { format!("{c:>w$}", w = widths[j]) } else { format!("{c:<w$}", w = widths[j]) })
+                .map(|(j, c)| {
+                    if numeric[j] {
+                        format!("{c:>w$}", w = widths[j])
+                    } else {
+                        format!("{c:<w$}", w = widths[j])
+                    }
+                })
                 .collect::<Vec<_>>()
                 .join("  ")
                 .trim_end()
@@ -129,13 +165,28 @@ impl Table {
 
     /// CSV (notes as `#` comment lines after the data).
     pub fn csv(&self) -> String {
-        let esc = |s: &str| if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() };
-        let mut out = self.columns.iter().map(|c| esc(c)).collect::<Vec<_>>().join(",") + "\n";
+        let esc = |s: &str| {
+            if s.contains([',', '"', '\n']) {
+                format!("\"{}\"", s.replace('"', "\"\""))
+            } else {
+                s.to_string()
+            }
+        };
+        let mut out = self
+            .columns
+            .iter()
+            .map(|c| esc(c))
+            .collect::<Vec<_>>()
+            .join(",")
+            + "\n";
         for r in &self.rows {
-            let line: Vec<String> = r.iter().map(|c| match c {
-                Cell::Num(v) => format!("{v:e}"),
-                Cell::Text(t) => esc(t),
-            }).collect();
+            let line: Vec<String> = r
+                .iter()
+                .map(|c| match c {
+                    Cell::Num(v) => format!("{v:e}"),
+                    Cell::Text(t) => esc(t),
+                })
+                .collect();
             out += &(line.join(",") + "\n");
         }
         for n in &self.notes {
@@ -145,20 +196,53 @@ impl Table {
     }
 
     fn json(&self) -> serde_json::Value {
-        let rows: Vec<serde_json::Value> = self.rows.iter().map(|r| serde_json::Value::Array(r.iter().map(|c| match c {
-            Cell::Num(v) if v.is_finite() => json!(v),
-            Cell::Num(_) => serde_json::Value::Null,
-            Cell::Text(t) => json!(t),
-        }).collect())).collect();
+        let rows: Vec<serde_json::Value> = self
+            .rows
+            .iter()
+            .map(|r| {
+                serde_json::Value::Array(
+                    r.iter()
+                        .map(|c| match c {
+                            Cell::Num(v) if v.is_finite() => json!(v),
+                            Cell::Num(_) => serde_json::Value::Null,
+                            Cell::Text(t) => json!(t),
+                        })
+                        .collect(),
+                )
+            })
+            .collect();
         json!({ "title": self.title, "columns": self.columns, "rows": rows, "notes": self.notes })
     }
 
     /// Column `name` as numbers (NaN for text cells).
     pub fn column(&self, name: &str) -> Vec<f64> {
-        let j = self.columns.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"));
-        self.rows.iter().map(|r| match r[j] {
-            Cell::Num(v) => v,
-            Cell::Text(_) => f64::NAN,
-        }).collect()
+        let j = self
+            .columns
+            .iter()
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name}"));
+        self.rows
+            .iter()
+            .map(|r| match r[j] {
+                Cell::Num(v) => v,
+                Cell::Text(_) => f64::NAN,
+            })
+            .collect()
+    }
+
+    /// Column `name` as texts (numbers formatted).
+    pub fn text_column(&self, name: &str) -> Vec<String> {
+        let j = self
+            .columns
+            .iter()
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name}"));
+        self.rows
+            .iter()
+            .map(|r| match &r[j] {
+                Cell::Num(v) => v.to_string(),
+                Cell::Text(t) => t.clone(),
+            })
+            .collect()
     }
 }

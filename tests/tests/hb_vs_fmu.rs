@@ -11,12 +11,22 @@ use qzs_integration_tests::load;
 use std::f64::consts::PI;
 
 fn check(sets: &[&str], omega: f64, name: &str) {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).chain([format!("road.omega={omega}")]).collect();
+    let sets: Vec<String> = sets
+        .iter()
+        .map(|s| s.to_string())
+        .chain([format!("road.omega={omega}")])
+        .collect();
     let cfg = Config::from_sources(None, &sets).unwrap();
-    let sys = PlantSystem { params: cfg.parameters().unwrap(), z0: cfg.real("road.z0") };
+    let sys = PlantSystem {
+        params: cfg.parameters().unwrap(),
+        z0: cfg.real("road.z0"),
+    };
     let hb = HarmonicBalance::new(9);
     let sol = sys.solve(&hb, omega).unwrap();
-    assert!(max_multiplier(&sys, &sol) < 1.0, "{name}: the point must be on a stable branch");
+    assert!(
+        max_multiplier(&sys, &sol) < 1.0,
+        "{name}: the point must be on a stable branch"
+    );
     // Start the FMU on the branch, let it settle, measure.
     let fmu = load();
     let mut s = fmu.instantiate(name).unwrap();
@@ -24,9 +34,14 @@ fn check(sets: &[&str], omega: f64, name: &str) {
     s.set_integers(&ints).unwrap();
     s.set_reals(&reals).unwrap();
     let (x0, v0) = sol.initial_state(sys.dofs());
-    let names: &[&str] = if sys.dofs() == 3 { &["wheel", "body", "sensor"] } else { &["body", "sensor"] };
+    let names: &[&str] = if sys.dofs() == 3 {
+        &["wheel", "body", "sensor"]
+    } else {
+        &["body", "sensor"]
+    };
     for (d, n) in names.iter().enumerate() {
-        s.set_reals(&[(&format!("{n}.x0"), x0[d]), (&format!("{n}.v0"), v0[d])]).unwrap();
+        s.set_reals(&[(&format!("{n}.x0"), x0[d]), (&format!("{n}.v0"), v0[d])])
+            .unwrap();
     }
     s.initialize(0.0, None).unwrap();
     let period = 2.0 * PI / omega;
@@ -42,9 +57,15 @@ fn check(sets: &[&str], omega: f64, name: &str) {
         let (amp_fmu, ph_fmu) = amplitude_phase(a, b);
         let c = output_coeffs(&sys, &sol, out).unwrap();
         let (amp_hb, ph_hb) = amplitude_phase(c[1], c[2]);
-        assert!((amp_fmu - amp_hb).abs() < 1e-4 * amp_hb, "{name} {out}: amplitude FMU {amp_fmu} vs HB {amp_hb}");
+        assert!(
+            (amp_fmu - amp_hb).abs() < 1e-4 * amp_hb,
+            "{name} {out}: amplitude FMU {amp_fmu} vs HB {amp_hb}"
+        );
         let dphi = ((ph_fmu - ph_hb + PI).rem_euclid(2.0 * PI) - PI).abs();
-        assert!(dphi < 1e-4, "{name} {out}: phase FMU {ph_fmu} vs HB {ph_hb}");
+        assert!(
+            dphi < 1e-4,
+            "{name} {out}: phase FMU {ph_fmu} vs HB {ph_hb}"
+        );
     }
 }
 
@@ -53,12 +74,22 @@ fn quarter_car_branches_match_fmu_steady_states() {
     // The paper's §VI car at z0 = 35 mm (strongly nonlinear sensor), with and without feedback.
     check(&[], 3.0, "hb-qc-3");
     check(&[], 12.0, "hb-qc-12");
-    check(&["controller.alpha=2000", "sensor.force_law=2"], 30.0, "hb-qc-30");
+    check(
+        &["controller.alpha=2000", "sensor.force_law=2"],
+        30.0,
+        "hb-qc-30",
+    );
 }
 
 #[test]
 fn platform_branches_match_fmu_steady_states() {
-    let platform = ["plant=1", "sensor.m=1.44", "sensor.c_rel=0", "sensor.c_abs=1", "road.z0=0.003"];
+    let platform = [
+        "plant=1",
+        "sensor.m=1.44",
+        "sensor.c_rel=0",
+        "sensor.c_abs=1",
+        "road.z0=0.003",
+    ];
     let mut a: Vec<&str> = platform.to_vec();
     a.push("sensor.lambda0=0.28");
     check(&a, 15.0, "hb-pl-15");

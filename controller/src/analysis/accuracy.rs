@@ -3,7 +3,7 @@
 //! stable steady states an up-sweep follows (harmonic balance with continuation; the paper's
 //! Fig 9, extended).
 
-use super::freq::{compute_curve, up_sweep_at, Curve, FreqSpec};
+use super::freq::{compute_curve, sweep_at, Curve, FreqSpec};
 use crate::plants::{Param, PlantSystem};
 use crate::table::{Cell, Table};
 use anyhow::Result;
@@ -26,20 +26,38 @@ pub struct AccuracySpec {
     pub tolerance: f64,
 }
 
-/// First harmonics `(A_u, φ_u, A_x, φ_x)` at `omega` on the up-sweep of `curve`.
-fn on_up_sweep(curve: &Curve, omega: f64) -> Option<(f64, f64, f64, f64)> {
-    let (au, pu) = up_sweep_at(curve, "sensor.u", omega)?;
-    let (ax, px) = up_sweep_at(curve, "body.x", omega)?;
+/// First harmonics `(A_u, φ_u, A_x, φ_x)` at `omega` on the up- or down-sweep of `curve`.
+fn on_sweep(curve: &Curve, omega: f64, up: bool) -> Option<(f64, f64, f64, f64)> {
+    let (au, pu) = sweep_at(curve, "sensor.u", omega, up)?;
+    let (ax, px) = sweep_at(curve, "body.x", omega, up)?;
     Some((au, pu, ax, px))
 }
 
 /// The accuracy map of `base` (its λ0 and z0 replaced by the grid's).
 pub fn accuracy(base: &PlantSystem, spec: &AccuracySpec, progress: bool) -> Result<Table> {
-    let combos: Vec<(f64, f64)> = spec.z0s.iter().flat_map(|&z| spec.lambdas.iter().map(move |&l| (z, l))).collect();
-    let bar = if progress { ProgressBar::new(combos.len() as u64) } else { ProgressBar::hidden() };
-    bar.set_style(ProgressStyle::with_template("accuracy {bar:30} {pos}/{len} (z0, λ0) pairs {elapsed}").expect("valid template"));
+    let combos: Vec<(f64, f64)> = spec
+        .z0s
+        .iter()
+        .flat_map(|&z| spec.lambdas.iter().map(move |&l| (z, l)))
+        .collect();
+    let bar = if progress {
+        ProgressBar::new(combos.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("accuracy {bar:30} {pos}/{len} (z0, λ0) pairs {elapsed}")
+            .expect("valid template"),
+    );
     let (lo, hi) = (spec.omegas[0], *spec.omegas.last().expect("non-empty"));
-    let freq = FreqSpec { param: Param::Omega, from: lo, to: hi, harmonics: spec.harmonics, outputs: vec!["sensor.u".into(), "body.x".into()], stability: true };
+    let freq = FreqSpec {
+        param: Param::Omega,
+        from: lo,
+        to: hi,
+        harmonics: spec.harmonics,
+        outputs: vec!["sensor.u".into(), "body.x".into()],
+        stability: true,
+    };
     let curves: Vec<Result<Curve>> = combos
         .par_iter()
         .map(|&(z0, l)| {
@@ -53,28 +71,52 @@ pub fn accuracy(base: &PlantSystem, spec: &AccuracySpec, progress: bool) -> Resu
         .collect();
     bar.finish_and_clear();
     let mut t = Table::new(
-        format!("Sensor accuracy on the up-sweep, H = {}: amplitude error |A_u − A_x|/A_x and phase of u against −x", spec.harmonics),
-        &["z0 [m]", "lambda0 [m]", "omega [rad/s]", "A_u [m]", "A_x [m]", "amplitude error [-]", "phase error [deg]", "exceeds tolerance"],
+        format!("Sensor accuracy on the stable states of up- and down-sweeps, H = {}: amplitude error |A_u − A_x|/A_x and phase of u against −x", spec.harmonics),
+        &["z0 [m]", "lambda0 [m]", "omega [rad/s]", "sweep", "A_u [m]", "A_x [m]", "amplitude error [-]", "phase error [deg]", "exceeds tolerance"],
     );
     for (&(z0, l), curve) in combos.iter().zip(curves) {
         let curve = curve?;
         let mut bad: Vec<f64> = vec![];
         for &w in &spec.omegas {
-            let Some((au, pu, ax, px)) = on_up_sweep(&curve, w) else {
-                t.push(vec![Cell::Num(z0), Cell::Num(l), Cell::Num(w), Cell::Num(f64::NAN), Cell::Num(f64::NAN), Cell::Num(f64::NAN), Cell::Num(f64::NAN), Cell::from("no stable state")]);
-                continue;
-            };
-            let err = (au - ax).abs() / ax;
-            let dphi = ((pu - (px + PI)) + PI).rem_euclid(2.0 * PI) - PI;
-            let exceeds = err > spec.tolerance;
-            if exceeds {
+            let mut worst: f64 = 0.0;
+            for up in [true, false] {
+                let sweep = if up { "up" } else { "down" };
+                let Some((au, pu, ax, px)) = on_sweep(&curve, w, up) else {
+                    t.push(vec![
+                        Cell::Num(z0),
+                        Cell::Num(l),
+                        Cell::Num(w),
+                        Cell::from(sweep),
+                        Cell::Num(f64::NAN),
+                        Cell::Num(f64::NAN),
+                        Cell::Num(f64::NAN),
+                        Cell::Num(f64::NAN),
+                        Cell::from("no stable state"),
+                    ]);
+                    continue;
+                };
+                let err = (au - ax).abs() / ax;
+                let dphi = ((pu - (px + PI)) + PI).rem_euclid(2.0 * PI) - PI;
+                worst = worst.max(err);
+                t.push(vec![
+                    Cell::Num(z0),
+                    Cell::Num(l),
+                    Cell::Num(w),
+                    Cell::from(sweep),
+                    Cell::Num(au),
+                    Cell::Num(ax),
+                    Cell::Num(err),
+                    Cell::Num(dphi.to_degrees()),
+                    Cell::from(err > spec.tolerance),
+                ]);
+            }
+            if worst > spec.tolerance {
                 bad.push(w);
             }
-            t.push(vec![Cell::Num(z0), Cell::Num(l), Cell::Num(w), Cell::Num(au), Cell::Num(ax), Cell::Num(err), Cell::Num(dphi.to_degrees()), Cell::from(exceeds)]);
         }
         t.notes.push(match (bad.first(), bad.last()) {
             (None, _) => format!("z0 = {z0} m, λ0 = {l} m: amplitude error ≤ {} on the whole grid", spec.tolerance),
-            (Some(a), Some(b)) => format!("z0 = {z0} m, λ0 = {l} m: amplitude error > {} at {} of {} grid frequencies, between {a} and {b} rad/s", spec.tolerance, bad.len(), spec.omegas.len()),
+            (Some(a), Some(b)) => format!("z0 = {z0} m, λ0 = {l} m: amplitude error > {} (on some stable state) at {} of {} grid frequencies, between {a} and {b} rad/s", spec.tolerance, bad.len(), spec.omegas.len()),
             _ => unreachable!(),
         });
     }

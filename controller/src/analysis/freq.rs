@@ -33,14 +33,21 @@ impl FreqSpec {
     pub fn validate(&self) -> Result<()> {
         for o in &self.outputs {
             if !HB_OUTPUTS.contains(&o.as_str()) {
-                bail!("--outputs: {o:?} is not available from harmonic balance (choose from {})", HB_OUTPUTS.join(", "));
+                bail!(
+                    "--outputs: {o:?} is not available from harmonic balance (choose from {})",
+                    HB_OUTPUTS.join(", ")
+                );
             }
         }
         if self.outputs.is_empty() {
             bail!("--outputs: name at least one output");
         }
         if !(self.from.is_finite() && self.to.is_finite()) || self.from == self.to {
-            bail!("--from/--to: need two different finite values, got {} and {}", self.from, self.to);
+            bail!(
+                "--from/--to: need two different finite values, got {} and {}",
+                self.from,
+                self.to
+            );
         }
         if self.param == Param::Omega && self.from.min(self.to) <= 0.0 {
             bail!("--from/--to: frequencies must be > 0 rad/s");
@@ -78,25 +85,76 @@ impl Curve {
 }
 
 /// Continues one curve of `base` (road frequency `omega` when the parameter is not ω).
-pub fn compute_curve(label: String, base: PlantSystem, omega: f64, spec: &FreqSpec) -> Result<Curve> {
+pub fn compute_curve(
+    label: String,
+    base: PlantSystem,
+    omega: f64,
+    spec: &FreqSpec,
+) -> Result<Curve> {
     let hb = HarmonicBalance::new(spec.harmonics);
-    let family = PlantFamily { base, omega, param: spec.param };
+    let family = PlantFamily {
+        base,
+        omega,
+        param: spec.param,
+    };
     let start = crate::hb::continuation::Family::system(&family, spec.from);
     let w0 = crate::hb::continuation::Family::omega(&family, spec.from);
-    let first = start.solve(&hb, w0).with_context(|| format!("{label}: no harmonic-balance solution at the start value {}", spec.from))?;
+    let first = start.solve(&hb, w0).with_context(|| {
+        format!(
+            "{label}: no harmonic-balance solution at the start value {}",
+            spec.from
+        )
+    })?;
     let mut settings = Settings::new(spec.from, spec.to);
     settings.max_points = 4000;
-    let mut branch = continue_branch(&hb, &family, &first.coeffs, settings).with_context(|| format!("{label}: continuation failed"))?;
+    let forward = continue_branch(&hb, &family, &first.coeffs, settings)
+        .with_context(|| format!("{label}: continuation failed"))?;
+    // Continue back from the end too: where the forward branch does not come down to the
+    // solution found at the end, the two are coexisting branches and both are kept.
+    let mut branches = vec![forward];
+    let end_sys = crate::hb::continuation::Family::system(&family, spec.to);
+    let w_end = crate::hb::continuation::Family::omega(&family, spec.to);
+    if let Ok(last) = end_sys.solve(&hb, w_end) {
+        let scale = last.coeffs.amax().max(1e-12);
+        // The forward branch's own solution at the end value, polished from its last point.
+        let forward_end = branches[0]
+            .points
+            .last()
+            .and_then(|p| hb.solve(&end_sys, &p.solution.coeffs, w_end).ok());
+        let same = forward_end.is_some_and(|(c, _)| (&c - &last.coeffs).amax() < 1e-6 * scale);
+        if !same {
+            let mut back = Settings::new(spec.to, spec.from);
+            back.max_points = 4000;
+            if let Ok(b) = continue_branch(&hb, &family, &last.coeffs, back) {
+                branches.push(b);
+            }
+        }
+    }
+    let mut branch = Branch::join(branches);
     if spec.stability {
         branch.points.par_iter_mut().for_each(|p| {
             let sys = crate::hb::continuation::Family::system(&family, p.solution.param);
             p.max_multiplier = Some(max_multiplier(&sys, &p.solution));
         });
     }
-    let mut curve = Curve { label, family, branch, up: Sweep { path: vec![], jumps: vec![] }, down: Sweep { path: vec![], jumps: vec![] } };
+    let mut curve = Curve {
+        label,
+        family,
+        branch,
+        up: Sweep {
+            path: vec![],
+            jumps: vec![],
+        },
+        down: Sweep {
+            path: vec![],
+            jumps: vec![],
+        },
+    };
     if spec.stability {
         let out = spec.outputs[0].clone();
-        let amp: Vec<f64> = (0..curve.branch.points.len()).map(|i| curve.first_harmonic(&out, i).0).collect();
+        let amp: Vec<f64> = (0..curve.branch.points.len())
+            .map(|i| curve.first_harmonic(&out, i).0)
+            .collect();
         curve.up = sweep(&curve.branch, true, |i| amp[i]);
         curve.down = sweep(&curve.branch, false, |i| amp[i]);
     }
@@ -104,7 +162,12 @@ pub fn compute_curve(label: String, base: PlantSystem, omega: f64, spec: &FreqSp
 }
 
 /// Curves for several values of α (or just the configured one), computed in parallel.
-pub fn compute_curves(base: &PlantSystem, omega: f64, alphas: &[f64], spec: &FreqSpec) -> Result<Vec<Curve>> {
+pub fn compute_curves(
+    base: &PlantSystem,
+    omega: f64,
+    alphas: &[f64],
+    spec: &FreqSpec,
+) -> Result<Vec<Curve>> {
     let jobs: Vec<(String, PlantSystem)> = if alphas.is_empty() {
         vec![(format!("α = {}", base.params.alpha), base.clone())]
     } else {
@@ -117,12 +180,19 @@ pub fn compute_curves(base: &PlantSystem, omega: f64, alphas: &[f64], spec: &Fre
             })
             .collect()
     };
-    jobs.into_par_iter().map(|(label, sys)| compute_curve(label, sys, omega, spec)).collect()
+    jobs.into_par_iter()
+        .map(|(label, sys)| compute_curve(label, sys, omega, spec))
+        .collect()
 }
 
 /// The table of all curves: one row per branch point.
 pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
-    let mut cols: Vec<String> = vec!["curve".into(), spec.param.label().into(), "omega [rad/s]".into()];
+    let mut cols: Vec<String> = vec![
+        "curve".into(),
+        "branch".into(),
+        spec.param.label().into(),
+        "omega [rad/s]".into(),
+    ];
     for o in &spec.outputs {
         cols.push(format!("|{o}|"));
         cols.push(format!("phase {o} [deg]"));
@@ -134,17 +204,34 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
     cols.push("stable".into());
     cols.push("max |multiplier|".into());
     let refs: Vec<&str> = cols.iter().map(String::as_str).collect();
-    let mut t = Table::new(format!("Harmonic balance, H = {}, continuation in {}", spec.harmonics, spec.param.label()), &refs);
+    let mut t = Table::new(
+        format!(
+            "Harmonic balance, H = {}, continuation in {}",
+            spec.harmonics,
+            spec.param.label()
+        ),
+        &refs,
+    );
     for c in curves {
         for (i, p) in c.branch.points.iter().enumerate() {
-            let mut row = vec![Cell::from(c.label.as_str()), Cell::Num(p.solution.param), Cell::Num(p.solution.omega)];
+            let branch_no = c.branch.breaks.iter().filter(|&&b| b <= i).count() + 1;
+            let mut row = vec![
+                Cell::from(c.label.as_str()),
+                Cell::Num(branch_no as f64),
+                Cell::Num(p.solution.param),
+                Cell::Num(p.solution.omega),
+            ];
             for o in &spec.outputs {
                 let (a, ph) = c.first_harmonic(o, i);
                 row.push(Cell::Num(a));
                 row.push(Cell::Num(ph.to_degrees()));
             }
             if linear {
-                row.push(Cell::Num(linear_amplitude(&c.family.base, &spec.outputs[0], p.solution.omega)));
+                row.push(Cell::Num(linear_amplitude(
+                    &c.family.base,
+                    &spec.outputs[0],
+                    p.solution.omega,
+                )));
             }
             row.push(match p.stable() {
                 Some(s) => Cell::from(s),
@@ -155,11 +242,20 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
         }
         let out = &spec.outputs[0];
         for f in &c.branch.folds {
-            t.notes.push(format!("{}: fold at {} = {:.6}, |{out}| = {:.6e}", c.label, spec.param.label(), f.param, c.first_harmonic(out, f.index).0));
+            t.notes.push(format!(
+                "{}: fold at {} = {:.6}, |{out}| = {:.6e}",
+                c.label,
+                spec.param.label(),
+                f.param,
+                c.first_harmonic(out, f.index).0
+            ));
         }
         for (name, s) in [("up-sweep", &c.up), ("down-sweep", &c.down)] {
             for j in &s.jumps {
-                let (from, to) = (c.first_harmonic(out, j.from).0, c.first_harmonic(out, j.to).0);
+                let (from, to) = (
+                    c.first_harmonic(out, j.from).0,
+                    c.first_harmonic(out, j.to).0,
+                );
                 let land = c.branch.points[j.to].solution.param;
                 t.notes.push(if j.at_fold {
                     format!("{}: {name} jumps at the fold {} = {:.6} from |{out}| = {from:.6e} to {to:.6e}", c.label, spec.param.label(), j.param)
@@ -173,8 +269,12 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
                 });
             }
         }
+        if !c.branch.breaks.is_empty() {
+            t.notes.push(format!("{}: {} coexisting branches (the continuation from the start does not reach the solution found at the end)", c.label, c.branch.breaks.len() + 1));
+        }
         if let Some(why) = &c.branch.stopped {
-            t.notes.push(format!("{}: continuation stopped early: {why}", c.label));
+            t.notes
+                .push(format!("{}: continuation stopped early: {why}", c.label));
         }
     }
     t
@@ -189,14 +289,24 @@ pub fn linear_amplitude(sys: &PlantSystem, output: &str, omega: f64) -> f64 {
         coeffs[3 * d + 1] = x[d].re;
         coeffs[3 * d + 2] = -x[d].im;
     }
-    let sol = crate::hb::HbSolution { omega, param: omega, coeffs, harmonics: hb.harmonics };
+    let sol = crate::hb::HbSolution {
+        omega,
+        param: omega,
+        coeffs,
+        harmonics: hb.harmonics,
+    };
     let c = output_coeffs(sys, &sol, output).expect("known output");
     c[1].hypot(c[2])
 }
 
 /// Plot series: amplitude (or phase, in degrees) of `output` along each curve, stable parts
 /// solid and unstable parts dashed.
-pub fn curve_series(curves: &[Curve], output: &str, phase: bool, color_offset: usize) -> Vec<Series> {
+pub fn curve_series(
+    curves: &[Curve],
+    output: &str,
+    phase: bool,
+    color_offset: usize,
+) -> Vec<Series> {
     let mut out = vec![];
     for (ci, c) in curves.iter().enumerate() {
         let mut segs: Vec<(bool, Vec<(f64, f64)>)> = vec![];
@@ -204,6 +314,10 @@ pub fn curve_series(curves: &[Curve], output: &str, phase: bool, color_offset: u
             let (a, ph) = c.first_harmonic(output, i);
             let y = if phase { ph.to_degrees() } else { a };
             let stable = p.stable().unwrap_or(true);
+            if c.branch.breaks.contains(&i) {
+                segs.push((stable, vec![(p.solution.param, y)]));
+                continue;
+            }
             match segs.last_mut() {
                 Some((s, pts)) if *s == stable => pts.push((p.solution.param, y)),
                 Some((_, pts)) => {
@@ -214,32 +328,60 @@ pub fn curve_series(curves: &[Curve], output: &str, phase: bool, color_offset: u
             }
         }
         let (stable, unstable): (Vec<_>, Vec<_>) = segs.into_iter().partition(|(s, _)| *s);
-        let name = if curves.len() > 1 { format!("{output}, {}", c.label) } else { output.to_string() };
-        out.push(Series { name: name.clone(), segments: stable.into_iter().map(|(_, p)| p).collect(), style: Style::Solid, color: ci + color_offset });
+        let name = if curves.len() > 1 {
+            format!("{output}, {}", c.label)
+        } else {
+            output.to_string()
+        };
+        out.push(Series {
+            name: name.clone(),
+            segments: stable.into_iter().map(|(_, p)| p).collect(),
+            style: Style::Solid,
+            color: ci + color_offset,
+        });
         if !unstable.is_empty() {
-            out.push(Series { name: format!("{name} (unstable)"), segments: unstable.into_iter().map(|(_, p)| p).collect(), style: Style::Dashed, color: ci + color_offset });
+            out.push(Series {
+                name: format!("{name} (unstable)"),
+                segments: unstable.into_iter().map(|(_, p)| p).collect(),
+                style: Style::Dashed,
+                color: ci + color_offset,
+            });
         }
     }
     out
 }
 
 /// First harmonic `(amplitude, phase)` of `output` at parameter value `at` on the path an
-/// up-sweep follows (linear interpolation between branch points; after a jump, the landing
-/// point). `None` outside the swept range or without stability.
-pub fn up_sweep_at(curve: &Curve, output: &str, at: f64) -> Option<(f64, f64)> {
-    let path = &curve.up.path;
+/// up-sweep (`up`) or down-sweep follows (linear interpolation between branch points; after a
+/// jump, the landing point). `None` outside the swept range or without stability.
+pub fn sweep_at(curve: &Curve, output: &str, at: f64, up: bool) -> Option<(f64, f64)> {
+    let sw = if up { &curve.up } else { &curve.down };
     let w = |i: usize| curve.branch.points[i].solution.param;
-    for k in 0..path.len().saturating_sub(1) {
-        let (i, j) = (path[k], path[k + 1]);
-        if w(i) <= at && at <= w(j) {
-            if curve.up.jumps.iter().any(|jp| jp.from == i && jp.to == j) {
+    for k in 0..sw.path.len().saturating_sub(1) {
+        let (i, j) = (sw.path[k], sw.path[k + 1]);
+        let (lo, hi) = if up { (w(i), w(j)) } else { (w(j), w(i)) };
+        if lo <= at && at <= hi {
+            if sw.jumps.iter().any(|jp| jp.from == i && jp.to == j) {
                 return Some(curve.first_harmonic(output, j));
             }
-            let s = if w(j) > w(i) { (at - w(i)) / (w(j) - w(i)) } else { 0.0 };
-            let (a, b) = (curve.first_harmonic(output, i), curve.first_harmonic(output, j));
-            let dphi = (b.1 - a.1 + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+            let s = if w(j) != w(i) {
+                (at - w(i)) / (w(j) - w(i))
+            } else {
+                0.0
+            };
+            let (a, b) = (
+                curve.first_harmonic(output, i),
+                curve.first_harmonic(output, j),
+            );
+            let dphi = (b.1 - a.1 + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                - std::f64::consts::PI;
             return Some((a.0 + s * (b.0 - a.0), a.1 + s * dphi));
         }
     }
     None
+}
+
+/// [`sweep_at`] on the up-sweep.
+pub fn up_sweep_at(curve: &Curve, output: &str, at: f64) -> Option<(f64, f64)> {
+    sweep_at(curve, output, at, true)
 }

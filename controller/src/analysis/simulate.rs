@@ -9,7 +9,14 @@ use anyhow::{bail, Result};
 
 /// Runs `fmu` with the configuration `cfg` from 0 to `stop` [s] at communication step `step`
 /// [s], recording `outputs` (FMU names); the first column is time.
-pub fn simulate(fmu: &Fmu, cfg: &Config, outputs: &[String], stop: f64, step: f64, name: &str) -> Result<Table> {
+pub fn simulate(
+    fmu: &Fmu,
+    cfg: &Config,
+    outputs: &[String],
+    stop: f64,
+    step: f64,
+    name: &str,
+) -> Result<Table> {
     if !(stop.is_finite() && stop > 0.0) {
         bail!("--stop: must be a finite time > 0 s, got {stop}");
     }
@@ -48,8 +55,17 @@ pub fn time_series(t: &Table, columns: &[(&str, f64, crate::plot::Style)]) -> Ve
         .enumerate()
         .map(|(c, &(name, sign, style))| {
             let y = t.column(name);
-            let label = if sign < 0.0 { format!("−{name}") } else { name.to_string() };
-            Series { name: label, segments: vec![time.iter().zip(&y).map(|(&a, &b)| (a, sign * b)).collect()], style, color: c }
+            let label = if sign < 0.0 {
+                format!("−{name}")
+            } else {
+                name.to_string()
+            };
+            Series {
+                name: label,
+                segments: vec![time.iter().zip(&y).map(|(&a, &b)| (a, sign * b)).collect()],
+                style,
+                color: c,
+            }
         })
         .collect()
 }

@@ -17,7 +17,11 @@ use qzs_controller::table::Format;
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "qzs", version, about = "QZS vibration sensor: FMU, harmonic balance and design tools")]
+#[command(
+    name = "qzs",
+    version,
+    about = "QZS vibration sensor: FMU, harmonic balance and design tools"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -184,7 +188,12 @@ fn run(cli: Cli) -> Result<()> {
     MessageLog::global().set_echo(true);
     match cli.command {
         Command::Pack => println!("{}", qzs_model_description::build_fmu()?.display()),
-        Command::Run { fmu, alpha, omega, z0 } => {
+        Command::Run {
+            fmu,
+            alpha,
+            omega,
+            z0,
+        } => {
             if let Some(w) = omega.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
                 bail!("--omega: every frequency must be a finite number > 0 rad/s, got {w}");
             }
@@ -206,12 +215,27 @@ fn run(cli: Cli) -> Result<()> {
             let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
             emit(&common, &design::design(&cfg)?);
         }
-        Command::Force { common, lambda0, u_max, points } => {
+        Command::Force {
+            common,
+            lambda0,
+            u_max,
+            points,
+        } => {
             let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
             let p = cfg.parameters()?;
-            let lambdas = if lambda0.is_empty() { vec![p.sensor.spring.lambda0] } else { lambda0 };
-            if let Some(l) = lambdas.iter().find(|&&l| !(l > 0.0 && l < p.sensor.spring.l0)) {
-                bail!("--lambda0: every value must be in (0, sensor.l0 = {} m), got {l}", p.sensor.spring.l0);
+            let lambdas = if lambda0.is_empty() {
+                vec![p.sensor.spring.lambda0]
+            } else {
+                lambda0
+            };
+            if let Some(l) = lambdas
+                .iter()
+                .find(|&&l| !(l > 0.0 && l < p.sensor.spring.l0))
+            {
+                bail!(
+                    "--lambda0: every value must be in (0, sensor.l0 = {} m), got {l}",
+                    p.sensor.spring.l0
+                );
             }
             if !(u_max.is_finite() && u_max > 0.0) || points < 2 {
                 bail!("--u-max must be > 0 m and --points ≥ 2");
@@ -219,18 +243,45 @@ fn run(cli: Cli) -> Result<()> {
             let t = force::force_table(&p.sensor.spring, &lambdas, u_max, points);
             emit(&common, &t);
             if let Some(path) = &common.plot {
-                line_plot(path, "QZS force: exact (lines) and Taylor (dots)", "u [m]", "f [N]", &force::force_series(&t, &lambdas, "f exact [N]", "f Taylor [N]"))?;
+                line_plot(
+                    path,
+                    "QZS force: exact (lines) and Taylor (dots)",
+                    "u [m]",
+                    "f [N]",
+                    &force::force_series(&t, &lambdas, "f exact [N]", "f Taylor [N]"),
+                )?;
             }
         }
-        Command::Freq { common, param, from, to, harmonics, outputs, alpha, no_stability } => {
+        Command::Freq {
+            common,
+            param,
+            from,
+            to,
+            harmonics,
+            outputs,
+            alpha,
+            no_stability,
+        } => {
             let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
-            let param = Param::parse(&param).ok_or_else(|| anyhow::anyhow!("--param: {param:?} is not one of omega, z0, lambda0, alpha"))?;
-            let spec = freq::FreqSpec { param, from, to, harmonics, outputs, stability: !no_stability };
+            let param = Param::parse(&param).ok_or_else(|| {
+                anyhow::anyhow!("--param: {param:?} is not one of omega, z0, lambda0, alpha")
+            })?;
+            let spec = freq::FreqSpec {
+                param,
+                from,
+                to,
+                harmonics,
+                outputs,
+                stability: !no_stability,
+            };
             spec.validate()?;
             if let Some(a) = alpha.iter().find(|a| !a.is_finite()) {
                 bail!("--alpha: every gain must be finite, got {a}");
             }
-            let base = PlantSystem { params: cfg.parameters()?, z0: cfg.real("road.z0") };
+            let base = PlantSystem {
+                params: cfg.parameters()?,
+                z0: cfg.real("road.z0"),
+            };
             let curves = freq::compute_curves(&base, cfg.real("road.omega"), &alpha, &spec)?;
             emit(&common, &freq::curves_table(&curves, &spec));
             if let Some(path) = &common.plot {
@@ -238,16 +289,40 @@ fn run(cli: Cli) -> Result<()> {
                 for (k, o) in spec.outputs.iter().enumerate() {
                     series.extend(freq::curve_series(&curves, o, false, k * curves.len()));
                 }
-                line_plot(path, &format!("Harmonic balance, H = {harmonics} (dashed: unstable)"), spec.param.label(), "first-harmonic amplitude", &series)?;
+                line_plot(
+                    path,
+                    &format!("Harmonic balance, H = {harmonics} (dashed: unstable)"),
+                    spec.param.label(),
+                    "first-harmonic amplitude",
+                    &series,
+                )?;
             }
         }
-        Command::Accuracy { common, omega, z0, lambda0, harmonics, tolerance } => {
+        Command::Accuracy {
+            common,
+            omega,
+            z0,
+            lambda0,
+            harmonics,
+            tolerance,
+        } => {
             let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
-            if omega.len() != 3 || !(omega[0] > 0.0 && omega[1] > omega[0] && omega[2] >= 2.0 && omega[2].fract() == 0.0) {
+            if omega.len() != 3
+                || !(omega[0] > 0.0
+                    && omega[1] > omega[0]
+                    && omega[2] >= 2.0
+                    && omega[2].fract() == 0.0)
+            {
                 bail!("--omega: expected from,to,count with 0 < from < to and an integer count ≥ 2, got {omega:?}");
             }
-            let base = PlantSystem { params: cfg.parameters()?, z0: cfg.real("road.z0") };
-            if let Some(l) = lambda0.iter().find(|&&l| !(l > 0.0 && l < base.params.sensor.spring.l0)) {
+            let base = PlantSystem {
+                params: cfg.parameters()?,
+                z0: cfg.real("road.z0"),
+            };
+            if let Some(l) = lambda0
+                .iter()
+                .find(|&&l| !(l > 0.0 && l < base.params.sensor.spring.l0))
+            {
                 bail!("--lambda0: every value must be in (0, sensor.l0), got {l}");
             }
             if let Some(z) = z0.iter().find(|&&z| !(z > 0.0 && z.is_finite())) {
@@ -257,22 +332,56 @@ fn run(cli: Cli) -> Result<()> {
                 bail!("--tolerance must be > 0 and --harmonics in [1, 50]");
             }
             let n = omega[2] as usize;
-            let omegas: Vec<f64> = (0..n).map(|i| omega[0] + (omega[1] - omega[0]) * i as f64 / (n - 1) as f64).collect();
-            let spec = accuracy::AccuracySpec { omegas, z0s: z0.clone(), lambdas: lambda0.clone(), harmonics, tolerance };
+            let omegas: Vec<f64> = (0..n)
+                .map(|i| omega[0] + (omega[1] - omega[0]) * i as f64 / (n - 1) as f64)
+                .collect();
+            let spec = accuracy::AccuracySpec {
+                omegas,
+                z0s: z0.clone(),
+                lambdas: lambda0.clone(),
+                harmonics,
+                tolerance,
+            };
             let t = accuracy::accuracy(&base, &spec, true)?;
             emit(&common, &t);
             if let Some(path) = &common.plot {
-                let (zc, lc, wc, ec) = (t.column("z0 [m]"), t.column("lambda0 [m]"), t.column("omega [rad/s]"), t.column("amplitude error [-]"));
+                let (zc, lc, wc, ec) = (
+                    t.column("z0 [m]"),
+                    t.column("lambda0 [m]"),
+                    t.column("omega [rad/s]"),
+                    t.column("amplitude error [-]"),
+                );
                 let series: Vec<Series> = z0
                     .iter()
                     .flat_map(|&z| lambda0.iter().map(move |&l| (z, l)))
                     .enumerate()
-                    .map(|(c, (z, l))| Series::line(format!("z0 = {z}, λ0 = {l}"), (0..wc.len()).filter(|&i| zc[i] == z && lc[i] == l).map(|i| (wc[i], ec[i])).collect(), c))
+                    .map(|(c, (z, l))| {
+                        Series::line(
+                            format!("z0 = {z}, λ0 = {l}"),
+                            (0..wc.len())
+                                .filter(|&i| zc[i] == z && lc[i] == l)
+                                .map(|i| (wc[i], ec[i]))
+                                .collect(),
+                            c,
+                        )
+                    })
                     .collect();
-                line_plot(path, "Sensor amplitude error |A_u − A_x|/A_x", "ω [rad/s]", "error [-]", &series)?;
+                line_plot(
+                    path,
+                    "Sensor amplitude error |A_u − A_x|/A_x",
+                    "ω [rad/s]",
+                    "error [-]",
+                    &series,
+                )?;
             }
         }
-        Command::Simulate { common, fmu, stop, step, outputs } => {
+        Command::Simulate {
+            common,
+            fmu,
+            stop,
+            step,
+            outputs,
+        } => {
             let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
             cfg.parameters()?;
             let fmu = load_fmu(fmu)?;
@@ -282,11 +391,24 @@ fn run(cli: Cli) -> Result<()> {
             let t = simulate::simulate(&fmu, &cfg, &outputs, stop, step, "qzs-simulate")?;
             emit(&common, &t);
             if let Some(path) = &common.plot {
-                let cols: Vec<(&str, f64, Style)> = outputs.iter().map(|o| (o.as_str(), 1.0, Style::Solid)).collect();
-                line_plot(path, "FMU time series", "t [s]", "value", &simulate::time_series(&t, &cols))?;
+                let cols: Vec<(&str, f64, Style)> = outputs
+                    .iter()
+                    .map(|o| (o.as_str(), 1.0, Style::Solid))
+                    .collect();
+                line_plot(
+                    path,
+                    "FMU time series",
+                    "t [s]",
+                    "value",
+                    &simulate::time_series(&t, &cols),
+                )?;
             }
         }
-        Command::Figures { out, fmu, harmonics } => {
+        Command::Figures {
+            out,
+            fmu,
+            harmonics,
+        } => {
             let fmu = load_fmu(fmu)?;
             let index = qzs_controller::figures::all(&fmu, &out, harmonics, true)?;
             println!("{}", index.display());

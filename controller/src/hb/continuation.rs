@@ -88,6 +88,46 @@ pub struct Branch {
     pub harmonics: usize,
     /// Why the run ended early, if it did (the points up to there are valid).
     pub stopped: Option<String>,
+    /// Indices where a separate (coexisting) branch starts: points `i − 1` and `i` are not
+    /// connected there.
+    pub breaks: Vec<usize>,
+}
+
+impl Branch {
+    /// Whether points `a` and `b` are neighbours on the same branch.
+    pub fn linked(&self, a: usize, b: usize) -> bool {
+        a.abs_diff(b) == 1 && !self.breaks.contains(&a.max(b))
+    }
+
+    /// Joins branches into one list of points with breaks between them.
+    pub fn join(branches: Vec<Branch>) -> Branch {
+        let mut out = Branch {
+            points: vec![],
+            folds: vec![],
+            harmonics: branches.first().map_or(1, |b| b.harmonics),
+            stopped: None,
+            breaks: vec![],
+        };
+        for b in branches {
+            let offset = out.points.len();
+            if offset > 0 {
+                out.breaks.push(offset);
+            }
+            out.breaks.extend(b.breaks.iter().map(|i| i + offset));
+            out.folds.extend(b.folds.into_iter().map(|f| Fold {
+                index: f.index + offset,
+                ..f
+            }));
+            out.points.extend(b.points);
+            if let Some(s) = b.stopped {
+                out.stopped = Some(match out.stopped {
+                    Some(prev) => format!("{prev}; {s}"),
+                    None => s,
+                });
+            }
+        }
+        out
+    }
 }
 
 /// Continues the solution from `guess` (approximately a solution at `settings.start`).
@@ -220,6 +260,29 @@ pub fn continue_branch<F: Family>(
             }
         }
     }
+    // Land the last point exactly on the end value when the final step overshot it.
+    if stopped.is_none() && points.len() >= 2 {
+        let k = points.len() - 1;
+        let (a, b) = (&points[k - 1].solution, &points[k].solution);
+        if (a.param - settings.end) * (b.param - settings.end) < 0.0 {
+            let s = (settings.end - a.param) / (b.param - a.param);
+            let guess = &a.coeffs + (&b.coeffs - &a.coeffs) * s;
+            let sys = family.system(settings.end);
+            if let Ok((c, _)) = hb.solve(&sys, &guess, family.omega(settings.end)) {
+                let tangent_param = points[k].tangent_param;
+                points[k] = BranchPoint {
+                    solution: HbSolution {
+                        omega: family.omega(settings.end),
+                        param: settings.end,
+                        coeffs: c,
+                        harmonics: hb.harmonics,
+                    },
+                    tangent_param,
+                    max_multiplier: None,
+                };
+            }
+        }
+    }
     if points.len() >= settings.max_points {
         stopped = Some(format!(
             "reached the limit of {} points",
@@ -232,6 +295,7 @@ pub fn continue_branch<F: Family>(
         folds,
         harmonics: hb.harmonics,
         stopped,
+        breaks: vec![],
     })
 }
 

@@ -274,6 +274,13 @@ where
     for it in 1..=max_iter {
         let jac = jacobian(&x);
         let dx = jac.lu().solve(&(-&r)).ok_or(HbError::Singular)?;
+        if !dx.iter().all(|v| v.is_finite()) {
+            return Err(HbError::Singular);
+        }
+        // A step below the tolerance: converged (no line search at round-off level).
+        if dx.norm() <= tol * (1.0 + x.norm()) {
+            return Ok((x + dx, it));
+        }
         let mut lambda = 1.0;
         let mut accepted = false;
         for _ in 0..12 {

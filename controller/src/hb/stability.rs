@@ -46,7 +46,11 @@ fn rhs_and_jacobian<O: Oscillator>(
 
 /// Floquet multipliers' moduli (descending) of the periodic solution `sol` of `sys`, from
 /// `steps_per_period` RK4 steps.
-pub fn floquet_multipliers<O: Oscillator>(sys: &O, sol: &HbSolution, steps_per_period: usize) -> Vec<f64> {
+pub fn floquet_multipliers<O: Oscillator>(
+    sys: &O,
+    sol: &HbSolution,
+    steps_per_period: usize,
+) -> Vec<f64> {
     let (x0, v0) = sol.initial_state(sys.dofs());
     let y: Vec<f64> = x0.into_iter().chain(v0).collect();
     floquet_from_state(sys, &y, sol.omega, steps_per_period)
@@ -54,7 +58,12 @@ pub fn floquet_multipliers<O: Oscillator>(sys: &O, sol: &HbSolution, steps_per_p
 
 /// Floquet multipliers' moduli (descending) along the trajectory from state `y0 = [x, v]` at
 /// `t = 0` over one period of the excitation at `omega`.
-pub fn floquet_from_state<O: Oscillator>(sys: &O, y0: &[f64], omega: f64, steps_per_period: usize) -> Vec<f64> {
+pub fn floquet_from_state<O: Oscillator>(
+    sys: &O,
+    y0: &[f64],
+    omega: f64,
+    steps_per_period: usize,
+) -> Vec<f64> {
     let n = sys.dofs();
     let m = 2 * n;
     let mut y = y0.to_vec();
@@ -85,13 +94,40 @@ pub fn floquet_from_state<O: Oscillator>(sys: &O, y0: &[f64], omega: f64, steps_
         }
         phi += (p1 + p2 * 2.0 + p3 * 2.0 + p4) * (h / 6.0);
     }
-    let mut moduli: Vec<f64> = phi.complex_eigenvalues().iter().map(|c| c.norm()).collect();
+    if !phi.iter().all(|v| v.is_finite()) {
+        return vec![f64::INFINITY];
+    }
+    let Some(schur) = nalgebra::linalg::Schur::try_new(phi, f64::EPSILON, 10_000) else {
+        return vec![f64::NAN];
+    };
+    let mut moduli: Vec<f64> = schur
+        .complex_eigenvalues()
+        .iter()
+        .map(|c| c.norm())
+        .collect();
     moduli.sort_by(|a, b| b.total_cmp(a));
     moduli
 }
 
+/// Estimate of the fastest rate [1/s] of the linearised dynamics at `sol`'s initial state:
+/// `√(max row sum |∂a/∂x|) + max row sum |∂a/∂v|` (a Gershgorin-type bound).
+fn fastest_rate<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
+    let n = sys.dofs();
+    let (x0, v0) = sol.initial_state(n);
+    let y: Vec<f64> = x0.into_iter().chain(v0).collect();
+    let (_, jac) = rhs_and_jacobian(sys, &y, 0.0, sol.omega);
+    let row = |d: usize, off: usize| (0..n).map(|e| jac[(n + d, off + e)].abs()).sum::<f64>();
+    let kx = (0..n).map(|d| row(d, 0)).fold(0.0, f64::max);
+    let cv = (0..n).map(|d| row(d, n)).fold(0.0, f64::max);
+    kx.sqrt() + cv
+}
+
 /// Largest Floquet multiplier modulus, with enough steps for the harmonics in use.
 pub fn max_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
-    let steps = (64 * sol.harmonics).max(400);
+    // Enough RK4 steps for the harmonics and for the fastest mode (h·rate ≤ 0.5).
+    let period = 2.0 * PI / sol.omega;
+    let steps = (64 * sol.harmonics)
+        .max(400)
+        .max((2.0 * period * fastest_rate(sys, sol)).ceil() as usize);
     floquet_multipliers(sys, sol, steps)[0]
 }

@@ -36,17 +36,27 @@ pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep
     let stable = |i: usize| pts[i].stable().unwrap_or(true);
     let forward = |a: f64, b: f64| if up { b > a } else { b < a };
     let n = pts.len();
+    let linked = |a: usize, b: usize| branch.linked(a, b);
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| p(a).total_cmp(&p(b)));
     if !up {
         order.reverse();
     }
-    let Some(&first) = order.iter().find(|&&i| stable(i)) else {
+    // Start at the first stable point; where several branches start at the same parameter
+    // value, on the smallest response (the state reached from rest).
+    let Some(&lead) = order.iter().find(|&&i| stable(i)) else {
         return Sweep {
             path: vec![],
             jumps: vec![],
         };
     };
+    let span = (p(order[0]) - p(order[n - 1])).abs().max(1e-300);
+    let first = order
+        .iter()
+        .copied()
+        .filter(|&i| stable(i) && (p(i) - p(lead)).abs() <= 1e-9 * span)
+        .min_by(|&a, &b| measure(a).total_cmp(&measure(b)))
+        .unwrap_or(lead);
     let mut path = vec![first];
     let mut jumps = vec![];
     let mut cur = first;
@@ -54,7 +64,7 @@ pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep
         // Continue along the branch in whichever arclength direction moves the parameter forward.
         let next = [cur.wrapping_sub(1), cur + 1]
             .into_iter()
-            .filter(|&j| j < n && forward(p(cur), p(j)) && stable(j))
+            .filter(|&j| j < n && linked(cur, j) && forward(p(cur), p(j)) && stable(j))
             .min_by(|&a, &b| (p(a) - p(cur)).abs().total_cmp(&(p(b) - p(cur)).abs()));
         if let Some(j) = next {
             if path.contains(&j) {
@@ -66,7 +76,9 @@ pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep
         }
         // Fold or loss of stability: land on the closest-in-response stable point just beyond.
         let here = p(cur);
-        let continues_unstable = [cur.wrapping_sub(1), cur + 1].into_iter().any(|j| j < n && forward(here, p(j)) && !stable(j) && !path.contains(&j));
+        let continues_unstable = [cur.wrapping_sub(1), cur + 1].into_iter().any(|j| {
+            j < n && linked(cur, j) && forward(here, p(j)) && !stable(j) && !path.contains(&j)
+        });
         let target = (0..n)
             .filter(|&j| stable(j) && forward(here, p(j)) && !path.contains(&j))
             .min_by(|&a, &b| {
@@ -91,7 +103,12 @@ pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep
                     .total_cmp(&(measure(b) - measure(cur)).abs())
             })
             .unwrap_or(first_beyond);
-        jumps.push(Jump { param: here, from: cur, to: landing, at_fold: !continues_unstable });
+        jumps.push(Jump {
+            param: here,
+            from: cur,
+            to: landing,
+            at_fold: !continues_unstable,
+        });
         path.push(landing);
         cur = landing;
     }
