@@ -643,7 +643,7 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
                 (a, amp / 0.035, w, high / 0.035)
             })
             .collect();
-        let mut notes: Vec<String> = peaks.iter().map(|(a, p, w, hi)| format!("α = {a} N/m: peak |x2|/z0 = {p:.3} at ω = {w:.2} rad/s; |x2|/z0 = {hi:.4} at 35 rad/s")).collect();
+        let mut notes: Vec<String> = peaks.iter().map(|(a, p, w, hi)| format!("α = {a} N/m: peak |x2|/z0 = {p:.3} at ω = {w:.2} rad/s on the symmetric periodic branch (its top is unstable where dashed: the steady state there lies on a branch this tool does not continue); |x2|/z0 = {hi:.4} at 35 rad/s")).collect();
         let (first, last) = (peaks[0], peaks[peaks.len() - 1]);
         notes.push(format!(
             "From α = 0 to {} N/m the resonant frequency {} ({:.2} → {:.2} rad/s), the peak {} ({:.3} → {:.3}) and the 35 rad/s amplitude {} ({:.4} → {:.4}).",

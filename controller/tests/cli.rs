@@ -1,0 +1,90 @@
+//! The `qzs` command line: analyses in every format, and bad input rejected with a message that
+//! names the field.
+
+use std::process::{Command, Output};
+
+fn qzs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_qzs")).args(args).env_remove("RUST_BACKTRACE").output().expect("qzs runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn bad_parameters_are_rejected_naming_the_field_and_range() {
+    let o = qzs(&["design", "--set", "sensor.m=-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("sensor.m = -1 kg is out of range: it must be > 0 kg"), "{}", stderr(&o));
+    let o = qzs(&["freq", "--set", "sensor.lamda0=0.2"]);
+    assert!(stderr(&o).contains("did you mean sensor.lambda0?"), "{}", stderr(&o));
+    let o = qzs(&["design", "--set", "sensor.lambda0=0.6"]);
+    assert!(stderr(&o).contains("sensor.lambda0 = 0.6 m must be smaller than sensor.l0 = 0.5 m"), "{}", stderr(&o));
+    let dir = std::env::temp_dir().join(format!("qzs-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bad.toml");
+    std::fs::write(&f, "[tyre]\nc = -5.0\n").unwrap();
+    let o = qzs(&["design", "--config", f.to_str().unwrap()]);
+    assert!(stderr(&o).contains("tyre.c = -5 N.s/m is out of range: it must be ≥ 0 N.s/m"), "{}", stderr(&o));
+    let o = qzs(&["freq", "--param", "mass"]);
+    assert!(stderr(&o).contains("--param: \"mass\" is not one of omega, z0, lambda0, alpha"), "{}", stderr(&o));
+    let o = qzs(&["freq", "--outputs", "body.q"]);
+    assert!(stderr(&o).contains("--outputs: \"body.q\" is not available"), "{}", stderr(&o));
+    let o = qzs(&["accuracy", "--omega", "5,1,3"]);
+    assert!(stderr(&o).contains("--omega: expected from,to,count"), "{}", stderr(&o));
+}
+
+#[test]
+fn force_csv_matches_eq_11_and_eq_12() {
+    let o = qzs(&["force", "--format", "csv", "--lambda0", "0.28", "--points", "7", "--u-max", "0.1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let mut rows = 0;
+    for line in text.lines().skip(1).filter(|l| !l.starts_with('#')) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let (u, fe, ft) = (v[1], v[2], v[3]);
+        let a: f64 = 0.5 - 0.28;
+        let s = (a * a + u * u).sqrt();
+        let exact = 300.0 * u - 2.0 * 100.0 * u * (0.5 - s) / s;
+        let taylor = (300.0 + 200.0 - 200.0 * 0.5 / a) * u + 100.0 * 0.5 / a.powi(3) * u.powi(3);
+        assert!((fe - exact).abs() < 1e-12 && (ft - taylor).abs() < 1e-12, "{line}");
+        rows += 1;
+    }
+    assert_eq!(rows, 7);
+}
+
+#[test]
+fn freq_json_reports_branches_stability_and_the_linear_limit() {
+    // Small road amplitude: harmonic balance equals the closed-form linear response.
+    let o = qzs(&["freq", "--format", "json", "--from", "2", "--to", "20", "--harmonics", "3", "--set", "road.z0=1e-6", "--set", "sensor.lambda0=0.25"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cols: Vec<&str> = j["columns"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    let amp = cols.iter().position(|c| *c == "|body.x|").unwrap();
+    let lin = cols.iter().position(|c| *c == "linear |body.x|").unwrap();
+    let stable = cols.iter().position(|c| *c == "stable").unwrap();
+    let rows = j["rows"].as_array().unwrap();
+    assert!(rows.len() > 20);
+    for r in rows {
+        let (a, l) = (r[amp].as_f64().unwrap(), r[lin].as_f64().unwrap());
+        assert!((a - l).abs() < 1e-6 * l, "HB {a} vs linear {l}");
+        assert_eq!(r[stable], "yes");
+    }
+}
+
+#[test]
+fn design_reports_the_qzs_condition_and_corrected_resonances() {
+    let o = qzs(&["design", "--format", "csv", "--set", "sensor.lambda0=0.25", "--config", concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/paper-sec4-platform.toml")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let value = |q: &str| -> f64 { text.lines().find(|l| l.starts_with(&format!("{q},"))).unwrap_or_else(|| panic!("{q} missing")).split(',').nth(1).unwrap().parse().unwrap() };
+    assert!((value("lambda0*") - 0.3).abs() < 1e-12);
+    assert!((value("beta") - 100.0).abs() < 1e-9);
+    // Corrected eq 15 roots satisfy the 2-DOF characteristic equation (M1 = 15, M2 = 1.44, k = 5000, β = 100).
+    for q in ["platform Ω1", "platform Ω2"] {
+        let w2 = value(q).powi(2);
+        let det = (5000.0 + 100.0 - 15.0 * w2) * (100.0 - 1.44 * w2) - 100.0 * 100.0;
+        assert!(det.abs() < 1e-6 * 5000.0 * 100.0, "{q}: {det}");
+    }
+    assert!((value("static deflection x0") - 1.44 * 9.80665 / 300.0).abs() < 1e-12);
+}
