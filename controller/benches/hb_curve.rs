@@ -15,11 +15,18 @@ use std::time::Instant;
 /// A continuation curve over ω ∈ [from, to] with about `points` points; returns (points, seconds).
 fn hb_curve(sys: &PlantSystem, from: f64, to: f64, target: usize) -> (usize, f64, Vec<f64>) {
     let hb = HarmonicBalance::new(5);
-    let family = PlantFamily { base: sys.clone(), omega: from, param: Param::Omega };
+    let family = PlantFamily {
+        base: sys.clone(),
+        omega: from,
+        param: Param::Omega,
+    };
     let guess = sys.solve(&hb, from).unwrap().coeffs;
     // Calibrate the step so the curve has about `target` points, then time a fresh run.
     let mut s = Settings::new(from, to);
-    let n0 = continue_branch(&hb, &family, &guess, s).unwrap().points.len();
+    let n0 = continue_branch(&hb, &family, &guess, s)
+        .unwrap()
+        .points
+        .len();
     s.max_step *= n0 as f64 / target as f64;
     s.step = s.max_step.min(s.step);
     let mut best = f64::INFINITY;
@@ -28,7 +35,10 @@ fn hb_curve(sys: &PlantSystem, from: f64, to: f64, target: usize) -> (usize, f64
         let start = Instant::now();
         let b = continue_branch(&hb, &family, &guess, s).unwrap();
         best = best.min(start.elapsed().as_secs_f64());
-        result = (b.points.len(), b.points.iter().map(|p| p.solution.omega).collect());
+        result = (
+            b.points.len(),
+            b.points.iter().map(|p| p.solution.omega).collect(),
+        );
     }
     (result.0, best, result.1)
 }
@@ -62,12 +72,32 @@ fn time_domain_point(base: &qzs_fmu::model::Parameters, z0: f64, omega: f64) -> 
 
 fn main() {
     let qc = Config::default();
-    let pl = Config::from_sources(None, &["plant=1".into(), "sensor.m=1.44".into(), "sensor.c_rel=0".into(), "sensor.c_abs=1".into(), "road.z0=0.003".into(), "sensor.lambda0=0.28".into()]).unwrap();
-    println!("{:<34} {:>7} {:>10} {:>10} {:>14} {:>8}", "plant (ω range)", "points", "HB ms", "µs/point", "time-domain ms", "ratio");
-    for (name, cfg, from, to) in [("quarter car §VI (1–40 rad/s)", qc, 1.0, 40.0), ("platform §IV λ0 = 0.28 (1–60 rad/s)", pl, 1.0, 60.0)] {
+    let pl = Config::from_sources(
+        None,
+        &[
+            "plant=1".into(),
+            "sensor.m=1.44".into(),
+            "sensor.c_rel=0".into(),
+            "sensor.c_abs=1".into(),
+            "road.z0=0.003".into(),
+            "sensor.lambda0=0.28".into(),
+        ],
+    )
+    .unwrap();
+    println!(
+        "{:<34} {:>7} {:>10} {:>10} {:>14} {:>8}",
+        "plant (ω range)", "points", "HB ms", "µs/point", "time-domain ms", "ratio"
+    );
+    for (name, cfg, from, to) in [
+        ("quarter car §VI (1–40 rad/s)", qc, 1.0, 40.0),
+        ("platform §IV λ0 = 0.28 (1–60 rad/s)", pl, 1.0, 60.0),
+    ] {
         let z0 = cfg.real("road.z0");
         let params = cfg.parameters().unwrap();
-        let sys = PlantSystem { params: params.clone(), z0 };
+        let sys = PlantSystem {
+            params: params.clone(),
+            z0,
+        };
         let (points, hb_s, omegas) = hb_curve(&sys, from, to, 500);
         let start = Instant::now();
         let mut periods = 0;
@@ -75,6 +105,15 @@ fn main() {
             periods += time_domain_point(&params, z0, w).1;
         }
         let td_s = start.elapsed().as_secs_f64();
-        println!("{:<34} {:>7} {:>10.2} {:>10.1} {:>14.0} {:>8.0}   ({} periods simulated)", name, points, hb_s * 1e3, hb_s / points as f64 * 1e6, td_s * 1e3, td_s / hb_s, periods);
+        println!(
+            "{:<34} {:>7} {:>10.2} {:>10.1} {:>14.0} {:>8.0}   ({} periods simulated)",
+            name,
+            points,
+            hb_s * 1e3,
+            hb_s / points as f64 * 1e6,
+            td_s * 1e3,
+            td_s / hb_s,
+            periods
+        );
     }
 }

@@ -7,22 +7,16 @@ use qzs_fmu::model::Parameters;
 use qzs_fmu::variables::{self, Causality, Kind, Values};
 use std::path::Path;
 
+/// Explicitly set values split by type: Reals and Integers, by FMU name.
+pub type Assignments = (Vec<(&'static str, f64)>, Vec<(&'static str, i32)>);
+
 /// A parameter set: stored values of every FMU parameter, starting from the FMU's defaults.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct Config {
     /// The values, indexed by value reference.
     pub values: Values,
     /// Names explicitly set, in order (for reports and for passing on to the FMU).
     pub set: Vec<String>,
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Config {
-            values: Values::default(),
-            set: Vec::new(),
-        }
-    }
 }
 
 fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
@@ -151,7 +145,7 @@ impl Config {
     }
 
     /// The explicitly set values as (name, value) pairs split by type, for an FMU instance.
-    pub fn assignments(&self) -> (Vec<(&'static str, f64)>, Vec<(&'static str, i32)>) {
+    pub fn assignments(&self) -> Assignments {
         let (mut reals, mut ints) = (vec![], vec![]);
         for name in &self.set {
             let var = variables::by_name(name).expect("validated");

@@ -677,7 +677,7 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
         }
         html.push_str("</p>\n");
         for f in e.files.iter().filter(|f| f.ends_with(".svg")) {
-            write!(html, "<img src=\"{f}\" alt=\"{f}\">\n").ok();
+            writeln!(html, "<img src=\"{f}\" alt=\"{f}\">").ok();
         }
     }
     html.push_str("</body></html>\n");

@@ -4,7 +4,11 @@
 use std::process::{Command, Output};
 
 fn qzs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_qzs")).args(args).env_remove("RUST_BACKTRACE").output().expect("qzs runs")
+    Command::new(env!("CARGO_BIN_EXE_qzs"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("qzs runs")
 }
 
 fn stderr(o: &Output) -> String {
@@ -15,28 +19,66 @@ fn stderr(o: &Output) -> String {
 fn bad_parameters_are_rejected_naming_the_field_and_range() {
     let o = qzs(&["design", "--set", "sensor.m=-1"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("sensor.m = -1 kg is out of range: it must be > 0 kg"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("sensor.m = -1 kg is out of range: it must be > 0 kg"),
+        "{}",
+        stderr(&o)
+    );
     let o = qzs(&["freq", "--set", "sensor.lamda0=0.2"]);
-    assert!(stderr(&o).contains("did you mean sensor.lambda0?"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("did you mean sensor.lambda0?"),
+        "{}",
+        stderr(&o)
+    );
     let o = qzs(&["design", "--set", "sensor.lambda0=0.6"]);
-    assert!(stderr(&o).contains("sensor.lambda0 = 0.6 m must be smaller than sensor.l0 = 0.5 m"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("sensor.lambda0 = 0.6 m must be smaller than sensor.l0 = 0.5 m"),
+        "{}",
+        stderr(&o)
+    );
     let dir = std::env::temp_dir().join(format!("qzs-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let f = dir.join("bad.toml");
     std::fs::write(&f, "[tyre]\nc = -5.0\n").unwrap();
     let o = qzs(&["design", "--config", f.to_str().unwrap()]);
-    assert!(stderr(&o).contains("tyre.c = -5 N.s/m is out of range: it must be ≥ 0 N.s/m"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("tyre.c = -5 N.s/m is out of range: it must be ≥ 0 N.s/m"),
+        "{}",
+        stderr(&o)
+    );
     let o = qzs(&["freq", "--param", "mass"]);
-    assert!(stderr(&o).contains("--param: \"mass\" is not one of omega, z0, lambda0, alpha"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--param: \"mass\" is not one of omega, z0, lambda0, alpha"),
+        "{}",
+        stderr(&o)
+    );
     let o = qzs(&["freq", "--outputs", "body.q"]);
-    assert!(stderr(&o).contains("--outputs: \"body.q\" is not available"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--outputs: \"body.q\" is not available"),
+        "{}",
+        stderr(&o)
+    );
     let o = qzs(&["accuracy", "--omega", "5,1,3"]);
-    assert!(stderr(&o).contains("--omega: expected from,to,count"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--omega: expected from,to,count"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
 fn force_csv_matches_eq_11_and_eq_12() {
-    let o = qzs(&["force", "--format", "csv", "--lambda0", "0.28", "--points", "7", "--u-max", "0.1"]);
+    let o = qzs(&[
+        "force",
+        "--format",
+        "csv",
+        "--lambda0",
+        "0.28",
+        "--points",
+        "7",
+        "--u-max",
+        "0.1",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8(o.stdout).unwrap();
     let mut rows = 0;
@@ -47,7 +89,10 @@ fn force_csv_matches_eq_11_and_eq_12() {
         let s = (a * a + u * u).sqrt();
         let exact = 300.0 * u - 2.0 * 100.0 * u * (0.5 - s) / s;
         let taylor = (300.0 + 200.0 - 200.0 * 0.5 / a) * u + 100.0 * 0.5 / a.powi(3) * u.powi(3);
-        assert!((fe - exact).abs() < 1e-12 && (ft - taylor).abs() < 1e-12, "{line}");
+        assert!(
+            (fe - exact).abs() < 1e-12 && (ft - taylor).abs() < 1e-12,
+            "{line}"
+        );
         rows += 1;
     }
     assert_eq!(rows, 7);
@@ -56,10 +101,29 @@ fn force_csv_matches_eq_11_and_eq_12() {
 #[test]
 fn freq_json_reports_branches_stability_and_the_linear_limit() {
     // Small road amplitude: harmonic balance equals the closed-form linear response.
-    let o = qzs(&["freq", "--format", "json", "--from", "2", "--to", "20", "--harmonics", "3", "--set", "road.z0=1e-6", "--set", "sensor.lambda0=0.25"]);
+    let o = qzs(&[
+        "freq",
+        "--format",
+        "json",
+        "--from",
+        "2",
+        "--to",
+        "20",
+        "--harmonics",
+        "3",
+        "--set",
+        "road.z0=1e-6",
+        "--set",
+        "sensor.lambda0=0.25",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let cols: Vec<&str> = j["columns"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    let cols: Vec<&str> = j["columns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
     let amp = cols.iter().position(|c| *c == "|body.x|").unwrap();
     let lin = cols.iter().position(|c| *c == "linear |body.x|").unwrap();
     let stable = cols.iter().position(|c| *c == "stable").unwrap();
@@ -74,10 +138,30 @@ fn freq_json_reports_branches_stability_and_the_linear_limit() {
 
 #[test]
 fn design_reports_the_qzs_condition_and_corrected_resonances() {
-    let o = qzs(&["design", "--format", "csv", "--set", "sensor.lambda0=0.25", "--config", concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/paper-sec4-platform.toml")]);
+    let o = qzs(&[
+        "design",
+        "--format",
+        "csv",
+        "--set",
+        "sensor.lambda0=0.25",
+        "--config",
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../configs/paper-sec4-platform.toml"
+        ),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8(o.stdout).unwrap();
-    let value = |q: &str| -> f64 { text.lines().find(|l| l.starts_with(&format!("{q},"))).unwrap_or_else(|| panic!("{q} missing")).split(',').nth(1).unwrap().parse().unwrap() };
+    let value = |q: &str| -> f64 {
+        text.lines()
+            .find(|l| l.starts_with(&format!("{q},")))
+            .unwrap_or_else(|| panic!("{q} missing"))
+            .split(',')
+            .nth(1)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
     assert!((value("lambda0*") - 0.3).abs() < 1e-12);
     assert!((value("beta") - 100.0).abs() < 1e-9);
     // Corrected eq 15 roots satisfy the 2-DOF characteristic equation (M1 = 15, M2 = 1.44, k = 5000, β = 100).

@@ -328,7 +328,7 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(z) = z0.iter().find(|&&z| !(z > 0.0 && z.is_finite())) {
                 bail!("--z0: every amplitude must be > 0 m, got {z}");
             }
-            if !(tolerance > 0.0) || !(1..=50).contains(&harmonics) {
+            if !(tolerance.is_finite() && tolerance > 0.0 && (1..=50).contains(&harmonics)) {
                 bail!("--tolerance must be > 0 and --harmonics in [1, 50]");
             }
             let n = omega[2] as usize;

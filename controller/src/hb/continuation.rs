@@ -4,7 +4,7 @@
 //! Unknowns are scaled, `Ŷ = [X/x_ref, λ/λ_ref]`, so that the arclength mixes displacement
 //! coefficients and the parameter in comparable units.
 
-use super::{newton, HarmonicBalance, HbError, HbSolution, Oscillator};
+use super::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use nalgebra::{DMatrix, DVector};
 
 /// A one-parameter family of systems: the system and the excitation frequency at parameter λ.
@@ -215,13 +215,12 @@ pub fn continue_branch<F: Family>(
             a.set_row(n, &t_pred.transpose());
             a
         };
-        let outcome = newton(aug_res, aug_jac, &predicted, 1e-10, 12)
-            .ok()
-            .and_then(|(z, iters)| {
-                let tz = tangent(&jac(&z), &t)?;
-                // Reject steps that turn the tangent too far: they may jump between branches.
-                (tz.dot(&t) > 0.95).then_some((z, tz, iters))
-            });
+        let outcome = chord(aug_res, aug_jac, &predicted, 1e-10, 12).and_then(|(z, iters, aug)| {
+            // The tangent from the corrector's last Jacobian (close enough for a predictor).
+            let tz = tangent(&aug.rows(0, n).into_owned(), &t)?;
+            // Reject steps that turn the tangent too far: they may jump between branches.
+            (tz.dot(&t) > 0.95).then_some((z, tz, iters))
+        });
         match outcome {
             Some((z, tz, iters)) => {
                 y = z;
@@ -353,4 +352,40 @@ fn quadratic_extremum(points: &[BranchPoint], k: usize) -> Option<f64> {
         return None;
     }
     Some(l0 + d1 * (sv - s0) + c2 * (sv - s0) * (sv - s1))
+}
+
+/// Chord-Newton corrector: the Jacobian is refreshed only when convergence slows (a step not
+/// at least halving). Returns the solution, the iterations and the last Jacobian.
+fn chord<R, J>(
+    residual: R,
+    jacobian: J,
+    guess: &DVector<f64>,
+    tol: f64,
+    max_iter: usize,
+) -> Option<(DVector<f64>, usize, DMatrix<f64>)>
+where
+    R: Fn(&DVector<f64>) -> DVector<f64>,
+    J: Fn(&DVector<f64>) -> DMatrix<f64>,
+{
+    let mut x = guess.clone();
+    let mut jac = jacobian(&x);
+    let mut lu = jac.clone().lu();
+    let mut prev = f64::INFINITY;
+    for it in 1..=max_iter {
+        let dx = lu.solve(&(-residual(&x)))?;
+        let norm = dx.norm();
+        if !norm.is_finite() {
+            return None;
+        }
+        x += &dx;
+        if norm <= tol * (1.0 + x.norm()) {
+            return Some((x, it, jac));
+        }
+        if norm > 0.5 * prev {
+            jac = jacobian(&x);
+            lu = jac.clone().lu();
+        }
+        prev = norm;
+    }
+    None
 }

@@ -197,10 +197,11 @@ impl HarmonicBalance {
         let mut xj = vec![Dual64::from(0.0); n];
         let mut vj = vec![Dual64::from(0.0); n];
         let mut out = vec![Dual64::from(0.0); n];
-        // ∂a_d/∂x_e and ∂a_d/∂v_e at sample j, from 2n dual evaluations.
-        let mut ax = DMatrix::zeros(n, n);
-        let mut av = DMatrix::zeros(n, n);
-        for j in 0..self.samples {
+        // ∂a_d/∂x_e and ω·∂a_d/∂v_e at every sample j, from 2n dual evaluations per sample,
+        // stored as [d][e] rows over j: the first N columns for x, the next N for v.
+        let ns = self.samples;
+        let mut sens = vec![vec![vec![0.0; 2 * ns]; n]; n];
+        for j in 0..ns {
             let t = self.sample_time(j, omega);
             for e in 0..2 * n {
                 for d in 0..n {
@@ -210,29 +211,33 @@ impl HarmonicBalance {
                 sys.accelerations(&xj, &vj, t, omega, &mut out);
                 for d in 0..n {
                     if e < n {
-                        ax[(d, e)] = out[d].eps;
+                        sens[d][e][j] = out[d].eps;
                     } else {
-                        av[(d, e - n)] = out[d].eps;
+                        sens[d][e - n][ns + j] = out[d].eps * omega;
                     }
                 }
             }
-            // J[(d,i),(e,l)] −= P[i,j]·(Ax[d,e]·E[j,l] + Av[d,e]·ω·Ė[j,l])
-            for d in 0..n {
-                for e in 0..n {
-                    let (cx, cv) = (ax[(d, e)], av[(d, e)] * omega);
-                    if cx == 0.0 && cv == 0.0 {
-                        continue;
-                    }
-                    for l in 0..m {
-                        let g = cx * self.synth[(j, l)] + cv * self.synth_rate[(j, l)];
-                        if g == 0.0 {
-                            continue;
-                        }
-                        for i in 0..m {
-                            jac[(d * m + i, e * m + l)] -= self.project[(i, j)] * g;
-                        }
-                    }
+        }
+        // Block (d, e) of the Jacobian: −[P·diag(∂a/∂x) | P·diag(ω∂a/∂v)]·[E; Ė].
+        let stacked = {
+            let mut st = DMatrix::zeros(2 * ns, m);
+            st.view_mut((0, 0), (ns, m)).copy_from(&self.synth);
+            st.view_mut((ns, 0), (ns, m)).copy_from(&self.synth_rate);
+            st
+        };
+        let mut weighted = DMatrix::zeros(m, 2 * ns);
+        for (d, row) in sens.iter().enumerate() {
+            for (e, g) in row.iter().enumerate() {
+                if g.iter().all(|&v| v == 0.0) {
+                    continue;
                 }
+                for (c, &gc) in g.iter().enumerate() {
+                    let pj = self.project.column(c % ns);
+                    weighted.column_mut(c).zip_apply(&pj, |w, p| *w = p * gc);
+                }
+                let block = &weighted * &stacked;
+                let mut target = jac.view_mut((d * m, e * m), (m, m));
+                target -= block;
             }
         }
         jac
