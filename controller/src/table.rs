@@ -66,7 +66,7 @@ fn short(v: f64) -> String {
     } else if v.abs() >= 1e-3 && v.abs() < 1e6 {
         let s = format!("{v:.6}");
         let s = s.trim_end_matches('0').trim_end_matches('.').to_string();
-        if s.len() > 10 {
+        if s.len() > 12 {
             format!("{v:.4e}")
         } else {
             s

@@ -169,7 +169,7 @@ pub fn compute_curves(
     spec: &FreqSpec,
 ) -> Result<Vec<Curve>> {
     let jobs: Vec<(String, PlantSystem)> = if alphas.is_empty() {
-        vec![(format!("α = {}", base.params.alpha), base.clone())]
+        vec![(if spec.param == Param::Alpha { "curve".to_string() } else { format!("α = {}", base.params.alpha) }, base.clone())]
     } else {
         alphas
             .iter()
@@ -187,12 +187,10 @@ pub fn compute_curves(
 
 /// The table of all curves: one row per branch point.
 pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
-    let mut cols: Vec<String> = vec![
-        "curve".into(),
-        "branch".into(),
-        spec.param.label().into(),
-        "omega [rad/s]".into(),
-    ];
+    let mut cols: Vec<String> = vec!["curve".into(), "branch".into(), spec.param.label().into()];
+    if spec.param != Param::Omega {
+        cols.push("omega [rad/s]".into());
+    }
     for o in &spec.outputs {
         cols.push(format!("|{o}|"));
         cols.push(format!("phase {o} [deg]"));
@@ -215,12 +213,10 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
     for c in curves {
         for (i, p) in c.branch.points.iter().enumerate() {
             let branch_no = c.branch.breaks.iter().filter(|&&b| b <= i).count() + 1;
-            let mut row = vec![
-                Cell::from(c.label.as_str()),
-                Cell::Num(branch_no as f64),
-                Cell::Num(p.solution.param),
-                Cell::Num(p.solution.omega),
-            ];
+            let mut row = vec![Cell::from(c.label.as_str()), Cell::Num(branch_no as f64), Cell::Num(p.solution.param)];
+            if spec.param != Param::Omega {
+                row.push(Cell::Num(p.solution.omega));
+            }
             for o in &spec.outputs {
                 let (a, ph) = c.first_harmonic(o, i);
                 row.push(Cell::Num(a));
