@@ -172,3 +172,50 @@ fn design_reports_the_qzs_condition_and_corrected_resonances() {
     }
     assert!((value("static deflection x0") - 1.44 * 9.80665 / 300.0).abs() < 1e-12);
 }
+
+#[test]
+fn figures_regenerates_every_figure_with_an_index() {
+    let fmu = qzs_model_description::build_fmu().expect("FMU builds");
+    let dir = std::env::temp_dir().join(format!("qzs-figures-{}", std::process::id()));
+    let o = qzs(&[
+        "figures",
+        "--out",
+        dir.to_str().unwrap(),
+        "--fmu",
+        fmu.to_str().unwrap(),
+        "--harmonics",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let index = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    for n in [
+        "3", "4", "5", "6", "7", "8", "9", "10", "11", "12", "13", "15",
+    ] {
+        assert!(
+            index.contains(&format!("<h2>Fig {n}:")),
+            "Fig {n} missing from the index"
+        );
+    }
+    for f in [
+        "fig03.svg",
+        "fig06.svg",
+        "fig06_07.csv",
+        "fig09.csv",
+        "fig10b.svg",
+        "fig13.svg",
+        "fig15.svg",
+        "fig15.csv",
+    ] {
+        let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
+        assert!(meta.len() > 200, "{f} is empty");
+    }
+    // The CSV of Fig 15 holds one curve per gain, each with stability.
+    let csv = std::fs::read_to_string(dir.join("fig15.csv")).unwrap();
+    for a in ["α = 0", "α = 2000", "α = 5000", "α = 10000"] {
+        assert!(
+            csv.lines().any(|l| l.starts_with(&format!("{a},"))),
+            "{a} missing"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

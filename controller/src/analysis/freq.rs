@@ -169,7 +169,14 @@ pub fn compute_curves(
     spec: &FreqSpec,
 ) -> Result<Vec<Curve>> {
     let jobs: Vec<(String, PlantSystem)> = if alphas.is_empty() {
-        vec![(if spec.param == Param::Alpha { "curve".to_string() } else { format!("α = {}", base.params.alpha) }, base.clone())]
+        vec![(
+            if spec.param == Param::Alpha {
+                "curve".to_string()
+            } else {
+                format!("α = {}", base.params.alpha)
+            },
+            base.clone(),
+        )]
     } else {
         alphas
             .iter()
@@ -213,7 +220,11 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
     for c in curves {
         for (i, p) in c.branch.points.iter().enumerate() {
             let branch_no = c.branch.breaks.iter().filter(|&&b| b <= i).count() + 1;
-            let mut row = vec![Cell::from(c.label.as_str()), Cell::Num(branch_no as f64), Cell::Num(p.solution.param)];
+            let mut row = vec![
+                Cell::from(c.label.as_str()),
+                Cell::Num(branch_no as f64),
+                Cell::Num(p.solution.param),
+            ];
             if spec.param != Param::Omega {
                 row.push(Cell::Num(p.solution.omega));
             }
