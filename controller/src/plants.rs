@@ -133,6 +133,61 @@ impl PlantSystem {
         c
     }
 
+    /// Integrates the model (the FMU's integrator, tolerances 1e-10) from `x0, v0` at `t = 0`
+    /// under the road at `omega` for up to `max_periods` periods and, if the motion settles on a
+    /// periodic orbit of the excitation period (two successive periods agree to 1e-7), returns
+    /// its harmonic-balance coefficients (64 samples of one period, H harmonics), polished by
+    /// Newton. `None` when the motion does not become periodic at that period (quasi-periodic,
+    /// chaotic or subharmonic).
+    pub fn settle(&self, hb: &HarmonicBalance, omega: f64, x0: &[f64], v0: &[f64], max_periods: usize) -> Option<HbSolution> {
+        use qzs_fmu::model::excitation::CosineSum;
+        use qzs_fmu::model::integrator::Tolerances;
+        use qzs_fmu::model::{RoadSource, Simulation};
+        let mut p = self.params.clone();
+        p.road = RoadSource::Cosines(CosineSum::harmonic(self.z0, omega));
+        p.tolerances = Tolerances { rtol: 1e-10, atol: 1e-13 };
+        let mut state = [0.0; 6];
+        for (d, &(ix, iv)) in slots(p.plant).iter().enumerate() {
+            state[ix] = x0[d];
+            state[iv] = v0[d];
+        }
+        p.initial_state = state;
+        let mut sim = Simulation::new(p, 0.0);
+        let period = 2.0 * std::f64::consts::PI / omega;
+        let n = 64;
+        let mut prev = sim.state;
+        for k in 1..=max_periods {
+            sim.advance_to(k as f64 * period).ok()?;
+            let scale = sim.state.iter().fold(1e-12f64, |m, v| m.max(v.abs()));
+            let diff = sim.state.iter().zip(&prev).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            prev = sim.state;
+            if diff <= 1e-7 * scale {
+                // Sample one period and project onto the harmonics.
+                let dofs = self.dofs();
+                let m = hb.per_dof();
+                let mut coeffs = DVector::zeros(dofs * m);
+                let t0 = k as f64 * period;
+                for j in 0..n {
+                    let tj = t0 + j as f64 * period / n as f64;
+                    sim.advance_to(tj).ok()?;
+                    let th = 2.0 * std::f64::consts::PI * j as f64 / n as f64;
+                    for (d, &(ix, _)) in slots(self.params.plant).iter().enumerate() {
+                        let x = sim.state[ix];
+                        coeffs[d * m] += x / n as f64;
+                        for h in 1..=hb.harmonics {
+                            let (sn, cs) = (h as f64 * th).sin_cos();
+                            coeffs[d * m + 2 * h - 1] += 2.0 * x * cs / n as f64;
+                            coeffs[d * m + 2 * h] += 2.0 * x * sn / n as f64;
+                        }
+                    }
+                }
+                let (c, _) = hb.solve(self, &coeffs, omega).ok()?;
+                return Some(HbSolution { omega, param: omega, coeffs: c, harmonics: hb.harmonics });
+            }
+        }
+        None
+    }
+
     /// Solves the harmonic balance at `omega`, from the linear response; where Newton fails
     /// from there, by continuation in z0 from a thousandth of it.
     pub fn solve(&self, hb: &HarmonicBalance, omega: f64) -> Result<HbSolution, HbError> {

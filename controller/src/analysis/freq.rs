@@ -4,7 +4,7 @@
 use crate::hb::continuation::{continue_branch, Branch, Settings};
 use crate::hb::stability::max_multiplier;
 use crate::hb::sweep::{sweep, Sweep};
-use crate::hb::{amplitude_phase, HarmonicBalance};
+use crate::hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use crate::plants::{output_coeffs, Param, PlantFamily, PlantSystem, HB_OUTPUTS};
 use crate::plot::{Series, Style};
 use crate::table::{Cell, Table};
@@ -72,6 +72,8 @@ pub struct Curve {
     pub up: Sweep,
     /// Down-sweep path (empty without stability).
     pub down: Sweep,
+    /// What branch switching found (or did not find) at secondary bifurcations.
+    pub notes: Vec<String>,
 }
 
 impl Curve {
@@ -137,29 +139,85 @@ pub fn compute_curve(
             p.max_multiplier = Some(max_multiplier(&sys, &p.solution));
         });
     }
-    let mut curve = Curve {
-        label,
-        family,
-        branch,
-        up: Sweep {
-            path: vec![],
-            jumps: vec![],
-        },
-        down: Sweep {
-            path: vec![],
-            jumps: vec![],
-        },
-    };
+    let mut curve = Curve { label, family, branch, up: Sweep { path: vec![], jumps: vec![] }, down: Sweep { path: vec![], jumps: vec![] }, notes: vec![] };
     if spec.stability {
-        let out = spec.outputs[0].clone();
-        let amp: Vec<f64> = (0..curve.branch.points.len())
-            .map(|i| curve.first_harmonic(&out, i).0)
-            .collect();
-        curve.up = sweep(&curve.branch, true, |i| amp[i]);
-        curve.down = sweep(&curve.branch, false, |i| amp[i]);
+        curve.sweeps(&spec.outputs[0]);
+        switch_branches(&mut curve, &hb, spec);
     }
     Ok(curve)
 }
+
+/// At every loss of stability without a fold, look for the stable periodic state nearby by
+/// time simulation from the unstable point (slightly perturbed); if the motion settles on a
+/// periodic orbit off this branch, continue that branch both ways and add it as a coexisting
+/// branch; if it does not settle, say that the steady state there is not periodic.
+fn switch_branches(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
+    let mut candidates: Vec<usize> = vec![];
+    for s in [&curve.up, &curve.down] {
+        for j in s.jumps.iter().filter(|j| !j.at_fold) {
+            // The first unstable neighbour beyond the point the sweep leaves.
+            let i = j.from;
+            let n = curve.branch.points.len();
+            if let Some(k) = [i.wrapping_sub(1), i + 1].into_iter().find(|&k| k < n && curve.branch.linked(i, k) && curve.branch.points[k].stable() == Some(false)) {
+                candidates.push(k);
+            }
+        }
+    }
+    let mut found = vec![];
+    for k in candidates {
+        let p = &curve.branch.points[k];
+        let param = p.solution.param;
+        let sys = crate::hb::continuation::Family::system(&curve.family, param);
+        let omega = crate::hb::continuation::Family::omega(&curve.family, param);
+        let (mut x0, v0) = p.solution.initial_state(sys.dofs());
+        // Nudge the sensor off the symmetric orbit.
+        x0[sys.sensor()] += 1e-3 * p.solution.coeffs.amax().max(1e-6);
+        match sys.settle(hb, omega, &x0, &v0, 2000) {
+            None => curve.notes.push(format!("{}: at {} = {param:.6} time simulation from the unstable state does not settle on a periodic orbit of the excitation period: the steady state there is not periodic (quasi-periodic, chaotic or subharmonic)", curve.label, spec.param.label())),
+            Some(sol) => {
+                let scale = sol.coeffs.amax().max(1e-12);
+                let known = curve.branch.points.iter().chain(found.iter().flat_map(|b: &Branch| b.points.iter())).any(|q| (q.solution.param - param).abs() <= 1e-9 * param.abs().max(1.0) + (spec.to - spec.from).abs() * 0.01 && (&q.solution.coeffs - &sol.coeffs).amax() < 2e-2 * scale);
+                if known {
+                    continue;
+                }
+                for end in [spec.from, spec.to] {
+                    let mut s = Settings::new(param, end);
+                    s.max_points = 2000;
+                    if let Ok(b) = continue_branch(hb, &curve.family, &sol.coeffs, s) {
+                        found.push(b);
+                    }
+                }
+                curve.notes.push(format!("{}: at {} = {param:.6} the symmetric branch is unstable; time simulation settles on a coexisting periodic state (constant term of u = {:.4e} m), continued as a new branch", curve.label, spec.param.label(), {
+                    let c = output_coeffs(&sys, &sol, "sensor.u").expect("known output");
+                    c[0]
+                }));
+            }
+        }
+    }
+    if found.is_empty() {
+        return;
+    }
+    let mut all = vec![std::mem::replace(&mut curve.branch, Branch::join(vec![]))];
+    for mut b in found {
+        b.points.par_iter_mut().for_each(|p| {
+            let sys = crate::hb::continuation::Family::system(&curve.family, p.solution.param);
+            p.max_multiplier = Some(max_multiplier(&sys, &p.solution));
+        });
+        all.push(b);
+    }
+    curve.branch = Branch::join(all);
+    curve.sweeps(&spec.outputs[0]);
+}
+
+impl Curve {
+    /// Recomputes the up- and down-sweeps, measured by the amplitude of `output`.
+    fn sweeps(&mut self, output: &str) {
+        let amp: Vec<f64> = (0..self.branch.points.len()).map(|i| self.first_harmonic(output, i).0).collect();
+        self.up = sweep(&self.branch, true, |i| amp[i]);
+        self.down = sweep(&self.branch, false, |i| amp[i]);
+    }
+}
+
 
 /// Curves for several values of α (or just the configured one), computed in parallel.
 pub fn compute_curves(
@@ -248,7 +306,12 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
             t.push(row);
         }
         let out = &spec.outputs[0];
+        let mut seen: Vec<f64> = vec![];
         for f in &c.branch.folds {
+            if seen.iter().any(|&q| (q - f.param).abs() <= 1e-6 * q.abs().max(1.0)) {
+                continue;
+            }
+            seen.push(f.param);
             t.notes.push(format!(
                 "{}: fold at {} = {:.6}, |{out}| = {:.6e}",
                 c.label,
@@ -264,20 +327,20 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
                     c.first_harmonic(out, j.to).0,
                 );
                 let land = c.branch.points[j.to].solution.param;
+                let branch_of = |i: usize| c.branch.breaks.iter().filter(|&&b| b <= i).count() + 1;
+                let onto = if branch_of(j.to) != branch_of(j.from) { format!(" onto branch {}", branch_of(j.to)) } else { String::new() };
                 t.notes.push(if j.at_fold {
-                    format!("{}: {name} jumps at the fold {} = {:.6} from |{out}| = {from:.6e} to {to:.6e}", c.label, spec.param.label(), j.param)
+                    format!("{}: {name} jumps at the fold {} = {:.6} from |{out}| = {from:.6e} to {to:.6e}{onto}", c.label, spec.param.label(), j.param)
+                } else if onto.is_empty() {
+                    format!("{}: {name} loses stability at {} = {:.6} without a fold (secondary bifurcation, |{out}| = {from:.6e}); no stable periodic state was found on a continued branch until {land:.6}", c.label, spec.param.label(), j.param)
                 } else {
-                    format!(
-                        "{}: {name} loses stability at {} = {:.6} without a fold (secondary bifurcation, |{out}| = {from:.6e}): the steady state there is on a branch not continued here, until this branch is stable again at {land:.6}",
-                        c.label,
-                        spec.param.label(),
-                        j.param
-                    )
+                    format!("{}: {name} loses stability at {} = {:.6} without a fold (secondary bifurcation) and continues{onto} at {land:.6}, |{out}| = {to:.6e}", c.label, spec.param.label(), j.param)
                 });
             }
         }
+        t.notes.extend(c.notes.iter().cloned());
         if !c.branch.breaks.is_empty() {
-            t.notes.push(format!("{}: {} coexisting branches (the continuation from the start does not reach the solution found at the end)", c.label, c.branch.breaks.len() + 1));
+            t.notes.push(format!("{}: {} coexisting branches (continued from both ends of the range and from the states found by branch switching)", c.label, c.branch.breaks.len() + 1));
         }
         if let Some(why) = &c.branch.stopped {
             t.notes

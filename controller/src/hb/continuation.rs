@@ -245,6 +245,18 @@ pub fn continue_branch<F: Family>(
                 if lam > hi + 1e-12 * hi.abs().max(1.0) || lam < lo - 1e-12 * lo.abs().max(1.0) {
                     break;
                 }
+                // A closed loop (an isola, or two branches joined at pitchforks): stop when back
+                // at the start.
+                if points.len() > 10 {
+                    let first = &points[0].solution;
+                    let here = &points[points.len() - 1].solution;
+                    let dx = (&here.coeffs - &first.coeffs).norm() / x_ref.get();
+                    let dl = (here.param - first.param) / l_ref;
+                    if (dx * dx + dl * dl).sqrt() < 0.5 * step.max(settings.step) {
+                        stopped = Some(format!("the branch closes on itself at parameter {}", here.param));
+                        break;
+                    }
+                }
             }
             None => {
                 step *= 0.5;
