@@ -587,7 +587,9 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
             let big = platform(c.family.base.params.sensor.spring.lambda0, &["road.z0=0.03"]).and_then(|cfg| Ok(PlantSystem { params: cfg.parameters()?, z0: 0.03 })).and_then(|sys| compute_curve(format!("{} at z0 = 30 mm", c.label), sys, 0.05, &spec(0.05, 12.0)));
             let at30 = match big {
                 Ok(b) => {
-                    let f: Vec<String> = b.branch.folds.iter().map(|f| format!("{:.3}", f.param)).collect();
+                    let mut f: Vec<String> = b.branch.folds.iter().map(|f| format!("{:.2}", f.param)).collect();
+                    f.sort();
+                    f.dedup();
                     if f.is_empty() { "; at z0 = 30 mm: no fold either".to_string() } else { format!("; at z0 = 30 mm the curve folds at ω = {} rad/s (jumps)", f.join(", ")) }
                 }
                 Err(e) => format!("; at z0 = 30 mm: {e}"),
@@ -630,6 +632,7 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
             .zip(alphas)
             .map(|(c, a)| {
                 let (amp, w) = (0..c.branch.points.len())
+                    .filter(|&i| c.branch.points[i].stable() == Some(true))
                     .map(|i| {
                         (
                             c.first_harmonic("body.x", i).0,
@@ -643,7 +646,18 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
                 (a, amp / 0.035, w, high / 0.035)
             })
             .collect();
-        let mut notes: Vec<String> = peaks.iter().map(|(a, p, w, hi)| format!("α = {a} N/m: peak |x2|/z0 = {p:.3} at ω = {w:.2} rad/s on the symmetric periodic branch (its top is unstable where dashed: the steady state there lies on a branch this tool does not continue); |x2|/z0 = {hi:.4} at 35 rad/s")).collect();
+        let mut notes: Vec<String> = peaks.iter().map(|(a, p, w, hi)| format!("α = {a} N/m: highest stable |x2|/z0 = {p:.3} at ω = {w:.2} rad/s; |x2|/z0 = {hi:.4} at 35 rad/s")).collect();
+        let switched = curves
+            .iter()
+            .filter(|c| {
+                c.notes
+                    .iter()
+                    .any(|n| n.contains("coexisting periodic state"))
+            })
+            .count();
+        if switched > 0 {
+            notes.push(format!("On {switched} of {} curves the symmetric periodic state loses stability near the peak (a pitchfork); branch switching finds the stable state with an offset sensor motion, which is what the curves show there.", curves.len()));
+        }
         let (first, last) = (peaks[0], peaks[peaks.len() - 1]);
         notes.push(format!(
             "From α = 0 to {} N/m the resonant frequency {} ({:.2} → {:.2} rad/s), the peak {} ({:.3} → {:.3}) and the 35 rad/s amplitude {} ({:.4} → {:.4}).",

@@ -139,13 +139,23 @@ impl PlantSystem {
     /// its harmonic-balance coefficients (64 samples of one period, H harmonics), polished by
     /// Newton. `None` when the motion does not become periodic at that period (quasi-periodic,
     /// chaotic or subharmonic).
-    pub fn settle(&self, hb: &HarmonicBalance, omega: f64, x0: &[f64], v0: &[f64], max_periods: usize) -> Option<HbSolution> {
+    pub fn settle(
+        &self,
+        hb: &HarmonicBalance,
+        omega: f64,
+        x0: &[f64],
+        v0: &[f64],
+        max_periods: usize,
+    ) -> Option<HbSolution> {
         use qzs_fmu::model::excitation::CosineSum;
         use qzs_fmu::model::integrator::Tolerances;
         use qzs_fmu::model::{RoadSource, Simulation};
         let mut p = self.params.clone();
         p.road = RoadSource::Cosines(CosineSum::harmonic(self.z0, omega));
-        p.tolerances = Tolerances { rtol: 1e-10, atol: 1e-13 };
+        p.tolerances = Tolerances {
+            rtol: 1e-10,
+            atol: 1e-13,
+        };
         let mut state = [0.0; 6];
         for (d, &(ix, iv)) in slots(p.plant).iter().enumerate() {
             state[ix] = x0[d];
@@ -159,7 +169,11 @@ impl PlantSystem {
         for k in 1..=max_periods {
             sim.advance_to(k as f64 * period).ok()?;
             let scale = sim.state.iter().fold(1e-12f64, |m, v| m.max(v.abs()));
-            let diff = sim.state.iter().zip(&prev).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let diff = sim
+                .state
+                .iter()
+                .zip(&prev)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
             prev = sim.state;
             if diff <= 1e-7 * scale {
                 // Sample one period and project onto the harmonics.
@@ -182,7 +196,12 @@ impl PlantSystem {
                     }
                 }
                 let (c, _) = hb.solve(self, &coeffs, omega).ok()?;
-                return Some(HbSolution { omega, param: omega, coeffs: c, harmonics: hb.harmonics });
+                return Some(HbSolution {
+                    omega,
+                    param: omega,
+                    coeffs: c,
+                    harmonics: hb.harmonics,
+                });
             }
         }
         None

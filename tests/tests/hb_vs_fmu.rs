@@ -106,15 +106,36 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
     use qzs_controller::analysis::freq::{compute_curve, FreqSpec};
     use qzs_controller::plants::Param;
     let cfg = Config::default();
-    let base = PlantSystem { params: cfg.parameters().unwrap(), z0: 0.035 };
-    let spec = FreqSpec { param: Param::Omega, from: 4.5, to: 6.5, harmonics: 7, outputs: vec!["body.x".into(), "sensor.u".into()], stability: true };
+    let base = PlantSystem {
+        params: cfg.parameters().unwrap(),
+        z0: 0.035,
+    };
+    let spec = FreqSpec {
+        param: Param::Omega,
+        from: 4.5,
+        to: 6.5,
+        harmonics: 7,
+        outputs: vec!["body.x".into(), "sensor.u".into()],
+        stability: true,
+    };
     let curve = compute_curve("switch".into(), base.clone(), 4.5, &spec).unwrap();
     let w = 5.4;
     // The stable, offset states the branches hold near ω = 5.4.
     let hb = HarmonicBalance::new(7);
-    let offset = |i: usize| output_coeffs(&base, &curve.branch.points[i].solution, "sensor.u").unwrap()[0];
-    let near: Vec<usize> = (0..curve.branch.points.len()).filter(|&i| (curve.branch.points[i].solution.omega - w).abs() < 0.05 && curve.branch.points[i].stable() == Some(true) && offset(i).abs() > 1e-4).collect();
-    assert!(!near.is_empty(), "no stable symmetry-broken state near ω = {w}: {:?}", curve.notes);
+    let offset =
+        |i: usize| output_coeffs(&base, &curve.branch.points[i].solution, "sensor.u").unwrap()[0];
+    let near: Vec<usize> = (0..curve.branch.points.len())
+        .filter(|&i| {
+            (curve.branch.points[i].solution.omega - w).abs() < 0.05
+                && curve.branch.points[i].stable() == Some(true)
+                && offset(i).abs() > 1e-4
+        })
+        .collect();
+    assert!(
+        !near.is_empty(),
+        "no stable symmetry-broken state near ω = {w}: {:?}",
+        curve.notes
+    );
     // FMU from rest.
     let fmu = load();
     let mut s = fmu.instantiate("switch-fmu").unwrap();
@@ -123,19 +144,38 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
     let period = 2.0 * PI / w;
     let h = period / 128.0;
     s.record(&[], 300.0 * period, h).unwrap();
-    let rows = s.record(&["body.x", "sensor.u"], 310.0 * period, h).unwrap();
+    let rows = s
+        .record(&["body.x", "sensor.u"], 310.0 * period, h)
+        .unwrap();
     let rows = &rows[..rows.len() - 1];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let u: Vec<f64> = rows.iter().map(|r| r[2]).collect();
     let mean_u = u.iter().sum::<f64>() / u.len() as f64;
     let (a, b) = first_harmonic(&t, &rows.iter().map(|r| r[1]).collect::<Vec<f64>>(), w);
     // Polish the nearest broken-branch state with the same offset sign at exactly ω = 5.4.
-    let i = *near.iter().min_by(|&&i, &&j| ((offset(i) - mean_u).abs()).total_cmp(&(offset(j) - mean_u).abs())).unwrap();
-    let (c, _) = hb.solve(&base, &curve.branch.points[i].solution.coeffs, w).unwrap();
-    let sol = qzs_controller::hb::HbSolution { omega: w, param: w, coeffs: c, harmonics: 7 };
+    let i = *near
+        .iter()
+        .min_by(|&&i, &&j| ((offset(i) - mean_u).abs()).total_cmp(&(offset(j) - mean_u).abs()))
+        .unwrap();
+    let (c, _) = hb
+        .solve(&base, &curve.branch.points[i].solution.coeffs, w)
+        .unwrap();
+    let sol = qzs_controller::hb::HbSolution {
+        omega: w,
+        param: w,
+        coeffs: c,
+        harmonics: 7,
+    };
     let cu = output_coeffs(&base, &sol, "sensor.u").unwrap();
     let cx = output_coeffs(&base, &sol, "body.x").unwrap();
-    assert!((cu[0] - mean_u).abs() < 1e-3 * mean_u.abs().max(1e-6) + 1e-6, "sensor offset: HB {} vs FMU {mean_u}", cu[0]);
+    assert!(
+        (cu[0] - mean_u).abs() < 1e-3 * mean_u.abs().max(1e-6) + 1e-6,
+        "sensor offset: HB {} vs FMU {mean_u}",
+        cu[0]
+    );
     let (amp_hb, amp_fmu) = (cx[1].hypot(cx[2]), a.hypot(b));
-    assert!((amp_hb - amp_fmu).abs() < 1e-4 * amp_fmu, "body amplitude: HB {amp_hb} vs FMU {amp_fmu}");
+    assert!(
+        (amp_hb - amp_fmu).abs() < 1e-4 * amp_fmu,
+        "body amplitude: HB {amp_hb} vs FMU {amp_fmu}"
+    );
 }

@@ -139,7 +139,20 @@ pub fn compute_curve(
             p.max_multiplier = Some(max_multiplier(&sys, &p.solution));
         });
     }
-    let mut curve = Curve { label, family, branch, up: Sweep { path: vec![], jumps: vec![] }, down: Sweep { path: vec![], jumps: vec![] }, notes: vec![] };
+    let mut curve = Curve {
+        label,
+        family,
+        branch,
+        up: Sweep {
+            path: vec![],
+            jumps: vec![],
+        },
+        down: Sweep {
+            path: vec![],
+            jumps: vec![],
+        },
+        notes: vec![],
+    };
     if spec.stability {
         curve.sweeps(&spec.outputs[0]);
         switch_branches(&mut curve, &hb, spec);
@@ -158,7 +171,9 @@ fn switch_branches(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
             // The first unstable neighbour beyond the point the sweep leaves.
             let i = j.from;
             let n = curve.branch.points.len();
-            if let Some(k) = [i.wrapping_sub(1), i + 1].into_iter().find(|&k| k < n && curve.branch.linked(i, k) && curve.branch.points[k].stable() == Some(false)) {
+            if let Some(k) = [i.wrapping_sub(1), i + 1].into_iter().find(|&k| {
+                k < n && curve.branch.linked(i, k) && curve.branch.points[k].stable() == Some(false)
+            }) {
                 candidates.push(k);
             }
         }
@@ -212,12 +227,13 @@ fn switch_branches(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
 impl Curve {
     /// Recomputes the up- and down-sweeps, measured by the amplitude of `output`.
     fn sweeps(&mut self, output: &str) {
-        let amp: Vec<f64> = (0..self.branch.points.len()).map(|i| self.first_harmonic(output, i).0).collect();
+        let amp: Vec<f64> = (0..self.branch.points.len())
+            .map(|i| self.first_harmonic(output, i).0)
+            .collect();
         self.up = sweep(&self.branch, true, |i| amp[i]);
         self.down = sweep(&self.branch, false, |i| amp[i]);
     }
 }
-
 
 /// Curves for several values of α (or just the configured one), computed in parallel.
 pub fn compute_curves(
@@ -308,7 +324,10 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
         let out = &spec.outputs[0];
         let mut seen: Vec<f64> = vec![];
         for f in &c.branch.folds {
-            if seen.iter().any(|&q| (q - f.param).abs() <= 1e-6 * q.abs().max(1.0)) {
+            if seen
+                .iter()
+                .any(|&q| (q - f.param).abs() <= 1e-6 * q.abs().max(1.0))
+            {
                 continue;
             }
             seen.push(f.param);
@@ -328,7 +347,11 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
                 );
                 let land = c.branch.points[j.to].solution.param;
                 let branch_of = |i: usize| c.branch.breaks.iter().filter(|&&b| b <= i).count() + 1;
-                let onto = if branch_of(j.to) != branch_of(j.from) { format!(" onto branch {}", branch_of(j.to)) } else { String::new() };
+                let onto = if branch_of(j.to) != branch_of(j.from) {
+                    format!(" onto branch {}", branch_of(j.to))
+                } else {
+                    String::new()
+                };
                 t.notes.push(if j.at_fold {
                     format!("{}: {name} jumps at the fold {} = {:.6} from |{out}| = {from:.6e} to {to:.6e}{onto}", c.label, spec.param.label(), j.param)
                 } else if onto.is_empty() {

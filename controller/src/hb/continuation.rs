@@ -253,7 +253,10 @@ pub fn continue_branch<F: Family>(
                     let dx = (&here.coeffs - &first.coeffs).norm() / x_ref.get();
                     let dl = (here.param - first.param) / l_ref;
                     if (dx * dx + dl * dl).sqrt() < 0.5 * step.max(settings.step) {
-                        stopped = Some(format!("the branch closes on itself at parameter {}", here.param));
+                        stopped = Some(format!(
+                            "the branch closes on itself at parameter {}",
+                            here.param
+                        ));
                         break;
                     }
                 }

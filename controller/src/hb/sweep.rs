@@ -107,8 +107,16 @@ pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep
         // (multipliers within round-off of 1 next to a bifurcation) is passed over, not reported.
         let range = (p(order[0]) - p(order[n - 1])).abs();
         let branch_of = |i: usize| branch.breaks.iter().filter(|&&b| b <= i).count();
-        if !(continues_unstable && branch_of(landing) == branch_of(cur) && (p(landing) - here).abs() < 1e-3 * range) {
-            jumps.push(Jump { param: here, from: cur, to: landing, at_fold: !continues_unstable });
+        if !(continues_unstable
+            && branch_of(landing) == branch_of(cur)
+            && (p(landing) - here).abs() < 1e-3 * range)
+        {
+            jumps.push(Jump {
+                param: here,
+                from: cur,
+                to: landing,
+                at_fold: !continues_unstable,
+            });
         }
         path.push(landing);
         cur = landing;
