@@ -84,6 +84,41 @@ fn accurate_above(c: &Curve, tol: f64, from: f64, to: f64, up: bool) -> Option<f
     }
 }
 
+/// Runs the FMU for 6 s and writes `<stem>.csv` and `<stem>.svg` of u2 (line) against −x1
+/// (dots); returns the file names and RMS(u2 + x1)/RMS(x1) over the last half.
+fn tracking_run(
+    fmu: &Fmu,
+    out: &Path,
+    cfg: &Config,
+    stem: &str,
+    title: &str,
+) -> Result<(Vec<String>, f64)> {
+    let t = simulate(
+        fmu,
+        cfg,
+        &["body.x".into(), "sensor.u".into()],
+        6.0,
+        0.002,
+        stem,
+    )?;
+    let csv = write(out, &format!("{stem}.csv"), &t)?;
+    let svg = format!("{stem}.svg");
+    line_plot(
+        &out.join(&svg),
+        title,
+        "t [s]",
+        "m",
+        &time_series(
+            &t,
+            &[
+                ("sensor.u", 1.0, Style::Solid),
+                ("body.x", -1.0, Style::Dots),
+            ],
+        ),
+    )?;
+    Ok((vec![csv, svg], tracking_error(&t)))
+}
+
 /// Generates all figures into `out`; returns the path of `index.html`.
 pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<PathBuf> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -448,7 +483,7 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
         ];
         let mut notes = vec![];
         let mut files = vec![];
-        for (k, (name, l, amps, omegas)) in cases.iter().enumerate() {
+        for (name, l, amps, omegas) in cases.iter() {
             let mut extra: Vec<String> = vec!["road.source=2".into()];
             for i in 0..3 {
                 extra.push(format!("road.multisine.amplitude[{}]={}", i + 1, amps[i]));
@@ -456,33 +491,16 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
             }
             let refs: Vec<&str> = extra.iter().map(String::as_str).collect();
             let cfg = platform(*l, &refs)?;
-            let t = simulate(
+            let (f, err) = tracking_run(
                 fmu,
+                out,
                 &cfg,
-                &["body.x".into(), "sensor.u".into()],
-                6.0,
-                0.002,
-                &format!("fig10-{k}"),
-            )?;
-            files.push(write(out, &format!("fig10{name}.csv"), &t)?);
-            let svg = format!("fig10{name}.svg");
-            line_plot(
-                &out.join(&svg),
+                &format!("fig10{name}"),
                 &format!("Fig 10({name}): u2 (line) and −x1 (dots), λ0 = {l}"),
-                "t [s]",
-                "m",
-                &time_series(
-                    &t,
-                    &[
-                        ("sensor.u", 1.0, Style::Solid),
-                        ("body.x", -1.0, Style::Dots),
-                    ],
-                ),
             )?;
-            files.push(svg);
+            files.extend(f);
             notes.push(format!(
-                "case {name} (λ0 = {l}): RMS(u2 + x1)/RMS(x1) = {:.3}",
-                tracking_error(&t)
+                "case {name} (λ0 = {l}): RMS(u2 + x1)/RMS(x1) = {err:.3}"
             ));
         }
         entries.push(Entry { number: "10", title: "Multi-frequency excitation, cases a–c".into(), paper: "u2 is very close to −x1; the error is smaller for the appropriate λ0 and the phases agree.", computed: notes, files });
@@ -518,36 +536,17 @@ pub fn all(fmu: &Fmu, out: &Path, harmonics: usize, progress: bool) -> Result<Pa
         });
         let mut notes = vec![];
         let mut files = vec![];
-        for (k, l) in [0.26, 0.28, 0.3].into_iter().enumerate() {
+        for l in [0.26, 0.28, 0.3] {
             let cfg = platform(l, &rnd)?;
-            let t = simulate(
+            let (f, err) = tracking_run(
                 fmu,
+                out,
                 &cfg,
-                &["body.x".into(), "sensor.u".into()],
-                6.0,
-                0.002,
-                &format!("fig12-{k}"),
-            )?;
-            files.push(write(out, &format!("fig12_{l}.csv"), &t)?);
-            let svg = format!("fig12_{l}.svg");
-            line_plot(
-                &out.join(&svg),
+                &format!("fig12_{l}"),
                 &format!("Fig 12: u2 (line) and −x1 (dots), random road, λ0 = {l}"),
-                "t [s]",
-                "m",
-                &time_series(
-                    &t,
-                    &[
-                        ("sensor.u", 1.0, Style::Solid),
-                        ("body.x", -1.0, Style::Dots),
-                    ],
-                ),
             )?;
-            files.push(svg);
-            notes.push(format!(
-                "λ0 = {l}: RMS(u2 + x1)/RMS(x1) = {:.3}",
-                tracking_error(&t)
-            ));
+            files.extend(f);
+            notes.push(format!("λ0 = {l}: RMS(u2 + x1)/RMS(x1) = {err:.3}"));
         }
         entries.push(Entry { number: "12", title: "u2 and −x1 under the random road".into(), paper: "For λ0 = 0.3 u2 is very close to −x1; the error decreases as the linear stiffness approaches zero.", computed: notes, files });
     }

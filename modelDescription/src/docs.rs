@@ -2,7 +2,7 @@
 //! and defaults (from the variable table).
 
 use quick_xml::escape::escape;
-use qzs_fmu::variables::{Kind, VARIABLES};
+use qzs_fmu::variables::{Kind, Variable, VARIABLES};
 
 const EQUATIONS: &str = r#"
 <h2>The QZS sensor</h2>
@@ -57,19 +57,24 @@ Gd(n0) = 16·4^(class−1)·10⁻⁶ m³, by harmonic superposition over [n_min,
 on the communication step. Output derivatives of order 1 are exact (dual numbers).</p>
 "#;
 
+/// Type name, unit and start value (empty when calculated) of a variable, as shown in tables.
+fn type_unit_start(v: &Variable) -> (&'static str, &'static str, String) {
+    match v.kind {
+        Kind::Real { unit, start, .. } => (
+            "Real",
+            unit.unwrap_or(""),
+            start.map(|s| format!("{s}")).unwrap_or_default(),
+        ),
+        Kind::Integer { start, .. } => ("Integer", "", start.to_string()),
+    }
+}
+
 /// The variable table as Markdown rows (for the README): VR, name, type, causality,
 /// variability, unit, start, description.
 pub fn markdown_table() -> String {
     let mut out = String::from("| VR | name | type | causality | variability | unit | start | description |\n|---|---|---|---|---|---|---|---|\n");
     for v in &VARIABLES {
-        let (ty, unit, start) = match v.kind {
-            Kind::Real { unit, start, .. } => (
-                "Real",
-                unit.unwrap_or(""),
-                start.map(|s| format!("{s}")).unwrap_or_default(),
-            ),
-            Kind::Integer { start, .. } => ("Integer", "", start.to_string()),
-        };
+        let (ty, unit, start) = type_unit_start(v);
         out.push_str(&markdown_row(
             v.vr(),
             v.name,
@@ -106,14 +111,7 @@ pub fn markdown_row(
 pub fn index_html() -> String {
     let mut rows = String::new();
     for v in &VARIABLES {
-        let (ty, unit, start) = match v.kind {
-            Kind::Real { unit, start, .. } => (
-                "Real",
-                unit.unwrap_or(""),
-                start.map(|s| format!("{s}")).unwrap_or_default(),
-            ),
-            Kind::Integer { start, .. } => ("Integer", "", start.to_string()),
-        };
+        let (ty, unit, start) = type_unit_start(v);
         rows.push_str(&format!(
             "<tr><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             v.vr(),

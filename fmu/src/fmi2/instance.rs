@@ -463,35 +463,42 @@ impl Instance {
         }
     }
 
-    /// `fmi2SetReal`: all values are checked before any is applied.
-    pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
-        if let Err(s) = self.require(
-            "fmi2SetReal",
-            &[Instantiated, InitializationMode, StepComplete],
-        ) {
-            return s;
-        }
+    /// Checks a set call before anything is applied: state, value references, type
+    /// (`check` returns `None` for a variable of another type), settability and range.
+    fn validate_set<T: Copy>(
+        &self,
+        func: &str,
+        vrs: &[u32],
+        vals: &[T],
+        type_name: &str,
+        check: impl Fn(&Variable, T) -> Option<Result<(), String>>,
+    ) -> Result<(), Status> {
+        self.require(func, &[Instantiated, InitializationMode, StepComplete])?;
         for (&vr, &v) in vrs.iter().zip(vals) {
-            let var = match self.lookup("fmi2SetReal", vr) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            if !matches!(var.kind, Kind::Real { .. }) {
-                return self.error(format!(
-                    "fmi2SetReal: {} (value reference {vr}) is not a Real",
+            let var = self.lookup(func, vr)?;
+            let Some(range) = check(var, v) else {
+                return Err(self.error(format!(
+                    "{func}: {} (value reference {vr}) is not {type_name}",
                     var.name
-                ));
-            }
-            if let Err(e) = self
-                .settable("fmi2SetReal", var)
-                .and_then(|_| var.check_real(v))
-            {
-                return self.error(if e.starts_with("fmi2") {
+                )));
+            };
+            if let Err(e) = self.settable(func, var).and_then(|_| range) {
+                return Err(self.error(if e.starts_with("fmi2") {
                     e
                 } else {
-                    format!("fmi2SetReal: {e}")
-                });
+                    format!("{func}: {e}")
+                }));
             }
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetReal`: all values are checked before any is applied.
+    pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
+        if let Err(s) = self.validate_set("fmi2SetReal", vrs, vals, "a Real", |var, v| {
+            matches!(var.kind, Kind::Real { .. }).then(|| var.check_real(v))
+        }) {
+            return s;
         }
         let now = self.time();
         for (&vr, &v) in vrs.iter().zip(vals) {
@@ -517,33 +524,10 @@ impl Instance {
 
     /// `fmi2SetInteger`: all values are checked before any is applied.
     pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
-        if let Err(s) = self.require(
-            "fmi2SetInteger",
-            &[Instantiated, InitializationMode, StepComplete],
-        ) {
+        if let Err(s) = self.validate_set("fmi2SetInteger", vrs, vals, "an Integer", |var, v| {
+            matches!(var.kind, Kind::Integer { .. }).then(|| var.check_integer(v))
+        }) {
             return s;
-        }
-        for (&vr, &v) in vrs.iter().zip(vals) {
-            let var = match self.lookup("fmi2SetInteger", vr) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            if !matches!(var.kind, Kind::Integer { .. }) {
-                return self.error(format!(
-                    "fmi2SetInteger: {} (value reference {vr}) is not an Integer",
-                    var.name
-                ));
-            }
-            if let Err(e) = self
-                .settable("fmi2SetInteger", var)
-                .and_then(|_| var.check_integer(v))
-            {
-                return self.error(if e.starts_with("fmi2") {
-                    e
-                } else {
-                    format!("fmi2SetInteger: {e}")
-                });
-            }
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
             self.values.int[vr as usize] = v;
