@@ -482,7 +482,7 @@ impl Instance {
                     var.name
                 )));
             };
-            if let Err(e) = self.settable(func, var).and_then(|_| range) {
+            if let Err(e) = self.settable(func, var).and(range) {
                 return Err(self.error(if e.starts_with("fmi2") {
                     e
                 } else {
