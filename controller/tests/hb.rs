@@ -7,13 +7,6 @@ use qzs_controller::hb::stability::max_multiplier;
 use qzs_controller::hb::sweep::sweep;
 use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_controller::plants::{output_coeffs, PlantSystem};
-use qzs_fmu::model::excitation::CosineSum;
-use qzs_fmu::model::integrator::Tolerances;
-use qzs_fmu::model::platform::Platform;
-use qzs_fmu::model::quarter_car::QuarterCar;
-use qzs_fmu::model::sensor::Sensor;
-use qzs_fmu::model::spring::{ForceLaw, QzsSpring};
-use qzs_fmu::model::{Parameters, PlantKind, RoadSource};
 
 /// ẍ + c·ẋ + k·x + γ·x³ = F·cos ωt.
 #[derive(Clone)]
@@ -219,43 +212,14 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
 }
 
 fn paper_quarter_car(lambda0: f64, alpha: f64, z0: f64) -> PlantSystem {
+    // The FMU's defaults are the paper's §VI car.
+    let sets = [
+        format!("sensor.lambda0={lambda0}"),
+        format!("controller.alpha={alpha}"),
+    ];
+    let cfg = qzs_controller::config::Config::from_sources(None, &sets).unwrap();
     PlantSystem {
-        params: Parameters {
-            plant: PlantKind::QuarterCar,
-            platform: Platform {
-                mass: 15.0,
-                k_lin: 5000.0,
-                k_cubic: 1e5,
-                c: 2.0,
-            },
-            quarter_car: QuarterCar {
-                wheel_mass: 100.0,
-                body_mass: 1000.0,
-                tyre_k: 101.1e3,
-                tyre_c: 20.0,
-                suspension_k: 42.7e3,
-                suspension_c: 1095.0,
-            },
-            sensor: Sensor {
-                mass: 1.0,
-                spring: QzsSpring {
-                    k2: 300.0,
-                    k3: 100.0,
-                    l0: 0.5,
-                    lambda0,
-                    law: ForceLaw::Exact,
-                },
-                c_rel: 2.0,
-                c_abs: 0.0,
-            },
-            alpha,
-            road: RoadSource::Cosines(CosineSum::default()),
-            initial_state: [0.0; 6],
-            tolerances: Tolerances {
-                rtol: 1e-9,
-                atol: 1e-12,
-            },
-        },
+        params: cfg.parameters().unwrap(),
         z0,
     }
 }

@@ -431,15 +431,7 @@ unsafe fn store_state(
     }
 }
 
-const STATE_PHASES: [Phase; 7] = [
-    Phase::Instantiated,
-    Phase::InitializationMode,
-    Phase::StepComplete,
-    Phase::StepFailed,
-    Phase::StepCanceled,
-    Phase::Terminated,
-    Phase::Error,
-];
+const STATE_PHASES: [Phase; 7] = Phase::ALL;
 
 /// # Safety
 /// `state` must be null or valid for reads and writes.

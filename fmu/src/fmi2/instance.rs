@@ -30,6 +30,19 @@ pub enum Phase {
 
 use Phase::*;
 
+impl Phase {
+    /// Every state an instance can be in (FMU states may be taken and restored in all of them).
+    pub const ALL: [Phase; 7] = [
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        StepCanceled,
+        Terminated,
+        Error,
+    ];
+}
+
 /// Outcome of an instance call, mapped to `fmi2Status` by the API layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {

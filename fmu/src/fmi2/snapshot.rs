@@ -45,15 +45,7 @@ const MAGIC: &[u8; 8] = b"QZSSTATE";
 /// Current serialisation format version.
 pub const FORMAT_VERSION: u32 = 1;
 
-const PHASES: [Phase; 7] = [
-    Phase::Instantiated,
-    Phase::InitializationMode,
-    Phase::StepComplete,
-    Phase::StepFailed,
-    Phase::StepCanceled,
-    Phase::Terminated,
-    Phase::Error,
-];
+const PHASES: [Phase; 7] = Phase::ALL;
 
 struct Reader<'a> {
     data: &'a [u8],
