@@ -13,6 +13,23 @@ fn run(s: &mut Session, t_end: f64, h: f64) -> Vec<Vec<f64>> {
     s.record(&OUT, t_end, h).expect("simulation runs")
 }
 
+/// Checks every recorded row against `expected(t)` (one value per `OUT`) to 1e-6 of `amp`.
+fn assert_follows(rows: &[Vec<f64>], amp: f64, label: &str, expected: impl Fn(f64) -> [f64; 4]) {
+    for row in rows {
+        let t = row[0];
+        let want = expected(t);
+        for (j, name) in OUT.iter().enumerate() {
+            let err = (row[j + 1] - want[j]).abs() / amp;
+            assert!(
+                err < 1e-6,
+                "{label}{name} at t = {t}: {} vs {} (relative {err:.2e})",
+                row[j + 1],
+                want[j]
+            );
+        }
+    }
+}
+
 #[test]
 fn quarter_car_small_amplitude_follows_the_closed_form_linear_response() {
     // λ0 = 0.25 (β = 100 N/m), feedback on; z0 = 5 µm keeps the cubic sensor terms ~1e-7 of
@@ -65,20 +82,10 @@ fn quarter_car_small_amplitude_follows_the_closed_form_linear_response() {
         .unwrap();
         s.initialize(0.0, None).unwrap();
         let amp = x.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        for row in run(&mut s, 5.0, 1e-3) {
-            let t = row[0];
-            let e = |v: Complex<f64>| (v * Complex::new(0.0, w * t).exp()).re;
-            let expected = [e(x[1]), e(x[0]), e(x[2]), e(x[2] - x[1])];
-            for (j, name) in OUT.iter().enumerate() {
-                let err = (row[j + 1] - expected[j]).abs() / amp;
-                assert!(
-                    err < 1e-6,
-                    "law {law}, {name} at t = {t}: {} vs {} (relative {err:.2e})",
-                    row[j + 1],
-                    expected[j]
-                );
-            }
-        }
+        let e = |v: Complex<f64>, t: f64| (v * Complex::new(0.0, w * t).exp()).re;
+        assert_follows(&run(&mut s, 5.0, 1e-3), amp, &format!("law {law}, "), |t| {
+            [e(x[1], t), e(x[0], t), e(x[2], t), e(x[2] - x[1], t)]
+        });
     }
 }
 
@@ -114,20 +121,15 @@ fn platform_small_amplitude_follows_the_closed_form_linear_response() {
     .unwrap();
     s.initialize(0.0, None).unwrap();
     let amp = x.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    for row in run(&mut s, 5.0, 1e-3) {
-        let t = row[0];
-        let e = |v: Complex<f64>| (v * Complex::new(0.0, w * t).exp()).re;
-        let expected = [e(x[0]), z0 * (w * t).cos(), e(x[1]), e(x[1] - x[0])];
-        for (j, name) in OUT.iter().enumerate() {
-            let err = (row[j + 1] - expected[j]).abs() / amp;
-            assert!(
-                err < 1e-6,
-                "{name} at t = {t}: {} vs {} (relative {err:.2e})",
-                row[j + 1],
-                expected[j]
-            );
-        }
-    }
+    let e = |v: Complex<f64>, t: f64| (v * Complex::new(0.0, w * t).exp()).re;
+    assert_follows(&run(&mut s, 5.0, 1e-3), amp, "", |t| {
+        [
+            e(x[0], t),
+            z0 * (w * t).cos(),
+            e(x[1], t),
+            e(x[1] - x[0], t),
+        ]
+    });
 }
 
 #[test]

@@ -36,6 +36,32 @@ pub trait Oscillator: Sync {
     );
 }
 
+/// Accelerations and their derivatives at one state, by `2n` dual-number evaluations:
+/// `sink(d, e, ∂a_d/∂y_e, a_d)` for `y = [x, v]` (`e < n`: positions, `e ≥ n`: velocities).
+pub fn sensitivities<O: Oscillator>(
+    sys: &O,
+    x: &[f64],
+    v: &[f64],
+    t: f64,
+    omega: f64,
+    mut sink: impl FnMut(usize, usize, f64, f64),
+) {
+    let n = sys.dofs();
+    let mut xd = vec![Dual64::from(0.0); n];
+    let mut vd = vec![Dual64::from(0.0); n];
+    let mut out = vec![Dual64::from(0.0); n];
+    for e in 0..2 * n {
+        for d in 0..n {
+            xd[d] = Dual64::new(x[d], if e == d { 1.0 } else { 0.0 });
+            vd[d] = Dual64::new(v[d], if e == n + d { 1.0 } else { 0.0 });
+        }
+        sys.accelerations(&xd, &vd, t, omega, &mut out);
+        for (d, o) in out.iter().enumerate() {
+            sink(d, e, o.eps, o.re);
+        }
+    }
+}
+
 /// Harmonic-balance discretisation: number of harmonics and the AFT machinery.
 pub struct HarmonicBalance {
     /// Number of harmonics H.
@@ -194,29 +220,30 @@ impl HarmonicBalance {
                 jac[(d * m + 2 * k, d * m + 2 * k)] = -w2;
             }
         }
-        let mut xj = vec![Dual64::from(0.0); n];
-        let mut vj = vec![Dual64::from(0.0); n];
-        let mut out = vec![Dual64::from(0.0); n];
-        // ∂a_d/∂x_e and ω·∂a_d/∂v_e at every sample j, from 2n dual evaluations per sample,
-        // stored as [d][e] rows over j: the first N columns for x, the next N for v.
+        // ∂a_d/∂x_e and ω·∂a_d/∂v_e at every sample j, stored as [d][e] rows over j: the first
+        // N columns for x, the next N for v.
         let ns = self.samples;
         let mut sens = vec![vec![vec![0.0; 2 * ns]; n]; n];
+        let (mut xj, mut vj) = (vec![0.0; n], vec![0.0; n]);
         for j in 0..ns {
-            let t = self.sample_time(j, omega);
-            for e in 0..2 * n {
-                for d in 0..n {
-                    xj[d] = Dual64::new(xs[(j, d)], if e == d { 1.0 } else { 0.0 });
-                    vj[d] = Dual64::new(vs[(j, d)], if e == n + d { 1.0 } else { 0.0 });
-                }
-                sys.accelerations(&xj, &vj, t, omega, &mut out);
-                for d in 0..n {
-                    if e < n {
-                        sens[d][e][j] = out[d].eps;
-                    } else {
-                        sens[d][e - n][ns + j] = out[d].eps * omega;
-                    }
-                }
+            for d in 0..n {
+                xj[d] = xs[(j, d)];
+                vj[d] = vs[(j, d)];
             }
+            sensitivities(
+                sys,
+                &xj,
+                &vj,
+                self.sample_time(j, omega),
+                omega,
+                |d, e, da, _| {
+                    if e < n {
+                        sens[d][e][j] = da;
+                    } else {
+                        sens[d][e - n][ns + j] = da * omega;
+                    }
+                },
+            );
         }
         // Block (d, e) of the Jacobian: −[P·diag(∂a/∂x) | P·diag(ω∂a/∂v)]·[E; Ė].
         let stacked = {

@@ -2,9 +2,8 @@
 //! integrated over one period (classical RK4, fixed steps) from the harmonic-balance initial
 //! state, and the eigenvalues of the monodromy matrix are computed.
 
-use super::{HbSolution, Oscillator};
+use super::{sensitivities, HbSolution, Oscillator};
 use nalgebra::DMatrix;
-use num_dual::Dual64;
 use std::f64::consts::PI;
 
 /// A solution counts as stable when its largest multiplier modulus is below `1 + MARGIN`
@@ -21,22 +20,10 @@ fn rhs_and_jacobian<O: Oscillator>(
     let n = sys.dofs();
     let mut f = vec![0.0; 2 * n];
     let mut jac = DMatrix::zeros(2 * n, 2 * n);
-    let mut out = vec![Dual64::from(0.0); n];
-    for e in 0..2 * n {
-        let x: Vec<Dual64> = (0..n)
-            .map(|d| Dual64::new(y[d], if e == d { 1.0 } else { 0.0 }))
-            .collect();
-        let v: Vec<Dual64> = (0..n)
-            .map(|d| Dual64::new(y[n + d], if e == n + d { 1.0 } else { 0.0 }))
-            .collect();
-        sys.accelerations(&x, &v, t, omega, &mut out);
-        for d in 0..n {
-            jac[(n + d, e)] = out[d].eps;
-            if e == 0 {
-                f[n + d] = out[d].re;
-            }
-        }
-    }
+    sensitivities(sys, &y[..n], &y[n..], t, omega, |d, e, da, a| {
+        jac[(n + d, e)] = da;
+        f[n + d] = a;
+    });
     for d in 0..n {
         f[d] = y[n + d];
         jac[(d, n + d)] = 1.0;

@@ -147,7 +147,8 @@ pub struct Instance {
     pub stop_time: Option<f64>,
     /// The running simulation (from `fmi2ExitInitializationMode` on).
     pub sim: Option<Simulation>,
-    /// First derivatives of `road.z_in` [m/s] and `actuator.f_ext` [N/s] for the next step.
+    /// First derivatives of `road.z_in` [m/s] and `actuator.f_ext` [N/s] set before the
+    /// simulation runs; from `fmi2ExitInitializationMode` on they live in the simulation's inputs.
     pub input_rates: [f64; 2],
     /// FMU states handed out and not yet freed (addresses of boxed [`Snapshot`]s).
     pub live_states: Vec<usize>,
@@ -320,8 +321,8 @@ impl Instance {
             )),
             Ok((mut sim, warnings)) => {
                 // Input derivatives set before the start carry over.
-                sim.inputs.z_in_rate = self.input_rates[0];
-                sim.inputs.f_ext_rate = self.input_rates[1];
+                [sim.inputs.z_in_rate, sim.inputs.f_ext_rate] =
+                    std::mem::take(&mut self.input_rates);
                 self.sim = Some(sim);
                 self.phase = StepComplete;
                 let mut status = Status::Ok;
@@ -590,16 +591,13 @@ impl Instance {
             }
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
-            let slot = if variables::VARIABLES[vr as usize].id == Var::RoadZIn {
-                0
-            } else {
-                1
+            let z_in = variables::VARIABLES[vr as usize].id == Var::RoadZIn;
+            let slot = match &mut self.sim {
+                Some(sim) if z_in => &mut sim.inputs.z_in_rate,
+                Some(sim) => &mut sim.inputs.f_ext_rate,
+                None => &mut self.input_rates[usize::from(!z_in)],
             };
-            self.input_rates[slot] = v;
-        }
-        if let Some(sim) = &mut self.sim {
-            sim.inputs.z_in_rate = self.input_rates[0];
-            sim.inputs.f_ext_rate = self.input_rates[1];
+            *slot = v;
         }
         Status::Ok
     }
@@ -643,7 +641,6 @@ impl Instance {
                 inp.t_ref = t_end;
                 self.values.real[Var::RoadZIn as usize] = inp.z_in;
                 self.values.real[Var::ActuatorFExt as usize] = inp.f_ext;
-                self.input_rates = [0.0; 2];
                 Status::Ok
             }
             Err(e) => {
