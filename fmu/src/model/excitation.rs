@@ -40,6 +40,34 @@ pub fn iso8608_gd_n0(class: i32) -> f64 {
     16e-6 * 4f64.powi(class - 1)
 }
 
+/// The harmonic road `z = z0·cos(ω·t)`: the excitation of the paper's frequency responses,
+/// carried as one value from the CLI through harmonic balance to the FMU.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HarmonicRoad {
+    /// Amplitude z0 [m].
+    pub z0: f64,
+    /// Angular frequency ω [rad/s].
+    pub omega: f64,
+}
+
+impl HarmonicRoad {
+    /// Road displacement and velocity `(z, ż)` [m, m/s] at time `t` [s].
+    pub fn eval<T: DualNum<Primitive = f64> + Copy>(&self, t: T) -> (T, T) {
+        let phase = t * self.omega;
+        (phase.cos() * self.z0, -phase.sin() * (self.z0 * self.omega))
+    }
+
+    /// The same road as a one-term [`CosineSum`] (the FMU's form).
+    pub fn cosines(&self) -> CosineSum {
+        CosineSum::harmonic(self.z0, self.omega)
+    }
+
+    /// Period `2π/ω` [s].
+    pub fn period(&self) -> f64 {
+        2.0 * PI / self.omega
+    }
+}
+
 /// A sum of cosines, the form every built-in road source takes.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CosineSum {

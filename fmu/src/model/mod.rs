@@ -1,11 +1,14 @@
 //! The physics: pure safe Rust, no FFI. Parameters, the two plants, the road excitations, the
 //! integrator and the outputs the FMU reports.
 //!
-//! Each plant's equations are in one file: [`platform`] (paper §III–IV) and [`quarter_car`]
-//! (paper §VI). The sensor's spring law is in [`spring`]. All quantities are SI.
+//! Each plant's physics is in one file: [`platform`] (paper §III–IV) and [`quarter_car`]
+//! (paper §VI), each implementing [`plant::Plant`]; [`Parameters::host`] is the one place that
+//! picks the plant. The sensor is in [`sensor`], its spring law in [`spring`]. All quantities
+//! are SI.
 
 pub mod excitation;
 pub mod integrator;
+pub mod plant;
 pub mod platform;
 pub mod quarter_car;
 pub mod sensor;
@@ -15,10 +18,11 @@ pub mod state;
 use excitation::{Cosine, CosineSum};
 use integrator::{Dopri5, IntegrationError, Tolerances};
 use num_dual::{Dual64, DualNum};
+use plant::{Host, Plant};
 use platform::Platform;
 use quarter_car::QuarterCar;
-use sensor::Sensor;
-use state::{Forcing, State, BODY_V, BODY_X, N_STATES, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
+use sensor::{actuator_force, Sensor};
+use state::{Forcing, State, BODY_V, BODY_X, N_STATES, SENSOR_X};
 
 /// Which host plant carries the sensor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,6 +68,50 @@ pub struct Parameters {
 pub struct Warning(pub String);
 
 impl Parameters {
+    /// The host plant these parameters select: the one place that matches on [`PlantKind`].
+    pub fn host(&self) -> Host<'_> {
+        match self.plant {
+            PlantKind::Platform => Host::Platform(&self.platform),
+            PlantKind::QuarterCar => Host::QuarterCar(&self.quarter_car),
+        }
+    }
+
+    /// State derivative at state `x` under forcing `f`.
+    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> State<T> {
+        self.host().derivatives(&self.sensor, self.alpha, x, f)
+    }
+
+    /// Every output the FMU reports, at state `x` under forcing `f` (the FMU's output function;
+    /// harmonic balance evaluates the same function at its time samples).
+    pub fn outputs<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> Outputs<T> {
+        let d = self.derivatives(x, f);
+        let frame = self.host().frame(x, f);
+        let u = x[SENSOR_X] - x[BODY_X];
+        Outputs {
+            body_x: x[BODY_X],
+            body_v: x[BODY_V],
+            body_a: d[BODY_V],
+            wheel_x: frame.wheel_x,
+            sensor_x: x[SENSOR_X],
+            sensor_u: u,
+            sensor_f: u * self.sensor.spring.k2,
+            sensor_x_est: -u,
+            sensor_error: -u - x[BODY_X],
+            actuator_g: actuator_force(self.alpha, x, f),
+            suspension_travel: frame.suspension_travel,
+            tyre_deflection: frame.tyre_deflection,
+            road_z: f.z,
+        }
+    }
+
     /// Cross-parameter checks that single-variable ranges cannot express. An error names the
     /// FMU variables involved.
     pub fn check(&self) -> Result<Vec<Warning>, String> {
@@ -153,7 +201,7 @@ pub struct Simulation {
 impl Simulation {
     /// A simulation at `start_time` [s] in the parameters' initial state.
     pub fn new(params: Parameters, start_time: f64) -> Self {
-        let state = params.initial_state;
+        let state = params.host().restrict(&params.initial_state);
         Simulation {
             params,
             time: start_time,
@@ -186,27 +234,10 @@ impl Simulation {
         }
     }
 
-    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
-        params: &Parameters,
-        x: &State<T>,
-        f: &Forcing<T>,
-    ) -> State<T> {
-        match params.plant {
-            PlantKind::Platform => params
-                .platform
-                .derivatives(&params.sensor, params.alpha, x, f),
-            PlantKind::QuarterCar => {
-                params
-                    .quarter_car
-                    .derivatives(&params.sensor, params.alpha, x, f)
-            }
-        }
-    }
-
     /// State derivative at time `t` [s] and state `x`.
     pub fn rhs(&self, t: f64, x: &State<f64>) -> State<f64> {
         let f = Self::forcing(&self.params, &self.inputs, t);
-        Self::derivatives(&self.params, x, &f)
+        self.params.derivatives(x, &f)
     }
 
     /// Integrates to `t_end` [s] (error-controlled), stopping exactly there.
@@ -215,7 +246,7 @@ impl Simulation {
         let inputs = self.inputs;
         let rhs = |t: f64, x: &State<f64>| {
             let f = Self::forcing(params, &inputs, t);
-            Self::derivatives(params, x, &f)
+            params.derivatives(x, &f)
         };
         self.integrator.advance(
             rhs,
@@ -231,30 +262,8 @@ impl Simulation {
         t: T,
         x: &State<T>,
     ) -> Outputs<T> {
-        let p = &self.params;
-        let f = Self::forcing(p, &self.inputs, t);
-        let d = Self::derivatives(p, x, &f);
-        let u = x[SENSOR_X] - x[BODY_X];
-        let zero = T::from(0.0);
-        let (wheel_x, travel, tyre) = match p.plant {
-            PlantKind::Platform => (f.z, x[BODY_X] - f.z, zero),
-            PlantKind::QuarterCar => (x[WHEEL_X], x[BODY_X] - x[WHEEL_X], x[WHEEL_X] - f.z),
-        };
-        Outputs {
-            body_x: x[BODY_X],
-            body_v: x[BODY_V],
-            body_a: d[BODY_V],
-            wheel_x,
-            sensor_x: x[SENSOR_X],
-            sensor_u: u,
-            sensor_f: u * p.sensor.spring.k2,
-            sensor_x_est: -u,
-            sensor_error: -u - x[BODY_X],
-            actuator_g: platform::actuator_force(p.alpha, x, &f),
-            suspension_travel: travel,
-            tyre_deflection: tyre,
-            road_z: f.z,
-        }
+        let f = Self::forcing(&self.params, &self.inputs, t);
+        self.params.outputs(x, &f)
     }
 
     /// The outputs now.
@@ -291,31 +300,8 @@ impl Simulation {
     /// Total mechanical energy [J] (kinetic + springs, the road taken as fixed at z):
     /// conserved without damping, excitation and feedback.
     pub fn energy(&self) -> f64 {
-        let p = &self.params;
-        let x = &self.state;
-        let f = Self::forcing(p, &self.inputs, self.time);
-        let u = x[SENSOR_X] - x[BODY_X];
-        let sensor = 0.5 * p.sensor.mass * x[SENSOR_V].powi(2) + p.sensor.spring.energy(u);
-        match p.plant {
-            PlantKind::Platform => {
-                let q = &p.platform;
-                let r = x[BODY_X] - f.z;
-                sensor
-                    + 0.5 * q.mass * x[BODY_V].powi(2)
-                    + 0.5 * q.k_lin * r * r
-                    + 0.25 * q.k_cubic * r.powi(4)
-            }
-            PlantKind::QuarterCar => {
-                let q = &p.quarter_car;
-                let tyre = x[WHEEL_X] - f.z;
-                let susp = x[WHEEL_X] - x[BODY_X];
-                sensor
-                    + 0.5 * q.wheel_mass * x[WHEEL_V].powi(2)
-                    + 0.5 * q.body_mass * x[BODY_V].powi(2)
-                    + 0.5 * q.tyre_k * tyre * tyre
-                    + 0.5 * q.suspension_k * susp * susp
-            }
-        }
+        let f = Self::forcing(&self.params, &self.inputs, self.time);
+        self.params.host().energy(&self.state, f.z) + self.params.sensor.energy(&self.state)
     }
 }
 

@@ -11,9 +11,26 @@
 //! quarter car's; with the defaults α = 0 and f_ext = 0 it vanishes and the paper's model is
 //! recovered. The paper (§IV) damps the sensor to the inertial frame (`c_abs`).
 
-use super::sensor::Sensor;
-use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
+use super::plant::{Dof, DofRole, FrameOutputs, Plant};
+use super::sensor::{actuator_force, Sensor};
+use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
+
+/// The platform's degrees of freedom: the platform (the FMU's `body.*`) and the sensor mass.
+const DOFS: [Dof; 2] = [
+    Dof {
+        role: DofRole::Body,
+        name: "platform",
+        x: BODY_X,
+        v: BODY_V,
+    },
+    Dof {
+        role: DofRole::Sensor,
+        name: "sensor",
+        x: SENSOR_X,
+        v: SENSOR_V,
+    },
+];
 
 /// Platform parameters (SI units), defaults from the paper's §IV.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,9 +45,12 @@ pub struct Platform {
     pub c: f64,
 }
 
-impl Platform {
-    /// State derivative for state `x`, feedback gain `alpha` [N/m] and forcing `f`.
-    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+impl Plant for Platform {
+    fn dofs(&self) -> &'static [Dof] {
+        &DOFS
+    }
+
+    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
         &self,
         sensor: &Sensor,
         alpha: f64,
@@ -44,10 +64,7 @@ impl Platform {
             rel * self.k_lin + rel * rel * rel * self.k_cubic + (x[BODY_V] - f.zdot) * self.c;
         let a_body = (sf.on_frame - support - g) / self.mass;
         let a_sensor = (sf.inertial_damping - sf.on_frame) / sensor.mass;
-        let zero = T::from(0.0);
-        let mut d = [zero; 6];
-        d[WHEEL_X] = zero;
-        d[WHEEL_V] = zero;
+        let mut d = [T::from(0.0); 6];
         d[BODY_X] = x[BODY_V];
         d[BODY_V] = a_body;
         d[SENSOR_X] = x[SENSOR_V];
@@ -55,6 +72,25 @@ impl Platform {
         d
     }
 
+    fn frame<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> FrameOutputs<T> {
+        FrameOutputs {
+            wheel_x: f.z,
+            suspension_travel: x[BODY_X] - f.z,
+            tyre_deflection: T::from(0.0),
+        }
+    }
+
+    fn energy(&self, x: &State<f64>, z: f64) -> f64 {
+        let r = x[BODY_X] - z;
+        0.5 * self.mass * x[BODY_V].powi(2) + 0.5 * self.k_lin * r * r + 0.25 * self.k_cubic * r.powi(4)
+    }
+}
+
+impl Platform {
     /// Undamped coupled resonances [rad/s] of the linearised platform with sensor stiffness
     /// `beta` [N/m], from `M1·M2·Ω⁴ − (k_lin·M2 + β·(M1+M2))·Ω² + k_lin·β = 0` (the corrected
     /// eq 15 of the paper; `model.md` §4). Returned ascending; for β = 0 the first is 0.
@@ -68,14 +104,4 @@ impl Platform {
         let hi = (-b + disc) / (2.0 * a);
         [lo.sqrt(), hi.sqrt()]
     }
-}
-
-/// Total actuator force `g = α·(x_body − x_sensor) + f_ext` [N]: +g on the wheel (or base), −g
-/// on the body (platform). Positive α is a sky-hook spring: `x_sensor ≈ 0` gives `g ≈ α·x_body`.
-pub fn actuator_force<T: DualNum<Primitive = f64> + Copy>(
-    alpha: f64,
-    x: &State<T>,
-    f: &Forcing<T>,
-) -> T {
-    (x[BODY_X] - x[SENSOR_X]) * alpha + f.f_ext
 }

@@ -11,10 +11,32 @@
 //! (the paper's eqs 20–22 print the opposite sign): positive α pushes the body back toward its
 //! inertial position. The spring law `f` is exact or Taylor (the paper prints Taylor, eq 18–19).
 
-use super::platform::actuator_force;
-use super::sensor::Sensor;
+use super::plant::{Dof, DofRole, FrameOutputs, Plant};
+use super::sensor::{actuator_force, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
 use num_dual::DualNum;
+
+/// The quarter car's degrees of freedom: wheel, body and sensor mass.
+const DOFS: [Dof; 3] = [
+    Dof {
+        role: DofRole::Wheel,
+        name: "wheel",
+        x: WHEEL_X,
+        v: WHEEL_V,
+    },
+    Dof {
+        role: DofRole::Body,
+        name: "body",
+        x: BODY_X,
+        v: BODY_V,
+    },
+    Dof {
+        role: DofRole::Sensor,
+        name: "sensor",
+        x: SENSOR_X,
+        v: SENSOR_V,
+    },
+];
 
 /// Quarter-car parameters (SI units), defaults from the paper's §VI.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -33,9 +55,12 @@ pub struct QuarterCar {
     pub suspension_c: f64,
 }
 
-impl QuarterCar {
-    /// State derivative for state `x`, feedback gain `alpha` [N/m] and forcing `f`.
-    pub fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+impl Plant for QuarterCar {
+    fn dofs(&self) -> &'static [Dof] {
+        &DOFS
+    }
+
+    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
         &self,
         sensor: &Sensor,
         alpha: f64,
@@ -59,6 +84,30 @@ impl QuarterCar {
             a_sensor,
         ]
     }
+
+    fn frame<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> FrameOutputs<T> {
+        FrameOutputs {
+            wheel_x: x[WHEEL_X],
+            suspension_travel: x[BODY_X] - x[WHEEL_X],
+            tyre_deflection: x[WHEEL_X] - f.z,
+        }
+    }
+
+    fn energy(&self, x: &State<f64>, z: f64) -> f64 {
+        let tyre = x[WHEEL_X] - z;
+        let susp = x[WHEEL_X] - x[BODY_X];
+        0.5 * self.wheel_mass * x[WHEEL_V].powi(2)
+            + 0.5 * self.body_mass * x[BODY_V].powi(2)
+            + 0.5 * self.tyre_k * tyre * tyre
+            + 0.5 * self.suspension_k * susp * susp
+    }
+}
+
+impl QuarterCar {
 
     /// Undamped natural frequencies [rad/s] of the passive quarter car without sensor
     /// (wheel-hop and body modes), ascending.

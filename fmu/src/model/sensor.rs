@@ -2,6 +2,7 @@
 //! frame it sits on (the platform or the car body).
 
 use super::spring::QzsSpring;
+use super::state::{Forcing, State, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
 
 /// QZS sensor parameters (SI units).
@@ -43,4 +44,21 @@ impl Sensor {
             inertial_damping: -(v_s * self.c_abs),
         }
     }
+}
+
+impl Sensor {
+    /// Kinetic energy of the sensor mass and potential energy of its springs [J].
+    pub fn energy(&self, x: &State<f64>) -> f64 {
+        0.5 * self.mass * x[SENSOR_V].powi(2) + self.spring.energy(x[SENSOR_X] - x[BODY_X])
+    }
+}
+
+/// Total actuator force `g = α·(x_body − x_sensor) + f_ext` [N]: +g on the wheel (or base), −g
+/// on the body (platform). Positive α is a sky-hook spring: `x_sensor ≈ 0` gives `g ≈ α·x_body`.
+pub fn actuator_force<T: DualNum<Primitive = f64> + Copy>(
+    alpha: f64,
+    x: &State<T>,
+    f: &Forcing<T>,
+) -> T {
+    (x[BODY_X] - x[SENSOR_X]) * alpha + f.f_ext
 }

@@ -1,0 +1,141 @@
+//! What a host plant is: its degrees of freedom (with names and roles), its equations of
+//! motion, the outputs that depend on its frame (wheel, suspension travel, tyre deflection) and
+//! the energy of its own masses and springs. Each plant implements [`Plant`] once, in its own
+//! file ([`super::platform`], [`super::quarter_car`]); [`Host`] is the one place that picks the
+//! plant a parameter set names.
+
+use super::platform::Platform;
+use super::quarter_car::QuarterCar;
+use super::sensor::Sensor;
+use super::state::{Forcing, State};
+use num_dual::DualNum;
+
+/// What a degree of freedom is in the host/sensor system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DofRole {
+    /// The wheel (unsprung mass) of the quarter car.
+    Wheel,
+    /// The body the sensor measures: the car body or the platform.
+    Body,
+    /// The sensor's seismic mass.
+    Sensor,
+}
+
+/// A degree of freedom: its role, its name and its displacement and velocity slots in
+/// [`State`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dof {
+    /// Role.
+    pub role: DofRole,
+    /// Name for reports, e.g. `"wheel"`.
+    pub name: &'static str,
+    /// Index of the absolute displacement [m] in the state vector.
+    pub x: usize,
+    /// Index of the absolute velocity [m/s] in the state vector.
+    pub v: usize,
+}
+
+/// The outputs whose definition depends on the plant's frame.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameOutputs<T> {
+    /// Wheel displacement [m] (the base displacement z for the platform).
+    pub wheel_x: T,
+    /// Suspension travel [m]: body relative to what supports it.
+    pub suspension_travel: T,
+    /// Tyre deflection `x_wheel − z` [m] (0 for the platform).
+    pub tyre_deflection: T,
+}
+
+/// A host plant carrying the QZS sensor. Generic over dual numbers so that exact derivatives
+/// (output rates, Jacobians, linearisations) come from the same code.
+pub trait Plant {
+    /// The degrees of freedom the plant uses, host first, sensor last. State entries outside
+    /// them stay zero.
+    fn dofs(&self) -> &'static [Dof];
+
+    /// State derivative for state `x`, sensor `sensor`, feedback gain `alpha` [N/m] of
+    /// `g = α·(x_body − x_sensor) + f_ext` (+g on the wheel or base, −g on the body) and
+    /// forcing `f`.
+    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        sensor: &Sensor,
+        alpha: f64,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> State<T>;
+
+    /// Wheel displacement, suspension travel and tyre deflection at state `x` under `f`.
+    fn frame<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> FrameOutputs<T>;
+
+    /// Kinetic and potential energy [J] of the plant's own masses and springs (the sensor's
+    /// not included), the road held at `z` [m].
+    fn energy(&self, x: &State<f64>, z: f64) -> f64;
+}
+
+/// The plant a parameter set names, by reference.
+#[derive(Clone, Copy, Debug)]
+pub enum Host<'a> {
+    /// The 2-DOF platform of §III–IV.
+    Platform(&'a Platform),
+    /// The quarter car of §VI.
+    QuarterCar(&'a QuarterCar),
+}
+
+/// Calls `$body` with `$p` bound to the plant inside `$host`.
+macro_rules! with_plant {
+    ($host:expr, $p:ident => $body:expr) => {
+        match $host {
+            Host::Platform($p) => $body,
+            Host::QuarterCar($p) => $body,
+        }
+    };
+}
+
+impl Host<'_> {
+    /// The degree of freedom with role `role`, if the plant has one.
+    pub fn dof(&self, role: DofRole) -> Option<Dof> {
+        self.dofs().iter().copied().find(|d| d.role == role)
+    }
+
+    /// `x` with every entry outside the plant's degrees of freedom set to zero.
+    pub fn restrict(&self, x: &State<f64>) -> State<f64> {
+        let mut out = [0.0; super::state::N_STATES];
+        for d in self.dofs() {
+            out[d.x] = x[d.x];
+            out[d.v] = x[d.v];
+        }
+        out
+    }
+}
+
+impl Plant for Host<'_> {
+    fn dofs(&self) -> &'static [Dof] {
+        with_plant!(self, p => p.dofs())
+    }
+
+    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        sensor: &Sensor,
+        alpha: f64,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> State<T> {
+        with_plant!(self, p => p.derivatives(sensor, alpha, x, f))
+    }
+
+    fn frame<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> FrameOutputs<T> {
+        with_plant!(self, p => p.frame(x, f))
+    }
+
+    fn energy(&self, x: &State<f64>, z: f64) -> f64 {
+        with_plant!(self, p => p.energy(x, z))
+    }
+}
