@@ -3,7 +3,7 @@
 //! harmonic settled to 1e-4), timed in one run. Run with `cargo bench -p qzs-controller`.
 
 use qzs_controller::config::Config;
-use qzs_controller::hb::continuation::{continue_branch, Settings};
+use qzs_controller::hb::continuation::{continue_branch, Family, Settings};
 use qzs_controller::hb::HarmonicBalance;
 use qzs_controller::plants::{Param, PlantFamily, PlantSystem};
 use qzs_controller::report::first_harmonic;
@@ -17,10 +17,9 @@ fn hb_curve(sys: &PlantSystem, from: f64, to: f64, target: usize) -> (usize, f64
     let hb = HarmonicBalance::new(5);
     let family = PlantFamily {
         base: sys.clone(),
-        omega: from,
         param: Param::Omega,
     };
-    let guess = sys.solve(&hb, from).unwrap().coeffs;
+    let guess = family.system(from).solve(&hb).unwrap().coeffs;
     // Calibrate the step so the curve has about `target` points, then time a fresh run.
     let mut s = Settings::new(from, to);
     let n0 = continue_branch(&hb, &family, &guess, s)
@@ -92,12 +91,8 @@ fn main() {
         ("quarter car §VI (1–40 rad/s)", qc, 1.0, 40.0),
         ("platform §IV λ0 = 0.28 (1–60 rad/s)", pl, 1.0, 60.0),
     ] {
-        let z0 = cfg.real("road.z0");
-        let params = cfg.parameters().unwrap();
-        let sys = PlantSystem {
-            params: params.clone(),
-            z0,
-        };
+        let sys: PlantSystem = cfg.system().unwrap();
+        let (params, z0) = (sys.params.clone(), sys.road.z0);
         let (points, hb_s, omegas) = hb_curve(&sys, from, to, 500);
         let start = Instant::now();
         let mut periods = 0;

@@ -1,10 +1,14 @@
 //! Parameter sets: the FMU's variables (same names, units and ranges, from its variable table)
 //! read from TOML files and `--set name=value` overrides. Dotted names and TOML tables are the
-//! same thing: `[sensor] lambda0 = 0.28` sets `sensor.lambda0`.
+//! same thing: `[sensor] lambda0 = 0.28` sets `sensor.lambda0`. The table `[numerics]` holds
+//! the numerical settings of the harmonic-balance analyses ([`NumericalSettings`]).
 
+use crate::plants::PlantSystem;
+use crate::settings::NumericalSettings;
 use anyhow::{anyhow, bail, Context, Result};
+use qzs_fmu::model::excitation::HarmonicRoad;
 use qzs_fmu::model::Parameters;
-use qzs_fmu::variables::{self, Causality, Kind, Values};
+use qzs_fmu::variables::{self, Causality, Kind, Values, Var};
 use std::path::Path;
 
 /// Explicitly set values split by type: Reals and Integers, by FMU name.
@@ -17,6 +21,8 @@ pub struct Config {
     pub values: Values,
     /// Names explicitly set, in order (for reports and for passing on to the FMU).
     pub set: Vec<String>,
+    /// Numerical settings (the `[numerics]` table).
+    pub numerics: NumericalSettings,
 }
 
 fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
@@ -38,9 +44,23 @@ impl Config {
     pub fn load_file(&mut self, path: &Path) -> Result<()> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading config {}", path.display()))?;
-        let table: toml::Table = text
+        self.load_toml(&text, &path.display().to_string())
+    }
+
+    /// Reads TOML text on top of the current values; `origin` names it in errors.
+    pub fn load_toml(&mut self, text: &str, origin: &str) -> Result<()> {
+        let path = std::path::Path::new(origin);
+        let mut table: toml::Table = text
             .parse()
             .map_err(|e| anyhow!("{}: not valid TOML: {e}", path.display()))?;
+        if let Some(numerics) = table.remove("numerics") {
+            self.numerics = numerics
+                .try_into()
+                .map_err(|e| anyhow!("{}: [numerics]: {e}", path.display()))?;
+            self.numerics
+                .validate()
+                .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        }
         let mut entries = Vec::new();
         flatten("", &table, &mut entries);
         for (name, value) in entries {
@@ -52,7 +72,7 @@ impl Config {
                     path.display()
                 ),
             };
-            self.set_value(&name, v, matches!(value, toml::Value::Integer(_)))
+            self.set_value(&name, v)
                 .with_context(|| format!("in {}", path.display()))?;
         }
         Ok(())
@@ -67,13 +87,13 @@ impl Config {
         let v: f64 = value
             .parse()
             .map_err(|_| anyhow!("--set {name}: {value:?} is not a number"))?;
-        let is_int = !value.contains(['.', 'e', 'E']);
-        self.set_value(name, v, is_int)
+        self.set_value(name, v)
             .with_context(|| format!("in --set {assignment}"))
     }
 
-    /// Sets one parameter by its FMU name, checking name, type and range.
-    pub fn set_value(&mut self, name: &str, v: f64, written_as_integer: bool) -> Result<()> {
+    /// Sets one parameter by its FMU name, checking name, type and range (an Integer parameter
+    /// takes any whole number, `1` or `1.0`).
+    pub fn set_value(&mut self, name: &str, v: f64) -> Result<()> {
         let var = variables::by_name(name).ok_or_else(|| {
             let mut close: Vec<(usize, &str)> = variables::VARIABLES
                 .iter()
@@ -104,7 +124,7 @@ impl Config {
                 self.values.real[var.vr() as usize] = v;
             }
             Kind::Integer { .. } => {
-                if !written_as_integer || v.fract() != 0.0 {
+                if v.fract() != 0.0 || v.abs() > i32::MAX as f64 {
                     bail!("{name} is an integer parameter, got {v}");
                 }
                 var.check_integer(v as i32).map_err(|e| anyhow!("{e}"))?;
@@ -134,14 +154,20 @@ impl Config {
         variables::parameters(&self.values).map_err(|e| anyhow!("invalid parameter set: {e}"))
     }
 
-    /// A Real value by name.
-    pub fn real(&self, name: &str) -> f64 {
-        self.values.real[variables::by_name(name).expect("known name").vr() as usize]
+    /// The harmonic road `road.z0·cos(road.omega·t)` of the configuration.
+    pub fn harmonic_road(&self) -> HarmonicRoad {
+        HarmonicRoad {
+            z0: self.values.r(Var::RoadZ0),
+            omega: self.values.r(Var::RoadOmega),
+        }
     }
 
-    /// An Integer value by name.
-    pub fn int(&self, name: &str) -> i32 {
-        self.values.int[variables::by_name(name).expect("known name").vr() as usize]
+    /// The configured plant under its harmonic road, for harmonic balance.
+    pub fn system(&self) -> Result<PlantSystem> {
+        Ok(PlantSystem {
+            params: self.parameters()?,
+            road: self.harmonic_road(),
+        })
     }
 
     /// The explicitly set values as (name, value) pairs split by type, for an FMU instance.
@@ -177,6 +203,9 @@ mod tests {
         );
         let e = format!("{:#}", c.apply_assignment("plant=1.5").unwrap_err());
         assert!(e.contains("plant is an integer parameter"), "{e}");
+        // A whole number written as 1.0 is an integer.
+        c.apply_assignment("road.source=1.0").unwrap();
+        assert_eq!(c.values.i(Var::RoadSourceCode), 1);
         let e = format!("{:#}", c.apply_assignment("body.x=1").unwrap_err());
         assert!(e.contains("not a parameter"), "{e}");
         c.apply_assignment("sensor.lambda0=0.55").unwrap();
@@ -198,13 +227,22 @@ mod tests {
         )
         .unwrap();
         let c = Config::from_sources(Some(&f), &["controller.alpha=10".into()]).unwrap();
-        assert_eq!(c.int("plant"), 1);
-        assert_eq!(c.real("sensor.m"), 1.44);
-        assert_eq!(c.real("road.z0"), 0.003);
-        assert_eq!(c.real("controller.alpha"), 10.0);
+        assert_eq!(c.values.i(Var::Plant), 1);
+        assert_eq!(c.values.r(Var::SensorM), 1.44);
+        assert_eq!(c.values.r(Var::RoadZ0), 0.003);
+        assert_eq!(c.values.r(Var::Alpha), 10.0);
         std::fs::write(&f, "[sensor]\nk2 = \"stiff\"\n").unwrap();
         let e = format!("{:#}", Config::from_sources(Some(&f), &[]).unwrap_err());
         assert!(e.contains("field sensor.k2 must be a number"), "{e}");
+        std::fs::write(&f, "[numerics.continuation]\nmax_points = 2000\n").unwrap();
+        let c = Config::from_sources(Some(&f), &[]).unwrap();
+        assert_eq!(c.numerics.continuation.max_points, 2000);
+        std::fs::write(&f, "[numerics.continuation]\nmax_points = 2\n").unwrap();
+        let e = format!("{:#}", Config::from_sources(Some(&f), &[]).unwrap_err());
+        assert!(e.contains("numerics.continuation.max_points = 2"), "{e}");
+        std::fs::write(&f, "[numerics.newton]\ntolerence = 1e-9\n").unwrap();
+        let e = format!("{:#}", Config::from_sources(Some(&f), &[]).unwrap_err());
+        assert!(e.contains("unknown field"), "{e}");
     }
 
     #[test]

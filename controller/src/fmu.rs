@@ -76,7 +76,7 @@ impl log::Log for MessageLog {
             text: record.args().to_string(),
         };
         if self.echo.load(std::sync::atomic::Ordering::Relaxed) && m.level <= log::Level::Warn {
-            eprintln!("[{}] {}: {}", m.level, m.instance, m.text);
+            crate::progress::warn(&format!("[{}] {}: {}", m.level, m.instance, m.text));
         }
         self.messages
             .lock()
@@ -221,16 +221,29 @@ impl<'a> Session<'a> {
         Ok(out)
     }
 
-    /// Steps from the current time to `t_end` at a communication step `h`, recording the
-    /// variables `names` after every step (and once at the start). Returns rows
-    /// `[time, values…]`.
+    /// Steps from the current time to `t_end` at a communication step `h` (the last step
+    /// shortened to end exactly at `t_end`), recording the variables `names` after every step
+    /// (and once at the start). Returns rows `[time, values…]`.
     pub fn record(&mut self, names: &[&str], t_end: f64, h: f64) -> Result<Vec<Vec<f64>>> {
+        self.record_with(names, t_end, h, |_| Ok(()))
+    }
+
+    /// [`Session::record`], calling `before_step` before every step (to set inputs).
+    pub fn record_with(
+        &mut self,
+        names: &[&str],
+        t_end: f64,
+        h: f64,
+        mut before_step: impl FnMut(&mut Self) -> Result<()>,
+    ) -> Result<Vec<Vec<f64>>> {
         let vrs: Vec<u32> = names
             .iter()
             .map(|n| self.fmu.vr(n))
             .collect::<Result<_>>()?;
-        let n = ((t_end - self.time) / h).round() as usize;
         let t0 = self.time;
+        // Whole steps, plus a shorter last one where h does not divide the span (a remainder
+        // below 1e-9 steps is round-off, not a step).
+        let n = ((t_end - t0) / h - 1e-9).ceil().max(0.0) as usize;
         let mut rows = Vec::with_capacity(n + 1);
         let mut row = |s: &mut Self| -> Result<()> {
             let mut r = vec![s.time];
@@ -241,7 +254,8 @@ impl<'a> Session<'a> {
         row(self)?;
         for k in 1..=n {
             // Communication points from the start time, not accumulated, to avoid drift.
-            let target = t0 + k as f64 * h;
+            let target = (t0 + k as f64 * h).min(t_end);
+            before_step(self)?;
             let step = target - self.time;
             status(
                 &format!("fmi2DoStep(t = {}, h = {step})", self.time),
@@ -251,5 +265,41 @@ impl<'a> Session<'a> {
             row(self)?;
         }
         Ok(rows)
+    }
+}
+
+/// Environment variable naming the `.fmu` the `qzs` commands load.
+pub const FMU_ENV: &str = "QZS_FMU";
+
+/// Where the commands find the FMU: `explicit` (`--fmu`), else `$QZS_FMU`, else
+/// `QzsSensor.fmu` beside the `qzs` executable, else `target/fmu/QzsSensor.fmu` of a build
+/// tree the executable is in (or of the current folder). Never builds anything.
+pub fn locate(explicit: Option<&Path>) -> Result<std::path::PathBuf> {
+    if let Some(p) = explicit {
+        return existing(p.to_path_buf(), "--fmu");
+    }
+    if let Some(p) = std::env::var_os(FMU_ENV) {
+        return existing(p.into(), FMU_ENV);
+    }
+    let file = format!("{}.fmu", qzs_fmu::MODEL_IDENTIFIER);
+    let mut candidates = vec![];
+    if let Ok(exe) = std::env::current_exe() {
+        if let Some(dir) = exe.parent() {
+            candidates.push(dir.join(&file));
+            // target/release/qzs → target/fmu/QzsSensor.fmu
+            candidates.push(dir.join("..").join("fmu").join(&file));
+        }
+    }
+    candidates.push(Path::new("target").join("fmu").join(&file));
+    candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
+        anyhow!("no {file} found (looked in {}); build it with `cargo run --release -p qzs-model-description`, or give it with --fmu PATH or {FMU_ENV}=PATH", candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", "))
+    })
+}
+
+fn existing(p: std::path::PathBuf, from: &str) -> Result<std::path::PathBuf> {
+    if p.is_file() {
+        Ok(p)
+    } else {
+        bail!("{from}: no file at {}", p.display())
     }
 }

@@ -11,5 +11,7 @@ pub mod fmu;
 pub mod hb;
 pub mod plants;
 pub mod plot;
+pub mod progress;
 pub mod report;
+pub mod settings;
 pub mod table;

@@ -1,130 +1,174 @@
 //! The FMU's plants as harmonic-balance oscillators: the same model code the FMU runs
-//! (`qzs_fmu::model`), driven by the harmonic road `z = z0·cos ωt`, plus the closed-form
-//! frequency response of the linearised model and the outputs as harmonic coefficients.
+//! (`qzs_fmu::model`, through its [`Plant`] trait) under one [`HarmonicRoad`]; the model
+//! linearised at rest by dual numbers; and every FMU output as harmonic coefficients, from the
+//! FMU's own output function evaluated at the time samples of a solution.
 
 use crate::hb::continuation::Family;
 use crate::hb::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use nalgebra::{Complex, DMatrix, DVector};
 use num_dual::{Dual64, DualNum};
-use qzs_fmu::model::state::{Forcing, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
-use qzs_fmu::model::{Parameters, PlantKind};
+use qzs_fmu::model::excitation::HarmonicRoad;
+use qzs_fmu::model::integrator::Tolerances;
+use qzs_fmu::model::plant::{Dof, DofRole, Plant};
+use qzs_fmu::model::state::{Forcing, State, N_STATES};
+use qzs_fmu::model::{Parameters, RoadSource, Simulation};
+use qzs_fmu::variables::{self, Causality, Var};
+use std::f64::consts::PI;
 
-/// A plant under the harmonic road `z0·cos ωt` (ω is given per evaluation).
+/// A plant under the harmonic road `z = z0·cos ωt`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantSystem {
-    /// Model parameters (the road source in them is ignored).
+    /// Model parameters (the road source in them is not used: the road is `road`).
     pub params: Parameters,
-    /// Road amplitude z0 [m].
-    pub z0: f64,
+    /// The harmonic road.
+    pub road: HarmonicRoad,
 }
 
-/// State-vector slots of each dof: platform `[body, sensor]`, quarter car `[wheel, body, sensor]`.
-fn slots(kind: PlantKind) -> &'static [(usize, usize)] {
-    match kind {
-        PlantKind::Platform => &[(BODY_X, BODY_V), (SENSOR_X, SENSOR_V)],
-        PlantKind::QuarterCar => &[(WHEEL_X, WHEEL_V), (BODY_X, BODY_V), (SENSOR_X, SENSOR_V)],
+/// The model linearised at rest (`x = v = 0`, `z = 0`, the spring's tangent β): accelerations
+/// `a = −S·x − D·v + b_z·z + b_ż·ż + b_f·f_ext`, per degree of freedom.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearModel {
+    /// `S = −∂a/∂x` (M⁻¹K with feedback) [1/s²].
+    pub stiffness: DMatrix<f64>,
+    /// `D = −∂a/∂v` (M⁻¹C) [1/s].
+    pub damping: DMatrix<f64>,
+    /// `∂a/∂z` [1/s²].
+    pub road: DVector<f64>,
+    /// `∂a/∂ż` [1/s].
+    pub road_rate: DVector<f64>,
+    /// `∂a/∂f_ext` [1/kg].
+    pub force: DVector<f64>,
+}
+
+impl LinearModel {
+    /// Complex amplitudes `X` of every dof, `x(t) = Re(X·e^{iωt})`, for the road `z0·cos ωt`
+    /// plus the actuator force `f0·cos ωt` [N]; `None` at a resonance of the undamped model.
+    pub fn response(&self, omega: f64, z0: f64, f0: f64) -> Option<DVector<Complex<f64>>> {
+        let n = self.stiffness.nrows();
+        let a = DMatrix::from_fn(n, n, |i, j| {
+            let diagonal = if i == j { omega * omega } else { 0.0 };
+            Complex::new(
+                self.stiffness[(i, j)] - diagonal,
+                omega * self.damping[(i, j)],
+            )
+        });
+        let b = DVector::from_fn(n, |i, _| {
+            Complex::new(self.road[i], omega * self.road_rate[i]) * z0
+                + Complex::new(self.force[i] * f0, 0.0)
+        });
+        a.lu().solve(&b)
     }
 }
 
+/// The FMU outputs harmonic balance reports: every output variable of the FMU.
+pub fn hb_outputs() -> impl Iterator<Item = &'static variables::Variable> {
+    variables::VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+}
+
+/// The unit of a Real variable (empty for none).
+pub fn unit_of(v: Var) -> &'static str {
+    match variables::lookup(v as u32).map(|x| x.kind) {
+        Some(variables::Kind::Real { unit: Some(u), .. }) => u,
+        _ => "",
+    }
+}
+
+/// The output variable named `name`, or an error listing the outputs.
+pub fn output_named(name: &str) -> Result<Var, String> {
+    hb_outputs()
+        .find(|v| v.name == name)
+        .map(|v| v.id)
+        .ok_or_else(|| {
+            let all: Vec<&str> = hb_outputs().map(|v| v.name).collect();
+            format!(
+                "{name:?} is not available: it is not an output of the FMU (choose from {})",
+                all.join(", ")
+            )
+        })
+}
+
 impl PlantSystem {
+    /// The plant's degrees of freedom, in harmonic-balance order (host first, sensor last).
+    pub fn dof_list(&self) -> &'static [Dof] {
+        self.params.host().dofs()
+    }
+
+    fn index_of(&self, role: DofRole) -> usize {
+        self.dof_list()
+            .iter()
+            .position(|d| d.role == role)
+            .expect("every plant has a body and a sensor")
+    }
+
     /// Index of the body (platform) dof.
     pub fn body(&self) -> usize {
-        match self.params.plant {
-            PlantKind::Platform => 0,
-            PlantKind::QuarterCar => 1,
-        }
+        self.index_of(DofRole::Body)
     }
 
     /// Index of the sensor dof.
     pub fn sensor(&self) -> usize {
-        self.body() + 1
+        self.index_of(DofRole::Sensor)
     }
 
-    fn accelerations_with<T: DualNum<Primitive = f64> + Copy>(
-        &self,
-        x: &[T],
-        v: &[T],
-        forcing: &Forcing<T>,
-        out: &mut [T],
-    ) {
-        let mut state = [T::from(0.0); 6];
-        for (d, &(ix, iv)) in slots(self.params.plant).iter().enumerate() {
-            state[ix] = x[d];
-            state[iv] = v[d];
+    /// The model's state vector from dof positions `x` and velocities `v`.
+    fn state<T: DualNum<Primitive = f64> + Copy>(&self, x: &[T], v: &[T]) -> State<T> {
+        let mut state = [T::from(0.0); N_STATES];
+        for (d, dof) in self.dof_list().iter().enumerate() {
+            state[dof.x] = x[d];
+            state[dof.v] = v[d];
         }
-        let p = &self.params;
-        let deriv = match p.plant {
-            PlantKind::Platform => p.platform.derivatives(&p.sensor, p.alpha, &state, forcing),
-            PlantKind::QuarterCar => p
-                .quarter_car
-                .derivatives(&p.sensor, p.alpha, &state, forcing),
-        };
-        for (d, &(_, iv)) in slots(p.plant).iter().enumerate() {
-            out[d] = deriv[iv];
+        state
+    }
+
+    fn forcing<T: DualNum<Primitive = f64> + Copy>(&self, t: f64) -> Forcing<T> {
+        let (z, zdot) = self.road.eval(t);
+        Forcing {
+            z: T::from(z),
+            zdot: T::from(zdot),
+            f_ext: T::from(0.0),
         }
     }
 
-    /// Closed-form steady state of the model linearised at rest (spring stiffness β):
-    /// complex amplitudes `X` of every dof, `x(t) = Re(X·e^{iωt})`, for `z = z0·cos ωt`.
-    pub fn linear_response(&self, omega: f64) -> DVector<Complex<f64>> {
+    /// The model linearised at rest, from the model's `derivatives` by dual numbers.
+    pub fn linearise(&self) -> LinearModel {
         let n = self.dofs();
-        let zero = Dual64::from(0.0);
-        // Columns of ∂a/∂[x, v, z, ż] at rest, by dual numbers.
-        let column = |seed: usize| {
-            let x: Vec<Dual64> = (0..n)
-                .map(|d| {
-                    if seed == d {
-                        Dual64::new(0.0, 1.0)
-                    } else {
-                        zero
-                    }
-                })
-                .collect();
-            let v: Vec<Dual64> = (0..n)
-                .map(|d| {
-                    if seed == n + d {
-                        Dual64::new(0.0, 1.0)
-                    } else {
-                        zero
-                    }
-                })
-                .collect();
+        let seeded = |k: usize, i: usize| Dual64::new(0.0, if k == i { 1.0 } else { 0.0 });
+        // Seed k: 0..n positions, n..2n velocities, then z, ż, f_ext.
+        let column = |k: usize| -> Vec<f64> {
+            let x: Vec<Dual64> = (0..n).map(|d| seeded(k, d)).collect();
+            let v: Vec<Dual64> = (0..n).map(|d| seeded(k, n + d)).collect();
             let f = Forcing {
-                z: if seed == 2 * n {
-                    Dual64::new(0.0, 1.0)
-                } else {
-                    zero
-                },
-                zdot: if seed == 2 * n + 1 {
-                    Dual64::new(0.0, 1.0)
-                } else {
-                    zero
-                },
-                f_ext: zero,
+                z: seeded(k, 2 * n),
+                zdot: seeded(k, 2 * n + 1),
+                f_ext: seeded(k, 2 * n + 2),
             };
-            let mut out = vec![zero; n];
-            self.accelerations_with(&x, &v, &f, &mut out);
-            out.iter().map(|o| o.eps).collect::<Vec<f64>>()
+            let d = self.params.derivatives(&self.state(&x, &v), &f);
+            self.dof_list().iter().map(|dof| d[dof.v].eps).collect()
         };
-        let cols: Vec<Vec<f64>> = (0..2 * n + 2).map(column).collect();
-        let a = DMatrix::from_fn(n, n, |i, j| {
-            Complex::new(
-                -omega * omega * if i == j { 1.0 } else { 0.0 } - cols[j][i],
-                -omega * cols[n + j][i],
-            )
-        });
-        let b = DVector::from_fn(n, |i, _| {
-            Complex::new(cols[2 * n][i], omega * cols[2 * n + 1][i]) * self.z0
-        });
-        a.lu()
-            .solve(&b)
-            .unwrap_or_else(|| DVector::from_element(n, Complex::new(f64::NAN, f64::NAN)))
+        let cols: Vec<Vec<f64>> = (0..2 * n + 3).map(column).collect();
+        LinearModel {
+            stiffness: DMatrix::from_fn(n, n, |i, j| -cols[j][i]),
+            damping: DMatrix::from_fn(n, n, |i, j| -cols[n + j][i]),
+            road: DVector::from_fn(n, |i, _| cols[2 * n][i]),
+            road_rate: DVector::from_fn(n, |i, _| cols[2 * n + 1][i]),
+            force: DVector::from_fn(n, |i, _| cols[2 * n + 2][i]),
+        }
     }
 
-    /// Harmonic-balance coefficients of the linear response (first harmonic only).
-    pub fn linear_guess(&self, hb: &HarmonicBalance, omega: f64) -> DVector<f64> {
+    /// Closed-form steady state of the model linearised at rest, under the road at `omega`:
+    /// complex amplitudes of every dof (NaN at an undamped resonance).
+    pub fn linear_response(&self, omega: f64) -> DVector<Complex<f64>> {
+        self.linearise()
+            .response(omega, self.road.z0, 0.0)
+            .unwrap_or_else(|| DVector::from_element(self.dofs(), Complex::new(f64::NAN, f64::NAN)))
+    }
+
+    /// Harmonic-balance coefficients (H harmonics, first one set) of the linear response.
+    pub fn linear_guess(&self, hb: &HarmonicBalance) -> DVector<f64> {
         let m = hb.per_dof();
-        let x = self.linear_response(omega);
+        let x = self.linear_response(self.road.omega);
         let mut c = DVector::zeros(self.dofs() * m);
         for d in 0..self.dofs() {
             c[d * m + 1] = x[d].re;
@@ -133,38 +177,70 @@ impl PlantSystem {
         c
     }
 
+    /// Harmonic coefficients `[c0, a1, b1, …]` of the FMU output `output` in solution `sol`:
+    /// the FMU's output function evaluated at `4H + 4` samples of one period and projected
+    /// (the road at the solution's frequency).
+    pub fn output_coeffs(&self, sol: &HbSolution, output: Var) -> Vec<f64> {
+        let at = PlantSystem {
+            road: HarmonicRoad {
+                omega: sol.omega,
+                ..self.road
+            },
+            ..self.clone()
+        };
+        let h = sol.harmonics;
+        let samples = 4 * h + 4;
+        let dofs = self.dofs();
+        let mut c = vec![0.0; 2 * h + 1];
+        let (mut x, mut v) = (vec![0.0; dofs], vec![0.0; dofs]);
+        for j in 0..samples {
+            let theta = 2.0 * PI * j as f64 / samples as f64;
+            for (d, (xd, vd)) in x.iter_mut().zip(v.iter_mut()).enumerate() {
+                let coeffs = sol.dof(d);
+                *xd = coeffs[0];
+                *vd = 0.0;
+                for k in 1..=h {
+                    let (s, co) = (k as f64 * theta).sin_cos();
+                    *xd += coeffs[2 * k - 1] * co + coeffs[2 * k] * s;
+                    *vd += sol.omega * k as f64 * (coeffs[2 * k] * co - coeffs[2 * k - 1] * s);
+                }
+            }
+            let forcing = at.forcing::<f64>(theta / sol.omega);
+            let outputs = at.params.outputs(&at.state(&x, &v), &forcing);
+            let y = variables::output_value(&outputs, output).expect("an output variable");
+            c[0] += y / samples as f64;
+            for k in 1..=h {
+                let (s, co) = (k as f64 * theta).sin_cos();
+                c[2 * k - 1] += 2.0 * y * co / samples as f64;
+                c[2 * k] += 2.0 * y * s / samples as f64;
+            }
+        }
+        c
+    }
+
     /// Integrates the model (the FMU's integrator, tolerances 1e-10) from `x0, v0` at `t = 0`
-    /// under the road at `omega` for up to `max_periods` periods and, if the motion settles on a
-    /// periodic orbit of the excitation period (two successive periods agree to 1e-7), returns
-    /// its harmonic-balance coefficients (64 samples of one period, H harmonics), polished by
-    /// Newton. `None` when the motion does not become periodic at that period (quasi-periodic,
-    /// chaotic or subharmonic).
+    /// under the road for up to `max_periods` periods and, if the motion settles on a periodic
+    /// orbit of the excitation period (two successive periods agree to `settle_tol` relative),
+    /// returns its harmonic-balance coefficients (64 samples of one period), polished by Newton.
+    /// `None` when the motion does not become periodic at that period (quasi-periodic, chaotic or
+    /// subharmonic).
     pub fn settle(
         &self,
         hb: &HarmonicBalance,
-        omega: f64,
         x0: &[f64],
         v0: &[f64],
         max_periods: usize,
+        settle_tol: f64,
     ) -> Option<HbSolution> {
-        use qzs_fmu::model::excitation::CosineSum;
-        use qzs_fmu::model::integrator::Tolerances;
-        use qzs_fmu::model::{RoadSource, Simulation};
         let mut p = self.params.clone();
-        p.road = RoadSource::Cosines(CosineSum::harmonic(self.z0, omega));
+        p.road = RoadSource::Cosines(self.road.cosines());
         p.tolerances = Tolerances {
             rtol: 1e-10,
             atol: 1e-13,
         };
-        let mut state = [0.0; 6];
-        for (d, &(ix, iv)) in slots(p.plant).iter().enumerate() {
-            state[ix] = x0[d];
-            state[iv] = v0[d];
-        }
-        p.initial_state = state;
+        p.initial_state = self.state(x0, v0);
         let mut sim = Simulation::new(p, 0.0);
-        let period = 2.0 * std::f64::consts::PI / omega;
-        let n = 64;
+        let period = self.road.period();
         let mut prev = sim.state;
         for k in 1..=max_periods {
             sim.advance_to(k as f64 * period).ok()?;
@@ -175,76 +251,83 @@ impl PlantSystem {
                 .zip(&prev)
                 .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
             prev = sim.state;
-            if diff <= 1e-7 * scale {
-                // Sample one period and project onto the harmonics.
-                let dofs = self.dofs();
-                let m = hb.per_dof();
-                let mut coeffs = DVector::zeros(dofs * m);
-                let t0 = k as f64 * period;
-                for j in 0..n {
-                    let tj = t0 + j as f64 * period / n as f64;
-                    sim.advance_to(tj).ok()?;
-                    let th = 2.0 * std::f64::consts::PI * j as f64 / n as f64;
-                    for (d, &(ix, _)) in slots(self.params.plant).iter().enumerate() {
-                        let x = sim.state[ix];
-                        coeffs[d * m] += x / n as f64;
-                        for h in 1..=hb.harmonics {
-                            let (sn, cs) = (h as f64 * th).sin_cos();
-                            coeffs[d * m + 2 * h - 1] += 2.0 * x * cs / n as f64;
-                            coeffs[d * m + 2 * h] += 2.0 * x * sn / n as f64;
-                        }
-                    }
-                }
-                let (c, _) = hb.solve(self, &coeffs, omega).ok()?;
-                return Some(HbSolution {
-                    omega,
-                    param: omega,
-                    coeffs: c,
-                    harmonics: hb.harmonics,
-                });
+            if diff <= settle_tol * scale {
+                let coeffs = self.sample_period(hb, &mut sim, k as f64 * period)?;
+                let (c, _) = hb.solve(self, &coeffs).ok()?;
+                return Some(self.solution(hb, c));
             }
         }
         None
     }
 
-    /// Solves the harmonic balance at `omega`, from the linear response; where Newton fails
-    /// from there, by continuation in z0 from a thousandth of it.
-    pub fn solve(&self, hb: &HarmonicBalance, omega: f64) -> Result<HbSolution, HbError> {
-        let guess = self.linear_guess(hb, omega);
-        let coeffs = match hb.solve(self, &guess, omega) {
+    /// Projects one period of `sim`'s motion from `t0` onto the harmonics (64 samples).
+    fn sample_period(
+        &self,
+        hb: &HarmonicBalance,
+        sim: &mut Simulation,
+        t0: f64,
+    ) -> Option<DVector<f64>> {
+        let n = 64;
+        let m = hb.per_dof();
+        let mut coeffs = DVector::zeros(self.dofs() * m);
+        for j in 0..n {
+            sim.advance_to(t0 + j as f64 * self.road.period() / n as f64)
+                .ok()?;
+            let th = 2.0 * PI * j as f64 / n as f64;
+            for (d, dof) in self.dof_list().iter().enumerate() {
+                let x = sim.state[dof.x];
+                coeffs[d * m] += x / n as f64;
+                for h in 1..=hb.harmonics {
+                    let (sn, cs) = (h as f64 * th).sin_cos();
+                    coeffs[d * m + 2 * h - 1] += 2.0 * x * cs / n as f64;
+                    coeffs[d * m + 2 * h] += 2.0 * x * sn / n as f64;
+                }
+            }
+        }
+        Some(coeffs)
+    }
+
+    fn solution(&self, hb: &HarmonicBalance, coeffs: DVector<f64>) -> HbSolution {
+        HbSolution {
+            omega: self.road.omega,
+            param: self.road.omega,
+            coeffs,
+            harmonics: hb.harmonics,
+        }
+    }
+
+    /// Solves the harmonic balance from the linear response; where Newton fails from there, by
+    /// continuation in z0 from a thousandth of it.
+    pub fn solve(&self, hb: &HarmonicBalance) -> Result<HbSolution, HbError> {
+        let coeffs = match hb.solve(self, &self.linear_guess(hb)) {
             Ok((c, _)) => c,
             Err(_) => {
                 let family = PlantFamily {
                     base: self.clone(),
-                    omega,
                     param: Param::Z0,
                 };
-                let small = PlantSystem {
-                    z0: self.z0 * 1e-3,
-                    ..self.clone()
-                };
+                let small = family.system(self.road.z0 * 1e-3);
                 let branch = crate::hb::continuation::continue_branch(
                     hb,
                     &family,
-                    &small.linear_guess(hb, omega),
-                    crate::hb::continuation::Settings::new(small.z0, self.z0),
+                    &small.linear_guess(hb),
+                    crate::hb::continuation::Settings::new(small.road.z0, self.road.z0),
                 )?;
                 let last = branch.points.last().expect("a branch has its start point");
-                hb.solve(self, &last.solution.coeffs, omega)?.0
+                hb.solve(self, &last.solution.coeffs)?.0
             }
         };
-        Ok(HbSolution {
-            omega,
-            param: omega,
-            coeffs,
-            harmonics: hb.harmonics,
-        })
+        Ok(self.solution(hb, coeffs))
     }
 }
 
 impl Oscillator for PlantSystem {
     fn dofs(&self) -> usize {
-        slots(self.params.plant).len()
+        self.dof_list().len()
+    }
+
+    fn omega(&self) -> f64 {
+        self.road.omega
     }
 
     fn accelerations<T: DualNum<Primitive = f64> + Copy>(
@@ -252,16 +335,12 @@ impl Oscillator for PlantSystem {
         x: &[T],
         v: &[T],
         t: f64,
-        omega: f64,
         out: &mut [T],
     ) {
-        let (s, c) = (omega * t).sin_cos();
-        let f = Forcing {
-            z: T::from(self.z0 * c),
-            zdot: T::from(-self.z0 * omega * s),
-            f_ext: T::from(0.0),
-        };
-        self.accelerations_with(x, v, &f, out);
+        let d = self.params.derivatives(&self.state(x, v), &self.forcing(t));
+        for (o, dof) in out.iter_mut().zip(self.dof_list()) {
+            *o = d[dof.v];
+        }
     }
 }
 
@@ -279,16 +358,32 @@ pub enum Param {
     Alpha,
 }
 
+/// The values a continuation parameter may take: `lo < value < hi` (open bounds).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamLimits {
+    /// Lower bound (excluded).
+    pub lo: f64,
+    /// Upper bound (excluded).
+    pub hi: f64,
+}
+
 impl Param {
-    /// Parses `omega`, `z0`, `lambda0` or `alpha`.
+    /// Every parameter, in CLI order.
+    pub const ALL: [Param; 4] = [Param::Omega, Param::Z0, Param::Lambda0, Param::Alpha];
+
+    /// The CLI name: `omega`, `z0`, `lambda0` or `alpha`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Param::Omega => "omega",
+            Param::Z0 => "z0",
+            Param::Lambda0 => "lambda0",
+            Param::Alpha => "alpha",
+        }
+    }
+
+    /// Parses a CLI name.
     pub fn parse(s: &str) -> Option<Param> {
-        Some(match s {
-            "omega" => Param::Omega,
-            "z0" => Param::Z0,
-            "lambda0" => Param::Lambda0,
-            "alpha" => Param::Alpha,
-            _ => return None,
-        })
+        Param::ALL.into_iter().find(|p| p.name() == s)
     }
 
     /// Name and unit for tables.
@@ -300,15 +395,54 @@ impl Param {
             Param::Alpha => "alpha [N/m]",
         }
     }
+
+    /// Unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Param::Omega => "rad/s",
+            Param::Z0 | Param::Lambda0 => "m",
+            Param::Alpha => "N/m",
+        }
+    }
+
+    /// The open interval the parameter must stay in for the plant `base`.
+    pub fn limits(self, base: &PlantSystem) -> ParamLimits {
+        match self {
+            Param::Omega | Param::Z0 => ParamLimits {
+                lo: 0.0,
+                hi: f64::INFINITY,
+            },
+            Param::Lambda0 => ParamLimits {
+                lo: 0.0,
+                hi: base.params.sensor.spring.l0,
+            },
+            Param::Alpha => ParamLimits {
+                lo: f64::NEG_INFINITY,
+                hi: f64::INFINITY,
+            },
+        }
+    }
+
+    /// The range continued when the user names none: ω from 1 to 40 rad/s, z0 from a tenth of
+    /// the configured amplitude to twice it, λ0 from half of λ0* to λ0*, α from 0 to 10 kN/m.
+    pub fn default_range(self, base: &PlantSystem) -> (f64, f64) {
+        match self {
+            Param::Omega => (1.0, 40.0),
+            Param::Z0 => (0.1 * base.road.z0, 2.0 * base.road.z0),
+            Param::Lambda0 => {
+                let star = base.params.sensor.spring.lambda0_star();
+                (0.5 * star, star)
+            }
+            Param::Alpha => (0.0, 10_000.0),
+        }
+    }
 }
 
 /// A plant with one parameter varied.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantFamily {
-    /// The plant at its base parameters.
+    /// The plant at its base parameters (its road frequency is used when ω is not varied).
     pub base: PlantSystem,
-    /// Road frequency when ω is not the varied parameter [rad/s].
-    pub omega: f64,
     /// The varied parameter.
     pub param: Param,
 }
@@ -318,76 +452,11 @@ impl Family for PlantFamily {
     fn system(&self, value: f64) -> PlantSystem {
         let mut s = self.base.clone();
         match self.param {
-            Param::Omega => {}
-            Param::Z0 => s.z0 = value,
+            Param::Omega => s.road.omega = value,
+            Param::Z0 => s.road.z0 = value,
             Param::Lambda0 => s.params.sensor.spring.lambda0 = value,
             Param::Alpha => s.params.alpha = value,
         }
         s
     }
-    fn omega(&self, value: f64) -> f64 {
-        if self.param == Param::Omega {
-            value
-        } else {
-            self.omega
-        }
-    }
-}
-
-/// Outputs that harmonic balance reports, by their FMU names.
-pub const HB_OUTPUTS: [&str; 10] = [
-    "body.x",
-    "sensor.u",
-    "sensor.x",
-    "sensor.error",
-    "wheel.x",
-    "suspension.travel",
-    "tyre.deflection",
-    "actuator.g",
-    "body.a",
-    "road.z",
-];
-
-/// Harmonic coefficients `[c0, a1, b1, …]` of output `name` of `sys` in solution `sol`.
-pub fn output_coeffs(sys: &PlantSystem, sol: &HbSolution, name: &str) -> Option<Vec<f64>> {
-    let m = 2 * sol.harmonics + 1;
-    let body = sol.dof(sys.body()).to_vec();
-    let sensor = sol.dof(sys.sensor()).to_vec();
-    let mut road = vec![0.0; m];
-    road[1] = sys.z0;
-    let wheel = if sys.params.plant == PlantKind::QuarterCar {
-        sol.dof(0).to_vec()
-    } else {
-        road.clone()
-    };
-    let lin = |terms: &[(f64, &Vec<f64>)]| {
-        (0..m)
-            .map(|i| terms.iter().map(|(c, v)| c * v[i]).sum())
-            .collect::<Vec<f64>>()
-    };
-    Some(match name {
-        "body.x" => body,
-        "sensor.x" => sensor,
-        "sensor.u" => lin(&[(1.0, &sensor), (-1.0, &body)]),
-        "sensor.x_est" => lin(&[(-1.0, &sensor), (1.0, &body)]),
-        "sensor.error" => lin(&[(-1.0, &sensor)]),
-        "wheel.x" => wheel,
-        "suspension.travel" => lin(&[(1.0, &body), (-1.0, &wheel)]),
-        "tyre.deflection" if sys.params.plant == PlantKind::QuarterCar => {
-            lin(&[(1.0, &wheel), (-1.0, &road)])
-        }
-        "tyre.deflection" => vec![0.0; m],
-        "actuator.g" => lin(&[(sys.params.alpha, &body), (-sys.params.alpha, &sensor)]),
-        "body.a" => {
-            let mut a = vec![0.0; m];
-            for k in 1..=sol.harmonics {
-                let w2 = (k as f64 * sol.omega).powi(2);
-                a[2 * k - 1] = -w2 * body[2 * k - 1];
-                a[2 * k] = -w2 * body[2 * k];
-            }
-            a
-        }
-        "road.z" => road,
-        _ => return None,
-    })
 }

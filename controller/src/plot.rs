@@ -52,7 +52,54 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(23, 190, 207),
 ];
 
-/// Writes an SVG plot of `series` to `path`.
+/// Title, axis labels (with units) and the amplitude axis' scale of a plot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotSpec {
+    /// Title.
+    pub title: String,
+    /// x-axis label with unit, e.g. `ω [rad/s]`.
+    pub x_label: String,
+    /// y-axis label with unit, e.g. `|x| [m]`.
+    pub y_label: String,
+    /// Logarithmic y axis (non-positive values are left out).
+    pub log_y: bool,
+}
+
+impl PlotSpec {
+    /// A plot with linear axes.
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+    ) -> Self {
+        PlotSpec {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            log_y: false,
+        }
+    }
+
+    /// The same plot with a logarithmic y axis.
+    pub fn log_y(mut self) -> Self {
+        self.log_y = true;
+        self
+    }
+
+    /// A logarithmic y axis where the positive values of `series` span more than two decades.
+    pub fn log_y_if_wide(mut self, series: &[Series]) -> Self {
+        let ys = series
+            .iter()
+            .flat_map(|s| s.segments.iter().flatten())
+            .map(|p| p.1)
+            .filter(|y| *y > 0.0 && y.is_finite());
+        let (lo, hi) = ys.fold((f64::INFINITY, 0.0f64), |(a, b), y| (a.min(y), b.max(y)));
+        self.log_y = hi > 0.0 && hi / lo > 100.0;
+        self
+    }
+}
+
+/// Writes an SVG plot of `series` to `path` (linear axes).
 pub fn line_plot(
     path: &Path,
     title: &str,
@@ -60,25 +107,33 @@ pub fn line_plot(
     y_label: &str,
     series: &[Series],
 ) -> Result<()> {
-    let pts = series
+    plot(path, &PlotSpec::new(title, x_label, y_label), series)
+}
+
+/// The series' points in plot coordinates (log10 of y on a log axis), finite ones only.
+fn plotted(spec: &PlotSpec, seg: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    seg.iter()
+        .filter(|(x, y)| x.is_finite() && y.is_finite() && (!spec.log_y || *y > 0.0))
+        .map(|&(x, y)| (x, if spec.log_y { y.log10() } else { y }))
+        .collect()
+}
+
+fn bounds(spec: &PlotSpec, series: &[Series]) -> Option<(f64, f64, f64, f64)> {
+    let pts: Vec<(f64, f64)> = series
         .iter()
-        .flat_map(|s| s.segments.iter().flatten())
-        .filter(|(x, y)| x.is_finite() && y.is_finite());
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for &(x, y) in pts {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
+        .flat_map(|s| s.segments.iter().flat_map(|g| plotted(spec, g)))
+        .collect();
+    if pts.is_empty() {
+        return None;
     }
-    if !x0.is_finite() {
-        return Err(anyhow!("nothing to plot in {}", path.display()));
-    }
+    let fold = |f: fn(&(f64, f64)) -> f64| {
+        pts.iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            })
+    };
+    let ((x0, x1), (y0, y1)) = (fold(|p| p.0), fold(|p| p.1));
     let pad = |a: f64, b: f64| {
         if b > a {
             (b - a) * 0.05
@@ -86,63 +141,95 @@ pub fn line_plot(
             a.abs().max(1e-12) * 0.1
         }
     };
-    let (py, px) = (pad(y0, y1), if x1 > x0 { 0.0 } else { pad(x0, x1) });
-    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
+    let (px, py) = (if x1 > x0 { 0.0 } else { pad(x0, x1) }, pad(y0, y1));
+    Some((x0 - px, x1 + px, y0 - py, y1 + py))
+}
+
+/// Draws the legend in its own area right of the chart, so that it never covers a curve; each
+/// entry shows the series' own style (solid, dashed, dots).
+fn legend(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, series: &[Series]) -> Result<()> {
+    let err = |e: &dyn std::fmt::Display| anyhow!("drawing the legend: {e}");
+    let named = series.iter().filter(|s| !s.name.is_empty());
+    for (k, s) in named.enumerate() {
+        let color = PALETTE[s.color % PALETTE.len()];
+        let y = 40 + 22 * k as i32;
+        match s.style {
+            Style::Solid => area.draw(&PathElement::new(
+                vec![(8, y), (36, y)],
+                color.stroke_width(2),
+            )),
+            Style::Dashed => [(8, 16), (22, 30)].iter().try_for_each(|&(a, b)| {
+                area.draw(&PathElement::new(
+                    vec![(a, y), (b, y)],
+                    color.stroke_width(2),
+                ))
+            }),
+            Style::Dots => [12, 22, 32]
+                .iter()
+                .try_for_each(|&x| area.draw(&Circle::new((x, y), 2, color.filled()))),
+        }
+        .map_err(|e| err(&e))?;
+        area.draw(&Text::new(s.name.clone(), (42, y - 7), ("sans-serif", 13)))
+            .map_err(|e| err(&e))?;
+    }
+    Ok(())
+}
+
+/// Writes an SVG plot of `series` to `path` as `spec` says.
+pub fn plot(path: &Path, spec: &PlotSpec, series: &[Series]) -> Result<()> {
+    let Some((x0, x1, y0, y1)) = bounds(spec, series) else {
+        return Err(anyhow!("nothing to plot in {}", path.display()));
+    };
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+    let has_legend = series.iter().any(|s| !s.name.is_empty());
+    let root =
+        SVGBackend::new(path, (if has_legend { 1180 } else { 900 }, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
+    let (plot_area, legend_area) = root.split_horizontally(900);
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(&spec.title, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(80)
-        .build_cartesian_2d((x0 - px)..(x1 + px), (y0 - py)..(y1 + py))
+        .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| err(&e))?;
+    let log = spec.log_y;
+    let y_fmt = move |v: &f64| match (log, v.abs()) {
+        (true, _) => format!("{:.0e}", 10f64.powf(*v)),
+        (false, a) if a != 0.0 && !(1e-2..1e4).contains(&a) => format!("{v:.2e}"),
+        _ => format!("{v:.3}"),
+    };
     chart
         .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
+        .x_desc(&spec.x_label)
+        .y_desc(&spec.y_label)
+        .y_label_formatter(&y_fmt)
         .draw()
         .map_err(|e| err(&e))?;
     for s in series {
         let color = PALETTE[s.color % PALETTE.len()];
-        let mut first = true;
-        for seg in &s.segments {
-            let seg: Vec<(f64, f64)> = seg
-                .iter()
-                .copied()
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .collect();
-            if seg.is_empty() {
-                continue;
-            }
-            let anno = match s.style {
+        for seg in s
+            .segments
+            .iter()
+            .map(|g| plotted(spec, g))
+            .filter(|g| !g.is_empty())
+        {
+            match s.style {
                 Style::Solid => chart
                     .draw_series(LineSeries::new(seg, color.stroke_width(2)))
-                    .map_err(|e| err(&e))?,
+                    .map(|_| ()),
                 Style::Dashed => chart
                     .draw_series(DashedLineSeries::new(seg, 6, 4, color.stroke_width(2)))
-                    .map_err(|e| err(&e))?,
+                    .map(|_| ()),
                 Style::Dots => chart
                     .draw_series(seg.into_iter().map(|p| Circle::new(p, 2, color.filled())))
-                    .map_err(|e| err(&e))?,
-            };
-            if first && !s.name.is_empty() {
-                let style = s.style;
-                anno.label(s.name.clone()).legend(move |(x, y)| {
-                    let _ = style;
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-                first = false;
+                    .map(|_| ()),
             }
+            .map_err(|e| err(&e))?;
         }
     }
-    if series.iter().any(|s| !s.name.is_empty()) {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(&e))?;
+    if has_legend {
+        legend(&legend_area, series)?;
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())

@@ -1,11 +1,14 @@
-//! The main job's report: the paper's quarter car (§VI) under a harmonic road, run through the
-//! FMU at a list of frequencies, with steady-state first-harmonic amplitudes measured from the
-//! time series.
+//! `qzs run`: the configured plant under a harmonic road, run through the FMU at a list of
+//! frequencies and gains, with steady-state first harmonics measured from the time series.
 
+use crate::analysis::accuracy::Errors;
+use crate::config::Config;
 use crate::fmu::{Fmu, Session};
-use anyhow::Result;
+use crate::progress::Progress;
+use crate::table::{Cell, Table};
+use anyhow::{bail, Result};
+use rayon::prelude::*;
 use std::f64::consts::PI;
-use std::fmt::Write;
 
 /// Outputs whose first harmonic the report measures, in this order.
 pub const MEASURED: [&str; 6] = [
@@ -17,15 +20,85 @@ pub const MEASURED: [&str; 6] = [
     "actuator.g",
 ];
 
-/// Steady-state first-harmonic amplitudes at one road frequency.
+/// Highest road frequency `run` accepts [rad/s].
+pub const MAX_OMEGA: f64 = 1000.0;
+
+/// Largest number of (α, ω) runs accepted.
+pub const MAX_RUNS: usize = 2000;
+
+/// What to run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSpec {
+    /// Feedback gains α [N/m].
+    pub alphas: Vec<f64>,
+    /// Road frequencies ω [rad/s].
+    pub omegas: Vec<f64>,
+    /// Road amplitude z0 [m].
+    pub z0: f64,
+    /// Settling time before measuring [s].
+    pub settle: f64,
+    /// Periods measured.
+    pub periods: usize,
+}
+
+impl RunSpec {
+    /// Checks the gains, frequencies and amplitude; errors name the option.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(w) = self
+            .omegas
+            .iter()
+            .find(|w| !(w.is_finite() && **w > 0.0 && **w <= MAX_OMEGA))
+        {
+            bail!("--omega: every frequency must be in (0, {MAX_OMEGA}] rad/s, got {w}");
+        }
+        if !(self.z0.is_finite() && self.z0 > 0.0) {
+            bail!(
+                "--z0: the road amplitude must be a finite number > 0 m, got {}",
+                self.z0
+            );
+        }
+        if let Some(a) = self.alphas.iter().find(|a| !a.is_finite()) {
+            bail!("--alpha: every gain must be a finite number, got {a}");
+        }
+        if self.omegas.is_empty() || self.alphas.is_empty() {
+            bail!("--omega/--alpha: name at least one value");
+        }
+        if !(self.settle.is_finite() && self.settle >= 0.0) {
+            bail!("--settle: must be a finite time ≥ 0 s, got {}", self.settle);
+        }
+        if !(1..=1000).contains(&self.periods) {
+            bail!("--periods: must be in [1, 1000], got {}", self.periods);
+        }
+        let runs = self.omegas.len() * self.alphas.len();
+        if runs > MAX_RUNS {
+            bail!("--omega × --alpha: {runs} runs requested; the limit is {MAX_RUNS}");
+        }
+        Ok(())
+    }
+}
+
+/// Steady-state first harmonics at one road frequency and gain.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HarmonicPoint {
+    /// Feedback gain α [N/m].
+    pub alpha: f64,
     /// Road frequency ω [rad/s].
     pub omega: f64,
     /// Amplitudes of [`MEASURED`], in their units (m, N).
     pub amplitude: [f64; 6],
-    /// Phase of `body.x` relative to the road `z0·cos ωt` [rad].
-    pub body_phase: f64,
+    /// Phases of [`MEASURED`] relative to the road `z0·cos ωt` [rad].
+    pub phase: [f64; 6],
+}
+
+impl HarmonicPoint {
+    /// The sensor's errors (amplitude ratio, phase, complex) from the first harmonics of
+    /// `sensor.u` and `body.x`.
+    pub fn errors(&self) -> Errors {
+        Errors::new(
+            (self.amplitude[1], self.phase[1]),
+            (self.amplitude[0], self.phase[0]),
+        )
+    }
 }
 
 /// First harmonic `(a, b)` of `y(t) ≈ a·cos ωt + b·sin ωt` from samples covering whole periods
@@ -42,7 +115,7 @@ pub fn first_harmonic(t: &[f64], y: &[f64], omega: f64) -> (f64, f64) {
 
 /// Runs one instance at road frequency `omega` with the settings `reals`/`integers` applied,
 /// lets it settle for `settle` seconds, then measures over `periods` periods sampled at 64 points
-/// per period.
+/// per period. Returns amplitudes and phases of [`MEASURED`].
 pub fn harmonic_point(
     fmu: &Fmu,
     name: &str,
@@ -51,7 +124,7 @@ pub fn harmonic_point(
     omega: f64,
     settle: f64,
     periods: usize,
-) -> Result<HarmonicPoint> {
+) -> Result<([f64; 6], [f64; 6])> {
     let mut s: Session = fmu.instantiate(name)?;
     s.set_integers(integers)?;
     s.set_reals(reals)?;
@@ -64,77 +137,128 @@ pub fn harmonic_point(
     let rows = s.record(&MEASURED, (settle_periods + periods as f64) * period, h)?;
     let rows = &rows[..rows.len() - 1];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-    let mut amplitude = [0.0; 6];
-    let mut body_phase = 0.0;
-    for (k, amp) in amplitude.iter_mut().enumerate() {
+    let (mut amplitude, mut phase) = ([0.0; 6], [0.0; 6]);
+    for k in 0..MEASURED.len() {
         let y: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
         let (a, b) = first_harmonic(&t, &y, omega);
-        *amp = a.hypot(b);
-        if k == 0 {
-            body_phase = (-b).atan2(a);
-        }
+        amplitude[k] = a.hypot(b);
+        phase[k] = (-b).atan2(a);
     }
-    Ok(HarmonicPoint {
-        omega,
-        amplitude,
-        body_phase,
-    })
+    Ok((amplitude, phase))
 }
 
-/// The report text for the paper's quarter car with gains `alphas` at frequencies `omegas`.
-pub fn quarter_car_report(fmu: &Fmu, z0: f64, alphas: &[f64], omegas: &[f64]) -> Result<String> {
-    let mut out = String::new();
-    let mut probe = fmu.instantiate("report-design")?;
-    probe.initialize(0.0, None)?;
-    let names = [
-        "sensor.beta",
-        "sensor.gamma",
-        "sensor.lambda0_star",
-        "sensor.lambda0",
-    ];
-    let vrs: Vec<u32> = names.iter().map(|n| fmu.vr(n)).collect::<Result<_>>()?;
-    let d = probe.get_reals(&vrs)?;
-    drop(probe);
-    writeln!(out, "Paper §VI quarter car (m1 = 100 kg, m2 = 1000 kg, K1 = 101.1 kN/m, K2 = 42.7 kN/m, C1 = 20, C2 = 1095 N·s/m)")?;
-    writeln!(out, "QZS sensor: m3 = 1 kg, k2 = 300 N/m, k3 = 100 N/m, l0 = 0.5 m, λ0 = {} m (λ0* = {:.4} m), β = {:.3e} N/m, γ = {:.1} N/m³, C3 = 2 N·s/m", d[3], d[2], d[0], d[1])?;
-    writeln!(out, "Road z = {z0}·cos(ωt) m; steady-state first harmonics through the FMU (fmi crate), 40 s settling, 8 periods measured")?;
-    for &alpha in alphas {
-        writeln!(out)?;
-        writeln!(
-            out,
-            "α = {alpha} N/m   (g = α·(x2 − x3): +g on wheel, −g on body)"
-        )?;
-        writeln!(
-            out,
-            "{:>8} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10}",
-            "ω rad/s", "|X2|/z0", "phase°", "|x2| mm", "|u| mm", "|err|/|x2|", "travel mm", "|g| N"
-        )?;
-        let mut peak = (0.0, 0.0);
-        for (i, &w) in omegas.iter().enumerate() {
-            let reals = [("controller.alpha", alpha), ("road.z0", z0)];
-            let p = harmonic_point(fmu, &format!("report-{alpha}-{i}"), &reals, &[], w, 40.0, 8)?;
-            let [x2, u, err, travel, _tyre, g] = p.amplitude;
-            if x2 / z0 > peak.1 {
-                peak = (w, x2 / z0);
-            }
-            writeln!(
-                out,
-                "{:>8.2} {:>9.3} {:>9.1} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>10.1}",
-                w,
-                x2 / z0,
-                p.body_phase.to_degrees(),
-                x2 * 1e3,
-                u * 1e3,
-                err / x2,
-                travel * 1e3,
-                g
+/// Runs every (α, ω) of `spec` on the configuration `cfg` through `fmu`, in parallel.
+pub fn run(
+    fmu: &Fmu,
+    cfg: &Config,
+    spec: &RunSpec,
+    progress: Progress,
+) -> Result<Vec<HarmonicPoint>> {
+    spec.validate()?;
+    cfg.parameters()?;
+    let (cfg_reals, ints) = cfg.assignments();
+    let jobs: Vec<(f64, f64)> = spec
+        .alphas
+        .iter()
+        .flat_map(|&a| spec.omegas.iter().map(move |&w| (a, w)))
+        .collect();
+    let bar = progress.bar("run", jobs.len(), "FMU runs");
+    let points = jobs
+        .par_iter()
+        .enumerate()
+        .map(|(i, &(alpha, omega))| {
+            let mut reals = cfg_reals.clone();
+            reals.extend([("controller.alpha", alpha), ("road.z0", spec.z0)]);
+            let (amplitude, phase) = harmonic_point(
+                fmu,
+                &format!("run-{i}"),
+                &reals,
+                &ints,
+                omega,
+                spec.settle,
+                spec.periods,
             )?;
-        }
-        writeln!(
-            out,
-            "peak body transmissibility on this grid: {:.3} at ω = {:.2} rad/s",
-            peak.1, peak.0
-        )?;
+            bar.inc(1);
+            Ok(HarmonicPoint {
+                alpha,
+                omega,
+                amplitude,
+                phase,
+            })
+        })
+        .collect();
+    bar.finish_and_clear();
+    points
+}
+
+/// The points as a table: body transmissibility, amplitudes, the sensor's errors, travel and
+/// force; the peak per gain and stroke warnings as notes.
+pub fn run_table(points: &[HarmonicPoint], cfg: &Config, spec: &RunSpec) -> Result<Table> {
+    let p = cfg.parameters()?;
+    let s = p.sensor.spring;
+    let title = format!(
+        "FMU steady states, road z = {}·cos(ωt) m ({} s settling, {} periods measured); λ0 = {} m (λ0* = {:.4} m), β = {:.3e} N/m; g = α·(x_body − x_sensor), +g on wheel, −g on body",
+        spec.z0, spec.settle, spec.periods, s.lambda0, s.lambda0_star(), s.beta()
+    );
+    let mut t = Table::new(
+        title,
+        &[
+            "alpha [N/m]",
+            "omega [rad/s]",
+            "|X2|/z0",
+            "phase body.x [deg]",
+            "|body.x| [m]",
+            "|sensor.u| [m]",
+            "amplitude ratio error",
+            "phase error [deg]",
+            "complex error |U+X|/|X|",
+            "|suspension.travel| [m]",
+            "|tyre.deflection| [m]",
+            "|actuator.g| [N]",
+        ],
+    );
+    for q in points {
+        let e = q.errors();
+        let a = q.amplitude;
+        t.push(vec![
+            Cell::Num(q.alpha),
+            Cell::Num(q.omega),
+            Cell::Num(a[0] / spec.z0),
+            Cell::Num(q.phase[0].to_degrees()),
+            Cell::Num(a[0]),
+            Cell::Num(a[1]),
+            Cell::Num(e.amplitude_ratio),
+            Cell::Num(e.phase_deg),
+            Cell::Num(e.complex),
+            Cell::Num(a[3]),
+            Cell::Num(a[4]),
+            Cell::Num(a[5]),
+        ]);
     }
-    Ok(out)
+    for &alpha in &spec.alphas {
+        let mine: Vec<&HarmonicPoint> = points.iter().filter(|q| q.alpha == alpha).collect();
+        if let Some(peak) = mine
+            .iter()
+            .max_by(|a, b| a.amplitude[0].total_cmp(&b.amplitude[0]))
+        {
+            t.notes.push(format!(
+                "α = {alpha} N/m: peak body transmissibility on this grid {:.3} at ω = {:.2} rad/s",
+                peak.amplitude[0] / spec.z0,
+                peak.omega
+            ));
+        }
+        if let Some(big) = mine
+            .iter()
+            .max_by(|a, b| a.amplitude[1].total_cmp(&b.amplitude[1]))
+        {
+            if let Some(problem) = s.check_stroke(big.amplitude[1]) {
+                t.notes.push(format!(
+                    "α = {alpha} N/m: warning: at ω = {:.2} rad/s {problem}",
+                    big.omega
+                ));
+            }
+        }
+    }
+    t.notes.push("amplitude ratio error = |A_u − A_x|/A_x (as in `qzs accuracy`), complex error = |U + X|/|X| = first harmonic of sensor.error over that of body.x".into());
+    Ok(t)
 }

@@ -8,8 +8,23 @@ use std::fmt::Write;
 pub enum Cell {
     /// A number (printed with 6 significant digits in tables, full precision in CSV/JSON).
     Num(f64),
+    /// A whole number (a count or an index).
+    Int(i64),
     /// A text.
     Text(String),
+    /// No value (blank in tables and CSV, null in JSON).
+    Empty,
+}
+
+impl Cell {
+    fn display(&self) -> String {
+        match self {
+            Cell::Num(v) => short(*v),
+            Cell::Int(i) => i.to_string(),
+            Cell::Text(t) => t.clone(),
+            Cell::Empty => String::new(),
+        }
+    }
 }
 
 impl From<f64> for Cell {
@@ -58,6 +73,8 @@ pub struct Table {
     pub rows: Vec<Vec<Cell>>,
     /// Lines of text shown after the table (folds, jumps, warnings).
     pub notes: Vec<String>,
+    /// Numerical settings behind the result, reported in the JSON output.
+    pub settings: Option<serde_json::Value>,
 }
 
 fn short(v: f64) -> String {
@@ -84,6 +101,7 @@ impl Table {
             columns: columns.iter().map(|c| c.to_string()).collect(),
             rows: vec![],
             notes: vec![],
+            settings: None,
         }
     }
 
@@ -107,14 +125,7 @@ impl Table {
         let cells: Vec<Vec<String>> = self
             .rows
             .iter()
-            .map(|r| {
-                r.iter()
-                    .map(|c| match c {
-                        Cell::Num(v) => short(*v),
-                        Cell::Text(t) => t.clone(),
-                    })
-                    .collect()
-            })
+            .map(|r| r.iter().map(Cell::display).collect())
             .collect();
         let widths: Vec<usize> = (0..self.columns.len())
             .map(|j| {
@@ -133,9 +144,12 @@ impl Table {
         // Numeric columns right-aligned, text columns left-aligned.
         let numeric: Vec<bool> = (0..self.columns.len())
             .map(|j| {
-                self.rows
-                    .iter()
-                    .all(|r| matches!(r.get(j), Some(Cell::Num(_)) | None))
+                self.rows.iter().all(|r| {
+                    matches!(
+                        r.get(j),
+                        Some(Cell::Num(_) | Cell::Int(_) | Cell::Empty) | None
+                    )
+                })
             })
             .collect();
         let line = |row: &[String]| {
@@ -184,13 +198,16 @@ impl Table {
                 .iter()
                 .map(|c| match c {
                     Cell::Num(v) => format!("{v:e}"),
+                    Cell::Int(i) => i.to_string(),
                     Cell::Text(t) => esc(t),
+                    Cell::Empty => String::new(),
                 })
                 .collect();
             out += &(line.join(",") + "\n");
         }
+        // Notes as comment lines, each one CSV field (quoted where it holds a comma).
         for n in &self.notes {
-            out += &format!("# {n}\n");
+            out += &format!("{}\n", esc(&format!("# {n}")));
         }
         out
     }
@@ -204,45 +221,18 @@ impl Table {
                     r.iter()
                         .map(|c| match c {
                             Cell::Num(v) if v.is_finite() => json!(v),
-                            Cell::Num(_) => serde_json::Value::Null,
+                            Cell::Num(_) | Cell::Empty => serde_json::Value::Null,
+                            Cell::Int(i) => json!(i),
                             Cell::Text(t) => json!(t),
                         })
                         .collect(),
                 )
             })
             .collect();
-        json!({ "title": self.title, "columns": self.columns, "rows": rows, "notes": self.notes })
-    }
-
-    /// Column `name` as numbers (NaN for text cells).
-    pub fn column(&self, name: &str) -> Vec<f64> {
-        let j = self
-            .columns
-            .iter()
-            .position(|c| c == name)
-            .unwrap_or_else(|| panic!("no column {name}"));
-        self.rows
-            .iter()
-            .map(|r| match r[j] {
-                Cell::Num(v) => v,
-                Cell::Text(_) => f64::NAN,
-            })
-            .collect()
-    }
-
-    /// Column `name` as texts (numbers formatted).
-    pub fn text_column(&self, name: &str) -> Vec<String> {
-        let j = self
-            .columns
-            .iter()
-            .position(|c| c == name)
-            .unwrap_or_else(|| panic!("no column {name}"));
-        self.rows
-            .iter()
-            .map(|r| match &r[j] {
-                Cell::Num(v) => v.to_string(),
-                Cell::Text(t) => t.clone(),
-            })
-            .collect()
+        let mut v = json!({ "title": self.title, "columns": self.columns, "rows": rows, "notes": self.notes });
+        if let Some(s) = &self.settings {
+            v["settings"] = s.clone();
+        }
+        v
     }
 }

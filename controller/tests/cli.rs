@@ -124,7 +124,7 @@ fn freq_json_reports_branches_stability_and_the_linear_limit() {
         .iter()
         .map(|c| c.as_str().unwrap())
         .collect();
-    let amp = cols.iter().position(|c| *c == "|body.x|").unwrap();
+    let amp = cols.iter().position(|c| *c == "|body.x| [m]").unwrap();
     let lin = cols.iter().position(|c| *c == "linear |body.x|").unwrap();
     let stable = cols.iter().position(|c| *c == "stable").unwrap();
     let rows = j["rows"].as_array().unwrap();
@@ -165,7 +165,7 @@ fn design_reports_the_qzs_condition_and_corrected_resonances() {
     assert!((value("lambda0*") - 0.3).abs() < 1e-12);
     assert!((value("beta") - 100.0).abs() < 1e-9);
     // Corrected eq 15 roots satisfy the 2-DOF characteristic equation (M1 = 15, M2 = 1.44, k = 5000, β = 100).
-    for q in ["platform Ω1", "platform Ω2"] {
+    for q in ["corrected eq 15: Ω1", "corrected eq 15: Ω2", "Ω1", "Ω2"] {
         let w2 = value(q).powi(2);
         let det = (5000.0 + 100.0 - 15.0 * w2) * (100.0 - 1.44 * w2) - 100.0 * 100.0;
         assert!(det.abs() < 1e-6 * 5000.0 * 100.0, "{q}: {det}");

@@ -6,7 +6,9 @@ use qzs_controller::hb::continuation::{continue_branch, Family, Settings};
 use qzs_controller::hb::stability::max_multiplier;
 use qzs_controller::hb::sweep::sweep;
 use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
-use qzs_controller::plants::{output_coeffs, PlantSystem};
+use qzs_controller::plants::PlantSystem;
+use qzs_fmu::model::excitation::HarmonicRoad;
+use qzs_fmu::variables::Var;
 
 /// ẍ + c·ẋ + k·x + γ·x³ = F·cos ωt.
 #[derive(Clone)]
@@ -15,33 +17,36 @@ struct Duffing {
     k: f64,
     gamma: f64,
     f: f64,
+    omega: f64,
 }
 
 impl Oscillator for Duffing {
     fn dofs(&self) -> usize {
         1
     }
+    fn omega(&self) -> f64 {
+        self.omega
+    }
     fn accelerations<T: DualNum<Primitive = f64> + Copy>(
         &self,
         x: &[T],
         v: &[T],
         t: f64,
-        omega: f64,
         out: &mut [T],
     ) {
         out[0] = -(v[0] * self.c) - x[0] * self.k - x[0] * x[0] * x[0] * self.gamma
-            + (omega * t).cos() * self.f;
+            + (self.omega * t).cos() * self.f;
     }
 }
 
 struct OmegaFamily(Duffing);
 impl Family for OmegaFamily {
     type Sys = Duffing;
-    fn system(&self, _: f64) -> Duffing {
-        self.0.clone()
-    }
-    fn omega(&self, p: f64) -> f64 {
-        p
+    fn system(&self, omega: f64) -> Duffing {
+        Duffing {
+            omega,
+            ..self.0.clone()
+        }
     }
 }
 
@@ -50,6 +55,7 @@ const DUFFING: Duffing = Duffing {
     k: 1.0,
     gamma: 0.5,
     f: 0.1,
+    omega: 1.0,
 };
 
 /// First-order (single-harmonic) frequency–amplitude relation, solved for ω on the outer
@@ -99,7 +105,7 @@ fn duffing_single_harmonic_matches_the_analytic_first_order_curve_folds_and_back
         Settings::new(0.5, 2.0),
     )
     .unwrap();
-    assert!(branch.stopped.is_none(), "{:?}", branch.stopped);
+    assert!(branch.stopped.is_empty(), "{:?}", branch.stopped);
     // Every point satisfies the first-order relation.
     for p in &branch.points {
         let (a, w) = (
@@ -161,7 +167,8 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
     )
     .unwrap();
     for p in branch.points.iter_mut() {
-        p.max_multiplier = Some(max_multiplier(&d, &p.solution));
+        let sys = OmegaFamily(d.clone()).system(p.solution.param);
+        p.max_multiplier = Some(max_multiplier(&sys, &p.solution));
     }
     assert_eq!(branch.folds.len(), 2);
     let (f1, f2) = (branch.folds[0].index, branch.folds[1].index);
@@ -220,7 +227,7 @@ fn paper_quarter_car(lambda0: f64, alpha: f64, z0: f64) -> PlantSystem {
     let cfg = qzs_controller::config::Config::from_sources(None, &sets).unwrap();
     PlantSystem {
         params: cfg.parameters().unwrap(),
-        z0,
+        road: HarmonicRoad { z0, omega: 1.0 },
     }
 }
 
@@ -230,9 +237,13 @@ fn small_amplitude_limit_equals_the_closed_form_linear_response() {
     // the spring), against harmonic balance at z0 = 1 µm.
     let (lambda0, alpha, z0) = (0.25, 400.0, 1e-6);
     let beta: f64 = 300.0 + 200.0 - 200.0 * 0.5 / (0.5 - lambda0);
-    let sys = paper_quarter_car(lambda0, alpha, z0);
+    let base = paper_quarter_car(lambda0, alpha, z0);
     let hb = HarmonicBalance::new(3);
     for w in [2.0, 5.5, 8.0, 30.0] {
+        let sys = PlantSystem {
+            road: HarmonicRoad { z0, omega: w },
+            ..base.clone()
+        };
         let m = DMatrix::from_row_slice(3, 3, &[100.0, 0.0, 0.0, 0.0, 1000.0, 0.0, 0.0, 0.0, 1.0]);
         let c = DMatrix::from_row_slice(
             3,
@@ -263,7 +274,7 @@ fn small_amplitude_limit_equals_the_closed_form_linear_response() {
             Complex::new(0.0, 0.0),
         ]);
         let x = a.lu().solve(&f).unwrap();
-        let sol = sys.solve(&hb, w).unwrap();
+        let sol = sys.solve(&hb).unwrap();
         let lin = sys.linear_response(w);
         for d in 0..3 {
             let (a1, b1) = (sol.dof(d)[1], sol.dof(d)[2]);
@@ -287,14 +298,14 @@ fn small_amplitude_limit_equals_the_closed_form_linear_response() {
 fn harmonic_balance_converges_in_the_number_of_harmonics() {
     // The paper's quarter car at z0 = 35 mm (β = 0): the sensor strokes several centimetres
     // and its cubic spring makes higher harmonics matter.
-    let sys = paper_quarter_car(0.3, 0.0, 0.035);
-    let w = 4.0;
+    let mut sys = paper_quarter_car(0.3, 0.0, 0.035);
+    sys.road.omega = 4.0;
     let amps: Vec<f64> = [1, 3, 5, 7, 9]
         .iter()
         .map(|&h| {
             let hb = HarmonicBalance::new(h);
-            let sol = sys.solve(&hb, w).unwrap();
-            let u = output_coeffs(&sys, &sol, "sensor.u").unwrap();
+            let sol = sys.solve(&hb).unwrap();
+            let u = sys.output_coeffs(&sol, Var::SensorU);
             amplitude_phase(u[1], u[2]).0
         })
         .collect();

@@ -5,7 +5,7 @@
 use qzs_controller::config::Config;
 use qzs_controller::hb::stability::max_multiplier;
 use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
-use qzs_controller::plants::{output_coeffs, PlantSystem};
+use qzs_controller::plants::{output_named, PlantSystem};
 use qzs_controller::report::first_harmonic;
 use qzs_integration_tests::load;
 use std::f64::consts::PI;
@@ -17,12 +17,9 @@ fn check(sets: &[&str], omega: f64, name: &str) {
         .chain([format!("road.omega={omega}")])
         .collect();
     let cfg = Config::from_sources(None, &sets).unwrap();
-    let sys = PlantSystem {
-        params: cfg.parameters().unwrap(),
-        z0: cfg.real("road.z0"),
-    };
+    let sys: PlantSystem = cfg.system().unwrap();
     let hb = HarmonicBalance::new(9);
-    let sol = sys.solve(&hb, omega).unwrap();
+    let sol = sys.solve(&hb).unwrap();
     assert!(
         max_multiplier(&sys, &sol) < 1.0,
         "{name}: the point must be on a stable branch"
@@ -55,7 +52,7 @@ fn check(sets: &[&str], omega: f64, name: &str) {
         let y: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
         let (a, b) = first_harmonic(&t, &y, omega);
         let (amp_fmu, ph_fmu) = amplitude_phase(a, b);
-        let c = output_coeffs(&sys, &sol, out).unwrap();
+        let c = sys.output_coeffs(&sol, output_named(out).unwrap());
         let (amp_hb, ph_hb) = amplitude_phase(c[1], c[2]);
         assert!(
             (amp_fmu - amp_hb).abs() < 1e-4 * amp_hb,
@@ -105,25 +102,23 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
     // continuation's branch switching must find that state as a stable coexisting branch.
     use qzs_controller::analysis::freq::{compute_curve, FreqSpec};
     use qzs_controller::plants::Param;
-    let cfg = Config::default();
-    let base = PlantSystem {
-        params: cfg.parameters().unwrap(),
-        z0: 0.035,
-    };
+    use qzs_fmu::variables::Var;
+    let mut base = Config::default().system().unwrap();
+    assert_eq!(base.road.z0, 0.035);
     let spec = FreqSpec {
         param: Param::Omega,
         from: 4.5,
         to: 6.5,
         harmonics: 7,
-        outputs: vec!["body.x".into(), "sensor.u".into()],
+        outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
+        numerics: Default::default(),
     };
-    let curve = compute_curve("switch".into(), base.clone(), 4.5, &spec).unwrap();
+    let curve = compute_curve("switch".into(), base.clone(), &spec).unwrap();
     let w = 5.4;
     // The stable, offset states the branches hold near ω = 5.4.
     let hb = HarmonicBalance::new(7);
-    let offset =
-        |i: usize| output_coeffs(&base, &curve.branch.points[i].solution, "sensor.u").unwrap()[0];
+    let offset = |i: usize| curve.coeffs(Var::SensorU, i)[0];
     let near: Vec<usize> = (0..curve.branch.points.len())
         .filter(|&i| {
             (curve.branch.points[i].solution.omega - w).abs() < 0.05
@@ -134,7 +129,7 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
     assert!(
         !near.is_empty(),
         "no stable symmetry-broken state near ω = {w}: {:?}",
-        curve.notes
+        curve.events
     );
     // FMU from rest.
     let fmu = load();
@@ -157,8 +152,9 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
         .iter()
         .min_by(|&&i, &&j| ((offset(i) - mean_u).abs()).total_cmp(&(offset(j) - mean_u).abs()))
         .unwrap();
+    base.road.omega = w;
     let (c, _) = hb
-        .solve(&base, &curve.branch.points[i].solution.coeffs, w)
+        .solve(&base, &curve.branch.points[i].solution.coeffs)
         .unwrap();
     let sol = qzs_controller::hb::HbSolution {
         omega: w,
@@ -166,8 +162,8 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
         coeffs: c,
         harmonics: 7,
     };
-    let cu = output_coeffs(&base, &sol, "sensor.u").unwrap();
-    let cx = output_coeffs(&base, &sol, "body.x").unwrap();
+    let cu = base.output_coeffs(&sol, Var::SensorU);
+    let cx = base.output_coeffs(&sol, Var::BodyX);
     assert!(
         (cu[0] - mean_u).abs() < 1e-3 * mean_u.abs().max(1e-6) + 1e-6,
         "sensor offset: HB {} vs FMU {mean_u}",

@@ -1,15 +1,26 @@
-//! Sensor accuracy maps: amplitude error `|A_u − A_x|/A_x` and phase error of the sensor's
-//! relative motion `u` against the host's absolute motion `−x` over ω × z0 × λ0, from the
-//! stable steady states an up-sweep follows (harmonic balance with continuation; the paper's
-//! Fig 9, extended).
+//! Sensor accuracy maps over ω × z0 × λ0, from the stable steady states that up- and
+//! down-sweeps follow (harmonic balance with continuation; the paper's Fig 9, extended).
+//!
+//! Three measures of how well the sensor's relative motion `u` stands for the host's absolute
+//! motion `−x` (first harmonics `U`, `X`):
+//! - amplitude ratio error `|A_u − A_x|/A_x` (`A = |·|`), what the paper's Fig 9 plots;
+//! - phase error `arg U − arg(−X)` [deg];
+//! - complex error `|U + X|/|X|`, the first harmonic of `sensor.error` relative to the body
+//!   motion: the measure `qzs run` reports as `|err|/|x2|`. It combines both others.
 
-use super::freq::{compute_curve, sweep_at, Curve, FreqSpec};
+use super::freq::{compute_curve, sweep_at, Curve, Direction, Event, FreqSpec};
 use crate::plants::{Param, PlantSystem};
+use crate::plot::Series;
+use crate::progress::Progress;
+use crate::settings::NumericalSettings;
 use crate::table::{Cell, Table};
-use anyhow::Result;
-use indicatif::{ProgressBar, ProgressStyle};
+use anyhow::{bail, Result};
+use qzs_fmu::variables::Var;
 use rayon::prelude::*;
 use std::f64::consts::PI;
+
+/// Largest number of (z0, λ0, ω) grid points accepted.
+pub const MAX_GRID: usize = 20_000;
 
 /// Grid and tolerance.
 #[derive(Clone, Debug, PartialEq)]
@@ -22,103 +33,305 @@ pub struct AccuracySpec {
     pub lambdas: Vec<f64>,
     /// Number of harmonics.
     pub harmonics: usize,
-    /// Amplitude-error tolerance (fraction) for the summary.
+    /// Amplitude ratio error tolerance (fraction) for the summary.
     pub tolerance: f64,
+    /// Numerical settings.
+    pub numerics: NumericalSettings,
 }
 
-/// First harmonics `(A_u, φ_u, A_x, φ_x)` at `omega` on the up- or down-sweep of `curve`.
-fn on_sweep(curve: &Curve, omega: f64, up: bool) -> Option<(f64, f64, f64, f64)> {
-    let (au, pu) = sweep_at(curve, "sensor.u", omega, up)?;
-    let (ax, px) = sweep_at(curve, "body.x", omega, up)?;
-    Some((au, pu, ax, px))
+impl AccuracySpec {
+    /// Checks the grid against the plant `base`; errors name the option.
+    pub fn validate(&self, base: &PlantSystem) -> Result<()> {
+        let l0 = base.params.sensor.spring.l0;
+        if self.omegas.len() < 2 || !self.omegas.windows(2).all(|w| w[0] > 0.0 && w[1] > w[0]) {
+            bail!("--omega: need at least two increasing frequencies > 0 rad/s");
+        }
+        if let Some(l) = self.lambdas.iter().find(|&&l| !(l > 0.0 && l < l0)) {
+            bail!("--lambda0: every value must be in (0, sensor.l0 = {l0} m), got {l}");
+        }
+        if let Some(z) = self.z0s.iter().find(|&&z| !(z > 0.0 && z.is_finite())) {
+            bail!("--z0: every amplitude must be a finite number > 0 m, got {z}");
+        }
+        if self.z0s.is_empty() || self.lambdas.is_empty() {
+            bail!("--z0/--lambda0: name at least one value");
+        }
+        let size = self.omegas.len() * self.z0s.len() * self.lambdas.len();
+        if size > MAX_GRID {
+            bail!("the grid has {size} points (ω × z0 × λ0); the limit is {MAX_GRID}");
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            bail!(
+                "--tolerance must be a finite number > 0, got {}",
+                self.tolerance
+            );
+        }
+        super::freq::check_harmonics(self.harmonics)
+    }
+}
+
+/// The sensor's errors at one stable state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Errors {
+    /// First-harmonic amplitude of u [m].
+    pub a_u: f64,
+    /// First-harmonic amplitude of the body x [m].
+    pub a_x: f64,
+    /// `|A_u − A_x|/A_x`.
+    pub amplitude_ratio: f64,
+    /// `arg U − arg(−X)` [deg], in (−180, 180].
+    pub phase_deg: f64,
+    /// `|U + X|/|X|`.
+    pub complex: f64,
+}
+
+impl Errors {
+    /// From first harmonics `(A_u, φ_u)` and `(A_x, φ_x)` [m, rad].
+    pub fn new((a_u, p_u): (f64, f64), (a_x, p_x): (f64, f64)) -> Self {
+        let dphi = ((p_u - (p_x + PI)) + PI).rem_euclid(2.0 * PI) - PI;
+        let (u, x) = (
+            nalgebra::Complex::from_polar(a_u, p_u),
+            nalgebra::Complex::from_polar(a_x, p_x),
+        );
+        Errors {
+            a_u,
+            a_x,
+            amplitude_ratio: (a_u - a_x).abs() / a_x,
+            phase_deg: dphi.to_degrees(),
+            complex: (u + x).norm() / a_x,
+        }
+    }
+}
+
+/// One grid point on one sweep.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AccuracyRow {
+    /// Road amplitude [m].
+    pub z0: f64,
+    /// Pre-compression [m].
+    pub lambda0: f64,
+    /// Road frequency [rad/s].
+    pub omega: f64,
+    /// Which sweep's state.
+    pub direction: Direction,
+    /// The errors, `None` where the sweep has no stable state there.
+    pub errors: Option<Errors>,
+}
+
+/// What one (z0, λ0) pair shows over the frequency grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairSummary {
+    /// Road amplitude [m].
+    pub z0: f64,
+    /// Pre-compression [m].
+    pub lambda0: f64,
+    /// Grid frequencies with at least one stable state.
+    pub evaluated: usize,
+    /// Grid frequencies where some stable state exceeds the tolerance.
+    pub exceeding: Vec<f64>,
+    /// Warnings of the continuation (stroke, bistability, early stops), as sentences.
+    pub warnings: Vec<String>,
+}
+
+/// The whole map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AccuracyMap {
+    /// Every grid point on both sweeps.
+    pub rows: Vec<AccuracyRow>,
+    /// One summary per (z0, λ0).
+    pub summaries: Vec<PairSummary>,
+}
+
+fn pair_rows(curve: &Curve, z0: f64, lambda0: f64, omegas: &[f64]) -> Vec<AccuracyRow> {
+    let mut rows = vec![];
+    for &omega in omegas {
+        for direction in [Direction::Up, Direction::Down] {
+            let errors = sweep_at(curve, Var::SensorU, omega, direction)
+                .zip(sweep_at(curve, Var::BodyX, omega, direction))
+                .map(|(u, x)| Errors::new(u, x));
+            rows.push(AccuracyRow {
+                z0,
+                lambda0,
+                omega,
+                direction,
+                errors,
+            });
+        }
+    }
+    rows
+}
+
+fn summary(curve: &Curve, rows: &[AccuracyRow], spec: &AccuracySpec) -> PairSummary {
+    let mut evaluated = 0;
+    let mut exceeding = vec![];
+    for &w in &spec.omegas {
+        let here: Vec<Errors> = rows
+            .iter()
+            .filter(|r| r.omega == w)
+            .filter_map(|r| r.errors)
+            .collect();
+        if !here.is_empty() {
+            evaluated += 1;
+        }
+        if here.iter().any(|e| e.amplitude_ratio > spec.tolerance) {
+            exceeding.push(w);
+        }
+    }
+    let warnings = curve
+        .events
+        .iter()
+        .filter(|e| {
+            matches!(
+                e,
+                Event::Stroke { .. } | Event::Bistable { .. } | Event::Stopped(_)
+            )
+        })
+        .map(|e| super::freq::describe(curve, e, Param::Omega, Var::BodyX))
+        .collect();
+    PairSummary {
+        z0: rows[0].z0,
+        lambda0: rows[0].lambda0,
+        evaluated,
+        exceeding,
+        warnings,
+    }
 }
 
 /// The accuracy map of `base` (its λ0 and z0 replaced by the grid's).
-pub fn accuracy(base: &PlantSystem, spec: &AccuracySpec, progress: bool) -> Result<Table> {
+pub fn accuracy(
+    base: &PlantSystem,
+    spec: &AccuracySpec,
+    progress: Progress,
+) -> Result<AccuracyMap> {
     let combos: Vec<(f64, f64)> = spec
         .z0s
         .iter()
         .flat_map(|&z| spec.lambdas.iter().map(move |&l| (z, l)))
         .collect();
-    let bar = if progress {
-        ProgressBar::new(combos.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("accuracy {bar:30} {pos}/{len} (z0, λ0) pairs {elapsed}")
-            .expect("valid template"),
-    );
-    let (lo, hi) = (spec.omegas[0], *spec.omegas.last().expect("non-empty"));
+    let bar = progress.bar("accuracy", combos.len(), "(z0, λ0) pairs");
+    let (lo, hi) = (spec.omegas[0], *spec.omegas.last().expect("validated"));
     let freq = FreqSpec {
         param: Param::Omega,
         from: lo,
         to: hi,
         harmonics: spec.harmonics,
-        outputs: vec!["sensor.u".into(), "body.x".into()],
+        outputs: vec![Var::SensorU, Var::BodyX],
         stability: true,
+        numerics: spec.numerics,
     };
     let curves: Vec<Result<Curve>> = combos
         .par_iter()
         .map(|&(z0, l)| {
             let mut sys = base.clone();
-            sys.z0 = z0;
+            sys.road.z0 = z0;
             sys.params.sensor.spring.lambda0 = l;
-            let c = compute_curve(format!("z0 = {z0}, λ0 = {l}"), sys, lo, &freq);
+            let c = compute_curve(format!("z0 = {z0} m, λ0 = {l} m"), sys, &freq);
             bar.inc(1);
             c
         })
         .collect();
     bar.finish_and_clear();
-    let mut t = Table::new(
-        format!("Sensor accuracy on the stable states of up- and down-sweeps, H = {}: amplitude error |A_u − A_x|/A_x and phase of u against −x", spec.harmonics),
-        &["z0 [m]", "lambda0 [m]", "omega [rad/s]", "sweep", "A_u [m]", "A_x [m]", "amplitude error [-]", "phase error [deg]", "exceeds tolerance"],
-    );
+    let mut map = AccuracyMap {
+        rows: vec![],
+        summaries: vec![],
+    };
     for (&(z0, l), curve) in combos.iter().zip(curves) {
         let curve = curve?;
-        let mut bad: Vec<f64> = vec![];
-        for &w in &spec.omegas {
-            let mut worst: f64 = 0.0;
-            for up in [true, false] {
-                let sweep = if up { "up" } else { "down" };
-                let Some((au, pu, ax, px)) = on_sweep(&curve, w, up) else {
-                    t.push(vec![
-                        Cell::Num(z0),
-                        Cell::Num(l),
-                        Cell::Num(w),
-                        Cell::from(sweep),
-                        Cell::Num(f64::NAN),
-                        Cell::Num(f64::NAN),
-                        Cell::Num(f64::NAN),
-                        Cell::Num(f64::NAN),
-                        Cell::from("no stable state"),
-                    ]);
-                    continue;
-                };
-                let err = (au - ax).abs() / ax;
-                let dphi = ((pu - (px + PI)) + PI).rem_euclid(2.0 * PI) - PI;
-                worst = worst.max(err);
-                t.push(vec![
-                    Cell::Num(z0),
-                    Cell::Num(l),
-                    Cell::Num(w),
-                    Cell::from(sweep),
-                    Cell::Num(au),
-                    Cell::Num(ax),
-                    Cell::Num(err),
-                    Cell::Num(dphi.to_degrees()),
-                    Cell::from(err > spec.tolerance),
-                ]);
-            }
-            if worst > spec.tolerance {
-                bad.push(w);
-            }
-        }
-        t.notes.push(match (bad.first(), bad.last()) {
-            (None, _) => format!("z0 = {z0} m, λ0 = {l} m: amplitude error ≤ {} on the whole grid", spec.tolerance),
-            (Some(a), Some(b)) => format!("z0 = {z0} m, λ0 = {l} m: amplitude error > {} (on some stable state) at {} of {} grid frequencies, between {a} and {b} rad/s", spec.tolerance, bad.len(), spec.omegas.len()),
-            _ => unreachable!(),
-        });
+        let rows = pair_rows(&curve, z0, l, &spec.omegas);
+        map.summaries.push(summary(&curve, &rows, spec));
+        map.rows.extend(rows);
     }
-    Ok(t)
+    Ok(map)
+}
+
+/// The sentence summarising one (z0, λ0) pair.
+pub fn summary_text(s: &PairSummary, spec: &AccuracySpec) -> String {
+    let head = format!("z0 = {} m, λ0 = {} m", s.z0, s.lambda0);
+    let n = spec.omegas.len();
+    match (s.evaluated, s.exceeding.first(), s.exceeding.last()) {
+        (0, _, _) => format!("{head}: no stable periodic state at any of the {n} grid frequencies: nothing to assess"),
+        (e, None, _) => format!("{head}: amplitude ratio error ≤ {} on the stable states at {e} of {n} grid frequencies{}", spec.tolerance, if e < n { " (the others have no stable periodic state)" } else { "" }),
+        (e, Some(a), Some(b)) if a == b => format!("{head}: amplitude ratio error > {} (on some stable state) at {a} rad/s only, of {e} grid frequencies with a stable state", spec.tolerance),
+        (e, Some(a), Some(b)) => format!("{head}: amplitude ratio error > {} (on some stable state) at {} of {e} grid frequencies with a stable state, between {a} and {b} rad/s", spec.tolerance, s.exceeding.len()),
+        _ => unreachable!("a non-empty list has a last element"),
+    }
+}
+
+/// The map as a table, the summaries and warnings as notes.
+pub fn accuracy_table(map: &AccuracyMap, spec: &AccuracySpec) -> Table {
+    let mut t = Table::new(
+        format!(
+            "Sensor accuracy on the stable states of up- and down-sweeps, H = {}",
+            spec.harmonics
+        ),
+        &[
+            "z0 [m]",
+            "lambda0 [m]",
+            "omega [rad/s]",
+            "sweep",
+            "A_u [m]",
+            "A_x [m]",
+            "amplitude ratio error |A_u−A_x|/A_x",
+            "phase error [deg]",
+            "complex error |U+X|/|X|",
+            "exceeds tolerance",
+        ],
+    );
+    for r in &map.rows {
+        let mut row = vec![
+            Cell::Num(r.z0),
+            Cell::Num(r.lambda0),
+            Cell::Num(r.omega),
+            Cell::from(r.direction.name()),
+        ];
+        match r.errors {
+            Some(e) => row.extend([
+                Cell::Num(e.a_u),
+                Cell::Num(e.a_x),
+                Cell::Num(e.amplitude_ratio),
+                Cell::Num(e.phase_deg),
+                Cell::Num(e.complex),
+                Cell::from(e.amplitude_ratio > spec.tolerance),
+            ]),
+            None => row.extend([
+                Cell::Empty,
+                Cell::Empty,
+                Cell::Empty,
+                Cell::Empty,
+                Cell::Empty,
+                Cell::from("no stable state"),
+            ]),
+        }
+        t.push(row);
+    }
+    for s in &map.summaries {
+        t.notes.push(summary_text(s, spec));
+        t.notes.extend(s.warnings.iter().cloned());
+    }
+    t.settings = serde_json::to_value(spec.numerics).ok();
+    t
+}
+
+/// Plot series: amplitude ratio error against ω, one line per (z0, λ0, sweep).
+pub fn accuracy_series(map: &AccuracyMap) -> Vec<Series> {
+    let mut out = vec![];
+    for (c, s) in map.summaries.iter().enumerate() {
+        for direction in [Direction::Up, Direction::Down] {
+            let pts: Vec<(f64, f64)> = map
+                .rows
+                .iter()
+                .filter(|r| r.z0 == s.z0 && r.lambda0 == s.lambda0 && r.direction == direction)
+                .filter_map(|r| r.errors.map(|e| (r.omega, e.amplitude_ratio)))
+                .collect();
+            let mut series = Series::line(
+                format!("z0 = {}, λ0 = {}, {}", s.z0, s.lambda0, direction.name()),
+                pts,
+                c,
+            );
+            if direction == Direction::Down {
+                series.style = crate::plot::Style::Dots;
+            }
+            out.push(series);
+        }
+    }
+    out
 }

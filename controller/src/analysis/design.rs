@@ -1,10 +1,10 @@
 //! Static design of the QZS sensor: λ0*, β, γ, stability of the centre, static assembly (x0, λ1),
 //! and the undamped coupled resonances of both plants.
 
-use crate::config::Config;
+use crate::plants::PlantSystem;
 use crate::table::{Cell, Table};
-use anyhow::Result;
 use nalgebra::DMatrix;
+use qzs_fmu::model::plant::{Host, Plant};
 use qzs_fmu::model::spring::{ForceLaw, QzsSpring};
 
 /// Standard gravity [m/s²].
@@ -37,185 +37,232 @@ pub fn off_centre_equilibrium(s: &QzsSpring) -> Option<f64> {
     (star > a).then(|| (star * star - a * a).sqrt())
 }
 
-/// Undamped natural frequencies [rad/s] of `M·ẍ + K·x = 0` (K may be unsymmetric with
-/// feedback): square roots of the eigenvalues of `M⁻¹K`, ascending; a negative eigenvalue
-/// (unstable) is reported as NaN.
-pub fn natural_frequencies(m: &DMatrix<f64>, k: &DMatrix<f64>) -> Vec<f64> {
-    let a = m.clone().try_inverse().expect("positive masses") * k;
-    let mut w: Vec<f64> = a
+/// Undamped natural frequencies [rad/s] of `ẍ = −S·x` (S = M⁻¹K, unsymmetric with feedback):
+/// square roots of the eigenvalues of S, ascending. `None` for a mode that is unstable (an
+/// eigenvalue with negative real part).
+pub fn natural_frequencies(stiffness: &DMatrix<f64>) -> Vec<Option<f64>> {
+    let mut w: Vec<Option<f64>> = stiffness
         .complex_eigenvalues()
         .iter()
-        .map(|l| {
-            if l.re >= -1e-9 {
-                l.re.max(0.0).sqrt()
-            } else {
-                f64::NAN
-            }
-        })
+        .map(|l| (l.re >= -1e-9).then(|| l.re.max(0.0).sqrt()))
         .collect();
-    w.sort_by(f64::total_cmp);
+    w.sort_by(|a, b| a.unwrap_or(-1.0).total_cmp(&b.unwrap_or(-1.0)));
     w
 }
 
-/// The `design` report.
-pub fn design(cfg: &Config) -> Result<Table> {
-    let p = cfg.parameters()?;
-    let s = p.sensor.spring;
-    let mut t = Table::new("QZS sensor design", &["quantity", "value", "unit", "note"]);
-    let mut row = |q: &str, v: f64, u: &str, n: &str| {
-        t.push(vec![
-            Cell::from(q),
-            Cell::Num(v),
-            Cell::from(u),
-            Cell::from(n),
-        ])
-    };
+/// A value of the design report.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DesignValue {
+    /// A number in the row's unit.
+    Num(f64),
+    /// An unstable mode (no real frequency).
+    Unstable,
+}
+
+/// One row of the design report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DesignRow {
+    /// What it is.
+    pub quantity: String,
+    /// Its value.
+    pub value: DesignValue,
+    /// Unit.
+    pub unit: &'static str,
+    /// How it is computed or what it means.
+    pub note: String,
+}
+
+fn row(quantity: &str, value: f64, unit: &'static str, note: &str) -> DesignRow {
+    DesignRow {
+        quantity: quantity.into(),
+        value: DesignValue::Num(value),
+        unit,
+        note: note.into(),
+    }
+}
+
+fn centre_stability(s: &QzsSpring) -> String {
     let beta = s.beta();
-    row(
-        "lambda0",
-        s.lambda0,
-        "m",
-        "pre-compression of the horizontal springs",
-    );
-    row(
-        "lambda0*",
-        s.lambda0_star(),
-        "m",
-        "k2·l0/(k2 + 2k3): zero linear stiffness",
-    );
-    row(
-        "beta",
-        beta,
-        "N/m",
-        "k2 + 2k3 − 2k3·l0/(l0 − λ0), linear stiffness at u = 0",
-    );
-    row(
-        "gamma",
-        s.gamma(),
-        "N/m3",
-        "k3·l0/(l0 − λ0)³, cubic stiffness",
-    );
-    let stability = if beta > 1e-9 {
-        "β > 0: the centre is stable; the sensor has a linear stiffness and a resonance".to_string()
+    if beta > 1e-9 {
+        "β > 0: the centre is stable; the sensor has a linear stiffness and a resonance".into()
     } else if beta.abs() <= 1e-9 {
-        "β = 0 (QZS): only the cubic term restores; the linear model has a zero eigenvalue"
-            .to_string()
+        "β = 0 (QZS): only the cubic term restores; the linear model has a zero eigenvalue".into()
     } else {
-        let u = off_centre_equilibrium(&QzsSpring {
+        let exact = QzsSpring {
             law: ForceLaw::Exact,
-            ..s
-        })
-        .unwrap_or(f64::NAN);
+            ..*s
+        };
+        let u = off_centre_equilibrium(&exact).unwrap_or(f64::NAN);
         format!("β < 0: the centre is unstable, the sensor is bistable with equilibria at u = ±{u:.4} m; it cannot measure")
-    };
-    row("centre stability", beta, "N/m", &stability);
-    let fs = (beta.max(0.0) / p.sensor.mass).sqrt();
-    row(
-        "sensor linear frequency",
-        fs,
-        "rad/s",
-        "√(β/m_s) on a fixed frame",
-    );
-    let z0 = cfg.real("road.z0");
+    }
+}
+
+/// The sensor's own rows: λ0, λ0*, β, γ, stability, frequencies, static assembly, eq 7.
+fn sensor_rows(sys: &PlantSystem) -> Vec<DesignRow> {
+    let p = &sys.params;
+    let s = p.sensor.spring;
+    let beta = s.beta();
+    let z0 = sys.road.z0;
     let df = ((beta + 0.75 * s.gamma() * z0 * z0).max(0.0) / p.sensor.mass).sqrt();
-    row(
-        "sensor frequency at stroke z0",
-        df,
-        "rad/s",
-        "describing function √((β + ¾γ·z0²)/m_s), stroke = road.z0",
-    );
+    let mut rows = vec![
+        row(
+            "lambda0",
+            s.lambda0,
+            "m",
+            "pre-compression of the horizontal springs",
+        ),
+        row(
+            "lambda0*",
+            s.lambda0_star(),
+            "m",
+            "k2·l0/(k2 + 2k3): zero linear stiffness",
+        ),
+        row(
+            "beta",
+            beta,
+            "N/m",
+            "k2 + 2k3 − 2k3·l0/(l0 − λ0), linear stiffness at u = 0",
+        ),
+        row(
+            "gamma",
+            s.gamma(),
+            "N/m3",
+            "k3·l0/(l0 − λ0)³, cubic stiffness",
+        ),
+        row("centre stability", beta, "N/m", &centre_stability(&s)),
+        row(
+            "sensor linear frequency",
+            (beta.max(0.0) / p.sensor.mass).sqrt(),
+            "rad/s",
+            "√(max(β, 0)/m_s) on a fixed frame",
+        ),
+        row(
+            "sensor frequency at stroke z0",
+            df,
+            "rad/s",
+            "describing function √((β + ¾γ·z0²)/m_s), stroke = road.z0",
+        ),
+    ];
     match static_assembly(p.sensor.mass, s.k2, s.l0) {
         Some((x0, l1)) => {
-            row(
+            rows.push(row(
                 "static deflection x0",
                 x0,
                 "m",
                 "m_s·g/k2: the vertical spring carries the weight (physical relation)",
-            );
-            row(
+            ));
+            rows.push(row(
                 "lambda1",
                 l1,
                 "m",
                 "l0 − √(l0² − x0²) (eq 8): compression of the horizontal springs by the weight",
-            );
+            ));
         }
-        None => row(
+        None => rows.push(row(
             "static deflection x0",
             p.sensor.mass * G / s.k2,
             "m",
             "≥ l0: the sensor cannot be assembled horizontally",
-        ),
+        )),
     }
     let x = 0.5 * s.l0;
-    row("eq 7 as printed, d/dx0 at x0 = l0/2", eq7_as_printed(p.sensor.mass, s.k2, s.k3, s.l0, x), "N", "positive for all 0 < x0 < l0: the printed eq 7 has no positive root (wrong sign of gravity)");
-    // Platform: corrected eq 15.
-    let [o1, o2] = p.platform.coupled_resonances(p.sensor.mass, beta.max(0.0));
-    row(
-        "platform Ω1",
-        o1,
-        "rad/s",
-        "corrected eq 15: M1·M2·Ω⁴ − (k1l·M2 + β(M1+M2))·Ω² + k1l·β = 0",
-    );
-    row("platform Ω2", o2, "rad/s", "");
-    row(
-        "platform alone",
-        (p.platform.k_lin / p.platform.mass).sqrt(),
-        "rad/s",
-        "√(k1l/M1)",
-    );
-    // Quarter car with sensor and feedback (undamped, linearised).
-    let q = &p.quarter_car;
-    let a = p.alpha;
-    let m = DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            q.wheel_mass,
-            0.0,
-            0.0,
-            0.0,
-            q.body_mass,
-            0.0,
-            0.0,
-            0.0,
-            p.sensor.mass,
-        ],
-    );
-    let k = DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            q.tyre_k + q.suspension_k,
-            -q.suspension_k - a,
-            a,
-            -q.suspension_k,
-            q.suspension_k + beta + a,
-            -beta - a,
-            0.0,
-            -beta,
-            beta,
-        ],
-    );
-    let w = natural_frequencies(&m, &k);
-    for (i, wi) in w.iter().enumerate() {
-        row(
-            &format!("quarter car Ω{}", i + 1),
-            *wi,
-            "rad/s",
-            if i == 0 {
-                "undamped, linearised, with sensor (β) and feedback α; NaN = unstable"
+    rows.push(row("eq 7 as printed, d/dx0 at x0 = l0/2", eq7_as_printed(p.sensor.mass, s.k2, s.k3, s.l0, x), "N", "positive for all 0 < x0 < l0: the printed eq 7 has no positive root (wrong sign of gravity)"));
+    rows
+}
+
+/// The configured plant's rows: its linearised natural frequencies (from the model's own
+/// derivatives), and the paper's closed forms for comparison.
+fn plant_rows(sys: &PlantSystem) -> Vec<DesignRow> {
+    let p = &sys.params;
+    let host = p.host();
+    let names: Vec<&str> = host.dofs().iter().map(|d| d.name).collect();
+    let mut rows = vec![];
+    for (i, w) in natural_frequencies(&sys.linearise().stiffness)
+        .into_iter()
+        .enumerate()
+    {
+        let note = if i == 0 {
+            format!(
+                "undamped, linearised at rest ({}), with sensor (β) and feedback α",
+                names.join(", ")
+            )
+        } else {
+            String::new()
+        };
+        rows.push(DesignRow {
+            quantity: format!("Ω{}", i + 1),
+            value: w.map_or(DesignValue::Unstable, DesignValue::Num),
+            unit: "rad/s",
+            note: if w.is_none() {
+                format!(
+                    "unstable mode (β = {:.4} N/m < 0 or destabilising α){}",
+                    p.sensor.spring.beta(),
+                    if note.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; {note}")
+                    }
+                )
             } else {
-                ""
+                note
             },
-        );
+        });
     }
-    let [b, h] = q.natural_frequencies();
-    row(
-        "quarter car body mode (no sensor)",
-        b,
-        "rad/s",
-        "passive 2-DOF",
+    match host {
+        Host::Platform(q) => {
+            let [o1, o2] = q.coupled_resonances(p.sensor.mass, p.sensor.spring.beta().max(0.0));
+            rows.push(row(
+                "corrected eq 15: Ω1",
+                o1,
+                "rad/s",
+                "M1·M2·Ω⁴ − (k1l·M2 + β(M1+M2))·Ω² + k1l·β = 0 (α = 0, β clipped at 0)",
+            ));
+            rows.push(row("corrected eq 15: Ω2", o2, "rad/s", ""));
+            rows.push(row(
+                "platform alone",
+                (q.k_lin / q.mass).sqrt(),
+                "rad/s",
+                "√(k1l/M1)",
+            ));
+        }
+        Host::QuarterCar(q) => {
+            let [b, h] = q.natural_frequencies();
+            rows.push(row(
+                "body mode (no sensor)",
+                b,
+                "rad/s",
+                "passive 2-DOF quarter car",
+            ));
+            rows.push(row("wheel hop (no sensor)", h, "rad/s", ""));
+        }
+    }
+    rows
+}
+
+/// The `design` report of `sys` (its road amplitude sets the describing-function stroke).
+pub fn design(sys: &PlantSystem) -> Vec<DesignRow> {
+    let mut rows = sensor_rows(sys);
+    rows.extend(plant_rows(sys));
+    rows
+}
+
+/// The design report as a table.
+pub fn design_table(rows: &[DesignRow], plant: &str) -> Table {
+    let mut t = Table::new(
+        format!("QZS sensor design ({plant})"),
+        &["quantity", "value", "unit", "note"],
     );
-    row("quarter car wheel hop (no sensor)", h, "rad/s", "");
-    Ok(t)
+    for r in rows {
+        let value = match r.value {
+            DesignValue::Num(v) => Cell::Num(v),
+            DesignValue::Unstable => Cell::from("unstable"),
+        };
+        t.push(vec![
+            Cell::from(r.quantity.as_str()),
+            value,
+            Cell::from(r.unit),
+            Cell::from(r.note.as_str()),
+        ]);
+    }
+    t
 }

@@ -1,12 +1,89 @@
 //! Exact (eq 11) and cubic Taylor (eq 12) sensor force and stiffness over the stroke u
 //! (the paper's Figs 4–5).
 
-use crate::plot::Series;
+use crate::plot::{Series, Style};
 use crate::table::{Cell, Table};
+use anyhow::{bail, Result};
 use qzs_fmu::model::spring::{ForceLaw, QzsSpring};
 
+/// Largest number of points per curve accepted.
+pub const MAX_POINTS: usize = 100_000;
+
+/// Force and stiffness of both laws at one stroke.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ForcePoint {
+    /// Pre-compression λ0 [m].
+    pub lambda0: f64,
+    /// Stroke u [m].
+    pub u: f64,
+    /// Exact force [N].
+    pub f_exact: f64,
+    /// Taylor force [N].
+    pub f_taylor: f64,
+    /// Exact tangent stiffness [N/m].
+    pub k_exact: f64,
+    /// Taylor tangent stiffness [N/m].
+    pub k_taylor: f64,
+}
+
+impl ForcePoint {
+    /// Relative Taylor error of the force [%] (0 where the exact force vanishes).
+    pub fn taylor_error_pct(&self) -> f64 {
+        if self.f_exact.abs() > 1e-12 {
+            (self.f_taylor / self.f_exact - 1.0) * 100.0
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Checks the grid of a force table; errors name the option.
+pub fn check_grid(spring: &QzsSpring, lambdas: &[f64], u_max: f64, n: usize) -> Result<()> {
+    if let Some(l) = lambdas.iter().find(|&&l| !(l > 0.0 && l < spring.l0)) {
+        bail!(
+            "--lambda0: every value must be in (0, sensor.l0 = {} m), got {l}",
+            spring.l0
+        );
+    }
+    if !(u_max.is_finite() && u_max > 0.0) {
+        bail!("--u-max must be a finite stroke > 0 m, got {u_max}");
+    }
+    if !(2..=MAX_POINTS).contains(&n) {
+        bail!("--points must be in [2, {MAX_POINTS}], got {n}");
+    }
+    Ok(())
+}
+
 /// Force and stiffness of `spring` at `n` points of `u ∈ [−u_max, u_max]`, for each λ0.
-pub fn force_table(spring: &QzsSpring, lambdas: &[f64], u_max: f64, n: usize) -> Table {
+pub fn force_points(spring: &QzsSpring, lambdas: &[f64], u_max: f64, n: usize) -> Vec<ForcePoint> {
+    let mut out = Vec::with_capacity(lambdas.len() * n);
+    for &lambda0 in lambdas {
+        let exact = QzsSpring {
+            lambda0,
+            law: ForceLaw::Exact,
+            ..*spring
+        };
+        let taylor = QzsSpring {
+            law: ForceLaw::Taylor,
+            ..exact
+        };
+        for i in 0..n {
+            let u = -u_max + 2.0 * u_max * i as f64 / (n - 1).max(1) as f64;
+            out.push(ForcePoint {
+                lambda0,
+                u,
+                f_exact: exact.force(u),
+                f_taylor: taylor.force(u),
+                k_exact: exact.stiffness(u),
+                k_taylor: taylor.stiffness(u),
+            });
+        }
+    }
+    out
+}
+
+/// The points as a table.
+pub fn force_table(spring: &QzsSpring, points: &[ForcePoint]) -> Table {
     let mut t = Table::new(
         format!(
             "QZS force, k2 = {} N/m, k3 = {} N/m, l0 = {} m",
@@ -22,65 +99,64 @@ pub fn force_table(spring: &QzsSpring, lambdas: &[f64], u_max: f64, n: usize) ->
             "Taylor error [%]",
         ],
     );
-    for &l in lambdas {
-        let exact = QzsSpring {
-            lambda0: l,
-            law: ForceLaw::Exact,
-            ..*spring
-        };
-        let taylor = QzsSpring {
-            lambda0: l,
-            law: ForceLaw::Taylor,
-            ..*spring
-        };
-        for i in 0..n {
-            let u = -u_max + 2.0 * u_max * i as f64 / (n - 1).max(1) as f64;
-            let (fe, ft) = (exact.force(u), taylor.force(u));
-            let err = if fe.abs() > 1e-12 {
-                (ft / fe - 1.0) * 100.0
-            } else {
-                0.0
-            };
-            t.push(vec![
-                Cell::Num(l),
-                Cell::Num(u),
-                Cell::Num(fe),
-                Cell::Num(ft),
-                Cell::Num(exact.stiffness(u)),
-                Cell::Num(taylor.stiffness(u)),
-                Cell::Num(err),
-            ]);
-        }
+    for p in points {
+        t.push(
+            [
+                p.lambda0,
+                p.u,
+                p.f_exact,
+                p.f_taylor,
+                p.k_exact,
+                p.k_taylor,
+                p.taylor_error_pct(),
+            ]
+            .map(Cell::Num)
+            .to_vec(),
+        );
     }
     t
 }
 
-/// Plot series of [`force_table`]: `column` of each law against u, one colour per λ0.
-pub fn force_series(
-    t: &Table,
-    lambdas: &[f64],
-    exact_col: &str,
-    taylor_col: &str,
-) -> Vec<crate::plot::Series> {
-    let l = t.column("lambda0 [m]");
-    let u = t.column("u [m]");
-    let fe = t.column(exact_col);
-    let ft = t.column(taylor_col);
+/// Which curves a force plot shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ForceCurves {
+    /// Exact law (lines) and Taylor law (dots) per λ0.
+    Both,
+    /// The Taylor law only (lines).
+    Taylor,
+}
+
+/// Plot series of force against u, one colour per λ0.
+pub fn force_series(points: &[ForcePoint], lambdas: &[f64], curves: ForceCurves) -> Vec<Series> {
     let mut out = vec![];
     for (c, &lam) in lambdas.iter().enumerate() {
-        let pick = |y: &[f64]| {
-            (0..u.len())
-                .filter(|&i| l[i] == lam)
-                .map(|i| (u[i], y[i]))
+        let pick = |f: fn(&ForcePoint) -> f64| {
+            points
+                .iter()
+                .filter(|p| p.lambda0 == lam)
+                .map(|p| (p.u, f(p)))
                 .collect::<Vec<_>>()
         };
-        out.push(Series::line(format!("exact, λ0 = {lam}"), pick(&fe), c));
-        out.push(Series {
-            name: format!("Taylor, λ0 = {lam}"),
-            segments: vec![pick(&ft)],
-            style: crate::plot::Style::Dots,
-            color: c,
-        });
+        match curves {
+            ForceCurves::Both => {
+                out.push(Series::line(
+                    format!("exact, λ0 = {lam}"),
+                    pick(|p| p.f_exact),
+                    c,
+                ));
+                out.push(Series {
+                    name: format!("Taylor, λ0 = {lam}"),
+                    segments: vec![pick(|p| p.f_taylor)],
+                    style: Style::Dots,
+                    color: c,
+                });
+            }
+            ForceCurves::Taylor => out.push(Series::line(
+                format!("Taylor, λ0 = {lam}"),
+                pick(|p| p.f_taylor),
+                c,
+            )),
+        }
     }
     out
 }

@@ -1,19 +1,23 @@
-//! `qzs`: the command-line front end.
+//! `qzs`: the command-line front end. One function per subcommand; each builds its analysis'
+//! spec type (whose `validate` holds the checks), runs it and renders the typed result.
 //!
-//! `qzs run` builds the FMU and runs the paper's quarter car through it; `design`, `force`,
-//! `freq`, `accuracy`, `simulate` and `figures` are the analyses. Every analysis takes
-//! `--config FILE` (TOML with the FMU's parameter names), `--set name=value` and
-//! `--format table|csv|json`.
+//! Every analysis takes `--config FILE` (TOML with the FMU's parameter names and a
+//! `[numerics]` table), `--set name=value` and `--format table|csv|json`; the ones that draw take
+//! `--plot FILE.svg`. Commands that run the FMU find it with `--fmu`, `$QZS_FMU`, beside the
+//! executable or in `target/fmu/` (they never build it).
 
-use anyhow::{bail, Result};
+#![forbid(unsafe_code)]
+
+use anyhow::{anyhow, bail, Result};
 use clap::{Args, Parser, Subcommand};
 use qzs_controller::analysis::{accuracy, design, force, freq, simulate};
 use qzs_controller::config::Config;
-use qzs_controller::fmu::{Fmu, MessageLog};
-use qzs_controller::plants::{Param, PlantSystem};
-use qzs_controller::plot::{line_plot, Series, Style};
+use qzs_controller::fmu::{self, Fmu, MessageLog};
+use qzs_controller::plants::{output_named, Param, PlantSystem};
+use qzs_controller::plot::{line_plot, plot, PlotSpec, Style};
+use qzs_controller::progress::Progress;
 use qzs_controller::report;
-use qzs_controller::table::Format;
+use qzs_controller::table::{Format, Table};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -30,152 +34,225 @@ struct Cli {
 /// Options every analysis takes.
 #[derive(Args, Clone)]
 struct Common {
-    /// Parameter set (TOML, FMU variable names: `[sensor] lambda0 = 0.28`).
-    #[arg(long, global = true)]
+    /// Parameter set (TOML, FMU variable names: `[sensor] lambda0 = 0.28`; `[numerics]` for
+    /// the numerical settings).
+    #[arg(long)]
     config: Option<PathBuf>,
     /// Override one parameter, e.g. `--set sensor.lambda0=0.28` (repeatable).
-    #[arg(long = "set", value_name = "NAME=VALUE", global = true)]
+    #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
     /// Output format.
-    #[arg(long, value_enum, default_value_t = Format::Table, global = true)]
+    #[arg(long, value_enum, default_value_t = Format::Table)]
     format: Format,
+}
+
+impl Common {
+    fn config(&self) -> Result<Config> {
+        Config::from_sources(self.config.as_deref(), &self.set)
+    }
+
+    fn emit(&self, table: &Table) {
+        print!("{}", table.render(self.format));
+    }
+}
+
+/// A frequency: a number in rad/s, or with a unit, `5.5rad/s` or `0.9Hz`.
+fn frequency(s: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let (number, factor) = if let Some(v) = t.strip_suffix("Hz").or_else(|| t.strip_suffix("hz")) {
+        (v, 2.0 * std::f64::consts::PI)
+    } else {
+        (t.strip_suffix("rad/s").unwrap_or(t), 1.0)
+    };
+    number
+        .trim()
+        .parse::<f64>()
+        .map(|v| v * factor)
+        .map_err(|_| {
+            format!("{s:?} is not a frequency (a number in rad/s, or with a unit: 5.5rad/s, 0.9Hz)")
+        })
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct RunArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The .fmu to run (default: `$QZS_FMU`, beside the executable, or target/fmu/).
+    #[arg(long)]
+    fmu: Option<PathBuf>,
+    /// Feedback gains α [N/m] (comma- or space-separated).
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = [0.0, 2000.0])]
+    alpha: Vec<f64>,
+    /// Road frequencies [rad/s, or with a unit: 0.9Hz] (comma- or space-separated).
+    #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values_t = [2.0, 4.0, 5.0, 5.5, 6.0, 7.0, 9.0, 12.0, 20.0, 35.0])]
+    omega: Vec<f64>,
+    /// Road amplitude z0 [m] (default: the configured road.z0).
+    #[arg(long)]
+    z0: Option<f64>,
+    /// Settling time before measuring [s].
+    #[arg(long, default_value_t = 40.0)]
+    settle: f64,
+    /// Periods measured.
+    #[arg(long, default_value_t = 8)]
+    periods: usize,
+}
+
+#[derive(Args)]
+struct DesignArgs {
+    #[command(flatten)]
+    common: Common,
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct ForceArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Pre-compressions λ0 [m] (default: the configured one).
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    lambda0: Vec<f64>,
+    /// Largest stroke [m].
+    #[arg(long, default_value_t = 0.15)]
+    u_max: f64,
+    /// Points per curve.
+    #[arg(long, default_value_t = 31)]
+    points: usize,
     /// Also write an SVG plot to this file.
-    #[arg(long, global = true)]
+    #[arg(long)]
     plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct FreqArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Continuation parameter: omega, z0, lambda0 or alpha.
+    #[arg(long, default_value = "omega")]
+    param: String,
+    /// Start value (default: 1 rad/s for omega, z0/10 for z0, λ0*/2 for lambda0, 0 for alpha;
+    /// frequencies also as 0.5Hz).
+    #[arg(long)]
+    from: Option<String>,
+    /// End value (default: 40 rad/s, 2·z0, λ0*, 10000 N/m).
+    #[arg(long)]
+    to: Option<String>,
+    /// Number of harmonics H.
+    #[arg(long, default_value_t = 5)]
+    harmonics: usize,
+    /// Outputs (FMU names; the first measures the sweeps).
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = ["body.x".to_string(), "sensor.u".to_string()])]
+    outputs: Vec<String>,
+    /// One curve per feedback gain α [N/m] (default: the configured α).
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    alpha: Vec<f64>,
+    /// Skip the Floquet stability (and the sweeps).
+    #[arg(long)]
+    no_stability: bool,
+    /// Also write an SVG plot to this file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct AccuracyArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Frequency grid: from,to,count [rad/s, or with a unit: 1Hz].
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values = ["5", "60", "12"])]
+    omega: Vec<String>,
+    /// Road amplitudes z0 [m].
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = [0.001, 0.003, 0.005])]
+    z0: Vec<f64>,
+    /// Pre-compressions λ0 [m].
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = [0.25, 0.28, 0.3])]
+    lambda0: Vec<f64>,
+    /// Number of harmonics H.
+    #[arg(long, default_value_t = 3)]
+    harmonics: usize,
+    /// Amplitude ratio error tolerance (fraction).
+    #[arg(long, default_value_t = 0.05)]
+    tolerance: f64,
+    /// Also write an SVG plot to this file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The .fmu to run (default: `$QZS_FMU`, beside the executable, or target/fmu/).
+    #[arg(long)]
+    fmu: Option<PathBuf>,
+    /// Stop time [s].
+    #[arg(long, default_value_t = 10.0)]
+    stop: f64,
+    /// Communication step [s] (the last step is shortened to end at --stop).
+    #[arg(long, default_value_t = 0.01)]
+    step: f64,
+    /// Outputs (FMU names).
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = ["body.x".to_string(), "sensor.u".to_string(), "sensor.x_est".to_string(), "road.z".to_string()])]
+    outputs: Vec<String>,
+    /// Road profile for road.source = 0: CSV with columns time [s], z [m].
+    #[arg(long)]
+    road_csv: Option<PathBuf>,
+    /// Also write an SVG plot to this file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct FiguresArgs {
+    /// Output folder.
+    #[arg(long, default_value = "target/figures")]
+    out: PathBuf,
+    /// The .fmu to run (default: `$QZS_FMU`, beside the executable, or target/fmu/).
+    #[arg(long)]
+    fmu: Option<PathBuf>,
+    /// Number of harmonics H.
+    #[arg(long, default_value_t = 5)]
+    harmonics: usize,
+    /// Config file whose `[numerics]` table sets the numerical settings.
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Build and pack the FMU (target/fmu/QzsSensor.fmu), then run the paper's quarter car
-    /// through it and print a report.
-    Run {
-        /// Use this .fmu instead of building one.
-        #[arg(long)]
-        fmu: Option<PathBuf>,
-        /// Feedback gains α [N/m] to compare (comma-separated).
-        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 2000.0])]
-        alpha: Vec<f64>,
-        /// Road frequencies ω [rad/s] (comma-separated).
-        #[arg(long, value_delimiter = ',', default_values_t = [2.0, 4.0, 5.0, 5.5, 6.0, 7.0, 9.0, 12.0, 20.0, 35.0])]
-        omega: Vec<f64>,
-        /// Road amplitude z0 [m].
-        #[arg(long, default_value_t = 0.035)]
-        z0: f64,
-    },
-    /// Build and pack the FMU only; print its path.
-    Pack,
-    /// Static design: λ0*, β, γ, sensor stability, static assembly, coupled resonances.
-    Design {
-        #[command(flatten)]
-        common: Common,
-    },
+    /// Run the configured plant (default: the paper's quarter car) through the FMU at a list of
+    /// road frequencies and gains and report steady-state first harmonics.
+    Run(RunArgs),
+    /// Static design: λ0*, β, γ, sensor stability, static assembly, linearised resonances.
+    Design(DesignArgs),
     /// Exact vs Taylor sensor force and stiffness over the stroke u (Figs 4–5).
-    Force {
-        #[command(flatten)]
-        common: Common,
-        /// Pre-compressions λ0 [m] (default: the configured one).
-        #[arg(long, value_delimiter = ',')]
-        lambda0: Vec<f64>,
-        /// Largest stroke [m].
-        #[arg(long, default_value_t = 0.15)]
-        u_max: f64,
-        /// Points per curve.
-        #[arg(long, default_value_t = 31)]
-        points: usize,
-    },
+    Force(ForceArgs),
     /// Frequency response (or response over z0, λ0, α) by harmonic balance with continuation,
     /// stability, folds and sweep jumps (Figs 6, 7, 13, 15).
-    Freq {
-        #[command(flatten)]
-        common: Common,
-        /// Continuation parameter: omega, z0, lambda0 or alpha.
-        #[arg(long, default_value = "omega")]
-        param: String,
-        /// Start value of the parameter.
-        #[arg(long, default_value_t = 1.0)]
-        from: f64,
-        /// End value of the parameter.
-        #[arg(long, default_value_t = 40.0)]
-        to: f64,
-        /// Number of harmonics H.
-        #[arg(long, default_value_t = 5)]
-        harmonics: usize,
-        /// Outputs (FMU names).
-        #[arg(long, value_delimiter = ',', default_values_t = ["body.x".to_string(), "sensor.u".to_string()])]
-        outputs: Vec<String>,
-        /// One curve per feedback gain α [N/m] (default: the configured α).
-        #[arg(long, value_delimiter = ',')]
-        alpha: Vec<f64>,
-        /// Skip the Floquet stability (and the sweeps).
-        #[arg(long)]
-        no_stability: bool,
-    },
+    Freq(FreqArgs),
     /// Sensor amplitude and phase error over ω × z0 × λ0 (Fig 9, extended).
-    Accuracy {
-        #[command(flatten)]
-        common: Common,
-        /// Frequency grid: from,to,count [rad/s].
-        #[arg(long, value_delimiter = ',', default_values_t = [5.0, 60.0, 12.0])]
-        omega: Vec<f64>,
-        /// Road amplitudes z0 [m].
-        #[arg(long, value_delimiter = ',', default_values_t = [0.001, 0.003, 0.005])]
-        z0: Vec<f64>,
-        /// Pre-compressions λ0 [m].
-        #[arg(long, value_delimiter = ',', default_values_t = [0.25, 0.28, 0.3])]
-        lambda0: Vec<f64>,
-        /// Number of harmonics H.
-        #[arg(long, default_value_t = 3)]
-        harmonics: usize,
-        /// Amplitude-error tolerance (fraction).
-        #[arg(long, default_value_t = 0.05)]
-        tolerance: f64,
-    },
+    Accuracy(AccuracyArgs),
     /// Time series through the FMU for the configured excitation (Figs 8, 10–12).
-    Simulate {
-        #[command(flatten)]
-        common: Common,
-        /// Use this .fmu instead of building one.
-        #[arg(long)]
-        fmu: Option<PathBuf>,
-        /// Stop time [s].
-        #[arg(long, default_value_t = 10.0)]
-        stop: f64,
-        /// Communication step [s].
-        #[arg(long, default_value_t = 0.01)]
-        step: f64,
-        /// Outputs (FMU names).
-        #[arg(long, value_delimiter = ',', default_values_t = ["body.x".to_string(), "sensor.u".to_string(), "sensor.x_est".to_string(), "road.z".to_string()])]
-        outputs: Vec<String>,
-    },
+    Simulate(SimulateArgs),
     /// Regenerate every figure of the paper (3–15) as CSV and SVG with an index page.
-    Figures {
-        /// Output folder.
-        #[arg(long, default_value = "target/figures")]
-        out: PathBuf,
-        /// Use this .fmu instead of building one.
-        #[arg(long)]
-        fmu: Option<PathBuf>,
-        /// Number of harmonics H.
-        #[arg(long, default_value_t = 5)]
-        harmonics: usize,
-    },
-}
-
-fn emit(common: &Common, table: &qzs_controller::table::Table) {
-    print!("{}", table.render(common.format));
-}
-
-fn load_fmu(path: Option<PathBuf>) -> Result<Fmu> {
-    let path = match path {
-        Some(p) => p,
-        None => qzs_model_description::build_fmu()?,
-    };
-    Fmu::load(&path)
+    Figures(FiguresArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
+    MessageLog::global().set_echo(true);
+    let result = match cli.command {
+        Command::Run(a) => cmd_run(a),
+        Command::Design(a) => cmd_design(a),
+        Command::Force(a) => cmd_force(a),
+        Command::Freq(a) => cmd_freq(a),
+        Command::Accuracy(a) => cmd_accuracy(a),
+        Command::Simulate(a) => cmd_simulate(a),
+        Command::Figures(a) => cmd_figures(a),
+    };
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("qzs: error: {e:#}");
@@ -184,235 +261,240 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    MessageLog::global().set_echo(true);
-    match cli.command {
-        Command::Pack => println!("{}", qzs_model_description::build_fmu()?.display()),
-        Command::Run {
-            fmu,
-            alpha,
-            omega,
-            z0,
-        } => {
-            if let Some(w) = omega.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
-                bail!("--omega: every frequency must be a finite number > 0 rad/s, got {w}");
-            }
-            if !(z0.is_finite() && z0 >= 0.0) {
-                bail!("--z0: the road amplitude must be a finite number ≥ 0 m, got {z0}");
-            }
-            if let Some(a) = alpha.iter().find(|a| !a.is_finite()) {
-                bail!("--alpha: every gain must be a finite number, got {a}");
-            }
-            let path = match fmu {
-                Some(p) => p,
-                None => qzs_model_description::build_fmu()?,
-            };
-            println!("FMU: {}", path.display());
-            let fmu = Fmu::load(&path)?;
-            print!("{}", report::quarter_car_report(&fmu, z0, &alpha, &omega)?);
-        }
-        Command::Design { common } => {
-            let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
-            emit(&common, &design::design(&cfg)?);
-        }
-        Command::Force {
-            common,
-            lambda0,
-            u_max,
-            points,
-        } => {
-            let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
-            let p = cfg.parameters()?;
-            let lambdas = if lambda0.is_empty() {
-                vec![p.sensor.spring.lambda0]
-            } else {
-                lambda0
-            };
-            if let Some(l) = lambdas
-                .iter()
-                .find(|&&l| !(l > 0.0 && l < p.sensor.spring.l0))
-            {
-                bail!(
-                    "--lambda0: every value must be in (0, sensor.l0 = {} m), got {l}",
-                    p.sensor.spring.l0
-                );
-            }
-            if !(u_max.is_finite() && u_max > 0.0) || points < 2 {
-                bail!("--u-max must be > 0 m and --points ≥ 2");
-            }
-            let t = force::force_table(&p.sensor.spring, &lambdas, u_max, points);
-            emit(&common, &t);
-            if let Some(path) = &common.plot {
-                line_plot(
-                    path,
-                    "QZS force: exact (lines) and Taylor (dots)",
-                    "u [m]",
-                    "f [N]",
-                    &force::force_series(&t, &lambdas, "f exact [N]", "f Taylor [N]"),
-                )?;
-            }
-        }
-        Command::Freq {
-            common,
-            param,
-            from,
-            to,
-            harmonics,
-            outputs,
-            alpha,
-            no_stability,
-        } => {
-            let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
-            let param = Param::parse(&param).ok_or_else(|| {
-                anyhow::anyhow!("--param: {param:?} is not one of omega, z0, lambda0, alpha")
-            })?;
-            let spec = freq::FreqSpec {
-                param,
-                from,
-                to,
-                harmonics,
-                outputs,
-                stability: !no_stability,
-            };
-            spec.validate()?;
-            if let Some(a) = alpha.iter().find(|a| !a.is_finite()) {
-                bail!("--alpha: every gain must be finite, got {a}");
-            }
-            let base = PlantSystem {
-                params: cfg.parameters()?,
-                z0: cfg.real("road.z0"),
-            };
-            let curves = freq::compute_curves(&base, cfg.real("road.omega"), &alpha, &spec)?;
-            emit(&common, &freq::curves_table(&curves, &spec));
-            if let Some(path) = &common.plot {
-                let mut series: Vec<Series> = vec![];
-                for (k, o) in spec.outputs.iter().enumerate() {
-                    series.extend(freq::curve_series(&curves, o, false, k * curves.len()));
-                }
-                line_plot(
-                    path,
-                    &format!("Harmonic balance, H = {harmonics} (dashed: unstable)"),
-                    spec.param.label(),
-                    "first-harmonic amplitude",
-                    &series,
-                )?;
-            }
-        }
-        Command::Accuracy {
-            common,
-            omega,
-            z0,
-            lambda0,
-            harmonics,
-            tolerance,
-        } => {
-            let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
-            if omega.len() != 3
-                || !(omega[0] > 0.0
-                    && omega[1] > omega[0]
-                    && omega[2] >= 2.0
-                    && omega[2].fract() == 0.0)
-            {
-                bail!("--omega: expected from,to,count with 0 < from < to and an integer count ≥ 2, got {omega:?}");
-            }
-            let base = PlantSystem {
-                params: cfg.parameters()?,
-                z0: cfg.real("road.z0"),
-            };
-            if let Some(l) = lambda0
-                .iter()
-                .find(|&&l| !(l > 0.0 && l < base.params.sensor.spring.l0))
-            {
-                bail!("--lambda0: every value must be in (0, sensor.l0), got {l}");
-            }
-            if let Some(z) = z0.iter().find(|&&z| !(z > 0.0 && z.is_finite())) {
-                bail!("--z0: every amplitude must be > 0 m, got {z}");
-            }
-            if !(tolerance.is_finite() && tolerance > 0.0 && (1..=50).contains(&harmonics)) {
-                bail!("--tolerance must be > 0 and --harmonics in [1, 50]");
-            }
-            let n = omega[2] as usize;
-            let omegas: Vec<f64> = (0..n)
-                .map(|i| omega[0] + (omega[1] - omega[0]) * i as f64 / (n - 1) as f64)
-                .collect();
-            let spec = accuracy::AccuracySpec {
-                omegas,
-                z0s: z0.clone(),
-                lambdas: lambda0.clone(),
-                harmonics,
-                tolerance,
-            };
-            let t = accuracy::accuracy(&base, &spec, true)?;
-            emit(&common, &t);
-            if let Some(path) = &common.plot {
-                let (zc, lc, wc, ec) = (
-                    t.column("z0 [m]"),
-                    t.column("lambda0 [m]"),
-                    t.column("omega [rad/s]"),
-                    t.column("amplitude error [-]"),
-                );
-                let series: Vec<Series> = z0
-                    .iter()
-                    .flat_map(|&z| lambda0.iter().map(move |&l| (z, l)))
-                    .enumerate()
-                    .map(|(c, (z, l))| {
-                        Series::line(
-                            format!("z0 = {z}, λ0 = {l}"),
-                            (0..wc.len())
-                                .filter(|&i| zc[i] == z && lc[i] == l)
-                                .map(|i| (wc[i], ec[i]))
-                                .collect(),
-                            c,
-                        )
-                    })
-                    .collect();
-                line_plot(
-                    path,
-                    "Sensor amplitude error |A_u − A_x|/A_x",
-                    "ω [rad/s]",
-                    "error [-]",
-                    &series,
-                )?;
-            }
-        }
-        Command::Simulate {
-            common,
-            fmu,
-            stop,
-            step,
-            outputs,
-        } => {
-            let cfg = Config::from_sources(common.config.as_deref(), &common.set)?;
-            cfg.parameters()?;
-            let fmu = load_fmu(fmu)?;
-            for o in &outputs {
-                fmu.vr(o)?;
-            }
-            let t = simulate::simulate(&fmu, &cfg, &outputs, stop, step, "qzs-simulate")?;
-            emit(&common, &t);
-            if let Some(path) = &common.plot {
-                let cols: Vec<(&str, f64, Style)> = outputs
-                    .iter()
-                    .map(|o| (o.as_str(), 1.0, Style::Solid))
-                    .collect();
-                line_plot(
-                    path,
-                    "FMU time series",
-                    "t [s]",
-                    "value",
-                    &simulate::time_series(&t, &cols),
-                )?;
-            }
-        }
-        Command::Figures {
-            out,
-            fmu,
-            harmonics,
-        } => {
-            let fmu = load_fmu(fmu)?;
-            let index = qzs_controller::figures::all(&fmu, &out, harmonics, true)?;
-            println!("{}", index.display());
-        }
+fn load_fmu(path: Option<PathBuf>) -> Result<Fmu> {
+    let path = fmu::locate(path.as_deref())?;
+    eprintln!("FMU: {}", path.display());
+    Fmu::load(&path)
+}
+
+fn cmd_run(a: RunArgs) -> Result<()> {
+    let cfg = a.common.config()?;
+    let spec = report::RunSpec {
+        alphas: a.alpha,
+        omegas: a.omega,
+        z0: a.z0.unwrap_or(cfg.harmonic_road().z0),
+        settle: a.settle,
+        periods: a.periods,
+    };
+    spec.validate()?;
+    let fmu = load_fmu(a.fmu)?;
+    let points = report::run(&fmu, &cfg, &spec, Progress::Shown)?;
+    a.common.emit(&report::run_table(&points, &cfg, &spec)?);
+    Ok(())
+}
+
+fn cmd_design(a: DesignArgs) -> Result<()> {
+    let sys = a.common.config()?.system()?;
+    use qzs_fmu::model::plant::Plant;
+    let plant = sys.params.host().name();
+    a.common
+        .emit(&design::design_table(&design::design(&sys), plant));
+    Ok(())
+}
+
+fn cmd_force(a: ForceArgs) -> Result<()> {
+    let spring = a.common.config()?.parameters()?.sensor.spring;
+    let lambdas = if a.lambda0.is_empty() {
+        vec![spring.lambda0]
+    } else {
+        a.lambda0
+    };
+    force::check_grid(&spring, &lambdas, a.u_max, a.points)?;
+    let points = force::force_points(&spring, &lambdas, a.u_max, a.points);
+    a.common.emit(&force::force_table(&spring, &points));
+    if let Some(path) = &a.plot {
+        line_plot(
+            path,
+            "QZS force: exact (lines) and Taylor (dots)",
+            "u [m]",
+            "f [N]",
+            &force::force_series(&points, &lambdas, force::ForceCurves::Both),
+        )?;
     }
+    Ok(())
+}
+
+/// A `--from`/`--to` value of `param`: a number, or for ω a frequency with a unit.
+fn param_value(param: Param, text: &str, option: &str) -> Result<f64> {
+    if param == Param::Omega {
+        return frequency(text).map_err(|e| anyhow!("{option}: {e}"));
+    }
+    text.trim().parse().map_err(|_| {
+        anyhow!(
+            "{option}: {text:?} is not a number ({} in {})",
+            param.name(),
+            param.unit()
+        )
+    })
+}
+
+fn freq_spec(a: &FreqArgs, cfg: &Config, base: &PlantSystem) -> Result<freq::FreqSpec> {
+    let param = Param::parse(&a.param).ok_or_else(|| {
+        anyhow!(
+            "--param: {:?} is not one of omega, z0, lambda0, alpha",
+            a.param
+        )
+    })?;
+    if param == Param::Alpha && !a.alpha.is_empty() {
+        bail!("--alpha sets one curve per gain; with --param alpha the gain is the continuation parameter: use --from/--to instead");
+    }
+    if let Some(g) = a.alpha.iter().find(|g| !g.is_finite()) {
+        bail!("--alpha: every gain must be finite, got {g}");
+    }
+    let (lo, hi) = param.default_range(base);
+    let from = a
+        .from
+        .as_deref()
+        .map_or(Ok(lo), |t| param_value(param, t, "--from"))?;
+    let to =
+        a.to.as_deref()
+            .map_or(Ok(hi), |t| param_value(param, t, "--to"))?;
+    let outputs = a
+        .outputs
+        .iter()
+        .map(|o| output_named(o).map_err(|e| anyhow!("--outputs: {e}")))
+        .collect::<Result<Vec<_>>>()?;
+    let spec = freq::FreqSpec {
+        param,
+        from,
+        to,
+        harmonics: a.harmonics,
+        outputs,
+        stability: !a.no_stability,
+        numerics: cfg.numerics,
+    };
+    spec.validate(base)?;
+    Ok(spec)
+}
+
+fn cmd_freq(a: FreqArgs) -> Result<()> {
+    let cfg = a.common.config()?;
+    let base = cfg.system()?;
+    let spec = freq_spec(&a, &cfg, &base)?;
+    let bar = Progress::Shown.spinner(&format!("harmonic balance in {}", spec.param.name()));
+    let curves = freq::compute_curves(&base, &a.alpha, &spec);
+    bar.finish_and_clear();
+    let curves = curves?;
+    a.common.emit(&freq::curves_table(&curves, &spec));
+    if let Some(path) = &a.plot {
+        let mut series = vec![];
+        for (k, &o) in spec.outputs.iter().enumerate() {
+            series.extend(freq::curve_series(&curves, o, false, k * curves.len()));
+        }
+        let units: Vec<&str> = spec
+            .outputs
+            .iter()
+            .map(|&o| qzs_controller::plants::unit_of(o))
+            .collect();
+        let y = format!("first-harmonic amplitude [{}]", units[0]);
+        let title = format!(
+            "Harmonic balance, H = {} (dashed: unstable)",
+            spec.harmonics
+        );
+        plot(
+            path,
+            &PlotSpec::new(title, spec.param.label(), y).log_y_if_wide(&series),
+            &series,
+        )?;
+    }
+    Ok(())
+}
+
+/// The accuracy grid `from,to,count`.
+fn omega_grid(words: &[String]) -> Result<Vec<f64>> {
+    let bad = || {
+        anyhow!("--omega: expected from,to,count with 0 < from < to and an integer count in [2, {}], got {words:?}", accuracy::MAX_GRID)
+    };
+    if words.len() != 3 {
+        return Err(bad());
+    }
+    let (lo, hi) = (
+        frequency(&words[0]).map_err(|_| bad())?,
+        frequency(&words[1]).map_err(|_| bad())?,
+    );
+    let n: usize = words[2].trim().parse().map_err(|_| bad())?;
+    if !(lo > 0.0 && hi > lo && (2..=accuracy::MAX_GRID).contains(&n)) {
+        return Err(bad());
+    }
+    Ok((0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect())
+}
+
+fn cmd_accuracy(a: AccuracyArgs) -> Result<()> {
+    let cfg = a.common.config()?;
+    let base = cfg.system()?;
+    let spec = accuracy::AccuracySpec {
+        omegas: omega_grid(&a.omega)?,
+        z0s: a.z0,
+        lambdas: a.lambda0,
+        harmonics: a.harmonics,
+        tolerance: a.tolerance,
+        numerics: cfg.numerics,
+    };
+    spec.validate(&base)?;
+    let map = accuracy::accuracy(&base, &spec, Progress::Shown)?;
+    a.common.emit(&accuracy::accuracy_table(&map, &spec));
+    if let Some(path) = &a.plot {
+        let series = accuracy::accuracy_series(&map);
+        let ps = PlotSpec::new(
+            "Sensor amplitude ratio error |A_u − A_x|/A_x (lines: up-sweep, dots: down-sweep)",
+            "ω [rad/s]",
+            "amplitude ratio error [-]",
+        )
+        .log_y_if_wide(&series);
+        plot(path, &ps, &series)?;
+    }
+    Ok(())
+}
+
+fn cmd_simulate(a: SimulateArgs) -> Result<()> {
+    let cfg = a.common.config()?;
+    let road = a
+        .road_csv
+        .as_deref()
+        .map(simulate::RoadProfile::read)
+        .transpose()?;
+    let spec = simulate::SimulateSpec {
+        outputs: a.outputs,
+        stop: a.stop,
+        step: a.step,
+        road,
+    };
+    spec.validate(&cfg)?;
+    cfg.parameters()?;
+    let fmu = load_fmu(a.fmu)?;
+    for o in &spec.outputs {
+        fmu.vr(o)?;
+    }
+    let bar = Progress::Shown.spinner("simulating through the FMU");
+    let ts = simulate::simulate(&fmu, &cfg, &spec, "qzs-simulate");
+    bar.finish_and_clear();
+    let ts = ts?;
+    a.common.emit(&simulate::series_table(&ts, spec.step));
+    if let Some(path) = &a.plot {
+        let cols: Vec<(&str, f64, Style)> = spec
+            .outputs
+            .iter()
+            .map(|o| (o.as_str(), 1.0, Style::Solid))
+            .collect();
+        line_plot(
+            path,
+            "FMU time series",
+            "t [s]",
+            "value [SI units of each output]",
+            &simulate::time_series(&ts, &cols)?,
+        )?;
+    }
+    Ok(())
+}
+
+fn cmd_figures(a: FiguresArgs) -> Result<()> {
+    freq::check_harmonics(a.harmonics)?;
+    let cfg = Config::from_sources(a.config.as_deref(), &[])?;
+    let fmu = load_fmu(a.fmu)?;
+    let index =
+        qzs_controller::figures::all(&fmu, &a.out, a.harmonics, cfg.numerics, Progress::Shown)?;
+    println!("{}", index.display());
     Ok(())
 }

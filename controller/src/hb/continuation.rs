@@ -7,14 +7,45 @@
 use super::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use nalgebra::{DMatrix, DVector};
 
-/// A one-parameter family of systems: the system and the excitation frequency at parameter λ.
+/// A one-parameter family of systems (the system carries its excitation frequency).
 pub trait Family: Sync {
     /// System type.
     type Sys: Oscillator;
     /// The system at parameter value `param`.
     fn system(&self, param: f64) -> Self::Sys;
-    /// Excitation frequency ω [rad/s] at parameter value `param`.
-    fn omega(&self, param: f64) -> f64;
+}
+
+/// Why a continuation run ended before the end value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StopReason {
+    /// The arclength step fell below `min_step` at this parameter value.
+    StepTooSmall {
+        /// Smallest step allowed.
+        min_step: f64,
+        /// Parameter value reached.
+        at: f64,
+    },
+    /// The point limit was reached.
+    PointLimit(usize),
+    /// The branch came back to its start (an isola, or branches joined at pitchforks).
+    ClosedLoop {
+        /// Parameter value where it closed.
+        at: f64,
+    },
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::StepTooSmall { min_step, at } => {
+                write!(f, "step size fell below {min_step} at parameter {at}")
+            }
+            StopReason::PointLimit(n) => write!(f, "reached the limit of {n} points"),
+            StopReason::ClosedLoop { at } => {
+                write!(f, "the branch closes on itself at parameter {at}")
+            }
+        }
+    }
 }
 
 /// Settings of a continuation run.
@@ -32,6 +63,10 @@ pub struct Settings {
     pub max_step: f64,
     /// Largest number of points.
     pub max_points: usize,
+    /// Convergence tolerance of the chord corrector (scaled units).
+    pub corrector_tolerance: f64,
+    /// Largest number of corrector iterations per step.
+    pub corrector_iterations: usize,
 }
 
 impl Settings {
@@ -45,6 +80,8 @@ impl Settings {
             min_step: 1e-7,
             max_step: 0.05,
             max_points: 5000,
+            corrector_tolerance: 1e-10,
+            corrector_iterations: 12,
         }
     }
 }
@@ -86,8 +123,9 @@ pub struct Branch {
     pub folds: Vec<Fold>,
     /// Number of harmonics.
     pub harmonics: usize,
-    /// Why the run ended early, if it did (the points up to there are valid).
-    pub stopped: Option<String>,
+    /// Why the run (or, after [`Branch::join`], each joined run) ended early; the points up to
+    /// there are valid.
+    pub stopped: Vec<StopReason>,
     /// Indices where a separate (coexisting) branch starts: points `i − 1` and `i` are not
     /// connected there.
     pub breaks: Vec<usize>,
@@ -105,7 +143,7 @@ impl Branch {
             points: vec![],
             folds: vec![],
             harmonics: branches.first().map_or(1, |b| b.harmonics),
-            stopped: None,
+            stopped: vec![],
             breaks: vec![],
         };
         for b in branches {
@@ -119,12 +157,7 @@ impl Branch {
                 ..f
             }));
             out.points.extend(b.points);
-            if let Some(s) = b.stopped {
-                out.stopped = Some(match out.stopped {
-                    Some(prev) => format!("{prev}; {s}"),
-                    None => s,
-                });
-            }
+            out.stopped.extend(b.stopped);
         }
         out
     }
@@ -139,7 +172,7 @@ pub fn continue_branch<F: Family>(
 ) -> Result<Branch, HbError> {
     let start = settings.start;
     let sys0 = family.system(start);
-    let (x0, _) = hb.solve(&sys0, guess, family.omega(start))?;
+    let (x0, _) = hb.solve(&sys0, guess)?;
     let n = x0.len();
     // The displacement scale follows the largest amplitude met so far.
     let x_ref = std::cell::Cell::new(x0.amax().max(1e-12));
@@ -148,7 +181,7 @@ pub fn continue_branch<F: Family>(
     let residual = |y: &DVector<f64>| {
         let lam = y[n] * l_ref;
         let x = y.rows(0, n) * x_ref.get();
-        hb.residual(&family.system(lam), &x, family.omega(lam))
+        hb.residual(&family.system(lam), &x)
     };
     // [∂R/∂X̂, ∂R/∂λ̂]; the parameter column by central differences.
     let jac = |y: &DVector<f64>| {
@@ -156,7 +189,7 @@ pub fn continue_branch<F: Family>(
         let x: DVector<f64> = y.rows(0, n) * x_ref.get();
         let mut j = DMatrix::zeros(n, n + 1);
         j.view_mut((0, 0), (n, n))
-            .copy_from(&(hb.jacobian(&family.system(lam), &x, family.omega(lam)) * x_ref.get()));
+            .copy_from(&(hb.jacobian(&family.system(lam), &x) * x_ref.get()));
         let h = 1e-6 * (1.0 + y[n].abs());
         let (mut yp, mut ym) = (y.clone(), y.clone());
         yp[n] += h;
@@ -184,7 +217,7 @@ pub fn continue_branch<F: Family>(
         let lam = y[n] * l_ref;
         BranchPoint {
             solution: HbSolution {
-                omega: family.omega(lam),
+                omega: family.system(lam).omega(),
                 param: lam,
                 coeffs: y.rows(0, n) * x_ref.get(),
                 harmonics: hb.harmonics,
@@ -215,7 +248,14 @@ pub fn continue_branch<F: Family>(
             a.set_row(n, &t_pred.transpose());
             a
         };
-        let outcome = chord(aug_res, aug_jac, &predicted, 1e-10, 12).and_then(|(z, iters, aug)| {
+        let outcome = chord(
+            aug_res,
+            aug_jac,
+            &predicted,
+            settings.corrector_tolerance,
+            settings.corrector_iterations,
+        )
+        .and_then(|(z, iters, aug)| {
             // The tangent from the corrector's last Jacobian (close enough for a predictor).
             let tz = tangent(&aug.rows(0, n).into_owned(), &t)?;
             // Reject steps that turn the tangent too far: they may jump between branches.
@@ -253,10 +293,7 @@ pub fn continue_branch<F: Family>(
                     let dx = (&here.coeffs - &first.coeffs).norm() / x_ref.get();
                     let dl = (here.param - first.param) / l_ref;
                     if (dx * dx + dl * dl).sqrt() < 0.5 * step.max(settings.step) {
-                        stopped = Some(format!(
-                            "the branch closes on itself at parameter {}",
-                            here.param
-                        ));
+                        stopped = Some(StopReason::ClosedLoop { at: here.param });
                         break;
                     }
                 }
@@ -264,11 +301,10 @@ pub fn continue_branch<F: Family>(
             None => {
                 step *= 0.5;
                 if step < settings.min_step {
-                    stopped = Some(format!(
-                        "step size fell below {} at parameter {}",
-                        settings.min_step,
-                        y[n] * l_ref
-                    ));
+                    stopped = Some(StopReason::StepTooSmall {
+                        min_step: settings.min_step,
+                        at: y[n] * l_ref,
+                    });
                     break;
                 }
             }
@@ -282,11 +318,11 @@ pub fn continue_branch<F: Family>(
             let s = (settings.end - a.param) / (b.param - a.param);
             let guess = &a.coeffs + (&b.coeffs - &a.coeffs) * s;
             let sys = family.system(settings.end);
-            if let Ok((c, _)) = hb.solve(&sys, &guess, family.omega(settings.end)) {
+            if let Ok((c, _)) = hb.solve(&sys, &guess) {
                 let tangent_param = points[k].tangent_param;
                 points[k] = BranchPoint {
                     solution: HbSolution {
-                        omega: family.omega(settings.end),
+                        omega: sys.omega(),
                         param: settings.end,
                         coeffs: c,
                         harmonics: hb.harmonics,
@@ -298,17 +334,14 @@ pub fn continue_branch<F: Family>(
         }
     }
     if points.len() >= settings.max_points {
-        stopped = Some(format!(
-            "reached the limit of {} points",
-            settings.max_points
-        ));
+        stopped = Some(StopReason::PointLimit(settings.max_points));
     }
     let folds = find_folds(&points);
     Ok(Branch {
         points,
         folds,
         harmonics: hb.harmonics,
-        stopped,
+        stopped: stopped.into_iter().collect(),
         breaks: vec![],
     })
 }

@@ -23,15 +23,15 @@ use std::sync::Arc;
 pub trait Oscillator: Sync {
     /// Number of degrees of freedom.
     fn dofs(&self) -> usize;
+    /// Angular frequency ω [rad/s] of the excitation (the solution's fundamental).
+    fn omega(&self) -> f64;
     /// Accelerations `out = a(x, v, t)` [m/s²] at positions `x` [m], velocities `v` [m/s] and time
-    /// `t` [s] under excitation of angular frequency `omega` [rad/s]. Generic over dual numbers so
-    /// that the Jacobian is exact.
+    /// `t` [s]. Generic over dual numbers so that the Jacobian is exact.
     fn accelerations<T: DualNum<Primitive = f64> + Copy>(
         &self,
         x: &[T],
         v: &[T],
         t: f64,
-        omega: f64,
         out: &mut [T],
     );
 }
@@ -43,7 +43,6 @@ pub fn sensitivities<O: Oscillator>(
     x: &[f64],
     v: &[f64],
     t: f64,
-    omega: f64,
     mut sink: impl FnMut(usize, usize, f64, f64),
 ) {
     let n = sys.dofs();
@@ -55,10 +54,48 @@ pub fn sensitivities<O: Oscillator>(
             xd[d] = Dual64::new(x[d], if e == d { 1.0 } else { 0.0 });
             vd[d] = Dual64::new(v[d], if e == n + d { 1.0 } else { 0.0 });
         }
-        sys.accelerations(&xd, &vd, t, omega, &mut out);
+        sys.accelerations(&xd, &vd, t, &mut out);
         for (d, o) in out.iter().enumerate() {
             sink(d, e, o.eps, o.re);
         }
+    }
+}
+
+/// Newton's method settings of a harmonic-balance solve.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NewtonSettings {
+    /// Converged when the step is below `tolerance·(1 + |X|)`.
+    pub tolerance: f64,
+    /// Largest number of iterations.
+    pub max_iterations: usize,
+}
+
+impl Default for NewtonSettings {
+    fn default() -> Self {
+        NewtonSettings {
+            tolerance: 1e-11,
+            max_iterations: 50,
+        }
+    }
+}
+
+impl NewtonSettings {
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.tolerance > 0.0 && self.tolerance < 1e-2) {
+            return Err(format!(
+                "newton.tolerance = {} must be in (0, 0.01)",
+                self.tolerance
+            ));
+        }
+        if !(1..=1000).contains(&self.max_iterations) {
+            return Err(format!(
+                "newton.max_iterations = {} must be in [1, 1000]",
+                self.max_iterations
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -66,6 +103,8 @@ pub fn sensitivities<O: Oscillator>(
 pub struct HarmonicBalance {
     /// Number of harmonics H.
     pub harmonics: usize,
+    /// Newton settings of [`HarmonicBalance::solve`].
+    pub newton: NewtonSettings,
     /// Number of time samples per period N.
     pub samples: usize,
     fft: Arc<dyn RealToComplex<f64>>,
@@ -129,6 +168,7 @@ impl HarmonicBalance {
         }
         HarmonicBalance {
             harmonics: h,
+            newton: NewtonSettings::default(),
             samples: n,
             fft,
             project,
@@ -159,13 +199,9 @@ impl HarmonicBalance {
         (&self.synth * &c, &self.synth_rate * &c * omega)
     }
 
-    /// Residual `R(X) = D²X − AFT(a)` [m/s²] at frequency `omega`.
-    pub fn residual<O: Oscillator>(
-        &self,
-        sys: &O,
-        coeffs: &DVector<f64>,
-        omega: f64,
-    ) -> DVector<f64> {
+    /// Residual `R(X) = D²X − AFT(a)` [m/s²] at the system's frequency.
+    pub fn residual<O: Oscillator>(&self, sys: &O, coeffs: &DVector<f64>) -> DVector<f64> {
+        let omega = sys.omega();
         let n = sys.dofs();
         let m = self.per_dof();
         let (xs, vs) = self.synthesize(n, coeffs, omega);
@@ -178,7 +214,7 @@ impl HarmonicBalance {
                 xj[d] = xs[(j, d)];
                 vj[d] = vs[(j, d)];
             }
-            sys.accelerations(&xj, &vj, self.sample_time(j, omega), omega, &mut out);
+            sys.accelerations(&xj, &vj, self.sample_time(j, omega), &mut out);
             for d in 0..n {
                 acc[d][j] = out[d];
             }
@@ -202,13 +238,9 @@ impl HarmonicBalance {
         r
     }
 
-    /// Analytic Jacobian `∂R/∂X` at frequency `omega`.
-    pub fn jacobian<O: Oscillator>(
-        &self,
-        sys: &O,
-        coeffs: &DVector<f64>,
-        omega: f64,
-    ) -> DMatrix<f64> {
+    /// Analytic Jacobian `∂R/∂X` at the system's frequency.
+    pub fn jacobian<O: Oscillator>(&self, sys: &O, coeffs: &DVector<f64>) -> DMatrix<f64> {
+        let omega = sys.omega();
         let n = sys.dofs();
         let m = self.per_dof();
         let (xs, vs) = self.synthesize(n, coeffs, omega);
@@ -230,20 +262,13 @@ impl HarmonicBalance {
                 xj[d] = xs[(j, d)];
                 vj[d] = vs[(j, d)];
             }
-            sensitivities(
-                sys,
-                &xj,
-                &vj,
-                self.sample_time(j, omega),
-                omega,
-                |d, e, da, _| {
-                    if e < n {
-                        sens[d][e][j] = da;
-                    } else {
-                        sens[d][e - n][ns + j] = da * omega;
-                    }
-                },
-            );
+            sensitivities(sys, &xj, &vj, self.sample_time(j, omega), |d, e, da, _| {
+                if e < n {
+                    sens[d][e][j] = da;
+                } else {
+                    sens[d][e - n][ns + j] = da * omega;
+                }
+            });
         }
         // Block (d, e) of the Jacobian: −[P·diag(∂a/∂x) | P·diag(ω∂a/∂v)]·[E; Ė].
         let stacked = {
@@ -275,14 +300,13 @@ impl HarmonicBalance {
         &self,
         sys: &O,
         guess: &DVector<f64>,
-        omega: f64,
     ) -> Result<(DVector<f64>, usize), HbError> {
         newton(
-            |x| self.residual(sys, x, omega),
-            |x| self.jacobian(sys, x, omega),
+            |x| self.residual(sys, x),
+            |x| self.jacobian(sys, x),
             guess,
-            1e-11,
-            50,
+            self.newton.tolerance,
+            self.newton.max_iterations,
         )
     }
 }

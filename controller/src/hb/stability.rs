@@ -11,16 +11,11 @@ use std::f64::consts::PI;
 pub const MARGIN: f64 = 1e-6;
 
 /// First-order right-hand side `[v, a(x, v, t)]` and its Jacobian.
-fn rhs_and_jacobian<O: Oscillator>(
-    sys: &O,
-    y: &[f64],
-    t: f64,
-    omega: f64,
-) -> (Vec<f64>, DMatrix<f64>) {
+fn rhs_and_jacobian<O: Oscillator>(sys: &O, y: &[f64], t: f64) -> (Vec<f64>, DMatrix<f64>) {
     let n = sys.dofs();
     let mut f = vec![0.0; 2 * n];
     let mut jac = DMatrix::zeros(2 * n, 2 * n);
-    sensitivities(sys, &y[..n], &y[n..], t, omega, |d, e, da, a| {
+    sensitivities(sys, &y[..n], &y[n..], t, |d, e, da, a| {
         jac[(n + d, e)] = da;
         f[n + d] = a;
     });
@@ -40,17 +35,13 @@ pub fn floquet_multipliers<O: Oscillator>(
 ) -> Vec<f64> {
     let (x0, v0) = sol.initial_state(sys.dofs());
     let y: Vec<f64> = x0.into_iter().chain(v0).collect();
-    floquet_from_state(sys, &y, sol.omega, steps_per_period)
+    floquet_from_state(sys, &y, steps_per_period)
 }
 
 /// Floquet multipliers' moduli (descending) along the trajectory from state `y0 = [x, v]` at
-/// `t = 0` over one period of the excitation at `omega`.
-pub fn floquet_from_state<O: Oscillator>(
-    sys: &O,
-    y0: &[f64],
-    omega: f64,
-    steps_per_period: usize,
-) -> Vec<f64> {
+/// `t = 0` over one period of the system's excitation.
+pub fn floquet_from_state<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: usize) -> Vec<f64> {
+    let omega = sys.omega();
     let n = sys.dofs();
     let m = 2 * n;
     let mut y = y0.to_vec();
@@ -65,16 +56,16 @@ pub fn floquet_from_state<O: Oscillator>(
     };
     for s in 0..steps_per_period {
         let t = s as f64 * h;
-        let (k1, j1) = rhs_and_jacobian(sys, &y, t, omega);
+        let (k1, j1) = rhs_and_jacobian(sys, &y, t);
         let p1 = &j1 * &phi;
         let y2 = add(&y, &k1, h / 2.0);
-        let (k2, j2) = rhs_and_jacobian(sys, &y2, t + h / 2.0, omega);
+        let (k2, j2) = rhs_and_jacobian(sys, &y2, t + h / 2.0);
         let p2 = &j2 * (&phi + &p1 * (h / 2.0));
         let y3 = add(&y, &k2, h / 2.0);
-        let (k3, j3) = rhs_and_jacobian(sys, &y3, t + h / 2.0, omega);
+        let (k3, j3) = rhs_and_jacobian(sys, &y3, t + h / 2.0);
         let p3 = &j3 * (&phi + &p2 * (h / 2.0));
         let y4 = add(&y, &k3, h);
-        let (k4, j4) = rhs_and_jacobian(sys, &y4, t + h, omega);
+        let (k4, j4) = rhs_and_jacobian(sys, &y4, t + h);
         let p4 = &j4 * (&phi + &p3 * h);
         for i in 0..m {
             y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -102,7 +93,7 @@ fn fastest_rate<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
     let n = sys.dofs();
     let (x0, v0) = sol.initial_state(n);
     let y: Vec<f64> = x0.into_iter().chain(v0).collect();
-    let (_, jac) = rhs_and_jacobian(sys, &y, 0.0, sol.omega);
+    let (_, jac) = rhs_and_jacobian(sys, &y, 0.0);
     let row = |d: usize, off: usize| (0..n).map(|e| jac[(n + d, off + e)].abs()).sum::<f64>();
     let kx = (0..n).map(|d| row(d, 0)).fold(0.0, f64::max);
     let cv = (0..n).map(|d| row(d, n)).fold(0.0, f64::max);

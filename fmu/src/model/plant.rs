@@ -49,6 +49,9 @@ pub struct FrameOutputs<T> {
 /// A host plant carrying the QZS sensor. Generic over dual numbers so that exact derivatives
 /// (output rates, Jacobians, linearisations) come from the same code.
 pub trait Plant {
+    /// What the plant is, for reports, e.g. `"quarter car (paper §VI)"`.
+    fn name(&self) -> &'static str;
+
     /// The degrees of freedom the plant uses, host first, sensor last. State entries outside
     /// them stay zero.
     fn dofs(&self) -> &'static [Dof];
@@ -113,6 +116,10 @@ impl Host<'_> {
 }
 
 impl Plant for Host<'_> {
+    fn name(&self) -> &'static str {
+        with_plant!(self, p => p.name())
+    }
+
     fn dofs(&self) -> &'static [Dof] {
         with_plant!(self, p => p.dofs())
     }

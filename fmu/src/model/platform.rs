@@ -46,6 +46,10 @@ pub struct Platform {
 }
 
 impl Plant for Platform {
+    fn name(&self) -> &'static str {
+        "2-DOF platform (paper §III–IV)"
+    }
+
     fn dofs(&self) -> &'static [Dof] {
         &DOFS
     }
@@ -86,7 +90,9 @@ impl Plant for Platform {
 
     fn energy(&self, x: &State<f64>, z: f64) -> f64 {
         let r = x[BODY_X] - z;
-        0.5 * self.mass * x[BODY_V].powi(2) + 0.5 * self.k_lin * r * r + 0.25 * self.k_cubic * r.powi(4)
+        0.5 * self.mass * x[BODY_V].powi(2)
+            + 0.5 * self.k_lin * r * r
+            + 0.25 * self.k_cubic * r.powi(4)
     }
 }
 

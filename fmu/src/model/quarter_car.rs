@@ -56,6 +56,10 @@ pub struct QuarterCar {
 }
 
 impl Plant for QuarterCar {
+    fn name(&self) -> &'static str {
+        "quarter car (paper §VI)"
+    }
+
     fn dofs(&self) -> &'static [Dof] {
         &DOFS
     }
@@ -108,7 +112,6 @@ impl Plant for QuarterCar {
 }
 
 impl QuarterCar {
-
     /// Undamped natural frequencies [rad/s] of the passive quarter car without sensor
     /// (wheel-hop and body modes), ascending.
     pub fn natural_frequencies(&self) -> [f64; 2] {

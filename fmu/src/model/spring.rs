@@ -102,6 +102,67 @@ impl QzsSpring {
     }
 }
 
+/// Why a sensor stroke is physically questionable for the device.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StrokeProblem {
+    /// `|u|` exceeds the horizontal springs' centre length `a = l0 − λ0`: they would turn
+    /// beyond 45°, far outside a real QZS mechanism's travel.
+    BeyondGeometry {
+        /// The stroke [m].
+        stroke: f64,
+        /// The limit `l0 − λ0` [m].
+        limit: f64,
+    },
+    /// The cubic Taylor law is in use and departs from the exact law by more than 5 % there.
+    BeyondTaylor {
+        /// The stroke [m].
+        stroke: f64,
+        /// Relative force error of the Taylor law at that stroke.
+        error: f64,
+    },
+}
+
+/// Relative Taylor-law error above which a stroke is flagged.
+pub const TAYLOR_TOLERANCE: f64 = 0.05;
+
+impl std::fmt::Display for StrokeProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StrokeProblem::BeyondGeometry { stroke, limit } => write!(
+                f,
+                "the sensor stroke |u| = {stroke:.4} m exceeds l0 − λ0 = {limit:.4} m: the horizontal springs would turn beyond 45°, outside a real QZS mechanism's travel"
+            ),
+            StrokeProblem::BeyondTaylor { stroke, error } => write!(
+                f,
+                "the sensor stroke |u| = {stroke:.4} m is beyond the cubic Taylor law's validity (force off the exact law by {:.1} %)",
+                error * 100.0
+            ),
+        }
+    }
+}
+
+impl QzsSpring {
+    /// Whether a stroke of amplitude `stroke` [m] is physically questionable for the device.
+    pub fn check_stroke(&self, stroke: f64) -> Option<StrokeProblem> {
+        let stroke = stroke.abs();
+        let limit = self.centre_length();
+        if stroke > limit {
+            return Some(StrokeProblem::BeyondGeometry { stroke, limit });
+        }
+        if self.law == ForceLaw::Taylor && stroke > 0.0 {
+            let exact = QzsSpring {
+                law: ForceLaw::Exact,
+                ..*self
+            };
+            let error = (self.force(stroke) / exact.force(stroke) - 1.0).abs();
+            if error > TAYLOR_TOLERANCE {
+                return Some(StrokeProblem::BeyondTaylor { stroke, error });
+            }
+        }
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,6 +208,23 @@ mod tests {
             let printed = s.k2 * u - 2.0 * s.k3 * u * (s.l0 - sl) / sl;
             assert!((s.force(u) - printed).abs() < 1e-12 * (1.0 + printed.abs()));
         }
+    }
+
+    #[test]
+    fn strokes_beyond_the_geometry_or_the_taylor_law_are_flagged() {
+        let exact = paper(ForceLaw::Exact, 0.3);
+        assert_eq!(exact.check_stroke(0.19), None);
+        assert!(matches!(
+            exact.check_stroke(-0.25),
+            Some(StrokeProblem::BeyondGeometry { limit, .. }) if (limit - 0.2).abs() < 1e-12
+        ));
+        // Taylor: 4.7 % at 5 cm (accepted), 18 % at 10 cm (flagged).
+        let taylor = paper(ForceLaw::Taylor, 0.3);
+        assert_eq!(taylor.check_stroke(0.05), None);
+        assert!(matches!(
+            taylor.check_stroke(0.1),
+            Some(StrokeProblem::BeyondTaylor { error, .. }) if (error - 0.184).abs() < 0.01
+        ));
     }
 
     #[test]
