@@ -113,10 +113,13 @@ impl Config {
             )
         })?;
         if var.causality != Causality::Parameter {
-            bail!(
-                "{name} is not a parameter (it is a {}) and cannot be configured",
-                var.causality.as_str()
-            );
+            let what = var.causality.as_str();
+            let article = if what.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                "an"
+            } else {
+                "a"
+            };
+            bail!("{name} is not a parameter (it is {article} {what}) and cannot be configured");
         }
         match var.kind {
             Kind::Real { .. } => {

@@ -225,16 +225,17 @@ impl<'a> Session<'a> {
     /// shortened to end exactly at `t_end`), recording the variables `names` after every step
     /// (and once at the start). Returns rows `[time, values…]`.
     pub fn record(&mut self, names: &[&str], t_end: f64, h: f64) -> Result<Vec<Vec<f64>>> {
-        self.record_with(names, t_end, h, |_| Ok(()))
+        self.record_with(names, t_end, h, |_, _| Ok(()))
     }
 
-    /// [`Session::record`], calling `before_step` before every step (to set inputs).
+    /// [`Session::record`], calling `before_step(session, step_end)` before every step (to set
+    /// inputs).
     pub fn record_with(
         &mut self,
         names: &[&str],
         t_end: f64,
         h: f64,
-        mut before_step: impl FnMut(&mut Self) -> Result<()>,
+        mut before_step: impl FnMut(&mut Self, f64) -> Result<()>,
     ) -> Result<Vec<Vec<f64>>> {
         let vrs: Vec<u32> = names
             .iter()
@@ -255,7 +256,7 @@ impl<'a> Session<'a> {
         for k in 1..=n {
             // Communication points from the start time, not accumulated, to avoid drift.
             let target = (t0 + k as f64 * h).min(t_end);
-            before_step(self)?;
+            before_step(self, target)?;
             let step = target - self.time;
             status(
                 &format!("fmi2DoStep(t = {}, h = {step})", self.time),

@@ -44,7 +44,18 @@ fn check(sets: &[&str], omega: f64, name: &str) {
     let period = 2.0 * PI / omega;
     let h = period / 128.0;
     s.record(&[], 40.0 * period, h).unwrap();
-    let outputs = ["body.x", "sensor.u", "wheel.x"];
+    // Every output the FMU defines: harmonic balance projects the FMU's own output function.
+    let outputs = [
+        "body.x",
+        "sensor.u",
+        "wheel.x",
+        "sensor.error",
+        "suspension.travel",
+        "actuator.g",
+        "body.a",
+        "body.v",
+        "sensor.F",
+    ];
     let rows = s.record(&outputs, 50.0 * period, h).unwrap();
     let rows = &rows[..rows.len() - 1];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
@@ -55,9 +66,12 @@ fn check(sets: &[&str], omega: f64, name: &str) {
         let c = sys.output_coeffs(&sol, output_named(out).unwrap());
         let (amp_hb, ph_hb) = amplitude_phase(c[1], c[2]);
         assert!(
-            (amp_fmu - amp_hb).abs() < 1e-4 * amp_hb,
+            (amp_fmu - amp_hb).abs() <= 1e-4 * amp_hb,
             "{name} {out}: amplitude FMU {amp_fmu} vs HB {amp_hb}"
         );
+        if amp_hb == 0.0 {
+            continue; // no feedback: actuator.g vanishes in both, its phase is undefined
+        }
         let dphi = ((ph_fmu - ph_hb + PI).rem_euclid(2.0 * PI) - PI).abs();
         assert!(
             dphi < 1e-4,

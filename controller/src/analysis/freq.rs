@@ -66,13 +66,15 @@ impl FreqSpec {
             );
         }
         let lim = self.param.limits(base);
+        let range = match (lim.lo.is_finite(), lim.hi.is_finite()) {
+            (true, true) => format!("{} < {name} < {} {unit}", lim.lo, lim.hi),
+            (true, false) => format!("{name} > {} {unit}", lim.lo),
+            (false, true) => format!("{name} < {} {unit}", lim.hi),
+            (false, false) => "a finite value".to_string(),
+        };
         for v in [self.from, self.to] {
             if !(v > lim.lo && v < lim.hi) {
-                bail!(
-                    "--from/--to: {name} = {v} {unit} is outside the range it may take, {} < {name} < {} {unit}",
-                    lim.lo,
-                    lim.hi
-                );
+                bail!("--from/--to: {name} = {v} {unit} is outside the range it may take, {range}");
             }
         }
         Ok(())

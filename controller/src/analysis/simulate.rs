@@ -79,7 +79,8 @@ pub struct SimulateSpec {
     pub stop: f64,
     /// Communication step [s]; the last step is shortened to end at `stop`.
     pub step: f64,
-    /// Road profile fed into `road.z_in` (requires `road.source = 0`).
+    /// Road profile fed into `road.z_in` (requires `road.source = 0`), held over each step at
+    /// its mid-step value.
     pub road: Option<RoadProfile>,
 }
 
@@ -143,8 +144,10 @@ pub fn simulate(fmu: &Fmu, cfg: &Config, spec: &SimulateSpec, name: &str) -> Res
     s.initialize(0.0, None)?;
     let names: Vec<&str> = spec.outputs.iter().map(String::as_str).collect();
     let road = spec.road.as_ref();
-    let rows = s.record_with(&names, spec.stop, spec.step, |session| match road {
-        Some(r) => session.set_reals(&[("road.z_in", r.at(session.time))]),
+    // The FMU holds road.z_in over a step (this importer sets no input derivatives): hold the
+    // profile's mid-step value, which is second-order accurate in the step.
+    let rows = s.record_with(&names, spec.stop, spec.step, |session, end| match road {
+        Some(r) => session.set_reals(&[("road.z_in", r.at(0.5 * (session.time + end)))]),
         None => Ok(()),
     })?;
     let time = rows.iter().map(|r| r[0]).collect();

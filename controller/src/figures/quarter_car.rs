@@ -59,7 +59,11 @@ pub fn fig15(ctx: &Context) -> Result<Vec<Figure>> {
         notes.push(format!("On {switched} of {} curves the symmetric periodic state loses stability near the peak (a pitchfork); branch switching finds the stable state with an offset sensor motion, which is what the curves show there.", curves.len()));
     }
     let (first, last) = (peaks[0], peaks[peaks.len() - 1]);
-    let trend = |a: f64, b: f64| if b < a { "falls" } else { "rises" };
+    let trend = |a: f64, b: f64| match (b - a) / a.abs().max(1e-300) {
+        r if r.abs() < 0.01 => "barely changes",
+        r if r < 0.0 => "falls",
+        _ => "rises",
+    };
     notes.push(format!(
         "From α = 0 to {} N/m the resonant frequency {} ({:.2} → {:.2} rad/s), the peak {} ({:.3} → {:.3}) and the 35 rad/s amplitude {} ({:.4} → {:.4}).",
         last.0, trend(first.2, last.2), first.2, last.2, trend(first.1, last.1), first.1, last.1, trend(first.3, last.3), first.3, last.3
