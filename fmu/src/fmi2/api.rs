@@ -2,14 +2,16 @@
 //! instance up in the registry of live instances, catches panics and hands over to
 //! [`Instance`]. No physics here.
 
-use super::instance::{Instance, Logger, Phase, Status};
+use super::instance::{Instance, Logger, Status};
 use super::snapshot::Snapshot;
+use super::states::Fmi2Function;
 use super::types::*;
 use crate::variables;
 use std::ffi::CStr;
 use std::os::raw::c_char;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Mutex;
+use Fmi2Function as F;
 
 /// Addresses of the instances that exist, so that a stale or foreign pointer is an error rather
 /// than a crash.
@@ -27,11 +29,12 @@ fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
-/// Runs `f` on the instance behind `c`, catching panics.
+/// Runs `f` on the instance behind `c` if `func` may be called in its current phase, catching
+/// panics. `f` receives the function id for its messages.
 fn with_instance(
     c: fmi2Component,
-    func: &str,
-    f: impl FnOnce(&mut Instance) -> Status,
+    func: Fmi2Function,
+    f: impl FnOnce(&mut Instance, Fmi2Function) -> Status,
 ) -> fmi2Status {
     if c.is_null() || !is_live(c) {
         return FMI2_ERROR;
@@ -41,7 +44,10 @@ fn with_instance(
     let inst = unsafe { &mut *(c as *mut Instance) };
     match catch_unwind(AssertUnwindSafe(|| {
         inst.trace(func);
-        f(inst)
+        match inst.require(func) {
+            Ok(()) => f(inst, func),
+            Err(s) => s,
+        }
     })) {
         Ok(s) => s.code(),
         Err(p) => {
@@ -58,7 +64,7 @@ fn with_instance(
 /// `ptr` must point to `n` valid elements when not null.
 unsafe fn slice<'a, T>(
     inst: &Instance,
-    func: &str,
+    func: Fmi2Function,
     what: &str,
     ptr: *const T,
     n: usize,
@@ -66,7 +72,7 @@ unsafe fn slice<'a, T>(
     if n == 0 {
         Ok(&[])
     } else if ptr.is_null() {
-        Err(inst.error(format!("{func}: argument {what} is a null pointer")))
+        Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
     } else {
         Ok(std::slice::from_raw_parts(ptr, n))
     }
@@ -78,7 +84,7 @@ unsafe fn slice<'a, T>(
 /// `ptr` must point to `n` valid elements when not null.
 unsafe fn slice_mut<'a, T>(
     inst: &Instance,
-    func: &str,
+    func: Fmi2Function,
     what: &str,
     ptr: *mut T,
     n: usize,
@@ -86,7 +92,7 @@ unsafe fn slice_mut<'a, T>(
     if n == 0 {
         Ok(&mut [])
     } else if ptr.is_null() {
-        Err(inst.error(format!("{func}: argument {what} is a null pointer")))
+        Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
     } else {
         Ok(std::slice::from_raw_parts_mut(ptr, n))
     }
@@ -101,14 +107,28 @@ macro_rules! tri {
     };
 }
 
+/// `fmi2GetTypesPlatform`.
 #[no_mangle]
 pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
     c"default".as_ptr()
 }
 
+/// `fmi2GetVersion`.
 #[no_mangle]
 pub extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
+}
+
+/// A C string argument as an owned string (empty if null).
+///
+/// # Safety
+/// `s` must be null or a NUL-terminated string.
+unsafe fn string_arg(s: fmi2String) -> String {
+    if s.is_null() {
+        String::new()
+    } else {
+        CStr::from_ptr(s).to_string_lossy().into_owned()
+    }
 }
 
 /// # Safety
@@ -123,42 +143,35 @@ pub unsafe extern "C" fn fmi2Instantiate(
     _visible: fmi2Boolean,
     logging_on: fmi2Boolean,
 ) -> fmi2Component {
+    let func = F::Instantiate;
     let result = catch_unwind(AssertUnwindSafe(|| {
         if functions.is_null() {
             return std::ptr::null_mut();
         }
         let cb = *functions;
-        let name = if instance_name.is_null() {
-            String::new()
-        } else {
-            CStr::from_ptr(instance_name).to_string_lossy().into_owned()
-        };
+        let name = string_arg(instance_name);
         let logger = Logger::new(cb.logger, cb.component_environment, &name, logging_on != 0);
         let probe = Instance::new(logger);
-        if instance_name.is_null() || name.is_empty() {
-            probe.error("fmi2Instantiate: instanceName must be a non-empty string");
+        if name.is_empty() {
+            probe.fail(func, "instanceName must be a non-empty string");
             return std::ptr::null_mut();
         }
         if fmu_type != FMI2_COSIMULATION {
-            probe.error(format!("fmi2Instantiate: fmuType {fmu_type} is not supported: this FMU is Co-Simulation only (fmi2CoSimulation = 1)"));
+            probe.fail(func, format_args!("fmuType {fmu_type} is not supported: this FMU is Co-Simulation only (fmi2CoSimulation = 1)"));
             return std::ptr::null_mut();
         }
         let expected = variables::guid();
-        let given = if guid.is_null() {
-            String::new()
-        } else {
-            CStr::from_ptr(guid).to_string_lossy().into_owned()
-        };
+        let given = string_arg(guid);
         if given != expected {
-            probe.error(format!("fmi2Instantiate: GUID \"{given}\" does not match this binary's \"{expected}\" (modelDescription.xml and binary are from different builds)"));
+            probe.fail(func, format_args!("GUID \"{given}\" does not match this binary's \"{expected}\" (modelDescription.xml and binary are from different builds)"));
             return std::ptr::null_mut();
         }
+        probe.trace(func);
         let ptr = Box::into_raw(Box::new(probe));
         LIVE_INSTANCES
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .push(ptr as usize);
-        (*ptr).trace("fmi2Instantiate");
         ptr as fmi2Component
     }));
     result.unwrap_or(std::ptr::null_mut())
@@ -173,6 +186,9 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
         let Some(pos) = live.iter().position(|&p| p == c as usize) else {
             return;
         };
+        if (*(c as *const Instance)).require(F::FreeInstance).is_err() {
+            return;
+        }
         live.swap_remove(pos);
         drop(live);
         let inst = Box::from_raw(c as *mut Instance);
@@ -191,20 +207,14 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     n: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetDebugLogging", |inst| {
-        let cats = tri!(slice(
-            inst,
-            "fmi2SetDebugLogging",
-            "categories",
-            categories,
-            n
-        ));
+    with_instance(c, F::SetDebugLogging, |inst, func| {
+        let cats = tri!(slice(inst, func, "categories", categories, n));
         let mut names = Vec::with_capacity(n);
         for &p in cats {
             if p.is_null() {
-                return inst.error("fmi2SetDebugLogging: a category name is a null pointer");
+                return inst.fail(func, "a category name is a null pointer");
             }
-            names.push(CStr::from_ptr(p).to_string_lossy().into_owned());
+            names.push(string_arg(p));
         }
         inst.set_debug_logging(logging_on != 0, &names)
     })
@@ -221,7 +231,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stop_defined: fmi2Boolean,
     stop: fmi2Real,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetupExperiment", |inst| {
+    with_instance(c, F::SetupExperiment, |inst, _| {
         inst.setup_experiment(
             (tolerance_defined != 0).then_some(tolerance),
             start,
@@ -234,7 +244,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2EnterInitializationMode", |inst| {
+    with_instance(c, F::EnterInitializationMode, |inst, _| {
         inst.enter_initialization_mode()
     })
 }
@@ -243,7 +253,7 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2St
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2ExitInitializationMode", |inst| {
+    with_instance(c, F::ExitInitializationMode, |inst, _| {
         inst.exit_initialization_mode()
     })
 }
@@ -252,14 +262,14 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Sta
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2Terminate", |inst| inst.terminate())
+    with_instance(c, F::Terminate, |inst, _| inst.terminate())
 }
 
 /// # Safety
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2Reset", |inst| inst.reset())
+    with_instance(c, F::Reset, |inst, _| inst.reset())
 }
 
 /// # Safety
@@ -271,9 +281,9 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetReal", |inst| {
-        let vrs = tri!(slice(inst, "fmi2GetReal", "vr", vr, nvr));
-        let out = tri!(slice_mut(inst, "fmi2GetReal", "value", value, nvr));
+    with_instance(c, F::GetReal, |inst, func| {
+        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
+        let out = tri!(slice_mut(inst, func, "value", value, nvr));
         inst.get_real(vrs, out)
     })
 }
@@ -287,26 +297,29 @@ pub unsafe extern "C" fn fmi2GetInteger(
     nvr: usize,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetInteger", |inst| {
-        let vrs = tri!(slice(inst, "fmi2GetInteger", "vr", vr, nvr));
-        let out = tri!(slice_mut(inst, "fmi2GetInteger", "value", value, nvr));
+    with_instance(c, F::GetInteger, |inst, func| {
+        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
+        let out = tri!(slice_mut(inst, func, "value", value, nvr));
         inst.get_integer(vrs, out)
     })
 }
 
-const GET_PHASES: [Phase; 6] = [
-    Phase::InitializationMode,
-    Phase::StepComplete,
-    Phase::StepFailed,
-    Phase::StepCanceled,
-    Phase::Terminated,
-    Phase::Error,
-];
-const SET_PHASES: [Phase; 3] = [
-    Phase::Instantiated,
-    Phase::InitializationMode,
-    Phase::StepComplete,
-];
+/// `fmi2GetBoolean`, `fmi2GetString`, `fmi2SetBoolean`, `fmi2SetString`: the model has no
+/// variables of these types.
+///
+/// # Safety
+/// `vr` must hold `nvr` elements.
+unsafe fn no_variables(
+    c: fmi2Component,
+    func: Fmi2Function,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+) -> fmi2Status {
+    with_instance(c, func, |inst, func| {
+        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
+        inst.no_variables_of_type(func, vrs)
+    })
+}
 
 /// # Safety
 /// Arrays must hold `nvr` elements.
@@ -317,10 +330,7 @@ pub unsafe extern "C" fn fmi2GetBoolean(
     nvr: usize,
     _value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetBoolean", |inst| {
-        let vrs = tri!(slice(inst, "fmi2GetBoolean", "vr", vr, nvr));
-        inst.no_variables_of_type("fmi2GetBoolean", vrs, &GET_PHASES)
-    })
+    no_variables(c, F::GetBoolean, vr, nvr)
 }
 
 /// # Safety
@@ -332,10 +342,7 @@ pub unsafe extern "C" fn fmi2GetString(
     nvr: usize,
     _value: *mut fmi2String,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetString", |inst| {
-        let vrs = tri!(slice(inst, "fmi2GetString", "vr", vr, nvr));
-        inst.no_variables_of_type("fmi2GetString", vrs, &GET_PHASES)
-    })
+    no_variables(c, F::GetString, vr, nvr)
 }
 
 /// # Safety
@@ -347,9 +354,9 @@ pub unsafe extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetReal", |inst| {
-        let vrs = tri!(slice(inst, "fmi2SetReal", "vr", vr, nvr));
-        let vals = tri!(slice(inst, "fmi2SetReal", "value", value, nvr));
+    with_instance(c, F::SetReal, |inst, func| {
+        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
+        let vals = tri!(slice(inst, func, "value", value, nvr));
         inst.set_real(vrs, vals)
     })
 }
@@ -363,9 +370,9 @@ pub unsafe extern "C" fn fmi2SetInteger(
     nvr: usize,
     value: *const fmi2Integer,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetInteger", |inst| {
-        let vrs = tri!(slice(inst, "fmi2SetInteger", "vr", vr, nvr));
-        let vals = tri!(slice(inst, "fmi2SetInteger", "value", value, nvr));
+    with_instance(c, F::SetInteger, |inst, func| {
+        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
+        let vals = tri!(slice(inst, func, "value", value, nvr));
         inst.set_integer(vrs, vals)
     })
 }
@@ -379,10 +386,7 @@ pub unsafe extern "C" fn fmi2SetBoolean(
     nvr: usize,
     _value: *const fmi2Boolean,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetBoolean", |inst| {
-        let vrs = tri!(slice(inst, "fmi2SetBoolean", "vr", vr, nvr));
-        inst.no_variables_of_type("fmi2SetBoolean", vrs, &SET_PHASES)
-    })
+    no_variables(c, F::SetBoolean, vr, nvr)
 }
 
 /// # Safety
@@ -394,15 +398,28 @@ pub unsafe extern "C" fn fmi2SetString(
     nvr: usize,
     _value: *const fmi2String,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetString", |inst| {
-        let vrs = tri!(slice(inst, "fmi2SetString", "vr", vr, nvr));
-        inst.no_variables_of_type("fmi2SetString", vrs, &SET_PHASES)
-    })
+    no_variables(c, F::SetString, vr, nvr)
 }
 
 /// Whether `s` is an FMU state this instance handed out and has not freed.
 fn owns(inst: &Instance, s: fmi2FMUstate) -> bool {
     !s.is_null() && inst.live_states.contains(&(s as usize))
+}
+
+/// The snapshot behind an FMU state of `inst`; an error of `func` if it is not one.
+///
+/// # Safety
+/// The states in `inst.live_states` must be live boxed snapshots.
+unsafe fn owned_state<'a>(
+    inst: &Instance,
+    func: Fmi2Function,
+    s: fmi2FMUstate,
+) -> Result<&'a Snapshot, Status> {
+    if owns(inst, s) {
+        Ok(&*(s as *const Snapshot))
+    } else {
+        Err(inst.fail(func, "FMUstate is not a state of this instance"))
+    }
 }
 
 /// Stores `snap` in `*state`: overwrites the instance's own state there, or allocates one.
@@ -411,7 +428,7 @@ fn owns(inst: &Instance, s: fmi2FMUstate) -> bool {
 /// `state` must be valid for writes.
 unsafe fn store_state(
     inst: &mut Instance,
-    func: &str,
+    func: Fmi2Function,
     state: *mut fmi2FMUstate,
     snap: Snapshot,
 ) -> Status {
@@ -425,25 +442,23 @@ unsafe fn store_state(
         *(current as *mut Snapshot) = snap;
         Status::Ok
     } else {
-        inst.error(format!(
-            "{func}: *FMUstate is neither null nor a state of this instance"
-        ))
+        inst.fail(
+            func,
+            "*FMUstate is neither null nor a state of this instance",
+        )
     }
 }
-
-const STATE_PHASES: [Phase; 7] = Phase::ALL;
 
 /// # Safety
 /// `state` must be null or valid for reads and writes.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    with_instance(c, "fmi2GetFMUstate", |inst| {
-        tri!(inst.require("fmi2GetFMUstate", &STATE_PHASES));
+    with_instance(c, F::GetFMUstate, |inst, func| {
         if state.is_null() {
-            return inst.error("fmi2GetFMUstate: argument FMUstate is a null pointer");
+            return inst.fail(func, "argument FMUstate is a null pointer");
         }
         let snap = inst.snapshot();
-        store_state(inst, "fmi2GetFMUstate", state, snap)
+        store_state(inst, func, state, snap)
     })
 }
 
@@ -451,10 +466,12 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUst
 /// `state` must be a state returned for this instance.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
-    with_instance(c, "fmi2SetFMUstate", |inst| {
-        tri!(inst.require("fmi2SetFMUstate", &STATE_PHASES));
+    with_instance(c, F::SetFMUstate, |inst, func| {
         if !owns(inst, state) {
-            return inst.error("fmi2SetFMUstate: FMUstate is not a state of this instance (null, freed or foreign)");
+            return inst.fail(
+                func,
+                "FMUstate is not a state of this instance (null, freed or foreign)",
+            );
         }
         let snap = (*(state as *const Snapshot)).clone();
         inst.restore(&snap);
@@ -469,13 +486,16 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     c: fmi2Component,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    with_instance(c, "fmi2FreeFMUstate", |inst| {
+    with_instance(c, F::FreeFMUstate, |inst, func| {
         if state.is_null() || (*state).is_null() {
             return Status::Ok;
         }
         let s = *state;
         let Some(pos) = inst.live_states.iter().position(|&p| p == s as usize) else {
-            return inst.error("fmi2FreeFMUstate: FMUstate is not a state of this instance (already freed or foreign)");
+            return inst.fail(
+                func,
+                "FMUstate is not a state of this instance (already freed or foreign)",
+            );
         };
         inst.live_states.swap_remove(pos);
         drop(Box::from_raw(s as *mut Snapshot));
@@ -492,15 +512,12 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     state: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SerializedFMUstateSize", |inst| {
-        if !owns(inst, state) {
-            return inst
-                .error("fmi2SerializedFMUstateSize: FMUstate is not a state of this instance");
-        }
+    with_instance(c, F::SerializedFMUstateSize, |inst, func| {
+        let snap = tri!(owned_state(inst, func, state));
         if size.is_null() {
-            return inst.error("fmi2SerializedFMUstateSize: argument size is a null pointer");
+            return inst.fail(func, "argument size is a null pointer");
         }
-        *size = (*(state as *const Snapshot)).serialize().len();
+        *size = snap.serialize().len();
         Status::Ok
     })
 }
@@ -514,17 +531,21 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     bytes: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SerializeFMUstate", |inst| {
-        if !owns(inst, state) {
-            return inst.error("fmi2SerializeFMUstate: FMUstate is not a state of this instance");
-        }
-        let data = (*(state as *const Snapshot)).serialize();
+    with_instance(c, F::SerializeFMUstate, |inst, func| {
+        let data = tri!(owned_state(inst, func, state)).serialize();
         if size != data.len() {
-            return inst.error(format!("fmi2SerializeFMUstate: buffer of {size} bytes given, the state needs exactly {} (fmi2SerializedFMUstateSize)", data.len()));
+            return inst.fail(
+                func,
+                format_args!(
+                    "buffer of {size} bytes given, the state needs exactly {} ({})",
+                    data.len(),
+                    F::SerializedFMUstateSize
+                ),
+            );
         }
         let out = tri!(slice_mut(
             inst,
-            "fmi2SerializeFMUstate",
+            func,
             "serializedState",
             bytes as *mut u8,
             size
@@ -543,20 +564,20 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     size: usize,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    with_instance(c, "fmi2DeSerializeFMUstate", |inst| {
+    with_instance(c, F::DeSerializeFMUstate, |inst, func| {
         if state.is_null() {
-            return inst.error("fmi2DeSerializeFMUstate: argument FMUstate is a null pointer");
+            return inst.fail(func, "argument FMUstate is a null pointer");
         }
         let data = tri!(slice(
             inst,
-            "fmi2DeSerializeFMUstate",
+            func,
             "serializedState",
             bytes as *const u8,
             size
         ));
         match Snapshot::deserialize(data) {
-            Ok(snap) => store_state(inst, "fmi2DeSerializeFMUstate", state, snap),
-            Err(e) => inst.error(format!("fmi2DeSerializeFMUstate: {e}")),
+            Ok(snap) => store_state(inst, func, state, snap),
+            Err(e) => inst.fail(func, e),
         }
     })
 }
@@ -573,9 +594,10 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dv_known: *const fmi2Real,
     _dv_unknown: *mut fmi2Real,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetDirectionalDerivative", |inst| {
-        inst.error(
-            "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative = false)",
+    with_instance(c, F::GetDirectionalDerivative, |inst, func| {
+        inst.fail(
+            func,
+            "not supported (providesDirectionalDerivative = false)",
         )
     })
 }
@@ -590,8 +612,7 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     order: *const fmi2Integer,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    let func = "fmi2SetRealInputDerivatives";
-    with_instance(c, func, |inst| {
+    with_instance(c, F::SetRealInputDerivatives, |inst, func| {
         let vrs = tri!(slice(inst, func, "vr", vr, nvr));
         let orders = tri!(slice(inst, func, "order", order, nvr));
         let vals = tri!(slice(inst, func, "value", value, nvr));
@@ -609,8 +630,7 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     order: *const fmi2Integer,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    let func = "fmi2GetRealOutputDerivatives";
-    with_instance(c, func, |inst| {
+    with_instance(c, F::GetRealOutputDerivatives, |inst, func| {
         let vrs = tri!(slice(inst, func, "vr", vr, nvr));
         let orders = tri!(slice(inst, func, "order", order, nvr));
         let out = tri!(slice_mut(inst, func, "value", value, nvr));
@@ -627,18 +647,23 @@ pub unsafe extern "C" fn fmi2DoStep(
     h: fmi2Real,
     _no_set_fmu_state_prior: fmi2Boolean,
 ) -> fmi2Status {
-    with_instance(c, "fmi2DoStep", |inst| inst.do_step(t, h))
+    with_instance(c, F::DoStep, |inst, _| inst.do_step(t, h))
 }
 
 /// # Safety
 /// `c` must be null or a component returned by `fmi2Instantiate`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2CancelStep", |inst| {
-        inst.error(
-            "fmi2CancelStep: not allowed: fmi2DoStep is synchronous and never returns fmi2Pending",
-        )
+    // Only allowed while a step is in progress, which never happens: the state check refuses
+    // every call.
+    with_instance(c, F::CancelStep, |inst, func| {
+        inst.fail(func, "no step is in progress")
     })
+}
+
+/// Why no status is pending: the steps are synchronous.
+fn never_pending() -> String {
+    format!("{} is synchronous and never returns fmi2Pending", F::DoStep)
 }
 
 /// # Safety
@@ -649,8 +674,11 @@ pub unsafe extern "C" fn fmi2GetStatus(
     kind: fmi2StatusKind,
     _value: *mut fmi2Status,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetStatus", |inst| {
-        inst.error(format!("fmi2GetStatus: status kind {kind} is not available: fmi2DoStep is synchronous and never returns fmi2Pending"))
+    with_instance(c, F::GetStatus, |inst, func| {
+        inst.fail(
+            func,
+            format_args!("status kind {kind} is not available: {}", never_pending()),
+        )
     })
 }
 
@@ -662,9 +690,9 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
     kind: fmi2StatusKind,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetRealStatus", |inst| {
+    with_instance(c, F::GetRealStatus, |inst, func| {
         if value.is_null() {
-            return inst.error("fmi2GetRealStatus: argument value is a null pointer");
+            return inst.fail(func, "argument value is a null pointer");
         }
         let v = tri!(inst.get_real_status(kind));
         *value = v;
@@ -680,8 +708,11 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     kind: fmi2StatusKind,
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetIntegerStatus", |inst| {
-        inst.error(format!("fmi2GetIntegerStatus: status kind {kind} is not available (FMI 2.0 defines no integer status)"))
+    with_instance(c, F::GetIntegerStatus, |inst, func| {
+        inst.fail(
+            func,
+            format_args!("status kind {kind} is not available (FMI 2.0 defines no integer status)"),
+        )
     })
 }
 
@@ -693,9 +724,9 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     kind: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetBooleanStatus", |inst| {
+    with_instance(c, F::GetBooleanStatus, |inst, func| {
         if value.is_null() {
-            return inst.error("fmi2GetBooleanStatus: argument value is a null pointer");
+            return inst.fail(func, "argument value is a null pointer");
         }
         let v = tri!(inst.get_boolean_status(kind));
         *value = if v { FMI2_TRUE } else { FMI2_FALSE };
@@ -711,14 +742,15 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     kind: fmi2StatusKind,
     _value: *mut fmi2String,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetStringStatus", |inst| {
+    with_instance(c, F::GetStringStatus, |inst, func| {
         let what = if kind == FMI2_PENDING_STATUS {
             "fmi2PendingStatus: no step is ever pending"
         } else {
             "only fmi2PendingStatus is defined"
         };
-        inst.error(format!(
-            "fmi2GetStringStatus: status kind {kind} is not available ({what})"
-        ))
+        inst.fail(
+            func,
+            format_args!("status kind {kind} is not available ({what})"),
+        )
     })
 }

@@ -1,47 +1,17 @@
-//! One FMU instance: the FMI 2.0 Co-Simulation state machine, value get/set through the
-//! variable table, stepping, FMU states and logging. Safe Rust apart from calling the
-//! importer's logger; the `extern "C"` entry points in [`super::api`] only convert pointers.
+//! One FMU instance: its state transitions (which calls are allowed when is checked against
+//! [`super::states::TABLE`]), value get/set through the variable table, stepping, FMU states
+//! and logging. Safe Rust apart from calling the importer's logger; the `extern "C"` entry
+//! points in [`super::api`] convert pointers and check the state before calling in.
 
 use super::snapshot::Snapshot;
+use super::states::{Fmi2Function, Phase};
 use super::types::*;
 use crate::model::{Inputs, Simulation};
 use crate::variables::{self, Causality, Kind, Values, Var, Variability, Variable};
 use std::ffi::CString;
-
-/// FMI 2.0 Co-Simulation states (standard §4.2.4). `StepInProgress` never occurs: steps are
-/// synchronous.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Phase {
-    /// After `fmi2Instantiate` or `fmi2Reset`.
-    Instantiated,
-    /// Between enter and exit of initialisation mode.
-    InitializationMode,
-    /// Ready for `fmi2DoStep`.
-    StepComplete,
-    /// A step was discarded (never produced by this FMU).
-    StepFailed,
-    /// A step was cancelled (never produced by this FMU).
-    StepCanceled,
-    /// After `fmi2Terminate`.
-    Terminated,
-    /// After an error that stops the simulation (a failed step, an internal error).
-    Error,
-}
-
+use std::fmt;
+use Fmi2Function as F;
 use Phase::*;
-
-impl Phase {
-    /// Every state an instance can be in (FMU states may be taken and restored in all of them).
-    pub const ALL: [Phase; 7] = [
-        Instantiated,
-        InitializationMode,
-        StepComplete,
-        StepFailed,
-        StepCanceled,
-        Terminated,
-        Error,
-    ];
-}
 
 /// Outcome of an instance call, mapped to `fmi2Status` by the API layer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -154,11 +124,6 @@ pub struct Instance {
     pub live_states: Vec<usize>,
 }
 
-/// Error for an unknown value reference.
-fn unknown_vr(func: &str, vr: u32) -> String {
-    format!("{func}: unknown value reference {vr}")
-}
-
 impl Instance {
     /// A freshly instantiated FMU.
     pub fn new(logger: Logger) -> Self {
@@ -174,9 +139,10 @@ impl Instance {
         }
     }
 
-    /// Logs an error and returns `Status::Error`.
-    pub fn error(&self, message: impl AsRef<str>) -> Status {
-        self.logger.log(CAT_ERROR, FMI2_ERROR, message.as_ref());
+    /// Logs an error of `func` ("`fmi2Xxx: message`") and returns `Status::Error`.
+    pub fn fail(&self, func: Fmi2Function, message: impl fmt::Display) -> Status {
+        self.logger
+            .log(CAT_ERROR, FMI2_ERROR, &format!("{func}: {message}"));
         Status::Error
     }
 
@@ -193,20 +159,25 @@ impl Instance {
         self.phase = Error;
     }
 
-    /// Logs a call trace line (category `logCalls`).
-    pub fn trace(&self, message: impl AsRef<str>) {
-        self.logger.log(CAT_CALLS, FMI2_OK, message.as_ref());
+    /// Logs the call trace line of `func` (category `logCalls`).
+    pub fn trace(&self, func: Fmi2Function) {
+        self.logger.log(CAT_CALLS, FMI2_OK, func.name());
     }
 
-    /// `Ok` if the current phase is one of `allowed`, else an error naming the call and phase.
-    pub fn require(&self, func: &str, allowed: &[Phase]) -> Result<(), Status> {
-        if allowed.contains(&self.phase) {
+    /// `Ok` if `func` may be called in the current phase (see [`super::states::TABLE`]), else
+    /// an error naming the call, the phase and the allowed phases.
+    pub fn require(&self, func: Fmi2Function) -> Result<(), Status> {
+        let allowed = func.allowed();
+        if allowed.contains(self.phase) {
             Ok(())
         } else {
-            Err(self.error(format!(
-                "{func}: not allowed in state {:?} (allowed: {allowed:?})",
-                self.phase
-            )))
+            Err(self.fail(
+                func,
+                format_args!(
+                    "not allowed in state {:?} (allowed: {allowed:?})",
+                    self.phase
+                ),
+            ))
         }
     }
 
@@ -217,20 +188,6 @@ impl Instance {
 
     /// `fmi2SetDebugLogging`.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
-        if let Err(s) = self.require(
-            "fmi2SetDebugLogging",
-            &[
-                Instantiated,
-                InitializationMode,
-                StepComplete,
-                StepFailed,
-                StepCanceled,
-                Terminated,
-                Error,
-            ],
-        ) {
-            return s;
-        }
         if categories.is_empty() {
             self.logger.enabled = [on; LOG_CATEGORIES.len()];
             return Status::Ok;
@@ -241,10 +198,10 @@ impl Instance {
                 Some(i) => idx.push(i),
                 None => {
                     let known: Vec<_> = LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
-                    return self.error(format!(
-                        "fmi2SetDebugLogging: unknown log category \"{c}\" (known: {})",
-                        known.join(", ")
-                    ));
+                    return self.fail(
+                        F::SetDebugLogging,
+                        format_args!("unknown log category \"{c}\" (known: {})", known.join(", ")),
+                    );
                 }
             }
         }
@@ -261,24 +218,23 @@ impl Instance {
         start: f64,
         stop: Option<f64>,
     ) -> Status {
-        if let Err(s) = self.require("fmi2SetupExperiment", &[Instantiated]) {
-            return s;
-        }
+        let func = F::SetupExperiment;
         if !start.is_finite() {
-            return self.error(format!(
-                "fmi2SetupExperiment: startTime = {start} is not finite"
-            ));
+            return self.fail(func, format_args!("startTime = {start} is not finite"));
         }
         if let Some(stop) = stop {
             if !(stop.is_finite() && stop >= start) {
-                return self.error(format!("fmi2SetupExperiment: stopTime = {stop} must be finite and ≥ startTime = {start}"));
+                return self.fail(
+                    func,
+                    format_args!("stopTime = {stop} must be finite and ≥ startTime = {start}"),
+                );
             }
         }
         if let Some(tol) = tolerance {
             // The importer's tolerance becomes the integrator's relative tolerance.
             let var = &variables::VARIABLES[Var::SolverRtol as usize];
             if let Err(e) = var.check_real(tol) {
-                return self.error(format!("fmi2SetupExperiment: tolerance: {e}"));
+                return self.fail(func, format_args!("tolerance: {e}"));
             }
             self.values.real[Var::SolverRtol as usize] = tol;
         }
@@ -289,9 +245,6 @@ impl Instance {
 
     /// `fmi2EnterInitializationMode`.
     pub fn enter_initialization_mode(&mut self) -> Status {
-        if let Err(s) = self.require("fmi2EnterInitializationMode", &[Instantiated]) {
-            return s;
-        }
         self.phase = InitializationMode;
         Status::Ok
     }
@@ -312,13 +265,11 @@ impl Instance {
 
     /// `fmi2ExitInitializationMode`: validates the parameters and starts the simulation.
     pub fn exit_initialization_mode(&mut self) -> Status {
-        if let Err(s) = self.require("fmi2ExitInitializationMode", &[InitializationMode]) {
-            return s;
-        }
         match self.build_simulation() {
-            Err(e) => self.error(format!(
-                "fmi2ExitInitializationMode: invalid parameters: {e}"
-            )),
+            Err(e) => self.fail(
+                F::ExitInitializationMode,
+                format_args!("invalid parameters: {e}"),
+            ),
             Ok((mut sim, warnings)) => {
                 // Input derivatives set before the start carry over.
                 [sim.inputs.z_in_rate, sim.inputs.f_ext_rate] =
@@ -336,29 +287,12 @@ impl Instance {
 
     /// `fmi2Terminate`.
     pub fn terminate(&mut self) -> Status {
-        if let Err(s) = self.require("fmi2Terminate", &[StepComplete, StepFailed, StepCanceled]) {
-            return s;
-        }
         self.phase = Terminated;
         Status::Ok
     }
 
     /// `fmi2Reset`: back to the instantiated state with start values; FMU states stay valid.
     pub fn reset(&mut self) -> Status {
-        if let Err(s) = self.require(
-            "fmi2Reset",
-            &[
-                Instantiated,
-                InitializationMode,
-                StepComplete,
-                StepFailed,
-                StepCanceled,
-                Terminated,
-                Error,
-            ],
-        ) {
-            return s;
-        }
         self.phase = Instantiated;
         self.values = Values::default();
         self.start_time = 0.0;
@@ -368,37 +302,45 @@ impl Instance {
         Status::Ok
     }
 
-    fn lookup(&self, func: &str, vr: u32) -> Result<&'static Variable, Status> {
-        variables::lookup(vr).ok_or_else(|| self.error(unknown_vr(func, vr)))
+    /// The variable with value reference `vr`; an error of `func` if there is none.
+    fn lookup(&self, func: Fmi2Function, vr: u32) -> Result<&'static Variable, Status> {
+        variables::lookup(vr)
+            .ok_or_else(|| self.fail(func, format_args!("unknown value reference {vr}")))
     }
 
-    const GET_PHASES: [Phase; 6] = [
-        InitializationMode,
-        StepComplete,
-        StepFailed,
-        StepCanceled,
-        Terminated,
-        Error,
-    ];
+    /// The value of output `var`, from the running simulation or, during initialisation, from
+    /// one built from the current values (kept in `pending` for the rest of the call).
+    fn output(&self, var: &Variable, pending: &mut Option<Simulation>) -> Result<f64, Status> {
+        let sim = match (&self.sim, pending) {
+            (Some(s), _) => s,
+            (None, Some(s)) => &*s,
+            (None, slot) => match self.build_simulation() {
+                Ok((s, _)) => &*slot.insert(s),
+                Err(e) => {
+                    return Err(self.fail(
+                        F::GetReal,
+                        format_args!("cannot compute {}: invalid parameters: {e}", var.name),
+                    ))
+                }
+            },
+        };
+        Ok(variables::output_value(&sim.outputs(), var.id).unwrap_or(f64::NAN))
+    }
 
     /// `fmi2GetReal`.
     pub fn get_real(&self, vrs: &[u32], out: &mut [f64]) -> Status {
-        if let Err(s) = self.require("fmi2GetReal", &Self::GET_PHASES) {
-            return s;
-        }
-        // Outputs come from the running simulation, or during initialisation from one built
-        // from the current values.
+        let func = F::GetReal;
         let mut pending: Option<Simulation> = None;
         for (k, &vr) in vrs.iter().enumerate() {
-            let var = match self.lookup("fmi2GetReal", vr) {
+            let var = match self.lookup(func, vr) {
                 Ok(v) => v,
                 Err(s) => return s,
             };
             if !matches!(var.kind, Kind::Real { .. }) {
-                return self.error(format!(
-                    "fmi2GetReal: {} (value reference {vr}) is not a Real",
-                    var.name
-                ));
+                return self.fail(
+                    func,
+                    format_args!("{} (value reference {vr}) is not a Real", var.name),
+                );
             }
             out[k] = match var.causality {
                 Causality::Parameter | Causality::Input => self.values.real[vr as usize],
@@ -406,22 +348,10 @@ impl Instance {
                     self.values.calculated(var.id).unwrap_or(f64::NAN)
                 }
                 Causality::Independent => self.time(),
-                Causality::Output => {
-                    let sim = match (&self.sim, &mut pending) {
-                        (Some(s), _) => s,
-                        (None, Some(s)) => &*s,
-                        (None, slot) => match self.build_simulation() {
-                            Ok((s, _)) => &*slot.insert(s),
-                            Err(e) => {
-                                return self.error(format!(
-                                    "fmi2GetReal: cannot compute {}: invalid parameters: {e}",
-                                    var.name
-                                ))
-                            }
-                        },
-                    };
-                    variables::output_value(&sim.outputs(), var.id).unwrap_or(f64::NAN)
-                }
+                Causality::Output => match self.output(var, &mut pending) {
+                    Ok(v) => v,
+                    Err(s) => return s,
+                },
             };
         }
         Status::Ok
@@ -429,19 +359,17 @@ impl Instance {
 
     /// `fmi2GetInteger`.
     pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Status {
-        if let Err(s) = self.require("fmi2GetInteger", &Self::GET_PHASES) {
-            return s;
-        }
+        let func = F::GetInteger;
         for (k, &vr) in vrs.iter().enumerate() {
-            let var = match self.lookup("fmi2GetInteger", vr) {
+            let var = match self.lookup(func, vr) {
                 Ok(v) => v,
                 Err(s) => return s,
             };
             if !matches!(var.kind, Kind::Integer { .. }) {
-                return self.error(format!(
-                    "fmi2GetInteger: {} (value reference {vr}) is not an Integer",
-                    var.name
-                ));
+                return self.fail(
+                    func,
+                    format_args!("{} (value reference {vr}) is not an Integer", var.name),
+                );
             }
             out[k] = self.values.int[vr as usize];
         }
@@ -449,7 +377,7 @@ impl Instance {
     }
 
     /// Whether `var` may be set now; an error message says why not.
-    fn settable(&self, func: &str, var: &Variable) -> Result<(), String> {
+    fn settable(&self, var: &Variable) -> Result<(), String> {
         let ok = match (var.causality, var.variability) {
             (Causality::Parameter, Variability::Tunable) | (Causality::Input, _) => {
                 matches!(self.phase, Instantiated | InitializationMode | StepComplete)
@@ -461,14 +389,14 @@ impl Instance {
                     Causality::CalculatedParameter => "a calculated parameter",
                     _ => "the independent variable",
                 };
-                return Err(format!("{func}: {} is {what} and cannot be set", var.name));
+                return Err(format!("{} is {what} and cannot be set", var.name));
             }
         };
         if ok {
             Ok(())
         } else {
             Err(format!(
-                "{func}: {} ({} {}) cannot be set in state {:?}",
+                "{} ({} {}) cannot be set in state {:?}",
                 var.name,
                 var.variability.as_str(),
                 var.causality.as_str(),
@@ -477,31 +405,26 @@ impl Instance {
         }
     }
 
-    /// Checks a set call before anything is applied: state, value references, type
-    /// (`check` returns `None` for a variable of another type), settability and range.
+    /// Checks a set call before anything is applied: value references, type (`check`
+    /// returns `None` for a variable of another type), settability and range.
     fn validate_set<T: Copy>(
         &self,
-        func: &str,
+        func: Fmi2Function,
         vrs: &[u32],
         vals: &[T],
         type_name: &str,
         check: impl Fn(&Variable, T) -> Option<Result<(), String>>,
     ) -> Result<(), Status> {
-        self.require(func, &[Instantiated, InitializationMode, StepComplete])?;
         for (&vr, &v) in vrs.iter().zip(vals) {
             let var = self.lookup(func, vr)?;
             let Some(range) = check(var, v) else {
-                return Err(self.error(format!(
-                    "{func}: {} (value reference {vr}) is not {type_name}",
-                    var.name
-                )));
+                return Err(self.fail(
+                    func,
+                    format_args!("{} (value reference {vr}) is not {type_name}", var.name),
+                ));
             };
-            if let Err(e) = self.settable(func, var).and(range) {
-                return Err(self.error(if e.starts_with("fmi2") {
-                    e
-                } else {
-                    format!("{func}: {e}")
-                }));
+            if let Err(e) = self.settable(var).and(range) {
+                return Err(self.fail(func, e));
             }
         }
         Ok(())
@@ -509,7 +432,7 @@ impl Instance {
 
     /// `fmi2SetReal`: all values are checked before any is applied.
     pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
-        if let Err(s) = self.validate_set("fmi2SetReal", vrs, vals, "a Real", |var, v| {
+        if let Err(s) = self.validate_set(F::SetReal, vrs, vals, "a Real", |var, v| {
             matches!(var.kind, Kind::Real { .. }).then(|| var.check_real(v))
         }) {
             return s;
@@ -538,7 +461,7 @@ impl Instance {
 
     /// `fmi2SetInteger`: all values are checked before any is applied.
     pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
-        if let Err(s) = self.validate_set("fmi2SetInteger", vrs, vals, "an Integer", |var, v| {
+        if let Err(s) = self.validate_set(F::SetInteger, vrs, vals, "an Integer", |var, v| {
             matches!(var.kind, Kind::Integer { .. }).then(|| var.check_integer(v))
         }) {
             return s;
@@ -551,43 +474,43 @@ impl Instance {
 
     /// `fmi2GetBoolean`, `fmi2SetBoolean`, `fmi2GetString`, `fmi2SetString`: the model has no
     /// such variables, so any value reference is unknown.
-    pub fn no_variables_of_type(&self, func: &str, vrs: &[u32], allowed: &[Phase]) -> Status {
-        if let Err(s) = self.require(func, allowed) {
-            return s;
-        }
+    pub fn no_variables_of_type(&self, func: Fmi2Function, vrs: &[u32]) -> Status {
         match vrs.first() {
             None => Status::Ok,
-            Some(&vr) => self.error(format!(
-                "{func}: unknown value reference {vr} (the model has no variables of this type)"
-            )),
+            Some(&vr) => self.fail(
+                func,
+                format_args!(
+                    "unknown value reference {vr} (the model has no variables of this type)"
+                ),
+            ),
         }
     }
 
     /// `fmi2SetRealInputDerivatives`: first derivatives of inputs, applied over the next step.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Status {
-        let func = "fmi2SetRealInputDerivatives";
-        if let Err(s) = self.require(func, &[Instantiated, InitializationMode, StepComplete]) {
-            return s;
-        }
+        let func = F::SetRealInputDerivatives;
         for ((&vr, &order), &v) in vrs.iter().zip(orders).zip(vals) {
             let var = match self.lookup(func, vr) {
                 Ok(v) => v,
                 Err(s) => return s,
             };
+            let name = var.name;
             if var.causality != Causality::Input {
-                return self.error(format!("{func}: {} is not an input", var.name));
+                return self.fail(func, format_args!("{name} is not an input"));
             }
             if order != 1 {
-                return self.error(format!(
-                    "{func}: derivative order {order} of {} is not supported (only order 1)",
-                    var.name
-                ));
+                return self.fail(
+                    func,
+                    format_args!(
+                        "derivative order {order} of {name} is not supported (only order 1)"
+                    ),
+                );
             }
             if !v.is_finite() {
-                return self.error(format!(
-                    "{func}: derivative of {} = {v} is not finite",
-                    var.name
-                ));
+                return self.fail(
+                    func,
+                    format_args!("derivative of {name} = {v} is not finite"),
+                );
             }
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
@@ -604,25 +527,32 @@ impl Instance {
 
     /// `fmi2DoStep`: integrates from `t` to `t + h` with error control.
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {
-        let func = "fmi2DoStep";
-        if let Err(s) = self.require(func, &[StepComplete]) {
-            return s;
-        }
+        let func = F::DoStep;
         if !(h.is_finite() && h > 0.0) {
-            return self.error(format!(
-                "{func}: communicationStepSize = {h} must be finite and > 0"
-            ));
+            return self.fail(
+                func,
+                format_args!("communicationStepSize = {h} must be finite and > 0"),
+            );
         }
         let now = self.time();
         if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
-            return self.error(format!(
-                "{func}: currentCommunicationPoint = {t} s does not match the FMU's time {now} s"
-            ));
+            return self.fail(
+                func,
+                format_args!(
+                    "currentCommunicationPoint = {t} s does not match the FMU's time {now} s"
+                ),
+            );
         }
         let t_end = t + h;
         if let Some(stop) = self.stop_time {
             if t_end > stop + 1e-9 * stop.abs().max(1.0) {
-                return self.error(format!("{func}: the step to {t_end} s goes past the stop time {stop} s set in fmi2SetupExperiment"));
+                return self.fail(
+                    func,
+                    format_args!(
+                        "the step to {t_end} s goes past the stop time {stop} s set in {}",
+                        F::SetupExperiment
+                    ),
+                );
             }
         }
         let sim = self
@@ -645,24 +575,19 @@ impl Instance {
             }
             Err(e) => {
                 self.phase = Error;
-                self.error(format!(
-                    "{func}: integration from {t} s to {t_end} s failed: {e}"
-                ))
+                self.fail(
+                    func,
+                    format_args!("integration from {t} s to {t_end} s failed: {e}"),
+                )
             }
         }
     }
 
     /// `fmi2GetRealOutputDerivatives` (order 1 only, `maxOutputDerivativeOrder = 1`).
     pub fn get_output_derivatives(&self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> Status {
-        let func = "fmi2GetRealOutputDerivatives";
-        if let Err(s) = self.require(
-            func,
-            &[StepComplete, StepFailed, StepCanceled, Terminated, Error],
-        ) {
-            return s;
-        }
+        let func = F::GetRealOutputDerivatives;
         let Some(sim) = &self.sim else {
-            return self.error(format!("{func}: no simulation is running"));
+            return self.fail(func, "no simulation is running");
         };
         let rates = sim.output_rates();
         for (k, (&vr, &order)) in vrs.iter().zip(orders).enumerate() {
@@ -671,10 +596,10 @@ impl Instance {
                 Err(s) => return s,
             };
             if var.causality != Causality::Output {
-                return self.error(format!("{func}: {} is not an output", var.name));
+                return self.fail(func, format_args!("{} is not an output", var.name));
             }
             if order != 1 {
-                return self.error(format!("{func}: derivative order {order} of {} is not supported (maxOutputDerivativeOrder = 1)", var.name));
+                return self.fail(func, format_args!("derivative order {order} of {} is not supported (maxOutputDerivativeOrder = 1)", var.name));
             }
             out[k] = variables::output_value(&rates, var.id).unwrap_or(f64::NAN);
         }
@@ -683,34 +608,26 @@ impl Instance {
 
     /// `fmi2GetRealStatus`: only `fmi2LastSuccessfulTime` is available.
     pub fn get_real_status(&self, kind: fmi2StatusKind) -> Result<f64, Status> {
-        let func = "fmi2GetRealStatus";
-        self.require(
-            func,
-            &[StepComplete, StepFailed, StepCanceled, Terminated, Error],
-        )?;
         if kind == FMI2_LAST_SUCCESSFUL_TIME {
             Ok(self.time())
         } else {
-            Err(self.error(format!(
-                "{func}: status kind {kind} is not available (only fmi2LastSuccessfulTime)"
-            )))
+            Err(self.fail(
+                F::GetRealStatus,
+                format_args!("status kind {kind} is not available (only fmi2LastSuccessfulTime)"),
+            ))
         }
     }
 
     /// `fmi2GetBooleanStatus`: only `fmi2Terminated` is available (always false: the model
     /// never asks to stop).
     pub fn get_boolean_status(&self, kind: fmi2StatusKind) -> Result<bool, Status> {
-        let func = "fmi2GetBooleanStatus";
-        self.require(
-            func,
-            &[StepComplete, StepFailed, StepCanceled, Terminated, Error],
-        )?;
         if kind == FMI2_TERMINATED {
             Ok(false)
         } else {
-            Err(self.error(format!(
-                "{func}: status kind {kind} is not available (only fmi2Terminated)"
-            )))
+            Err(self.fail(
+                F::GetBooleanStatus,
+                format_args!("status kind {kind} is not available (only fmi2Terminated)"),
+            ))
         }
     }
 

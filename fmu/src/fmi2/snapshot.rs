@@ -19,7 +19,7 @@
 //! Loading checks length, magic, version, GUID, checksum, the phase and every value's range;
 //! any mismatch is an error, never a crash.
 
-use super::instance::Phase;
+use super::states::Phase;
 use crate::model::integrator::{Dopri5, Statistics};
 use crate::model::{Inputs, Simulation};
 use crate::variables::{self, Values, VARIABLES};
@@ -45,7 +45,17 @@ const MAGIC: &[u8; 8] = b"QZSSTATE";
 /// Current serialisation format version.
 pub const FORMAT_VERSION: u32 = 1;
 
-const PHASES: [Phase; 7] = Phase::ALL;
+/// The phase codes of the format: a phase is stored as its index here. Never reorder; a phase
+/// an instance never enters (`StepInProgress`) has no code.
+const PHASES: [Phase; 7] = [
+    Phase::Instantiated,
+    Phase::InitializationMode,
+    Phase::StepComplete,
+    Phase::StepFailed,
+    Phase::StepCanceled,
+    Phase::Terminated,
+    Phase::Error,
+];
 
 struct Reader<'a> {
     data: &'a [u8],
