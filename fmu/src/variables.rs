@@ -4,8 +4,14 @@
 //! The FMI layer ([`crate::fmi2`]) dispatches get/set through it and the `modelDescription.xml`
 //! generator (crate `qzs-model-description`) writes ModelVariables, ModelStructure and
 //! UnitDefinitions from it. Value references are the discriminants of [`Var`]: stable, and only
-//! ever appended to. This module also binds the table to the model: [`parameters`] builds the
-//! model's [`Parameters`] from stored values, [`output_value`] picks one output from [`Outputs`].
+//! ever appended to.
+//!
+//! One row of the `variables!` invocation declares a variable completely: identifier, name,
+//! causality, variability, type, unit, start, range, description and, for an output, how it is
+//! read from the model's [`Outputs`] and which inputs it depends on directly; [`Var`],
+//! [`VARIABLES`], [`output_value`] and [`output_dependencies`] are generated from it. A new
+//! parameter also needs its line in [`parameters`], which builds the model's nested
+//! [`Parameters`] (the road source and the initial state combine several variables).
 
 use crate::model::excitation::CosineSum;
 use crate::model::integrator::Tolerances;
@@ -149,92 +155,68 @@ impl Variable {
     }
 }
 
-macro_rules! define_vars {
-    ($($id:ident),* $(,)?) => {
+/// Defines the variable table from one list: per variable its [`Var`] identifier (the
+/// discriminant is the value reference, so rows are only ever appended), a constructor call
+/// with name, unit, start, range and description, and for outputs how the value is read from
+/// [`Outputs`], for calculated parameters how it follows from the spring, and the inputs an
+/// output depends on directly.
+macro_rules! variables {
+    ($(
+        $id:ident = $ctor:ident($name:literal $(, $arg:expr)* $(,)?)
+            $(, output = $output:expr)?
+            $(, value = $value:expr)?
+            $(, feedthrough = [$($dep:ident),*])?;
+    )*) => {
         /// Every variable, by value reference (the discriminant).
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
         #[repr(u32)]
-        #[allow(missing_docs)]
-        pub enum Var { $($id),* }
+        pub enum Var {
+            $(
+                #[doc = concat!("`", $name, "`")]
+                $id,
+            )*
+        }
+
+        /// The table, in value-reference order.
+        pub static VARIABLES: [Variable; [$(Var::$id),*].len()] = [
+            $($ctor(Var::$id, $name $(, $arg)*),)*
+        ];
+
+        /// The value of output `id` in `o`, or `None` if `id` is not an output.
+        pub fn output_value(o: &Outputs<f64>, id: Var) -> Option<f64> {
+            match id {
+                $($(Var::$id => Some(read(o, $output)),)?)*
+                _ => None,
+            }
+        }
+
+        /// The value of calculated parameter `id` for the spring `s`, or `None` if `id` is not
+        /// a calculated parameter.
+        fn calculated_value(s: &QzsSpring, id: Var) -> Option<f64> {
+            match id {
+                $($(Var::$id => Some(read(s, $value)),)?)*
+                _ => None,
+            }
+        }
+
+        /// Inputs an output depends on directly (direct feedthrough), for ModelStructure.
+        pub fn output_dependencies(id: Var) -> &'static [Var] {
+            match id {
+                $($(Var::$id => &[$(Var::$dep),*],)?)*
+                _ => &[],
+            }
+        }
     };
 }
 
-define_vars!(
-    Time,
-    Plant,
-    SensorForceLaw,
-    RoadSourceCode,
-    RoadSeed,
-    RandomComponents,
-    IsoClass,
-    PlatformM,
-    PlatformKLin,
-    PlatformKCubic,
-    PlatformC,
-    WheelM,
-    BodyM,
-    TyreK,
-    TyreC,
-    SuspensionK,
-    SuspensionC,
-    SensorM,
-    SensorK2,
-    SensorK3,
-    SensorL0,
-    SensorLambda0,
-    SensorCRel,
-    SensorCAbs,
-    Alpha,
-    RoadZ0,
-    RoadOmega,
-    MsAmp1,
-    MsAmp2,
-    MsAmp3,
-    MsAmp4,
-    MsOmega1,
-    MsOmega2,
-    MsOmega3,
-    MsOmega4,
-    MsPhase1,
-    MsPhase2,
-    MsPhase3,
-    MsPhase4,
-    RandomRms,
-    RandomOmegaMin,
-    RandomOmegaMax,
-    IsoSpeed,
-    IsoNMin,
-    IsoNMax,
-    WheelX0,
-    WheelV0,
-    BodyX0,
-    BodyV0,
-    SensorX0,
-    SensorV0,
-    SolverRtol,
-    SolverAtol,
-    SensorBeta,
-    SensorGamma,
-    SensorLambda0Star,
-    RoadZIn,
-    ActuatorFExt,
-    BodyX,
-    BodyV,
-    BodyA,
-    WheelX,
-    SensorX,
-    SensorU,
-    SensorF,
-    SensorXEst,
-    SensorError,
-    ActuatorG,
-    SuspensionTravel,
-    TyreDeflection,
-    RoadZ,
-);
+/// Applies a row's accessor (gives the closure its argument type).
+fn read<T>(from: &T, f: impl Fn(&T) -> f64) -> f64 {
+    f(from)
+}
 
 const INF: f64 = f64::INFINITY;
 
+/// A fixed Integer parameter in `[min, max]`.
 const fn int(
     id: Var,
     name: &'static str,
@@ -249,6 +231,34 @@ const fn int(
         causality: Causality::Parameter,
         variability: Variability::Fixed,
         kind: Kind::Integer { start, min, max },
+        description,
+    }
+}
+
+/// A Real with unit `unit`, start value `start` and no bounds.
+const fn unbounded(unit: &'static str, start: Option<f64>) -> Kind {
+    Kind::Real {
+        unit: Some(unit),
+        start,
+        min: -INF,
+        max: INF,
+        min_exclusive: false,
+    }
+}
+
+/// The independent variable.
+const fn independent(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    description: &'static str,
+) -> Variable {
+    Variable {
+        id,
+        name,
+        causality: Causality::Independent,
+        variability: Variability::Continuous,
+        kind: unbounded(unit, None),
         description,
     }
 }
@@ -279,6 +289,7 @@ const fn par(
     }
 }
 
+/// A fixed Real parameter `> 0`.
 const fn positive(
     id: Var,
     name: &'static str,
@@ -289,6 +300,7 @@ const fn positive(
     par(id, name, unit, start, 0.0, true, description)
 }
 
+/// A fixed Real parameter `≥ 0`.
 const fn non_negative(
     id: Var,
     name: &'static str,
@@ -299,6 +311,7 @@ const fn non_negative(
     par(id, name, unit, start, 0.0, false, description)
 }
 
+/// A fixed Real parameter without bounds.
 const fn any(
     id: Var,
     name: &'static str,
@@ -309,6 +322,50 @@ const fn any(
     par(id, name, unit, start, -INF, false, description)
 }
 
+/// A fixed Real parameter without unit in `[min, max]`.
+const fn unitless(
+    id: Var,
+    name: &'static str,
+    start: f64,
+    min: f64,
+    max: f64,
+    description: &'static str,
+) -> Variable {
+    Variable {
+        id,
+        name,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        kind: Kind::Real {
+            unit: None,
+            start: Some(start),
+            min,
+            max,
+            min_exclusive: false,
+        },
+        description,
+    }
+}
+
+/// A tunable Real parameter without bounds.
+const fn tunable(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    start: f64,
+    description: &'static str,
+) -> Variable {
+    Variable {
+        id,
+        name,
+        causality: Causality::Parameter,
+        variability: Variability::Tunable,
+        kind: unbounded(unit, Some(start)),
+        description,
+    }
+}
+
+/// A calculated parameter (its value follows from the spring).
 const fn calculated(
     id: Var,
     name: &'static str,
@@ -320,17 +377,12 @@ const fn calculated(
         name,
         causality: Causality::CalculatedParameter,
         variability: Variability::Fixed,
-        kind: Kind::Real {
-            unit: Some(unit),
-            start: None,
-            min: -INF,
-            max: INF,
-            min_exclusive: false,
-        },
+        kind: unbounded(unit, None),
         description,
     }
 }
 
+/// A continuous Real input starting at 0.
 const fn input(
     id: Var,
     name: &'static str,
@@ -342,17 +394,12 @@ const fn input(
         name,
         causality: Causality::Input,
         variability: Variability::Continuous,
-        kind: Kind::Real {
-            unit: Some(unit),
-            start: Some(0.0),
-            min: -INF,
-            max: INF,
-            min_exclusive: false,
-        },
+        kind: unbounded(unit, Some(0.0)),
         description,
     }
 }
 
+/// A continuous Real output.
 const fn out(
     id: Var,
     name: &'static str,
@@ -364,114 +411,86 @@ const fn out(
         name,
         causality: Causality::Output,
         variability: Variability::Continuous,
-        kind: Kind::Real {
-            unit: Some(unit),
-            start: None,
-            min: -INF,
-            max: INF,
-            min_exclusive: false,
-        },
+        kind: unbounded(unit, None),
         description,
     }
 }
 
-use Var::*;
+variables! {
+    Time = independent("time", "s", "Simulation time");
+    Plant = int("plant", 2, 1, 2, "Host plant: 1 = 2-DOF platform (paper §III–IV), 2 = quarter car with sensor feedback (paper §VI)");
+    SensorForceLaw = int("sensor.force_law", 1, 1, 2, "Sensor spring law: 1 = exact geometric (eq 11), 2 = cubic Taylor (eq 12)");
+    RoadSourceCode = int("road.source", 1, 0, 4, "Road excitation: 0 = input road.z_in, 1 = harmonic z0·cos(ωt), 2 = multi-sine, 3 = band-limited random, 4 = ISO 8608 road");
+    RoadSeed = int("road.seed", 1, 0, i32::MAX, "Seed of the random and ISO 8608 road signals (same seed, same signal)");
+    RandomComponents = int("road.random.components", 256, 1, 20000, "Number of cosine components of the random and ISO 8608 road signals");
+    IsoClass = int("road.iso.class", 3, 1, 8, "ISO 8608 road class: 1 = A (best) … 8 = H (worst)");
+    PlatformM = positive("platform.M", "kg", 15.0, "Platform mass M1 (plant 1)");
+    PlatformKLin = non_negative("platform.k_lin", "N/m", 5000.0, "Linear support stiffness k1l of the platform (plant 1)");
+    PlatformKCubic = non_negative("platform.k_cubic", "N/m3", 1e5, "Cubic support stiffness k1n of the platform (plant 1)");
+    PlatformC = non_negative("platform.c", "N.s/m", 2.0, "Support damping c1 of the platform (plant 1)");
+    WheelM = positive("wheel.m", "kg", 100.0, "Wheel (unsprung) mass m1 (plant 2)");
+    BodyM = positive("body.m", "kg", 1000.0, "Body (sprung) mass m2 (plant 2)");
+    TyreK = positive("tyre.k", "N/m", 101.1e3, "Tyre stiffness K1 (plant 2)");
+    TyreC = non_negative("tyre.c", "N.s/m", 20.0, "Tyre damping C1 (plant 2)");
+    SuspensionK = positive("suspension.k", "N/m", 42.7e3, "Suspension stiffness K2 (plant 2)");
+    SuspensionC = non_negative("suspension.c", "N.s/m", 1095.0, "Suspension damping C2 (plant 2)");
+    SensorM = positive("sensor.m", "kg", 1.0, "Sensor mass (m3 in §VI; the paper's §IV uses M2 = 1.44)");
+    SensorK2 = positive("sensor.k2", "N/m", 300.0, "Vertical spring stiffness k2");
+    SensorK3 = positive("sensor.k3", "N/m", 100.0, "Stiffness k3 of each horizontal spring");
+    SensorL0 = positive("sensor.l0", "m", 0.5, "Free length l0 of the horizontal springs");
+    SensorLambda0 = positive("sensor.lambda0", "m", 0.3, "Pre-compression λ0 of the horizontal springs, 0 < λ0 < l0; λ0 > λ0* makes the sensor bistable");
+    SensorCRel = non_negative("sensor.c_rel", "N.s/m", 2.0, "Sensor damping relative to its frame (C3 of §VI; a real device)");
+    SensorCAbs = non_negative("sensor.c_abs", "N.s/m", 0.0, "Sensor damping to the inertial frame (c2 of §IV, eq 3; the paper's §IV uses 1)");
+    Alpha = tunable("controller.alpha", "N/m", 0.0, "Feedback gain α of g = α·(x_body − x_sensor), +g on wheel, −g on body; α > 0 pushes the body toward its inertial position. Tunable between steps");
+    RoadZ0 = non_negative("road.z0", "m", 0.035, "Amplitude z0 of the harmonic road z0·cos(ωt)");
+    RoadOmega = non_negative("road.omega", "rad/s", 6.0, "Angular frequency ω of the harmonic road");
+    MsAmp1 = non_negative("road.multisine.amplitude[1]", "m", 0.004, "Amplitude of multi-sine component 1");
+    MsAmp2 = non_negative("road.multisine.amplitude[2]", "m", 0.003, "Amplitude of multi-sine component 2");
+    MsAmp3 = non_negative("road.multisine.amplitude[3]", "m", 0.0, "Amplitude of multi-sine component 3");
+    MsAmp4 = non_negative("road.multisine.amplitude[4]", "m", 0.0, "Amplitude of multi-sine component 4");
+    MsOmega1 = non_negative("road.multisine.omega[1]", "rad/s", 15.0, "Angular frequency of multi-sine component 1");
+    MsOmega2 = non_negative("road.multisine.omega[2]", "rad/s", 38.0, "Angular frequency of multi-sine component 2");
+    MsOmega3 = non_negative("road.multisine.omega[3]", "rad/s", 0.0, "Angular frequency of multi-sine component 3");
+    MsOmega4 = non_negative("road.multisine.omega[4]", "rad/s", 0.0, "Angular frequency of multi-sine component 4");
+    MsPhase1 = any("road.multisine.phase[1]", "rad", 0.0, "Phase of multi-sine component 1");
+    MsPhase2 = any("road.multisine.phase[2]", "rad", 0.0, "Phase of multi-sine component 2");
+    MsPhase3 = any("road.multisine.phase[3]", "rad", 0.0, "Phase of multi-sine component 3");
+    MsPhase4 = any("road.multisine.phase[4]", "rad", 0.0, "Phase of multi-sine component 4");
+    RandomRms = non_negative("road.random.rms", "m", 0.003, "RMS of the band-limited random road");
+    RandomOmegaMin = positive("road.random.omega_min", "rad/s", 15.0, "Lower band edge of the random road");
+    RandomOmegaMax = positive("road.random.omega_max", "rad/s", 65.0, "Upper band edge of the random road");
+    IsoSpeed = positive("road.iso.speed", "m/s", 20.0, "Vehicle speed over the ISO 8608 road");
+    IsoNMin = positive("road.iso.n_min", "1/m", 0.011, "Lowest spatial frequency of the ISO 8608 road [cycles/m]");
+    IsoNMax = positive("road.iso.n_max", "1/m", 2.83, "Highest spatial frequency of the ISO 8608 road [cycles/m]");
+    WheelX0 = any("wheel.x0", "m", 0.0, "Initial wheel displacement (plant 2)");
+    WheelV0 = any("wheel.v0", "m/s", 0.0, "Initial wheel velocity (plant 2)");
+    BodyX0 = any("body.x0", "m", 0.0, "Initial body (platform) displacement");
+    BodyV0 = any("body.v0", "m/s", 0.0, "Initial body (platform) velocity");
+    SensorX0 = any("sensor.x0", "m", 0.0, "Initial sensor-mass displacement (absolute)");
+    SensorV0 = any("sensor.v0", "m/s", 0.0, "Initial sensor-mass velocity (absolute)");
+    SolverRtol = unitless("solver.rtol", 1e-9, 1e-14, 0.1, "Relative tolerance of the error-controlled Dormand–Prince 5(4) integrator");
+    SolverAtol = positive("solver.atol", "m", 1e-12, "Absolute tolerance of the integrator (applies to displacements [m] and velocities [m/s])");
+    SensorBeta = calculated("sensor.beta", "N/m", "Linear sensor stiffness β = k2 + 2k3 − 2k3·l0/(l0 − λ0) (eq 12); β < 0 means bistable"), value = |s| s.beta();
+    SensorGamma = calculated("sensor.gamma", "N/m3", "Cubic sensor stiffness γ = k3·l0/(l0 − λ0)³ (eq 12)"), value = |s| s.gamma();
+    SensorLambda0Star = calculated("sensor.lambda0_star", "m", "Pre-compression for zero linear stiffness, λ0* = k2·l0/(k2 + 2k3)"), value = |s| s.lambda0_star();
+    RoadZIn = input("road.z_in", "m", "Road displacement input, used when road.source = 0 (interpolated with its first derivative)");
+    ActuatorFExt = input("actuator.f_ext", "N", "External actuator force added to g (+ on wheel or base, − on body)");
+    BodyX = out("body.x", "m", "Absolute displacement of the body (plant 2) or platform M1 (plant 1)"), output = |o| o.body_x;
+    BodyV = out("body.v", "m/s", "Absolute velocity of the body or platform"), output = |o| o.body_v;
+    BodyA = out("body.a", "m/s2", "Absolute acceleration of the body or platform"), output = |o| o.body_a, feedthrough = [RoadZIn, ActuatorFExt];
+    WheelX = out("wheel.x", "m", "Wheel displacement (plant 2); the base displacement z (plant 1)"), output = |o| o.wheel_x, feedthrough = [RoadZIn];
+    SensorX = out("sensor.x", "m", "Absolute displacement of the sensor mass"), output = |o| o.sensor_x;
+    SensorU = out("sensor.u", "m", "Sensor displacement relative to its frame, u = x_sensor − x_body"), output = |o| o.sensor_u;
+    SensorF = out("sensor.F", "N", "Measured force in the vertical spring, F = k2·u (eq 6)"), output = |o| o.sensor_f;
+    SensorXEst = out("sensor.x_est", "m", "Sensor's estimate of the body displacement, −F/k2 = −u"), output = |o| o.sensor_x_est;
+    SensorError = out("sensor.error", "m", "Estimation error sensor.x_est − body.x"), output = |o| o.sensor_error;
+    ActuatorG = out("actuator.g", "N", "Total actuator force α·(x_body − x_sensor) + f_ext (+ on wheel or base, − on body)"), output = |o| o.actuator_g, feedthrough = [ActuatorFExt];
+    SuspensionTravel = out("suspension.travel", "m", "x_body − x_wheel (plant 2); x_platform − z (plant 1)"), output = |o| o.suspension_travel, feedthrough = [RoadZIn];
+    TyreDeflection = out("tyre.deflection", "m", "x_wheel − z (plant 2); 0 (plant 1)"), output = |o| o.tyre_deflection, feedthrough = [RoadZIn];
+    RoadZ = out("road.z", "m", "Road (base) displacement z"), output = |o| o.road_z, feedthrough = [RoadZIn];
+}
 
-/// The table, in value-reference order.
-pub static VARIABLES: [Variable; 71] = [
-    Variable {
-        id: Time,
-        name: "time",
-        causality: Causality::Independent,
-        variability: Variability::Continuous,
-        kind: Kind::Real { unit: Some("s"), start: None, min: -INF, max: INF, min_exclusive: false },
-        description: "Simulation time",
-    },
-    int(Plant, "plant", 2, 1, 2, "Host plant: 1 = 2-DOF platform (paper §III–IV), 2 = quarter car with sensor feedback (paper §VI)"),
-    int(SensorForceLaw, "sensor.force_law", 1, 1, 2, "Sensor spring law: 1 = exact geometric (eq 11), 2 = cubic Taylor (eq 12)"),
-    int(RoadSourceCode, "road.source", 1, 0, 4, "Road excitation: 0 = input road.z_in, 1 = harmonic z0·cos(ωt), 2 = multi-sine, 3 = band-limited random, 4 = ISO 8608 road"),
-    int(RoadSeed, "road.seed", 1, 0, i32::MAX, "Seed of the random and ISO 8608 road signals (same seed, same signal)"),
-    int(RandomComponents, "road.random.components", 256, 1, 20000, "Number of cosine components of the random and ISO 8608 road signals"),
-    int(IsoClass, "road.iso.class", 3, 1, 8, "ISO 8608 road class: 1 = A (best) … 8 = H (worst)"),
-    positive(PlatformM, "platform.M", "kg", 15.0, "Platform mass M1 (plant 1)"),
-    non_negative(PlatformKLin, "platform.k_lin", "N/m", 5000.0, "Linear support stiffness k1l of the platform (plant 1)"),
-    non_negative(PlatformKCubic, "platform.k_cubic", "N/m3", 1e5, "Cubic support stiffness k1n of the platform (plant 1)"),
-    non_negative(PlatformC, "platform.c", "N.s/m", 2.0, "Support damping c1 of the platform (plant 1)"),
-    positive(WheelM, "wheel.m", "kg", 100.0, "Wheel (unsprung) mass m1 (plant 2)"),
-    positive(BodyM, "body.m", "kg", 1000.0, "Body (sprung) mass m2 (plant 2)"),
-    positive(TyreK, "tyre.k", "N/m", 101.1e3, "Tyre stiffness K1 (plant 2)"),
-    non_negative(TyreC, "tyre.c", "N.s/m", 20.0, "Tyre damping C1 (plant 2)"),
-    positive(SuspensionK, "suspension.k", "N/m", 42.7e3, "Suspension stiffness K2 (plant 2)"),
-    non_negative(SuspensionC, "suspension.c", "N.s/m", 1095.0, "Suspension damping C2 (plant 2)"),
-    positive(SensorM, "sensor.m", "kg", 1.0, "Sensor mass (m3 in §VI; the paper's §IV uses M2 = 1.44)"),
-    positive(SensorK2, "sensor.k2", "N/m", 300.0, "Vertical spring stiffness k2"),
-    positive(SensorK3, "sensor.k3", "N/m", 100.0, "Stiffness k3 of each horizontal spring"),
-    positive(SensorL0, "sensor.l0", "m", 0.5, "Free length l0 of the horizontal springs"),
-    positive(SensorLambda0, "sensor.lambda0", "m", 0.3, "Pre-compression λ0 of the horizontal springs, 0 < λ0 < l0; λ0 > λ0* makes the sensor bistable"),
-    non_negative(SensorCRel, "sensor.c_rel", "N.s/m", 2.0, "Sensor damping relative to its frame (C3 of §VI; a real device)"),
-    non_negative(SensorCAbs, "sensor.c_abs", "N.s/m", 0.0, "Sensor damping to the inertial frame (c2 of §IV, eq 3; the paper's §IV uses 1)"),
-    Variable {
-        id: Alpha,
-        name: "controller.alpha",
-        causality: Causality::Parameter,
-        variability: Variability::Tunable,
-        kind: Kind::Real { unit: Some("N/m"), start: Some(0.0), min: -INF, max: INF, min_exclusive: false },
-        description: "Feedback gain α of g = α·(x_body − x_sensor), +g on wheel, −g on body; α > 0 pushes the body toward its inertial position. Tunable between steps",
-    },
-    non_negative(RoadZ0, "road.z0", "m", 0.035, "Amplitude z0 of the harmonic road z0·cos(ωt)"),
-    non_negative(RoadOmega, "road.omega", "rad/s", 6.0, "Angular frequency ω of the harmonic road"),
-    non_negative(MsAmp1, "road.multisine.amplitude[1]", "m", 0.004, "Amplitude of multi-sine component 1"),
-    non_negative(MsAmp2, "road.multisine.amplitude[2]", "m", 0.003, "Amplitude of multi-sine component 2"),
-    non_negative(MsAmp3, "road.multisine.amplitude[3]", "m", 0.0, "Amplitude of multi-sine component 3"),
-    non_negative(MsAmp4, "road.multisine.amplitude[4]", "m", 0.0, "Amplitude of multi-sine component 4"),
-    non_negative(MsOmega1, "road.multisine.omega[1]", "rad/s", 15.0, "Angular frequency of multi-sine component 1"),
-    non_negative(MsOmega2, "road.multisine.omega[2]", "rad/s", 38.0, "Angular frequency of multi-sine component 2"),
-    non_negative(MsOmega3, "road.multisine.omega[3]", "rad/s", 0.0, "Angular frequency of multi-sine component 3"),
-    non_negative(MsOmega4, "road.multisine.omega[4]", "rad/s", 0.0, "Angular frequency of multi-sine component 4"),
-    any(MsPhase1, "road.multisine.phase[1]", "rad", 0.0, "Phase of multi-sine component 1"),
-    any(MsPhase2, "road.multisine.phase[2]", "rad", 0.0, "Phase of multi-sine component 2"),
-    any(MsPhase3, "road.multisine.phase[3]", "rad", 0.0, "Phase of multi-sine component 3"),
-    any(MsPhase4, "road.multisine.phase[4]", "rad", 0.0, "Phase of multi-sine component 4"),
-    non_negative(RandomRms, "road.random.rms", "m", 0.003, "RMS of the band-limited random road"),
-    positive(RandomOmegaMin, "road.random.omega_min", "rad/s", 15.0, "Lower band edge of the random road"),
-    positive(RandomOmegaMax, "road.random.omega_max", "rad/s", 65.0, "Upper band edge of the random road"),
-    positive(IsoSpeed, "road.iso.speed", "m/s", 20.0, "Vehicle speed over the ISO 8608 road"),
-    positive(IsoNMin, "road.iso.n_min", "1/m", 0.011, "Lowest spatial frequency of the ISO 8608 road [cycles/m]"),
-    positive(IsoNMax, "road.iso.n_max", "1/m", 2.83, "Highest spatial frequency of the ISO 8608 road [cycles/m]"),
-    any(WheelX0, "wheel.x0", "m", 0.0, "Initial wheel displacement (plant 2)"),
-    any(WheelV0, "wheel.v0", "m/s", 0.0, "Initial wheel velocity (plant 2)"),
-    any(BodyX0, "body.x0", "m", 0.0, "Initial body (platform) displacement"),
-    any(BodyV0, "body.v0", "m/s", 0.0, "Initial body (platform) velocity"),
-    any(SensorX0, "sensor.x0", "m", 0.0, "Initial sensor-mass displacement (absolute)"),
-    any(SensorV0, "sensor.v0", "m/s", 0.0, "Initial sensor-mass velocity (absolute)"),
-    Variable {
-        id: SolverRtol,
-        name: "solver.rtol",
-        causality: Causality::Parameter,
-        variability: Variability::Fixed,
-        kind: Kind::Real { unit: None, start: Some(1e-9), min: 1e-14, max: 0.1, min_exclusive: false },
-        description: "Relative tolerance of the error-controlled Dormand–Prince 5(4) integrator",
-    },
-    positive(SolverAtol, "solver.atol", "m", 1e-12, "Absolute tolerance of the integrator (applies to displacements [m] and velocities [m/s])"),
-    calculated(SensorBeta, "sensor.beta", "N/m", "Linear sensor stiffness β = k2 + 2k3 − 2k3·l0/(l0 − λ0) (eq 12); β < 0 means bistable"),
-    calculated(SensorGamma, "sensor.gamma", "N/m3", "Cubic sensor stiffness γ = k3·l0/(l0 − λ0)³ (eq 12)"),
-    calculated(SensorLambda0Star, "sensor.lambda0_star", "m", "Pre-compression for zero linear stiffness, λ0* = k2·l0/(k2 + 2k3)"),
-    input(RoadZIn, "road.z_in", "m", "Road displacement input, used when road.source = 0 (interpolated with its first derivative)"),
-    input(ActuatorFExt, "actuator.f_ext", "N", "External actuator force added to g (+ on wheel or base, − on body)"),
-    out(BodyX, "body.x", "m", "Absolute displacement of the body (plant 2) or platform M1 (plant 1)"),
-    out(BodyV, "body.v", "m/s", "Absolute velocity of the body or platform"),
-    out(BodyA, "body.a", "m/s2", "Absolute acceleration of the body or platform"),
-    out(WheelX, "wheel.x", "m", "Wheel displacement (plant 2); the base displacement z (plant 1)"),
-    out(SensorX, "sensor.x", "m", "Absolute displacement of the sensor mass"),
-    out(SensorU, "sensor.u", "m", "Sensor displacement relative to its frame, u = x_sensor − x_body"),
-    out(SensorF, "sensor.F", "N", "Measured force in the vertical spring, F = k2·u (eq 6)"),
-    out(SensorXEst, "sensor.x_est", "m", "Sensor's estimate of the body displacement, −F/k2 = −u"),
-    out(SensorError, "sensor.error", "m", "Estimation error sensor.x_est − body.x"),
-    out(ActuatorG, "actuator.g", "N", "Total actuator force α·(x_body − x_sensor) + f_ext (+ on wheel or base, − on body)"),
-    out(SuspensionTravel, "suspension.travel", "m", "x_body − x_wheel (plant 2); x_platform − z (plant 1)"),
-    out(TyreDeflection, "tyre.deflection", "m", "x_wheel − z (plant 2); 0 (plant 1)"),
-    out(RoadZ, "road.z", "m", "Road (base) displacement z"),
-];
+use Var::*;
 
 /// The variable with value reference `vr`, if any.
 pub fn lookup(vr: u32) -> Option<&'static Variable> {
@@ -481,16 +500,6 @@ pub fn lookup(vr: u32) -> Option<&'static Variable> {
 /// The variable named `name`, if any.
 pub fn by_name(name: &str) -> Option<&'static Variable> {
     VARIABLES.iter().find(|v| v.name == name)
-}
-
-/// Inputs an output depends on directly (direct feedthrough), for ModelStructure.
-pub fn output_dependencies(id: Var) -> &'static [Var] {
-    match id {
-        RoadZ | WheelX | SuspensionTravel | TyreDeflection => &[RoadZIn],
-        BodyA => &[RoadZIn, ActuatorFExt],
-        ActuatorG => &[ActuatorFExt],
-        _ => &[],
-    }
 }
 
 /// Stored values of all Real and Integer variables, indexed by value reference (entries of the
@@ -544,13 +553,7 @@ impl Values {
 
     /// A calculated parameter's value.
     pub fn calculated(&self, id: Var) -> Option<f64> {
-        let s = self.spring();
-        match id {
-            SensorBeta => Some(s.beta()),
-            SensorGamma => Some(s.gamma()),
-            SensorLambda0Star => Some(s.lambda0_star()),
-            _ => None,
-        }
+        calculated_value(&self.spring(), id)
     }
 }
 
@@ -663,26 +666,6 @@ pub fn parameters(v: &Values) -> Result<Parameters, String> {
     Ok(p)
 }
 
-/// The value of output `id` in `o`, or `None` if `id` is not an output.
-pub fn output_value(o: &Outputs<f64>, id: Var) -> Option<f64> {
-    Some(match id {
-        BodyX => o.body_x,
-        BodyV => o.body_v,
-        BodyA => o.body_a,
-        WheelX => o.wheel_x,
-        SensorX => o.sensor_x,
-        SensorU => o.sensor_u,
-        SensorF => o.sensor_f,
-        SensorXEst => o.sensor_x_est,
-        SensorError => o.sensor_error,
-        ActuatorG => o.actuator_g,
-        SuspensionTravel => o.suspension_travel,
-        TyreDeflection => o.tyre_deflection,
-        RoadZ => o.road_z,
-        _ => return None,
-    })
-}
-
 /// A GUID that changes whenever the variable table changes: an FNV-1a hash of every entry and
 /// the crate version, formatted as a UUID. The binary checks it at `fmi2Instantiate` and the
 /// XML generator writes it.
@@ -754,6 +737,36 @@ mod tests {
         let mut v = Values::default();
         v.real[TyreC as usize] = -1.0;
         assert!(parameters(&v).unwrap_err().contains("tyre.c"));
+    }
+
+    #[test]
+    fn outputs_and_calculated_parameters_have_values() {
+        let sim = crate::model::Simulation::new(parameters(&Values::default()).unwrap(), 0.0);
+        let outputs = sim.outputs();
+        let v = Values::default();
+        for var in &VARIABLES {
+            let is_output = var.causality == Causality::Output;
+            assert_eq!(
+                output_value(&outputs, var.id).is_some(),
+                is_output,
+                "{}",
+                var.name
+            );
+            let is_calculated = var.causality == Causality::CalculatedParameter;
+            assert_eq!(
+                v.calculated(var.id).is_some(),
+                is_calculated,
+                "{}",
+                var.name
+            );
+            assert!(
+                is_output || output_dependencies(var.id).is_empty(),
+                "{}",
+                var.name
+            );
+        }
+        assert_eq!(output_value(&outputs, SensorU), Some(outputs.sensor_u));
+        assert_eq!(output_dependencies(BodyA), &[RoadZIn, ActuatorFExt]);
     }
 
     #[test]
