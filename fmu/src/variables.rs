@@ -20,6 +20,7 @@ use crate::model::quarter_car::QuarterCar;
 use crate::model::sensor::Sensor;
 use crate::model::spring::{ForceLaw, QzsSpring};
 use crate::model::{multisine_terms, Outputs, Parameters, PlantKind, RoadSource};
+use std::fmt;
 
 /// FMI causality.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -111,49 +112,164 @@ impl Variable {
     }
 
     /// Whether the value lies in the variable's declared range; an error says why not.
-    pub fn check_real(&self, v: f64) -> Result<(), String> {
+    pub fn check_real(&self, v: f64) -> Result<(), ParamError> {
+        let fail = |problem| {
+            Err(ParamError {
+                var: self.id,
+                problem,
+            })
+        };
         if !v.is_finite() {
-            return Err(format!("{} = {v} is not a finite number", self.name));
+            return fail(Problem::NotFinite(v));
         }
         if let Kind::Real {
             min,
             max,
             min_exclusive,
-            unit,
             ..
         } = self.kind
         {
-            let u = unit.map(|u| format!(" {u}")).unwrap_or_default();
             if (min_exclusive && v <= min) || v < min {
-                let rel = if min_exclusive { ">" } else { "≥" };
-                return Err(format!(
-                    "{} = {v}{u} is out of range: it must be {rel} {min}{u}",
-                    self.name
-                ));
+                return fail(Problem::BelowMin {
+                    value: v,
+                    min,
+                    exclusive: min_exclusive,
+                });
             }
             if v > max {
-                return Err(format!(
-                    "{} = {v}{u} is out of range: it must be ≤ {max}{u}",
-                    self.name
-                ));
+                return fail(Problem::AboveMax { value: v, max });
             }
         }
         Ok(())
     }
 
     /// Whether the integer lies in the declared range; an error says why not.
-    pub fn check_integer(&self, v: i32) -> Result<(), String> {
+    pub fn check_integer(&self, v: i32) -> Result<(), ParamError> {
         if let Kind::Integer { min, max, .. } = self.kind {
             if v < min || v > max {
-                return Err(format!(
-                    "{} = {v} is out of range: it must be in [{min}, {max}]",
-                    self.name
-                ));
+                let problem = Problem::IntegerOutOfRange { value: v, min, max };
+                return Err(ParamError {
+                    var: self.id,
+                    problem,
+                });
             }
         }
         Ok(())
     }
+
+    /// `" unit"`, or nothing for a variable without unit.
+    fn unit_suffix(&self) -> String {
+        match self.kind {
+            Kind::Real { unit: Some(u), .. } => format!(" {u}"),
+            _ => String::new(),
+        }
+    }
 }
+
+/// What is wrong with a parameter value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Problem {
+    /// The value is NaN or infinite.
+    NotFinite(f64),
+    /// The value is below `min` (or equal to it when `exclusive`).
+    BelowMin {
+        /// The value.
+        value: f64,
+        /// The bound.
+        min: f64,
+        /// Whether the value must be greater than `min` rather than at least `min`.
+        exclusive: bool,
+    },
+    /// The value is above `max`.
+    AboveMax {
+        /// The value.
+        value: f64,
+        /// The bound.
+        max: f64,
+    },
+    /// An Integer outside `[min, max]`.
+    IntegerOutOfRange {
+        /// The value.
+        value: i32,
+        /// Lower bound.
+        min: i32,
+        /// Upper bound.
+        max: i32,
+    },
+    /// A cross-parameter condition: the value must be smaller than parameter `other`'s.
+    NotSmallerThan {
+        /// The value.
+        value: f64,
+        /// The parameter it must stay below.
+        other: Var,
+        /// That parameter's value.
+        other_value: f64,
+        /// Why, if it is not obvious.
+        reason: Option<&'static str>,
+    },
+}
+
+/// An invalid parameter value: the variable and what is wrong with it. `Display` gives the
+/// message the FMU logs, e.g. `sensor.m = -2 kg is out of range: it must be > 0 kg`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamError {
+    /// The offending variable (for a cross-parameter condition, the first one named).
+    pub var: Var,
+    /// What is wrong.
+    pub problem: Problem,
+}
+
+impl fmt::Display for ParamError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let var = &VARIABLES[self.var as usize];
+        let (name, u) = (var.name, var.unit_suffix());
+        match self.problem {
+            Problem::NotFinite(v) => write!(f, "{name} = {v} is not a finite number"),
+            Problem::BelowMin {
+                value,
+                min,
+                exclusive,
+            } => {
+                let rel = if exclusive { ">" } else { "≥" };
+                write!(
+                    f,
+                    "{name} = {value}{u} is out of range: it must be {rel} {min}{u}"
+                )
+            }
+            Problem::AboveMax { value, max } => {
+                write!(
+                    f,
+                    "{name} = {value}{u} is out of range: it must be ≤ {max}{u}"
+                )
+            }
+            Problem::IntegerOutOfRange { value, min, max } => {
+                write!(
+                    f,
+                    "{name} = {value} is out of range: it must be in [{min}, {max}]"
+                )
+            }
+            Problem::NotSmallerThan {
+                value,
+                other,
+                other_value,
+                reason,
+            } => {
+                let other = &VARIABLES[other as usize];
+                let (other_name, other_u) = (other.name, other.unit_suffix());
+                write!(
+                    f,
+                    "{name} = {value}{u} must be smaller than {other_name} = {other_value}{other_u}"
+                )?;
+                match reason {
+                    Some(r) => write!(f, " ({r})"),
+                    None => Ok(()),
+                }
+            }
+        }
+    }
+}
+
+impl std::error::Error for ParamError {}
 
 /// Defines the variable table from one list: per variable its [`Var`] identifier (the
 /// discriminant is the value reference, so rows are only ever appended), a constructor call
@@ -557,9 +673,51 @@ impl Values {
     }
 }
 
+/// `Ok` if parameter `a` is smaller than parameter `b`, else the error naming both.
+fn smaller(v: &Values, a: Var, b: Var, reason: Option<&'static str>) -> Result<(), ParamError> {
+    let (value, other_value) = (v.r(a), v.r(b));
+    if value < other_value {
+        return Ok(());
+    }
+    let problem = Problem::NotSmallerThan {
+        value,
+        other: b,
+        other_value,
+        reason,
+    };
+    Err(ParamError { var: a, problem })
+}
+
+/// The road excitation selected by `road.source`, with its band-edge conditions.
+fn road(v: &Values) -> Result<RoadSource, ParamError> {
+    let seed = v.i(RoadSeed) as u64;
+    let components = v.i(RandomComponents) as usize;
+    let cosines = match v.i(RoadSourceCode) {
+        0 => return Ok(RoadSource::Input),
+        1 => CosineSum::harmonic(v.r(RoadZ0), v.r(RoadOmega)),
+        2 => {
+            let amps = [v.r(MsAmp1), v.r(MsAmp2), v.r(MsAmp3), v.r(MsAmp4)];
+            let omegas = [v.r(MsOmega1), v.r(MsOmega2), v.r(MsOmega3), v.r(MsOmega4)];
+            let phases = [v.r(MsPhase1), v.r(MsPhase2), v.r(MsPhase3), v.r(MsPhase4)];
+            CosineSum::multisine(&multisine_terms(&amps, &omegas, &phases))
+        }
+        3 => {
+            smaller(v, RandomOmegaMin, RandomOmegaMax, None)?;
+            let (lo, hi) = (v.r(RandomOmegaMin), v.r(RandomOmegaMax));
+            CosineSum::band_limited_random(v.r(RandomRms), lo, hi, components, seed)
+        }
+        _ => {
+            smaller(v, IsoNMin, IsoNMax, None)?;
+            let (lo, hi) = (v.r(IsoNMin), v.r(IsoNMax));
+            CosineSum::iso8608(v.i(IsoClass), v.r(IsoSpeed), lo, hi, components, seed)
+        }
+    };
+    Ok(RoadSource::Cosines(cosines))
+}
+
 /// Builds the model's parameters from stored values, checking every range and the
-/// cross-parameter conditions. Errors name the variable.
-pub fn parameters(v: &Values) -> Result<Parameters, String> {
+/// cross-parameter conditions. The error names the variable.
+pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
     for var in &VARIABLES {
         if var.causality != Causality::Parameter {
             continue;
@@ -574,50 +732,22 @@ pub fn parameters(v: &Values) -> Result<Parameters, String> {
     } else {
         PlantKind::QuarterCar
     };
-    let seed = v.i(RoadSeed) as u64;
-    let components = v.i(RandomComponents) as usize;
-    let road = match v.i(RoadSourceCode) {
-        0 => RoadSource::Input,
-        1 => RoadSource::Cosines(CosineSum::harmonic(v.r(RoadZ0), v.r(RoadOmega))),
-        2 => {
-            let amps = [v.r(MsAmp1), v.r(MsAmp2), v.r(MsAmp3), v.r(MsAmp4)];
-            let omegas = [v.r(MsOmega1), v.r(MsOmega2), v.r(MsOmega3), v.r(MsOmega4)];
-            let phases = [v.r(MsPhase1), v.r(MsPhase2), v.r(MsPhase3), v.r(MsPhase4)];
-            RoadSource::Cosines(CosineSum::multisine(&multisine_terms(
-                &amps, &omegas, &phases,
-            )))
-        }
-        3 => {
-            let (lo, hi) = (v.r(RandomOmegaMin), v.r(RandomOmegaMax));
-            if lo >= hi {
-                return Err(format!("road.random.omega_min = {lo} rad/s must be smaller than road.random.omega_max = {hi} rad/s"));
-            }
-            RoadSource::Cosines(CosineSum::band_limited_random(
-                v.r(RandomRms),
-                lo,
-                hi,
-                components,
-                seed,
-            ))
-        }
-        _ => {
-            let (lo, hi) = (v.r(IsoNMin), v.r(IsoNMax));
-            if lo >= hi {
-                return Err(format!(
-                    "road.iso.n_min = {lo} 1/m must be smaller than road.iso.n_max = {hi} 1/m"
-                ));
-            }
-            RoadSource::Cosines(CosineSum::iso8608(
-                v.i(IsoClass),
-                v.r(IsoSpeed),
-                lo,
-                hi,
-                components,
-                seed,
-            ))
+    let road = road(v)?;
+    smaller(
+        v,
+        SensorLambda0,
+        SensorL0,
+        Some("the horizontal springs cannot be compressed beyond their free length"),
+    )?;
+    // The platform has no wheel: its first two states stay at rest.
+    let wheel = |id| {
+        if plant == PlantKind::QuarterCar {
+            v.r(id)
+        } else {
+            0.0
         }
     };
-    let p = Parameters {
+    Ok(Parameters {
         plant,
         platform: Platform {
             mass: v.r(PlatformM),
@@ -642,16 +772,8 @@ pub fn parameters(v: &Values) -> Result<Parameters, String> {
         alpha: v.r(Alpha),
         road,
         initial_state: [
-            if plant == PlantKind::QuarterCar {
-                v.r(WheelX0)
-            } else {
-                0.0
-            },
-            if plant == PlantKind::QuarterCar {
-                v.r(WheelV0)
-            } else {
-                0.0
-            },
+            wheel(WheelX0),
+            wheel(WheelV0),
             v.r(BodyX0),
             v.r(BodyV0),
             v.r(SensorX0),
@@ -661,9 +783,7 @@ pub fn parameters(v: &Values) -> Result<Parameters, String> {
             rtol: v.r(SolverRtol),
             atol: v.r(SolverAtol),
         },
-    };
-    p.check()?;
-    Ok(p)
+    })
 }
 
 /// A GUID that changes whenever the variable table changes: an FNV-1a hash of every entry and
@@ -724,19 +844,107 @@ mod tests {
     fn errors_name_the_parameter() {
         let mut v = Values::default();
         v.real[SensorM as usize] = 0.0;
-        assert!(parameters(&v).unwrap_err().contains("sensor.m"));
+        assert!(parameters(&v).unwrap_err().to_string().contains("sensor.m"));
         let mut v = Values::default();
         v.real[SensorLambda0 as usize] = 0.7;
-        assert!(parameters(&v).unwrap_err().contains("sensor.lambda0"));
+        assert!(parameters(&v)
+            .unwrap_err()
+            .to_string()
+            .contains("sensor.lambda0"));
         let mut v = Values::default();
         v.int[RoadSourceCode as usize] = 3;
         v.real[RandomOmegaMin as usize] = 70.0;
         assert!(parameters(&v)
             .unwrap_err()
+            .to_string()
             .contains("road.random.omega_min"));
         let mut v = Values::default();
         v.real[TyreC as usize] = -1.0;
-        assert!(parameters(&v).unwrap_err().contains("tyre.c"));
+        assert!(parameters(&v).unwrap_err().to_string().contains("tyre.c"));
+    }
+
+    /// The error of `parameters` after setting the given Real and Integer values.
+    fn error_with(reals: &[(Var, f64)], ints: &[(Var, i32)]) -> ParamError {
+        let mut v = Values::default();
+        for &(id, x) in reals {
+            v.real[id as usize] = x;
+        }
+        for &(id, k) in ints {
+            v.int[id as usize] = k;
+        }
+        parameters(&v).unwrap_err()
+    }
+
+    #[test]
+    fn typed_errors_carry_the_variable_and_keep_their_messages() {
+        let e = error_with(&[(SensorM, -2.0)], &[]);
+        assert_eq!(e.var, SensorM);
+        assert_eq!(
+            e.problem,
+            Problem::BelowMin {
+                value: -2.0,
+                min: 0.0,
+                exclusive: true
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "sensor.m = -2 kg is out of range: it must be > 0 kg"
+        );
+        let e = error_with(&[(TyreC, -1.0)], &[]);
+        assert_eq!(e.var, TyreC);
+        assert_eq!(
+            e.to_string(),
+            "tyre.c = -1 N.s/m is out of range: it must be ≥ 0 N.s/m"
+        );
+        let e = error_with(&[(SolverRtol, 0.5)], &[]);
+        assert_eq!(e.var, SolverRtol);
+        assert_eq!(
+            e.to_string(),
+            "solver.rtol = 0.5 is out of range: it must be ≤ 0.1"
+        );
+        let e = error_with(&[(BodyX0, f64::NAN)], &[]);
+        assert_eq!(
+            (e.var, e.to_string()),
+            (BodyX0, "body.x0 = NaN is not a finite number".into())
+        );
+        let e = error_with(&[], &[(RoadSourceCode, 7)]);
+        assert_eq!(e.var, RoadSourceCode);
+        assert_eq!(
+            e.to_string(),
+            "road.source = 7 is out of range: it must be in [0, 4]"
+        );
+        let e = error_with(&[(SensorLambda0, 0.55)], &[]);
+        assert_eq!(e.var, SensorLambda0);
+        assert!(matches!(
+            e.problem,
+            Problem::NotSmallerThan {
+                other: SensorL0,
+                ..
+            }
+        ));
+        assert_eq!(
+            e.to_string(),
+            "sensor.lambda0 = 0.55 m must be smaller than sensor.l0 = 0.5 m (the horizontal springs cannot be compressed beyond their free length)"
+        );
+        let e = error_with(&[(RandomOmegaMin, 70.0)], &[(RoadSourceCode, 3)]);
+        assert_eq!(e.var, RandomOmegaMin);
+        assert_eq!(
+            e.to_string(),
+            "road.random.omega_min = 70 rad/s must be smaller than road.random.omega_max = 65 rad/s"
+        );
+        let e = error_with(&[(IsoNMax, 0.01)], &[(RoadSourceCode, 4)]);
+        assert_eq!(e.var, IsoNMin);
+        assert!(matches!(
+            e.problem,
+            Problem::NotSmallerThan { other: IsoNMax, .. }
+        ));
+        assert_eq!(
+            e.to_string(),
+            "road.iso.n_min = 0.011 1/m must be smaller than road.iso.n_max = 0.01 1/m"
+        );
+        let std_error: Box<dyn std::error::Error> = Box::new(e);
+        assert!(std_error.to_string().starts_with("road.iso.n_min"));
     }
 
     #[test]

@@ -7,7 +7,7 @@ use super::snapshot::Snapshot;
 use super::states::{Fmi2Function, Phase};
 use super::types::*;
 use crate::model::{Inputs, Simulation};
-use crate::variables::{self, Causality, Kind, Values, Var, Variability, Variable};
+use crate::variables::{self, Causality, Kind, ParamError, Values, Var, Variability, Variable};
 use std::ffi::CString;
 use std::fmt;
 use Fmi2Function as F;
@@ -249,10 +249,18 @@ impl Instance {
         Status::Ok
     }
 
-    /// A simulation at the start time built from the stored values.
-    fn build_simulation(&self) -> Result<(Simulation, Vec<String>), String> {
+    /// A simulation at the start time built from the stored values, and the warnings about
+    /// its parameters.
+    fn build_simulation(&self) -> Result<(Simulation, Vec<String>), ParamError> {
         let params = variables::parameters(&self.values)?;
-        let warnings = params.check()?.into_iter().map(|w| w.0).collect();
+        // `parameters` has checked every condition `Parameters::check` can fail on (λ0 < l0);
+        // the FMU uses `check` for its warnings only.
+        let warnings = params
+            .check()
+            .expect("parameters() checks the conditions of Parameters::check")
+            .into_iter()
+            .map(|w| w.0)
+            .collect();
         let mut sim = Simulation::new(params, self.start_time);
         sim.inputs = Inputs {
             z_in: self.values.r(Var::RoadZIn),
@@ -413,7 +421,7 @@ impl Instance {
         vrs: &[u32],
         vals: &[T],
         type_name: &str,
-        check: impl Fn(&Variable, T) -> Option<Result<(), String>>,
+        check: impl Fn(&Variable, T) -> Option<Result<(), ParamError>>,
     ) -> Result<(), Status> {
         for (&vr, &v) in vrs.iter().zip(vals) {
             let var = self.lookup(func, vr)?;
@@ -423,7 +431,10 @@ impl Instance {
                     format_args!("{} (value reference {vr}) is not {type_name}", var.name),
                 ));
             };
-            if let Err(e) = self.settable(var).and(range) {
+            if let Err(e) = self.settable(var) {
+                return Err(self.fail(func, e));
+            }
+            if let Err(e) = range {
                 return Err(self.fail(func, e));
             }
         }
