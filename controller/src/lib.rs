@@ -4,6 +4,8 @@
 //! stability ([`hb`]) on the FMU's own model code ([`plants`]), and the FMU driven through a
 //! real FMI 2.0 importer, the libloading-based `fmi` crate ([`fmu`]).
 
+#![forbid(unsafe_code)]
+
 pub mod analysis;
 pub mod config;
 pub mod figures;

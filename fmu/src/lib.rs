@@ -7,6 +7,9 @@
 //! - [`model`]: the physics, pure safe Rust (one file per plant);
 //! - [`variables`]: the variable table read by the FMI layer and the XML generator;
 //! - [`fmi2`]: the exported C API, the state machine and logging.
+//!
+//! `model` and `variables` forbid unsafe code; the unsafe pointer handling of the C API lives
+//! in [`fmi2`] only, each block with a `// SAFETY:` comment.
 
 pub mod fmi2;
 pub mod model;

@@ -13,6 +13,8 @@
 //! parameter also needs its line in [`parameters`], which builds the model's nested
 //! [`Parameters`] (the road source and the initial state combine several variables).
 
+#![forbid(unsafe_code)]
+
 use crate::model::excitation::CosineSum;
 use crate::model::integrator::Tolerances;
 use crate::model::platform::Platform;

@@ -4,6 +4,8 @@
 //! its variable table, and packs the `.fmu` archive. [`build_fmu`] does it all from a checkout:
 //! it compiles the `qzs-fmu` cdylib (release) and writes `target/fmu/QzsSensor.fmu`.
 
+#![forbid(unsafe_code)]
+
 pub mod docs;
 pub mod xml;
 

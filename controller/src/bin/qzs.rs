@@ -5,6 +5,8 @@
 //! `--config FILE` (TOML with the FMU's parameter names), `--set name=value` and
 //! `--format table|csv|json`.
 
+#![forbid(unsafe_code)]
+
 use anyhow::{bail, Result};
 use clap::{Args, Parser, Subcommand};
 use qzs_controller::analysis::{accuracy, design, force, freq, simulate};

@@ -39,8 +39,9 @@ fn with_instance(
     if c.is_null() || !is_live(c) {
         return FMI2_ERROR;
     }
-    // SAFETY: `c` is the address of a live boxed Instance created by fmi2Instantiate; FMI
-    // forbids concurrent calls on one instance.
+    // SAFETY: `c` is in LIVE_INSTANCES, so it is the address of a boxed Instance made by
+    // fmi2Instantiate and not yet freed; FMI forbids concurrent calls on one instance, so this
+    // is the only reference to it.
     let inst = unsafe { &mut *(c as *mut Instance) };
     match catch_unwind(AssertUnwindSafe(|| {
         inst.trace(func);
@@ -74,7 +75,8 @@ unsafe fn slice<'a, T>(
     } else if ptr.is_null() {
         Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
     } else {
-        Ok(std::slice::from_raw_parts(ptr, n))
+        // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise).
+        Ok(unsafe { std::slice::from_raw_parts(ptr, n) })
     }
 }
 
@@ -94,7 +96,9 @@ unsafe fn slice_mut<'a, T>(
     } else if ptr.is_null() {
         Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
     } else {
-        Ok(std::slice::from_raw_parts_mut(ptr, n))
+        // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise)
+        // that nothing else accesses during the call.
+        Ok(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
     }
 }
 
@@ -127,7 +131,8 @@ unsafe fn string_arg(s: fmi2String) -> String {
     if s.is_null() {
         String::new()
     } else {
-        CStr::from_ptr(s).to_string_lossy().into_owned()
+        // SAFETY: `s` is not null and NUL-terminated (the caller's promise).
+        unsafe { CStr::from_ptr(s) }.to_string_lossy().into_owned()
     }
 }
 
@@ -148,8 +153,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if functions.is_null() {
             return std::ptr::null_mut();
         }
-        let cb = *functions;
-        let name = string_arg(instance_name);
+        // SAFETY: `functions` is not null and points to the importer's callback struct.
+        let cb = unsafe { *functions };
+        // SAFETY: a non-null instanceName is a NUL-terminated string (FMI 2.0 §2.1.5).
+        let name = unsafe { string_arg(instance_name) };
         let logger = Logger::new(cb.logger, cb.component_environment, &name, logging_on != 0);
         let probe = Instance::new(logger);
         if name.is_empty() {
@@ -161,7 +168,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
             return std::ptr::null_mut();
         }
         let expected = variables::guid();
-        let given = string_arg(guid);
+        // SAFETY: a non-null fmuGUID is a NUL-terminated string (FMI 2.0 §2.1.5).
+        let given = unsafe { string_arg(guid) };
         if given != expected {
             probe.fail(func, format_args!("GUID \"{given}\" does not match this binary's \"{expected}\" (modelDescription.xml and binary are from different builds)"));
             return std::ptr::null_mut();
@@ -186,14 +194,21 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
         let Some(pos) = live.iter().position(|&p| p == c as usize) else {
             return;
         };
-        if (*(c as *const Instance)).require(F::FreeInstance).is_err() {
+        // SAFETY: `c` is in LIVE_INSTANCES: a boxed Instance not yet freed.
+        if unsafe { &*(c as *const Instance) }
+            .require(F::FreeInstance)
+            .is_err()
+        {
             return;
         }
         live.swap_remove(pos);
         drop(live);
-        let inst = Box::from_raw(c as *mut Instance);
+        // SAFETY: `c` came from Box::into_raw in fmi2Instantiate and has just left
+        // LIVE_INSTANCES, so it is freed exactly once.
+        let inst = unsafe { Box::from_raw(c as *mut Instance) };
         for &s in &inst.live_states {
-            drop(Box::from_raw(s as *mut Snapshot));
+            // SAFETY: live states are Box::into_raw'd snapshots of this instance not yet freed.
+            drop(unsafe { Box::from_raw(s as *mut Snapshot) });
         }
     }));
 }
@@ -208,13 +223,15 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     categories: *const fmi2String,
 ) -> fmi2Status {
     with_instance(c, F::SetDebugLogging, |inst, func| {
-        let cats = tri!(slice(inst, func, "categories", categories, n));
+        // SAFETY: `categories` holds `n` string pointers (this function's contract).
+        let cats = tri!(unsafe { slice(inst, func, "categories", categories, n) });
         let mut names = Vec::with_capacity(n);
         for &p in cats {
             if p.is_null() {
                 return inst.fail(func, "a category name is a null pointer");
             }
-            names.push(string_arg(p));
+            // SAFETY: a non-null category is a NUL-terminated string (this function's contract).
+            names.push(unsafe { string_arg(p) });
         }
         inst.set_debug_logging(logging_on != 0, &names)
     })
@@ -282,8 +299,10 @@ pub unsafe extern "C" fn fmi2GetReal(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     with_instance(c, F::GetReal, |inst, func| {
-        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
-        let out = tri!(slice_mut(inst, func, "value", value, nvr));
+        // SAFETY: `vr` holds `nvr` value references (the exported function's contract).
+        let vrs = tri!(unsafe { slice(inst, func, "vr", vr, nvr) });
+        // SAFETY: `value` has room for `nvr` values (this function's contract).
+        let out = tri!(unsafe { slice_mut(inst, func, "value", value, nvr) });
         inst.get_real(vrs, out)
     })
 }
@@ -298,8 +317,10 @@ pub unsafe extern "C" fn fmi2GetInteger(
     value: *mut fmi2Integer,
 ) -> fmi2Status {
     with_instance(c, F::GetInteger, |inst, func| {
-        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
-        let out = tri!(slice_mut(inst, func, "value", value, nvr));
+        // SAFETY: `vr` holds `nvr` value references (the exported function's contract).
+        let vrs = tri!(unsafe { slice(inst, func, "vr", vr, nvr) });
+        // SAFETY: `value` has room for `nvr` values (this function's contract).
+        let out = tri!(unsafe { slice_mut(inst, func, "value", value, nvr) });
         inst.get_integer(vrs, out)
     })
 }
@@ -316,7 +337,8 @@ unsafe fn no_variables(
     nvr: usize,
 ) -> fmi2Status {
     with_instance(c, func, |inst, func| {
-        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
+        // SAFETY: `vr` holds `nvr` value references (the exported function's contract).
+        let vrs = tri!(unsafe { slice(inst, func, "vr", vr, nvr) });
         inst.no_variables_of_type(func, vrs)
     })
 }
@@ -330,7 +352,8 @@ pub unsafe extern "C" fn fmi2GetBoolean(
     nvr: usize,
     _value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    no_variables(c, F::GetBoolean, vr, nvr)
+    // SAFETY: `vr` holds `nvr` value references (this function's contract).
+    unsafe { no_variables(c, F::GetBoolean, vr, nvr) }
 }
 
 /// # Safety
@@ -342,7 +365,8 @@ pub unsafe extern "C" fn fmi2GetString(
     nvr: usize,
     _value: *mut fmi2String,
 ) -> fmi2Status {
-    no_variables(c, F::GetString, vr, nvr)
+    // SAFETY: `vr` holds `nvr` value references (this function's contract).
+    unsafe { no_variables(c, F::GetString, vr, nvr) }
 }
 
 /// # Safety
@@ -355,8 +379,10 @@ pub unsafe extern "C" fn fmi2SetReal(
     value: *const fmi2Real,
 ) -> fmi2Status {
     with_instance(c, F::SetReal, |inst, func| {
-        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
-        let vals = tri!(slice(inst, func, "value", value, nvr));
+        // SAFETY: `vr` holds `nvr` value references (the exported function's contract).
+        let vrs = tri!(unsafe { slice(inst, func, "vr", vr, nvr) });
+        // SAFETY: `value` holds `nvr` values (this function's contract).
+        let vals = tri!(unsafe { slice(inst, func, "value", value, nvr) });
         inst.set_real(vrs, vals)
     })
 }
@@ -371,8 +397,10 @@ pub unsafe extern "C" fn fmi2SetInteger(
     value: *const fmi2Integer,
 ) -> fmi2Status {
     with_instance(c, F::SetInteger, |inst, func| {
-        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
-        let vals = tri!(slice(inst, func, "value", value, nvr));
+        // SAFETY: `vr` holds `nvr` value references (the exported function's contract).
+        let vrs = tri!(unsafe { slice(inst, func, "vr", vr, nvr) });
+        // SAFETY: `value` holds `nvr` values (this function's contract).
+        let vals = tri!(unsafe { slice(inst, func, "value", value, nvr) });
         inst.set_integer(vrs, vals)
     })
 }
@@ -386,7 +414,8 @@ pub unsafe extern "C" fn fmi2SetBoolean(
     nvr: usize,
     _value: *const fmi2Boolean,
 ) -> fmi2Status {
-    no_variables(c, F::SetBoolean, vr, nvr)
+    // SAFETY: `vr` holds `nvr` value references (this function's contract).
+    unsafe { no_variables(c, F::SetBoolean, vr, nvr) }
 }
 
 /// # Safety
@@ -398,7 +427,8 @@ pub unsafe extern "C" fn fmi2SetString(
     nvr: usize,
     _value: *const fmi2String,
 ) -> fmi2Status {
-    no_variables(c, F::SetString, vr, nvr)
+    // SAFETY: `vr` holds `nvr` value references (this function's contract).
+    unsafe { no_variables(c, F::SetString, vr, nvr) }
 }
 
 /// Whether `s` is an FMU state this instance handed out and has not freed.
@@ -416,7 +446,8 @@ unsafe fn owned_state<'a>(
     s: fmi2FMUstate,
 ) -> Result<&'a Snapshot, Status> {
     if owns(inst, s) {
-        Ok(&*(s as *const Snapshot))
+        // SAFETY: `s` is one of the instance's live states, a boxed Snapshot not yet freed.
+        Ok(unsafe { &*(s as *const Snapshot) })
     } else {
         Err(inst.fail(func, "FMUstate is not a state of this instance"))
     }
@@ -432,14 +463,18 @@ unsafe fn store_state(
     state: *mut fmi2FMUstate,
     snap: Snapshot,
 ) -> Status {
-    let current = *state;
+    // SAFETY: `state` is valid for reads and writes (the caller's promise).
+    let current = unsafe { *state };
     if current.is_null() {
         let p = Box::into_raw(Box::new(snap));
         inst.live_states.push(p as usize);
-        *state = p as fmi2FMUstate;
+        // SAFETY: as above.
+        unsafe { *state = p as fmi2FMUstate };
         Status::Ok
     } else if owns(inst, current) {
-        *(current as *mut Snapshot) = snap;
+        // SAFETY: `current` is one of the instance's live states, a boxed Snapshot not yet
+        // freed, and no reference to it is held.
+        unsafe { *(current as *mut Snapshot) = snap };
         Status::Ok
     } else {
         inst.fail(
@@ -458,7 +493,8 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUst
             return inst.fail(func, "argument FMUstate is a null pointer");
         }
         let snap = inst.snapshot();
-        store_state(inst, func, state, snap)
+        // SAFETY: `state` is not null and valid for reads and writes (this function's contract).
+        unsafe { store_state(inst, func, state, snap) }
     })
 }
 
@@ -473,7 +509,8 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) 
                 "FMUstate is not a state of this instance (null, freed or foreign)",
             );
         }
-        let snap = (*(state as *const Snapshot)).clone();
+        // SAFETY: `state` is one of the instance's live states, a boxed Snapshot not yet freed.
+        let snap = unsafe { &*(state as *const Snapshot) }.clone();
         inst.restore(&snap);
         Status::Ok
     })
@@ -487,10 +524,14 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
     with_instance(c, F::FreeFMUstate, |inst, func| {
-        if state.is_null() || (*state).is_null() {
+        if state.is_null() {
             return Status::Ok;
         }
-        let s = *state;
+        // SAFETY: `state` is not null and valid for reads and writes (this function's contract).
+        let s = unsafe { *state };
+        if s.is_null() {
+            return Status::Ok;
+        }
         let Some(pos) = inst.live_states.iter().position(|&p| p == s as usize) else {
             return inst.fail(
                 func,
@@ -498,8 +539,11 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
             );
         };
         inst.live_states.swap_remove(pos);
-        drop(Box::from_raw(s as *mut Snapshot));
-        *state = std::ptr::null_mut();
+        // SAFETY: `s` was a live state (Box::into_raw'd snapshot) and has just left the list,
+        // so it is freed exactly once.
+        drop(unsafe { Box::from_raw(s as *mut Snapshot) });
+        // SAFETY: as for reading `*state` above.
+        unsafe { *state = std::ptr::null_mut() };
         Status::Ok
     })
 }
@@ -513,11 +557,13 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     size: *mut usize,
 ) -> fmi2Status {
     with_instance(c, F::SerializedFMUstateSize, |inst, func| {
-        let snap = tri!(owned_state(inst, func, state));
+        // SAFETY: the instance's live states are boxed snapshots not yet freed.
+        let snap = tri!(unsafe { owned_state(inst, func, state) });
         if size.is_null() {
             return inst.fail(func, "argument size is a null pointer");
         }
-        *size = snap.serialize().len();
+        // SAFETY: `size` is not null and valid for writes (this function's contract).
+        unsafe { *size = snap.serialize().len() };
         Status::Ok
     })
 }
@@ -532,7 +578,8 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     size: usize,
 ) -> fmi2Status {
     with_instance(c, F::SerializeFMUstate, |inst, func| {
-        let data = tri!(owned_state(inst, func, state)).serialize();
+        // SAFETY: the instance's live states are boxed snapshots not yet freed.
+        let data = tri!(unsafe { owned_state(inst, func, state) }).serialize();
         if size != data.len() {
             return inst.fail(
                 func,
@@ -543,13 +590,8 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
                 ),
             );
         }
-        let out = tri!(slice_mut(
-            inst,
-            func,
-            "serializedState",
-            bytes as *mut u8,
-            size
-        ));
+        // SAFETY: `bytes` has room for `size` bytes (this function's contract).
+        let out = tri!(unsafe { slice_mut(inst, func, "serializedState", bytes as *mut u8, size) });
         out.copy_from_slice(&data);
         Status::Ok
     })
@@ -568,15 +610,12 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
         if state.is_null() {
             return inst.fail(func, "argument FMUstate is a null pointer");
         }
-        let data = tri!(slice(
-            inst,
-            func,
-            "serializedState",
-            bytes as *const u8,
-            size
-        ));
+        // SAFETY: `bytes` holds `size` bytes (this function's contract).
+        let data = tri!(unsafe { slice(inst, func, "serializedState", bytes as *const u8, size) });
         match Snapshot::deserialize(data) {
-            Ok(snap) => store_state(inst, func, state, snap),
+            // SAFETY: `state` is not null and valid for reads and writes (this function's
+            // contract).
+            Ok(snap) => unsafe { store_state(inst, func, state, snap) },
             Err(e) => inst.fail(func, e),
         }
     })
@@ -613,9 +652,12 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     value: *const fmi2Real,
 ) -> fmi2Status {
     with_instance(c, F::SetRealInputDerivatives, |inst, func| {
-        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
-        let orders = tri!(slice(inst, func, "order", order, nvr));
-        let vals = tri!(slice(inst, func, "value", value, nvr));
+        // SAFETY: `vr` holds `nvr` value references (the exported function's contract).
+        let vrs = tri!(unsafe { slice(inst, func, "vr", vr, nvr) });
+        // SAFETY: `order` holds `nvr` orders (this function's contract).
+        let orders = tri!(unsafe { slice(inst, func, "order", order, nvr) });
+        // SAFETY: `value` holds `nvr` values (this function's contract).
+        let vals = tri!(unsafe { slice(inst, func, "value", value, nvr) });
         inst.set_input_derivatives(vrs, orders, vals)
     })
 }
@@ -631,9 +673,12 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     with_instance(c, F::GetRealOutputDerivatives, |inst, func| {
-        let vrs = tri!(slice(inst, func, "vr", vr, nvr));
-        let orders = tri!(slice(inst, func, "order", order, nvr));
-        let out = tri!(slice_mut(inst, func, "value", value, nvr));
+        // SAFETY: `vr` holds `nvr` value references (the exported function's contract).
+        let vrs = tri!(unsafe { slice(inst, func, "vr", vr, nvr) });
+        // SAFETY: `order` holds `nvr` orders (this function's contract).
+        let orders = tri!(unsafe { slice(inst, func, "order", order, nvr) });
+        // SAFETY: `value` has room for `nvr` values (this function's contract).
+        let out = tri!(unsafe { slice_mut(inst, func, "value", value, nvr) });
         inst.get_output_derivatives(vrs, orders, out)
     })
 }
@@ -695,7 +740,8 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
             return inst.fail(func, "argument value is a null pointer");
         }
         let v = tri!(inst.get_real_status(kind));
-        *value = v;
+        // SAFETY: `value` is not null and valid for writes (this function's contract).
+        unsafe { *value = v };
         Status::Ok
     })
 }
@@ -729,7 +775,8 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
             return inst.fail(func, "argument value is a null pointer");
         }
         let v = tri!(inst.get_boolean_status(kind));
-        *value = if v { FMI2_TRUE } else { FMI2_FALSE };
+        // SAFETY: `value` is not null and valid for writes (this function's contract).
+        unsafe { *value = if v { FMI2_TRUE } else { FMI2_FALSE } };
         Status::Ok
     })
 }

@@ -4,6 +4,8 @@
 //! Each plant's equations are in one file: [`platform`] (paper §III–IV) and [`quarter_car`]
 //! (paper §VI). The sensor's spring law is in [`spring`]. All quantities are SI.
 
+#![forbid(unsafe_code)]
+
 pub mod excitation;
 pub mod integrator;
 pub mod platform;

@@ -1,6 +1,8 @@
 //! `qzs-pack`: builds the FMU's shared library and writes `target/fmu/QzsSensor.fmu`
 //! (`--xml` prints modelDescription.xml, `--markdown` the variable table, instead).
 
+#![forbid(unsafe_code)]
+
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
