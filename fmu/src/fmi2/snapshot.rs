@@ -104,6 +104,39 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// Reads a running simulation with the parameters given by `values`.
+fn read_simulation(r: &mut Reader, values: &Values) -> Result<Simulation, String> {
+    let params = variables::parameters(values)
+        .map_err(|e| format!("serialised state has invalid parameters: {e}"))?;
+    let time = r.f64()?;
+    let mut state = [0.0; 6];
+    for x in state.iter_mut() {
+        *x = r.f64()?;
+    }
+    let inputs = Inputs {
+        z_in: r.f64()?,
+        z_in_rate: r.f64()?,
+        f_ext: r.f64()?,
+        f_ext_rate: r.f64()?,
+        t_ref: r.f64()?,
+    };
+    let (h, err_prev) = (r.f64()?, r.f64()?);
+    let stats = Statistics {
+        accepted: r.u64()?,
+        rejected: r.u64()?,
+    };
+    if h < 0.0 || err_prev <= 0.0 {
+        return Err("serialised state has an invalid integrator step size".into());
+    }
+    Ok(Simulation {
+        params,
+        time,
+        state,
+        inputs,
+        integrator: Dopri5 { h, err_prev, stats },
+    })
+}
+
 impl Snapshot {
     /// The serialised bytes.
     pub fn serialize(&self) -> Vec<u8> {
@@ -203,37 +236,7 @@ impl Snapshot {
         let running = r.u8()?;
         let sim = match running {
             0 => None,
-            1 => {
-                let params = variables::parameters(&values)
-                    .map_err(|e| format!("serialised state has invalid parameters: {e}"))?;
-                let time = r.f64()?;
-                let mut state = [0.0; 6];
-                for x in state.iter_mut() {
-                    *x = r.f64()?;
-                }
-                let inputs = Inputs {
-                    z_in: r.f64()?,
-                    z_in_rate: r.f64()?,
-                    f_ext: r.f64()?,
-                    f_ext_rate: r.f64()?,
-                    t_ref: r.f64()?,
-                };
-                let (h, err_prev) = (r.f64()?, r.f64()?);
-                let stats = Statistics {
-                    accepted: r.u64()?,
-                    rejected: r.u64()?,
-                };
-                if h < 0.0 || err_prev <= 0.0 {
-                    return Err("serialised state has an invalid integrator step size".into());
-                }
-                Some(Simulation {
-                    params,
-                    time,
-                    state,
-                    inputs,
-                    integrator: Dopri5 { h, err_prev, stats },
-                })
-            }
+            1 => Some(read_simulation(&mut r, &values)?),
             _ => return Err("serialised state is corrupt (bad simulation flag)".into()),
         };
         if r.pos != body.len() {
