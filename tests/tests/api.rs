@@ -69,6 +69,42 @@ fn calls_in_the_wrong_state_are_errors_with_a_message() {
 }
 
 #[test]
+fn wrong_state_errors_name_the_allowed_states_of_the_table() {
+    let fmu = load();
+    let name = "state-table";
+    let r = Raw::new(&fmu, name);
+    unsafe {
+        assert_eq!(r.b.fmi2Terminate(r.c), ERROR);
+        assert_eq!(
+            last_error(name),
+            "fmi2Terminate: not allowed in state Instantiated (allowed: [StepComplete, StepFailed])"
+        );
+        assert_eq!(r.init(), OK);
+        assert_eq!(r.b.fmi2SetupExperiment(r.c, 0, 0.0, 0.0, 0, 0.0), ERROR);
+        assert_eq!(
+            last_error(name),
+            "fmi2SetupExperiment: not allowed in state StepComplete (allowed: [Instantiated])"
+        );
+        assert_eq!(r.b.fmi2CancelStep(r.c), ERROR);
+        assert_eq!(
+            last_error(name),
+            "fmi2CancelStep: not allowed in state StepComplete (allowed: [StepInProgress])"
+        );
+        // The state is checked before the arguments.
+        assert_eq!(r.b.fmi2Reset(r.c), OK);
+        let mut t = 0.0;
+        assert_eq!(r.b.fmi2GetRealStatus(r.c, 2, &mut t), ERROR);
+        assert!(
+            last_error(name).starts_with("fmi2GetRealStatus: not allowed in state Instantiated")
+        );
+        assert_eq!(r.b.fmi2GetRealStatus(r.c, 2, std::ptr::null_mut()), ERROR);
+        assert!(
+            last_error(name).starts_with("fmi2GetRealStatus: not allowed in state Instantiated")
+        );
+    }
+}
+
+#[test]
 fn bad_values_and_references_are_rejected_and_named() {
     let fmu = load();
     let r = Raw::new(&fmu, "bad-values");
