@@ -1,5 +1,6 @@
-//! The exported FMI 2.0 Co-Simulation functions. Each one checks its pointers, looks the
-//! instance up in the registry of live instances, catches panics and hands over to
+//! The exported FMI 2.0 Co-Simulation functions. Each one looks the instance up in the
+//! registry of live instances, checks the call against the allowed states of
+//! [`super::states::TABLE`], checks its pointers, catches panics and hands over to
 //! [`Instance`]. No physics here.
 
 use super::instance::{Instance, Logger, Status};
