@@ -19,7 +19,7 @@
 //! Loading checks length, magic, version, GUID, checksum, the phase and every value's range;
 //! any mismatch is an error, never a crash.
 
-use super::instance::Phase;
+use super::states::Phase;
 use crate::model::integrator::{Dopri5, Statistics};
 use crate::model::{Inputs, Simulation};
 use crate::variables::{self, Values, VARIABLES};
@@ -45,7 +45,17 @@ const MAGIC: &[u8; 8] = b"QZSSTATE";
 /// Current serialisation format version.
 pub const FORMAT_VERSION: u32 = 1;
 
-const PHASES: [Phase; 7] = Phase::ALL;
+/// The phase codes of the format: a phase is stored as its index here. Never reorder; a phase
+/// an instance never enters (`StepInProgress`) has no code.
+const PHASES: [Phase; 7] = [
+    Phase::Instantiated,
+    Phase::InitializationMode,
+    Phase::StepComplete,
+    Phase::StepFailed,
+    Phase::StepCanceled,
+    Phase::Terminated,
+    Phase::Error,
+];
 
 struct Reader<'a> {
     data: &'a [u8],
@@ -92,6 +102,39 @@ impl<'a> Reader<'a> {
             ))
         }
     }
+}
+
+/// Reads a running simulation with the parameters given by `values`.
+fn read_simulation(r: &mut Reader, values: &Values) -> Result<Simulation, String> {
+    let params = variables::parameters(values)
+        .map_err(|e| format!("serialised state has invalid parameters: {e}"))?;
+    let time = r.f64()?;
+    let mut state = [0.0; 6];
+    for x in state.iter_mut() {
+        *x = r.f64()?;
+    }
+    let inputs = Inputs {
+        z_in: r.f64()?,
+        z_in_rate: r.f64()?,
+        f_ext: r.f64()?,
+        f_ext_rate: r.f64()?,
+        t_ref: r.f64()?,
+    };
+    let (h, err_prev) = (r.f64()?, r.f64()?);
+    let stats = Statistics {
+        accepted: r.u64()?,
+        rejected: r.u64()?,
+    };
+    if h < 0.0 || err_prev <= 0.0 {
+        return Err("serialised state has an invalid integrator step size".into());
+    }
+    Ok(Simulation {
+        params,
+        time,
+        state,
+        inputs,
+        integrator: Dopri5 { h, err_prev, stats },
+    })
 }
 
 impl Snapshot {
@@ -193,37 +236,7 @@ impl Snapshot {
         let running = r.u8()?;
         let sim = match running {
             0 => None,
-            1 => {
-                let params = variables::parameters(&values)
-                    .map_err(|e| format!("serialised state has invalid parameters: {e}"))?;
-                let time = r.f64()?;
-                let mut state = [0.0; 6];
-                for x in state.iter_mut() {
-                    *x = r.f64()?;
-                }
-                let inputs = Inputs {
-                    z_in: r.f64()?,
-                    z_in_rate: r.f64()?,
-                    f_ext: r.f64()?,
-                    f_ext_rate: r.f64()?,
-                    t_ref: r.f64()?,
-                };
-                let (h, err_prev) = (r.f64()?, r.f64()?);
-                let stats = Statistics {
-                    accepted: r.u64()?,
-                    rejected: r.u64()?,
-                };
-                if h < 0.0 || err_prev <= 0.0 {
-                    return Err("serialised state has an invalid integrator step size".into());
-                }
-                Some(Simulation {
-                    params,
-                    time,
-                    state,
-                    inputs,
-                    integrator: Dopri5 { h, err_prev, stats },
-                })
-            }
+            1 => Some(read_simulation(&mut r, &values)?),
             _ => return Err("serialised state is corrupt (bad simulation flag)".into()),
         };
         if r.pos != body.len() {

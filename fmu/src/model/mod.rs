@@ -6,6 +6,8 @@
 //! picks the plant. The sensor is in [`sensor`], its spring law in [`spring`]. All quantities
 //! are SI.
 
+#![forbid(unsafe_code)]
+
 pub mod excitation;
 pub mod integrator;
 pub mod plant;
@@ -112,18 +114,13 @@ impl Parameters {
         }
     }
 
-    /// Cross-parameter checks that single-variable ranges cannot express. An error names the
-    /// FMU variables involved.
-    pub fn check(&self) -> Result<Vec<Warning>, String> {
+    /// Warnings about a valid parameter set that is probably not what the user wants (the
+    /// conditions that make a set invalid are checked where values are read:
+    /// `variables::parameters`).
+    pub fn warnings(&self) -> Vec<Warning> {
         let s = &self.sensor.spring;
-        if s.lambda0 >= s.l0 {
-            return Err(format!(
-                "sensor.lambda0 = {} m must be smaller than sensor.l0 = {} m (the horizontal springs cannot be compressed beyond their free length)",
-                s.lambda0, s.l0
-            ));
-        }
-        let mut warnings = Vec::new();
         let beta = s.beta();
+        let mut warnings = Vec::new();
         if beta < 0.0 {
             warnings.push(Warning(format!(
                 "sensor.lambda0 = {} m exceeds lambda0* = {:.6} m: the linear stiffness beta = {:.6} N/m is negative, the centre u = 0 is unstable and the sensor is bistable; it cannot measure absolute motion",
@@ -132,7 +129,7 @@ impl Parameters {
                 beta
             )));
         }
-        Ok(warnings)
+        warnings
     }
 }
 

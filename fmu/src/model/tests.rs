@@ -267,13 +267,11 @@ fn output_rates_are_the_time_derivatives_of_the_outputs() {
 }
 
 #[test]
-fn invalid_and_bistable_sensors_are_reported() {
+fn bistable_sensors_are_reported() {
     let mut p = paper_quarter_car(ForceLaw::Exact);
-    assert_eq!(p.check(), Ok(vec![]));
+    assert_eq!(p.warnings(), vec![]);
     p.sensor.spring.lambda0 = 0.32;
-    let w = p.check().unwrap();
+    let w = p.warnings();
     assert_eq!(w.len(), 1);
     assert!(w[0].0.contains("bistable"));
-    p.sensor.spring.lambda0 = 0.5;
-    assert!(p.check().unwrap_err().contains("sensor.lambda0"));
 }
