@@ -234,3 +234,52 @@ pub fn plot(path: &Path, spec: &PlotSpec, series: &[Series]) -> Result<()> {
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_log_axis_is_chosen_where_amplitudes_span_decades_and_every_style_draws() {
+        let wide = vec![Series::line("a", vec![(1.0, 1e-4), (2.0, 0.8)], 0)];
+        let narrow = vec![Series::line("a", vec![(1.0, 0.1), (2.0, 0.8)], 0)];
+        assert!(PlotSpec::new("t", "x", "y").log_y_if_wide(&wide).log_y);
+        assert!(!PlotSpec::new("t", "x", "y").log_y_if_wide(&narrow).log_y);
+        let dir = std::env::temp_dir().join(format!("qzs-plot-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("p.svg");
+        let mut series = wide.clone();
+        for style in [Style::Dashed, Style::Dots] {
+            series.push(Series {
+                name: format!("{style:?}"),
+                segments: vec![vec![(1.0, 1e-3), (2.0, 1e-2)]],
+                style,
+                color: 1,
+            });
+        }
+        plot(
+            &path,
+            &PlotSpec::new("t", "x [s]", "y [m]").log_y(),
+            &series,
+        )
+        .unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        // The legend sits right of the 900 px chart: its texts start beyond x = 900.
+        for name in ["Dashed", "Dots"] {
+            let at = svg.find(name).expect("legend entry");
+            let tag = &svg[svg[..at].rfind("<text").unwrap()..at];
+            let x: f64 = tag
+                .split("x=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            assert!(x > 900.0, "legend text at x = {x}");
+        }
+        assert!(svg.contains("y [m]") && svg.contains("1e-4"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -236,3 +236,24 @@ impl Table {
         v
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_keeps_integers_blanks_and_notes_with_commas_in_one_field() {
+        let mut t = Table::new("t", &["branch", "value", "state"]);
+        t.push(vec![Cell::Int(1), Cell::Empty, Cell::from("a, b")]);
+        t.notes.push("fold at 5.1, |x| = 2".into());
+        t.notes.push("plain".into());
+        let csv = t.csv();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines[1], "1,,\"a, b\"");
+        assert_eq!(lines[2], "\"# fold at 5.1, |x| = 2\"");
+        assert_eq!(lines[3], "# plain");
+        let j: serde_json::Value = serde_json::from_str(&t.render(Format::Json)).unwrap();
+        assert_eq!(j["rows"][0][0], 1);
+        assert!(j["rows"][0][1].is_null());
+    }
+}

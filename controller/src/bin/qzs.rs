@@ -196,7 +196,9 @@ struct SimulateArgs {
     /// Outputs (FMU names).
     #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = ["body.x".to_string(), "sensor.u".to_string(), "sensor.x_est".to_string(), "road.z".to_string()])]
     outputs: Vec<String>,
-    /// Road profile for road.source = 0: CSV with columns time [s], z [m].
+    /// Road profile for road.source = 0: CSV with columns time [s], z [m], interpolated linearly
+    /// and held over each communication step at its mid-step value (within a step the road's
+    /// rate is zero, so damping to the road sees no road velocity).
     #[arg(long)]
     road_csv: Option<PathBuf>,
     /// Also write an SVG plot to this file.

@@ -1,0 +1,650 @@
+//! The wrong or silent answers a new user met (issue 6 §4), each pinned by a test through the
+//! `qzs` binary. The number in each test's name is the defect's number in the issue.
+
+use num_complex_free::*;
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+/// Complex arithmetic for the independent linear references, without a dependency.
+mod num_complex_free {
+    /// `re + i·im`.
+    #[derive(Clone, Copy, Debug)]
+    pub struct C(pub f64, pub f64);
+    impl std::ops::Add for C {
+        type Output = C;
+        fn add(self, o: C) -> C {
+            C(self.0 + o.0, self.1 + o.1)
+        }
+    }
+    impl std::ops::Sub for C {
+        type Output = C;
+        fn sub(self, o: C) -> C {
+            C(self.0 - o.0, self.1 - o.1)
+        }
+    }
+    impl std::ops::Mul for C {
+        type Output = C;
+        fn mul(self, o: C) -> C {
+            C(self.0 * o.0 - self.1 * o.1, self.0 * o.1 + self.1 * o.0)
+        }
+    }
+    impl std::ops::Div for C {
+        type Output = C;
+        fn div(self, o: C) -> C {
+            let d = o.0 * o.0 + o.1 * o.1;
+            C(
+                (self.0 * o.0 + self.1 * o.1) / d,
+                (self.1 * o.0 - self.0 * o.1) / d,
+            )
+        }
+    }
+    impl C {
+        pub fn abs(self) -> f64 {
+            self.0.hypot(self.1)
+        }
+    }
+}
+
+fn qzs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_qzs"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .env_remove("QZS_FMU")
+        .output()
+        .expect("qzs runs")
+}
+
+fn out(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn err(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs `qzs`, asserting success, and returns stdout.
+fn ok(args: &[&str]) -> String {
+    let o = qzs(args);
+    assert!(o.status.success(), "qzs {args:?} failed: {}", err(&o));
+    out(&o)
+}
+
+/// Runs `qzs`, asserting failure with exit code 2 and a message containing `needle`.
+fn refused(args: &[&str], needle: &str) {
+    let o = qzs(args);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "qzs {args:?} should fail: {}",
+        out(&o)
+    );
+    assert!(
+        err(&o).contains(needle),
+        "qzs {args:?}: {:?} lacks {needle:?}",
+        err(&o)
+    );
+}
+
+fn fmu() -> String {
+    static P: OnceLock<PathBuf> = OnceLock::new();
+    P.get_or_init(|| qzs_model_description::build_fmu().expect("FMU builds"))
+        .to_str()
+        .unwrap()
+        .to_string()
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let mut a = args.to_vec();
+    a.extend(["--format", "json"]);
+    serde_json::from_str(&ok(&a)).expect("valid JSON")
+}
+
+fn column(j: &serde_json::Value, name: &str) -> Vec<serde_json::Value> {
+    let cols = j["columns"].as_array().unwrap();
+    let k = cols
+        .iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}: {cols:?}"));
+    j["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r[k].clone())
+        .collect()
+}
+
+fn notes(j: &serde_json::Value) -> Vec<String> {
+    j["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn d01_a_summary_over_no_stable_state_says_so() {
+    let j = json(&[
+        "accuracy",
+        "--lambda0",
+        "0.32",
+        "--omega",
+        "10,20,2",
+        "--z0",
+        "0.003",
+    ]);
+    let n = notes(&j);
+    assert!(
+        n.iter()
+            .any(|s| s.contains("no stable periodic state at any of the 2 grid frequencies")),
+        "{n:?}"
+    );
+    assert!(
+        !n.iter().any(|s| s.contains("≤ 0.05")),
+        "a summary over nothing: {n:?}"
+    );
+    assert!(
+        n.iter().any(|s| s.contains("bistable")),
+        "no bistability warning: {n:?}"
+    );
+    assert!(column(&j, "amplitude ratio error |A_u−A_x|/A_x")
+        .iter()
+        .all(|v| v.is_null()));
+}
+
+#[test]
+fn d02_continuation_ranges_follow_the_parameter() {
+    // λ0 defaults to [λ0*/2, λ0*] = [0.15, 0.3] m, inside (0, l0).
+    let j = json(&[
+        "freq",
+        "--param",
+        "lambda0",
+        "--harmonics",
+        "2",
+        "--no-stability",
+    ]);
+    let l: Vec<f64> = column(&j, "lambda0 [m]")
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        l.iter().all(|&v| (0.15 - 1e-12..=0.3 + 1e-12).contains(&v)),
+        "{l:?}"
+    );
+    assert!((l[0] - 0.15).abs() < 1e-12 && (l[l.len() - 1] - 0.3).abs() < 1e-9);
+    refused(
+        &[
+            "freq", "--param", "lambda0", "--from", "0.45", "--to", "0.6",
+        ],
+        "lambda0 = 0.6 m is outside the range it may take, 0 < lambda0 < 0.5 m",
+    );
+    refused(
+        &["freq", "--param", "z0", "--from=-0.1", "--to", "0.1"],
+        "z0 = -0.1 m is outside the range it may take, z0 > 0 m",
+    );
+    refused(
+        &["freq", "--param", "alpha", "--alpha", "0,2000"],
+        "with --param alpha the gain is the continuation parameter",
+    );
+    // z0 defaults to [z0/10, 2·z0] of the configured road.
+    let j = json(&[
+        "freq",
+        "--param",
+        "z0",
+        "--set",
+        "road.z0=0.01",
+        "--harmonics",
+        "2",
+        "--no-stability",
+    ]);
+    let z: Vec<f64> = column(&j, "z0 [m]")
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        (z[0] - 0.001).abs() < 1e-15 && (z[z.len() - 1] - 0.02).abs() < 1e-12,
+        "{z:?}"
+    );
+}
+
+/// The largest stable body amplitude of curve `label` in a curves table (CSV text or JSON).
+fn stable_peak_csv(csv: &str, label: &str) -> f64 {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (a, s) = (
+        header.iter().position(|c| *c == "|body.x| [m]").unwrap(),
+        header.iter().position(|c| *c == "stable").unwrap(),
+    );
+    lines
+        .filter(|l| l.starts_with(&format!("{label},")))
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[s] == "yes")
+        .map(|f| f[a].parse::<f64>().unwrap())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn d03_d04_figures_validate_h_and_agree_with_freq_and_fig9_is_on_the_small_branch() {
+    refused(
+        &["figures", "--harmonics", "0", "--fmu", &fmu()],
+        "--harmonics: must be in [1, 50], got 0",
+    );
+    refused(
+        &["figures", "--harmonics", "100", "--fmu", &fmu()],
+        "--harmonics: must be in [1, 50], got 100",
+    );
+    let dir = std::env::temp_dir().join(format!("qzs-new-user-figs-{}", std::process::id()));
+    ok(&[
+        "figures",
+        "--out",
+        dir.to_str().unwrap(),
+        "--fmu",
+        &fmu(),
+        "--harmonics",
+        "3",
+    ]);
+    // Fig 15's α = 2000 curve is the curve `freq` computes.
+    let fig15 = std::fs::read_to_string(dir.join("fig15.csv")).unwrap();
+    let freq = ok(&[
+        "freq",
+        "--alpha",
+        "2000",
+        "--harmonics",
+        "3",
+        "--format",
+        "csv",
+    ]);
+    let (a, b) = (
+        stable_peak_csv(&fig15, "α = 2000"),
+        stable_peak_csv(&freq, "α = 2000"),
+    );
+    assert!(
+        a > 0.1 && (a - b).abs() < 1e-12 * b,
+        "Fig 15 peak {a} vs freq {b}"
+    );
+    // Fig 9 at z0 = 1 mm: the small-amplitude branch, against the closed-form linear platform.
+    let fig09 = std::fs::read_to_string(dir.join("fig09.csv")).unwrap();
+    for lambda0 in [0.25, 0.28, 0.29] {
+        let row: Vec<f64> = fig09
+            .lines()
+            .skip(1)
+            .map(|l| {
+                l.split(',')
+                    .map(|f| f.parse::<f64>().unwrap_or(f64::NAN))
+                    .collect::<Vec<_>>()
+            })
+            .find(|f| f[0] == 0.001 && (f[1] - lambda0).abs() < 1e-12)
+            .unwrap();
+        // The small branch is the linear response bent by the hardening springs by a few per
+        // cent near this resonance (the resonant branch is 20 times larger).
+        let (au, ax) = linear_platform(lambda0, 20.0, 0.001);
+        assert!(
+            (row[3] - ax).abs() < 0.05 * ax,
+            "λ0 = {lambda0}: A_x = {} vs small-branch (linear) {ax}",
+            row[3]
+        );
+        let e = (au - ax).abs() / ax;
+        assert!(
+            (row[4] - e).abs() < 0.03,
+            "λ0 = {lambda0}: error {} vs linear {e}",
+            row[4]
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Closed-form linear steady state of the §IV platform (M1 = 15 kg, k = 5000 N/m, c = 2 N·s/m,
+/// sensor 1.44 kg with β(λ0), c_abs = 1 N·s/m): amplitudes (|U|, |X1|) [m].
+fn linear_platform(lambda0: f64, w: f64, z0: f64) -> (f64, f64) {
+    let beta = 300.0 + 200.0 - 200.0 * 0.5 / (0.5 - lambda0);
+    let (m1, m2, k, c, ca) = (15.0, 1.44, 5000.0, 2.0, 1.0);
+    // [k + β − m1ω² + icω, −β; −β, β − m2ω² + i·ca·ω]·[X1; X2] = [(k + icω)·z0; 0]
+    let a11 = C(k + beta - m1 * w * w, c * w);
+    let a12 = C(-beta, 0.0);
+    let a22 = C(beta - m2 * w * w, ca * w);
+    let f1 = C(k * z0, c * w * z0);
+    let det = a11 * a22 - a12 * a12;
+    let x1 = f1 * a22 / det;
+    let x2 = C(0.0, 0.0) - a12 * f1 / det;
+    ((x2 - x1).abs(), x1.abs())
+}
+
+#[test]
+fn d05_run_refuses_nonsense_and_warns_on_impossible_strokes() {
+    refused(
+        &["run", "--fmu", &fmu(), "--z0", "0"],
+        "--z0: the road amplitude must be a finite number > 0 m, got 0",
+    );
+    refused(
+        &["run", "--fmu", &fmu(), "--omega", "1e6"],
+        "--omega: every frequency must be in (0, 1000] rad/s",
+    );
+    let text = ok(&[
+        "run",
+        "--fmu",
+        &fmu(),
+        "--z0",
+        "5",
+        "--omega",
+        "5.5",
+        "--alpha",
+        "0",
+    ]);
+    assert!(
+        text.contains("warning") && text.contains("exceeds l0 − λ0 = 0.2000 m"),
+        "{text}"
+    );
+    // freq at a stroke beyond the Taylor law's validity (z0 = 35 mm, Taylor law).
+    let j = json(&[
+        "freq",
+        "--set",
+        "sensor.force_law=2",
+        "--from",
+        "3",
+        "--to",
+        "6",
+        "--harmonics",
+        "3",
+        "--no-stability",
+    ]);
+    assert!(
+        notes(&j)
+            .iter()
+            .any(|n| n.contains("beyond the cubic Taylor law's validity")),
+        "{:?}",
+        notes(&j)
+    );
+}
+
+#[test]
+fn d06_simulate_ends_at_stop_and_takes_a_road_from_csv() {
+    for step in ["0.3", "0.4"] {
+        let j = json(&["simulate", "--fmu", &fmu(), "--stop", "1", "--step", step]);
+        let t: Vec<f64> = column(&j, "time [s]")
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(*t.last().unwrap(), 1.0, "--step {step}: ends at {t:?}");
+        assert!(t.windows(2).all(|w| w[1] > w[0]));
+    }
+    refused(
+        &["simulate", "--fmu", &fmu(), "--set", "road.source=0"],
+        "give it with --road-csv FILE",
+    );
+    // The harmonic road written to a CSV and fed through road.z_in gives the FMU's own harmonic
+    // road response (platform, 20 rad/s, 3 mm). The input is held over each step, so its rate
+    // is zero there: compare without support damping (platform.c = 0), where the rate does not
+    // enter.
+    let dir = std::env::temp_dir().join(format!("qzs-road-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("road.csv");
+    let rows: String = (0..=2000)
+        .map(|i| i as f64 * 1e-3)
+        .map(|t| format!("{t},{}\n", 0.003 * (20.0 * t).cos()))
+        .collect();
+    std::fs::write(&csv, format!("time,z\n{rows}")).unwrap();
+    let cfg = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/paper-sec4-platform.toml"
+    );
+    let base = [
+        "simulate",
+        "--fmu",
+        &fmu(),
+        "--config",
+        cfg,
+        "--set",
+        "platform.c=0",
+        "--stop",
+        "2",
+        "--step",
+        "0.001",
+        "--outputs",
+        "body.x",
+    ];
+    let harmonic = json(&base);
+    let mut with_csv = base.to_vec();
+    with_csv.extend([
+        "--set",
+        "road.source=0",
+        "--road-csv",
+        csv.to_str().unwrap(),
+    ]);
+    let from_csv = json(&with_csv);
+    let (a, b) = (column(&harmonic, "body.x"), column(&from_csv, "body.x"));
+    let scale = a
+        .iter()
+        .map(|v| v.as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x.as_f64().unwrap() - y.as_f64().unwrap()).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-4 * scale,
+        "CSV road off by {worst} (scale {scale})"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn d07_d08_no_silent_options_and_both_list_spellings() {
+    refused(
+        &["design", "--plot", "x.svg"],
+        "unexpected argument '--plot'",
+    );
+    // Negative values without `=`, and lists comma- or space-separated as the help shows.
+    let a = json(&[
+        "freq",
+        "--param",
+        "alpha",
+        "--from",
+        "-500",
+        "--to",
+        "500",
+        "--harmonics",
+        "1",
+        "--no-stability",
+    ]);
+    assert!(column(&a, "alpha [N/m]")[0].as_f64().unwrap() == -500.0);
+    let spaced = json(&["force", "--lambda0", "0.25", "0.3", "--points", "3"]);
+    let commas = json(&["force", "--lambda0", "0.25,0.3", "--points", "3"]);
+    assert_eq!(spaced["rows"], commas["rows"]);
+    assert_eq!(spaced["rows"].as_array().unwrap().len(), 6);
+}
+
+#[test]
+fn d09_absurd_grid_sizes_are_refused() {
+    refused(
+        &["force", "--points", "100000000"],
+        "--points must be in [2, 100000]",
+    );
+    refused(
+        &["accuracy", "--omega", "10,20,100000"],
+        "an integer count in [2, 20000]",
+    );
+    refused(
+        &[
+            "accuracy",
+            "--omega",
+            "10,20,1000",
+            "--z0",
+            "0.001,0.002,0.003",
+            "--lambda0",
+            "0.25,0.26,0.27,0.28,0.29,0.3,0.31",
+        ],
+        "the grid has 21000 points",
+    );
+    refused(
+        &[
+            "simulate",
+            "--fmu",
+            &fmu(),
+            "--stop",
+            "1e9",
+            "--step",
+            "0.001",
+        ],
+        "the limit is 10000000",
+    );
+}
+
+#[test]
+fn d10_accuracy_plot_keeps_sweeps_apart_and_labels_units() {
+    let dir = std::env::temp_dir().join(format!("qzs-plot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let svg = dir.join("acc.svg");
+    ok(&[
+        "accuracy",
+        "--omega",
+        "10,30,3",
+        "--z0",
+        "0.003",
+        "--lambda0",
+        "0.3",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        text.contains("up-sweep") && text.contains("down-sweep"),
+        "one series per sweep"
+    );
+    assert!(text.contains("ω [rad/s]") && text.contains("amplitude ratio error [-]"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn d11_the_three_error_measures_are_named_and_consistent() {
+    let j = json(&[
+        "run",
+        "--fmu",
+        &fmu(),
+        "--omega",
+        "12",
+        "--alpha",
+        "0",
+        "--settle",
+        "20",
+    ]);
+    let get = |c: &str| column(&j, c)[0].as_f64().unwrap();
+    let (au, ax) = (get("|sensor.u| [m]"), get("|body.x| [m]"));
+    assert!((get("amplitude ratio error") - (au - ax).abs() / ax).abs() < 1e-12);
+    // The complex error is bounded by the amplitude and phase errors (triangle inequality).
+    let dphi = get("phase error [deg]").to_radians();
+    let bound = (au - ax).abs() / ax + au / ax * 2.0 * (dphi / 2.0).sin().abs();
+    assert!(get("complex error |U+X|/|X|") <= bound + 1e-12);
+    assert!(notes(&j)
+        .iter()
+        .any(|n| n.contains("amplitude ratio error = |A_u − A_x|/A_x")));
+}
+
+#[test]
+fn d13_frequencies_in_hz() {
+    let hz = json(&[
+        "run",
+        "--fmu",
+        &fmu(),
+        "--omega",
+        "1Hz",
+        "--alpha",
+        "0",
+        "--settle",
+        "5",
+        "--periods",
+        "2",
+    ]);
+    assert!(
+        (column(&hz, "omega [rad/s]")[0].as_f64().unwrap() - 2.0 * std::f64::consts::PI).abs()
+            < 1e-12
+    );
+    let f = json(&[
+        "freq",
+        "--from",
+        "0.5Hz",
+        "--to",
+        "2Hz",
+        "--harmonics",
+        "1",
+        "--no-stability",
+    ]);
+    let w: Vec<f64> = column(&f, "omega [rad/s]")
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        (w[0] - std::f64::consts::PI).abs() < 1e-12
+            && (w[w.len() - 1] - 4.0 * std::f64::consts::PI).abs() < 1e-9
+    );
+    refused(
+        &["freq", "--param", "z0", "--from", "1Hz", "--to", "2"],
+        "--from: \"1Hz\" is not a number",
+    );
+}
+
+#[test]
+fn small_ones_articles_integers_bistability_and_csv() {
+    refused(&["design", "--set", "body.x=1"], "it is an output");
+    refused(&["design", "--set", "road.z_in=1"], "it is an input");
+    // 1.0 for an integer parameter.
+    ok(&["design", "--set", "road.source=1.0"]);
+    // λ0 > λ0*: design says unstable for the configured plant only, freq warns.
+    let d = ok(&["design", "--set", "sensor.lambda0=0.32", "--format", "csv"]);
+    assert!(d.lines().any(|l| l.starts_with("Ω1,unstable,")), "{d}");
+    assert!(!d.contains("NaN"), "{d}");
+    let j = json(&[
+        "freq",
+        "--set",
+        "sensor.lambda0=0.32",
+        "--from",
+        "10",
+        "--to",
+        "12",
+        "--harmonics",
+        "1",
+        "--no-stability",
+    ]);
+    assert!(notes(&j).iter().any(|n| n.contains("bistable")));
+    // CSV: branch numbers as integers, notes with commas as one quoted field.
+    let csv = ok(&[
+        "freq",
+        "--from",
+        "4",
+        "--to",
+        "9",
+        "--harmonics",
+        "2",
+        "--format",
+        "csv",
+    ]);
+    let first = csv.lines().nth(1).unwrap();
+    assert_eq!(first.split(',').nth(1), Some("1"), "{first}");
+    for l in csv.lines().filter(|l| l.contains("# ")) {
+        assert!(
+            !l.contains(',') || (l.starts_with("\"#") && l.ends_with('"')),
+            "unquoted note: {l}"
+        );
+    }
+    // One grid frequency over the tolerance reads "at … only", not "between 20 and 20".
+    let a = json(&[
+        "accuracy",
+        "--config",
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../configs/paper-sec4-platform.toml"
+        ),
+        "--z0",
+        "0.001",
+        "--lambda0",
+        "0.3",
+        "--omega",
+        "10,40,4",
+    ]);
+    assert!(
+        !notes(&a).iter().any(|n| n.contains("between 20 and 20")),
+        "{:?}",
+        notes(&a)
+    );
+}
