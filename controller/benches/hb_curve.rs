@@ -26,8 +26,8 @@ fn hb_curve(sys: &PlantSystem, from: f64, to: f64, target: usize) -> (usize, f64
         .unwrap()
         .points
         .len();
-    s.max_step *= n0 as f64 / target as f64;
-    s.step = s.max_step.min(s.step);
+    s.control.max_step *= n0 as f64 / target as f64;
+    s.control.step = s.control.max_step.min(s.control.step);
     let mut best = f64::INFINITY;
     let mut result = (0, vec![]);
     for _ in 0..5 {

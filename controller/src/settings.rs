@@ -4,57 +4,9 @@
 //! them in its `[numerics]` table (`[numerics.continuation] max_points = 2000`); the JSON
 //! output of every harmonic-balance command reports them.
 
-use crate::hb::continuation::Settings as RunSettings;
+use crate::hb::continuation::StepControl;
 use crate::hb::NewtonSettings;
 use serde::{Deserialize, Serialize};
-
-/// Step control of pseudo-arclength continuation (scaled units).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ContinuationSettings {
-    /// Initial arclength step.
-    pub step: f64,
-    /// Smallest step before giving up.
-    pub min_step: f64,
-    /// Largest step.
-    pub max_step: f64,
-    /// Largest number of points per continued branch.
-    pub max_points: usize,
-    /// Convergence tolerance of the chord corrector.
-    pub corrector_tolerance: f64,
-    /// Largest number of corrector iterations per step.
-    pub corrector_iterations: usize,
-}
-
-impl Default for ContinuationSettings {
-    fn default() -> Self {
-        let d = RunSettings::new(0.0, 1.0);
-        ContinuationSettings {
-            step: d.step,
-            min_step: d.min_step,
-            max_step: d.max_step,
-            max_points: 4000,
-            corrector_tolerance: d.corrector_tolerance,
-            corrector_iterations: d.corrector_iterations,
-        }
-    }
-}
-
-impl ContinuationSettings {
-    /// The settings of one run from `start` to `end`.
-    pub fn run(&self, start: f64, end: f64) -> RunSettings {
-        RunSettings {
-            start,
-            end,
-            step: self.step,
-            min_step: self.min_step,
-            max_step: self.max_step,
-            max_points: self.max_points,
-            corrector_tolerance: self.corrector_tolerance,
-            corrector_iterations: self.corrector_iterations,
-        }
-    }
-}
 
 /// The time simulation that looks for a periodic state at a loss of stability.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -102,7 +54,7 @@ pub struct NumericalSettings {
     /// Newton's method of each harmonic-balance solve.
     pub newton: NewtonSettings,
     /// Continuation.
-    pub continuation: ContinuationSettings,
+    pub continuation: StepControl,
     /// Branch switching by time simulation.
     pub settle: SettleSettings,
     /// Branch matching.
@@ -117,7 +69,7 @@ fn in_open(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), String> {
     }
 }
 
-fn in_range(name: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
+fn in_whole(name: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
     if (lo..=hi).contains(&v) {
         Ok(())
     } else {
@@ -131,30 +83,11 @@ impl NumericalSettings {
         self.newton
             .validate()
             .map_err(|e| format!("numerics.{e}"))?;
-        let c = &self.continuation;
-        in_open("continuation.min_step", c.min_step, 0.0, c.step)?;
-        if !(c.step > c.min_step && c.step <= c.max_step) {
-            return Err(format!(
-                "numerics.continuation.step = {} must be in (min_step, max_step] = ({}, {}]",
-                c.step, c.min_step, c.max_step
-            ));
-        }
-        in_open("continuation.max_step", c.max_step, 0.0, 1.0)?;
-        in_range("continuation.max_points", c.max_points, 10, 100_000)?;
-        in_open(
-            "continuation.corrector_tolerance",
-            c.corrector_tolerance,
-            0.0,
-            1e-3,
-        )?;
-        in_range(
-            "continuation.corrector_iterations",
-            c.corrector_iterations,
-            2,
-            100,
-        )?;
+        self.continuation
+            .validate()
+            .map_err(|e| format!("numerics.{e}"))?;
         in_open("settle.tolerance", self.settle.tolerance, 0.0, 1e-2)?;
-        in_range("settle.max_periods", self.settle.max_periods, 10, 100_000)?;
+        in_whole("settle.max_periods", self.settle.max_periods, 10, 100_000)?;
         in_open("matching.same_end", self.matching.same_end, 0.0, 1.0)?;
         in_open(
             "matching.known_branch",

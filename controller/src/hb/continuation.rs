@@ -48,6 +48,75 @@ impl std::fmt::Display for StopReason {
     }
 }
 
+/// Step control of pseudo-arclength continuation (scaled units), with defaults.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StepControl {
+    /// Initial arclength step.
+    pub step: f64,
+    /// Smallest step before giving up.
+    pub min_step: f64,
+    /// Largest step.
+    pub max_step: f64,
+    /// Largest number of points per run.
+    pub max_points: usize,
+    /// Convergence tolerance of the chord corrector.
+    pub corrector_tolerance: f64,
+    /// Largest number of corrector iterations per step.
+    pub corrector_iterations: usize,
+}
+
+impl Default for StepControl {
+    /// About 200 points on a smooth curve, more where it bends.
+    fn default() -> Self {
+        StepControl {
+            step: 0.01,
+            min_step: 1e-7,
+            max_step: 0.05,
+            max_points: 4000,
+            corrector_tolerance: 1e-10,
+            corrector_iterations: 12,
+        }
+    }
+}
+
+impl StepControl {
+    /// Checks every field; the error names it and its range.
+    pub fn validate(&self) -> Result<(), String> {
+        let open = |name: &str, v: f64, lo: f64, hi: f64| {
+            (v > lo && v < hi)
+                .then_some(())
+                .ok_or_else(|| format!("continuation.{name} = {v} must be in ({lo}, {hi})"))
+        };
+        let whole = |name: &str, v: usize, lo: usize, hi: usize| {
+            (lo..=hi)
+                .contains(&v)
+                .then_some(())
+                .ok_or_else(|| format!("continuation.{name} = {v} must be in [{lo}, {hi}]"))
+        };
+        open("max_step", self.max_step, 0.0, 1.0)?;
+        open("min_step", self.min_step, 0.0, self.max_step)?;
+        if !(self.step >= self.min_step && self.step <= self.max_step) {
+            return Err(format!(
+                "continuation.step = {} must be in [min_step, max_step] = [{}, {}]",
+                self.step, self.min_step, self.max_step
+            ));
+        }
+        whole("max_points", self.max_points, 10, 100_000)?;
+        open("corrector_tolerance", self.corrector_tolerance, 0.0, 1e-3)?;
+        whole("corrector_iterations", self.corrector_iterations, 2, 100)
+    }
+
+    /// The settings of one run from `start` to `end`.
+    pub fn run(&self, start: f64, end: f64) -> Settings {
+        Settings {
+            start,
+            end,
+            control: *self,
+        }
+    }
+}
+
 /// Settings of a continuation run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
@@ -55,34 +124,14 @@ pub struct Settings {
     pub start: f64,
     /// End value of the parameter (the run stops once it passes it).
     pub end: f64,
-    /// Initial arclength step (scaled units).
-    pub step: f64,
-    /// Smallest arclength step before giving up.
-    pub min_step: f64,
-    /// Largest arclength step.
-    pub max_step: f64,
-    /// Largest number of points.
-    pub max_points: usize,
-    /// Convergence tolerance of the chord corrector (scaled units).
-    pub corrector_tolerance: f64,
-    /// Largest number of corrector iterations per step.
-    pub corrector_iterations: usize,
+    /// Step control.
+    pub control: StepControl,
 }
 
 impl Settings {
-    /// Defaults for a run from `start` to `end`: about 200 points on a smooth curve, more
-    /// where it bends.
+    /// Default step control for a run from `start` to `end`.
     pub fn new(start: f64, end: f64) -> Self {
-        Settings {
-            start,
-            end,
-            step: 0.01,
-            min_step: 1e-7,
-            max_step: 0.05,
-            max_points: 5000,
-            corrector_tolerance: 1e-10,
-            corrector_iterations: 12,
-        }
+        StepControl::default().run(start, end)
     }
 }
 
@@ -163,6 +212,142 @@ impl Branch {
     }
 }
 
+/// The continuation problem in scaled unknowns `ŷ = [X/x_ref, λ/l_ref]`.
+struct Scaled<'a, F: Family> {
+    hb: &'a HarmonicBalance,
+    family: &'a F,
+    /// Number of coefficients.
+    n: usize,
+    /// Displacement scale; follows the largest amplitude met so far.
+    x_ref: f64,
+    /// Parameter scale: the length of the range.
+    l_ref: f64,
+    /// +1 when the run goes up in λ, −1 down.
+    dir: f64,
+}
+
+impl<F: Family> Scaled<'_, F> {
+    fn param(&self, y: &DVector<f64>) -> f64 {
+        y[self.n] * self.l_ref
+    }
+
+    fn coeffs(&self, y: &DVector<f64>) -> DVector<f64> {
+        y.rows(0, self.n) * self.x_ref
+    }
+
+    fn residual(&self, y: &DVector<f64>) -> DVector<f64> {
+        self.hb
+            .residual(&self.family.system(self.param(y)), &self.coeffs(y))
+    }
+
+    /// `[∂R/∂X̂, ∂R/∂λ̂]`; the parameter column by central differences.
+    fn jacobian(&self, y: &DVector<f64>) -> DMatrix<f64> {
+        let n = self.n;
+        let mut j = DMatrix::zeros(n, n + 1);
+        let jx = self
+            .hb
+            .jacobian(&self.family.system(self.param(y)), &self.coeffs(y));
+        j.view_mut((0, 0), (n, n)).copy_from(&(jx * self.x_ref));
+        let h = 1e-6 * (1.0 + y[n].abs());
+        let (mut yp, mut ym) = (y.clone(), y.clone());
+        yp[n] += h;
+        ym[n] -= h;
+        j.set_column(n, &((self.residual(&yp) - self.residual(&ym)) / (2.0 * h)));
+        j
+    }
+
+    /// The unit tangent of `[∂R/∂X̂, ∂R/∂λ̂]` oriented along `prev`.
+    fn tangent(&self, j: &DMatrix<f64>, prev: &DVector<f64>) -> Option<DVector<f64>> {
+        let n = self.n;
+        let mut a = DMatrix::zeros(n + 1, n + 1);
+        a.view_mut((0, 0), (n, n + 1)).copy_from(j);
+        a.set_row(n, &prev.transpose());
+        let mut rhs = DVector::zeros(n + 1);
+        rhs[n] = 1.0;
+        let t = a.lu().solve(&rhs)?.normalize();
+        Some(if t.dot(prev) < 0.0 { -t } else { t })
+    }
+
+    fn point(&self, y: &DVector<f64>, t: &DVector<f64>) -> BranchPoint {
+        let lam = self.param(y);
+        BranchPoint {
+            solution: HbSolution {
+                omega: self.family.system(lam).omega(),
+                param: lam,
+                coeffs: self.coeffs(y),
+                harmonics: self.hb.harmonics,
+            },
+            tangent_param: t[self.n] * self.dir,
+            max_multiplier: None,
+        }
+    }
+
+    /// Predictor step `step` along `t` from `y`, corrected on the plane normal to `t`:
+    /// the new point, its tangent and the corrector's iterations. `None` where the corrector
+    /// fails or the tangent turns too far (the step may have jumped between branches).
+    fn correct(
+        &self,
+        y: &DVector<f64>,
+        t: &DVector<f64>,
+        step: f64,
+        c: &StepControl,
+    ) -> Option<(DVector<f64>, DVector<f64>, usize)> {
+        let n = self.n;
+        let predicted = y + t * step;
+        let aug_res = |z: &DVector<f64>| {
+            let mut r = DVector::zeros(n + 1);
+            r.rows_mut(0, n).copy_from(&self.residual(z));
+            r[n] = t.dot(&(z - &predicted));
+            r
+        };
+        let aug_jac = |z: &DVector<f64>| {
+            let mut a = DMatrix::zeros(n + 1, n + 1);
+            a.view_mut((0, 0), (n, n + 1)).copy_from(&self.jacobian(z));
+            a.set_row(n, &t.transpose());
+            a
+        };
+        let (z, iters, aug) = chord(
+            aug_res,
+            aug_jac,
+            &predicted,
+            c.corrector_tolerance,
+            c.corrector_iterations,
+        )?;
+        // The tangent from the corrector's last Jacobian (close enough for a predictor).
+        let tz = self.tangent(&aug.rows(0, n).into_owned(), t)?;
+        (tz.dot(t) > 0.95).then_some((z, tz, iters))
+    }
+
+    /// Keeps scaled displacements of order one: rescales `y` and `t` when they grow past 2.
+    fn rescale(&mut self, y: &mut DVector<f64>, t: &mut DVector<f64>) {
+        let amax = y.rows(0, self.n).amax();
+        if amax > 2.0 {
+            self.x_ref *= amax;
+            y.rows_mut(0, self.n).scale_mut(1.0 / amax);
+            t.rows_mut(0, self.n).scale_mut(1.0 / amax);
+            t.normalize_mut();
+        }
+    }
+
+    /// Whether the branch has come back to its first point (a closed loop: an isola, or two
+    /// branches joined at pitchforks).
+    fn closed(&self, points: &[BranchPoint], radius: f64) -> bool {
+        let (first, here) = (&points[0].solution, &points[points.len() - 1].solution);
+        let dx = (&here.coeffs - &first.coeffs).norm() / self.x_ref;
+        let dl = (here.param - first.param) / self.l_ref;
+        points.len() > 10 && (dx * dx + dl * dl).sqrt() < radius
+    }
+}
+
+/// The next step length after a corrector that took `iters` iterations.
+fn adapt(step: f64, iters: usize, max_step: f64) -> f64 {
+    match iters {
+        0..=3 => (step * 1.5).min(max_step),
+        4..=6 => step,
+        _ => step * 0.7,
+    }
+}
+
 /// Continues the solution from `guess` (approximately a solution at `settings.start`).
 pub fn continue_branch<F: Family>(
     hb: &HarmonicBalance,
@@ -170,171 +355,59 @@ pub fn continue_branch<F: Family>(
     guess: &DVector<f64>,
     settings: Settings,
 ) -> Result<Branch, HbError> {
-    let start = settings.start;
-    let sys0 = family.system(start);
-    let (x0, _) = hb.solve(&sys0, guess)?;
+    let (start, end, c) = (settings.start, settings.end, settings.control);
+    let (x0, _) = hb.solve(&family.system(start), guess)?;
     let n = x0.len();
-    // The displacement scale follows the largest amplitude met so far.
-    let x_ref = std::cell::Cell::new(x0.amax().max(1e-12));
-    let l_ref = (settings.end - settings.start).abs().max(1e-12);
-    let dir = (settings.end - settings.start).signum();
-    let residual = |y: &DVector<f64>| {
-        let lam = y[n] * l_ref;
-        let x = y.rows(0, n) * x_ref.get();
-        hb.residual(&family.system(lam), &x)
-    };
-    // [∂R/∂X̂, ∂R/∂λ̂]; the parameter column by central differences.
-    let jac = |y: &DVector<f64>| {
-        let lam = y[n] * l_ref;
-        let x: DVector<f64> = y.rows(0, n) * x_ref.get();
-        let mut j = DMatrix::zeros(n, n + 1);
-        j.view_mut((0, 0), (n, n))
-            .copy_from(&(hb.jacobian(&family.system(lam), &x) * x_ref.get()));
-        let h = 1e-6 * (1.0 + y[n].abs());
-        let (mut yp, mut ym) = (y.clone(), y.clone());
-        yp[n] += h;
-        ym[n] -= h;
-        j.set_column(n, &((residual(&yp) - residual(&ym)) / (2.0 * h)));
-        j
-    };
-    let tangent = |j: &DMatrix<f64>, prev: &DVector<f64>| -> Option<DVector<f64>> {
-        let mut a = DMatrix::zeros(n + 1, n + 1);
-        a.view_mut((0, 0), (n, n + 1)).copy_from(j);
-        a.set_row(n, &prev.transpose());
-        let mut rhs = DVector::zeros(n + 1);
-        rhs[n] = 1.0;
-        let t = a.lu().solve(&rhs)?;
-        let t = t.normalize();
-        Some(if t.dot(prev) < 0.0 { -t } else { t })
+    let mut p = Scaled {
+        hb,
+        family,
+        n,
+        x_ref: x0.amax().max(1e-12),
+        l_ref: (end - start).abs().max(1e-12),
+        dir: (end - start).signum(),
     };
     let mut y = DVector::zeros(n + 1);
-    y.rows_mut(0, n).copy_from(&(&x0 / x_ref.get()));
-    y[n] = start / l_ref;
+    y.rows_mut(0, n).copy_from(&(&x0 / p.x_ref));
+    y[n] = start / p.l_ref;
     let mut prev_t = DVector::zeros(n + 1);
-    prev_t[n] = dir;
-    let mut t = tangent(&jac(&y), &prev_t).ok_or(HbError::Singular)?;
-    let point = |y: &DVector<f64>, t: &DVector<f64>| {
-        let lam = y[n] * l_ref;
-        BranchPoint {
-            solution: HbSolution {
-                omega: family.system(lam).omega(),
-                param: lam,
-                coeffs: y.rows(0, n) * x_ref.get(),
-                harmonics: hb.harmonics,
-            },
-            tangent_param: t[n] * dir,
-            max_multiplier: None,
+    prev_t[n] = p.dir;
+    let mut t = p
+        .tangent(&p.jacobian(&y), &prev_t)
+        .ok_or(HbError::Singular)?;
+    let mut points = vec![p.point(&y, &t)];
+    let (mut step, mut stopped) = (c.step, None);
+    let (lo, hi) = (start.min(end), start.max(end));
+    let outside =
+        |lam: f64| lam > hi + 1e-12 * hi.abs().max(1.0) || lam < lo - 1e-12 * lo.abs().max(1.0);
+    while points.len() < c.max_points {
+        let Some((z, tz, iters)) = p.correct(&y, &t, step, &c) else {
+            step *= 0.5;
+            if step < c.min_step {
+                stopped = Some(StopReason::StepTooSmall {
+                    min_step: c.min_step,
+                    at: p.param(&y),
+                });
+                break;
+            }
+            continue;
+        };
+        (y, t) = (z, tz);
+        points.push(p.point(&y, &t));
+        p.rescale(&mut y, &mut t);
+        step = adapt(step, iters, c.max_step);
+        if outside(p.param(&y)) {
+            break;
         }
-    };
-    let mut points = vec![point(&y, &t)];
-    let mut step = settings.step;
-    let mut stopped = None;
-    let (lo, hi) = (
-        settings.start.min(settings.end),
-        settings.start.max(settings.end),
-    );
-    while points.len() < settings.max_points {
-        let predicted = &y + &t * step;
-        let t_pred = t.clone();
-        let aug_res = |z: &DVector<f64>| {
-            let mut r = DVector::zeros(n + 1);
-            r.rows_mut(0, n).copy_from(&residual(z));
-            r[n] = t_pred.dot(&(z - &predicted));
-            r
-        };
-        let aug_jac = |z: &DVector<f64>| {
-            let mut a = DMatrix::zeros(n + 1, n + 1);
-            a.view_mut((0, 0), (n, n + 1)).copy_from(&jac(z));
-            a.set_row(n, &t_pred.transpose());
-            a
-        };
-        let outcome = chord(
-            aug_res,
-            aug_jac,
-            &predicted,
-            settings.corrector_tolerance,
-            settings.corrector_iterations,
-        )
-        .and_then(|(z, iters, aug)| {
-            // The tangent from the corrector's last Jacobian (close enough for a predictor).
-            let tz = tangent(&aug.rows(0, n).into_owned(), &t)?;
-            // Reject steps that turn the tangent too far: they may jump between branches.
-            (tz.dot(&t) > 0.95).then_some((z, tz, iters))
-        });
-        match outcome {
-            Some((z, tz, iters)) => {
-                y = z;
-                t = tz;
-                points.push(point(&y, &t));
-                let amax = y.rows(0, n).amax();
-                if amax > 2.0 {
-                    // Rescale: keep scaled displacements of order one.
-                    x_ref.set(x_ref.get() * amax);
-                    y.rows_mut(0, n).scale_mut(1.0 / amax);
-                    t.rows_mut(0, n).scale_mut(1.0 / amax);
-                    t.normalize_mut();
-                }
-                step = if iters <= 3 {
-                    (step * 1.5).min(settings.max_step)
-                } else if iters > 6 {
-                    step * 0.7
-                } else {
-                    step
-                };
-                let lam = y[n] * l_ref;
-                if lam > hi + 1e-12 * hi.abs().max(1.0) || lam < lo - 1e-12 * lo.abs().max(1.0) {
-                    break;
-                }
-                // A closed loop (an isola, or two branches joined at pitchforks): stop when back
-                // at the start.
-                if points.len() > 10 {
-                    let first = &points[0].solution;
-                    let here = &points[points.len() - 1].solution;
-                    let dx = (&here.coeffs - &first.coeffs).norm() / x_ref.get();
-                    let dl = (here.param - first.param) / l_ref;
-                    if (dx * dx + dl * dl).sqrt() < 0.5 * step.max(settings.step) {
-                        stopped = Some(StopReason::ClosedLoop { at: here.param });
-                        break;
-                    }
-                }
-            }
-            None => {
-                step *= 0.5;
-                if step < settings.min_step {
-                    stopped = Some(StopReason::StepTooSmall {
-                        min_step: settings.min_step,
-                        at: y[n] * l_ref,
-                    });
-                    break;
-                }
-            }
+        if p.closed(&points, 0.5 * step.max(c.step)) {
+            stopped = Some(StopReason::ClosedLoop { at: p.param(&y) });
+            break;
         }
     }
-    // Land the last point exactly on the end value when the final step overshot it.
-    if stopped.is_none() && points.len() >= 2 {
-        let k = points.len() - 1;
-        let (a, b) = (&points[k - 1].solution, &points[k].solution);
-        if (a.param - settings.end) * (b.param - settings.end) < 0.0 {
-            let s = (settings.end - a.param) / (b.param - a.param);
-            let guess = &a.coeffs + (&b.coeffs - &a.coeffs) * s;
-            let sys = family.system(settings.end);
-            if let Ok((c, _)) = hb.solve(&sys, &guess) {
-                let tangent_param = points[k].tangent_param;
-                points[k] = BranchPoint {
-                    solution: HbSolution {
-                        omega: sys.omega(),
-                        param: settings.end,
-                        coeffs: c,
-                        harmonics: hb.harmonics,
-                    },
-                    tangent_param,
-                    max_multiplier: None,
-                };
-            }
-        }
+    if stopped.is_none() {
+        land_on_end(hb, family, &mut points, end);
     }
-    if points.len() >= settings.max_points {
-        stopped = Some(StopReason::PointLimit(settings.max_points));
+    if points.len() >= c.max_points {
+        stopped = Some(StopReason::PointLimit(c.max_points));
     }
     let folds = find_folds(&points);
     Ok(Branch {
@@ -344,6 +417,30 @@ pub fn continue_branch<F: Family>(
         stopped: stopped.into_iter().collect(),
         breaks: vec![],
     })
+}
+
+/// Moves the last point exactly onto the end value when the final step overshot it.
+fn land_on_end<F: Family>(hb: &HarmonicBalance, family: &F, points: &mut [BranchPoint], end: f64) {
+    let k = points.len().saturating_sub(1);
+    if k == 0 {
+        return;
+    }
+    let (a, b) = (&points[k - 1].solution, &points[k].solution);
+    if (a.param - end) * (b.param - end) >= 0.0 {
+        return;
+    }
+    let s = (end - a.param) / (b.param - a.param);
+    let guess = &a.coeffs + (&b.coeffs - &a.coeffs) * s;
+    let sys = family.system(end);
+    if let Ok((c, _)) = hb.solve(&sys, &guess) {
+        points[k].solution = HbSolution {
+            omega: sys.omega(),
+            param: end,
+            coeffs: c,
+            harmonics: hb.harmonics,
+        };
+        points[k].max_multiplier = None;
+    }
 }
 
 /// Folds: where the parameter component of the tangent changes sign; located by a quadratic

@@ -111,6 +111,50 @@ fn axpy<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> [f6
     out
 }
 
+/// One Dormand–Prince 5(4) step of `h` from `(t, y)` with first stage `k1`, ending at `t_new`:
+/// the new state, its derivative (the next first stage) and the RMS error norm scaled by the
+/// tolerances.
+fn trial_step<const N: usize, F>(
+    rhs: &F,
+    t: f64,
+    y: &[f64; N],
+    k1: &[f64; N],
+    h: f64,
+    t_new: f64,
+    tol: Tolerances,
+) -> ([f64; N], [f64; N], f64)
+where
+    F: Fn(f64, &[f64; N]) -> [f64; N],
+{
+    let y2 = axpy(y, h, &[(A21, k1)]);
+    let k2 = rhs(t + C2 * h, &y2);
+    let y3 = axpy(y, h, &[(A31, k1), (A32, &k2)]);
+    let k3 = rhs(t + C3 * h, &y3);
+    let y4 = axpy(y, h, &[(A41, k1), (A42, &k2), (A43, &k3)]);
+    let k4 = rhs(t + C4 * h, &y4);
+    let y5 = axpy(y, h, &[(A51, k1), (A52, &k2), (A53, &k3), (A54, &k4)]);
+    let k5 = rhs(t + C5 * h, &y5);
+    let y6 = axpy(
+        y,
+        h,
+        &[(A61, k1), (A62, &k2), (A63, &k3), (A64, &k4), (A65, &k5)],
+    );
+    let k6 = rhs(t + h, &y6);
+    let y_new = axpy(
+        y,
+        h,
+        &[(B1, k1), (B3, &k3), (B4, &k4), (B5, &k5), (B6, &k6)],
+    );
+    let k7 = rhs(t_new, &y_new);
+    let mut sum = 0.0;
+    for i in 0..N {
+        let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+        let sc = tol.atol + tol.rtol * y[i].abs().max(y_new[i].abs());
+        sum += (e / sc) * (e / sc);
+    }
+    (y_new, k7, (sum / N as f64).sqrt())
+}
+
 impl Dopri5 {
     /// Advances `y` from `t` to exactly `t_end` under `rhs(t, y)`, with error control.
     pub fn advance<const N: usize, F>(
@@ -153,35 +197,8 @@ impl Dopri5 {
             if h <= f64::EPSILON * t.abs().max(1.0) * 4.0 {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t });
             }
-            let y2 = axpy(y, h, &[(A21, &k1)]);
-            let k2 = rhs(*t + C2 * h, &y2);
-            let y3 = axpy(y, h, &[(A31, &k1), (A32, &k2)]);
-            let k3 = rhs(*t + C3 * h, &y3);
-            let y4 = axpy(y, h, &[(A41, &k1), (A42, &k2), (A43, &k3)]);
-            let k4 = rhs(*t + C4 * h, &y4);
-            let y5 = axpy(y, h, &[(A51, &k1), (A52, &k2), (A53, &k3), (A54, &k4)]);
-            let k5 = rhs(*t + C5 * h, &y5);
-            let y6 = axpy(
-                y,
-                h,
-                &[(A61, &k1), (A62, &k2), (A63, &k3), (A64, &k4), (A65, &k5)],
-            );
-            let k6 = rhs(*t + h, &y6);
-            let y_new = axpy(
-                y,
-                h,
-                &[(B1, &k1), (B3, &k3), (B4, &k4), (B5, &k5), (B6, &k6)],
-            );
             let t_new = if last { t_end } else { *t + h };
-            let k7 = rhs(t_new, &y_new);
-            let mut sum = 0.0;
-            for i in 0..N {
-                let e = h
-                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-                let sc = tol.atol + tol.rtol * y[i].abs().max(y_new[i].abs());
-                sum += (e / sc) * (e / sc);
-            }
-            let err = (sum / N as f64).sqrt();
+            let (y_new, k7, err) = trial_step(&rhs, *t, y, &k1, h, t_new, tol);
             if !err.is_finite() || y_new.iter().chain(k7.iter()).any(|v| !v.is_finite()) {
                 // Retry smaller; a genuinely diverging state is caught by the underflow check.
                 if y.iter().any(|v| !v.is_finite()) {
