@@ -292,14 +292,15 @@ pub fn locate(explicit: Option<&Path>) -> Result<std::path::PathBuf> {
         }
     }
     candidates.push(Path::new("target").join("fmu").join(&file));
-    candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
+    let found = candidates.iter().find(|c| c.is_file());
+    found.map(|c| std::fs::canonicalize(c).unwrap_or_else(|_| c.clone())).ok_or_else(|| {
         anyhow!("no {file} found (looked in {}); build it with `cargo run --release -p qzs-model-description`, or give it with --fmu PATH or {FMU_ENV}=PATH", candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", "))
     })
 }
 
 fn existing(p: std::path::PathBuf, from: &str) -> Result<std::path::PathBuf> {
     if p.is_file() {
-        Ok(p)
+        Ok(std::fs::canonicalize(&p).unwrap_or(p))
     } else {
         bail!("{from}: no file at {}", p.display())
     }

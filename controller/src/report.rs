@@ -88,6 +88,8 @@ pub struct HarmonicPoint {
     pub amplitude: [f64; 6],
     /// Phases of [`MEASURED`] relative to the road `z0·cos ωt` [rad].
     pub phase: [f64; 6],
+    /// Largest sensor stroke max |u(t)| over the measured periods [m].
+    pub stroke: f64,
 }
 
 impl HarmonicPoint {
@@ -115,7 +117,7 @@ pub fn first_harmonic(t: &[f64], y: &[f64], omega: f64) -> (f64, f64) {
 
 /// Runs one instance at road frequency `omega` with the settings `reals`/`integers` applied,
 /// lets it settle for `settle` seconds, then measures over `periods` periods sampled at 64 points
-/// per period. Returns amplitudes and phases of [`MEASURED`].
+/// per period. Returns amplitudes and phases of [`MEASURED`] and the largest |sensor.u|.
 pub fn harmonic_point(
     fmu: &Fmu,
     name: &str,
@@ -124,7 +126,7 @@ pub fn harmonic_point(
     omega: f64,
     settle: f64,
     periods: usize,
-) -> Result<([f64; 6], [f64; 6])> {
+) -> Result<([f64; 6], [f64; 6], f64)> {
     let mut s: Session = fmu.instantiate(name)?;
     s.set_integers(integers)?;
     s.set_reals(reals)?;
@@ -144,7 +146,8 @@ pub fn harmonic_point(
         amplitude[k] = a.hypot(b);
         phase[k] = (-b).atan2(a);
     }
-    Ok((amplitude, phase))
+    let stroke = rows.iter().map(|r| r[2].abs()).fold(0.0, f64::max);
+    Ok((amplitude, phase, stroke))
 }
 
 /// Runs every (α, ω) of `spec` on the configuration `cfg` through `fmu`, in parallel.
@@ -169,7 +172,7 @@ pub fn run(
         .map(|(i, &(alpha, omega))| {
             let mut reals = cfg_reals.clone();
             reals.extend([("controller.alpha", alpha), ("road.z0", spec.z0)]);
-            let (amplitude, phase) = harmonic_point(
+            let (amplitude, phase, stroke) = harmonic_point(
                 fmu,
                 &format!("run-{i}"),
                 &reals,
@@ -184,6 +187,7 @@ pub fn run(
                 omega,
                 amplitude,
                 phase,
+                stroke,
             })
         })
         .collect();
@@ -247,11 +251,8 @@ pub fn run_table(points: &[HarmonicPoint], cfg: &Config, spec: &RunSpec) -> Resu
                 peak.omega
             ));
         }
-        if let Some(big) = mine
-            .iter()
-            .max_by(|a, b| a.amplitude[1].total_cmp(&b.amplitude[1]))
-        {
-            if let Some(problem) = s.check_stroke(big.amplitude[1]) {
+        if let Some(big) = mine.iter().max_by(|a, b| a.stroke.total_cmp(&b.stroke)) {
+            if let Some(problem) = s.check_stroke(big.stroke) {
                 t.notes.push(format!(
                     "α = {alpha} N/m: warning: at ω = {:.2} rad/s {problem}",
                     big.omega

@@ -249,7 +249,7 @@ pub fn design(sys: &PlantSystem) -> Vec<DesignRow> {
 /// The design report as a table.
 pub fn design_table(rows: &[DesignRow], plant: &str) -> Table {
     let mut t = Table::new(
-        format!("QZS sensor design ({plant})"),
+        format!("QZS sensor design: {plant}"),
         &["quantity", "value", "unit", "note"],
     );
     for r in rows {

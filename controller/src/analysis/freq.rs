@@ -240,18 +240,13 @@ impl Curve {
         events
     }
 
-    /// The largest sensor stroke |u| over the stable points (all points without stability), if
-    /// it is physically questionable.
+    /// The largest sensor stroke max |u(t)| over the stable points (all points without
+    /// stability), if it is physically questionable.
     fn stroke_event(&self) -> Option<Event> {
         let (param, stroke) = (0..self.branch.points.len())
             .filter(|&i| self.branch.points[i].stable() != Some(false))
             .map(|i| {
-                let c = self.coeffs(Var::SensorU, i);
-                let peak = c[0].abs()
-                    + (1..c.len())
-                        .step_by(2)
-                        .map(|k| c[k].hypot(c[k + 1]))
-                        .sum::<f64>();
+                let peak = peak_value(&self.coeffs(Var::SensorU, i));
                 (self.branch.points[i].solution.param, peak)
             })
             .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
@@ -260,6 +255,22 @@ impl Curve {
             .check_stroke(stroke)
             .map(|problem| Event::Stroke { param, problem })
     }
+}
+
+/// The largest `|y(t)|` over one period of the signal with harmonic coefficients `c`
+/// (`[c0, a1, b1, …]`), sampled at 32 points per highest harmonic.
+pub fn peak_value(c: &[f64]) -> f64 {
+    let h = c.len() / 2;
+    let n = 32 * h.max(1);
+    (0..n)
+        .map(|j| {
+            let th = 2.0 * std::f64::consts::PI * j as f64 / n as f64;
+            let y: f64 = (1..=h)
+                .map(|k| c[2 * k - 1] * (k as f64 * th).cos() + c[2 * k] * (k as f64 * th).sin())
+                .sum();
+            (c[0] + y).abs()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The curve of `base` continued from both ends (no stability yet).
