@@ -729,11 +729,8 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
             Kind::Integer { .. } => var.check_integer(v.i(var.id))?,
         }
     }
-    let plant = if v.i(Plant) == 1 {
-        PlantKind::Platform
-    } else {
-        PlantKind::QuarterCar
-    };
+    // The range check above admits only the codes 1 and 2.
+    let plant = PlantKind::from_code(v.i(Plant)).unwrap_or(PlantKind::QuarterCar);
     let road = road(v)?;
     smaller(
         v,

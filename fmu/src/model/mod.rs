@@ -35,6 +35,17 @@ pub enum PlantKind {
     QuarterCar,
 }
 
+impl PlantKind {
+    /// The plant selected by the FMU's `plant` code (1 platform, 2 quarter car).
+    pub fn from_code(code: i32) -> Option<Self> {
+        match code {
+            1 => Some(PlantKind::Platform),
+            2 => Some(PlantKind::QuarterCar),
+            _ => None,
+        }
+    }
+}
+
 /// Where the road displacement comes from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum RoadSource {
