@@ -455,7 +455,7 @@ impl Family for PlantFamily {
             Param::Omega => s.road.omega = value,
             Param::Z0 => s.road.z0 = value,
             Param::Lambda0 => s.params.sensor.spring.lambda0 = value,
-            Param::Alpha => s.params.alpha = value,
+            Param::Alpha => s.params.feedback.alpha = value,
         }
         s
     }

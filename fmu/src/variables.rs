@@ -19,7 +19,7 @@ use crate::model::excitation::CosineSum;
 use crate::model::integrator::Tolerances;
 use crate::model::platform::Platform;
 use crate::model::quarter_car::QuarterCar;
-use crate::model::sensor::Sensor;
+use crate::model::sensor::{Feedback, Sensor};
 use crate::model::spring::{ForceLaw, QzsSpring};
 use crate::model::{multisine_terms, Outputs, Parameters, PlantKind, RoadSource};
 use std::fmt;
@@ -602,10 +602,11 @@ variables! {
     SensorF = out("sensor.F", "N", "Measured force in the vertical spring, F = k2·u (eq 6)"), output = |o| o.sensor_f;
     SensorXEst = out("sensor.x_est", "m", "Sensor's estimate of the body displacement, −F/k2 = −u"), output = |o| o.sensor_x_est;
     SensorError = out("sensor.error", "m", "Estimation error sensor.x_est − body.x"), output = |o| o.sensor_error;
-    ActuatorG = out("actuator.g", "N", "Total actuator force α·(x_body − x_sensor) + f_ext (+ on wheel or base, − on body)"), output = |o| o.actuator_g, feedthrough = [ActuatorFExt];
+    ActuatorG = out("actuator.g", "N", "Total actuator force α·y + δ·ẏ + f_ext, y = x_body − x_sensor (+ on wheel or base, − on body)"), output = |o| o.actuator_g, feedthrough = [ActuatorFExt];
     SuspensionTravel = out("suspension.travel", "m", "x_body − x_wheel (plant 2); x_platform − z (plant 1)"), output = |o| o.suspension_travel, feedthrough = [RoadZIn];
     TyreDeflection = out("tyre.deflection", "m", "x_wheel − z (plant 2); 0 (plant 1)"), output = |o| o.tyre_deflection, feedthrough = [RoadZIn];
     RoadZ = out("road.z", "m", "Road (base) displacement z"), output = |o| o.road_z, feedthrough = [RoadZIn];
+    Delta = tunable("controller.delta", "N.s/m", 0.0, "Feedback gain δ on the rate ẏ of the sensor signal y = x_body − x_sensor: g = α·y + δ·ẏ + f_ext; δ > 0 is a sky-hook damper, δ = 0 the paper's controller. Tunable between steps");
 }
 
 use Var::*;
@@ -760,7 +761,10 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
             c_rel: v.r(SensorCRel),
             c_abs: v.r(SensorCAbs),
         },
-        alpha: v.r(Alpha),
+        feedback: Feedback {
+            alpha: v.r(Alpha),
+            delta: v.r(Delta),
+        },
         road,
         // All six given; the simulation keeps the entries of the plant's own dofs.
         initial_state: [

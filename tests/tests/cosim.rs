@@ -32,15 +32,30 @@ fn assert_follows(rows: &[Vec<f64>], amp: f64, label: &str, expected: impl Fn(f6
 
 #[test]
 fn quarter_car_small_amplitude_follows_the_closed_form_linear_response() {
-    // λ0 = 0.25 (β = 100 N/m), feedback on; z0 = 5 µm keeps the cubic sensor terms ~1e-7 of
+    // λ0 = 0.25 (β = 100 N/m), feedback on (α and δ); z0 = 5 µm keeps the cubic sensor terms ~1e-7 of
     // the linear ones. Started on the analytic steady state, the FMU must stay on it.
     let (m1, m2, m3) = (100.0, 1000.0, 1.0);
     let (k1, c1, k2, c2) = (101.1e3, 20.0, 42.7e3, 1095.0);
     let (kk2, k3, l0, lambda0, c3) = (300.0, 100.0, 0.5, 0.25, 2.0);
     let beta: f64 = kk2 + 2.0 * k3 - 2.0 * k3 * l0 / (l0 - lambda0);
-    let (alpha, z0, w) = (300.0, 5e-6, 6.0);
+    // g = α·y + δ·ẏ with y = x2 − x3: +g on the wheel, −g on the body.
+    let (alpha, delta, z0, w) = (300.0, 150.0, 5e-6, 6.0);
     let m = DMatrix::from_row_slice(3, 3, &[m1, 0.0, 0.0, 0.0, m2, 0.0, 0.0, 0.0, m3]);
-    let c = DMatrix::from_row_slice(3, 3, &[c1 + c2, -c2, 0.0, -c2, c2 + c3, -c3, 0.0, -c3, c3]);
+    let c = DMatrix::from_row_slice(
+        3,
+        3,
+        &[
+            c1 + c2,
+            -c2 - delta,
+            delta,
+            -c2,
+            c2 + c3 + delta,
+            -c3 - delta,
+            0.0,
+            -c3,
+            c3,
+        ],
+    );
     let k = DMatrix::from_row_slice(
         3,
         3,
@@ -70,6 +85,7 @@ fn quarter_car_small_amplitude_follows_the_closed_form_linear_response() {
         s.set_reals(&[
             ("sensor.lambda0", lambda0),
             ("controller.alpha", alpha),
+            ("controller.delta", delta),
             ("road.z0", z0),
             ("road.omega", w),
             ("wheel.x0", x[0].re),

@@ -447,7 +447,7 @@ pub fn compute_curves(base: &PlantSystem, alphas: &[f64], spec: &FreqSpec) -> Re
         let label = if spec.param == Param::Alpha {
             "curve".to_string()
         } else {
-            format!("α = {}", base.params.alpha)
+            format!("α = {}", base.params.feedback.alpha)
         };
         vec![(label, base.clone())]
     } else {
@@ -455,7 +455,7 @@ pub fn compute_curves(base: &PlantSystem, alphas: &[f64], spec: &FreqSpec) -> Re
             .iter()
             .map(|&a| {
                 let mut s = base.clone();
-                s.params.alpha = a;
+                s.params.feedback.alpha = a;
                 (format!("α = {a}"), s)
             })
             .collect()

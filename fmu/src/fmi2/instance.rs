@@ -447,7 +447,8 @@ impl Instance {
             if let Some(sim) = &mut self.sim {
                 let inputs = &mut sim.inputs;
                 match variables::VARIABLES[vr as usize].id {
-                    Var::Alpha => sim.params.alpha = v,
+                    Var::Alpha => sim.params.feedback.alpha = v,
+                    Var::Delta => sim.params.feedback.delta = v,
                     Var::RoadZIn => {
                         inputs.z_in = v;
                         inputs.t_ref = now;

@@ -23,7 +23,7 @@ use num_dual::{Dual64, DualNum};
 use plant::{Host, Plant};
 use platform::Platform;
 use quarter_car::QuarterCar;
-use sensor::{actuator_force, Sensor};
+use sensor::{Feedback, Sensor};
 use state::{Forcing, State, BODY_V, BODY_X, N_STATES, SENSOR_X};
 
 /// Which host plant carries the sensor.
@@ -66,8 +66,8 @@ pub struct Parameters {
     pub quarter_car: QuarterCar,
     /// The sensor.
     pub sensor: Sensor,
-    /// Feedback gain α [N/m] of `g = α·(x_body − x_sensor)`.
-    pub alpha: f64,
+    /// The sensor-feedback controller `g = α·y + δ·ẏ + f_ext`, `y = x_body − x_sensor`.
+    pub feedback: Feedback,
     /// Road excitation.
     pub road: RoadSource,
     /// Initial state `[x_wheel, v_wheel, x_body, v_body, x_sensor, v_sensor]` [m, m/s].
@@ -95,7 +95,7 @@ impl Parameters {
         x: &State<T>,
         f: &Forcing<T>,
     ) -> State<T> {
-        self.host().derivatives(&self.sensor, self.alpha, x, f)
+        self.host().derivatives(&self.sensor, &self.feedback, x, f)
     }
 
     /// Every output the FMU reports, at state `x` under forcing `f` (the FMU's output function;
@@ -118,7 +118,7 @@ impl Parameters {
             sensor_f: u * self.sensor.spring.k2,
             sensor_x_est: -u,
             sensor_error: -u - x[BODY_X],
-            actuator_g: actuator_force(self.alpha, x, f),
+            actuator_g: self.feedback.force(x, f),
             suspension_travel: frame.suspension_travel,
             tyre_deflection: frame.tyre_deflection,
             road_z: f.z,

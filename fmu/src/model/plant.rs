@@ -6,7 +6,7 @@
 
 use super::platform::Platform;
 use super::quarter_car::QuarterCar;
-use super::sensor::Sensor;
+use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State};
 use num_dual::DualNum;
 
@@ -56,13 +56,12 @@ pub trait Plant {
     /// them stay zero.
     fn dofs(&self) -> &'static [Dof];
 
-    /// State derivative for state `x`, sensor `sensor`, feedback gain `alpha` [N/m] of
-    /// `g = α·(x_body − x_sensor) + f_ext` (+g on the wheel or base, −g on the body) and
-    /// forcing `f`.
+    /// State derivative for state `x`, sensor `sensor`, the sensor-feedback controller
+    /// `feedback` (+g on the wheel or base, −g on the body) and forcing `f`.
     fn derivatives<T: DualNum<Primitive = f64> + Copy>(
         &self,
         sensor: &Sensor,
-        alpha: f64,
+        feedback: &Feedback,
         x: &State<T>,
         f: &Forcing<T>,
     ) -> State<T>;
@@ -127,11 +126,11 @@ impl Plant for Host<'_> {
     fn derivatives<T: DualNum<Primitive = f64> + Copy>(
         &self,
         sensor: &Sensor,
-        alpha: f64,
+        feedback: &Feedback,
         x: &State<T>,
         f: &Forcing<T>,
     ) -> State<T> {
-        with_plant!(self, p => p.derivatives(sensor, alpha, x, f))
+        with_plant!(self, p => p.derivatives(sensor, feedback, x, f))
     }
 
     fn frame<T: DualNum<Primitive = f64> + Copy>(

@@ -4,7 +4,7 @@
 //! ```text
 //! M1·ẍ1 = −k_lin·(x1−z) − k_cubic·(x1−z)³ − c·(ẋ1−ż) + f(u) + c_rel·u̇ − g
 //! M2·ẍ2 = −f(u) − c_rel·u̇ − c_abs·ẋ2
-//! u = x2 − x1,   g = α·(x1 − x2) + f_ext = −α·u + f_ext
+//! u = x2 − x1,   g = α·(x1 − x2) + δ·(ẋ1 − ẋ2) + f_ext = −α·u − δ·u̇ + f_ext
 //! ```
 //! `x1` is the platform (the FMU's `body.*`), `x2` the sensor mass, `z` the base. The actuator
 //! force `g` acts between base and platform (−g on the platform), in the same convention as the
@@ -12,7 +12,7 @@
 //! recovered. The paper (§IV) damps the sensor to the inertial frame (`c_abs`).
 
 use super::plant::{Dof, DofRole, FrameOutputs, Plant};
-use super::sensor::{actuator_force, Sensor};
+use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
 
@@ -57,13 +57,13 @@ impl Plant for Platform {
     fn derivatives<T: DualNum<Primitive = f64> + Copy>(
         &self,
         sensor: &Sensor,
-        alpha: f64,
+        feedback: &Feedback,
         x: &State<T>,
         f: &Forcing<T>,
     ) -> State<T> {
         let rel = x[BODY_X] - f.z;
         let sf = sensor.forces(x[SENSOR_X], x[SENSOR_V], x[BODY_X], x[BODY_V]);
-        let g = actuator_force(alpha, x, f);
+        let g = feedback.force(x, f);
         let support =
             rel * self.k_lin + rel * rel * rel * self.k_cubic + (x[BODY_V] - f.zdot) * self.c;
         let a_body = (sf.on_frame - support - g) / self.mass;

@@ -5,14 +5,14 @@
 //! m1·ẍ1 = −K1(x1−z) − C1(ẋ1−ż) − K2(x1−x2) − C2(ẋ1−ẋ2) + g
 //! m2·ẍ2 = −K2(x2−x1) − C2(ẋ2−ẋ1) + f(u) + c_rel·u̇ − g
 //! m3·ẍ3 = −f(u) − c_rel·u̇ − c_abs·ẋ3
-//! u = x3 − x2,   g = α·(x2 − x3) + f_ext
+//! u = x3 − x2,   g = α·(x2 − x3) + δ·(ẋ2 − ẋ3) + f_ext
 //! ```
 //! Wheel `x1`, body `x2`, sensor `x3`, road `z`. The sign convention of α is that of eqs 17–19
 //! (the paper's eqs 20–22 print the opposite sign): positive α pushes the body back toward its
 //! inertial position. The spring law `f` is exact or Taylor (the paper prints Taylor, eq 18–19).
 
 use super::plant::{Dof, DofRole, FrameOutputs, Plant};
-use super::sensor::{actuator_force, Sensor};
+use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
 use num_dual::DualNum;
 
@@ -67,7 +67,7 @@ impl Plant for QuarterCar {
     fn derivatives<T: DualNum<Primitive = f64> + Copy>(
         &self,
         sensor: &Sensor,
-        alpha: f64,
+        feedback: &Feedback,
         x: &State<T>,
         f: &Forcing<T>,
     ) -> State<T> {
@@ -75,7 +75,7 @@ impl Plant for QuarterCar {
         let suspension = (x[WHEEL_X] - x[BODY_X]) * self.suspension_k
             + (x[WHEEL_V] - x[BODY_V]) * self.suspension_c;
         let sf = sensor.forces(x[SENSOR_X], x[SENSOR_V], x[BODY_X], x[BODY_V]);
-        let g = actuator_force(alpha, x, f);
+        let g = feedback.force(x, f);
         let a_wheel = (g - tyre - suspension) / self.wheel_mass;
         let a_body = (suspension + sf.on_frame - g) / self.body_mass;
         let a_sensor = (sf.inertial_damping - sf.on_frame) / sensor.mass;

@@ -2,7 +2,7 @@
 //! frame it sits on (the platform or the car body).
 
 use super::spring::QzsSpring;
-use super::state::{Forcing, State, BODY_X, SENSOR_V, SENSOR_X};
+use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
 
 /// QZS sensor parameters (SI units).
@@ -53,12 +53,21 @@ impl Sensor {
     }
 }
 
-/// Total actuator force `g = α·(x_body − x_sensor) + f_ext` [N]: +g on the wheel (or base), −g
-/// on the body (platform). Positive α is a sky-hook spring: `x_sensor ≈ 0` gives `g ≈ α·x_body`.
-pub fn actuator_force<T: DualNum<Primitive = f64> + Copy>(
-    alpha: f64,
-    x: &State<T>,
-    f: &Forcing<T>,
-) -> T {
-    (x[BODY_X] - x[SENSOR_X]) * alpha + f.f_ext
+/// The sensor-feedback controller: the measured signal is the sensor's relative displacement
+/// `y = x_body − x_sensor = −u` [m] (the force-sensor signal divided by k2), the control force
+/// `g = α·y + δ·ẏ + f_ext` [N], +g on the wheel (or base), −g on the body (platform). Positive α
+/// is a sky-hook spring (`x_sensor ≈ 0` gives `g ≈ α·x_body`), positive δ a sky-hook damper.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Feedback {
+    /// Gain α on y [N/m] (the paper's controller).
+    pub alpha: f64,
+    /// Gain δ on ẏ [N·s/m] (0 in the paper).
+    pub delta: f64,
+}
+
+impl Feedback {
+    /// Total actuator force `g = α·y + δ·ẏ + f_ext` [N] at state `x` under forcing `f`.
+    pub fn force<T: DualNum<Primitive = f64> + Copy>(&self, x: &State<T>, f: &Forcing<T>) -> T {
+        (x[BODY_X] - x[SENSOR_X]) * self.alpha + (x[BODY_V] - x[SENSOR_V]) * self.delta + f.f_ext
+    }
 }

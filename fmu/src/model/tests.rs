@@ -38,7 +38,7 @@ fn paper_quarter_car(law: ForceLaw) -> Parameters {
             suspension_c: 1095.0,
         },
         sensor: paper_sensor(law),
-        alpha: 0.0,
+        feedback: Default::default(),
         road: RoadSource::Cosines(CosineSum::harmonic(0.035, 6.0)),
         initial_state: [0.0; 6],
         tolerances: Tolerances {
@@ -193,7 +193,7 @@ fn default_tolerances_match_an_independent_fine_rk4_solution() {
     for plant in [PlantKind::Platform, PlantKind::QuarterCar] {
         let mut p = paper_quarter_car(ForceLaw::Exact);
         p.plant = plant;
-        p.alpha = 500.0;
+        p.feedback.alpha = 500.0;
         p.tolerances = Tolerances {
             rtol: 1e-9,
             atol: 1e-12,
@@ -202,7 +202,7 @@ fn default_tolerances_match_an_independent_fine_rk4_solution() {
             p.sensor.mass = 1.44;
             p.sensor.c_rel = 0.0;
             p.sensor.c_abs = 1.0;
-            p.alpha = 0.0;
+            p.feedback.alpha = 0.0;
             p.road = RoadSource::Cosines(CosineSum::harmonic(0.003, 20.0));
         }
         let reference = rk4(&Simulation::new(p.clone(), 0.0), 5.0, 2e-5);
@@ -229,7 +229,7 @@ fn default_tolerances_match_an_independent_fine_rk4_solution() {
 #[test]
 fn output_rates_are_the_time_derivatives_of_the_outputs() {
     let mut p = paper_quarter_car(ForceLaw::Exact);
-    p.alpha = 800.0;
+    p.feedback.alpha = 800.0;
     let mut sim = Simulation::new(p, 0.0);
     sim.advance_to(1.3).unwrap();
     let rates = sim.output_rates();
