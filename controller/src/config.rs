@@ -170,6 +170,7 @@ impl Config {
         Ok(PlantSystem {
             params: self.parameters()?,
             road: self.harmonic_road(),
+            actuator: 0.0,
         })
     }
 

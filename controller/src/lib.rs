@@ -17,3 +17,4 @@ pub mod progress;
 pub mod report;
 pub mod settings;
 pub mod table;
+pub mod tune;

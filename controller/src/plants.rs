@@ -15,13 +15,16 @@ use qzs_fmu::model::{Parameters, RoadSource, Simulation};
 use qzs_fmu::variables::{self, Causality, Var};
 use std::f64::consts::PI;
 
-/// A plant under the harmonic road `z = z0·cos ωt`.
+/// A plant under the harmonic road `z = z0·cos ωt` and, optionally, an added actuator force
+/// `f_ext = f0·cos ωt` at the same frequency (for identifying the loop at an operating point).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantSystem {
     /// Model parameters (the road source in them is not used: the road is `road`).
     pub params: Parameters,
     /// The harmonic road.
     pub road: HarmonicRoad,
+    /// Amplitude f0 [N] of the added actuator force `f0·cos ωt` (0: none).
+    pub actuator: f64,
 }
 
 /// The model linearised at rest (`x = v = 0`, `z = 0`, the spring's tangent β): accelerations
@@ -38,6 +41,9 @@ pub struct LinearModel {
     pub road_rate: DVector<f64>,
     /// `∂a/∂f_ext` [1/kg].
     pub force: DVector<f64>,
+    /// Every FMU output linearised at rest: row `k` for the `k`-th output of [`hb_outputs`],
+    /// columns `[∂/∂x (n), ∂/∂v (n), ∂/∂z, ∂/∂ż, ∂/∂f_ext]` (from the FMU's output function).
+    pub outputs: DMatrix<f64>,
 }
 
 impl LinearModel {
@@ -57,6 +63,30 @@ impl LinearModel {
                 + Complex::new(self.force[i] * f0, 0.0)
         });
         a.lu().solve(&b)
+    }
+
+    /// Complex amplitude of output `output` for the road `z0·cos ωt` plus the actuator force
+    /// `f0·cos ωt`; `None` at an undamped resonance.
+    pub fn output_response(
+        &self,
+        omega: f64,
+        z0: f64,
+        f0: f64,
+        output: Var,
+    ) -> Option<Complex<f64>> {
+        let x = self.response(omega, z0, f0)?;
+        let k = hb_outputs()
+            .position(|v| v.id == output)
+            .expect("an output variable");
+        let n = x.len();
+        let row = self.outputs.row(k);
+        let jw = Complex::new(0.0, omega);
+        let state: Complex<f64> = (0..n).map(|d| x[d] * (row[d] + jw * row[n + d])).sum();
+        Some(
+            state
+                + (jw * row[2 * n + 1] + row[2 * n]) * z0
+                + Complex::new(row[2 * n + 2] * f0, 0.0),
+        )
     }
 }
 
@@ -127,7 +157,7 @@ impl PlantSystem {
         Forcing {
             z: T::from(z),
             zdot: T::from(zdot),
-            f_ext: T::from(0.0),
+            f_ext: T::from(self.actuator * (self.road.omega * t).cos()),
         }
     }
 
@@ -144,11 +174,19 @@ impl PlantSystem {
                 zdot: seeded(k, 2 * n + 1),
                 f_ext: seeded(k, 2 * n + 2),
             };
-            let d = self.params.derivatives(&self.state(&x, &v), &f);
-            self.dof_list().iter().map(|dof| d[dof.v].eps).collect()
+            let state = self.state(&x, &v);
+            let d = self.params.derivatives(&state, &f);
+            let o = self.params.outputs(&state, &f);
+            let accel = self.dof_list().iter().map(|dof| d[dof.v].eps);
+            let outs = hb_outputs().map(|var| {
+                variables::output_value(&o.map(|v| v.eps), var.id).expect("an output variable")
+            });
+            accel.chain(outs).collect()
         };
         let cols: Vec<Vec<f64>> = (0..2 * n + 3).map(column).collect();
+        let n_out = hb_outputs().count();
         LinearModel {
+            outputs: DMatrix::from_fn(n_out, 2 * n + 3, |k, j| cols[j][n + k]),
             stiffness: DMatrix::from_fn(n, n, |i, j| -cols[j][i]),
             damping: DMatrix::from_fn(n, n, |i, j| -cols[n + j][i]),
             road: DVector::from_fn(n, |i, _| cols[2 * n][i]),

@@ -228,6 +228,7 @@ fn paper_quarter_car(lambda0: f64, alpha: f64, z0: f64) -> PlantSystem {
     PlantSystem {
         params: cfg.parameters().unwrap(),
         road: HarmonicRoad { z0, omega: 1.0 },
+        actuator: 0.0,
     }
 }
 

@@ -18,6 +18,7 @@ use qzs_controller::plot::{line_plot, plot, PlotSpec, Style};
 use qzs_controller::progress::Progress;
 use qzs_controller::report;
 use qzs_controller::table::{Format, Table};
+use qzs_controller::tune;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -222,8 +223,90 @@ struct FiguresArgs {
     config: Option<PathBuf>,
 }
 
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+struct TuneArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Gains to tune: `alpha` (the paper's controller) or `alpha,delta`.
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values = ["alpha"])]
+    gains: Vec<String>,
+    /// Search interval of a gain, `name=lo:hi` (repeatable; `alpha`, `delta` or the FMU names).
+    #[arg(long, value_name = "NAME=LO:HI")]
+    bounds: Vec<String>,
+    /// Band of the objective `ω_min,ω_max` [rad/s, or with a unit].
+    #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values = ["1", "40"])]
+    band: Vec<f64>,
+    /// Objective: `peak` (largest body transmissibility) or `rms` (ISO 8608 road).
+    #[arg(long, default_value = "peak")]
+    objective: String,
+    /// Output of the RMS objective: `accel` (body acceleration) or `body` (displacement).
+    #[arg(long, default_value = "accel")]
+    output: String,
+    /// ISO 8608 road class of the RMS objective (1 = A … 8 = H).
+    #[arg(long, default_value_t = 3)]
+    road_class: i32,
+    /// Vehicle speed of the RMS objective [m/s].
+    #[arg(long, default_value_t = 20.0)]
+    speed: f64,
+    /// Limit on the actuator force amplitude [N].
+    #[arg(long)]
+    max_force: Option<f64>,
+    /// Limit on the suspension travel amplitude [m].
+    #[arg(long)]
+    max_travel: Option<f64>,
+    /// Limit on the dynamic tyre load amplitude, as a fraction of the static wheel load.
+    #[arg(long)]
+    max_tyre_load: Option<f64>,
+    /// Sampler: `hb` (harmonic balance of the nonlinear model), `linear` or `fmu` (black box).
+    #[arg(long, default_value = "hb")]
+    samples: String,
+    /// Number of sample frequencies.
+    #[arg(long, default_value_t = 200)]
+    points: usize,
+    /// Number of harmonics (harmonic-balance sampler and verification).
+    #[arg(long, default_value_t = 5)]
+    harmonics: usize,
+    /// Stop when the objective changes by less than this, relative.
+    #[arg(long, default_value_t = 1e-4)]
+    tolerance: f64,
+    /// Largest number of iterations.
+    #[arg(long, default_value_t = 30)]
+    max_iterations: usize,
+    /// The .fmu (sampled with `--samples fmu`, and always used for the verification).
+    #[arg(long)]
+    fmu: Option<PathBuf>,
+    /// FMU sampler: the gain parameters `alpha,delta`.
+    #[arg(long, value_delimiter = ',', default_values = ["controller.alpha", "controller.delta"])]
+    fmu_gains: Vec<String>,
+    /// FMU sampler: road amplitude and frequency parameters `z0,omega`.
+    #[arg(long, value_delimiter = ',', default_values = ["road.z0", "road.omega"])]
+    fmu_road: Vec<String>,
+    /// FMU sampler: the actuator force input.
+    #[arg(long, default_value = "actuator.f_ext")]
+    fmu_force_input: String,
+    /// FMU sampler: the measured output y (a leading `-` negates it).
+    #[arg(long, default_value = "-sensor.u")]
+    fmu_measured: String,
+    /// FMU sampler: body displacement, body acceleration, suspension travel, tyre deflection.
+    #[arg(long, value_delimiter = ',', default_values = ["body.x", "body.a", "suspension.travel", "tyre.deflection"])]
+    fmu_outputs: Vec<String>,
+    /// FMU sampler: settling time per run [s].
+    #[arg(long, default_value_t = 40.0)]
+    settle: f64,
+    /// Also write an SVG plot (transmissibility before/after, the limits' use) to this file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Write the configuration with the tuned gains to this TOML file.
+    #[arg(long)]
+    write_config: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Tune the sensor-feedback gains (α, optionally δ) by convex optimisation over sampled
+    /// closed-loop responses, then verify them on the nonlinear model and the FMU.
+    Tune(Box<TuneArgs>),
     /// Run the configured plant (default: the paper's quarter car) through the FMU at a list of
     /// road frequencies and gains and report steady-state first harmonics.
     Run(RunArgs),
@@ -246,6 +329,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     MessageLog::global().set_echo(true);
     let result = match cli.command {
+        Command::Tune(a) => cmd_tune(*a),
         Command::Run(a) => cmd_run(a),
         Command::Design(a) => cmd_design(a),
         Command::Force(a) => cmd_force(a),
@@ -498,5 +582,143 @@ fn cmd_figures(a: FiguresArgs) -> Result<()> {
     let index =
         qzs_controller::figures::all(&fmu, &a.out, a.harmonics, cfg.numerics, Progress::Shown)?;
     println!("{}", index.display());
+    Ok(())
+}
+
+/// `name=lo:hi` into a gain and its interval.
+fn gain_bounds(text: &str) -> Result<(tune::Gain, (f64, f64))> {
+    let bad = || anyhow!("--bounds {text:?}: expected name=lo:hi, e.g. alpha=-5e4:3e5");
+    let (name, range) = text.split_once('=').ok_or_else(bad)?;
+    let gain = tune::Gain::parse(name.trim())
+        .ok_or_else(|| anyhow!("--bounds: {name:?} is not a gain (alpha, delta)"))?;
+    let (lo, hi) = range.split_once(':').ok_or_else(bad)?;
+    Ok((
+        gain,
+        (
+            lo.trim().parse().map_err(|_| bad())?,
+            hi.trim().parse().map_err(|_| bad())?,
+        ),
+    ))
+}
+
+fn fmu_names(a: &TuneArgs) -> Result<tune::samples::FmuNames> {
+    let pair = |v: &[String], what: &str| -> Result<[String; 2]> {
+        <[String; 2]>::try_from(v.to_vec()).map_err(|_| anyhow!("--fmu-{what}: expected two names"))
+    };
+    let [z0, omega] = pair(&a.fmu_road, "road")?;
+    let perf = <[String; 4]>::try_from(a.fmu_outputs.clone()).map_err(|_| {
+        anyhow!("--fmu-outputs: expected four names (body, acceleration, travel, tyre deflection)")
+    })?;
+    let measured = match a.fmu_measured.strip_prefix('-') {
+        Some(n) => (n.to_string(), -1.0),
+        None => (a.fmu_measured.clone(), 1.0),
+    };
+    Ok(tune::samples::FmuNames {
+        gains: pair(&a.fmu_gains, "gains")?,
+        road_z0: z0,
+        road_omega: omega,
+        force_input: a.fmu_force_input.clone(),
+        measured,
+        perf,
+    })
+}
+
+fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune::TuneSpec> {
+    let free = a
+        .gains
+        .iter()
+        .map(|g| {
+            tune::Gain::parse(g)
+                .ok_or_else(|| anyhow!("--gains: {g:?} is not a gain (alpha, delta)"))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut bounds = tune::Gain::ALL.map(|g| g.default_bounds());
+    for b in &a.bounds {
+        let (g, r) = gain_bounds(b)?;
+        bounds[g.index()] = r;
+    }
+    let output = match a.output.as_str() {
+        "accel" => tune::samples::Perf::Accel,
+        "body" => tune::samples::Perf::Body,
+        o => bail!("--output: {o:?} is not one of accel, body"),
+    };
+    let objective = match a.objective.as_str() {
+        "peak" => tune::Objective::Peak,
+        "rms" => tune::Objective::Rms {
+            output,
+            class: a.road_class,
+            speed: a.speed,
+        },
+        o => bail!("--objective: {o:?} is not one of peak, rms"),
+    };
+    let sampler = match a.samples.as_str() {
+        "hb" => tune::samples::Sampler::Hb,
+        "linear" => tune::samples::Sampler::Linear,
+        "fmu" => tune::samples::Sampler::Fmu(Box::new(tune::samples::FmuSampler {
+            path: fmu_path.to_path_buf(),
+            names: fmu_names(a)?,
+            settle: a.settle,
+        })),
+        s => bail!("--samples: {s:?} is not one of hb, linear, fmu"),
+    };
+    let limits = [
+        (tune::Limit::MaxForce, a.max_force),
+        (tune::Limit::MaxTravel, a.max_travel),
+        (tune::Limit::MaxTyreLoad, a.max_tyre_load),
+    ];
+    let band = match a.band.as_slice() {
+        [lo, hi] => (*lo, *hi),
+        _ => bail!("--band: expected ω_min,ω_max"),
+    };
+    Ok(tune::TuneSpec {
+        free,
+        bounds,
+        band,
+        samples: a.points,
+        objective,
+        limits: limits
+            .into_iter()
+            .filter_map(|(l, v)| v.map(|v| (l, v)))
+            .collect(),
+        sampler,
+        harmonics: a.harmonics,
+        tolerance: a.tolerance,
+        max_iterations: a.max_iterations,
+    })
+}
+
+fn cmd_tune(a: TuneArgs) -> Result<()> {
+    let cfg = a.common.config()?;
+    let path = fmu::locate(a.fmu.as_deref())?;
+    let spec = tune_spec(&a, &path)?;
+    spec.validate(&cfg)?;
+    let tuned = tune::tune(&spec, &cfg, Progress::Shown)?;
+    let bar = Progress::Shown.spinner("verifying by harmonic balance and through the FMU");
+    let (hb, _) = tune::verify::hb_check(&spec, &cfg, &tuned.gains)?;
+    let sampled_peak = tune::step::peak(&tuned.after, &tuned.gains).1;
+    let mut omegas = vec![hb.peak_omega, sampled_peak];
+    omegas.retain(|w| w.is_finite());
+    omegas.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
+    let fmu = Fmu::load(&path)?;
+    let fmu_check = tune::verify::fmu_check(&fmu, &cfg, &tuned.gains, &omegas)?;
+    bar.finish_and_clear();
+    let report = tune::view::report(
+        &spec,
+        &cfg,
+        &tuned,
+        tune::verify::Verification { hb, fmu: fmu_check },
+    );
+    match a.common.format {
+        qzs_controller::table::Format::Json => {
+            println!("{}", serde_json::to_string_pretty(&report)?)
+        }
+        f => print!("{}", tune::view::table(&report).render(f)),
+    }
+    if let Some(p) = &a.plot {
+        tune::view::plot_result(p, &spec, &cfg, &tuned)?;
+    }
+    if let Some(p) = &a.write_config {
+        tune::view::write_config(p, &cfg, &tuned.gains)?;
+    }
     Ok(())
 }

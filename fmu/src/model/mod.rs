@@ -176,6 +176,27 @@ pub struct Outputs<T> {
     pub road_z: T,
 }
 
+impl<T: Copy> Outputs<T> {
+    /// Every output passed through `f` (e.g. the derivative parts of dual numbers).
+    pub fn map<U>(&self, f: impl Fn(T) -> U) -> Outputs<U> {
+        Outputs {
+            body_x: f(self.body_x),
+            body_v: f(self.body_v),
+            body_a: f(self.body_a),
+            wheel_x: f(self.wheel_x),
+            sensor_x: f(self.sensor_x),
+            sensor_u: f(self.sensor_u),
+            sensor_f: f(self.sensor_f),
+            sensor_x_est: f(self.sensor_x_est),
+            sensor_error: f(self.sensor_error),
+            actuator_g: f(self.actuator_g),
+            suspension_travel: f(self.suspension_travel),
+            tyre_deflection: f(self.tyre_deflection),
+            road_z: f(self.road_z),
+        }
+    }
+}
+
 /// The external inputs and their first derivatives, referenced to the time they were set.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Inputs {
@@ -287,22 +308,8 @@ impl Simulation {
         for i in 0..N_STATES {
             x[i] = Dual64::new(self.state[i], xdot[i]);
         }
-        let o = self.outputs_generic(Dual64::new(self.time, 1.0), &x);
-        Outputs {
-            body_x: o.body_x.eps,
-            body_v: o.body_v.eps,
-            body_a: o.body_a.eps,
-            wheel_x: o.wheel_x.eps,
-            sensor_x: o.sensor_x.eps,
-            sensor_u: o.sensor_u.eps,
-            sensor_f: o.sensor_f.eps,
-            sensor_x_est: o.sensor_x_est.eps,
-            sensor_error: o.sensor_error.eps,
-            actuator_g: o.actuator_g.eps,
-            suspension_travel: o.suspension_travel.eps,
-            tyre_deflection: o.tyre_deflection.eps,
-            road_z: o.road_z.eps,
-        }
+        self.outputs_generic(Dual64::new(self.time, 1.0), &x)
+            .map(|v| v.eps)
     }
 
     /// Total mechanical energy [J] (kinetic + springs, the road taken as fixed at z):

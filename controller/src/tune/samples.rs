@@ -1,0 +1,411 @@
+//! The samplers: at each sample frequency ω, the loop broken at the actuator, identified at
+//! the current gains. Every sampler measures closed-loop responses (to the road and to a small
+//! added actuator force `f_ext`) and recovers the open loop from them, so that the closed loop
+//! at any other gains follows in closed form:
+//!
+//! ```text
+//! open loop:  y = P_yz·z + P_yf·g,   o = P_oz·z + P_of·g,   g = K·y + f_ext,   K = α + jωδ
+//! closed:     D = 1 − K·P_yf,   o/z = [P_oz + K·(P_of·P_yz − P_oz·P_yf)] / D,   g/z = K·P_yz / D
+//! ```
+//! Complex amplitudes follow `x(t) = Re(X·e^{jωt})`; `y = x_body − x_sensor = −sensor.u`.
+
+use super::Gains;
+use crate::config::Config;
+use crate::fmu::Fmu;
+use crate::hb::HarmonicBalance;
+use crate::plants::PlantSystem;
+use crate::progress::Progress;
+use anyhow::{anyhow, Context, Result};
+use nalgebra::Complex;
+use qzs_fmu::model::excitation::HarmonicRoad;
+use qzs_fmu::model::sensor::Feedback;
+use qzs_fmu::variables::Var;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f64::consts::PI;
+use std::path::PathBuf;
+
+/// A complex amplitude.
+pub type C = Complex<f64>;
+
+/// The performance outputs the tuner reports and constrains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Perf {
+    /// Body displacement `body.x` [m] (transmissibility after dividing by z0).
+    Body,
+    /// Body acceleration `body.a` [m/s²].
+    Accel,
+    /// Suspension travel `suspension.travel` [m].
+    Travel,
+    /// Tyre deflection `tyre.deflection` [m].
+    Tyre,
+}
+
+impl Perf {
+    /// Every performance output, in sample order.
+    pub const ALL: [Perf; 4] = [Perf::Body, Perf::Accel, Perf::Travel, Perf::Tyre];
+
+    /// The FMU output of this FMU.
+    pub fn var(self) -> Var {
+        match self {
+            Perf::Body => Var::BodyX,
+            Perf::Accel => Var::BodyA,
+            Perf::Travel => Var::SuspensionTravel,
+            Perf::Tyre => Var::TyreDeflection,
+        }
+    }
+}
+
+/// `c0 + α·ca + δ·cd`: a closed-loop numerator or denominator, affine in the gains.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Affine {
+    /// Constant part.
+    pub c0: C,
+    /// Coefficient of α.
+    pub ca: C,
+    /// Coefficient of δ.
+    pub cd: C,
+}
+
+impl Affine {
+    /// The value at gains `g`.
+    pub fn at(&self, g: &Gains) -> C {
+        self.c0 + self.ca * g[0] + self.cd * g[1]
+    }
+}
+
+/// The open loop at one frequency.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopSample {
+    /// Frequency ω [rad/s].
+    pub omega: f64,
+    /// `P_yz` (per m of road) and `P_yf` (per N of actuator force) of the measured signal y.
+    pub y: (C, C),
+    /// `P_oz`, `P_of` of each [`Perf`] output, in [`Perf::ALL`] order.
+    pub perf: [(C, C); 4],
+}
+
+impl LoopSample {
+    /// `c0 + K·ck` as an affine form in (α, δ), `K = α + jωδ`.
+    fn affine(&self, c0: C, ck: C) -> Affine {
+        Affine {
+            c0,
+            ca: ck,
+            cd: ck * C::new(0.0, self.omega),
+        }
+    }
+
+    /// `D = 1 − K·P_yf`.
+    pub fn den(&self) -> Affine {
+        self.affine(C::new(1.0, 0.0), -self.y.1)
+    }
+
+    /// The numerator of output `o` per unit road.
+    pub fn num(&self, o: Perf) -> Affine {
+        let (pz, pf) = self.perf[o as usize];
+        self.affine(pz, pf * self.y.0 - pz * self.y.1)
+    }
+
+    /// The numerator of the actuator force per unit road, `K·P_yz`.
+    pub fn force_num(&self) -> Affine {
+        self.affine(C::new(0.0, 0.0), self.y.0)
+    }
+
+    /// The numerator of the measured signal y per unit road, `P_yz`.
+    pub fn y_num(&self) -> Affine {
+        self.affine(self.y.0, C::new(0.0, 0.0))
+    }
+
+    /// Closed-loop response of output `o` per unit road at gains `g`.
+    pub fn closed(&self, o: Perf, g: &Gains) -> C {
+        self.num(o).at(g) / self.den().at(g)
+    }
+
+    /// Closed-loop actuator force per unit road at gains `g` [N/m].
+    pub fn force(&self, g: &Gains) -> C {
+        self.force_num().at(g) / self.den().at(g)
+    }
+
+    /// The open loop from closed-loop responses measured at gains `g`: `t_y = (T_yz, T_ye)`
+    /// and `t_o[k] = (T_oz, T_oe)` (per m of road, per N of added actuator force).
+    pub fn from_closed(omega: f64, g: &Gains, t_y: (C, C), t_o: [(C, C); 4]) -> LoopSample {
+        let k = C::new(g[0], omega * g[1]);
+        let den = C::new(1.0, 0.0) + k * t_y.1;
+        let y = (t_y.0 / den, t_y.1 / den);
+        let perf = t_o.map(|(tz, te)| {
+            let pf = te / den;
+            (tz - pf * k * t_y.0, pf)
+        });
+        LoopSample { omega, y, perf }
+    }
+}
+
+/// The names a black-box FMU is driven by (defaults: this project's FMU).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FmuNames {
+    /// Gain parameters `[α, δ]`.
+    pub gains: [String; 2],
+    /// Road amplitude parameter [m].
+    pub road_z0: String,
+    /// Road frequency parameter [rad/s].
+    pub road_omega: String,
+    /// Actuator force input [N] (added to the feedback force).
+    pub force_input: String,
+    /// Measured output and its sign: y = sign·output.
+    pub measured: (String, f64),
+    /// Performance outputs, in [`Perf::ALL`] order.
+    pub perf: [String; 4],
+}
+
+impl Default for FmuNames {
+    fn default() -> Self {
+        FmuNames {
+            gains: ["controller.alpha".into(), "controller.delta".into()],
+            road_z0: "road.z0".into(),
+            road_omega: "road.omega".into(),
+            force_input: "actuator.f_ext".into(),
+            measured: ("sensor.u".into(), -1.0),
+            perf: [
+                "body.x".into(),
+                "body.a".into(),
+                "suspension.travel".into(),
+                "tyre.deflection".into(),
+            ],
+        }
+    }
+}
+
+/// Where the responses come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Sampler {
+    /// The model linearised at rest (closed form; independent of the gains and the amplitude).
+    Linear,
+    /// Harmonic balance of the nonlinear model at the current gains and road amplitude.
+    Hb,
+    /// Steady-state runs of an FMU through the `fmi` crate.
+    Fmu(Box<FmuSampler>),
+}
+
+/// A black-box FMU to sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FmuSampler {
+    /// The `.fmu`.
+    pub path: PathBuf,
+    /// Its variable names.
+    pub names: FmuNames,
+    /// Settling time per run [s].
+    pub settle: f64,
+}
+
+impl Sampler {
+    /// `linear`, `hb` or `fmu`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Sampler::Linear => "linear",
+            Sampler::Hb => "hb",
+            Sampler::Fmu(_) => "fmu",
+        }
+    }
+
+    /// Whether the samples depend on the gains (and must be taken again after a step).
+    pub fn resamples(&self) -> bool {
+        !matches!(self, Sampler::Linear)
+    }
+}
+
+/// The size of the identifying actuator force: 1e-4 of the tyre force under the road [N].
+pub fn probe_force(cfg: &Config) -> f64 {
+    1e-4 * cfg.values.r(Var::TyreK) * cfg.harmonic_road().z0
+}
+
+/// Samples the loop at gains `g` at every frequency of `omegas`.
+pub fn sample(
+    sampler: &Sampler,
+    cfg: &Config,
+    g: &Gains,
+    omegas: &[f64],
+    harmonics: usize,
+    progress: Progress,
+) -> Result<Vec<LoopSample>> {
+    match sampler {
+        Sampler::Linear => linear(cfg, omegas),
+        Sampler::Hb => hb(cfg, g, omegas, harmonics, progress),
+        Sampler::Fmu(f) => fmu(f, cfg, g, omegas, progress),
+    }
+}
+
+/// The open loop of the model linearised at rest (gains zero), in closed form.
+fn linear(cfg: &Config, omegas: &[f64]) -> Result<Vec<LoopSample>> {
+    let mut sys = cfg.system()?;
+    sys.params.feedback = Feedback::default();
+    let lin = sys.linearise();
+    omegas
+        .iter()
+        .map(|&w| {
+            let r = |o: Var, z0: f64, f0: f64| {
+                lin.output_response(w, z0, f0, o)
+                    .ok_or_else(|| anyhow!("the linearised open loop is singular at ω = {w} rad/s"))
+            };
+            let y = (-r(Var::SensorU, 1.0, 0.0)?, -r(Var::SensorU, 0.0, 1.0)?);
+            let mut perf = [(C::new(0.0, 0.0), C::new(0.0, 0.0)); 4];
+            for (k, o) in Perf::ALL.iter().enumerate() {
+                perf[k] = (r(o.var(), 1.0, 0.0)?, r(o.var(), 0.0, 1.0)?);
+            }
+            Ok(LoopSample { omega: w, y, perf })
+        })
+        .collect()
+}
+
+/// First harmonic `a·cos + b·sin` as the complex amplitude `a − jb`.
+fn phasor(c: &[f64]) -> C {
+    C::new(c[1], -c[2])
+}
+
+/// One harmonic-balance sample: a road solve and a road-plus-force solve at gains `g`.
+fn hb_point(
+    base: &PlantSystem,
+    hb: &HarmonicBalance,
+    g: &Gains,
+    w: f64,
+    f0: f64,
+) -> Result<LoopSample> {
+    let mut sys = base.clone();
+    sys.params.feedback = Feedback {
+        alpha: g[0],
+        delta: g[1],
+    };
+    sys.road = HarmonicRoad {
+        omega: w,
+        ..sys.road
+    };
+    let road = sys
+        .solve(hb)
+        .with_context(|| format!("harmonic balance at ω = {w} rad/s"))?;
+    let probed = PlantSystem {
+        actuator: f0,
+        ..sys.clone()
+    };
+    let (c, _) = hb
+        .solve(&probed, &road.coeffs)
+        .with_context(|| format!("harmonic balance with the probe force at ω = {w} rad/s"))?;
+    let both = crate::hb::HbSolution {
+        coeffs: c,
+        ..road.clone()
+    };
+    let z0 = sys.road.z0;
+    let pair = |o: Var, sign: f64| {
+        let a = phasor(&sys.output_coeffs(&road, o)) * sign;
+        let b = phasor(&probed.output_coeffs(&both, o)) * sign;
+        (a / z0, (b - a) / f0)
+    };
+    let t_y = pair(Var::SensorU, -1.0);
+    let t_o = Perf::ALL.map(|o| pair(o.var(), 1.0));
+    Ok(LoopSample::from_closed(w, g, t_y, t_o))
+}
+
+/// The loop identified by harmonic balance of the nonlinear model at gains `g`.
+fn hb(
+    cfg: &Config,
+    g: &Gains,
+    omegas: &[f64],
+    harmonics: usize,
+    progress: Progress,
+) -> Result<Vec<LoopSample>> {
+    let base = cfg.system()?;
+    let mut hb = HarmonicBalance::new(harmonics);
+    hb.newton = cfg.numerics.newton;
+    let f0 = probe_force(cfg);
+    let bar = progress.bar("harmonic balance samples", omegas.len(), "frequencies");
+    let out = omegas
+        .par_iter()
+        .map(|&w| {
+            let s = hb_point(&base, &hb, g, w, f0);
+            bar.inc(1);
+            s
+        })
+        .collect();
+    bar.finish_and_clear();
+    out
+}
+
+/// First harmonics of `names` in one FMU run: the road at `w`, the gains `g`, and the added
+/// force `f0·cos ωt` (held over each of 256 steps per period at its mid-step value, its
+/// first harmonic corrected for the hold).
+fn fmu_run(
+    fmu: &Fmu,
+    f: &FmuSampler,
+    cfg: &Config,
+    g: &Gains,
+    (w, f0): (f64, f64),
+    name: &str,
+) -> Result<Vec<C>> {
+    let (n, settle) = (&f.names, f.settle);
+    let mut s = fmu.instantiate(name)?;
+    let (reals, ints) = cfg.assignments();
+    s.set_integers(&ints)?;
+    s.set_reals(&reals)?;
+    let z0 = cfg.harmonic_road().z0;
+    s.set_reals(&[
+        (n.gains[0].as_str(), g[0]),
+        (n.gains[1].as_str(), g[1]),
+        (n.road_z0.as_str(), z0),
+        (n.road_omega.as_str(), w),
+    ])?;
+    s.initialize(0.0, None)?;
+    let period = 2.0 * PI / w;
+    let h = period / 256.0;
+    let hold = (w * h / 2.0).sin() / (w * h / 2.0);
+    let input = n.force_input.clone();
+    let mut force = |sess: &mut crate::fmu::Session, end: f64| {
+        sess.set_reals(&[(
+            input.as_str(),
+            f0 / hold * (w * 0.5 * (sess.time + end)).cos(),
+        )])
+    };
+    let periods = (settle / period).ceil();
+    s.record_with(&[], periods * period, h, &mut force)?;
+    let outs: Vec<&str> = std::iter::once(n.measured.0.as_str())
+        .chain(n.perf.iter().map(String::as_str))
+        .collect();
+    let rows = s.record_with(&outs, (periods + 8.0) * period, h, &mut force)?;
+    let rows = &rows[..rows.len() - 1];
+    let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    Ok((0..outs.len())
+        .map(|k| {
+            let y: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
+            let (a, b) = crate::report::first_harmonic(&t, &y, w);
+            C::new(a, -b)
+        })
+        .collect())
+}
+
+/// The loop identified from black-box FMU runs at gains `g` (two runs per frequency).
+fn fmu(
+    f: &FmuSampler,
+    cfg: &Config,
+    g: &Gains,
+    omegas: &[f64],
+    progress: Progress,
+) -> Result<Vec<LoopSample>> {
+    let fmu = Fmu::load(&f.path)?;
+    let n = &f.names;
+    let (z0, f0) = (cfg.harmonic_road().z0, probe_force(cfg));
+    let bar = progress.bar("FMU samples", omegas.len(), "frequencies");
+    let out = omegas
+        .par_iter()
+        .enumerate()
+        .map(|(i, &w)| {
+            let road = fmu_run(&fmu, f, cfg, g, (w, 0.0), &format!("tune-{i}-road"))?;
+            let probed = fmu_run(&fmu, f, cfg, g, (w, f0), &format!("tune-{i}-probe"))?;
+            let pair =
+                |k: usize, sign: f64| (road[k] * sign / z0, (probed[k] - road[k]) * sign / f0);
+            let t_y = pair(0, n.measured.1);
+            let t_o = [pair(1, 1.0), pair(2, 1.0), pair(3, 1.0), pair(4, 1.0)];
+            bar.inc(1);
+            Ok(LoopSample::from_closed(w, g, t_y, t_o))
+        })
+        .collect();
+    bar.finish_and_clear();
+    out
+}

@@ -1,0 +1,440 @@
+//! One convex step of the convex–concave iteration, as second-order cone programs (Clarabel).
+//!
+//! At the iterate `ρ_k` each sample's denominator `D_i(ρ)` is bounded below by the affine
+//! `L_i(ρ) = Re{conj(D_i(ρ_k))·D_i(ρ)}/|D_i(ρ_k)| ≤ |D_i(ρ)|`, exact at `ρ_k`. So
+//! `|N_i(ρ)| ≤ γ·L_i(ρ)` is a cone constraint that implies `|N_i/D_i| ≤ γ`: every feasible
+//! step really meets the bound. `L_i(ρ) > 0` at every sample keeps the Nyquist winding of the
+//! (stable) start. The peak objective is minimised by bisection on γ (each a feasibility SOCP,
+//! the step closest to `ρ_k`); the RMS objective `Σ w_i·|N_i|²/|D_i|²` by one SOCP with the
+//! rotated cones `|N_i|² ≤ s_i·L_i`. Limits are cones `|N_lim,i| ≤ limit·L_i`; a violated limit
+//! is first reduced (the same bisection on the limits' common scale).
+
+use super::samples::{Affine, LoopSample, Perf, C};
+use super::{Gain, Gains, Limit, Objective, TuneSpec};
+use anyhow::{bail, Result};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+/// Standard gravity [m/s²].
+const G: f64 = 9.80665;
+
+/// A real affine form in the SOCP's variables `[α, δ, extra…]`: `c0 + Σ c_j·x_j`.
+#[derive(Clone, Debug, PartialEq)]
+struct Lin {
+    c0: f64,
+    c: Vec<f64>,
+}
+
+impl Lin {
+    fn new(c0: f64, n: usize) -> Lin {
+        Lin {
+            c0,
+            c: vec![0.0; n],
+        }
+    }
+    fn scaled(&self, k: f64) -> Lin {
+        Lin {
+            c0: self.c0 * k,
+            c: self.c.iter().map(|v| v * k).collect(),
+        }
+    }
+    fn plus(&self, o: &Lin) -> Lin {
+        Lin {
+            c0: self.c0 + o.c0,
+            c: self.c.iter().zip(&o.c).map(|(a, b)| a + b).collect(),
+        }
+    }
+}
+
+/// Real and imaginary parts of a complex affine form in (α, δ), padded to `n` variables.
+fn parts(a: &Affine, scale: C, n: usize) -> (Lin, Lin) {
+    let (c0, ca, cd) = (a.c0 * scale, a.ca * scale, a.cd * scale);
+    let mut re = Lin::new(c0.re, n);
+    let mut im = Lin::new(c0.im, n);
+    re.c[0] = ca.re;
+    re.c[1] = cd.re;
+    im.c[0] = ca.im;
+    im.c[1] = cd.im;
+    (re, im)
+}
+
+/// The lower bound `L_i(ρ)` of `|D_i(ρ)|` at the iterate `g`.
+fn lower_bound(s: &LoopSample, g: &Gains, n: usize) -> Lin {
+    let dk = s.den().at(g);
+    parts(&s.den(), dk.conj() / dk.norm(), n).0
+}
+
+/// Cones and rows of one SOCP (`s = b − A·x ∈ K`).
+#[derive(Default)]
+struct Program {
+    rows: Vec<Lin>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Program {
+    fn zero(&mut self, l: Lin) {
+        self.rows.push(l);
+        self.cones.push(SupportedConeT::ZeroConeT(1));
+    }
+    fn nonneg(&mut self, l: Lin) {
+        self.rows.push(l);
+        self.cones.push(SupportedConeT::NonnegativeConeT(1));
+    }
+    fn soc(&mut self, ls: Vec<Lin>) {
+        self.cones.push(SupportedConeT::SecondOrderConeT(ls.len()));
+        self.rows.extend(ls);
+    }
+
+    /// Minimises `½xᵀPx + qᵀx` (P diagonal); `None` unless solved.
+    fn solve(&self, p_diag: &[f64], q: &[f64]) -> Option<Vec<f64>> {
+        let n = q.len();
+        let p: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| if i == j { p_diag[i] } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        let a: Vec<Vec<f64>> = self
+            .rows
+            .iter()
+            .map(|r| r.c.iter().map(|v| -v).collect())
+            .collect();
+        let b: Vec<f64> = self.rows.iter().map(|r| r.c0).collect();
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(200)
+            .build()
+            .ok()?;
+        let mut solver = DefaultSolver::new(
+            &CscMatrix::from(&p),
+            q,
+            &CscMatrix::from(&a),
+            &b,
+            &self.cones,
+            settings,
+        )
+        .ok()?;
+        solver.solve();
+        matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        )
+        .then(|| solver.solution.x.clone())
+    }
+}
+
+/// The static wheel load `(m1 + m2 + m3)·g` [N] and the tyre's `K1 + jωC1` factor.
+fn tyre(spec_cfg: &crate::config::Config) -> (f64, f64, f64) {
+    use qzs_fmu::variables::Var;
+    let v = &spec_cfg.values;
+    (
+        (v.r(Var::WheelM) + v.r(Var::BodyM) + v.r(Var::SensorM)) * G,
+        v.r(Var::TyreK),
+        v.r(Var::TyreC),
+    )
+}
+
+/// The numerator a limit bounds, per unit road, and the limit in the same unit.
+fn limit_form(
+    s: &LoopSample,
+    l: Limit,
+    value: f64,
+    z0: f64,
+    cfg: &crate::config::Config,
+) -> (Affine, C, f64) {
+    match l {
+        Limit::MaxForce => (s.force_num(), C::new(z0, 0.0), value),
+        Limit::MaxTravel => (s.num(Perf::Travel), C::new(z0, 0.0), value),
+        Limit::MaxTyreLoad => {
+            let (w, k, c) = tyre(cfg);
+            (s.num(Perf::Tyre), C::new(k, s.omega * c) * z0, value * w)
+        }
+    }
+}
+
+/// Value of a limit's quantity at gains `g` over all samples (its largest amplitude).
+pub fn limit_value(
+    samples: &[LoopSample],
+    l: Limit,
+    z0: f64,
+    cfg: &crate::config::Config,
+    g: &Gains,
+) -> f64 {
+    samples
+        .iter()
+        .map(|s| {
+            let (num, scale, _) = limit_form(s, l, 1.0, z0, cfg);
+            let v = (num.at(g) * scale / s.den().at(g)).norm();
+            if l == Limit::MaxTyreLoad {
+                v / tyre(cfg).0
+            } else {
+                v
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The base program: fixed gains, box bounds, trust region, `L_i ≥ ε`, and the limits, each
+/// scaled by `scale_limits` (1: as given).
+fn base(
+    spec: &TuneSpec,
+    cfg: &crate::config::Config,
+    samples: &[LoopSample],
+    g: &Gains,
+    radius: f64,
+    n: usize,
+    scale_limits: f64,
+) -> Program {
+    let mut p = Program::default();
+    for gain in Gain::ALL {
+        let i = gain.index();
+        let mut x = Lin::new(0.0, n);
+        x.c[i] = 1.0;
+        let (lo, hi) = spec.bounds[i];
+        if !spec.free.contains(&gain) {
+            p.zero(x.scaled(-1.0).plus(&Lin::new(g[i], n)));
+            continue;
+        }
+        let r = radius * (hi - lo);
+        p.nonneg(x.scaled(-1.0).plus(&Lin::new(hi.min(g[i] + r), n)));
+        p.nonneg(x.plus(&Lin::new(-lo.max(g[i] - r), n)));
+    }
+    let z0 = cfg.harmonic_road().z0;
+    for s in samples {
+        let l = lower_bound(s, g, n);
+        p.nonneg(l.plus(&Lin::new(-1e-9, n)));
+        for &(lim, value) in &spec.limits {
+            let (num, scale, limit) = limit_form(s, lim, value, z0, cfg);
+            let (re, im) = parts(&num, scale, n);
+            p.soc(vec![l.scaled(limit * scale_limits), re, im]);
+        }
+    }
+    p
+}
+
+/// The gains of a solution vector.
+fn gains_of(x: &[f64]) -> Gains {
+    [x[0], x[1]]
+}
+
+/// Weights `P`, `q` pulling the gains toward `g` (scaled by each interval).
+fn proximity(spec: &TuneSpec, g: &Gains, n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut pd = vec![0.0; n];
+    let mut q = vec![0.0; n];
+    for i in 0..2 {
+        let w = 1.0 / (spec.bounds[i].1 - spec.bounds[i].0).powi(2);
+        pd[i] = 2.0 * w;
+        q[i] = -2.0 * w * g[i];
+    }
+    (pd, q)
+}
+
+/// Bisection on the scale `t ∈ [0, hi]` of the cones `make(t)`: the smallest feasible `t` (to
+/// a relative 1e-6) and the step closest to `g` there.
+fn bisect(
+    spec: &TuneSpec,
+    g: &Gains,
+    hi: f64,
+    make: impl Fn(f64) -> Program,
+) -> Option<(f64, Gains)> {
+    let (pd, q) = proximity(spec, g, 2);
+    let mut best = make(hi).solve(&pd, &q).map(|x| (hi, gains_of(&x)))?;
+    let mut lo = 0.0;
+    let mut top = hi;
+    for _ in 0..40 {
+        if top - lo <= 1e-6 * top {
+            break;
+        }
+        let mid = 0.5 * (lo + top);
+        match make(mid).solve(&pd, &q) {
+            Some(x) => {
+                best = (mid, gains_of(&x));
+                top = mid;
+            }
+            None => lo = mid,
+        }
+    }
+    Some(best)
+}
+
+/// The largest ratio of a limit's quantity to its value at `g` (≤ 1: all limits hold).
+pub fn limit_ratio(
+    spec: &TuneSpec,
+    cfg: &crate::config::Config,
+    samples: &[LoopSample],
+    g: &Gains,
+) -> (f64, Option<Limit>) {
+    let z0 = cfg.harmonic_road().z0;
+    spec.limits
+        .iter()
+        .map(|&(l, v)| (limit_value(samples, l, z0, cfg, g) / v, Some(l)))
+        .fold((0.0, None), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+/// The step from `g` within the trust region `radius` (relative to each interval): the gains
+/// that minimise the convex bound. Where a limit is violated at `g`, the step reduces the
+/// largest violation instead.
+pub fn step(
+    spec: &TuneSpec,
+    cfg: &crate::config::Config,
+    samples: &[LoopSample],
+    g: &Gains,
+    radius: f64,
+) -> Result<Gains> {
+    let mut next = free_step(spec, cfg, samples, g, radius)?;
+    // The fixed gains exactly as they were (the solver meets the equality to round-off).
+    for gain in Gain::ALL.into_iter().filter(|x| !spec.free.contains(x)) {
+        next[gain.index()] = g[gain.index()];
+    }
+    Ok(next)
+}
+
+fn free_step(
+    spec: &TuneSpec,
+    cfg: &crate::config::Config,
+    samples: &[LoopSample],
+    g: &Gains,
+    radius: f64,
+) -> Result<Gains> {
+    let (ratio, _) = limit_ratio(spec, cfg, samples, g);
+    if ratio > 1.0 {
+        // At g every limit holds when scaled by `ratio`: find the smallest common scale.
+        let phase1 = |t: f64| base(spec, cfg, samples, g, radius, 2, t);
+        return match bisect(spec, g, ratio, phase1) {
+            Some((_, next)) => Ok(next),
+            None => bail!("no step reduces the violated limits from the current gains"),
+        };
+    }
+    match spec.objective {
+        Objective::Peak => peak_step(spec, cfg, samples, g, radius),
+        Objective::Rms {
+            output,
+            class,
+            speed,
+        } => rms_step(spec, cfg, samples, g, radius, output, class, speed),
+    }
+}
+
+/// The peak objective's value: the largest body transmissibility over the samples.
+pub fn peak(samples: &[LoopSample], g: &Gains) -> (f64, f64) {
+    samples
+        .iter()
+        .map(|s| (s.closed(Perf::Body, g).norm(), s.omega))
+        .fold((0.0, f64::NAN), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+fn peak_step(
+    spec: &TuneSpec,
+    cfg: &crate::config::Config,
+    samples: &[LoopSample],
+    g: &Gains,
+    radius: f64,
+) -> Result<Gains> {
+    let (now, _) = peak(samples, g);
+    let make = |gamma: f64| {
+        let mut p = base(spec, cfg, samples, g, radius, 2, 1.0);
+        for s in samples {
+            let (re, im) = parts(&s.num(Perf::Body), C::new(1.0, 0.0), 2);
+            p.soc(vec![lower_bound(s, g, 2).scaled(gamma), re, im]);
+        }
+        p
+    };
+    match bisect(spec, g, now * (1.0 + 1e-9), make) {
+        Some((_, next)) => Ok(next),
+        None => bail!("the convex step has no feasible point at the current gains (numerical failure of the cone program)"),
+    }
+}
+
+/// ISO 8608 road PSD in angular frequency [m²/(rad/s)] at `omega` for `class` and `speed`.
+pub fn iso_psd(omega: f64, class: i32, speed: f64) -> f64 {
+    use qzs_fmu::model::excitation::{iso8608_gd_n0, ISO8608_N0};
+    let n = omega / (2.0 * std::f64::consts::PI * speed);
+    iso8608_gd_n0(class) * (n / ISO8608_N0).powi(-2) / (2.0 * std::f64::consts::PI * speed)
+}
+
+/// Trapezoid weights `PSD(ω_i)·Δω_i` of the samples.
+pub fn rms_weights(samples: &[LoopSample], class: i32, speed: f64) -> Vec<f64> {
+    let w: Vec<f64> = samples.iter().map(|s| s.omega).collect();
+    (0..w.len())
+        .map(|i| {
+            let lo = if i > 0 { 0.5 * (w[i] - w[i - 1]) } else { 0.0 };
+            let hi = if i + 1 < w.len() {
+                0.5 * (w[i + 1] - w[i])
+            } else {
+                0.0
+            };
+            iso_psd(w[i], class, speed) * (lo + hi)
+        })
+        .collect()
+}
+
+/// The RMS objective's value [unit of the output].
+pub fn rms(samples: &[LoopSample], g: &Gains, output: Perf, class: i32, speed: f64) -> f64 {
+    let w = rms_weights(samples, class, speed);
+    samples
+        .iter()
+        .zip(&w)
+        .map(|(s, w)| w * s.closed(output, g).norm_sqr())
+        .sum::<f64>()
+        .sqrt()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn rms_step(
+    spec: &TuneSpec,
+    cfg: &crate::config::Config,
+    samples: &[LoopSample],
+    g: &Gains,
+    radius: f64,
+    output: Perf,
+    class: i32,
+    speed: f64,
+) -> Result<Gains> {
+    let m = samples.len();
+    let n = 2 + m;
+    let widen = |l: Lin| Lin {
+        c0: l.c0,
+        c: l.c
+            .iter()
+            .copied()
+            .chain(std::iter::repeat_n(0.0, m))
+            .take(n)
+            .collect(),
+    };
+    let b = base(spec, cfg, samples, g, radius, 2, 1.0);
+    let mut p = Program {
+        rows: b.rows.into_iter().map(widen).collect(),
+        cones: b.cones,
+    };
+    let weights = rms_weights(samples, class, speed);
+    let total: f64 = weights.iter().sum::<f64>().max(1e-300);
+    let mut q = vec![0.0; n];
+    for (i, s) in samples.iter().enumerate() {
+        let l = widen(lower_bound(s, g, 2));
+        let (re, im) = parts(&s.num(output), C::new(1.0, 0.0), 2);
+        let mut si = Lin::new(0.0, n);
+        si.c[2 + i] = 1.0;
+        // |N|² ≤ s·L  ⇔  ‖(2N, s − L)‖ ≤ s + L
+        p.soc(vec![
+            si.plus(&l),
+            widen(re).scaled(2.0),
+            widen(im).scaled(2.0),
+            si.plus(&l.scaled(-1.0)),
+        ]);
+        q[2 + i] = weights[i] / total;
+    }
+    let (pd2, q2) = proximity(spec, g, 2);
+    let mut pd = vec![0.0; n];
+    pd[..2].copy_from_slice(&pd2);
+    for i in 0..2 {
+        q[i] = q2[i] * 1e-9;
+        pd[i] *= 1e-9;
+    }
+    match p.solve(&pd, &q) {
+        Some(x) => Ok(gains_of(&x)),
+        None => bail!("the convex RMS step failed (the cone program did not solve)"),
+    }
+}
