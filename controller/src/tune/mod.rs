@@ -328,6 +328,9 @@ pub fn objective_value(spec: &TuneSpec, samples: &[LoopSample], g: &Gains) -> f6
     }
 }
 
+/// Relative slack within which a resampled limit counts as met (the samplers' accuracy).
+pub const LIMIT_SLACK: f64 = 1e-4;
+
 /// Merit of a point: limits first (their largest ratio, when above 1), then the objective.
 fn merit(spec: &TuneSpec, cfg: &Config, samples: &[LoopSample], g: &Gains) -> (f64, f64) {
     let (ratio, _) = step::limit_ratio(spec, cfg, samples, g);
@@ -336,7 +339,14 @@ fn merit(spec: &TuneSpec, cfg: &Config, samples: &[LoopSample], g: &Gains) -> (f
     if !stable || !j.is_finite() {
         return (f64::INFINITY, f64::INFINITY);
     }
-    (if ratio > 1.0 + 1e-9 { ratio } else { 0.0 }, j)
+    (
+        if ratio > 1.0 + LIMIT_SLACK {
+            ratio
+        } else {
+            0.0
+        },
+        j,
+    )
 }
 
 /// Whether the model behind the sampler can be checked for stability by its linearisation.
@@ -354,7 +364,8 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
     }
     let take =
         |g: &Gains, w: &[f64]| samples::sample(&spec.sampler, cfg, g, w, spec.harmonics, progress);
-    let coarse = take(&start, &sample_grid(spec.band, spec.samples, None))?;
+    // A coarse pass finds the peak the fine grid is refined around.
+    let coarse = take(&start, &sample_grid(spec.band, spec.samples / 4, None))?;
     let omegas = sample_grid(spec.band, spec.samples, Some(step::peak(&coarse, &start).1));
     let before = take(&start, &omegas)?;
     let mut evaluations = coarse.len() + before.len();
@@ -370,12 +381,17 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
     let mut stop = StopReason::IterationLimit;
     for k in 1..=spec.max_iterations {
         let cand = step::step(spec, cfg, &cur, &g, radius)?;
-        let next = if spec.sampler.resamples() {
-            evaluations += omegas.len();
-            take(&cand, &omegas)?
-        } else {
-            cur.clone()
-        };
+        // The convex model predicts (almost) no gain: converged, without resampling.
+        let predicted = merit(spec, cfg, &cur, &cand);
+        if m.0 == 0.0 && predicted.0 == 0.0 && (m.1 - predicted.1) <= spec.tolerance * m.1 {
+            stop = StopReason::Converged;
+            break;
+        }
+        // Resample at the candidate on a grid refined around its (predicted) peak: the peak
+        // moves with the gains, and a grid fixed around the old one would miss it.
+        let grid = sample_grid(spec.band, spec.samples, Some(step::peak(&cur, &cand).1));
+        evaluations += grid.len();
+        let next = take(&cand, &grid)?;
         let mn = merit(spec, cfg, &next, &cand);
         let stable = !model_based(&spec.sampler) || linear_stability(cfg, &cand).is_ok();
         let accepted = stable && (mn.0 < m.0 || (mn.0 == m.0 && mn.1 < m.1));
@@ -399,7 +415,7 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
             }
         } else {
             radius *= 0.5;
-            if radius < 1e-6 {
+            if radius < 1e-4 {
                 stop = StopReason::TrustRegionCollapsed;
                 break;
             }

@@ -207,11 +207,6 @@ impl Sampler {
             Sampler::Fmu(_) => "fmu",
         }
     }
-
-    /// Whether the samples depend on the gains (and must be taken again after a step).
-    pub fn resamples(&self) -> bool {
-        !matches!(self, Sampler::Linear)
-    }
 }
 
 /// The size of the identifying actuator force: 1e-4 of the tyre force under the road [N].

@@ -11,11 +11,15 @@
 
 use super::samples::{Affine, LoopSample, Perf, C};
 use super::{Gain, Gains, Limit, Objective, TuneSpec};
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
+
+/// Limits enter the convex step tightened by this factor, so that a step that sits on a limit
+/// on the current samples still meets it when resampled on a grid refined around the new peak.
+const BACK_OFF: f64 = 0.998;
 
 /// Standard gravity [m/s²].
 const G: f64 = 9.80665;
@@ -48,9 +52,39 @@ impl Lin {
     }
 }
 
-/// Real and imaginary parts of a complex affine form in (α, δ), padded to `n` variables.
-fn parts(a: &Affine, scale: C, n: usize) -> (Lin, Lin) {
-    let (c0, ca, cd) = (a.c0 * scale, a.ca * scale, a.cd * scale);
+/// The SOCP's gain variables, centred and scaled: `ρ_j = g_j + span_j·x_j` (span: the
+/// gain's interval), so that `x = 0` is the iterate and every variable is of order one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Frame {
+    g: Gains,
+    span: [f64; 2],
+}
+
+impl Frame {
+    fn new(spec: &TuneSpec, g: &Gains) -> Frame {
+        Frame {
+            g: *g,
+            span: spec.bounds.map(|(lo, hi)| hi - lo),
+        }
+    }
+
+    /// The gains at the variables `x`.
+    fn at(&self, x: &[f64]) -> Gains {
+        [
+            self.g[0] + self.span[0] * x[0],
+            self.g[1] + self.span[1] * x[1],
+        ]
+    }
+}
+
+/// Real and imaginary parts of a complex affine form in (α, δ), times `scale`, in the frame's
+/// variables, padded to `n` variables.
+fn parts(a: &Affine, scale: C, n: usize, f: &Frame) -> (Lin, Lin) {
+    let (c0, ca, cd) = (
+        a.at(&f.g) * scale,
+        a.ca * scale * f.span[0],
+        a.cd * scale * f.span[1],
+    );
     let mut re = Lin::new(c0.re, n);
     let mut im = Lin::new(c0.im, n);
     re.c[0] = ca.re;
@@ -61,9 +95,9 @@ fn parts(a: &Affine, scale: C, n: usize) -> (Lin, Lin) {
 }
 
 /// The lower bound `L_i(ρ)` of `|D_i(ρ)|` at the iterate `g`.
-fn lower_bound(s: &LoopSample, g: &Gains, n: usize) -> Lin {
-    let dk = s.den().at(g);
-    parts(&s.den(), dk.conj() / dk.norm(), n).0
+fn lower_bound(s: &LoopSample, f: &Frame, n: usize) -> Lin {
+    let dk = s.den().at(&f.g);
+    parts(&s.den(), dk.conj() / dk.norm(), n, f).0
 }
 
 /// Cones and rows of one SOCP (`s = b − A·x ∈ K`).
@@ -118,6 +152,12 @@ impl Program {
         )
         .ok()?;
         solver.solve();
+        if std::env::var_os("QZS_DEBUG_SOCP").is_some() {
+            eprintln!(
+                "socp: {:?} after {} iterations",
+                solver.solution.status, solver.solution.iterations
+            );
+        }
         matches!(
             solver.solution.status,
             SolverStatus::Solved | SolverStatus::AlmostSolved
@@ -188,48 +228,41 @@ fn base(
     n: usize,
     scale_limits: f64,
 ) -> Program {
+    let f = Frame::new(spec, g);
     let mut p = Program::default();
     for gain in Gain::ALL {
         let i = gain.index();
         let mut x = Lin::new(0.0, n);
         x.c[i] = 1.0;
-        let (lo, hi) = spec.bounds[i];
         if !spec.free.contains(&gain) {
-            p.zero(x.scaled(-1.0).plus(&Lin::new(g[i], n)));
+            p.zero(x);
             continue;
         }
-        let r = radius * (hi - lo);
-        p.nonneg(x.scaled(-1.0).plus(&Lin::new(hi.min(g[i] + r), n)));
-        p.nonneg(x.plus(&Lin::new(-lo.max(g[i] - r), n)));
+        let (lo, hi) = spec.bounds[i];
+        let up = ((hi - g[i]) / f.span[i]).min(radius).max(0.0);
+        let down = ((g[i] - lo) / f.span[i]).min(radius).max(0.0);
+        p.nonneg(x.scaled(-1.0).plus(&Lin::new(up, n)));
+        p.nonneg(x.plus(&Lin::new(down, n)));
     }
     let z0 = cfg.harmonic_road().z0;
     for s in samples {
-        let l = lower_bound(s, g, n);
+        let l = lower_bound(s, &f, n);
         p.nonneg(l.plus(&Lin::new(-1e-9, n)));
         for &(lim, value) in &spec.limits {
             let (num, scale, limit) = limit_form(s, lim, value, z0, cfg);
-            let (re, im) = parts(&num, scale, n);
-            p.soc(vec![l.scaled(limit * scale_limits), re, im]);
+            let (re, im) = parts(&num, scale, n, &f);
+            p.soc(vec![l.scaled(limit * scale_limits * BACK_OFF), re, im]);
         }
     }
     p
 }
 
-/// The gains of a solution vector.
-fn gains_of(x: &[f64]) -> Gains {
-    [x[0], x[1]]
-}
-
-/// Weights `P`, `q` pulling the gains toward `g` (scaled by each interval).
-fn proximity(spec: &TuneSpec, g: &Gains, n: usize) -> (Vec<f64>, Vec<f64>) {
+/// Weights `P`, `q` pulling the scaled gain variables toward the iterate (`x = 0`).
+fn proximity(n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut pd = vec![0.0; n];
-    let mut q = vec![0.0; n];
-    for i in 0..2 {
-        let w = 1.0 / (spec.bounds[i].1 - spec.bounds[i].0).powi(2);
-        pd[i] = 2.0 * w;
-        q[i] = -2.0 * w * g[i];
-    }
-    (pd, q)
+    pd[0] = 2.0;
+    pd[1] = 2.0;
+    (pd, vec![0.0; n])
 }
 
 /// Bisection on the scale `t ∈ [0, hi]` of the cones `make(t)`: the smallest feasible `t` (to
@@ -240,10 +273,15 @@ fn bisect(
     hi: f64,
     make: impl Fn(f64) -> Program,
 ) -> Option<(f64, Gains)> {
-    let (pd, q) = proximity(spec, g, 2);
-    let mut best = make(hi).solve(&pd, &q).map(|x| (hi, gains_of(&x)))?;
+    let f = Frame::new(spec, g);
+    let (pd, q) = proximity(2);
+    // The iterate meets `hi` on the cones' boundary; where the solver cannot certify that,
+    // a little more slack.
+    let mut best = [1.0, 1.0 + 1e-4, 1.0 + 1e-2]
+        .iter()
+        .find_map(|k| make(hi * k).solve(&pd, &q).map(|x| (hi * k, f.at(&x))))?;
     let mut lo = 0.0;
-    let mut top = hi;
+    let mut top = best.0;
     for _ in 0..40 {
         if top - lo <= 1e-6 * top {
             break;
@@ -251,7 +289,7 @@ fn bisect(
         let mid = 0.5 * (lo + top);
         match make(mid).solve(&pd, &q) {
             Some(x) => {
-                best = (mid, gains_of(&x));
+                best = (mid, f.at(&x));
                 top = mid;
             }
             None => lo = mid,
@@ -303,10 +341,8 @@ fn free_step(
     if ratio > 1.0 {
         // At g every limit holds when scaled by `ratio`: find the smallest common scale.
         let phase1 = |t: f64| base(spec, cfg, samples, g, radius, 2, t);
-        return match bisect(spec, g, ratio, phase1) {
-            Some((_, next)) => Ok(next),
-            None => bail!("no step reduces the violated limits from the current gains"),
-        };
+        // No certified step: stay (the outer loop then shrinks its trust region).
+        return Ok(bisect(spec, g, ratio * (1.0 + 1e-6), phase1).map_or(*g, |(_, next)| next));
     }
     match spec.objective {
         Objective::Peak => peak_step(spec, cfg, samples, g, radius),
@@ -336,16 +372,15 @@ fn peak_step(
     let (now, _) = peak(samples, g);
     let make = |gamma: f64| {
         let mut p = base(spec, cfg, samples, g, radius, 2, 1.0);
+        let f = Frame::new(spec, g);
         for s in samples {
-            let (re, im) = parts(&s.num(Perf::Body), C::new(1.0, 0.0), 2);
-            p.soc(vec![lower_bound(s, g, 2).scaled(gamma), re, im]);
+            let (re, im) = parts(&s.num(Perf::Body), C::new(1.0, 0.0), 2, &f);
+            p.soc(vec![lower_bound(s, &f, 2).scaled(gamma), re, im]);
         }
         p
     };
-    match bisect(spec, g, now * (1.0 + 1e-9), make) {
-        Some((_, next)) => Ok(next),
-        None => bail!("the convex step has no feasible point at the current gains (numerical failure of the cone program)"),
-    }
+    // No certified step: stay (the outer loop then shrinks its trust region).
+    Ok(bisect(spec, g, now * (1.0 + 1e-6), make).map_or(*g, |(_, next)| next))
 }
 
 /// ISO 8608 road PSD in angular frequency [m²/(rad/s)] at `omega` for `class` and `speed`.
@@ -410,11 +445,23 @@ fn rms_step(
         cones: b.cones,
     };
     let weights = rms_weights(samples, class, speed);
-    let total: f64 = weights.iter().sum::<f64>().max(1e-300);
+    let f = Frame::new(spec, g);
+    // Each cone in units of its value at the iterate: N/c with c² = |N(g)|²/|D(g)|, so that
+    // ŝ_i = 1 there and every variable is of order one; the objective Σ w_i·c_i²·ŝ_i.
+    let scales: Vec<f64> = samples
+        .iter()
+        .map(|s| (s.num(output).at(g).norm_sqr() / s.den().at(g).norm()).max(1e-300))
+        .collect();
+    let total: f64 = weights
+        .iter()
+        .zip(&scales)
+        .map(|(w, c)| w * c)
+        .sum::<f64>()
+        .max(1e-300);
     let mut q = vec![0.0; n];
     for (i, s) in samples.iter().enumerate() {
-        let l = widen(lower_bound(s, g, 2));
-        let (re, im) = parts(&s.num(output), C::new(1.0, 0.0), 2);
+        let l = widen(lower_bound(s, &f, 2));
+        let (re, im) = parts(&s.num(output), C::new(1.0 / scales[i].sqrt(), 0.0), 2, &f);
         let mut si = Lin::new(0.0, n);
         si.c[2 + i] = 1.0;
         // |N|² ≤ s·L  ⇔  ‖(2N, s − L)‖ ≤ s + L
@@ -424,17 +471,9 @@ fn rms_step(
             widen(im).scaled(2.0),
             si.plus(&l.scaled(-1.0)),
         ]);
-        q[2 + i] = weights[i] / total;
+        q[2 + i] = weights[i] * scales[i] / total;
     }
-    let (pd2, q2) = proximity(spec, g, 2);
-    let mut pd = vec![0.0; n];
-    pd[..2].copy_from_slice(&pd2);
-    for i in 0..2 {
-        q[i] = q2[i] * 1e-9;
-        pd[i] *= 1e-9;
-    }
-    match p.solve(&pd, &q) {
-        Some(x) => Ok(gains_of(&x)),
-        None => bail!("the convex RMS step failed (the cone program did not solve)"),
-    }
+    let pd = vec![0.0; n];
+    // No certified step: stay (the outer loop then shrinks its trust region).
+    Ok(p.solve(&pd, &q).map_or(*g, |x| f.at(&x)))
 }
