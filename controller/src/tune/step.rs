@@ -140,6 +140,9 @@ impl Program {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(200)
+            .tol_gap_abs(1e-7)
+            .tol_gap_rel(1e-7)
+            .tol_feas(1e-7)
             .build()
             .ok()?;
         let mut solver = DefaultSolver::new(
@@ -280,10 +283,17 @@ fn bisect(
     let mut best = [1.0, 1.0 + 1e-4, 1.0 + 1e-2]
         .iter()
         .find_map(|k| make(hi * k).solve(&pd, &q).map(|x| (hi * k, f.at(&x))))?;
-    let mut lo = 0.0;
+    // A convex step rarely halves the bound: bisect [top/2, top] first, [0, top/2] only if the
+    // half is feasible; to 1e-5 relative (the outer loop stops at 1e-4).
     let mut top = best.0;
+    let mut lo = 0.5 * top;
+    if let Some(x) = make(lo).solve(&pd, &q) {
+        best = (lo, f.at(&x));
+        top = lo;
+        lo = 0.0;
+    }
     for _ in 0..40 {
-        if top - lo <= 1e-6 * top {
+        if top - lo <= 1e-5 * top {
             break;
         }
         let mid = 0.5 * (lo + top);
@@ -370,17 +380,45 @@ fn peak_step(
     radius: f64,
 ) -> Result<Gains> {
     let (now, _) = peak(samples, g);
-    let make = |gamma: f64| {
-        let mut p = base(spec, cfg, samples, g, radius, 2, 1.0);
-        let f = Frame::new(spec, g);
-        for s in samples {
-            let (re, im) = parts(&s.num(Perf::Body), C::new(1.0, 0.0), 2, &f);
-            p.soc(vec![lower_bound(s, &f, 2).scaled(gamma), re, im]);
-        }
-        p
+    let z0 = cfg.harmonic_road().z0;
+    // Active set: the samples whose response or limit use is at least half its bound at g; the
+    // others are checked at the step and added if they would be violated there.
+    let uses = |s: &LoopSample, x: &Gains, gamma: f64| {
+        let l = lower_bound_at(s, g, x);
+        let body = s.num(Perf::Body).at(x).norm() / (gamma * l);
+        let lims = spec.limits.iter().map(|&(lim, value)| {
+            let (num, scale, limit) = limit_form(s, lim, value, z0, cfg);
+            (num.at(x) * scale).norm() / (limit * BACK_OFF * l)
+        });
+        if l <= 1e-9 { f64::INFINITY } else { lims.fold(body, f64::max) }
     };
-    // No certified step: stay (the outer loop then shrinks its trust region).
-    Ok(bisect(spec, g, now * (1.0 + 1e-6), make).map_or(*g, |(_, next)| next))
+    let mut active: Vec<LoopSample> = samples.iter().filter(|s| uses(s, g, now) >= 0.5).copied().collect();
+    loop {
+        let make = |gamma: f64| {
+            let mut p = base(spec, cfg, &active, g, radius, 2, 1.0);
+            let f = Frame::new(spec, g);
+            for s in &active {
+                let (re, im) = parts(&s.num(Perf::Body), C::new(1.0, 0.0), 2, &f);
+                p.soc(vec![lower_bound(s, &f, 2).scaled(gamma), re, im]);
+            }
+            p
+        };
+        // No certified step: stay (the outer loop then shrinks its trust region).
+        let Some((gamma, next)) = bisect(spec, g, now * (1.0 + 1e-6), make) else {
+            return Ok(*g);
+        };
+        let missing: Vec<LoopSample> = samples.iter().filter(|s| !active.contains(s) && uses(s, &next, gamma) > 1.0 + 1e-9).copied().collect();
+        if missing.is_empty() {
+            return Ok(next);
+        }
+        active.extend(missing);
+    }
+}
+
+/// `L_i` of the iterate `g`, evaluated at gains `x`.
+fn lower_bound_at(s: &LoopSample, g: &Gains, x: &Gains) -> f64 {
+    let dk = s.den().at(g);
+    (dk.conj() * s.den().at(x)).re / dk.norm()
 }
 
 /// ISO 8608 road PSD in angular frequency [m²/(rad/s)] at `omega` for `class` and `speed`.
