@@ -33,18 +33,30 @@ fn grid(s: &TuneSpec, cfg: &Config, omegas: &[f64], n: usize) -> (f64, f64) {
         .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         .filter_map(|a| {
             let g = [a, 0.0];
-            let samples = sample(&s.sampler, cfg, &g, omegas, s.harmonics, Progress::Hidden).ok()?;
+            let samples =
+                sample(&s.sampler, cfg, &g, omegas, s.harmonics, Progress::Hidden).ok()?;
             let force = step::limit_value(&samples, Limit::MaxForce, z0, cfg, &g);
             (force <= 300.0).then(|| (step::peak(&samples, &g).0, a))
         })
-        .fold((f64::INFINITY, f64::NAN), |b, x| if x.0 < b.0 { x } else { b })
+        .fold(
+            (f64::INFINITY, f64::NAN),
+            |b, x| if x.0 < b.0 { x } else { b },
+        )
 }
 
 fn main() {
     let cfg = Config::default();
     println!(
         "{:<10} {:>10} {:>8} {:>12} {:>12} {:>10} {:>12} {:>8} {:>8}",
-        "sampler", "tune ms", "evals", "objective", "grid ms", "grid pts", "grid evals", "time ×", "evals ×"
+        "sampler",
+        "tune ms",
+        "evals",
+        "objective",
+        "grid ms",
+        "grid pts",
+        "grid evals",
+        "time ×",
+        "evals ×"
     );
     for sampler in [Sampler::Linear, Sampler::Hb] {
         let s = spec(sampler);

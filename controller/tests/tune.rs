@@ -310,6 +310,14 @@ fn destabilising_gains_are_never_returned_and_infeasible_limits_are_named() {
         "{e}"
     );
     assert!(e.contains("the best reachable"), "{e}");
+    // Not converged within the iterations allowed: an error, never a gain.
+    let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![]);
+    s.max_iterations = 1;
+    let e = format!(
+        "{:#}",
+        tune::tune(&s, &Config::default(), Progress::Hidden).unwrap_err()
+    );
+    assert!(e.contains("did not converge in 1 iterations"), "{e}");
     // An unstable start is refused.
     let mut cfg = Config::default();
     cfg.set_value("controller.alpha", -100_000.0).unwrap();

@@ -694,7 +694,7 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
     spec.validate(&cfg)?;
     let tuned = tune::tune(&spec, &cfg, Progress::Shown)?;
     let bar = Progress::Shown.spinner("verifying by harmonic balance and through the FMU");
-    let (hb, _) = tune::verify::hb_check(&spec, &cfg, &tuned.gains)?;
+    let (hb, _) = tune::verify::hb_check(&spec, &cfg, &tuned.gains, &tuned.after)?;
     let sampled_peak = tune::step::peak(&tuned.after, &tuned.gains).1;
     let mut omegas = vec![hb.peak_omega, sampled_peak];
     omegas.retain(|w| w.is_finite());

@@ -362,8 +362,18 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
         linear_stability(cfg, &start)
             .map_err(|e| anyhow::anyhow!("the start gains must give a stable loop: {e}"))?;
     }
-    let take =
-        |g: &Gains, w: &[f64]| samples::sample(&spec.sampler, cfg, g, w, spec.harmonics, progress);
+    let warm = samples::Warm::default();
+    let take = |g: &Gains, w: &[f64]| {
+        samples::sample_warm(
+            &spec.sampler,
+            cfg,
+            g,
+            w,
+            spec.harmonics,
+            progress,
+            Some(&warm),
+        )
+    };
     // A coarse pass finds the peak the fine grid is refined around.
     let coarse = take(&start, &sample_grid(spec.band, spec.samples / 4, None))?;
     let omegas = sample_grid(spec.band, spec.samples, Some(step::peak(&coarse, &start).1));
@@ -430,6 +440,9 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
             .find(|x| x.0 == l)
             .map_or(f64::NAN, |x| x.1);
         bail!("the limits cannot be met: the binding one is --{} = {value} {}; the best reachable within the bounds is {:.4} {} (at α = {:.1} N/m, δ = {:.1} N·s/m)", l.name().replace('_', "-"), l.unit(), ratio * value, l.unit(), g[0], g[1]);
+    }
+    if stop == StopReason::IterationLimit {
+        bail!("the iteration did not converge in {} iterations (last objective {:.6} at α = {:.3} N/m, δ = {:.3} N·s/m): no gain is returned; raise --max-iterations or loosen --tolerance", spec.max_iterations, m.1, g[0], g[1]);
     }
     Ok(Tuned {
         start,

@@ -223,9 +223,43 @@ pub fn sample(
     harmonics: usize,
     progress: Progress,
 ) -> Result<Vec<LoopSample>> {
+    sample_warm(sampler, cfg, g, omegas, harmonics, progress, None)
+}
+
+/// Harmonic-balance solutions of the last sampling, by frequency: the starting guesses of the
+/// next one (nearby gains), so that Newton converges in a few iterations on the same branch.
+#[derive(Debug, Default)]
+pub struct Warm(std::sync::Mutex<Vec<(f64, nalgebra::DVector<f64>)>>);
+
+impl Warm {
+    /// The stored solution at the frequency nearest `w`, within 3 %.
+    fn near(&self, w: f64) -> Option<nalgebra::DVector<f64>> {
+        let v = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        v.iter()
+            .min_by(|a, b| (a.0 - w).abs().total_cmp(&(b.0 - w).abs()))
+            .filter(|(x, _)| (x - w).abs() <= 0.03 * w)
+            .map(|(_, c)| c.clone())
+    }
+
+    fn replace(&self, solutions: Vec<(f64, nalgebra::DVector<f64>)>) {
+        *self.0.lock().unwrap_or_else(|e| e.into_inner()) = solutions;
+    }
+}
+
+/// [`sample`], with the harmonic-balance sampler starting from (and then keeping) `warm`.
+#[allow(clippy::too_many_arguments)]
+pub fn sample_warm(
+    sampler: &Sampler,
+    cfg: &Config,
+    g: &Gains,
+    omegas: &[f64],
+    harmonics: usize,
+    progress: Progress,
+    warm: Option<&Warm>,
+) -> Result<Vec<LoopSample>> {
     match sampler {
         Sampler::Linear => linear(cfg, omegas),
-        Sampler::Hb => hb(cfg, g, omegas, harmonics, progress),
+        Sampler::Hb => hb(cfg, g, omegas, harmonics, progress, warm),
         Sampler::Fmu(f) => fmu(f, cfg, g, omegas, progress),
     }
 }
@@ -262,9 +296,9 @@ fn hb_point(
     base: &PlantSystem,
     hb: &HarmonicBalance,
     g: &Gains,
-    w: f64,
-    f0: f64,
-) -> Result<LoopSample> {
+    (w, f0): (f64, f64),
+    guess: Option<nalgebra::DVector<f64>>,
+) -> Result<(LoopSample, nalgebra::DVector<f64>)> {
     let mut sys = base.clone();
     sys.params.feedback = Feedback {
         alpha: g[0],
@@ -274,9 +308,18 @@ fn hb_point(
         omega: w,
         ..sys.road
     };
-    let road = sys
-        .solve(hb)
-        .with_context(|| format!("harmonic balance at ω = {w} rad/s"))?;
+    let warm = guess.and_then(|c| hb.solve(&sys, &c).ok());
+    let road = match warm {
+        Some((coeffs, _)) => crate::hb::HbSolution {
+            omega: w,
+            param: w,
+            coeffs,
+            harmonics: hb.harmonics,
+        },
+        None => sys
+            .solve(hb)
+            .with_context(|| format!("harmonic balance at ω = {w} rad/s"))?,
+    };
     let probed = PlantSystem {
         actuator: f0,
         ..sys.clone()
@@ -296,7 +339,7 @@ fn hb_point(
     };
     let t_y = pair(Var::SensorU, -1.0);
     let t_o = Perf::ALL.map(|o| pair(o.var(), 1.0));
-    Ok(LoopSample::from_closed(w, g, t_y, t_o))
+    Ok((LoopSample::from_closed(w, g, t_y, t_o), road.coeffs))
 }
 
 /// The loop identified by harmonic balance of the nonlinear model at gains `g`.
@@ -306,22 +349,27 @@ fn hb(
     omegas: &[f64],
     harmonics: usize,
     progress: Progress,
+    warm: Option<&Warm>,
 ) -> Result<Vec<LoopSample>> {
     let base = cfg.system()?;
     let mut hb = HarmonicBalance::new(harmonics);
     hb.newton = cfg.numerics.newton;
     let f0 = probe_force(cfg);
     let bar = progress.bar("harmonic balance samples", omegas.len(), "frequencies");
-    let out = omegas
+    let out: Result<Vec<(LoopSample, nalgebra::DVector<f64>)>> = omegas
         .par_iter()
         .map(|&w| {
-            let s = hb_point(&base, &hb, g, w, f0);
+            let s = hb_point(&base, &hb, g, (w, f0), warm.and_then(|c| c.near(w)));
             bar.inc(1);
             s
         })
         .collect();
     bar.finish_and_clear();
-    out
+    let out = out?;
+    if let Some(c) = warm {
+        c.replace(out.iter().map(|(s, c)| (s.omega, c.clone())).collect());
+    }
+    Ok(out.into_iter().map(|(s, _)| s).collect())
 }
 
 /// First harmonics of `names` in one FMU run: the road at `w`, the gains `g`, and the added

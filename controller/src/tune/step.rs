@@ -390,9 +390,17 @@ fn peak_step(
             let (num, scale, limit) = limit_form(s, lim, value, z0, cfg);
             (num.at(x) * scale).norm() / (limit * BACK_OFF * l)
         });
-        if l <= 1e-9 { f64::INFINITY } else { lims.fold(body, f64::max) }
+        if l <= 1e-9 {
+            f64::INFINITY
+        } else {
+            lims.fold(body, f64::max)
+        }
     };
-    let mut active: Vec<LoopSample> = samples.iter().filter(|s| uses(s, g, now) >= 0.5).copied().collect();
+    let mut active: Vec<LoopSample> = samples
+        .iter()
+        .filter(|s| uses(s, g, now) >= 0.5)
+        .copied()
+        .collect();
     loop {
         let make = |gamma: f64| {
             let mut p = base(spec, cfg, &active, g, radius, 2, 1.0);
@@ -407,7 +415,11 @@ fn peak_step(
         let Some((gamma, next)) = bisect(spec, g, now * (1.0 + 1e-6), make) else {
             return Ok(*g);
         };
-        let missing: Vec<LoopSample> = samples.iter().filter(|s| !active.contains(s) && uses(s, &next, gamma) > 1.0 + 1e-9).copied().collect();
+        let missing: Vec<LoopSample> = samples
+            .iter()
+            .filter(|s| !active.contains(s) && uses(s, &next, gamma) > 1.0 + 1e-9)
+            .copied()
+            .collect();
         if missing.is_empty() {
             return Ok(next);
         }

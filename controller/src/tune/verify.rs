@@ -45,8 +45,14 @@ fn stable_max(curve: &Curve, output: Var) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Harmonic-balance continuation over the band at gains `g`.
-pub fn hb_check(spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<(Check, Curve)> {
+/// Harmonic-balance continuation over the band at gains `g`, compared with the objective on
+/// the tuner's samples.
+pub fn hb_check(
+    spec: &TuneSpec,
+    cfg: &Config,
+    g: &Gains,
+    tuned_samples: &[super::samples::LoopSample],
+) -> Result<(Check, Curve)> {
     let mut sys = cfg.system()?;
     sys.params.feedback = Feedback {
         alpha: g[0],
@@ -83,6 +89,12 @@ pub fn hb_check(spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<(Check, Curv
                 Var::BodyX,
             ));
         }
+    }
+    let sampled = super::step::peak(tuned_samples, g).0;
+    if amp / z0 > sampled * (1.0 + 1e-3) {
+        notes.push(format!("a stable state on the band reaches |X2|/z0 = {:.4} at {w:.3} rad/s, above the tuned objective {sampled:.4} (the sampler followed another state there)", amp / z0));
+    } else if amp / z0 < sampled * (1.0 - 1e-3) {
+        notes.push(format!("the sampled peak {sampled:.4} lies on a state that is not the stable one: the highest stable state reaches {:.4}", amp / z0));
     }
     if !curve.branch.points.iter().any(|p| p.stable() == Some(true)) {
         notes.push("no stable periodic state on the band".into());
