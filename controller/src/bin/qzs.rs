@@ -694,13 +694,21 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
     spec.validate(&cfg)?;
     let tuned = tune::tune(&spec, &cfg, Progress::Shown)?;
     let bar = Progress::Shown.spinner("verifying by harmonic balance and through the FMU");
-    let (hb, _) = tune::verify::hb_check(&spec, &cfg, &tuned.gains, &tuned.after)?;
+    let target = tune::samples::FmuSampler {
+        path,
+        names: fmu_names(&a)?,
+        settle: a.settle.max(60.0),
+    };
+    let hb = if target.names == tune::samples::FmuNames::default() {
+        tune::verify::hb_check(&spec, &cfg, &tuned.gains, &tuned.after)?.0
+    } else {
+        tune::verify::Check { objective: f64::NAN, peak_omega: f64::NAN, max_force: f64::NAN, max_travel: f64::NAN, notes: vec!["skipped: harmonic balance verifies this project's model, and the FMU is driven by other variable names".into()] }
+    };
     let sampled_peak = tune::step::peak(&tuned.after, &tuned.gains).1;
     let mut omegas = vec![hb.peak_omega, sampled_peak];
     omegas.retain(|w| w.is_finite());
     omegas.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
-    let fmu = Fmu::load(&path)?;
-    let fmu_check = tune::verify::fmu_check(&fmu, &cfg, &tuned.gains, &omegas)?;
+    let fmu_check = tune::verify::fmu_check(&target, &cfg, &tuned.gains, &omegas)?;
     bar.finish_and_clear();
     let report = tune::view::report(
         &spec,

@@ -375,7 +375,7 @@ fn hb(
 /// First harmonics of `names` in one FMU run: the road at `w`, the gains `g`, and the added
 /// force `f0·cos ωt` (held over each of 256 steps per period at its mid-step value, its
 /// first harmonic corrected for the hold).
-fn fmu_run(
+pub(crate) fn fmu_run(
     fmu: &Fmu,
     f: &FmuSampler,
     cfg: &Config,

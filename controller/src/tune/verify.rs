@@ -3,6 +3,7 @@
 //! simulation at the peak frequencies, with the objective and the limits recomputed from those
 //! runs.
 
+use super::samples::{fmu_run, FmuNames, FmuSampler};
 use super::{Gains, TuneSpec};
 use crate::analysis::freq::{compute_curve, stable_peak, Curve, Event, FreqSpec};
 use crate::config::Config;
@@ -109,10 +110,12 @@ pub fn hb_check(
     Ok((check, curve))
 }
 
-/// FMU steady states at `omegas` with gains `g`: the largest transmissibility, force and travel.
-pub fn fmu_check(fmu: &Fmu, cfg: &Config, g: &Gains, omegas: &[f64]) -> Result<Check> {
-    let (reals, ints) = cfg.assignments();
+/// FMU steady states at `omegas` with gains `g` (the FMU and its variable names as the FMU
+/// sampler drives it): the largest transmissibility, actuator force `|K(jω)·Y|` and travel.
+pub fn fmu_check(f: &FmuSampler, cfg: &Config, g: &Gains, omegas: &[f64]) -> Result<Check> {
+    let fmu = Fmu::load(&f.path)?;
     let z0 = cfg.harmonic_road().z0;
+    let ours = f.names == FmuNames::default();
     let mut best = Check {
         objective: 0.0,
         peak_omega: f64::NAN,
@@ -121,23 +124,21 @@ pub fn fmu_check(fmu: &Fmu, cfg: &Config, g: &Gains, omegas: &[f64]) -> Result<C
         notes: vec![],
     };
     for (i, &w) in omegas.iter().enumerate() {
-        let mut r = reals.clone();
-        r.extend([
-            ("controller.alpha", g[0]),
-            ("controller.delta", g[1]),
-            ("road.z0", z0),
-        ]);
-        let (amp, _, stroke) =
-            crate::report::harmonic_point(fmu, &format!("verify-{i}"), &r, &ints, w, 60.0, 8)?;
-        let t = amp[0] / z0;
+        // [y, body, accel, travel, tyre] first harmonics.
+        let ph = fmu_run(&fmu, f, cfg, g, (w, 0.0), &format!("verify-{i}"))?;
+        let t = ph[1].norm() / z0;
         if t > best.objective {
             best.objective = t;
             best.peak_omega = w;
         }
-        best.max_travel = best.max_travel.max(amp[3]);
-        best.max_force = best.max_force.max(amp[5]);
-        if let Some(p) = cfg.parameters()?.sensor.spring.check_stroke(stroke) {
-            best.notes.push(format!("at ω = {w:.3} rad/s {p}"));
+        best.max_travel = best.max_travel.max(ph[3].norm());
+        best.max_force = best
+            .max_force
+            .max((nalgebra::Complex::new(g[0], w * g[1]) * ph[0]).norm());
+        if ours {
+            if let Some(p) = cfg.parameters()?.sensor.spring.check_stroke(ph[0].norm()) {
+                best.notes.push(format!("at ω = {w:.3} rad/s {p}"));
+            }
         }
     }
     Ok(best)
