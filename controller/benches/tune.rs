@@ -33,8 +33,16 @@ fn grid(s: &TuneSpec, cfg: &Config, omegas: &[f64], n: usize) -> (f64, f64) {
         .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         .filter_map(|a| {
             let g = [a, 0.0];
-            let samples =
-                sample(&s.sampler, cfg, &g, omegas, s.harmonics, Progress::Hidden).ok()?;
+            let samples = sample(
+                &s.sampler,
+                cfg,
+                &g,
+                omegas,
+                s.harmonics,
+                Progress::Hidden,
+                None,
+            )
+            .ok()?;
             let force = step::limit_value(&samples, Limit::MaxForce, z0, cfg, &g);
             (force <= 300.0).then(|| (step::peak(&samples, &g).0, a))
         })

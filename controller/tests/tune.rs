@@ -339,8 +339,9 @@ fn fmu_sampler_agrees_with_the_hb_sampler_at_small_amplitude() {
         names: Default::default(),
         settle: 40.0,
     }));
-    let a = tune::samples::sample(&fmu, &cfg, &g, &omegas, 5, Progress::Hidden).unwrap();
-    let b = tune::samples::sample(&Sampler::Hb, &cfg, &g, &omegas, 5, Progress::Hidden).unwrap();
+    let a = tune::samples::sample(&fmu, &cfg, &g, &omegas, 5, Progress::Hidden, None).unwrap();
+    let b =
+        tune::samples::sample(&Sampler::Hb, &cfg, &g, &omegas, 5, Progress::Hidden, None).unwrap();
     for (x, y) in a.iter().zip(&b) {
         // The closed loop at the gains sampled: the samples themselves.
         for h in [g] {

@@ -354,6 +354,32 @@ fn model_based(sampler: &Sampler) -> bool {
     !matches!(sampler, Sampler::Fmu(_))
 }
 
+/// The error a finished iteration ends in, if any: limits still violated (naming the binding
+/// one and the best value reached), or no convergence.
+fn outcome_error(
+    spec: &TuneSpec,
+    cfg: &Config,
+    cur: &[LoopSample],
+    g: &Gains,
+    m: (f64, f64),
+    stop: StopReason,
+) -> Result<()> {
+    if m.0 > 0.0 {
+        let (ratio, binding) = step::limit_ratio(spec, cfg, cur, g);
+        let l = binding.expect("a violated limit");
+        let value = spec
+            .limits
+            .iter()
+            .find(|x| x.0 == l)
+            .map_or(f64::NAN, |x| x.1);
+        bail!("the limits cannot be met: the binding one is --{} = {value} {}; the best reachable within the bounds is {:.4} {} (at α = {:.1} N/m, δ = {:.1} N·s/m)", l.name().replace('_', "-"), l.unit(), ratio * value, l.unit(), g[0], g[1]);
+    }
+    if stop == StopReason::IterationLimit {
+        bail!("the iteration did not converge in {} iterations (last objective {:.6} at α = {:.3} N/m, δ = {:.3} N·s/m): no gain is returned; raise --max-iterations or loosen --tolerance", spec.max_iterations, m.1, g[0], g[1]);
+    }
+    Ok(())
+}
+
 /// Tunes the gains: samples, convex steps within a trust region, resampling, acceptance.
 pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) -> Result<Tuned> {
     spec.validate(cfg)?;
@@ -364,7 +390,7 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
     }
     let warm = samples::Warm::default();
     let take = |g: &Gains, w: &[f64]| {
-        samples::sample_warm(
+        samples::sample(
             &spec.sampler,
             cfg,
             g,
@@ -431,19 +457,7 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
             }
         }
     }
-    if m.0 > 0.0 {
-        let (ratio, binding) = step::limit_ratio(spec, cfg, &cur, &g);
-        let l = binding.expect("a violated limit");
-        let value = spec
-            .limits
-            .iter()
-            .find(|x| x.0 == l)
-            .map_or(f64::NAN, |x| x.1);
-        bail!("the limits cannot be met: the binding one is --{} = {value} {}; the best reachable within the bounds is {:.4} {} (at α = {:.1} N/m, δ = {:.1} N·s/m)", l.name().replace('_', "-"), l.unit(), ratio * value, l.unit(), g[0], g[1]);
-    }
-    if stop == StopReason::IterationLimit {
-        bail!("the iteration did not converge in {} iterations (last objective {:.6} at α = {:.3} N/m, δ = {:.3} N·s/m): no gain is returned; raise --max-iterations or loosen --tolerance", spec.max_iterations, m.1, g[0], g[1]);
-    }
+    outcome_error(spec, cfg, &cur, &g, m, stop)?;
     Ok(Tuned {
         start,
         gains: g,

@@ -214,18 +214,6 @@ pub fn probe_force(cfg: &Config) -> f64 {
     1e-4 * cfg.values.r(Var::TyreK) * cfg.harmonic_road().z0
 }
 
-/// Samples the loop at gains `g` at every frequency of `omegas`.
-pub fn sample(
-    sampler: &Sampler,
-    cfg: &Config,
-    g: &Gains,
-    omegas: &[f64],
-    harmonics: usize,
-    progress: Progress,
-) -> Result<Vec<LoopSample>> {
-    sample_warm(sampler, cfg, g, omegas, harmonics, progress, None)
-}
-
 /// Harmonic-balance solutions of the last sampling, by frequency: the starting guesses of the
 /// next one (nearby gains), so that Newton converges in a few iterations on the same branch.
 #[derive(Debug, Default)]
@@ -246,9 +234,10 @@ impl Warm {
     }
 }
 
-/// [`sample`], with the harmonic-balance sampler starting from (and then keeping) `warm`.
+/// Samples the loop at gains `g` at every frequency of `omegas`; the harmonic-balance sampler
+/// starts from (and then keeps) `warm` when given.
 #[allow(clippy::too_many_arguments)]
-pub fn sample_warm(
+pub fn sample(
     sampler: &Sampler,
     cfg: &Config,
     g: &Gains,

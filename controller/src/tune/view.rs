@@ -218,12 +218,19 @@ pub fn table(r: &TuneReport) -> Table {
         r.after.sensor_error_at_peak,
         "|Y−X2|/|X2|",
     );
+    t.notes = notes(r);
+    t
+}
+
+/// The iteration log, the limits and the verification as sentences.
+fn notes(r: &TuneReport) -> Vec<String> {
+    let mut out = Vec::new();
     for it in &r.iterations {
-        t.notes.push(format!("iteration {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6}, trust radius {:.3e}, {}", it.iteration, it.gains[0], it.gains[1], it.objective, it.trust_radius, if it.accepted { "accepted" } else { "rejected" }));
+        out.push(format!("iteration {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6}, trust radius {:.3e}, {}", it.iteration, it.gains[0], it.gains[1], it.objective, it.trust_radius, if it.accepted { "accepted" } else { "rejected" }));
     }
-    t.notes.push(format!("stopped: {:?}", r.stop));
+    out.push(format!("stopped: {:?}", r.stop));
     for c in &r.constraints {
-        t.notes.push(format!(
+        out.push(format!(
             "limit {} = {} {}: {:.4} at the result{}",
             c.name,
             c.limit,
@@ -236,14 +243,14 @@ pub fn table(r: &TuneReport) -> Table {
         ("harmonic balance", &r.verification.hb),
         ("FMU", &r.verification.fmu),
     ] {
-        t.notes.push(format!("verification by {name}: highest stable |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m", v.objective, v.peak_omega, v.max_force, v.max_travel));
-        t.notes.extend(
+        out.push(format!("verification by {name}: highest stable |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m", v.objective, v.peak_omega, v.max_force, v.max_travel));
+        out.extend(
             v.notes
                 .iter()
                 .map(|n| format!("verification by {name}: {n}")),
         );
     }
-    t
+    out
 }
 
 /// Transmissibility before and after against ω, with each limit's use (value/limit) dashed.
