@@ -17,6 +17,21 @@ const C3: f64 = 2.0;
 /// Closed-form linear quarter car with g = α·y + δ·ẏ, y = x2 − x3 (β = 0): the complex
 /// amplitudes [wheel, body, sensor] per metre of road at ω.
 fn car(alpha: f64, delta: f64, w: f64) -> DVector<Complex<f64>> {
+    let [_, _, _, k1, c1, ..] = CAR;
+    let (m, c, k) = car_matrices(alpha, delta);
+    let a = DMatrix::from_fn(3, 3, |i, j| {
+        Complex::new(k[(i, j)] - w * w * m[(i, j)], w * c[(i, j)])
+    });
+    let f = DVector::from_vec(vec![
+        Complex::new(k1, w * c1),
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+    ]);
+    a.lu().solve(&f).expect("regular")
+}
+
+/// Mass, damping and stiffness matrices of the linear car with the controller (β = 0).
+fn car_matrices(alpha: f64, delta: f64) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
     let [m1, m2, m3, k1, c1, k2, c2] = CAR;
     let m = DMatrix::from_row_slice(3, 3, &[m1, 0.0, 0.0, 0.0, m2, 0.0, 0.0, 0.0, m3]);
     let c = DMatrix::from_row_slice(
@@ -49,15 +64,7 @@ fn car(alpha: f64, delta: f64, w: f64) -> DVector<Complex<f64>> {
             0.0,
         ],
     );
-    let a = DMatrix::from_fn(3, 3, |i, j| {
-        Complex::new(k[(i, j)] - w * w * m[(i, j)], w * c[(i, j)])
-    });
-    let f = DVector::from_vec(vec![
-        Complex::new(k1, w * c1),
-        Complex::new(0.0, 0.0),
-        Complex::new(0.0, 0.0),
-    ]);
-    a.lu().solve(&f).expect("regular")
+    (m, c, k)
 }
 
 /// Dense log grid of ω over [1, 40] rad/s.
@@ -256,29 +263,8 @@ fn destabilising_gains_are_never_returned_and_infeasible_limits_are_named() {
     let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
     // Eigenvalues of the closed loop from the hand-built matrices (the structural zero at
     // β = 0 aside): all in the left half-plane.
-    let [m1, m2, m3, k1, c1, k2, c2] = CAR;
     let (al, de) = (t.gains[0], t.gains[1]);
-    let m = DMatrix::from_row_slice(3, 3, &[m1, 0.0, 0.0, 0.0, m2, 0.0, 0.0, 0.0, m3]);
-    let c = DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            c1 + c2,
-            -c2 - de,
-            de,
-            -c2,
-            c2 + C3 + de,
-            -C3 - de,
-            0.0,
-            -C3,
-            C3,
-        ],
-    );
-    let k = DMatrix::from_row_slice(
-        3,
-        3,
-        &[k1 + k2, -k2 - al, al, -k2, k2 + al, -al, 0.0, 0.0, 0.0],
-    );
+    let (m, c, k) = car_matrices(al, de);
     let mi = m.try_inverse().unwrap();
     let mut a = DMatrix::zeros(6, 6);
     a.view_mut((0, 3), (3, 3)).fill_with_identity();
