@@ -185,7 +185,7 @@ impl TuneSpec {
         }
         if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&self.samples) {
             bail!(
-                "--samples must be in [{MIN_SAMPLES}, {MAX_SAMPLES}], got {}",
+                "--points (sample frequencies) must be in [{MIN_SAMPLES}, {MAX_SAMPLES}], got {}",
                 self.samples
             );
         }
