@@ -380,6 +380,23 @@ fn outcome_error(
     Ok(())
 }
 
+/// A sampling at gains over frequencies.
+type Take<'a> = dyn Fn(&Gains, &[f64]) -> Result<Vec<LoopSample>> + 'a;
+
+/// The samples at the start: a coarse pass finds the peak, the fine grid is refined around it.
+/// Returns them and the evaluations used.
+fn initial_samples(
+    spec: &TuneSpec,
+    start: &Gains,
+    take: &Take<'_>,
+) -> Result<(Vec<LoopSample>, usize)> {
+    let coarse = take(start, &sample_grid(spec.band, spec.samples / 4, None))?;
+    let omegas = sample_grid(spec.band, spec.samples, Some(step::peak(&coarse, start).1));
+    let before = take(start, &omegas)?;
+    let evaluations = coarse.len() + before.len();
+    Ok((before, evaluations))
+}
+
 /// Tunes the gains: samples, convex steps within a trust region, resampling, acceptance.
 pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) -> Result<Tuned> {
     spec.validate(cfg)?;
@@ -400,11 +417,7 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
             Some(&warm),
         )
     };
-    // A coarse pass finds the peak the fine grid is refined around.
-    let coarse = take(&start, &sample_grid(spec.band, spec.samples / 4, None))?;
-    let omegas = sample_grid(spec.band, spec.samples, Some(step::peak(&coarse, &start).1));
-    let before = take(&start, &omegas)?;
-    let mut evaluations = coarse.len() + before.len();
+    let (before, mut evaluations) = initial_samples(spec, &start, &take)?;
     let (mut g, mut cur, mut m) = (start, before.clone(), merit(spec, cfg, &before, &start));
     let mut radius = 0.25;
     let mut iterations = vec![Iteration {
