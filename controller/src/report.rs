@@ -63,8 +63,8 @@ impl RunSpec {
         if self.omegas.is_empty() || self.alphas.is_empty() {
             bail!("--omega/--alpha: name at least one value");
         }
-        if !(self.settle.is_finite() && self.settle >= 0.0) {
-            bail!("--settle: must be a finite time ≥ 0 s, got {}", self.settle);
+        if !(self.settle >= 1.0 && self.settle <= 3600.0) {
+            bail!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", self.settle);
         }
         if !(1..=1000).contains(&self.periods) {
             bail!("--periods: must be in [1, 1000], got {}", self.periods);

@@ -295,7 +295,10 @@ fn destabilising_gains_are_never_returned_and_infeasible_limits_are_named() {
         e.contains("the limits cannot be met: the binding one is --max-travel = 0.001 m"),
         "{e}"
     );
-    assert!(e.contains("the best reachable"), "{e}");
+    assert!(
+        e.contains("the smallest value the iteration reached"),
+        "{e}"
+    );
     // Not converged within the iterations allowed: an error, never a gain.
     let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![]);
     s.max_iterations = 1;
@@ -455,6 +458,7 @@ fn linear_rms_acceleration_reaches_the_dense_grid_optimum() {
         class: 3,
         speed: 20.0,
     };
+    s.max_iterations = 200;
     let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
     let omegas = dense_omegas();
     let (best, a, _, _) = grid_optimum(

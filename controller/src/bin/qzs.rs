@@ -82,8 +82,9 @@ struct RunArgs {
     /// The .fmu to run (default: `$QZS_FMU`, beside the executable, or target/fmu/).
     #[arg(long)]
     fmu: Option<PathBuf>,
-    /// Feedback gains α [N/m] (comma- or space-separated).
-    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = [0.0, 2000.0])]
+    /// Feedback gains α [N/m] (comma- or space-separated; default: the configured
+    /// controller.alpha when the config sets it, else 0 and 2000).
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
     alpha: Vec<f64>,
     /// Road frequencies [rad/s, or with a unit: 0.9Hz] (comma- or space-separated).
     #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values_t = [2.0, 4.0, 5.0, 5.5, 6.0, 7.0, 9.0, 12.0, 20.0, 35.0])]
@@ -261,7 +262,7 @@ struct TuneArgs {
     /// Sampler: `hb` (harmonic balance of the nonlinear model), `linear` or `fmu` (black box).
     #[arg(long, default_value = "hb")]
     samples: String,
-    /// Number of sample frequencies.
+    /// Number of sample frequencies (200 to 5000).
     #[arg(long, default_value_t = 200)]
     points: usize,
     /// Number of harmonics (harmonic-balance sampler and verification).
@@ -271,7 +272,7 @@ struct TuneArgs {
     #[arg(long, default_value_t = 1e-4)]
     tolerance: f64,
     /// Largest number of iterations.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 100)]
     max_iterations: usize,
     /// The .fmu (sampled with `--samples fmu`, and always used for the verification).
     #[arg(long)]
@@ -355,8 +356,16 @@ fn load_fmu(path: Option<PathBuf>) -> Result<Fmu> {
 
 fn cmd_run(a: RunArgs) -> Result<()> {
     let cfg = a.common.config()?;
+    let alphas = match (
+        a.alpha.is_empty(),
+        cfg.set.iter().any(|n| n == "controller.alpha"),
+    ) {
+        (false, _) => a.alpha,
+        (true, true) => vec![tune::start_gains(&cfg)[0]],
+        (true, false) => vec![0.0, 2000.0],
+    };
     let spec = report::RunSpec {
-        alphas: a.alpha,
+        alphas,
         omegas: a.omega,
         z0: a.z0.unwrap_or(cfg.harmonic_road().z0),
         settle: a.settle,
@@ -632,9 +641,19 @@ fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune::TuneSpec>
                 .ok_or_else(|| anyhow!("--gains: {g:?} is not a gain (alpha, delta)"))
         })
         .collect::<Result<Vec<_>>>()?;
+    if free.iter().enumerate().any(|(i, g)| free[..i].contains(g)) {
+        bail!("--gains: a gain is named twice in {:?}", a.gains);
+    }
     let mut bounds = tune::Gain::ALL.map(|g| g.default_bounds());
     for b in &a.bounds {
         let (g, r) = gain_bounds(b)?;
+        if !free.contains(&g) {
+            bail!(
+                "--bounds {}: {} is not tuned (add it to --gains); it keeps its configured value",
+                g.name(),
+                g.name()
+            );
+        }
         bounds[g.index()] = r;
     }
     let output = match a.output.as_str() {

@@ -171,8 +171,11 @@ impl TuneSpec {
         }
         for g in Gain::ALL {
             let (lo, hi) = self.bounds[g.index()];
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                bail!("--bounds {}: need finite lo < hi, got {lo}:{hi}", g.name());
+            if !(lo.is_finite() && hi.is_finite() && lo < hi && lo.abs().max(hi.abs()) <= 1e9) {
+                bail!(
+                    "--bounds {}: need lo < hi with |lo|, |hi| ≤ 1e9, got {lo}:{hi}",
+                    g.name()
+                );
             }
             let start = start_gains(cfg)[g.index()];
             if self.free.contains(&g) && !(lo..=hi).contains(&start) {
@@ -199,8 +202,11 @@ impl TuneSpec {
             }
         }
         if let Objective::Rms { class, speed, .. } = self.objective {
-            if !((1..=8).contains(&class) && speed.is_finite() && speed > 0.0) {
-                bail!("--road-class must be in [1, 8] and --speed > 0 m/s");
+            if !(1..=8).contains(&class) {
+                bail!("--road-class must be in [1, 8], got {class}");
+            }
+            if !(speed > 0.0 && speed <= 200.0) {
+                bail!("--speed must be in (0, 200] m/s, got {speed}");
             }
         }
         if cfg.harmonic_road().z0 <= 0.0 {
@@ -366,13 +372,15 @@ fn outcome_error(
 ) -> Result<()> {
     if m.0 > 0.0 {
         let (ratio, binding) = step::limit_ratio(spec, cfg, cur, g);
-        let l = binding.expect("a violated limit");
+        let Some(l) = binding else {
+            bail!("the objective is not finite at α = {} N/m, δ = {} N·s/m: check the road and band settings", g[0], g[1]);
+        };
         let value = spec
             .limits
             .iter()
             .find(|x| x.0 == l)
             .map_or(f64::NAN, |x| x.1);
-        bail!("the limits cannot be met: the binding one is --{} = {value} {}; the best reachable within the bounds is {:.4} {} (at α = {:.1} N/m, δ = {:.1} N·s/m)", l.name().replace('_', "-"), l.unit(), ratio * value, l.unit(), g[0], g[1]);
+        bail!("the limits cannot be met: the binding one is --{} = {value} {}; the smallest value the iteration reached within the bounds is {:.4} {} (a local search; at α = {:.1} N/m, δ = {:.1} N·s/m)", l.name().replace('_', "-"), l.unit(), ratio * value, l.unit(), g[0], g[1]);
     }
     if stop == StopReason::IterationLimit {
         bail!("the iteration did not converge in {} iterations (last objective {:.6} at α = {:.3} N/m, δ = {:.3} N·s/m): no gain is returned; raise --max-iterations or loosen --tolerance", spec.max_iterations, m.1, g[0], g[1]);
@@ -430,6 +438,15 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
     let mut stop = StopReason::IterationLimit;
     for k in 1..=spec.max_iterations {
         let cand = step::step(spec, cfg, &cur, &g, radius)?;
+        if cand == g {
+            // No certified step: a smaller trust region, not a claim of convergence.
+            radius *= 0.5;
+            if radius < 1e-4 {
+                stop = StopReason::TrustRegionCollapsed;
+                break;
+            }
+            continue;
+        }
         // The convex model predicts (almost) no gain: converged, without resampling.
         let predicted = merit(spec, cfg, &cur, &cand);
         if m.0 == 0.0 && predicted.0 == 0.0 && (m.1 - predicted.1) <= spec.tolerance * m.1 {
@@ -438,7 +455,13 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
         }
         // Resample at the candidate on a grid refined around its (predicted) peak: the peak
         // moves with the gains, and a grid fixed around the old one would miss it.
-        let grid = sample_grid(spec.band, spec.samples, Some(step::peak(&cur, &cand).1));
+        // (For the RMS objective the grid stays: its integral must be compared on one grid.)
+        let grid = match spec.objective {
+            Objective::Peak => {
+                sample_grid(spec.band, spec.samples, Some(step::peak(&cur, &cand).1))
+            }
+            Objective::Rms { .. } => cur.iter().map(|x| x.omega).collect(),
+        };
         evaluations += grid.len();
         let next = take(&cand, &grid)?;
         let mn = merit(spec, cfg, &next, &cand);

@@ -478,7 +478,20 @@ fn rms_step(
     class: i32,
     speed: f64,
 ) -> Result<Gains> {
-    let m = samples.len();
+    // Samples that carry less than 1e-9 of the integral only spoil the conditioning: left out.
+    let weights_all = rms_weights(samples, class, speed);
+    let value =
+        |s: &LoopSample| (s.num(output).at(g).norm_sqr() / s.den().at(g).norm_sqr()).max(1e-300);
+    let total_all: f64 = samples
+        .iter()
+        .zip(&weights_all)
+        .map(|(s, w)| w * value(s))
+        .sum::<f64>()
+        .max(1e-300);
+    let kept: Vec<usize> = (0..samples.len())
+        .filter(|&i| weights_all[i] * value(&samples[i]) >= 1e-9 * total_all)
+        .collect();
+    let m = kept.len();
     let n = 2 + m;
     let widen = |l: Lin| Lin {
         c0: l.c0,
@@ -494,13 +507,17 @@ fn rms_step(
         rows: b.rows.into_iter().map(widen).collect(),
         cones: b.cones,
     };
-    let weights = rms_weights(samples, class, speed);
+    let weights: Vec<f64> = kept.iter().map(|&i| weights_all[i]).collect();
+    let chosen: Vec<LoopSample> = kept.iter().map(|&i| samples[i]).collect();
+    let samples = &chosen[..];
     let f = Frame::new(spec, g);
-    // Each cone in units of its value at the iterate: N/c with c² = |N(g)|²/|D(g)|, so that
-    // ŝ_i = 1 there and every variable is of order one; the objective Σ w_i·c_i²·ŝ_i.
+    // |D|² is convex in the gains, so its tangent ℓ = 2·Re{conj(D_k)·D} − |D_k|² bounds it from
+    // below and |N|²/ℓ (quad-over-lin, convex) bounds |N/D|² from above, tight at the iterate.
+    // Each cone in units of its value there: N/c with c² = |N(g)|²/|D(g)|², so that ŝ_i = 1
+    // and every variable is of order one; the objective Σ w_i·c_i²·ŝ_i.
     let scales: Vec<f64> = samples
         .iter()
-        .map(|s| (s.num(output).at(g).norm_sqr() / s.den().at(g).norm()).max(1e-300))
+        .map(|s| (s.num(output).at(g).norm_sqr() / s.den().at(g).norm_sqr()).max(1e-300))
         .collect();
     let total: f64 = weights
         .iter()
@@ -510,11 +527,17 @@ fn rms_step(
         .max(1e-300);
     let mut q = vec![0.0; n];
     for (i, s) in samples.iter().enumerate() {
-        let l = widen(lower_bound(s, &f, 2));
-        let (re, im) = parts(&s.num(output), C::new(1.0 / scales[i].sqrt(), 0.0), 2, &f);
+        let dk = s.den().at(g).norm();
+        // ℓ/|D_k|² and N/|N_k|, both of order one at the iterate.
+        let l = widen(lower_bound(s, &f, 2))
+            .scaled(2.0 / dk)
+            .plus(&Lin::new(-1.0, n));
+        p.nonneg(l.plus(&Lin::new(-1e-12, n)));
+        let nk = s.num(output).at(g).norm().max(1e-300);
+        let (re, im) = parts(&s.num(output), C::new(1.0 / nk, 0.0), 2, &f);
         let mut si = Lin::new(0.0, n);
         si.c[2 + i] = 1.0;
-        // |N|² ≤ s·L  ⇔  ‖(2N, s − L)‖ ≤ s + L
+        // |N|² ≤ s·ℓ  ⇔  ‖(2N, s − ℓ)‖ ≤ s + ℓ
         p.soc(vec![
             si.plus(&l),
             widen(re).scaled(2.0),

@@ -83,6 +83,52 @@ pub struct TuneReport {
     pub after: Summary,
     /// The tuned gains proved on the nonlinear model and the FMU.
     pub verification: Verification,
+    /// What the user must know: gains on a bound, verifications that disagree with each other
+    /// or break a limit.
+    pub warnings: Vec<String>,
+}
+
+/// Warnings about the result: gains on their bounds, limits broken in a verification, and
+/// verifications that disagree by more than 5 %.
+fn warnings(
+    spec: &TuneSpec,
+    g: &Gains,
+    constraints: &[ConstraintReport],
+    v: &Verification,
+) -> Vec<String> {
+    let mut out = vec![];
+    for gain in spec.free.iter() {
+        let (lo, hi) = spec.bounds[gain.index()];
+        let x = g[gain.index()];
+        if (x - lo).abs() <= 1e-3 * (hi - lo) || (hi - x).abs() <= 1e-3 * (hi - lo) {
+            out.push(format!("{} = {x:.1} {} sits on its bound [{lo}, {hi}]: the optimum may lie beyond it (widen --bounds)", gain.name(), gain.unit()));
+        }
+    }
+    for c in constraints
+        .iter()
+        .filter(|c| c.name == Limit::MaxForce.name() || c.name == Limit::MaxTravel.name())
+    {
+        for (name, check) in [("harmonic balance", &v.hb), ("FMU", &v.fmu)] {
+            let value = if c.name == Limit::MaxForce.name() {
+                check.max_force
+            } else {
+                check.max_travel
+            };
+            if value > c.limit * 1.001 {
+                out.push(format!(
+                    "the {name} verification exceeds {} = {} {}: {value:.4}",
+                    c.name, c.limit, c.unit
+                ));
+            }
+        }
+    }
+    let differ = |a: f64, b: f64| {
+        a.is_finite() && b.is_finite() && (a - b).abs() > 0.05 * a.abs().max(b.abs())
+    };
+    if differ(v.hb.objective, v.fmu.objective) || differ(v.hb.max_force, v.fmu.max_force) {
+        out.push(format!("the verifications disagree (|X2|/z0 {:.4} by harmonic balance vs {:.4} by the FMU, force {:.1} vs {:.1} N): the FMU runs may not have settled (--settle) or sit on another state", v.hb.objective, v.fmu.objective, v.hb.max_force, v.fmu.max_force));
+    }
+    out
 }
 
 fn named(g: &Gains) -> BTreeMap<&'static str, f64> {
@@ -116,7 +162,7 @@ pub fn summary(spec: &TuneSpec, cfg: &Config, samples: &[LoopSample], g: &Gains)
 pub fn report(spec: &TuneSpec, cfg: &Config, t: &Tuned, verification: Verification) -> TuneReport {
     let after = summary(spec, cfg, &t.after, &t.gains);
     let before = summary(spec, cfg, &t.before, &t.start);
-    let constraints = spec
+    let constraints: Vec<ConstraintReport> = spec
         .limits
         .iter()
         .map(|&(l, limit)| {
@@ -138,7 +184,9 @@ pub fn report(spec: &TuneSpec, cfg: &Config, t: &Tuned, verification: Verificati
         Objective::Peak => "peak",
         Objective::Rms { .. } => "rms",
     };
+    let warnings = warnings(spec, &t.gains, &constraints, &verification);
     TuneReport {
+        warnings,
         sampler: spec.sampler.name(),
         gains: named(&t.gains),
         objective: ObjectiveReport {
@@ -228,7 +276,16 @@ fn notes(r: &TuneReport) -> Vec<String> {
     for it in &r.iterations {
         out.push(format!("iteration {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6}, trust radius {:.3e}, {}", it.iteration, it.gains[0], it.gains[1], it.objective, it.trust_radius, if it.accepted { "accepted" } else { "rejected" }));
     }
-    out.push(format!("stopped: {:?}", r.stop));
+    out.push(format!(
+        "stopped: {}",
+        match r.stop {
+            StopReason::Converged => "converged (the objective changes by less than the tolerance)",
+            StopReason::TrustRegionCollapsed =>
+                "no better point near the result (the trust region shrank to nothing)",
+            StopReason::IterationLimit => "iteration limit",
+        }
+    ));
+    out.extend(r.warnings.iter().map(|w| format!("warning: {w}")));
     for c in &r.constraints {
         out.push(format!(
             "limit {} = {} {}: {:.4} at the result{}",
