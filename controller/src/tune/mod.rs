@@ -405,6 +405,46 @@ fn initial_samples(
     Ok((before, evaluations))
 }
 
+/// What one outer iteration found.
+enum Trial {
+    /// The solver certified no step from the iterate.
+    NoStep,
+    /// The convex model predicts (almost) no gain: converged, without resampling.
+    Converged,
+    /// A candidate, its samples, its merit and the evaluations they took.
+    Point(Gains, Vec<LoopSample>, (f64, f64), usize),
+}
+
+/// The convex step from `g` and, unless it stays or predicts no gain, the candidate resampled
+/// on a grid refined around its (predicted) peak: the peak moves with the gains, and a grid
+/// fixed around the old one would miss it. (For the RMS objective the grid stays: its integral
+/// must be compared on one grid.)
+fn trial(
+    spec: &TuneSpec,
+    cfg: &Config,
+    cur: &[LoopSample],
+    g: &Gains,
+    m: (f64, f64),
+    radius: f64,
+    take: &Take<'_>,
+) -> Result<Trial> {
+    let cand = step::step(spec, cfg, cur, g, radius)?;
+    if cand == *g {
+        return Ok(Trial::NoStep);
+    }
+    let predicted = merit(spec, cfg, cur, &cand);
+    if m.0 == 0.0 && predicted.0 == 0.0 && (m.1 - predicted.1) <= spec.tolerance * m.1 {
+        return Ok(Trial::Converged);
+    }
+    let grid = match spec.objective {
+        Objective::Peak => sample_grid(spec.band, spec.samples, Some(step::peak(cur, &cand).1)),
+        Objective::Rms { .. } => cur.iter().map(|x| x.omega).collect(),
+    };
+    let next = take(&cand, &grid)?;
+    let mn = merit(spec, cfg, &next, &cand);
+    Ok(Trial::Point(cand, next, mn, grid.len()))
+}
+
 /// Tunes the gains: samples, convex steps within a trust region, resampling, acceptance.
 pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) -> Result<Tuned> {
     spec.validate(cfg)?;
@@ -437,34 +477,23 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) 
     }];
     let mut stop = StopReason::IterationLimit;
     for k in 1..=spec.max_iterations {
-        let cand = step::step(spec, cfg, &cur, &g, radius)?;
-        if cand == g {
-            // No certified step: a smaller trust region, not a claim of convergence.
-            radius *= 0.5;
-            if radius < 1e-4 {
-                stop = StopReason::TrustRegionCollapsed;
+        let (cand, next, mn, used) = match trial(spec, cfg, &cur, &g, m, radius, &take)? {
+            Trial::NoStep => {
+                // No certified step: a smaller trust region, not a claim of convergence.
+                radius *= 0.5;
+                if radius < 1e-4 {
+                    stop = StopReason::TrustRegionCollapsed;
+                    break;
+                }
+                continue;
+            }
+            Trial::Converged => {
+                stop = StopReason::Converged;
                 break;
             }
-            continue;
-        }
-        // The convex model predicts (almost) no gain: converged, without resampling.
-        let predicted = merit(spec, cfg, &cur, &cand);
-        if m.0 == 0.0 && predicted.0 == 0.0 && (m.1 - predicted.1) <= spec.tolerance * m.1 {
-            stop = StopReason::Converged;
-            break;
-        }
-        // Resample at the candidate on a grid refined around its (predicted) peak: the peak
-        // moves with the gains, and a grid fixed around the old one would miss it.
-        // (For the RMS objective the grid stays: its integral must be compared on one grid.)
-        let grid = match spec.objective {
-            Objective::Peak => {
-                sample_grid(spec.band, spec.samples, Some(step::peak(&cur, &cand).1))
-            }
-            Objective::Rms { .. } => cur.iter().map(|x| x.omega).collect(),
+            Trial::Point(cand, next, mn, used) => (cand, next, mn, used),
         };
-        evaluations += grid.len();
-        let next = take(&cand, &grid)?;
-        let mn = merit(spec, cfg, &next, &cand);
+        evaluations += used;
         let stable = !model_based(&spec.sampler) || linear_stability(cfg, &cand).is_ok();
         let accepted = stable && (mn.0 < m.0 || (mn.0 == m.0 && mn.1 < m.1));
         iterations.push(Iteration {
