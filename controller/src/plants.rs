@@ -65,27 +65,28 @@ impl LinearModel {
         a.lu().solve(&b)
     }
 
-    /// Complex amplitude of output `output` for the road `z0·cos ωt` plus the actuator force
-    /// `f0·cos ωt`; `None` at an undamped resonance.
-    pub fn output_response(
+    /// Complex amplitudes of every FMU output (in [`hb_outputs`] order) for the road
+    /// `z0·cos ωt` plus the actuator force `f0·cos ωt`, from one solve; `None` at an undamped
+    /// resonance.
+    pub fn output_responses(
         &self,
         omega: f64,
         z0: f64,
         f0: f64,
-        output: Var,
-    ) -> Option<Complex<f64>> {
+    ) -> Option<Vec<(Var, Complex<f64>)>> {
         let x = self.response(omega, z0, f0)?;
-        let k = hb_outputs()
-            .position(|v| v.id == output)
-            .expect("an output variable");
         let n = x.len();
-        let row = self.outputs.row(k);
         let jw = Complex::new(0.0, omega);
-        let state: Complex<f64> = (0..n).map(|d| x[d] * (row[d] + jw * row[n + d])).sum();
+        let value = |k: usize| {
+            let row = self.outputs.row(k);
+            let state: Complex<f64> = (0..n).map(|d| x[d] * (row[d] + jw * row[n + d])).sum();
+            state + (jw * row[2 * n + 1] + row[2 * n]) * z0 + Complex::new(row[2 * n + 2] * f0, 0.0)
+        };
         Some(
-            state
-                + (jw * row[2 * n + 1] + row[2 * n]) * z0
-                + Complex::new(row[2 * n + 2] * f0, 0.0),
+            hb_outputs()
+                .enumerate()
+                .map(|(k, v)| (v.id, value(k)))
+                .collect(),
         )
     }
 }

@@ -261,16 +261,19 @@ fn linear(cfg: &Config, omegas: &[f64]) -> Result<Vec<LoopSample>> {
     omegas
         .iter()
         .map(|&w| {
-            let r = |o: Var, z0: f64, f0: f64| {
-                lin.output_response(w, z0, f0, o)
-                    .ok_or_else(|| anyhow!("the linearised open loop is singular at ω = {w} rad/s"))
-            };
-            let y = (-r(Var::SensorU, 1.0, 0.0)?, -r(Var::SensorU, 0.0, 1.0)?);
-            let mut perf = [(C::new(0.0, 0.0), C::new(0.0, 0.0)); 4];
-            for (k, o) in Perf::ALL.iter().enumerate() {
-                perf[k] = (r(o.var(), 1.0, 0.0)?, r(o.var(), 0.0, 1.0)?);
-            }
-            Ok(LoopSample { omega: w, y, perf })
+            // One solve per experiment (road, actuator force) gives every output.
+            let singular = || anyhow!("the linearised open loop is singular at ω = {w} rad/s");
+            let road = lin.output_responses(w, 1.0, 0.0).ok_or_else(singular)?;
+            let force = lin.output_responses(w, 0.0, 1.0).ok_or_else(singular)?;
+            let pick =
+                |rs: &[(Var, C)], o: Var| rs.iter().find(|(v, _)| *v == o).expect("an output").1;
+            let pair = |o: Var| (pick(&road, o), pick(&force, o));
+            let (yz, yf) = pair(Var::SensorU);
+            Ok(LoopSample {
+                omega: w,
+                y: (-yz, -yf),
+                perf: Perf::ALL.map(|o| pair(o.var())),
+            })
         })
         .collect()
 }
