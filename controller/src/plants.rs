@@ -260,9 +260,10 @@ impl PlantSystem {
     /// Integrates the model (the FMU's integrator, tolerances 1e-10) from `x0, v0` at `t = 0`
     /// under the road for up to `max_periods` periods and, if the motion settles on a periodic
     /// orbit of the excitation period (two successive periods agree to `settle_tol` relative),
-    /// returns its harmonic-balance coefficients (64 samples of one period), polished by Newton.
-    /// `None` when the motion does not become periodic at that period (quasi-periodic, chaotic or
-    /// subharmonic).
+    /// returns its harmonic-balance coefficients (64 samples of one period), polished by Newton,
+    /// and how far Newton moved them (relative to the largest coefficient: large when `hb`'s
+    /// harmonics cannot represent the orbit). `None` when the motion does not become periodic
+    /// at that period (quasi-periodic, chaotic or subharmonic).
     pub fn settle(
         &self,
         hb: &HarmonicBalance,
@@ -270,7 +271,7 @@ impl PlantSystem {
         v0: &[f64],
         max_periods: usize,
         settle_tol: f64,
-    ) -> Option<HbSolution> {
+    ) -> Option<(HbSolution, f64)> {
         let mut p = self.params.clone();
         p.road = RoadSource::Cosines(self.road.cosines());
         p.tolerances = Tolerances {
@@ -293,7 +294,8 @@ impl PlantSystem {
             if diff <= settle_tol * scale {
                 let coeffs = self.sample_period(hb, &mut sim, k as f64 * period)?;
                 let (c, _) = hb.solve(self, &coeffs).ok()?;
-                return Some(self.solution(hb, c));
+                let moved = (&c - &coeffs).amax() / coeffs.amax().max(1e-300);
+                return Some((self.solution(hb, c), moved));
             }
         }
         None

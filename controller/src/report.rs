@@ -252,7 +252,9 @@ pub fn run_table(points: &[HarmonicPoint], cfg: &Config, spec: &RunSpec) -> Resu
             ));
         }
         if let Some(big) = mine.iter().max_by(|a, b| a.stroke.total_cmp(&b.stroke)) {
-            if let Some(problem) = s.check_stroke(big.stroke) {
+            if let Some(problem) =
+                s.check_stroke_within(big.stroke, &cfg.numerics.validity.limits())
+            {
                 t.notes.push(format!(
                     "α = {alpha} N/m: warning: at ω = {:.2} rad/s {problem}",
                     big.omega

@@ -1,11 +1,13 @@
 //! Numerical settings of the harmonic-balance analyses, with defaults and validation: Newton,
 //! continuation (steps, corrector, point limit), the time simulation that settles branch
-//! switching, and the tolerances that match solutions to known branches. A config file sets
+//! switching and lands sweeps, the tolerances that match solutions to known branches, the
+//! sensor stroke's validity limit and the check of the number of harmonics. A config file sets
 //! them in its `[numerics]` table (`[numerics.continuation] max_points = 2000`); the JSON
 //! output of every harmonic-balance command reports them.
 
 use crate::hb::continuation::StepControl;
 use crate::hb::NewtonSettings;
+use qzs_fmu::model::spring::StrokeLimits;
 use serde::{Deserialize, Serialize};
 
 /// The time simulation that looks for a periodic state at a loss of stability.
@@ -34,8 +36,12 @@ impl Default for SettleSettings {
 pub struct MatchSettings {
     /// The forward branch reaches the solution found at the end value.
     pub same_end: f64,
-    /// A state found by branch switching lies on an already known branch.
+    /// A state found by branch switching lies on an already known branch, or a new branch
+    /// runs onto a known one (where it is cut off).
     pub known_branch: f64,
+    /// Where a sweep leaves a branch at a fold or a loss of stability, the time simulation
+    /// that finds where it lands runs this fraction of the range beyond the event.
+    pub landing_offset: f64,
 }
 
 impl Default for MatchSettings {
@@ -43,6 +49,62 @@ impl Default for MatchSettings {
         MatchSettings {
             same_end: 1e-6,
             known_branch: 2e-2,
+            landing_offset: 2e-3,
+        }
+    }
+}
+
+/// The validity limit of the sensor stroke: points beyond it are solutions of the equations
+/// but not motions of the device, and are marked.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValiditySettings {
+    /// Largest stroke |u| as a fraction of the springs' centre length `l0 − λ0` (exact law;
+    /// 1: the springs turned to 45°).
+    pub geometry_fraction: f64,
+    /// Largest relative force error of the cubic Taylor law against the exact law.
+    pub taylor_tolerance: f64,
+}
+
+impl Default for ValiditySettings {
+    fn default() -> Self {
+        let d = StrokeLimits::default();
+        ValiditySettings {
+            geometry_fraction: d.geometry_fraction,
+            taylor_tolerance: d.taylor_tolerance,
+        }
+    }
+}
+
+impl ValiditySettings {
+    /// The limits in the model's terms.
+    pub fn limits(&self) -> StrokeLimits {
+        StrokeLimits {
+            geometry_fraction: self.geometry_fraction,
+            taylor_tolerance: self.taylor_tolerance,
+        }
+    }
+}
+
+/// The check that the number of harmonics H is enough: points re-solved with more harmonics.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConvergenceSettings {
+    /// Harmonics added for the check.
+    pub extra_harmonics: usize,
+    /// Converged when every output's first-harmonic amplitude changes by less than this,
+    /// relative to the largest amplitude on the curve.
+    pub tolerance: f64,
+    /// Largest H the automatic choice goes to.
+    pub max_harmonics: usize,
+}
+
+impl Default for ConvergenceSettings {
+    fn default() -> Self {
+        ConvergenceSettings {
+            extra_harmonics: 2,
+            tolerance: 1e-3,
+            max_harmonics: 15,
         }
     }
 }
@@ -59,6 +121,10 @@ pub struct NumericalSettings {
     pub settle: SettleSettings,
     /// Branch matching.
     pub matching: MatchSettings,
+    /// The sensor stroke's validity limit.
+    pub validity: ValiditySettings,
+    /// The convergence check in the number of harmonics.
+    pub convergence: ConvergenceSettings,
 }
 
 fn in_open(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), String> {
@@ -95,6 +161,28 @@ impl NumericalSettings {
             0.0,
             1.0,
         )?;
+        in_open(
+            "matching.landing_offset",
+            self.matching.landing_offset,
+            0.0,
+            0.1,
+        )?;
+        in_open(
+            "validity.geometry_fraction",
+            self.validity.geometry_fraction,
+            0.0,
+            10.0,
+        )?;
+        in_open(
+            "validity.taylor_tolerance",
+            self.validity.taylor_tolerance,
+            0.0,
+            1.0,
+        )?;
+        let c = &self.convergence;
+        in_whole("convergence.extra_harmonics", c.extra_harmonics, 1, 20)?;
+        in_open("convergence.tolerance", c.tolerance, 0.0, 1.0)?;
+        in_whole("convergence.max_harmonics", c.max_harmonics, 1, 50)?;
         Ok(())
     }
 }

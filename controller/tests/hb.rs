@@ -2,9 +2,11 @@
 
 use nalgebra::{Complex, DMatrix, DVector};
 use num_dual::DualNum;
+use qzs_controller::hb::bifurcation::{classify, Kind};
 use qzs_controller::hb::continuation::{continue_branch, Family, Settings};
-use qzs_controller::hb::stability::max_multiplier;
-use qzs_controller::hb::sweep::sweep;
+use qzs_controller::hb::stability::critical_multiplier;
+use qzs_controller::hb::sweep::{sweep, Landing, SweepSettings};
+use qzs_controller::hb::HbSolution;
 use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_controller::plants::PlantSystem;
 use qzs_fmu::model::excitation::HarmonicRoad;
@@ -166,9 +168,10 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
         Settings::new(0.5, 2.0),
     )
     .unwrap();
+    let family = OmegaFamily(d.clone());
     for p in branch.points.iter_mut() {
-        let sys = OmegaFamily(d.clone()).system(p.solution.param);
-        p.max_multiplier = Some(max_multiplier(&sys, &p.solution));
+        let sys = family.system(p.solution.param);
+        p.multiplier = Some(critical_multiplier(&sys, &p.solution));
     }
     assert_eq!(branch.folds.len(), 2);
     let (f1, f2) = (branch.folds[0].index, branch.folds[1].index);
@@ -185,15 +188,36 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
             p.stable(),
             Some(expected),
             "point {i} at ω = {w}: max multiplier {:?}",
-            p.max_multiplier
+            p.max_multiplier()
         );
     }
     let amp =
         |i: usize| branch.points[i].solution.coeffs[1].hypot(branch.points[i].solution.coeffs[2]);
-    let up = sweep(&branch, true, amp);
-    let down = sweep(&branch, false, amp);
+    let events = classify(&hb, &family, &branch, |s| {
+        critical_multiplier(&family.system(s.param), s)
+    });
+    assert_eq!(
+        events.iter().map(|e| e.kind).collect::<Vec<_>>(),
+        vec![Kind::Fold, Kind::Fold],
+        "the stability changes at the folds are the folds"
+    );
+    let land = |start: &HbSolution, beyond: f64| settle_duffing(&hb, &family.system(beyond), start);
+    let settings = |up: bool| SweepSettings {
+        up,
+        match_tolerance: 2e-2,
+        beyond: 2e-3,
+        retry: 1e-2,
+        range: (0.5, 2.0),
+    };
+    let up = sweep(&branch, &events, &settings(true), amp, land);
+    let down = sweep(&branch, &events, &settings(false), amp, land);
     assert_eq!(up.jumps.len(), 1);
     assert_eq!(down.jumps.len(), 1);
+    assert!(up
+        .jumps
+        .iter()
+        .chain(&down.jumps)
+        .all(|j| j.cause == Kind::Fold));
     let (upper_fold, lower_fold) = (
         branch.folds[0].param.max(branch.folds[1].param),
         branch.folds[0].param.min(branch.folds[1].param),
@@ -216,6 +240,107 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
         amp(down.jumps[0].to) > amp(down.jumps[0].from),
         "the down-sweep jumps up"
     );
+}
+
+/// Where the Duffing oscillator settles from `start`'s initial state: classical RK4 (200 steps
+/// per period) over 400 periods, then harmonic balance from one sampled period.
+fn settle_duffing(hb: &HarmonicBalance, sys: &Duffing, start: &HbSolution) -> Landing {
+    let (x0, v0) = start.initial_state(1);
+    let (mut x, mut v) = (x0[0], v0[0]);
+    let period = 2.0 * std::f64::consts::PI / sys.omega;
+    let steps = 200;
+    let h = period / steps as f64;
+    let acc = |x: f64, v: f64, t: f64| {
+        let mut out = [0.0];
+        sys.accelerations(&[x], &[v], t, &mut out);
+        out[0]
+    };
+    let mut samples = vec![];
+    for n in 0..400 * steps {
+        let t = n as f64 * h;
+        if n >= 399 * steps {
+            samples.push(x);
+        }
+        let (k1x, k1v) = (v, acc(x, v, t));
+        let (k2x, k2v) = (
+            v + 0.5 * h * k1v,
+            acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v, t + 0.5 * h),
+        );
+        let (k3x, k3v) = (
+            v + 0.5 * h * k2v,
+            acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v, t + 0.5 * h),
+        );
+        let (k4x, k4v) = (v + h * k3v, acc(x + h * k3x, v + h * k3v, t + h));
+        x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+        v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    }
+    let m = hb.per_dof();
+    let mut guess = DVector::zeros(m);
+    for (j, xj) in samples.iter().enumerate() {
+        let th = 2.0 * std::f64::consts::PI * j as f64 / steps as f64;
+        guess[0] += xj / steps as f64;
+        for k in 1..=hb.harmonics {
+            guess[2 * k - 1] += 2.0 * xj * (k as f64 * th).cos() / steps as f64;
+            guess[2 * k] += 2.0 * xj * (k as f64 * th).sin() / steps as f64;
+        }
+    }
+    let (coeffs, _) = hb.solve(sys, &guess).unwrap();
+    Landing::Settled(HbSolution {
+        omega: sys.omega,
+        param: sys.omega,
+        coeffs,
+        harmonics: hb.harmonics,
+    })
+}
+
+#[test]
+fn single_harmonic_folds_are_located_at_the_analytic_fold_points() {
+    // With one harmonic (and the AFT's 8 samples, exact for a cubic) harmonic balance is the
+    // classical frequency-response equation G(a, ω) = a·[(k − ω² + ¾γa)² + c²ω²] − F² = 0,
+    // a = A². Its folds solve G = 0 and ∂G/∂a = 0; Newton on both from each located fold.
+    let d = DUFFING;
+    let hb = HarmonicBalance::new(1);
+    let guess = DVector::from_vec(vec![0.0, d.f / (d.k - 0.25), 0.0]);
+    let family = OmegaFamily(d.clone());
+    let branch = continue_branch(&hb, &family, &guess, Settings::new(0.5, 2.0)).unwrap();
+    assert_eq!(branch.folds.len(), 2);
+    let g = |a: f64, w: f64| {
+        let s = d.k - w * w + 0.75 * d.gamma * a;
+        [
+            a * (s * s + d.c * d.c * w * w) - d.f * d.f,
+            s * s + d.c * d.c * w * w + 1.5 * d.gamma * a * s,
+        ]
+    };
+    for fold in &branch.folds {
+        let c = &fold.solution.coeffs;
+        let (mut a, mut w) = (c[1] * c[1] + c[2] * c[2], fold.param);
+        for _ in 0..50 {
+            let r = g(a, w);
+            let e = 1e-7;
+            let (ra, rw) = (g(a + e * a, w), g(a, w + e * w));
+            let j = DMatrix::from_row_slice(
+                2,
+                2,
+                &[
+                    (ra[0] - r[0]) / (e * a),
+                    (rw[0] - r[0]) / (e * w),
+                    (ra[1] - r[1]) / (e * a),
+                    (rw[1] - r[1]) / (e * w),
+                ],
+            );
+            let step = j
+                .lu()
+                .solve(&DVector::from_vec(vec![-r[0], -r[1]]))
+                .unwrap();
+            a += step[0];
+            w += step[1];
+        }
+        assert!(
+            (fold.param - w).abs() < 1e-7 * w,
+            "fold located at ω = {}, analytic {w}",
+            fold.param
+        );
+    }
 }
 
 fn paper_quarter_car(lambda0: f64, alpha: f64, z0: f64) -> PlantSystem {

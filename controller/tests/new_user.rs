@@ -124,7 +124,9 @@ fn notes(j: &serde_json::Value) -> Vec<String> {
 }
 
 #[test]
-fn d01_a_summary_over_no_stable_state_says_so() {
+fn d01_a_bistable_sensor_is_assessed_on_its_in_well_states_with_the_warning() {
+    // λ0 = 0.32 > λ0*: the symmetric orbit is unstable everywhere; the stable states are in
+    // the wells (found from the static off-centre equilibrium), and they are what is assessed.
     let j = json(&[
         "accuracy",
         "--lambda0",
@@ -135,22 +137,17 @@ fn d01_a_summary_over_no_stable_state_says_so() {
         "0.003",
     ]);
     let n = notes(&j);
+    assert!(n.iter().any(|s| s.contains("bistable")), "{n:?}");
     assert!(
-        n.iter()
-            .any(|s| s.contains("no stable periodic state at any of the 2 grid frequencies")),
-        "{n:?}"
+        n.iter().any(|s| s.contains("in-well states")),
+        "the in-well states are continued: {n:?}"
     );
+    let rows = j["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
     assert!(
-        !n.iter().any(|s| s.contains("≤ 0.05")),
-        "a summary over nothing: {n:?}"
+        rows.iter().all(|r| r[4].is_number()),
+        "a stable in-well state on every sweep and frequency: {rows:?}"
     );
-    assert!(
-        n.iter().any(|s| s.contains("bistable")),
-        "no bistability warning: {n:?}"
-    );
-    assert!(column(&j, "amplitude ratio error |A_u−A_x|/A_x")
-        .iter()
-        .all(|v| v.is_null()));
 }
 
 #[test]
@@ -332,7 +329,7 @@ fn d05_run_refuses_nonsense_and_warns_on_impossible_strokes() {
         "0",
     ]);
     assert!(
-        text.contains("warning") && text.contains("exceeds l0 − λ0 = 0.2000 m"),
+        text.contains("warning") && text.contains("exceeds the geometric validity limit 0.2000 m"),
         "{text}"
     );
     // freq at a stroke beyond the Taylor law's validity (z0 = 35 mm, Taylor law).

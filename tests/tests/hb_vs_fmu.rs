@@ -124,6 +124,7 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
         from: 4.5,
         to: 6.5,
         harmonics: 7,
+        auto_harmonics: false,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
         numerics: Default::default(),

@@ -8,7 +8,8 @@
 //! - complex error `|U + X|/|X|`, the first harmonic of `sensor.error` relative to the body
 //!   motion: the measure `qzs run` reports as `|err|/|x2|`. It combines both others.
 
-use super::freq::{compute_curve, sweep_at, Curve, Direction, Event, FreqSpec};
+use super::freq::{compute_curve, sweep_state, Curve, Direction, FreqSpec};
+use crate::hb::HbSolution;
 use crate::plants::{Param, PlantSystem};
 use crate::plot::Series;
 use crate::progress::Progress;
@@ -84,6 +85,14 @@ pub struct Errors {
     pub complex: f64,
 }
 
+/// The sensor's errors in state `sol` of `curve`.
+pub fn errors_of(curve: &Curve, sol: &HbSolution) -> Errors {
+    Errors::new(
+        curve.first_harmonic_of(sol, Var::SensorU),
+        curve.first_harmonic_of(sol, Var::BodyX),
+    )
+}
+
 impl Errors {
     /// From first harmonics `(A_u, φ_u)` and `(A_x, φ_x)` [m, rad].
     pub fn new((a_u, p_u): (f64, f64), (a_x, p_x): (f64, f64)) -> Self {
@@ -145,9 +154,7 @@ fn pair_rows(curve: &Curve, z0: f64, lambda0: f64, omegas: &[f64]) -> Vec<Accura
     let mut rows = vec![];
     for &omega in omegas {
         for direction in [Direction::Up, Direction::Down] {
-            let errors = sweep_at(curve, Var::SensorU, omega, direction)
-                .zip(sweep_at(curve, Var::BodyX, omega, direction))
-                .map(|(u, x)| Errors::new(u, x));
+            let errors = sweep_state(curve, omega, direction).map(|s| errors_of(curve, &s));
             rows.push(AccuracyRow {
                 z0,
                 lambda0,
@@ -179,13 +186,8 @@ fn summary(curve: &Curve, rows: &[AccuracyRow], spec: &AccuracySpec) -> PairSumm
     let warnings = curve
         .events
         .iter()
-        .filter(|e| {
-            matches!(
-                e,
-                Event::Stroke { .. } | Event::Bistable { .. } | Event::Stopped(_)
-            )
-        })
-        .map(|e| super::freq::describe(curve, e, Param::Omega, Var::BodyX))
+        .filter(|e| e.is_warning())
+        .map(|e| super::freq::describe(curve, e, Param::Omega, &[Var::SensorU, Var::BodyX]))
         .collect();
     PairSummary {
         z0: rows[0].z0,
@@ -214,6 +216,7 @@ pub fn accuracy(
         from: lo,
         to: hi,
         harmonics: spec.harmonics,
+        auto_harmonics: false,
         outputs: vec![Var::SensorU, Var::BodyX],
         stability: true,
         numerics: spec.numerics,
@@ -334,4 +337,31 @@ pub fn accuracy_series(map: &AccuracyMap) -> Vec<Series> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_summary_over_no_stable_state_says_so() {
+        let spec = AccuracySpec {
+            omegas: vec![10.0, 20.0],
+            z0s: vec![0.003],
+            lambdas: vec![0.32],
+            harmonics: 5,
+            tolerance: 0.05,
+            numerics: NumericalSettings::default(),
+        };
+        let s = PairSummary {
+            z0: 0.003,
+            lambda0: 0.32,
+            evaluated: 0,
+            exceeding: vec![],
+            warnings: vec![],
+        };
+        let text = summary_text(&s, &spec);
+        assert!(text.contains("no stable periodic state at any of the 2 grid frequencies"));
+        assert!(!text.contains("≤"), "{text}");
+    }
 }

@@ -5,16 +5,17 @@
 //! (continuation from both ends, Floquet stability, sweeps, branch switching) → a [`Curve`]
 //! with typed [`Event`]s → views ([`curves_table`], [`curve_series`]).
 
+use crate::hb::bifurcation::{classify, Bifurcation, Kind};
 use crate::hb::continuation::{continue_branch, Branch, Family, StopReason};
-use crate::hb::stability::max_multiplier;
-use crate::hb::sweep::{sweep, Jump, Sweep};
+use crate::hb::stability::critical_multiplier;
+use crate::hb::sweep::{sweep, Gap, Jump, Landing, Sweep, SweepEnd, SweepSettings};
 use crate::hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillator};
 use crate::plants::{Param, PlantFamily, PlantSystem};
 use crate::plot::{Series, Style};
 use crate::settings::NumericalSettings;
 use crate::table::{Cell, Table};
 use anyhow::{bail, Context, Result};
-use qzs_fmu::model::spring::StrokeProblem;
+use qzs_fmu::model::spring::{StrokeLimits, StrokeProblem};
 use qzs_fmu::variables::{lookup, Var};
 use rayon::prelude::*;
 
@@ -30,8 +31,11 @@ pub struct FreqSpec {
     pub from: f64,
     /// End value.
     pub to: f64,
-    /// Number of harmonics.
+    /// Number of harmonics (the first tried when `auto_harmonics`).
     pub harmonics: usize,
+    /// Raise H (by `numerics.convergence.extra_harmonics` up to its `max_harmonics`) until the
+    /// convergence check passes and the sweeps' states are reproduced.
+    pub auto_harmonics: bool,
     /// Outputs reported (FMU output variables); the first measures the sweeps.
     pub outputs: Vec<Var>,
     /// Whether to compute Floquet stability (and hence sweeps and branch switching).
@@ -104,46 +108,95 @@ impl Direction {
 /// Something that happens along a curve.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Event {
-    /// A fold (limit point) at branch point `index`, located at `param`.
-    Fold {
-        /// Parameter value.
-        param: f64,
-        /// Nearest branch point.
-        index: usize,
-    },
-    /// A sweep leaves a stable part of the branch (at a fold or a secondary bifurcation).
+    /// A located fold or bifurcation of a branch.
+    Bifurcation(Bifurcation),
+    /// A sweep leaves a stable part of the branches (at a fold or a loss of stability) and
+    /// lands where a time simulation from there settles.
     Jump {
         /// Which sweep.
         direction: Direction,
         /// Where from and to.
         jump: Jump,
     },
-    /// Branch switching found a coexisting periodic state and continued it.
+    /// A sweep's time simulation settled on a periodic state on none of the branches; it was
+    /// continued as a new branch.
     BranchSwitched {
-        /// Parameter value where the symmetric branch is unstable.
+        /// Parameter value of the event the sweep left at.
         param: f64,
         /// Constant term of the sensor stroke u on the new state [m].
         sensor_offset: f64,
     },
-    /// Time simulation from an unstable state does not settle on a periodic orbit.
+    /// Time simulation from an event does not settle on a periodic orbit up to the end of the
+    /// range.
     NotPeriodic {
+        /// Which sweep.
+        direction: Direction,
+        /// Parameter value.
+        param: f64,
+    },
+    /// The sweep's motion is not periodic between two parameter values; the sweep goes on
+    /// where it settles again.
+    NotPeriodicBetween {
+        /// Which sweep.
+        direction: Direction,
+        /// The interval.
+        gap: Gap,
+    },
+    /// A sweep's time simulation settles on a periodic state that H harmonics do not
+    /// reproduce.
+    NotRepresented {
+        /// Which sweep.
+        direction: Direction,
+        /// Parameter value of the event.
+        param: f64,
+    },
+    /// A sweep ends inside the range because the branch it follows ends there.
+    SweepEnds {
+        /// Which sweep.
+        direction: Direction,
         /// Parameter value.
         param: f64,
     },
     /// Continuation ended early.
     Stopped(StopReason),
-    /// The largest sensor stroke on a stable state is physically questionable.
+    /// Stable states beyond the sensor stroke's validity limit.
     Stroke {
-        /// Parameter value where the stroke is largest.
-        param: f64,
-        /// Why.
+        /// Parameter values of the stable points beyond the limit: lowest and highest.
+        from: f64,
+        /// Highest.
+        to: f64,
+        /// Number of such points.
+        points: usize,
+        /// The largest stroke's problem.
         problem: StrokeProblem,
     },
     /// λ0 > λ0*: the sensor is bistable.
     Bistable {
         /// Linear stiffness β [N/m] (negative).
         beta: f64,
+        /// Whether in-well states were found from the static off-centre equilibria.
+        in_well: bool,
     },
+    /// The convergence check in the number of harmonics.
+    Convergence(Convergence),
+}
+
+/// The check of the number of harmonics: points re-solved with more harmonics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Convergence {
+    /// Harmonics used.
+    pub harmonics: usize,
+    /// Harmonics of the check.
+    pub check: usize,
+    /// Largest change of a first-harmonic amplitude, relative to the output's largest
+    /// amplitude on the curve.
+    pub change: f64,
+    /// Where it is largest.
+    pub param: f64,
+    /// Whether it is within the tolerance.
+    pub converged: bool,
+    /// Whether H was chosen automatically.
+    pub automatic: bool,
 }
 
 /// One computed curve.
@@ -155,19 +208,18 @@ pub struct Curve {
     pub family: PlantFamily,
     /// The branches, joined.
     pub branch: Branch,
+    /// Located folds and bifurcations (empty without stability).
+    pub bifurcations: Vec<Bifurcation>,
     /// Up-sweep path (empty without stability).
     pub up: Sweep,
     /// Down-sweep path (empty without stability).
     pub down: Sweep,
     /// What happens along the curve.
     pub events: Vec<Event>,
-}
-
-fn empty_sweep() -> Sweep {
-    Sweep {
-        path: vec![],
-        jumps: vec![],
-    }
+    /// Whether each branch point's sensor stroke is within the validity limit.
+    pub valid: Vec<bool>,
+    /// Newton's settings of the solves at requested values.
+    pub newton: crate::hb::NewtonSettings,
 }
 
 impl Curve {
@@ -184,7 +236,13 @@ impl Curve {
 
     /// Amplitude and phase [rad] of the first harmonic of `output` at branch point `i`.
     pub fn first_harmonic(&self, output: Var, i: usize) -> (f64, f64) {
-        let c = self.coeffs(output, i);
+        self.first_harmonic_of(&self.branch.points[i].solution, output)
+    }
+
+    /// Amplitude and phase [rad] of the first harmonic of `output` in solution `sol` of this
+    /// curve's family.
+    pub fn first_harmonic_of(&self, sol: &HbSolution, output: Var) -> (f64, f64) {
+        let c = self.family.system(sol.param).output_coeffs(sol, output);
         amplitude_phase(c[1], c[2])
     }
 
@@ -205,55 +263,146 @@ impl Curve {
             .any(|e| matches!(e, Event::BranchSwitched { .. }))
     }
 
-    /// Recomputes the up- and down-sweeps, measured by the amplitude of `output`.
-    fn sweeps(&mut self, output: Var) {
+    fn hb(&self) -> HarmonicBalance {
+        let mut hb = HarmonicBalance::new(self.branch.harmonics);
+        hb.newton = self.newton;
+        hb
+    }
+
+    /// The solution at parameter value `at`, solved from branch points `i` and `j` (linked:
+    /// from the interpolated guess; otherwise from `i`). `None` where Newton fails or lands
+    /// off the branch.
+    pub fn solve_between(&self, i: usize, j: usize, at: f64) -> Option<HbSolution> {
+        let (p, q) = (
+            &self.branch.points[i].solution,
+            &self.branch.points[j].solution,
+        );
+        let guess = if self.branch.linked(i, j) && q.param != p.param {
+            let s = ((at - p.param) / (q.param - p.param)).clamp(0.0, 1.0);
+            &p.coeffs + (&q.coeffs - &p.coeffs) * s
+        } else {
+            p.coeffs.clone()
+        };
+        let sys = self.family.system(at);
+        let (c, _) = self.hb().solve(&sys, &guess).ok()?;
+        let scale = guess.amax().max(1e-12);
+        ((&c - &guess).amax() < 0.2 * scale).then(|| HbSolution {
+            omega: sys.omega(),
+            param: at,
+            coeffs: c,
+            harmonics: self.branch.harmonics,
+        })
+    }
+
+    /// The sweeps measured by the amplitude of `output`, landing by time simulation.
+    fn sweep_pair(&self, output: Var, spec: &FreqSpec) -> (Sweep, Sweep) {
         let amp: Vec<f64> = (0..self.branch.points.len())
             .map(|i| self.first_harmonic(output, i).0)
             .collect();
-        self.up = sweep(&self.branch, true, |i| amp[i]);
-        self.down = sweep(&self.branch, false, |i| amp[i]);
+        let hb = self.hb();
+        let settle = spec.numerics.settle;
+        let land = |start: &HbSolution, beyond: f64| {
+            let sys = self.family.system(beyond);
+            let (mut x0, v0) = start.initial_state(sys.dofs());
+            // Nudge the sensor off a symmetric orbit, which a symmetric motion never leaves.
+            x0[sys.sensor()] += 1e-3 * start.coeffs.amax().max(1e-6);
+            match sys.settle(&hb, &x0, &v0, settle.max_periods, settle.tolerance) {
+                None => Landing::NotPeriodic,
+                Some((_, moved)) if moved > spec.numerics.matching.known_branch => {
+                    Landing::NotRepresented
+                }
+                Some((mut sol, _)) => {
+                    sol.param = beyond;
+                    Landing::Settled(sol)
+                }
+            }
+        };
+        let one = |up: bool| {
+            let settings = SweepSettings {
+                up,
+                match_tolerance: spec.numerics.matching.known_branch,
+                beyond: spec.numerics.matching.landing_offset,
+                retry: 1e-2,
+                range: (spec.from.min(spec.to), spec.from.max(spec.to)),
+            };
+            sweep(
+                &self.branch,
+                &self.bifurcations,
+                &settings,
+                |i| amp[i],
+                land,
+            )
+        };
+        (one(true), one(false))
     }
 
-    /// The events derived from the branch and the sweeps (folds, jumps, early stops).
+    /// The events derived from the branch and the sweeps (bifurcations, jumps, sweep ends,
+    /// early stops).
     fn derived_events(&self) -> Vec<Event> {
-        let mut events = vec![];
-        let mut seen: Vec<f64> = vec![];
-        for f in &self.branch.folds {
-            if !seen
-                .iter()
-                .any(|&q| (q - f.param).abs() <= 1e-6 * q.abs().max(1.0))
-            {
-                seen.push(f.param);
-                events.push(Event::Fold {
-                    param: f.param,
-                    index: f.index,
-                });
-            }
-        }
+        let mut events: Vec<Event> = self
+            .bifurcations
+            .iter()
+            .cloned()
+            .map(Event::Bifurcation)
+            .collect();
         for (direction, s) in [(Direction::Up, &self.up), (Direction::Down, &self.down)] {
             events.extend(s.jumps.iter().map(|j| Event::Jump {
                 direction,
                 jump: j.clone(),
             }));
+            events.extend(
+                s.gaps
+                    .iter()
+                    .map(|&gap| Event::NotPeriodicBetween { direction, gap }),
+            );
+            match s.end {
+                SweepEnd::NotPeriodic { param } => {
+                    events.push(Event::NotPeriodic { direction, param })
+                }
+                SweepEnd::BranchEnds { param } | SweepEnd::NewState { after: param, .. } => {
+                    events.push(Event::SweepEnds { direction, param })
+                }
+                SweepEnd::NotRepresented { param } => {
+                    events.push(Event::NotRepresented { direction, param })
+                }
+                SweepEnd::Range => {}
+            }
         }
         events.extend(self.branch.stopped.iter().map(|s| Event::Stopped(*s)));
         events
     }
 
-    /// The largest sensor stroke max |u(t)| over the stable points (all points without
-    /// stability), if it is physically questionable.
-    fn stroke_event(&self) -> Option<Event> {
-        let (param, stroke) = (0..self.branch.points.len())
-            .filter(|&i| self.branch.points[i].stable() != Some(false))
+    /// Marks every point against the stroke validity limit; the event covers the stable
+    /// points beyond it (all points without stability).
+    fn mark_validity(&mut self, limits: &StrokeLimits) -> Option<Event> {
+        let spring = |i: usize| self.system(i).params.sensor.spring;
+        let checks: Vec<Option<StrokeProblem>> = (0..self.branch.points.len())
             .map(|i| {
-                let peak = peak_value(&self.coeffs(Var::SensorU, i));
-                (self.branch.points[i].solution.param, peak)
+                spring(i).check_stroke_within(peak_value(&self.coeffs(Var::SensorU, i)), limits)
             })
-            .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-        let spring = self.family.system(param).params.sensor.spring;
-        spring
-            .check_stroke(stroke)
-            .map(|problem| Event::Stroke { param, problem })
+            .collect();
+        self.valid = checks.iter().map(Option::is_none).collect();
+        let flagged: Vec<usize> = (0..checks.len())
+            .filter(|&i| checks[i].is_some() && self.branch.points[i].stable() != Some(false))
+            .collect();
+        let p = |i: usize| self.branch.points[i].solution.param;
+        let worst = flagged.iter().copied().max_by(|&a, &b| {
+            let stroke = |i: usize| match checks[i] {
+                Some(StrokeProblem::BeyondGeometry { stroke, .. })
+                | Some(StrokeProblem::BeyondTaylor { stroke, .. }) => stroke,
+                None => 0.0,
+            };
+            stroke(a).total_cmp(&stroke(b))
+        })?;
+        Some(Event::Stroke {
+            from: flagged.iter().map(|&i| p(i)).fold(f64::INFINITY, f64::min),
+            to: flagged
+                .iter()
+                .map(|&i| p(i))
+                .fold(f64::NEG_INFINITY, f64::max),
+            points: flagged.len(),
+            problem: checks[worst].expect("flagged"),
+        })
     }
 }
 
@@ -273,7 +422,69 @@ pub fn peak_value(c: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The curve of `base` continued from both ends (no stability yet).
+/// Whether `sol` lies on `branch`: on a linked segment whose parameter values bracket its own,
+/// within `tol` (relative to its largest coefficient) of the interpolated point.
+fn on_branch(branch: &Branch, sol: &HbSolution, tol: f64) -> bool {
+    let scale = sol.coeffs.amax().max(1e-12);
+    (1..branch.points.len()).any(|i| {
+        let (p, q) = (&branch.points[i - 1].solution, &branch.points[i].solution);
+        if !branch.linked(i - 1, i) || (p.param - sol.param) * (q.param - sol.param) > 0.0 {
+            return false;
+        }
+        let s = if q.param != p.param {
+            (sol.param - p.param) / (q.param - p.param)
+        } else {
+            0.0
+        };
+        let mid = &p.coeffs + (&q.coeffs - &p.coeffs) * s;
+        (&mid - &sol.coeffs).amax() < tol * scale
+    })
+}
+
+/// `new` up to (and including) its first point on `known`: a branch that runs onto a known
+/// one is cut there. `None` when it starts on it (a duplicate).
+fn trim_known(new: Branch, known: &Branch, tol: f64) -> Option<Branch> {
+    let first = new
+        .points
+        .iter()
+        .position(|p| on_branch(known, &p.solution, tol));
+    match first {
+        Some(0) => None,
+        Some(k) => Some(new.truncated(k + 1)),
+        None => Some(new),
+    }
+}
+
+/// Continues the state `seed` both ways to the ends of the range as one branch, cut where it
+/// runs onto `known`. `None` where it is already known or continuation fails.
+fn continue_seed(
+    hb: &HarmonicBalance,
+    family: &PlantFamily,
+    spec: &FreqSpec,
+    seed: &HbSolution,
+    known: &Branch,
+) -> Option<Branch> {
+    let tol = spec.numerics.matching.known_branch;
+    let cont = &spec.numerics.continuation;
+    let (lo, hi) = (spec.from.min(spec.to), spec.from.max(spec.to));
+    let run = |end: f64| {
+        if (end - seed.param).abs() <= 1e-9 * (hi - lo) {
+            return None;
+        }
+        continue_branch(hb, family, &seed.coeffs, cont.run(seed.param, end))
+            .ok()
+            .and_then(|b| trim_known(b, known, tol))
+    };
+    let (down, up) = (run(lo), run(hi));
+    match (down, up) {
+        (Some(d), Some(u)) => Some(d.reversed().extended(u)),
+        (Some(b), None) | (None, Some(b)) => Some(b),
+        (None, None) => None,
+    }
+}
+
+/// The curve of `base` continued from both ends (no stability yet); the branch from the end
+/// is kept only where it is not the forward branch.
 fn continue_both_ends(
     hb: &HarmonicBalance,
     family: &PlantFamily,
@@ -289,39 +500,94 @@ fn continue_both_ends(
     })?;
     let forward = continue_branch(hb, family, &first.coeffs, cont.run(spec.from, spec.to))
         .with_context(|| format!("{label}: continuation failed"))?;
-    // Continue back from the end too: where the forward branch does not come down to the
-    // solution found at the end, the two are coexisting branches and both are kept.
-    let mut branches = vec![];
-    let end_sys = family.system(spec.to);
-    if let Ok(last) = end_sys.solve(hb) {
-        let scale = last.coeffs.amax().max(1e-12);
-        let forward_end = forward
-            .points
-            .last()
-            .and_then(|p| hb.solve(&end_sys, &p.solution.coeffs).ok());
-        let same = forward_end.is_some_and(|(c, _)| {
-            (&c - &last.coeffs).amax() < spec.numerics.matching.same_end * scale
-        });
-        if !same {
-            if let Ok(b) = continue_branch(hb, family, &last.coeffs, cont.run(spec.to, spec.from)) {
-                branches.push(b);
-            }
-        }
+    let Ok(last) = family.system(spec.to).solve(hb) else {
+        return Ok(forward);
+    };
+    let tol = spec.numerics.matching.known_branch;
+    if on_branch(&forward, &last, tol) {
+        return Ok(forward);
     }
-    branches.insert(0, forward);
-    Ok(Branch::join(branches))
+    let back = continue_branch(hb, family, &last.coeffs, cont.run(spec.to, spec.from))
+        .ok()
+        .and_then(|b| trim_known(b, &forward, tol));
+    Ok(Branch::join(std::iter::once(forward).chain(back).collect()))
 }
 
-/// Floquet stability of every point of `branch`, in parallel.
+/// A bistable sensor's in-well states at the start of the range: harmonic balance from the
+/// static off-centre equilibrium (the spring's zero-force stroke), continued over the range
+/// (one well; the other is its mirror image).
+fn in_well_branch(
+    hb: &HarmonicBalance,
+    family: &PlantFamily,
+    spec: &FreqSpec,
+    known: &Branch,
+) -> Option<Branch> {
+    let sys = family.system(spec.from);
+    let spring = sys.params.sensor.spring;
+    let limit = spring.l0 * 0.999;
+    let grid: Vec<f64> = (1..=400).map(|k| limit * k as f64 / 400.0).collect();
+    let root = grid
+        .windows(2)
+        .find(|w| spring.force(w[0]) * spring.force(w[1]) <= 0.0)?;
+    let (mut a, mut b) = (root[0], root[1]);
+    for _ in 0..60 {
+        let m = 0.5 * (a + b);
+        if spring.force(a) * spring.force(m) <= 0.0 {
+            b = m;
+        } else {
+            a = m;
+        }
+    }
+    let mut guess = sys.linear_guess(hb);
+    guess[sys.sensor() * hb.per_dof()] += 0.5 * (a + b);
+    let (coeffs, _) = hb.solve(&sys, &guess).ok()?;
+    let seed = HbSolution {
+        omega: sys.omega(),
+        param: spec.from,
+        coeffs,
+        harmonics: hb.harmonics,
+    };
+    let offset = sys.output_coeffs(&seed, Var::SensorU)[0];
+    if offset.abs() < 0.25 * (a + b) {
+        return None;
+    }
+    continue_seed(hb, family, spec, &seed, known)
+}
+
+/// The critical Floquet multiplier of every point of `branch`, in parallel.
 fn add_stability(branch: &mut Branch, family: &PlantFamily) {
     branch.points.par_iter_mut().for_each(|p| {
         let sys = family.system(p.solution.param);
-        p.max_multiplier = Some(max_multiplier(&sys, &p.solution));
+        p.multiplier = Some(critical_multiplier(&sys, &p.solution));
     });
 }
 
-/// Continues one curve of `base` (its road frequency is used when the parameter is not ω).
+/// Continues one curve of `base` (its road frequency is used when the parameter is not ω);
+/// with `auto_harmonics`, at the smallest H from `spec.harmonics` up that passes the
+/// convergence check.
 pub fn compute_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Result<Curve> {
+    let mut spec = spec.clone();
+    loop {
+        let curve = compute_curve_at(label.clone(), base.clone(), &spec)?;
+        let c = spec.numerics.convergence;
+        let next = spec.harmonics + c.extra_harmonics;
+        let unrepresented = curve
+            .events
+            .iter()
+            .any(|e| matches!(e, Event::NotRepresented { .. }));
+        let converged = curve
+            .events
+            .iter()
+            .all(|e| !matches!(e, Event::Convergence(k) if !k.converged));
+        if !spec.auto_harmonics || (converged && !unrepresented) || next > c.max_harmonics {
+            return Ok(curve);
+        }
+        spec.harmonics = next;
+    }
+}
+
+/// [`compute_curve`] at `spec.harmonics`.
+fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result<Curve> {
     let mut hb = HarmonicBalance::new(spec.harmonics);
     hb.newton = spec.numerics.newton;
     let family = PlantFamily {
@@ -329,116 +595,165 @@ pub fn compute_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Resul
         param: spec.param,
     };
     let mut branch = continue_both_ends(&hb, &family, spec, &label)?;
-    if spec.stability {
-        add_stability(&mut branch, &family);
+    let beta = family.base.params.sensor.spring.beta();
+    let mut events = vec![];
+    if beta < -1e-9 {
+        let well = in_well_branch(&hb, &family, spec, &branch);
+        events.push(Event::Bistable {
+            beta,
+            in_well: well.is_some(),
+        });
+        if let Some(w) = well {
+            branch = Branch::join(vec![branch, w]);
+        }
     }
     let mut curve = Curve {
         label,
         family,
         branch,
-        up: empty_sweep(),
-        down: empty_sweep(),
-        events: vec![],
+        bifurcations: vec![],
+        up: Sweep::empty(),
+        down: Sweep::empty(),
+        events,
+        valid: vec![],
+        newton: spec.numerics.newton,
     };
-    let beta = curve.family.base.params.sensor.spring.beta();
-    if beta < -1e-9 {
-        curve.events.push(Event::Bistable { beta });
-    }
     if spec.stability {
-        curve.sweeps(spec.outputs[0]);
-        switch_branches(&mut curve, &hb, spec);
+        add_stability(&mut curve.branch, &curve.family);
+        curve.bifurcations = bifurcations(&hb, &curve);
+        follow_sweeps(&mut curve, &hb, spec);
     }
     let derived = curve.derived_events();
     curve.events.splice(0..0, derived);
-    curve.events.extend(curve.stroke_event());
+    let limits = spec.numerics.validity.limits();
+    let stroke = curve.mark_validity(&limits);
+    curve.events.extend(stroke);
+    curve
+        .events
+        .push(Event::Convergence(convergence(&curve, spec)));
     Ok(curve)
 }
 
-/// Branch points just past each loss of stability without a fold: where to look for a
-/// coexisting state.
-fn switching_candidates(curve: &Curve) -> Vec<usize> {
-    let n = curve.branch.points.len();
-    [&curve.up, &curve.down]
-        .into_iter()
-        .flat_map(|s| s.jumps.iter().filter(|j| !j.at_fold))
-        .filter_map(|j| {
-            let i = j.from;
-            [i.wrapping_sub(1), i + 1].into_iter().find(|&k| {
-                k < n && curve.branch.linked(i, k) && curve.branch.points[k].stable() == Some(false)
-            })
-        })
-        .collect()
-}
-
-/// Whether `sol` lies on a known branch: on a segment of `branch` (or of `found`) whose
-/// parameter values bracket its own, within the matching tolerance of the interpolated point.
-fn on_known_branch(branch: &Branch, found: &[Branch], sol: &HbSolution, tol: f64) -> bool {
-    let scale = sol.coeffs.amax().max(1e-12);
-    std::iter::once(branch).chain(found).any(|b| {
-        (1..b.points.len()).any(|i| {
-            let (p, q) = (&b.points[i - 1].solution, &b.points[i].solution);
-            if !b.linked(i - 1, i) || (p.param - sol.param) * (q.param - sol.param) > 0.0 {
-                return false;
-            }
-            let s = if q.param != p.param {
-                (sol.param - p.param) / (q.param - p.param)
-            } else {
-                0.0
-            };
-            let mid = &p.coeffs + (&q.coeffs - &p.coeffs) * s;
-            (&mid - &sol.coeffs).amax() < tol * scale
-        })
+/// The located folds and bifurcations of `curve`'s branches.
+fn bifurcations(hb: &HarmonicBalance, curve: &Curve) -> Vec<Bifurcation> {
+    classify(hb, &curve.family, &curve.branch, |sol| {
+        critical_multiplier(&curve.family.system(sol.param), sol)
     })
 }
 
-/// At every loss of stability without a fold, look for the stable periodic state nearby by
-/// time simulation from the unstable point (slightly perturbed); if the motion settles on a
-/// periodic orbit off the known branches, continue it both ways as a coexisting branch; if it
-/// does not settle, record that the steady state there is not periodic.
-fn switch_branches(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
-    let mut found: Vec<Branch> = vec![];
-    for k in switching_candidates(curve) {
-        let p = &curve.branch.points[k];
-        let param = p.solution.param;
-        let sys = curve.family.system(param);
-        let (mut x0, v0) = p.solution.initial_state(sys.dofs());
-        // Nudge the sensor off the symmetric orbit.
-        x0[sys.sensor()] += 1e-3 * p.solution.coeffs.amax().max(1e-6);
-        let settle = spec.numerics.settle;
-        let Some(mut sol) = sys.settle(hb, &x0, &v0, settle.max_periods, settle.tolerance) else {
-            curve.events.push(Event::NotPeriodic { param });
-            continue;
+/// Largest number of new branches the sweeps may open.
+const MAX_NEW_BRANCHES: usize = 8;
+
+/// The sweeps; where one settles on a state on no branch, that state is continued as a new
+/// branch (branch switching) and the sweeps are redone.
+fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
+    for _ in 0..=MAX_NEW_BRANCHES {
+        let (up, down) = curve.sweep_pair(spec.outputs[0], spec);
+        (curve.up, curve.down) = (up, down);
+        let new = [&curve.up.end, &curve.down.end]
+            .into_iter()
+            .find_map(|e| match e {
+                SweepEnd::NewState { state, after } => Some((state.clone(), *after)),
+                _ => None,
+            });
+        let Some((state, after)) = new else {
+            return;
         };
-        sol.param = param;
-        if on_known_branch(
-            &curve.branch,
-            &found,
-            &sol,
-            spec.numerics.matching.known_branch,
-        ) {
-            continue;
-        }
-        for end in [spec.from, spec.to] {
-            let run = spec.numerics.continuation.run(param, end);
-            if let Ok(b) = continue_branch(hb, &curve.family, &sol.coeffs, run) {
-                found.push(b);
-            }
-        }
-        let sensor_offset = sys.output_coeffs(&sol, Var::SensorU)[0];
+        let Some(mut b) = continue_seed(hb, &curve.family, spec, &state, &curve.branch) else {
+            return;
+        };
+        add_stability(&mut b, &curve.family);
+        let sensor_offset = curve
+            .family
+            .system(state.param)
+            .output_coeffs(&state, Var::SensorU)[0];
         curve.events.push(Event::BranchSwitched {
-            param,
+            param: after,
             sensor_offset,
         });
+        let main = std::mem::replace(&mut curve.branch, Branch::join(vec![]));
+        curve.branch = Branch::join(vec![main, b]);
+        curve.bifurcations = bifurcations(hb, curve);
     }
-    if found.is_empty() {
-        return;
+}
+
+/// Re-solves every tenth point (and the last) with more harmonics and compares each output's
+/// first-harmonic amplitude, relative to its largest on the curve.
+fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
+    let c = spec.numerics.convergence;
+    let (h, check) = (
+        curve.branch.harmonics,
+        curve.branch.harmonics + c.extra_harmonics,
+    );
+    let mut hb = HarmonicBalance::new(check);
+    hb.newton = spec.numerics.newton;
+    let n = curve.branch.points.len();
+    let peaks: Vec<f64> = spec
+        .outputs
+        .iter()
+        .map(|&o| {
+            (0..n)
+                .map(|i| curve.first_harmonic(o, i).0)
+                .fold(1e-300, f64::max)
+        })
+        .collect();
+    let sample: Vec<usize> = (0..n).step_by(10).chain(n.checked_sub(1)).collect();
+    let changes: Vec<(f64, f64)> = sample
+        .par_iter()
+        .map(|&i| {
+            let sol = &curve.branch.points[i].solution;
+            let Some(fine) = refine_harmonics(&hb, &curve.family, sol) else {
+                return (f64::INFINITY, sol.param);
+            };
+            let change = spec
+                .outputs
+                .iter()
+                .zip(&peaks)
+                .map(|(&o, peak)| {
+                    let (a, b) = (
+                        curve.first_harmonic_of(sol, o).0,
+                        curve.first_harmonic_of(&fine, o).0,
+                    );
+                    (a - b).abs() / peak
+                })
+                .fold(0.0, f64::max);
+            (change, sol.param)
+        })
+        .collect();
+    let (change, param) = changes
+        .into_iter()
+        .fold((0.0, f64::NAN), |a, b| if b.0 > a.0 { b } else { a });
+    Convergence {
+        harmonics: h,
+        check,
+        change,
+        param,
+        converged: change <= c.tolerance,
+        automatic: spec.auto_harmonics,
     }
-    for b in found.iter_mut() {
-        add_stability(b, &curve.family);
+}
+
+/// `sol` re-solved with `hb`'s (more) harmonics, from its own coefficients padded with zeros.
+fn refine_harmonics(
+    hb: &HarmonicBalance,
+    family: &PlantFamily,
+    sol: &HbSolution,
+) -> Option<HbSolution> {
+    let sys = family.system(sol.param);
+    let (from, to) = (2 * sol.harmonics + 1, hb.per_dof());
+    let mut guess = nalgebra::DVector::zeros(sys.dofs() * to);
+    for d in 0..sys.dofs() {
+        for k in 0..from.min(to) {
+            guess[d * to + k] = sol.coeffs[d * from + k];
+        }
     }
-    let main = std::mem::replace(&mut curve.branch, Branch::join(vec![]));
-    curve.branch = Branch::join(std::iter::once(main).chain(found).collect());
-    curve.sweeps(spec.outputs[0]);
+    let (coeffs, _) = hb.solve(&sys, &guess).ok()?;
+    Some(HbSolution {
+        omega: sol.omega,
+        param: sol.param,
+        coeffs,
+        harmonics: hb.harmonics,
+    })
 }
 
 /// Curves for several values of α (or just the configured one), computed in parallel.
@@ -470,33 +785,91 @@ pub fn output_name(v: Var) -> &'static str {
     lookup(v as u32).expect("a table variable").name
 }
 
-/// The sentence for `event` on `curve`, amplitudes measured by `out`.
-pub fn describe(curve: &Curve, event: &Event, param: Param, out: Var) -> String {
-    let (label, p, o) = (&curve.label, param.label(), output_name(out));
-    let amp = |i: usize| curve.first_harmonic(out, i).0;
+impl Event {
+    /// Whether the event is a warning about the result (validity, bistability, an early stop,
+    /// a sweep that cannot be followed, H not converged).
+    pub fn is_warning(&self) -> bool {
+        match self {
+            Event::Stroke { .. }
+            | Event::Bistable { .. }
+            | Event::Stopped(_)
+            | Event::NotPeriodic { .. }
+            | Event::NotRepresented { .. }
+            | Event::NotPeriodicBetween { .. }
+            | Event::SweepEnds { .. } => true,
+            Event::Convergence(c) => !c.converged,
+            Event::Bifurcation(_) | Event::Jump { .. } | Event::BranchSwitched { .. } => false,
+        }
+    }
+}
+
+/// `|o| = a` for each output at solution `sol`.
+fn amplitudes(curve: &Curve, sol: &HbSolution, outputs: &[Var]) -> String {
+    outputs
+        .iter()
+        .map(|&o| {
+            format!(
+                "|{}| = {:.6e}",
+                output_name(o),
+                curve.first_harmonic_of(sol, o).0
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `|o| a → b` for each output, from point `i` to point `j`.
+fn changes(curve: &Curve, i: usize, j: usize, outputs: &[Var]) -> String {
+    outputs
+        .iter()
+        .map(|&o| {
+            let (a, b) = (curve.first_harmonic(o, i).0, curve.first_harmonic(o, j).0);
+            format!("|{}| {a:.6e} → {b:.6e}", output_name(o))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The sentence for `event` on `curve`, amplitudes of `outputs`.
+pub fn describe(curve: &Curve, event: &Event, param: Param, outputs: &[Var]) -> String {
+    let (label, p) = (&curve.label, param.label());
     match event {
-        Event::Fold { param, index } => format!("{label}: fold at {p} = {param:.6}, |{o}| = {:.6e}", amp(*index)),
+        Event::Bifurcation(b) => {
+            let mu = b.multiplier.filter(|_| b.kind != Kind::Fold).map_or(String::new(), |m| {
+                format!(", critical multiplier {:.4}{:+.4}i", m.re, m.im)
+            });
+            format!("{label}: {} at {p} = {:.6}, {}{mu}", b.kind.name(), b.param, amplitudes(curve, &b.solution, outputs))
+        }
         Event::Jump { direction, jump } => {
-            let (name, from, to) = (direction.name(), amp(jump.from), amp(jump.to));
             let onto = if curve.branch_of(jump.to) != curve.branch_of(jump.from) {
                 format!(" onto branch {}", curve.branch_of(jump.to))
             } else {
                 String::new()
             };
             let land = curve.branch.points[jump.to].solution.param;
-            if jump.at_fold {
-                format!("{label}: {name} jumps at the fold {p} = {:.6} from |{o}| = {from:.6e} to {to:.6e}{onto}", jump.param)
-            } else if onto.is_empty() {
-                format!("{label}: {name} loses stability at {p} = {:.6} without a fold (secondary bifurcation, |{o}| = {from:.6e}); no stable periodic state was found on a continued branch until {land:.6}", jump.param)
-            } else {
-                format!("{label}: {name} loses stability at {p} = {:.6} without a fold (secondary bifurcation) and continues{onto} at {land:.6}, |{o}| = {to:.6e}", jump.param)
-            }
+            let cause = match jump.cause {
+                Kind::Fold => "the fold".to_string(),
+                k => format!("a loss of stability ({})", k.name()),
+            };
+            format!("{label}: {} jumps at {cause} {p} = {:.6}{onto} (lands at {land:.6}, where a time simulation from the event settles): {}", direction.name(), jump.param, changes(curve, jump.from, jump.to, outputs))
         }
-        Event::BranchSwitched { param, sensor_offset } => format!("{label}: at {p} = {param:.6} the symmetric branch is unstable; time simulation settles on a coexisting periodic state (constant term of sensor.u = {sensor_offset:.4e} m), continued as a new branch"),
-        Event::NotPeriodic { param } => format!("{label}: at {p} = {param:.6} time simulation from the unstable state does not settle on a periodic orbit of the excitation period: the steady state there is not periodic (quasi-periodic, chaotic or subharmonic)"),
-        Event::Stopped(why) => format!("{label}: continuation stopped early: {why}"),
-        Event::Stroke { param, problem } => format!("{label}: warning: at {p} = {param:.6} {problem}"),
-        Event::Bistable { beta } => format!("{label}: warning: λ0 > λ0*: the linear sensor stiffness β = {beta:.4} N/m is negative, the centre is unstable and the sensor is bistable; it cannot measure absolute motion"),
+        Event::BranchSwitched { param, sensor_offset } => format!("{label}: past {p} = {param:.6} a time simulation settles on a periodic state on none of the known branches (constant term of sensor.u = {sensor_offset:.4e} m); it was continued as a new branch"),
+        Event::NotPeriodic { direction, param } => format!("{label}: warning: the {} leaves its branch at {p} = {param:.6}, and a time simulation from there does not settle on a periodic orbit of the excitation period: the steady state is not periodic (quasi-periodic, chaotic or subharmonic) from there to the end of the range", direction.name()),
+        Event::NotPeriodicBetween { direction, gap } => format!("{label}: warning: on the {} the motion is not periodic at the excitation period (quasi-periodic, chaotic or subharmonic) from {p} = {:.6} to about {:.6}, where a time simulation settles again on a periodic state; harmonic balance does not describe the motion in between", direction.name(), gap.from, gap.to),
+        Event::NotRepresented { direction, param } => format!("{label}: warning: the {} leaves its branch at {p} = {param:.6}, and a time simulation from there settles on a periodic state that H = {} harmonics do not reproduce; the sweep is not followed further: raise --harmonics", direction.name(), curve.branch.harmonics),
+        Event::SweepEnds { direction, param } => format!("{label}: warning: the {} ends at {p} = {param:.6}, where the branch it follows ends (continuation stopped there or the landing state could not be continued)", direction.name()),
+        Event::Stopped(why) => format!("{label}: warning: continuation stopped early: {why}"),
+        Event::Stroke { from, to, points, problem } => format!("{label}: warning: {points} stable point(s) for {p} in [{from:.6}, {to:.6}] are beyond the sensor's validity limit (numerics.validity): at the largest stroke {problem}; these are solutions of the equations, not motions of the device"),
+        Event::Bistable { beta, in_well } => {
+            let wells = if *in_well {
+                "the in-well states (from the static off-centre equilibrium; the other well mirrors them) are continued as their own branch"
+            } else {
+                "no in-well periodic state was found from the static off-centre equilibrium"
+            };
+            format!("{label}: warning: λ0 > λ0*: the linear sensor stiffness β = {beta:.4} N/m is negative, the centre is unstable and the sensor is bistable; it cannot measure absolute motion; {wells}")
+        }
+        Event::Convergence(c) if c.converged => format!("{label}: H = {}{} is converged: with H = {} the first-harmonic amplitudes change by at most {:.1e} of their largest value", c.harmonics, if c.automatic { " (chosen automatically)" } else { "" }, c.check, c.change),
+        Event::Convergence(c) => format!("{label}: warning: H = {} is not converged: with H = {} a first-harmonic amplitude changes by {:.2e} of its largest value (at {p} = {:.6}); raise --harmonics", c.harmonics, c.check, c.change, c.param),
     }
 }
 
@@ -514,8 +887,10 @@ fn columns(spec: &FreqSpec) -> Vec<String> {
     if spec.param == Param::Omega {
         cols.push(format!("linear |{}|", output_name(spec.outputs[0])));
     }
+    cols.push("mean sensor.u [m]".into());
     cols.push("stable".into());
     cols.push("max |multiplier|".into());
+    cols.push("within validity".into());
     cols
 }
 
@@ -545,8 +920,10 @@ fn curve_rows(c: &Curve, spec: &FreqSpec) -> Vec<Vec<Cell>> {
                     spec.outputs[0],
                 )));
             }
+            row.push(Cell::Num(c.coeffs(Var::SensorU, i)[0]));
             row.push(p.stable().map_or(Cell::from("?"), Cell::from));
-            row.push(p.max_multiplier.map_or(Cell::Empty, Cell::Num));
+            row.push(p.max_multiplier().map_or(Cell::Empty, Cell::Num));
+            row.push(Cell::from(c.valid.get(i).copied().unwrap_or(true)));
             row
         })
         .collect()
@@ -565,7 +942,7 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
     for c in curves {
         t.rows.extend(curve_rows(c, spec));
         for e in &c.events {
-            t.notes.push(describe(c, e, spec.param, spec.outputs[0]));
+            t.notes.push(describe(c, e, spec.param, &spec.outputs));
         }
         if c.branch_count() > 1 {
             t.notes.push(format!("{}: {} coexisting branches (continued from both ends of the range and from the states found by branch switching)", c.label, c.branch_count()));
@@ -654,35 +1031,35 @@ pub fn curve_series(
     out
 }
 
-/// First harmonic `(amplitude, phase)` of `output` at parameter value `at` on the path the
-/// sweep in `direction` follows (linear interpolation between branch points; after a jump, the
-/// landing point). `None` outside the swept range or without stability.
-pub fn sweep_at(curve: &Curve, output: Var, at: f64, direction: Direction) -> Option<(f64, f64)> {
+/// The state the sweep in `direction` is in at parameter value `at`, solved there (not
+/// interpolated) from the bracketing points of its path; after a jump, on the branch it
+/// landed on. `None` outside the swept range or without stability.
+pub fn sweep_state(curve: &Curve, at: f64, direction: Direction) -> Option<HbSolution> {
     let up = direction == Direction::Up;
     let sw = if up { &curve.up } else { &curve.down };
     let w = |i: usize| curve.branch.points[i].solution.param;
-    sw.path.windows(2).find_map(|pair| {
-        let (i, j) = (pair[0], pair[1]);
-        let (lo, hi) = if up { (w(i), w(j)) } else { (w(j), w(i)) };
-        if !(lo <= at && at <= hi) {
-            return None;
-        }
-        if sw.jumps.iter().any(|jp| jp.from == i && jp.to == j) {
-            return Some(curve.first_harmonic(output, j));
-        }
-        let s = if w(j) != w(i) {
-            (at - w(i)) / (w(j) - w(i))
+    let pair = sw.path.windows(2).find(|pair| {
+        let (lo, hi) = if up {
+            (w(pair[0]), w(pair[1]))
         } else {
-            0.0
+            (w(pair[1]), w(pair[0]))
         };
-        let (a, b) = (
-            curve.first_harmonic(output, i),
-            curve.first_harmonic(output, j),
-        );
-        let pi = std::f64::consts::PI;
-        let dphi = (b.1 - a.1 + pi).rem_euclid(2.0 * pi) - pi;
-        Some((a.0 + s * (b.0 - a.0), a.1 + s * dphi))
-    })
+        lo <= at && at <= hi
+    })?;
+    let (i, j) = (pair[0], pair[1]);
+    let (a, b) = match sw.jumps.iter().find(|jp| jp.from == i && jp.to == j) {
+        // Before the jump: on the branch it leaves; after: on the one it lands on.
+        Some(jp) if (at - jp.param) * (w(i) - jp.param) >= 0.0 => (i, i),
+        Some(_) => (j, j),
+        None => (i, j),
+    };
+    curve.solve_between(a, b, at)
+}
+
+/// First harmonic `(amplitude, phase)` of `output` at parameter value `at` on the path the
+/// sweep in `direction` follows (see [`sweep_state`]).
+pub fn sweep_at(curve: &Curve, output: Var, at: f64, direction: Direction) -> Option<(f64, f64)> {
+    sweep_state(curve, at, direction).map(|s| curve.first_harmonic_of(&s, output))
 }
 
 /// The highest first-harmonic amplitude of `output` on stable points: `(amplitude, ω)`.
@@ -699,26 +1076,17 @@ pub fn stable_peak(curve: &Curve, output: Var) -> Option<(f64, f64)> {
 }
 
 /// Every stable state at parameter value `at`: on each linked pair of stable branch points
-/// whose values bracket it, the first harmonics `(amplitude, phase)` of `outputs`, linearly
-/// interpolated.
-pub fn stable_states_at(curve: &Curve, outputs: &[Var], at: f64) -> Vec<Vec<(f64, f64)>> {
+/// whose values bracket it, the state solved at `at` from them (and confirmed stable there).
+pub fn stable_states_at(curve: &Curve, at: f64) -> Vec<HbSolution> {
     let pts = &curve.branch.points;
     (1..pts.len())
         .filter(|&i| curve.branch.linked(i - 1, i))
         .filter(|&i| pts[i - 1].stable() == Some(true) && pts[i].stable() == Some(true))
         .filter(|&i| (pts[i - 1].solution.param - at) * (pts[i].solution.param - at) <= 0.0)
-        .map(|i| {
-            let (p, q) = (pts[i - 1].solution.param, pts[i].solution.param);
-            let s = if q != p { (at - p) / (q - p) } else { 0.0 };
-            outputs
-                .iter()
-                .map(|&o| {
-                    let (a, b) = (curve.first_harmonic(o, i - 1), curve.first_harmonic(o, i));
-                    let pi = std::f64::consts::PI;
-                    let dphi = (b.1 - a.1 + pi).rem_euclid(2.0 * pi) - pi;
-                    (a.0 + s * (b.0 - a.0), a.1 + s * dphi)
-                })
-                .collect()
+        .filter_map(|i| curve.solve_between(i - 1, i, at))
+        .filter(|s| {
+            let mu = critical_multiplier(&curve.family.system(at), s);
+            mu.norm() < 1.0 + crate::hb::stability::MARGIN
         })
         .collect()
 }

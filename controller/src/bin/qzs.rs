@@ -140,9 +140,10 @@ struct FreqArgs {
     /// End value (default: 40 rad/s, 2·z0, λ0*, 10000 N/m).
     #[arg(long)]
     to: Option<String>,
-    /// Number of harmonics H.
-    #[arg(long, default_value_t = 5)]
-    harmonics: usize,
+    /// Number of harmonics H (default: chosen automatically from 5 up until the check with
+    /// two more harmonics changes no amplitude by more than 0.1 %)
+    #[arg(long)]
+    harmonics: Option<usize>,
     /// Outputs (FMU names; the first measures the sweeps).
     #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = ["body.x".to_string(), "sensor.u".to_string()])]
     outputs: Vec<String>,
@@ -453,7 +454,8 @@ fn freq_spec(a: &FreqArgs, cfg: &Config, base: &PlantSystem) -> Result<freq::Fre
         param,
         from,
         to,
-        harmonics: a.harmonics,
+        harmonics: a.harmonics.unwrap_or(5),
+        auto_harmonics: a.harmonics.is_none(),
         outputs,
         stability: !a.no_stability,
         numerics: cfg.numerics,

@@ -7,7 +7,7 @@
 pub mod platform;
 pub mod quarter_car;
 
-use crate::analysis::freq::{check_harmonics, Curve, Event, FreqSpec};
+use crate::analysis::freq::{check_harmonics, Curve, FreqSpec};
 use crate::analysis::simulate::TimeSeries;
 use crate::config::Config;
 use crate::fmu::Fmu;
@@ -89,6 +89,7 @@ pub fn omega_spec(ctx: &Context, from: f64, to: f64) -> FreqSpec {
         from,
         to,
         harmonics: ctx.harmonics,
+        auto_harmonics: false,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
         numerics: ctx.numerics,
@@ -106,13 +107,10 @@ pub fn warnings(curves: &[Curve]) -> Vec<String> {
     curves
         .iter()
         .flat_map(|c| c.events.iter().map(move |e| (c, e)))
-        .filter(|(_, e)| {
-            matches!(
-                e,
-                Event::Stroke { .. } | Event::Bistable { .. } | Event::Stopped(_)
-            )
+        .filter(|(_, e)| e.is_warning())
+        .map(|(c, e)| {
+            crate::analysis::freq::describe(c, e, Param::Omega, &[Var::BodyX, Var::SensorU])
         })
-        .map(|(c, e)| crate::analysis::freq::describe(c, e, Param::Omega, Var::BodyX))
         .collect()
 }
 

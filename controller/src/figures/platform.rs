@@ -5,11 +5,12 @@
 use super::{
     omega_spec, paper_platform, tracking_error, warnings, with, write_csv, Context, Figure,
 };
-use crate::analysis::accuracy::Errors;
+use crate::analysis::accuracy::{errors_of, Errors};
 use crate::analysis::design::{eq7_as_printed, static_assembly};
 use crate::analysis::force::{force_points, force_series, force_table, ForceCurves};
 use crate::analysis::freq::{
-    compute_curve, curve_series, curves_table, stable_states_at, sweep_at, Curve, Direction,
+    compute_curve, curve_series, curves_table, stable_states_at, sweep_at, sweep_state, Curve,
+    Direction,
 };
 use crate::analysis::simulate::{series_table, simulate, time_series, SimulateSpec, TimeSeries};
 use crate::config::Config;
@@ -141,12 +142,8 @@ fn accurate_above(c: &Curve, tol: f64, from: f64, to: f64, direction: Direction)
     let grid: Vec<f64> = (0..400)
         .map(|i| from + (to - from) * i as f64 / 399.0)
         .collect();
-    let ok = |w: f64| match (
-        sweep_at(c, Var::SensorU, w, direction),
-        sweep_at(c, Var::BodyX, w, direction),
-    ) {
-        (Some(u), Some(x)) => Errors::new(u, x).amplitude_ratio <= tol,
-        _ => false,
+    let ok = |w: f64| {
+        sweep_state(c, w, direction).is_some_and(|s| errors_of(c, &s).amplitude_ratio <= tol)
     };
     match grid.iter().rposition(|&w| !ok(w)) {
         None => Some(from),
@@ -309,11 +306,10 @@ fn small_branch_error(ctx: &Context, z0: f64, l: f64) -> Result<Option<Errors>> 
         sys,
         &omega_spec(ctx, 10.0, 30.0),
     )?;
-    let states = stable_states_at(&c, &[Var::SensorU, Var::BodyX], 20.0);
-    Ok(states
-        .into_iter()
-        .min_by(|a, b| a[1].0.total_cmp(&b[1].0))
-        .map(|s| Errors::new(s[0], s[1])))
+    Ok(stable_states_at(&c, 20.0)
+        .iter()
+        .map(|s| errors_of(&c, s))
+        .min_by(|a, b| a.a_x.total_cmp(&b.a_x)))
 }
 
 /// Fig 9: accuracy against z0 and λ0 on the small-amplitude branch.

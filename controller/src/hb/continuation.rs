@@ -5,7 +5,7 @@
 //! coefficients and the parameter in comparable units.
 
 use super::{HarmonicBalance, HbError, HbSolution, Oscillator};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector};
 
 /// A one-parameter family of systems (the system carries its excitation frequency).
 pub trait Family: Sync {
@@ -142,14 +142,19 @@ pub struct BranchPoint {
     pub solution: HbSolution,
     /// Parameter component of the unit tangent (sign changes at folds).
     pub tangent_param: f64,
-    /// Largest Floquet multiplier modulus, once stability has been computed.
-    pub max_multiplier: Option<f64>,
+    /// The Floquet multiplier of largest modulus, once stability has been computed.
+    pub multiplier: Option<Complex<f64>>,
 }
 
 impl BranchPoint {
+    /// Largest Floquet multiplier modulus (`None` until stability has been computed).
+    pub fn max_multiplier(&self) -> Option<f64> {
+        self.multiplier.map(|m| m.norm())
+    }
+
     /// Whether the point is stable (`None` until stability has been computed).
     pub fn stable(&self) -> Option<bool> {
-        self.max_multiplier
+        self.max_multiplier()
             .map(|m| m < 1.0 + super::stability::MARGIN)
     }
 }
@@ -159,8 +164,13 @@ impl BranchPoint {
 pub struct Fold {
     /// Index of the branch point nearest to the fold.
     pub index: usize,
-    /// Parameter value at the fold (quadratic interpolation over arclength).
+    /// Parameter value at the fold, located by bisection on the branch (where the parameter
+    /// component of the tangent vanishes).
     pub param: f64,
+    /// The solution at the fold.
+    pub solution: HbSolution,
+    /// The fold lies between points `after − 1` and `after`.
+    pub after: usize,
 }
 
 /// A continued branch.
@@ -186,6 +196,48 @@ impl Branch {
         a.abs_diff(b) == 1 && !self.breaks.contains(&a.max(b))
     }
 
+    /// The same branch traversed the other way (tangents and fold indices follow).
+    pub fn reversed(mut self) -> Branch {
+        let n = self.points.len();
+        self.points.reverse();
+        for p in &mut self.points {
+            p.tangent_param = -p.tangent_param;
+        }
+        for f in &mut self.folds {
+            f.index = n - 1 - f.index;
+            f.after = n - f.after;
+        }
+        self.folds.reverse();
+        self.breaks = self.breaks.iter().map(|&b| n - b).rev().collect();
+        self
+    }
+
+    /// The first `len` points (folds beyond them dropped).
+    pub fn truncated(mut self, len: usize) -> Branch {
+        self.points.truncate(len);
+        self.folds.retain(|f| f.after < len);
+        self.breaks.retain(|&b| b < len);
+        self
+    }
+
+    /// This branch followed by `next`, which starts at this branch's last point (that point
+    /// is kept once).
+    pub fn extended(mut self, next: Branch) -> Branch {
+        if self.points.is_empty() {
+            return next;
+        }
+        let offset = self.points.len().saturating_sub(1);
+        self.folds.extend(next.folds.into_iter().map(|f| Fold {
+            index: f.index + offset,
+            after: f.after + offset,
+            ..f
+        }));
+        self.breaks.extend(next.breaks.iter().map(|b| b + offset));
+        self.points.extend(next.points.into_iter().skip(1));
+        self.stopped.extend(next.stopped);
+        self
+    }
+
     /// Joins branches into one list of points with breaks between them.
     pub fn join(branches: Vec<Branch>) -> Branch {
         let mut out = Branch {
@@ -203,6 +255,7 @@ impl Branch {
             out.breaks.extend(b.breaks.iter().map(|i| i + offset));
             out.folds.extend(b.folds.into_iter().map(|f| Fold {
                 index: f.index + offset,
+                after: f.after + offset,
                 ..f
             }));
             out.points.extend(b.points);
@@ -278,7 +331,7 @@ impl<F: Family> Scaled<'_, F> {
                 harmonics: self.hb.harmonics,
             },
             tangent_param: t[self.n] * self.dir,
-            max_multiplier: None,
+            multiplier: None,
         }
     }
 
@@ -379,8 +432,17 @@ pub fn continue_branch<F: Family>(
     let (lo, hi) = (start.min(end), start.max(end));
     let outside =
         |lam: f64| lam > hi + 1e-12 * hi.abs().max(1.0) || lam < lo - 1e-12 * lo.abs().max(1.0);
+    // Whether `t` is the exact tangent at `y` (not the corrector's approximation).
+    let mut exact = true;
     while points.len() < c.max_points {
         let Some((z, tz, iters)) = p.correct(&y, &t, step, &c) else {
+            if !exact {
+                // The predictor's tangent came from the last corrector's Jacobian; refresh it
+                // at the point before shrinking the step.
+                t = p.tangent(&p.jacobian(&y), &t).ok_or(HbError::Singular)?;
+                exact = true;
+                continue;
+            }
             step *= 0.5;
             if step < c.min_step {
                 stopped = Some(StopReason::StepTooSmall {
@@ -391,7 +453,7 @@ pub fn continue_branch<F: Family>(
             }
             continue;
         };
-        (y, t) = (z, tz);
+        (y, t, exact) = (z, tz, false);
         points.push(p.point(&y, &t));
         p.rescale(&mut y, &mut t);
         step = adapt(step, iters, c.max_step);
@@ -409,7 +471,7 @@ pub fn continue_branch<F: Family>(
     if points.len() >= c.max_points {
         stopped = Some(StopReason::PointLimit(c.max_points));
     }
-    let folds = find_folds(&points);
+    let folds = locate_folds(hb, family, &points);
     Ok(Branch {
         points,
         folds,
@@ -439,64 +501,116 @@ fn land_on_end<F: Family>(hb: &HarmonicBalance, family: &F, points: &mut [Branch
             coeffs: c,
             harmonics: hb.harmonics,
         };
-        points[k].max_multiplier = None;
+        points[k].multiplier = None;
     }
 }
 
-/// Folds: where the parameter component of the tangent changes sign; located by a quadratic
-/// through the three points around the extremum of the parameter.
-pub fn find_folds(points: &[BranchPoint]) -> Vec<Fold> {
-    let mut folds = Vec::new();
+/// Folds: where the parameter component of the tangent changes sign between neighbouring
+/// points; each located by bisection on the branch. The stored tangents are the corrector's
+/// approximations, so the segments either side are tried too (with exact tangents).
+fn locate_folds<F: Family>(hb: &HarmonicBalance, family: &F, points: &[BranchPoint]) -> Vec<Fold> {
+    let mut folds: Vec<Fold> = vec![];
     for i in 1..points.len() {
-        let (a, b) = (points[i - 1].tangent_param, points[i].tangent_param);
-        if a * b < 0.0 {
-            // The extremum of λ is at i−1 or i; fit through the neighbours of the larger excursion.
-            let p = |k: usize| points[k].solution.param;
-            let k = if i + 1 < points.len() && (a > 0.0) == (p(i) > p(i - 1)) {
-                i
-            } else {
-                i - 1
-            };
-            let k = k.clamp(1, points.len().saturating_sub(2).max(1));
-            let param = if k + 1 < points.len() {
-                quadratic_extremum(points, k).unwrap_or(p(k))
-            } else {
-                p(k)
-            };
-            folds.push(Fold { index: k, param });
+        if points[i - 1].tangent_param * points[i].tangent_param >= 0.0 {
+            continue;
         }
+        let located = [i, i - 1, i + 1]
+            .into_iter()
+            .filter(|&j| j >= 1 && j < points.len() && folds.last().is_none_or(|f| f.after != j))
+            .find_map(|j| {
+                let (a, b) = (&points[j - 1].solution, &points[j].solution);
+                bisect_between(hb, family, (a, b), |_, tangent| tangent > 0.0, 1e-10)
+                    .map(|s| (j, s))
+            });
+        let (after, solution) = located.unwrap_or_else(|| (i, points[i].solution.clone()));
+        let (a, b) = (&points[after - 1].solution, &points[after].solution);
+        let index = if (solution.param - a.param).abs() < (solution.param - b.param).abs() {
+            after - 1
+        } else {
+            after
+        };
+        folds.push(Fold {
+            index,
+            param: solution.param,
+            solution,
+            after,
+        });
     }
     folds
 }
 
-/// Extremum of λ over arclength through points k−1, k, k+1 (chord lengths of the coefficients
-/// and λ approximate arclength).
-fn quadratic_extremum(points: &[BranchPoint], k: usize) -> Option<f64> {
-    let dist = |a: &BranchPoint, b: &BranchPoint| {
-        let dx =
-            (&a.solution.coeffs - &b.solution.coeffs).norm() / a.solution.coeffs.amax().max(1e-12);
-        let dl = a.solution.param - b.solution.param;
-        (dx * dx + dl * dl).sqrt()
+/// The point of the branch between neighbouring solutions `a` and `b` where `side` changes,
+/// by bisection along their chord: each trial point is the solution on the plane normal to
+/// the chord (scaled unknowns). `side(solution, tangent)` gets the parameter component of the
+/// unit tangent oriented from `a` to `b`. Bisects until the bracket is below `resolution`
+/// (scaled arclength, about relative). Returns the point just on `b`'s side; `None` where
+/// a corrector fails or `side` does not change between `a` and `b`.
+pub fn bisect_between<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    (a, b): (&HbSolution, &HbSolution),
+    side: impl Fn(&HbSolution, f64) -> bool,
+    resolution: f64,
+) -> Option<HbSolution> {
+    let n = a.coeffs.len();
+    let p = Scaled {
+        hb,
+        family,
+        n,
+        x_ref: a.coeffs.amax().max(b.coeffs.amax()).max(1e-12),
+        l_ref: a.param.abs().max(b.param.abs()).max(1e-12),
+        dir: 1.0,
     };
-    let (s0, s1) = (0.0, dist(&points[k - 1], &points[k]));
-    let s2 = s1 + dist(&points[k], &points[k + 1]);
-    let (l0, l1, l2) = (
-        points[k - 1].solution.param,
-        points[k].solution.param,
-        points[k + 1].solution.param,
-    );
-    // Lagrange quadratic λ(s); vertex where dλ/ds = 0.
-    let d1 = (l1 - l0) / (s1 - s0);
-    let d2 = (l2 - l1) / (s2 - s1);
-    let c2 = (d2 - d1) / (s2 - s0);
-    if c2.abs() < 1e-300 {
+    let scaled = |s: &HbSolution| {
+        let mut y = DVector::zeros(n + 1);
+        y.rows_mut(0, n).copy_from(&(&s.coeffs / p.x_ref));
+        y[n] = s.param / p.l_ref;
+        y
+    };
+    let (ya, yb) = (scaled(a), scaled(b));
+    let chord_dir = (&yb - &ya).normalize();
+    let c = StepControl::default();
+    let at = |s: f64| -> Option<(HbSolution, f64)> {
+        let predicted = &ya + (&yb - &ya) * s;
+        let (z, _, _) = chord(
+            |z: &DVector<f64>| {
+                let mut r = DVector::zeros(n + 1);
+                r.rows_mut(0, n).copy_from(&p.residual(z));
+                r[n] = chord_dir.dot(&(z - &predicted));
+                r
+            },
+            |z: &DVector<f64>| {
+                let mut m = DMatrix::zeros(n + 1, n + 1);
+                m.view_mut((0, 0), (n, n + 1)).copy_from(&p.jacobian(z));
+                m.set_row(n, &chord_dir.transpose());
+                m
+            },
+            &predicted,
+            c.corrector_tolerance,
+            4 * c.corrector_iterations,
+        )?;
+        // The exact tangent at the corrected point (the chord's Jacobian may be older).
+        let t = p.tangent(&p.jacobian(&z), &chord_dir)?;
+        Some((p.point(&z, &t).solution, t[n]))
+    };
+    let (sa, ta) = at(0.0)?;
+    let (sb, tb) = at(1.0)?;
+    let side_a = side(&sa, ta);
+    if side(&sb, tb) == side_a {
         return None;
     }
-    let sv = 0.5 * (s0 + s1) - d1 / (2.0 * c2);
-    if !(s0..=s2).contains(&sv) {
-        return None;
+    let (mut lo, mut hi, mut best) = (0.0, 1.0, sb);
+    let length = (&yb - &ya).norm();
+    while (hi - lo) * length > resolution {
+        let mid = 0.5 * (lo + hi);
+        let (sm, tm) = at(mid)?;
+        if side(&sm, tm) == side_a {
+            lo = mid;
+        } else {
+            (hi, best) = (mid, sm);
+        }
     }
-    Some(l0 + d1 * (sv - s0) + c2 * (sv - s0) * (sv - s1))
+    Some(best)
 }
 
 /// Chord-Newton corrector: the Jacobian is refreshed only when convergence slows (a step not

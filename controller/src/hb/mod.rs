@@ -9,6 +9,7 @@
 //!
 //! Coefficient layout: dof-major, each dof `[c0, a1, b1, a2, b2, …]` (length `2H + 1`).
 
+pub mod bifurcation;
 pub mod continuation;
 pub mod stability;
 pub mod sweep;

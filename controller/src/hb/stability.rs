@@ -3,7 +3,7 @@
 //! state, and the eigenvalues of the monodromy matrix are computed.
 
 use super::{sensitivities, HbSolution, Oscillator};
-use nalgebra::DMatrix;
+use nalgebra::{Complex, DMatrix};
 use std::f64::consts::PI;
 
 /// A solution counts as stable when its largest multiplier modulus is below `1 + MARGIN`
@@ -33,14 +33,54 @@ pub fn floquet_multipliers<O: Oscillator>(
     sol: &HbSolution,
     steps_per_period: usize,
 ) -> Vec<f64> {
+    floquet_eigenvalues(sys, sol, steps_per_period)
+        .iter()
+        .map(|c| c.norm())
+        .collect()
+}
+
+/// Floquet multipliers (descending modulus) of the periodic solution `sol` of `sys`, from
+/// `steps_per_period` RK4 steps; `[∞]` or `[NaN]` where the monodromy matrix is not finite or
+/// its eigenvalues do not converge.
+pub fn floquet_eigenvalues<O: Oscillator>(
+    sys: &O,
+    sol: &HbSolution,
+    steps_per_period: usize,
+) -> Vec<Complex<f64>> {
     let (x0, v0) = sol.initial_state(sys.dofs());
     let y: Vec<f64> = x0.into_iter().chain(v0).collect();
-    floquet_from_state(sys, &y, steps_per_period)
+    eigenvalues_from_state(sys, &y, steps_per_period)
 }
 
 /// Floquet multipliers' moduli (descending) along the trajectory from state `y0 = [x, v]` at
 /// `t = 0` over one period of the system's excitation.
 pub fn floquet_from_state<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: usize) -> Vec<f64> {
+    eigenvalues_from_state(sys, y0, steps_per_period)
+        .iter()
+        .map(|c| c.norm())
+        .collect()
+}
+
+/// Eigenvalues of the monodromy matrix from `y0`, by descending modulus.
+fn eigenvalues_from_state<O: Oscillator>(
+    sys: &O,
+    y0: &[f64],
+    steps_per_period: usize,
+) -> Vec<Complex<f64>> {
+    let Some(phi) = monodromy(sys, y0, steps_per_period) else {
+        return vec![Complex::new(f64::INFINITY, 0.0)];
+    };
+    let Some(schur) = nalgebra::linalg::Schur::try_new(phi, f64::EPSILON, 10_000) else {
+        return vec![Complex::new(f64::NAN, 0.0)];
+    };
+    let mut eig: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    eig.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+    eig
+}
+
+/// The monodromy matrix over one excitation period from `y0` (RK4, fixed steps); `None` when
+/// it is not finite.
+fn monodromy<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: usize) -> Option<DMatrix<f64>> {
     let omega = sys.omega();
     let n = sys.dofs();
     let m = 2 * n;
@@ -72,19 +112,7 @@ pub fn floquet_from_state<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: 
         }
         phi += (p1 + p2 * 2.0 + p3 * 2.0 + p4) * (h / 6.0);
     }
-    if !phi.iter().all(|v| v.is_finite()) {
-        return vec![f64::INFINITY];
-    }
-    let Some(schur) = nalgebra::linalg::Schur::try_new(phi, f64::EPSILON, 10_000) else {
-        return vec![f64::NAN];
-    };
-    let mut moduli: Vec<f64> = schur
-        .complex_eigenvalues()
-        .iter()
-        .map(|c| c.norm())
-        .collect();
-    moduli.sort_by(|a, b| b.total_cmp(a));
-    moduli
+    phi.iter().all(|v| v.is_finite()).then_some(phi)
 }
 
 /// Estimate of the fastest rate [1/s] of the linearised dynamics at `sol`'s initial state:
@@ -100,12 +128,19 @@ fn fastest_rate<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
     kx.sqrt() + cv
 }
 
-/// Largest Floquet multiplier modulus, with enough steps for the harmonics in use.
-pub fn max_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
+/// The Floquet multiplier of largest modulus, with enough steps for the harmonics in use: its
+/// position decides how stability is lost (through +1: fold or pitchfork; through −1: period
+/// doubling; a complex pair: Neimark–Sacker).
+pub fn critical_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> Complex<f64> {
     // Enough RK4 steps for the harmonics and for the fastest mode (h·rate ≤ 0.5).
     let period = 2.0 * PI / sol.omega;
     let steps = (64 * sol.harmonics)
         .max(400)
         .max((2.0 * period * fastest_rate(sys, sol)).ceil() as usize);
-    floquet_multipliers(sys, sol, steps)[0]
+    floquet_eigenvalues(sys, sol, steps)[0]
+}
+
+/// Largest Floquet multiplier modulus (see [`critical_multiplier`]).
+pub fn max_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
+    critical_multiplier(sys, sol).norm()
 }

@@ -1,37 +1,128 @@
-//! What a slow up-sweep and down-sweep of the parameter would follow on a branch with folds,
-//! and where they jump.
+//! What a slow up-sweep and down-sweep of the parameter follow on a set of branches, and where
+//! they jump.
+//!
+//! A sweep follows stable points along a branch. It leaves the branch only at a located event
+//! (a fold or a loss of stability, see [`super::bifurcation`]); there a *lander* (in practice
+//! a time simulation started from the event's state, just beyond it) says which periodic state
+//! the motion settles on, and the sweep goes on from the branch point that matches it. Where
+//! a branch merely ends (it was trimmed where it joins a known branch) the sweep moves onto the
+//! matching point of the other branch without a jump.
 
+use super::bifurcation::{Bifurcation, Kind};
 use super::continuation::Branch;
+use super::HbSolution;
 
-/// A jump of a sweep from one stable part of the branch to another.
+/// A jump of a sweep from one stable part of the branches to another.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Jump {
-    /// Parameter value where the jump happens (the fold).
+    /// Parameter value where the jump happens (the located event).
     pub param: f64,
-    /// Branch index the sweep leaves.
+    /// Branch point the sweep leaves.
     pub from: usize,
-    /// Branch index the sweep lands on.
+    /// Branch point the sweep lands on.
     pub to: usize,
-    /// Whether the branch folds back here (a saddle-node); otherwise it continues but loses
-    /// stability (a secondary bifurcation: the sweep leaves for a branch not continued here).
-    pub at_fold: bool,
+    /// What the sweep leaves at.
+    pub cause: Kind,
 }
 
-/// The path of one sweep: branch indices in the order visited, and its jumps.
+/// How a sweep ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SweepEnd {
+    /// It reached the end of the range.
+    Range,
+    /// At this event the motion does not settle on a periodic state.
+    NotPeriodic {
+        /// Parameter value of the event.
+        param: f64,
+    },
+    /// The motion settles on a periodic state on none of the branches: continue it and sweep
+    /// again.
+    NewState {
+        /// The state, at its own parameter value.
+        state: HbSolution,
+        /// The event it follows.
+        after: f64,
+    },
+    /// At this event the motion settles on a periodic state that the harmonic balance's
+    /// harmonics do not reproduce (more harmonics are needed).
+    NotRepresented {
+        /// Parameter value of the event.
+        param: f64,
+    },
+    /// The branch ends inside the range (continuation stopped) at this parameter value.
+    BranchEnds {
+        /// Parameter value.
+        param: f64,
+    },
+}
+
+/// A parameter interval where the sweep's motion is not periodic at the excitation period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gap {
+    /// Where the sweep leaves its branch.
+    pub from: f64,
+    /// Where a time simulation first settles again on a periodic state.
+    pub to: f64,
+}
+
+/// The path of one sweep: branch indices in the order visited, its jumps and how it ended.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sweep {
     /// Branch point indices, in sweep order.
     pub path: Vec<usize>,
     /// Jumps.
     pub jumps: Vec<Jump>,
+    /// Intervals without a periodic state, passed over by the sweep.
+    pub gaps: Vec<Gap>,
+    /// How it ended.
+    pub end: SweepEnd,
 }
 
-/// The sweep's view of a branch: parameter values, stability, direction and the response
-/// measure.
+impl Sweep {
+    /// A sweep that visits nothing.
+    pub fn empty() -> Sweep {
+        Sweep {
+            path: vec![],
+            jumps: vec![],
+            gaps: vec![],
+            end: SweepEnd::Range,
+        }
+    }
+}
+
+/// Where the motion goes after an event, as the lander finds it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Landing {
+    /// It settles on this periodic state (at the lander's parameter value).
+    Settled(HbSolution),
+    /// It does not settle on a periodic state of the excitation period.
+    NotPeriodic,
+    /// It settles on a periodic state that the harmonics in use do not reproduce.
+    NotRepresented,
+}
+
+/// What a sweep needs besides the branches.
+pub struct SweepSettings {
+    /// Parameter increasing (`true`) or decreasing.
+    pub up: bool,
+    /// A state matches a branch within this distance, relative to its largest coefficient.
+    pub match_tolerance: f64,
+    /// The lander starts this fraction of the range beyond the event.
+    pub beyond: f64,
+    /// Where the motion is not periodic, the lander tries again this fraction of the range
+    /// further on, until the end of the range.
+    pub retry: f64,
+    /// The range swept, `(lowest, highest)`.
+    pub range: (f64, f64),
+}
+
+/// The sweep's view of the branches.
 struct Sweeper<'a, M: Fn(usize) -> f64> {
     branch: &'a Branch,
-    up: bool,
+    events: &'a [Bifurcation],
+    settings: &'a SweepSettings,
     measure: M,
+    range: (f64, f64),
 }
 
 impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
@@ -43,45 +134,61 @@ impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
         self.branch.points[i].stable().unwrap_or(true)
     }
 
+    fn span(&self) -> f64 {
+        (self.range.1 - self.range.0).max(1e-300)
+    }
+
     fn forward(&self, a: f64, b: f64) -> bool {
-        if self.up {
+        if self.settings.up {
             b > a
         } else {
             b < a
         }
     }
 
-    /// Points in sweep order of their parameter.
-    fn order(&self) -> Vec<usize> {
-        let mut order: Vec<usize> = (0..self.branch.points.len()).collect();
-        order.sort_by(|&a, &b| self.p(a).total_cmp(&self.p(b)));
-        if !self.up {
-            order.reverse();
+    fn dir(&self) -> f64 {
+        if self.settings.up {
+            1.0
+        } else {
+            -1.0
         }
-        order
     }
 
-    /// The first stable point; where several branches start at the same parameter value, the
-    /// one of smallest response (the state reached from rest).
-    fn start(&self, order: &[usize], span: f64) -> Option<usize> {
-        let lead = *order.iter().find(|&&i| self.stable(i))?;
-        order
-            .iter()
-            .copied()
-            .filter(|&i| self.stable(i) && (self.p(i) - self.p(lead)).abs() <= 1e-9 * span)
+    fn branch_of(&self, i: usize) -> usize {
+        self.branch.breaks.iter().filter(|&&b| b <= i).count()
+    }
+
+    /// The first stable point in sweep order; where several branches start at the same
+    /// parameter value, the one of smallest response (the state reached from rest).
+    fn start(&self) -> Option<usize> {
+        let n = self.branch.points.len();
+        let first = if self.settings.up {
+            self.range.0
+        } else {
+            self.range.1
+        };
+        let lead = (0..n).filter(|&i| self.stable(i)).min_by(|&a, &b| {
+            (self.p(a) - first)
+                .abs()
+                .total_cmp(&(self.p(b) - first).abs())
+        })?;
+        (0..n)
+            .filter(|&i| self.stable(i) && (self.p(i) - self.p(lead)).abs() <= 1e-9 * self.span())
             .min_by(|&a, &b| (self.measure)(a).total_cmp(&(self.measure)(b)))
     }
 
-    /// The linked neighbour of `cur` that moves the parameter forward on a stable point.
+    /// The linked neighbour of `cur` that moves the parameter forward, if stable.
     fn next_on_branch(&self, cur: usize) -> Option<usize> {
+        self.forward_neighbour(cur).filter(|&j| self.stable(j))
+    }
+
+    /// The linked neighbour of `cur` that moves the parameter forward.
+    fn forward_neighbour(&self, cur: usize) -> Option<usize> {
         let n = self.branch.points.len();
         [cur.wrapping_sub(1), cur + 1]
             .into_iter()
             .filter(|&j| {
-                j < n
-                    && self.branch.linked(cur, j)
-                    && self.forward(self.p(cur), self.p(j))
-                    && self.stable(j)
+                j < n && self.branch.linked(cur, j) && self.forward(self.p(cur), self.p(j))
             })
             .min_by(|&a, &b| {
                 (self.p(a) - self.p(cur))
@@ -90,97 +197,202 @@ impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
             })
     }
 
-    /// Response distance from `cur`.
-    fn gap(&self, cur: usize, j: usize) -> f64 {
-        ((self.measure)(j) - (self.measure)(cur)).abs()
+    /// The event that ends the stable run at `cur`: one whose points are within three of
+    /// `cur` on the same branch, the nearest.
+    fn cause(&self, cur: usize) -> Option<&Bifurcation> {
+        self.events
+            .iter()
+            .filter(|e| {
+                let (a, b) = e.between;
+                self.branch_of(a) == self.branch_of(cur)
+                    && a.abs_diff(cur).min(b.abs_diff(cur)) <= 3
+                    && !self.forward(e.param, self.p(cur) - self.dir() * 1e-9 * self.span())
+            })
+            .min_by_key(|e| e.between.0.abs_diff(cur).min(e.between.1.abs_diff(cur)))
     }
 
-    /// Where the sweep lands after leaving `cur`: the stable point just beyond at the nearest
-    /// parameter value; among those within one step of it, the closest in response.
-    fn landing(&self, cur: usize, path: &[usize]) -> Option<usize> {
-        let here = self.p(cur);
-        let ahead =
-            |j: &usize| self.stable(*j) && self.forward(here, self.p(*j)) && !path.contains(j);
-        let n = self.branch.points.len();
-        let nearest = (0..n).filter(ahead).min_by(|&a, &b| {
-            let (da, db) = ((self.p(a) - here).abs(), (self.p(b) - here).abs());
-            da.total_cmp(&db)
-                .then(self.gap(cur, a).total_cmp(&self.gap(cur, b)))
-        })?;
-        let tol = (self.p(nearest) - here).abs() * 1.5 + 1e-12;
-        (0..n)
-            .filter(ahead)
-            .filter(|&j| (self.p(j) - here).abs() <= tol)
-            .min_by(|&a, &b| self.gap(cur, a).total_cmp(&self.gap(cur, b)))
-            .or(Some(nearest))
+    /// The branch point matching `state` (within the tolerance, on a linked segment that
+    /// brackets its parameter), on the side ahead of it in sweep order; not on `skip`'s branch.
+    fn locate(&self, state: &HbSolution, skip: Option<usize>) -> Option<usize> {
+        let pts = &self.branch.points;
+        let scale = state.coeffs.amax().max(1e-12);
+        (1..pts.len())
+            .filter(|&i| self.branch.linked(i - 1, i))
+            .filter(|&i| skip.is_none_or(|s| self.branch_of(i) != self.branch_of(s)))
+            .filter_map(|i| {
+                let (p, q) = (&pts[i - 1].solution, &pts[i].solution);
+                if (p.param - state.param) * (q.param - state.param) > 0.0 {
+                    return None;
+                }
+                let s = if q.param != p.param {
+                    (state.param - p.param) / (q.param - p.param)
+                } else {
+                    0.0
+                };
+                let mid = &p.coeffs + (&q.coeffs - &p.coeffs) * s;
+                let d = (&mid - &state.coeffs).amax() / scale;
+                (d < self.settings.match_tolerance).then_some((i, d))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| {
+                let ahead = if self.forward(state.param, self.p(i)) {
+                    i
+                } else {
+                    i - 1
+                };
+                let other = if ahead == i { i - 1 } else { i };
+                if self.stable(ahead) || !self.stable(other) {
+                    ahead
+                } else {
+                    other
+                }
+            })
     }
 
-    /// Whether the branch goes on, unstable, past `cur` (a secondary bifurcation, not a fold).
-    fn continues_unstable(&self, cur: usize, path: &[usize]) -> bool {
+    /// From landing point `j`, back along its branch towards the event at `param` while the
+    /// points stay stable and ahead of it.
+    fn walk_back(&self, mut j: usize, param: f64) -> usize {
         let n = self.branch.points.len();
-        [cur.wrapping_sub(1), cur + 1].into_iter().any(|j| {
-            j < n
-                && self.branch.linked(cur, j)
-                && self.forward(self.p(cur), self.p(j))
-                && !self.stable(j)
-                && !path.contains(&j)
-        })
+        loop {
+            let back = [j.wrapping_sub(1), j + 1].into_iter().find(|&k| {
+                k < n
+                    && self.branch.linked(j, k)
+                    && self.forward(self.p(k), self.p(j))
+                    && self.forward(param, self.p(k))
+                    && self.stable(k)
+            });
+            match back {
+                Some(k) => j = k,
+                None => return j,
+            }
+        }
+    }
+
+    fn at_range_end(&self, cur: usize) -> bool {
+        let end = if self.settings.up {
+            self.range.1
+        } else {
+            self.range.0
+        };
+        (self.p(cur) - end).abs() <= 1e-6 * self.span()
     }
 }
 
-/// Sweeps the parameter up (`up = true`) or down along stable points. Where the branch folds
-/// back (or turns unstable) the sweep jumps to the stable point at the nearest parameter
-/// value beyond the fold, on the part of the branch the sweep has not yet passed, choosing the
-/// response closest to the one it leaves (by `measure`). Stability must have been computed.
-pub fn sweep(branch: &Branch, up: bool, measure: impl Fn(usize) -> f64) -> Sweep {
+/// Sweeps the parameter along stable points of `branch` (stability computed, `events` from
+/// [`super::bifurcation::classify`]). At an event the sweep asks `land(state, beyond)` where
+/// the motion goes at parameter `beyond`, starting from the event's `state`, and goes on from
+/// the branch point matching the state it settles on. `measure`
+/// gives a point's response (the sweep starts on the smallest of coexisting states).
+pub fn sweep(
+    branch: &Branch,
+    events: &[Bifurcation],
+    settings: &SweepSettings,
+    measure: impl Fn(usize) -> f64,
+    mut land: impl FnMut(&HbSolution, f64) -> Landing,
+) -> Sweep {
+    let range = settings.range;
     let sw = Sweeper {
         branch,
-        up,
+        events,
+        settings,
         measure,
+        range,
     };
-    let order = sw.order();
-    let empty = Sweep {
-        path: vec![],
-        jumps: vec![],
+    let Some(first) = sw.start() else {
+        return Sweep::empty();
     };
-    let Some((&lo, &hi)) = order.first().zip(order.last()) else {
-        return empty;
-    };
-    let range = (sw.p(lo) - sw.p(hi)).abs();
-    let Some(first) = sw.start(&order, range.max(1e-300)) else {
-        return empty;
-    };
-    let (mut path, mut jumps, mut cur) = (vec![first], vec![], first);
-    loop {
+    let (mut path, mut jumps, mut gaps, mut cur) = (vec![first], vec![], vec![], first);
+    let end = loop {
         if let Some(j) = sw.next_on_branch(cur) {
             if path.contains(&j) {
-                break;
+                break SweepEnd::Range;
             }
             path.push(j);
             cur = j;
             continue;
         }
-        // Fold or loss of stability: land on the closest-in-response stable point just beyond.
-        let Some(landing) = sw.landing(cur, &path) else {
-            break;
+        let Some(event) = sw.cause(cur) else {
+            if sw.at_range_end(cur) {
+                break SweepEnd::Range;
+            }
+            if sw.forward_neighbour(cur).is_none() {
+                // The branch ends here: go on along a branch it joins.
+                match sw.locate(&branch.points[cur].solution, Some(cur)) {
+                    Some(j) if !path.contains(&j) => {
+                        path.push(j);
+                        cur = j;
+                        continue;
+                    }
+                    _ => break SweepEnd::BranchEnds { param: sw.p(cur) },
+                }
+            }
+            // Stability lost without a located event: land from the last stable point.
+            break SweepEnd::BranchEnds { param: sw.p(cur) };
         };
-        let (here, unstable_on) = (sw.p(cur), sw.continues_unstable(cur, &path));
-        // A loss of stability over less than 0.1 % of the range and back onto the same branch
-        // (multipliers within round-off of 1 next to a bifurcation) is passed over, not reported.
-        let branch_of = |i: usize| branch.breaks.iter().filter(|&&b| b <= i).count();
-        let blip = unstable_on
-            && branch_of(landing) == branch_of(cur)
-            && (sw.p(landing) - here).abs() < 1e-3 * range;
-        if !blip {
+        let state = match land_beyond(&sw, event, &mut land) {
+            Ok(state) => state,
+            Err(end) => break end,
+        };
+        // After a stretch without a periodic state the sweep resumes where it settled.
+        let mut resume = event.param;
+        if (state.param - event.param).abs() > 1.5 * settings.beyond * sw.span() {
+            gaps.push(Gap {
+                from: event.param,
+                to: state.param,
+            });
+            resume = state.param;
+        }
+        let Some(j) = sw.locate(&state, None) else {
+            break SweepEnd::NewState {
+                state,
+                after: event.param,
+            };
+        };
+        let j = sw.walk_back(j, resume);
+        if path.contains(&j) {
+            break SweepEnd::Range;
+        }
+        // A loss of stability that the motion passes over on the same branch (the state it
+        // settles on is the branch it left, just ahead) is not a jump.
+        let same = sw.branch_of(j) == sw.branch_of(cur) && cur.abs_diff(j) <= 4;
+        if !same {
             jumps.push(Jump {
-                param: here,
+                param: event.param,
                 from: cur,
-                to: landing,
-                at_fold: !unstable_on,
+                to: j,
+                cause: event.kind,
             });
         }
-        path.push(landing);
-        cur = landing;
+        path.push(j);
+        cur = j;
+    };
+    Sweep {
+        path,
+        jumps,
+        gaps,
+        end,
     }
-    Sweep { path, jumps }
+}
+
+/// The periodic state the motion settles on past `event`: just beyond it, or where the motion
+/// is not periodic there, at steps of `retry` further on.
+fn land_beyond<M: Fn(usize) -> f64>(
+    sw: &Sweeper<'_, M>,
+    event: &Bifurcation,
+    land: &mut impl FnMut(&HbSolution, f64) -> Landing,
+) -> Result<HbSolution, SweepEnd> {
+    let s = sw.settings;
+    let end = if s.up { sw.range.1 } else { sw.range.0 };
+    let mut offset = s.beyond;
+    loop {
+        let beyond = event.param + sw.dir() * offset * sw.span();
+        if sw.forward(end, beyond) {
+            return Err(SweepEnd::NotPeriodic { param: event.param });
+        }
+        match land(&event.solution, beyond) {
+            Landing::Settled(state) => return Ok(state),
+            Landing::NotRepresented => return Err(SweepEnd::NotRepresented { param: event.param }),
+            Landing::NotPeriodic => offset += s.retry,
+        }
+    }
 }

@@ -65,6 +65,7 @@ pub fn hb_check(
         from: spec.band.0,
         to: spec.band.1,
         harmonics: spec.harmonics,
+        auto_harmonics: false,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
         numerics: cfg.numerics,
@@ -76,18 +77,12 @@ pub fn hb_check(
         notes.push(format!("{} coexisting branches over the band: the peak is the highest stable state on any of them", curve.branch_count()));
     }
     for e in &curve.events {
-        if matches!(
-            e,
-            Event::Jump { .. }
-                | Event::Stroke { .. }
-                | Event::NotPeriodic { .. }
-                | Event::Stopped(_)
-        ) {
+        if e.is_warning() || matches!(e, Event::Jump { .. }) {
             notes.push(crate::analysis::freq::describe(
                 &curve,
                 e,
                 Param::Omega,
-                Var::BodyX,
+                &[Var::BodyX, Var::SensorU],
             ));
         }
     }
@@ -136,7 +131,10 @@ pub fn fmu_check(f: &FmuSampler, cfg: &Config, g: &Gains, omegas: &[f64]) -> Res
             .max_force
             .max((nalgebra::Complex::new(g[0], w * g[1]) * ph[0]).norm());
         if ours {
-            if let Some(p) = cfg.parameters()?.sensor.spring.check_stroke(ph[0].norm()) {
+            let spring = cfg.parameters()?.sensor.spring;
+            if let Some(p) =
+                spring.check_stroke_within(ph[0].norm(), &cfg.numerics.validity.limits())
+            {
                 best.notes.push(format!("at ω = {w:.3} rad/s {p}"));
             }
         }

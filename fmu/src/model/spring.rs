@@ -110,7 +110,7 @@ pub enum StrokeProblem {
     BeyondGeometry {
         /// The stroke [m].
         stroke: f64,
-        /// The limit `l0 − λ0` [m].
+        /// The limit, a fraction of `l0 − λ0` [m].
         limit: f64,
     },
     /// The cubic Taylor law is in use and departs from the exact law by more than 5 % there.
@@ -122,15 +122,34 @@ pub enum StrokeProblem {
     },
 }
 
-/// Relative Taylor-law error above which a stroke is flagged.
+/// Relative Taylor-law error above which a stroke is flagged by default.
 pub const TAYLOR_TOLERANCE: f64 = 0.05;
+
+/// Where a sensor stroke stops being a motion the device can make: the validity limit that
+/// analyses mark points against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrokeLimits {
+    /// Largest stroke as a fraction of the centre length `a = l0 − λ0` (1: the springs at 45°).
+    pub geometry_fraction: f64,
+    /// Largest relative force error of the cubic Taylor law against the exact law.
+    pub taylor_tolerance: f64,
+}
+
+impl Default for StrokeLimits {
+    fn default() -> Self {
+        StrokeLimits {
+            geometry_fraction: 1.0,
+            taylor_tolerance: TAYLOR_TOLERANCE,
+        }
+    }
+}
 
 impl std::fmt::Display for StrokeProblem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             StrokeProblem::BeyondGeometry { stroke, limit } => write!(
                 f,
-                "the sensor stroke |u| = {stroke:.4} m exceeds l0 − λ0 = {limit:.4} m: the horizontal springs would turn beyond 45°, outside a real QZS mechanism's travel"
+                "the sensor stroke |u| = {stroke:.4} m exceeds the geometric validity limit {limit:.4} m (l0 − λ0 = centre length of the horizontal springs, times numerics.validity.geometry_fraction): outside a real QZS mechanism's travel"
             ),
             StrokeProblem::BeyondTaylor { stroke, error } => write!(
                 f,
@@ -142,10 +161,16 @@ impl std::fmt::Display for StrokeProblem {
 }
 
 impl QzsSpring {
-    /// Whether a stroke of amplitude `stroke` [m] is physically questionable for the device.
+    /// Whether a stroke of amplitude `stroke` [m] is physically questionable for the device
+    /// (the default [`StrokeLimits`]).
     pub fn check_stroke(&self, stroke: f64) -> Option<StrokeProblem> {
+        self.check_stroke_within(stroke, &StrokeLimits::default())
+    }
+
+    /// Whether a stroke of amplitude `stroke` [m] exceeds `limits`.
+    pub fn check_stroke_within(&self, stroke: f64, limits: &StrokeLimits) -> Option<StrokeProblem> {
         let stroke = stroke.abs();
-        let limit = self.centre_length();
+        let limit = self.centre_length() * limits.geometry_fraction;
         if stroke > limit {
             return Some(StrokeProblem::BeyondGeometry { stroke, limit });
         }
@@ -155,7 +180,7 @@ impl QzsSpring {
                 ..*self
             };
             let error = (self.force(stroke) / exact.force(stroke) - 1.0).abs();
-            if error > TAYLOR_TOLERANCE {
+            if error > limits.taylor_tolerance {
                 return Some(StrokeProblem::BeyondTaylor { stroke, error });
             }
         }

@@ -1,0 +1,139 @@
+//! What happens along a branch once its stability is known: folds told apart from
+//! bifurcations by the Floquet multiplier that leaves the unit circle and by the parameter's
+//! tangent component, each event located by bisection on the branch.
+//!
+//! - The tangent's parameter component changes sign: a **fold** (saddle-node; a real
+//!   multiplier passes through +1 there). A stability change within two points of a fold, by a
+//!   real multiplier near +1, is that fold seen one continuation step early or late.
+//! - Stability changes without a fold: a real multiplier through +1 is a **branch point**
+//!   (in these symmetric plants a symmetry-breaking pitchfork), through −1 a **period
+//!   doubling**, a complex pair a **Neimark–Sacker** (torus) bifurcation.
+
+use super::continuation::{bisect_between, Branch, Family};
+use super::stability::MARGIN;
+use super::{HarmonicBalance, HbSolution};
+use nalgebra::Complex;
+
+/// The kind of an event on a branch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// Fold (saddle-node, limit point): the branch turns back in the parameter.
+    Fold,
+    /// A real multiplier through +1 without a fold: a branch point (symmetry-breaking
+    /// pitchfork), where another branch of periodic states crosses.
+    BranchPoint,
+    /// A real multiplier through −1: period doubling (a subharmonic state is born).
+    PeriodDoubling,
+    /// A complex pair of multipliers through the unit circle: Neimark–Sacker (the motion
+    /// becomes quasi-periodic).
+    NeimarkSacker,
+}
+
+impl Kind {
+    /// A short name for notes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Fold => "fold (saddle-node)",
+            Kind::BranchPoint => {
+                "branch point (a real multiplier through +1 without a fold: symmetry-breaking pitchfork)"
+            }
+            Kind::PeriodDoubling => "period doubling (a multiplier through −1)",
+            Kind::NeimarkSacker => "Neimark–Sacker bifurcation (a complex pair of multipliers through the unit circle)",
+        }
+    }
+
+    /// The kind of crossing of multiplier `mu` (on the unstable side), not at a fold.
+    pub fn of_crossing(mu: Complex<f64>) -> Kind {
+        if mu.im.abs() > 1e-6 * mu.norm() {
+            Kind::NeimarkSacker
+        } else if mu.re < 0.0 {
+            Kind::PeriodDoubling
+        } else {
+            Kind::BranchPoint
+        }
+    }
+}
+
+/// One located event of a branch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bifurcation {
+    /// What it is.
+    pub kind: Kind,
+    /// Parameter value (located by bisection).
+    pub param: f64,
+    /// The linked branch points on either side, in branch order.
+    pub between: (usize, usize),
+    /// The solution at the event.
+    pub solution: HbSolution,
+    /// The critical multiplier on the unstable side (for folds: of the nearer unstable point,
+    /// if one is).
+    pub multiplier: Option<Complex<f64>>,
+}
+
+/// Whether multiplier `mu` is real and positive (a crossing through +1).
+fn through_plus_one(mu: Complex<f64>) -> bool {
+    mu.re > 0.0 && mu.im.abs() <= 1e-6 * mu.norm()
+}
+
+/// The located events of `branch` (stability computed), in branch order. `multiplier` gives
+/// the critical Floquet multiplier of a solution.
+pub fn classify<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    branch: &Branch,
+    multiplier: impl Fn(&HbSolution) -> Complex<f64>,
+) -> Vec<Bifurcation> {
+    let pts = &branch.points;
+    let linked = |i: usize| i >= 1 && branch.linked(i - 1, i);
+    let fold_at: Vec<usize> = branch.folds.iter().map(|f| f.after).collect();
+    let mut events: Vec<Bifurcation> = branch
+        .folds
+        .iter()
+        .map(|f| {
+            let i = f.after;
+            let unstable = [i - 1, i]
+                .into_iter()
+                .find(|&k| pts[k].stable() == Some(false));
+            Bifurcation {
+                kind: Kind::Fold,
+                param: f.param,
+                between: (i - 1, i),
+                solution: f.solution.clone(),
+                multiplier: unstable.and_then(|k| pts[k].multiplier),
+            }
+        })
+        .collect();
+    // Whether segment `i` is within two points of a fold on the same branch.
+    let near_fold = |i: usize| {
+        fold_at.iter().any(|&f| {
+            let (lo, hi) = (f.min(i), f.max(i));
+            hi - lo <= 2 && (lo + 1..=hi).all(linked)
+        })
+    };
+    for i in (1..pts.len()).filter(|&i| linked(i)) {
+        let (a, b) = (&pts[i - 1], &pts[i]);
+        let (Some(sa), Some(sb)) = (a.stable(), b.stable()) else {
+            continue;
+        };
+        if sa == sb {
+            continue;
+        }
+        let mu = if sa { b.multiplier } else { a.multiplier }.expect("stability was computed");
+        if through_plus_one(mu) && near_fold(i) {
+            continue;
+        }
+        let stable = |s: &HbSolution, _: f64| multiplier(s).norm() < 1.0 + MARGIN;
+        let solution = bisect_between(hb, family, (&a.solution, &b.solution), stable, 1e-6)
+            .unwrap_or_else(|| b.solution.clone());
+        events.push(Bifurcation {
+            kind: Kind::of_crossing(mu),
+            param: solution.param,
+            between: (i - 1, i),
+            solution,
+            multiplier: Some(mu),
+        });
+    }
+    events.sort_by_key(|e| e.between.0);
+    events
+}
