@@ -217,9 +217,9 @@ struct FiguresArgs {
     /// The .fmu to run (default: `$QZS_FMU`, beside the executable, or target/fmu/).
     #[arg(long)]
     fmu: Option<PathBuf>,
-    /// Number of harmonics H.
-    #[arg(long, default_value_t = 5)]
-    harmonics: usize,
+    /// Number of harmonics H (default: chosen per curve from 5 up by the convergence check).
+    #[arg(long)]
+    harmonics: Option<usize>,
     /// Config file whose `[numerics]` table sets the numerical settings.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -587,7 +587,9 @@ fn cmd_simulate(a: SimulateArgs) -> Result<()> {
 }
 
 fn cmd_figures(a: FiguresArgs) -> Result<()> {
-    freq::check_harmonics(a.harmonics)?;
+    if let Some(h) = a.harmonics {
+        freq::check_harmonics(h)?;
+    }
     let cfg = Config::from_sources(a.config.as_deref(), &[])?;
     let fmu = load_fmu(a.fmu)?;
     let index =

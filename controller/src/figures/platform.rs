@@ -3,21 +3,21 @@
 //! findings written from the computed numbers.
 
 use super::{
-    omega_spec, paper_platform, tracking_error, warnings, with, write_csv, Context, Figure,
+    fmu_method, method, omega_spec, paper_platform, tracking_error, warnings, with, write_csv,
+    Context, Figure,
 };
 use crate::analysis::accuracy::{errors_of, Errors};
 use crate::analysis::design::{eq7_as_printed, static_assembly};
 use crate::analysis::force::{force_points, force_series, force_table, ForceCurves};
 use crate::analysis::freq::{
-    compute_curve, curve_series, curves_table, stable_states_at, sweep_at, sweep_state, Curve,
-    Direction,
+    compute_curve, curve_series, curves_table, sweep_state, Curve, Direction, Event,
 };
 use crate::analysis::simulate::{series_table, simulate, time_series, SimulateSpec, TimeSeries};
 use crate::config::Config;
 use crate::plot::{line_plot, plot, PlotSpec, Series, Style};
 use crate::table::{Cell, Table};
 use anyhow::Result;
-use qzs_fmu::model::spring::{ForceLaw, QzsSpring};
+use qzs_fmu::model::spring::{ForceLaw, QzsSpring, StrokeProblem};
 use qzs_fmu::variables::Var;
 
 /// The §IV platform with pre-compression `lambda0` [m].
@@ -168,24 +168,85 @@ fn platform_curves(
         .collect()
 }
 
-fn fig06_findings(curves: &[Curve]) -> Vec<String> {
-    let above = |c: &Curve, d: Direction| match accurate_above(c, 0.05, 1.0, 60.0, d) {
+/// Where the up-sweep leaves the large-amplitude branch (its first jump), or the end of the
+/// range.
+fn up_sweep_end(c: &Curve, to: f64) -> String {
+    match c.up.jumps.first() {
+        Some(j) => format!("up to its jump at ω = {:.2} rad/s", j.param),
+        None => format!("to the end of the range, {to} rad/s"),
+    }
+}
+
+/// The stroke warning of `c` in short: where stable states leave the validity limit.
+fn beyond_validity(c: &Curve) -> String {
+    c.events
+        .iter()
+        .find_map(|e| match e {
+            Event::Stroke { from, problem, .. } => Some(format!(
+                "; from ω = {from:.2} rad/s its stroke exceeds the validity limit ({}), so there it is a solution of the equations, not a motion of the device",
+                stroke_of(problem)
+            )),
+            _ => None,
+        })
+        .unwrap_or_default()
+}
+
+fn stroke_of(p: &StrokeProblem) -> String {
+    match p {
+        StrokeProblem::BeyondGeometry { stroke, limit } => {
+            format!("|u| up to {stroke:.3} m against {limit:.3} m")
+        }
+        StrokeProblem::BeyondTaylor { stroke, error } => {
+            format!(
+                "|u| up to {stroke:.3} m, Taylor law off by {:.0} %",
+                error * 100.0
+            )
+        }
+    }
+}
+
+fn fig06_findings(curves: &[Curve], to: f64) -> Vec<String> {
+    let above = |c: &Curve, d: Direction| match accurate_above(c, 0.05, 1.0, to, d) {
         Some(w) => format!("above ω = {w:.1} rad/s"),
         None => "nowhere above the resonance".to_string(),
     };
-    let mut v: Vec<String> = curves
-        .iter()
-        .map(|c| {
-            let coexist = if c.branch_count() > 1 { format!("; a coexisting large-amplitude resonant branch (the hardening platform spring bends the resonance to the right) is stable up to 60 rad/s, and there |u2| is within 5 % {}", above(c, Direction::Up)) } else { String::new() };
-            format!("{}: on the small-amplitude branch (down-sweep) |u2| is within 5 % of |x1| {}{coexist}", c.label, above(c, Direction::Down))
-        })
-        .collect();
+    let mut v = vec![method(curves)];
+    v.extend(curves.iter().map(|c| {
+        let hysteresis = match c.down.jumps.first() {
+            Some(j) => format!("; the down-sweep jumps up onto the large-amplitude branch at the fold ω = {:.2} rad/s; the up-sweep follows that branch (the hardening platform spring bends the resonance to the right) {}, and on it |u2| is within 5 % {}{}", j.param, up_sweep_end(c, to), above(c, Direction::Up), beyond_validity(c)),
+            None => String::new(),
+        };
+        format!("{}: on the small-amplitude branch (down-sweep) |u2| is within 5 % of |x1| {}{hysteresis}", c.label, above(c, Direction::Down))
+    }));
     let folds: usize = curves.iter().map(|c| c.branch.folds.len()).sum();
     v.push(format!(
         "{folds} fold(s) found (dashed lines are unstable)."
     ));
     v.extend(warnings(curves));
     v
+}
+
+/// Fig 7's finding for `c`: the phase gap at 30 rad/s on the small-amplitude branch (the
+/// down-sweep, the state the paper discusses) and on the large one (the up-sweep).
+fn fig07_finding(c: &Curve) -> String {
+    let at = |d: Direction| {
+        sweep_state(c, 30.0, d).map(|s| {
+            let (u, x) = (
+                c.first_harmonic_of(&s, Var::SensorU),
+                c.first_harmonic_of(&s, Var::BodyX),
+            );
+            ((u.1 - x.1).to_degrees().rem_euclid(360.0), u.0 / x.0)
+        })
+    };
+    let small = match at(Direction::Down) {
+        Some((gap, r)) => format!("on the small-amplitude branch (down-sweep) u2 leads x1 by {gap:.2}° at 30 rad/s (ideal 180°), with |u2|/|x1| = {r:.4}"),
+        None => "no stable state on the down-sweep at 30 rad/s".to_string(),
+    };
+    let large = match (at(Direction::Up), c.up.jumps.is_empty() || c.up.jumps[0].param > 30.0) {
+        (Some((gap, r)), true) if c.down.jumps.first().is_some_and(|j| j.param < 30.0) => format!("; on the large-amplitude branch (up-sweep) the gap is {gap:.2}° but the amplitudes differ by {:.0} %", (r - 1.0).abs() * 100.0),
+        _ => String::new(),
+    };
+    format!("{}: {small}{large}", c.label)
 }
 
 /// Figs 6–7: platform frequency responses, amplitudes and phases.
@@ -214,24 +275,11 @@ pub fn figs06_07(ctx: &Context) -> Result<Vec<Figure>> {
         "phase [deg]",
         &ph,
     )?;
-    let phase_gap = curves
-        .iter()
-        .map(|c| {
-            match (
-                sweep_at(c, Var::SensorU, 30.0, Direction::Up),
-                sweep_at(c, Var::BodyX, 30.0, Direction::Up),
-            ) {
-                (Some(u), Some(x)) => format!(
-                    "{}: u2 leads x1 by {:.1}° at 30 rad/s (ideal 180°)",
-                    c.label,
-                    (u.1 - x.1).to_degrees().rem_euclid(360.0)
-                ),
-                _ => format!("{}: no stable state at 30 rad/s", c.label),
-            }
-        })
+    let phase_gap = std::iter::once(method(&curves))
+        .chain(curves.iter().map(fig07_finding))
         .collect();
     Ok(vec![
-        Figure { number: "6", title: "First-harmonic amplitudes of x1 and u2 against ω (platform, z0 = 3 mm)".into(), paper: "For λ0 = 0.25 and 0.28 the relative motion deviates from the absolute motion, obviously at low frequency; for λ0 = 0.3 |u2| is very close to |x1| over a wide range.", findings: fig06_findings(&curves), files: vec![csv.clone(), "fig06.svg".into()] },
+        Figure { number: "6", title: "First-harmonic amplitudes of x1 and u2 against ω (platform, z0 = 3 mm)".into(), paper: "For λ0 = 0.25 and 0.28 the relative motion deviates from the absolute motion, obviously at low frequency; for λ0 = 0.3 |u2| is very close to |x1| over a wide range.", findings: fig06_findings(&curves, 60.0), files: vec![csv.clone(), "fig06.svg".into()] },
         Figure { number: "7", title: "Phases of x1 and u2".into(), paper: "The phases of u2 and x1 (shifted by π) agree where the amplitudes agree.", findings: phase_gap, files: vec![csv, "fig07.svg".into()] },
     ])
 }
@@ -250,6 +298,7 @@ fn run(ctx: &Context, cfg: &Config, stop: f64, name: &str) -> Result<TimeSeries>
 /// Fig 8: time series at 20 rad/s for three λ0.
 pub fn fig08(ctx: &Context) -> Result<Vec<Figure>> {
     let (mut notes, mut series, mut files) = (vec![], vec![], vec![]);
+    notes.push(fmu_method(&platform(0.3)?)?);
     for (k, l) in [0.28, 0.3, 0.32].into_iter().enumerate() {
         let cfg = with(platform(l)?, &[(Var::RoadOmega, 20.0)])?;
         let ts = run(ctx, &cfg, 5.0, &format!("fig08-{k}"))?;
@@ -297,19 +346,17 @@ pub fn fig08(ctx: &Context) -> Result<Vec<Figure>> {
     }])
 }
 
-/// The amplitude ratio error at ω = 20 rad/s on the small-amplitude branch (the stable state
-/// of smallest body amplitude), for one (z0, λ0).
-fn small_branch_error(ctx: &Context, z0: f64, l: f64) -> Result<Option<Errors>> {
+/// The amplitude ratio error at ω = 20 rad/s on the small-amplitude branch: the state a slow
+/// down-sweep from 30 rad/s is in there, solved at 20 rad/s; with the curve's method.
+fn small_branch_error(ctx: &Context, z0: f64, l: f64) -> Result<(Option<Errors>, Curve)> {
     let sys = with(platform(l)?, &[(Var::RoadZ0, z0)])?.system()?;
     let c = compute_curve(
         format!("z0 = {z0}, λ0 = {l}"),
         sys,
         &omega_spec(ctx, 10.0, 30.0),
     )?;
-    Ok(stable_states_at(&c, 20.0)
-        .iter()
-        .map(|s| errors_of(&c, s))
-        .min_by(|a, b| a.a_x.total_cmp(&b.a_x)))
+    let e = sweep_state(&c, 20.0, Direction::Down).map(|s| errors_of(&c, &s));
+    Ok((e, c))
 }
 
 /// Fig 9: accuracy against z0 and λ0 on the small-amplitude branch.
@@ -327,10 +374,11 @@ pub fn fig09(ctx: &Context) -> Result<Vec<Figure>> {
             "phase error [deg]",
         ],
     );
-    let mut grid = vec![];
+    let (mut grid, mut curves) = (vec![], vec![]);
     for &l in &lambdas {
         for &z in &z0s {
-            let e = small_branch_error(ctx, z, l)?;
+            let (e, c) = small_branch_error(ctx, z, l)?;
+            curves.push(c);
             let cells = match e {
                 Some(e) => vec![
                     Cell::Num(e.a_u),
@@ -381,10 +429,16 @@ pub fn fig09(ctx: &Context) -> Result<Vec<Figure>> {
         number: "9",
         title: "Amplitude error of the sensor against z0 and λ0 (platform, ω = 20 rad/s assumed, small-amplitude branch)".into(),
         paper: "The error grows as λ0 decreases, is close to zero for small z0 at λ0 = 0.3, and grows slightly with z0.",
-        findings: vec![
-            format!("At z0 = 1 mm: error {} at λ0 = 0.25, {} at 0.28, {} at 0.3.", at(0.001, 0.25), at(0.001, 0.28), at(0.001, 0.3)),
-            format!("At λ0 = 0.3: error {} at z0 = 1 mm and {} at 6 mm.", at(0.001, 0.3), at(0.006, 0.3)),
-        ],
+        findings: [
+            vec![
+                "The state of a slow down-sweep from 30 rad/s (the small-amplitude branch), solved at 20 rad/s.".to_string(),
+                format!("At z0 = 1 mm: error {} at λ0 = 0.25, {} at 0.28, {} at 0.29, {} at 0.3.", at(0.001, 0.25), at(0.001, 0.28), at(0.001, 0.29), at(0.001, 0.3)),
+                format!("At λ0 = 0.3: error {} at z0 = 1 mm and {} at 6 mm.", at(0.001, 0.3), at(0.006, 0.3)),
+            ],
+            vec![method(&curves)],
+            warnings(&curves),
+        ]
+        .concat(),
         files: vec![csv, "fig09.svg".into()],
     }])
 }
@@ -425,7 +479,7 @@ pub fn fig10(ctx: &Context) -> Result<Vec<Figure>> {
     ];
     let amp = [Var::MsAmp1, Var::MsAmp2, Var::MsAmp3];
     let om = [Var::MsOmega1, Var::MsOmega2, Var::MsOmega3];
-    let (mut notes, mut files) = (vec![], vec![]);
+    let (mut notes, mut files) = (vec![fmu_method(&platform(0.3)?)?], vec![]);
     for (name, l, amps, omegas) in cases {
         let mut set = vec![(Var::RoadSourceCode, 2.0)];
         for i in 0..3 {
@@ -479,7 +533,7 @@ pub fn figs11_12(ctx: &Context) -> Result<Vec<Figure>> {
     )?;
     let mean = z.iter().sum::<f64>() / z.len() as f64;
     let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
-    let (mut notes, mut files) = (vec![], vec![]);
+    let (mut notes, mut files) = (vec![fmu_method(&cfg)?], vec![]);
     for l in [0.26, 0.28, 0.3] {
         let cfg = with(platform(l)?, &rnd)?;
         let (f, err) = tracking_run(
@@ -563,10 +617,10 @@ pub fn fig13(ctx: &Context) -> Result<Vec<Figure>> {
         "first-harmonic amplitude [m]",
         &series,
     )?;
-    let mut notes = curves
-        .iter()
-        .map(|c| fig13_finding(ctx, c))
-        .collect::<Result<Vec<_>>>()?;
+    let mut notes = vec![method(&curves)];
+    for c in &curves {
+        notes.push(fig13_finding(ctx, c)?);
+    }
     notes.extend(warnings(&curves));
     Ok(vec![Figure { number: "13", title: "Low-frequency resonance and jump (platform)".into(), paper: "Even for β = 0 there is a resonant peak and a jump at low frequency, where |u2| does not represent |x1|.", findings: notes, files: vec![csv, "fig13.svg".into()] }])
 }

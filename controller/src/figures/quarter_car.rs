@@ -1,9 +1,9 @@
 //! Fig 15: the paper's §VI quarter car under sensor feedback, by the same computation as
 //! `qzs freq --alpha 0,2000,5000,10000` on the default configuration.
 
-use super::{omega_spec, warnings, write_csv, Context, Figure};
+use super::{method, omega_spec, warnings, write_csv, Context, Figure};
 use crate::analysis::freq::{
-    compute_curves, curve_series, curves_table, stable_peak, sweep_at, Curve, Direction,
+    compute_curves, curve_series, curves_table, stable_peak, stable_states_at, Curve,
 };
 use crate::config::Config;
 use crate::plot::{plot, PlotSpec};
@@ -13,11 +13,68 @@ use qzs_fmu::variables::Var;
 /// The gains of Fig 15 [N/m].
 pub const ALPHAS: [f64; 4] = [0.0, 2000.0, 5000.0, 10000.0];
 
-/// One curve's numbers: α, highest stable |x2|/z0 and its ω, |x2|/z0 at 35 rad/s.
-fn peak_numbers(c: &Curve, alpha: f64, z0: f64) -> (f64, f64, f64, f64) {
+/// One curve's numbers.
+#[derive(Clone, Copy, Debug)]
+struct Numbers {
+    /// Gain α [N/m].
+    alpha: f64,
+    /// Highest stable |x2|/z0.
+    peak: f64,
+    /// Its frequency [rad/s].
+    at: f64,
+    /// Highest stable |x2|/z0 within the stroke validity limit, and its frequency.
+    valid: (f64, f64),
+    /// |x2|/z0 at 35 rad/s (the smallest stable state, solved there).
+    high: f64,
+    /// |x2|/z0 at 12 rad/s (likewise).
+    mid: f64,
+}
+
+/// |x2|/z0 of the smallest stable state at `w`, solved there.
+fn smallest_at(c: &Curve, w: f64, z0: f64) -> f64 {
+    stable_states_at(c, w)
+        .iter()
+        .map(|s| c.first_harmonic_of(s, Var::BodyX).0 / z0)
+        .fold(f64::NAN, f64::min)
+}
+
+fn numbers(c: &Curve, alpha: f64, z0: f64) -> Numbers {
     let (amp, w) = stable_peak(c, Var::BodyX).unwrap_or((f64::NAN, f64::NAN));
-    let high = sweep_at(c, Var::BodyX, 35.0, Direction::Up).map_or(f64::NAN, |v| v.0);
-    (alpha, amp / z0, w, high / z0)
+    Numbers {
+        alpha,
+        peak: amp / z0,
+        at: w,
+        valid: (0..c.branch.points.len())
+            .filter(|&i| c.branch.points[i].stable() == Some(true) && c.valid[i])
+            .map(|i| {
+                (
+                    c.first_harmonic(Var::BodyX, i).0 / z0,
+                    c.branch.points[i].solution.omega,
+                )
+            })
+            .fold((f64::NAN, f64::NAN), |a, b| {
+                if a.0.is_nan() || b.0 > a.0 {
+                    b
+                } else {
+                    a
+                }
+            }),
+        high: smallest_at(c, 35.0, z0),
+        mid: smallest_at(c, 12.0, z0),
+    }
+}
+
+/// The trend from `a` to `b` in words, with the relative change.
+fn trend(a: f64, b: f64) -> String {
+    let r = (b - a) / a.abs().max(1e-300);
+    let word = if r.abs() < 0.01 {
+        "barely changes"
+    } else if r < 0.0 {
+        "falls"
+    } else {
+        "rises"
+    };
+    format!("{word} ({r:+.1e} relative, {a:.5} → {b:.5})")
 }
 
 /// The Fig 15 curves (also used by the tests to compare with `freq`).
@@ -48,26 +105,33 @@ pub fn fig15(ctx: &Context) -> Result<Vec<Figure>> {
         "|x2| [m]",
     );
     plot(&ctx.out.join("fig15.svg"), &spec, &series)?;
-    let peaks: Vec<_> = curves
+    let n: Vec<Numbers> = curves
         .iter()
         .zip(ALPHAS)
-        .map(|(c, a)| peak_numbers(c, a, z0))
+        .map(|(c, a)| numbers(c, a, z0))
         .collect();
-    let mut notes: Vec<String> = peaks.iter().map(|(a, p, w, hi)| format!("α = {a} N/m: highest stable |x2|/z0 = {p:.3} at ω = {w:.2} rad/s; |x2|/z0 = {hi:.4} at 35 rad/s")).collect();
+    let mut notes = vec![method(&curves)];
+    notes.extend(n.iter().map(|k| {
+        let valid = if k.valid.0 < k.peak {
+            format!(" (beyond the stroke validity limit; within it {:.3} at ω = {:.2} rad/s)", k.valid.0, k.valid.1)
+        } else {
+            String::new()
+        };
+        format!("α = {} N/m: highest stable |x2|/z0 = {:.3} at ω = {:.2} rad/s{valid}; |x2|/z0 = {:.5} at 12 rad/s and {:.5} at 35 rad/s", k.alpha, k.peak, k.at, k.mid, k.high)
+    }));
     let switched = curves.iter().filter(|c| c.switched()).count();
     if switched > 0 {
-        notes.push(format!("On {switched} of {} curves the symmetric periodic state loses stability near the peak (a pitchfork); branch switching finds the stable state with an offset sensor motion, which is what the curves show there.", curves.len()));
+        notes.push(format!("On {switched} of {} curves the symmetric periodic state loses stability near the peak (a pitchfork); the sweeps land, as a time simulation does, on a state with an offset sensor motion, which is what the curves show there.", curves.len()));
     }
-    let (first, last) = (peaks[0], peaks[peaks.len() - 1]);
-    let trend = |a: f64, b: f64| match (b - a) / a.abs().max(1e-300) {
-        r if r.abs() < 0.01 => "barely changes",
-        r if r < 0.0 => "falls",
-        _ => "rises",
-    };
+    let (first, last) = (n[0], n[n.len() - 1]);
+    let m2 = curves[0].family.base.params.quarter_car.body_mass;
     notes.push(format!(
-        "From α = 0 to {} N/m the resonant frequency {} ({:.2} → {:.2} rad/s), the peak {} ({:.3} → {:.3}) and the 35 rad/s amplitude {} ({:.4} → {:.4}).",
-        last.0, trend(first.2, last.2), first.2, last.2, trend(first.1, last.1), first.1, last.1, trend(first.3, last.3), first.3, last.3
+        "From α = 0 to {} N/m the resonant frequency {}, the highest stable peak {}, the amplitude at 12 rad/s {} and at 35 rad/s {}.",
+        last.alpha, trend(first.at, last.at), trend(first.peak, last.peak), trend(first.mid, last.mid), trend(first.high, last.high)
     ));
+    if ((last.high - first.high) / first.high).abs() < 0.01 {
+        notes.push(format!("At 35 rad/s α ≤ {} N/m is small against m2·ω² = {:.3e} N/m, so the feedback barely changes the high-frequency amplitude, whatever the amplitude: the paper's “reduced at high frequency” is not borne out.", last.alpha, m2 * 35.0 * 35.0));
+    }
     notes.extend(warnings(&curves));
     Ok(vec![Figure {
         number: "15",
