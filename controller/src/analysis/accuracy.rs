@@ -16,6 +16,7 @@ use crate::progress::Progress;
 use crate::settings::NumericalSettings;
 use crate::table::{Cell, Table};
 use anyhow::{bail, Result};
+use qzs_fmu::model::spring::StrokeLimits;
 use qzs_fmu::variables::Var;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -124,6 +125,8 @@ pub struct AccuracyRow {
     pub direction: Direction,
     /// The errors, `None` where the sweep has no stable state there.
     pub errors: Option<Errors>,
+    /// Whether that state's sensor stroke is within the validity limit.
+    pub valid: Option<bool>,
 }
 
 /// What one (z0, λ0) pair shows over the frequency grid.
@@ -150,17 +153,27 @@ pub struct AccuracyMap {
     pub summaries: Vec<PairSummary>,
 }
 
-fn pair_rows(curve: &Curve, z0: f64, lambda0: f64, omegas: &[f64]) -> Vec<AccuracyRow> {
+fn pair_rows(
+    curve: &Curve,
+    (z0, lambda0): (f64, f64),
+    omegas: &[f64],
+    limits: &StrokeLimits,
+) -> Vec<AccuracyRow> {
     let mut rows = vec![];
     for &omega in omegas {
         for direction in [Direction::Up, Direction::Down] {
-            let errors = sweep_state(curve, omega, direction).map(|s| errors_of(curve, &s));
+            let state = sweep_state(curve, omega, direction);
+            let errors = state.as_ref().map(|s| errors_of(curve, s));
+            let valid = state
+                .as_ref()
+                .map(|s| curve.stroke_problem(s, limits).is_none());
             rows.push(AccuracyRow {
                 z0,
                 lambda0,
                 omega,
                 direction,
                 errors,
+                valid,
             });
         }
     }
@@ -239,7 +252,8 @@ pub fn accuracy(
     };
     for (&(z0, l), curve) in combos.iter().zip(curves) {
         let curve = curve?;
-        let rows = pair_rows(&curve, z0, l, &spec.omegas);
+        let limits = spec.numerics.validity.limits();
+        let rows = pair_rows(&curve, (z0, l), &spec.omegas, &limits);
         map.summaries.push(summary(&curve, &rows, spec));
         map.rows.extend(rows);
     }
@@ -277,6 +291,7 @@ pub fn accuracy_table(map: &AccuracyMap, spec: &AccuracySpec) -> Table {
             "phase error [deg]",
             "complex error |U+X|/|X|",
             "exceeds tolerance",
+            "within validity",
         ],
     );
     for r in &map.rows {
@@ -304,6 +319,7 @@ pub fn accuracy_table(map: &AccuracyMap, spec: &AccuracySpec) -> Table {
                 Cell::from("no stable state"),
             ]),
         }
+        row.push(r.valid.map_or(Cell::Empty, Cell::from));
         t.push(row);
     }
     for s in &map.summaries {

@@ -372,14 +372,21 @@ impl Curve {
         events
     }
 
+    /// Whether the sensor stroke max |u(t)| of state `sol` exceeds `limits`.
+    pub fn stroke_problem(&self, sol: &HbSolution, limits: &StrokeLimits) -> Option<StrokeProblem> {
+        let sys = self.family.system(sol.param);
+        let stroke = peak_value(&sys.output_coeffs(sol, Var::SensorU));
+        sys.params.sensor.spring.check_stroke_within(stroke, limits)
+    }
+
     /// Marks every point against the stroke validity limit; the event covers the stable
     /// points beyond it (all points without stability).
     fn mark_validity(&mut self, limits: &StrokeLimits) -> Option<Event> {
-        let spring = |i: usize| self.system(i).params.sensor.spring;
-        let checks: Vec<Option<StrokeProblem>> = (0..self.branch.points.len())
-            .map(|i| {
-                spring(i).check_stroke_within(peak_value(&self.coeffs(Var::SensorU, i)), limits)
-            })
+        let checks: Vec<Option<StrokeProblem>> = self
+            .branch
+            .points
+            .iter()
+            .map(|p| self.stroke_problem(&p.solution, limits))
             .collect();
         self.valid = checks.iter().map(Option::is_none).collect();
         let flagged: Vec<usize> = (0..checks.len())
@@ -677,8 +684,8 @@ fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
     }
 }
 
-/// Re-solves every tenth point (and the last) with more harmonics and compares each output's
-/// first-harmonic amplitude, relative to its largest on the curve.
+/// Re-solves every point with more harmonics and compares each output's first-harmonic
+/// amplitude, relative to its largest on the curve.
 fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
     let c = spec.numerics.convergence;
     let (h, check) = (
@@ -697,7 +704,7 @@ fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
                 .fold(1e-300, f64::max)
         })
         .collect();
-    let sample: Vec<usize> = (0..n).step_by(10).chain(n.checked_sub(1)).collect();
+    let sample: Vec<usize> = (0..n).collect();
     let changes: Vec<(f64, f64)> = sample
         .par_iter()
         .map(|&i| {
@@ -818,12 +825,15 @@ fn amplitudes(curve: &Curve, sol: &HbSolution, outputs: &[Var]) -> String {
         .join(", ")
 }
 
-/// `|o| a → b` for each output, from point `i` to point `j`.
-fn changes(curve: &Curve, i: usize, j: usize, outputs: &[Var]) -> String {
+/// `|o| a → b` for each output, from point `i` to state `to`.
+fn changes(curve: &Curve, i: usize, to: &HbSolution, outputs: &[Var]) -> String {
     outputs
         .iter()
         .map(|&o| {
-            let (a, b) = (curve.first_harmonic(o, i).0, curve.first_harmonic(o, j).0);
+            let (a, b) = (
+                curve.first_harmonic(o, i).0,
+                curve.first_harmonic_of(to, o).0,
+            );
             format!("|{}| {a:.6e} → {b:.6e}", output_name(o))
         })
         .collect::<Vec<_>>()
@@ -846,12 +856,12 @@ pub fn describe(curve: &Curve, event: &Event, param: Param, outputs: &[Var]) -> 
             } else {
                 String::new()
             };
-            let land = curve.branch.points[jump.to].solution.param;
+            let land = jump.landing.param;
             let cause = match jump.cause {
                 Kind::Fold => "the fold".to_string(),
                 k => format!("a loss of stability ({})", k.name()),
             };
-            format!("{label}: {} jumps at {cause} {p} = {:.6}{onto} (lands at {land:.6}, where a time simulation from the event settles): {}", direction.name(), jump.param, changes(curve, jump.from, jump.to, outputs))
+            format!("{label}: {} jumps at {cause} {p} = {:.6}{onto} (a time simulation from the event's state at {land:.6} settles on the state landed on): {}", direction.name(), jump.param, changes(curve, jump.from, &jump.landing, outputs))
         }
         Event::BranchSwitched { param, sensor_offset } => format!("{label}: past {p} = {param:.6} a time simulation settles on a periodic state on none of the known branches (constant term of sensor.u = {sensor_offset:.4e} m); it was continued as a new branch"),
         Event::NotPeriodic { direction, param } => format!("{label}: warning: the {} leaves its branch at {p} = {param:.6}, and a time simulation from there does not settle on a periodic orbit of the excitation period: the steady state is not periodic (quasi-periodic, chaotic or subharmonic) from there to the end of the range", direction.name()),
@@ -933,9 +943,18 @@ fn curve_rows(c: &Curve, spec: &FreqSpec) -> Vec<Vec<Cell>> {
 pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
     let cols = columns(spec);
     let refs: Vec<&str> = cols.iter().map(String::as_str).collect();
+    let mut hs: Vec<usize> = curves.iter().map(|c| c.branch.harmonics).collect();
+    hs.sort_unstable();
+    hs.dedup();
+    let hs: Vec<String> = hs.iter().map(|h| h.to_string()).collect();
+    let how = if spec.auto_harmonics {
+        " (chosen by the convergence check)"
+    } else {
+        ""
+    };
     let title = format!(
-        "Harmonic balance, H = {}, continuation in {}",
-        spec.harmonics,
+        "Harmonic balance, H = {}{how}, continuation in {}",
+        hs.join(", "),
         spec.param.label()
     );
     let mut t = Table::new(title, &refs);
@@ -1066,6 +1085,20 @@ pub fn sweep_at(curve: &Curve, output: Var, at: f64, direction: Direction) -> Op
 pub fn stable_peak(curve: &Curve, output: Var) -> Option<(f64, f64)> {
     (0..curve.branch.points.len())
         .filter(|&i| curve.branch.points[i].stable() == Some(true))
+        .map(|i| {
+            (
+                curve.first_harmonic(output, i).0,
+                curve.branch.points[i].solution.omega,
+            )
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// The highest first-harmonic amplitude of `output` on stable points within the stroke
+/// validity limit: `(amplitude, ω)`.
+pub fn stable_valid_peak(curve: &Curve, output: Var) -> Option<(f64, f64)> {
+    (0..curve.branch.points.len())
+        .filter(|&i| curve.branch.points[i].stable() == Some(true) && curve.valid[i])
         .map(|i| {
             (
                 curve.first_harmonic(output, i).0,

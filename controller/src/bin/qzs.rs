@@ -484,10 +484,11 @@ fn cmd_freq(a: FreqArgs) -> Result<()> {
             .map(|&o| qzs_controller::plants::unit_of(o))
             .collect();
         let y = format!("first-harmonic amplitude [{}]", units[0]);
-        let title = format!(
-            "Harmonic balance, H = {} (dashed: unstable)",
-            spec.harmonics
-        );
+        let hs: Vec<String> = curves
+            .iter()
+            .map(|c| c.branch.harmonics.to_string())
+            .collect();
+        let title = format!("Harmonic balance, H = {} (dashed: unstable)", hs.join(", "));
         plot(
             path,
             &PlotSpec::new(title, spec.param.label(), y).log_y_if_wide(&series),

@@ -3,7 +3,8 @@
 
 use super::{method, omega_spec, warnings, write_csv, Context, Figure};
 use crate::analysis::freq::{
-    compute_curves, curve_series, curves_table, stable_peak, stable_states_at, Curve,
+    compute_curves, curve_series, curves_table, stable_peak, stable_states_at, stable_valid_peak,
+    Curve,
 };
 use crate::config::Config;
 use crate::plot::{plot, PlotSpec};
@@ -44,21 +45,7 @@ fn numbers(c: &Curve, alpha: f64, z0: f64) -> Numbers {
         alpha,
         peak: amp / z0,
         at: w,
-        valid: (0..c.branch.points.len())
-            .filter(|&i| c.branch.points[i].stable() == Some(true) && c.valid[i])
-            .map(|i| {
-                (
-                    c.first_harmonic(Var::BodyX, i).0 / z0,
-                    c.branch.points[i].solution.omega,
-                )
-            })
-            .fold((f64::NAN, f64::NAN), |a, b| {
-                if a.0.is_nan() || b.0 > a.0 {
-                    b
-                } else {
-                    a
-                }
-            }),
+        valid: stable_valid_peak(c, Var::BodyX).map_or((f64::NAN, f64::NAN), |(a, w)| (a / z0, w)),
         high: smallest_at(c, 35.0, z0),
         mid: smallest_at(c, 12.0, z0),
     }

@@ -19,8 +19,10 @@ pub struct Jump {
     pub param: f64,
     /// Branch point the sweep leaves.
     pub from: usize,
-    /// Branch point the sweep lands on.
+    /// Branch point the sweep goes on from (the nearest at or past the landing).
     pub to: usize,
+    /// The periodic state the time simulation settled on, at its parameter value.
+    pub landing: HbSolution,
     /// What the sweep leaves at.
     pub cause: Kind,
 }
@@ -268,6 +270,22 @@ impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
         }
     }
 
+    /// Where a stable run ends at `cur` without an event: the end of the range, or the end of
+    /// a branch cut where it joins another (the sweep goes on along that one).
+    fn hand_over(&self, cur: usize, path: &[usize]) -> Result<usize, SweepEnd> {
+        if self.at_range_end(cur) {
+            return Err(SweepEnd::Range);
+        }
+        let ends = SweepEnd::BranchEnds { param: self.p(cur) };
+        if self.forward_neighbour(cur).is_some() {
+            return Err(ends);
+        }
+        match self.locate(&self.branch.points[cur].solution, Some(cur)) {
+            Some(j) if !path.contains(&j) => Ok(j),
+            _ => Err(ends),
+        }
+    }
+
     fn at_range_end(&self, cur: usize) -> bool {
         let end = if self.settings.up {
             self.range.1
@@ -312,22 +330,14 @@ pub fn sweep(
             continue;
         }
         let Some(event) = sw.cause(cur) else {
-            if sw.at_range_end(cur) {
-                break SweepEnd::Range;
-            }
-            if sw.forward_neighbour(cur).is_none() {
-                // The branch ends here: go on along a branch it joins.
-                match sw.locate(&branch.points[cur].solution, Some(cur)) {
-                    Some(j) if !path.contains(&j) => {
-                        path.push(j);
-                        cur = j;
-                        continue;
-                    }
-                    _ => break SweepEnd::BranchEnds { param: sw.p(cur) },
+            match sw.hand_over(cur, &path) {
+                Ok(j) => {
+                    path.push(j);
+                    cur = j;
+                    continue;
                 }
+                Err(end) => break end,
             }
-            // Stability lost without a located event: land from the last stable point.
-            break SweepEnd::BranchEnds { param: sw.p(cur) };
         };
         let state = match land_beyond(&sw, event, &mut land) {
             Ok(state) => state,
@@ -360,6 +370,7 @@ pub fn sweep(
                 param: event.param,
                 from: cur,
                 to: j,
+                landing: state,
                 cause: event.kind,
             });
         }

@@ -5,7 +5,9 @@
 
 use super::samples::{fmu_run, FmuNames, FmuSampler};
 use super::{Gains, TuneSpec};
-use crate::analysis::freq::{compute_curve, stable_peak, Curve, Event, FreqSpec};
+use crate::analysis::freq::{
+    compute_curve, stable_peak, stable_valid_peak, Curve, Event, FreqSpec,
+};
 use crate::config::Config;
 use crate::fmu::Fmu;
 use crate::plants::Param;
@@ -65,7 +67,7 @@ pub fn hb_check(
         from: spec.band.0,
         to: spec.band.1,
         harmonics: spec.harmonics,
-        auto_harmonics: false,
+        auto_harmonics: true,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
         numerics: cfg.numerics,
@@ -91,6 +93,11 @@ pub fn hb_check(
         notes.push(format!("a stable state on the band reaches |X2|/z0 = {:.4} at {w:.3} rad/s, above the tuned objective {sampled:.4} (the sampler followed another state there)", amp / z0));
     } else if amp / z0 < sampled * (1.0 - 1e-3) {
         notes.push(format!("the sampled peak {sampled:.4} lies on a state that is not the stable one: the highest stable state reaches {:.4}", amp / z0));
+    }
+    if let Some((valid, wv)) = stable_valid_peak(&curve, Var::BodyX) {
+        if valid < amp * (1.0 - 1e-6) {
+            notes.push(format!("the highest stable state needs a sensor stroke beyond the validity limit (not a motion of the device); within the limit the highest stable state reaches |X2|/z0 = {:.4} at {wv:.3} rad/s", valid / z0));
+        }
     }
     if !curve.branch.points.iter().any(|p| p.stable() == Some(true)) {
         notes.push("no stable periodic state on the band".into());
