@@ -288,7 +288,91 @@ fn d03_d04_figures_validate_h_and_agree_with_freq_and_fig9_is_on_the_small_branc
             row[4]
         );
     }
+    index_statements_match_fmu_runs(&std::fs::read_to_string(dir.join("index.html")).unwrap());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The numbers after `key` in `text` (up to the next letter).
+fn number_after(text: &str, key: &str) -> f64 {
+    let i = text
+        .find(key)
+        .unwrap_or_else(|| panic!("{key:?} not in the index"))
+        + key.len();
+    let tail: String = text[i..]
+        .trim_start()
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || *c == '.' || *c == '-')
+        .collect();
+    tail.parse()
+        .unwrap_or_else(|_| panic!("no number after {key:?}: {tail:?}"))
+}
+
+/// Fig 15's and Fig 9's sentences hold the numbers the FMU's own steady states give (`qzs run`,
+/// time simulation from rest through the `fmi` crate).
+fn index_statements_match_fmu_runs(index: &str) {
+    let runs = json(&[
+        "run",
+        "--fmu",
+        &fmu(),
+        "--omega",
+        "12,35",
+        "--alpha",
+        "0,10000",
+    ]);
+    let t = column(&runs, "|X2|/z0");
+    for (k, alpha) in ["0", "10000"].iter().enumerate() {
+        let line = &index[index
+            .find(&format!("α = {alpha} N/m: highest stable"))
+            .unwrap()..];
+        let at12 = number_after(&line[line.find("; |x2|/z0 = ").unwrap()..], "; |x2|/z0 = ");
+        let at35 = number_after(
+            &line[line.find(" at 12 rad/s and ").unwrap()..],
+            " at 12 rad/s and ",
+        );
+        let (f12, f35) = (t[2 * k].as_f64().unwrap(), t[2 * k + 1].as_f64().unwrap());
+        assert!(
+            (at12 - f12).abs() < 2e-4 * f12,
+            "α = {alpha}: index {at12} at 12 rad/s, FMU {f12}"
+        );
+        assert!(
+            (at35 - f35).abs() < 2e-4 * f35,
+            "α = {alpha}: index {at35} at 35 rad/s, FMU {f35}"
+        );
+    }
+    let change = (t[3].as_f64().unwrap() - t[1].as_f64().unwrap()) / t[1].as_f64().unwrap();
+    assert_eq!(
+        index.contains("at 35 rad/s barely changes"),
+        change.abs() < 0.01,
+        "{change}"
+    );
+    // Fig 9 at z0 = 1 mm: the FMU from rest at 20 rad/s (the small-amplitude branch).
+    let fig9 = &index[index.find("At z0 = 1 mm: error").unwrap()..];
+    for (key, lambda0) in [
+        ("error ", "0.25"),
+        ("at λ0 = 0.25, ", "0.28"),
+        ("at 0.28, ", "0.29"),
+    ] {
+        let stated = number_after(fig9, key);
+        let set = format!("sensor.lambda0={lambda0}");
+        let r = json(&[
+            "run",
+            "--fmu",
+            &fmu(),
+            "--config",
+            "../configs/paper-sec4-platform.toml",
+            "--set",
+            &set,
+            "--z0",
+            "0.001",
+            "--omega",
+            "20",
+        ]);
+        let e = column(&r, "amplitude ratio error")[0].as_f64().unwrap();
+        assert!(
+            (stated - e).abs() < 1e-3,
+            "λ0 = {lambda0}: index {stated}, FMU {e}"
+        );
+    }
 }
 
 /// Closed-form linear steady state of the §IV platform (M1 = 15 kg, k = 5000 N/m, c = 2 N·s/m,
