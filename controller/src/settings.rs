@@ -42,6 +42,9 @@ pub struct MatchSettings {
     /// Where a sweep leaves a branch at a fold or a loss of stability, the time simulation
     /// that finds where it lands runs this fraction of the range beyond the event.
     pub landing_offset: f64,
+    /// Where the motion is not periodic there, the landing simulation is tried again this
+    /// fraction of the range further on.
+    pub retry_step: f64,
 }
 
 impl Default for MatchSettings {
@@ -50,6 +53,7 @@ impl Default for MatchSettings {
             same_end: 1e-6,
             known_branch: 2e-2,
             landing_offset: 2e-3,
+            retry_step: 1e-2,
         }
     }
 }
@@ -167,6 +171,7 @@ impl NumericalSettings {
             0.0,
             0.1,
         )?;
+        in_open("matching.retry_step", self.matching.retry_step, 0.0, 0.5)?;
         in_open(
             "validity.geometry_fraction",
             self.validity.geometry_fraction,

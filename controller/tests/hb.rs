@@ -193,9 +193,13 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
     }
     let amp =
         |i: usize| branch.points[i].solution.coeffs[1].hypot(branch.points[i].solution.coeffs[2]);
-    let events = classify(&hb, &family, &branch, |s| {
-        critical_multiplier(&family.system(s.param), s)
-    });
+    let events = classify(
+        &hb,
+        &family,
+        &branch,
+        |s| critical_multiplier(&family.system(s.param), s),
+        2e-2,
+    );
     assert_eq!(
         events.iter().map(|e| e.kind).collect::<Vec<_>>(),
         vec![Kind::Fold, Kind::Fold],

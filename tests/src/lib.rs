@@ -140,3 +140,17 @@ pub fn linear_response(
     });
     a.lu().solve(f).expect("non-singular dynamic stiffness")
 }
+
+/// Sets the FMU's initial positions and velocities (`<dof>.x0`, `<dof>.v0`) of a plant with
+/// `x0.len()` degrees of freedom (3: wheel, body, sensor; 2: body, sensor).
+pub fn set_initial_state(s: &mut qzs_controller::fmu::Session<'_>, x0: &[f64], v0: &[f64]) {
+    let names: &[&str] = if x0.len() == 3 {
+        &["wheel", "body", "sensor"]
+    } else {
+        &["body", "sensor"]
+    };
+    for (d, n) in names.iter().enumerate() {
+        s.set_reals(&[(&format!("{n}.x0"), x0[d]), (&format!("{n}.v0"), v0[d])])
+            .unwrap();
+    }
+}

@@ -17,7 +17,7 @@ use qzs_controller::hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillato
 use qzs_controller::plants::{Param, PlantSystem};
 use qzs_controller::report::first_harmonic;
 use qzs_fmu::variables::Var;
-use qzs_integration_tests::load;
+use qzs_integration_tests::{load, set_initial_state};
 use std::f64::consts::PI;
 
 const PLATFORM: [&str; 6] = [
@@ -84,15 +84,8 @@ fn fmu_steady(
     s.set_integers(&ints).unwrap();
     s.set_reals(&reals).unwrap();
     if let Some((x0, v0)) = start {
-        let names: &[&str] = if sys.dofs() == 3 {
-            &["wheel", "body", "sensor"]
-        } else {
-            &["body", "sensor"]
-        };
-        for (d, n) in names.iter().enumerate() {
-            s.set_reals(&[(&format!("{n}.x0"), x0[d]), (&format!("{n}.v0"), v0[d])])
-                .unwrap();
-        }
+        assert_eq!(x0.len(), sys.dofs());
+        set_initial_state(&mut s, &x0, &v0);
     }
     s.initialize(0.0, None).unwrap();
     let period = 2.0 * PI / omega;
@@ -148,14 +141,17 @@ fn solution_near(c: &Curve, near: &HbSolution, omega: f64) -> bool {
 #[test]
 fn d1_folds_are_classified_as_folds_and_located_at_the_turning_point() {
     // The turning points the old nearest-point logic called "secondary bifurcations".
-    let cases: [(&[&str], f64, f64, f64); 4] = [
-        (&PLATFORM, 1.0, 40.0, 19.1923),
-        (&["controller.alpha=2000"], 1.0, 40.0, 8.0489),
-        (&["sensor.force_law=2"], 1.0, 40.0, 8.2722),
-        (&["sensor.force_law=2"], 1.0, 40.0, 7.3708),
+    // (settings, range, a fold, the number of folds: the ends of the offset branches where
+    // they meet the symmetric one are branch points, not folds).
+    let cases: [(&[&str], f64, f64, f64, usize); 4] = [
+        (&PLATFORM, 1.0, 40.0, 19.1923, 1),
+        (&["controller.alpha=2000"], 1.0, 40.0, 8.0489, 2),
+        (&["sensor.force_law=2"], 1.0, 40.0, 8.2722, 2),
+        (&["sensor.force_law=2"], 1.0, 40.0, 7.3708, 2),
     ];
-    for (sets, from, to, expected) in cases {
+    for (sets, from, to, expected, count) in cases {
         let c = curve(sets, from, to, None);
+        assert_eq!(folds(&c).len(), count, "{sets:?}: {:?}", folds(&c));
         let fold = c
             .bifurcations
             .iter()
@@ -341,6 +337,25 @@ fn d4_the_resonance_state_is_found_whatever_the_range() {
             .map(|s| amp(&a, s, Var::BodyX))
             .collect::<Vec<_>>()
     );
+    // The sweeps pass the pitchforks continuously (the offset state grows from zero there):
+    // they jump only at folds.
+    for c in [&a, &b] {
+        assert!(
+            jumps(c).iter().all(|(_, j)| j.cause == Kind::Fold),
+            "{:?}",
+            jumps(c)
+        );
+    }
+    // A range where every continued point is unstable: the sweep's time simulation finds the
+    // stable offset state, the one the FMU settles on.
+    let narrow = curve(&[], 5.2, 5.6, None);
+    assert!(
+        stable_states_at(&narrow, w)
+            .iter()
+            .any(|s| (amp(&narrow, s, Var::BodyX) - fmu.body.0).abs() < 1e-3 * fmu.body.0),
+        "5.2–5.6 rad/s: no stable state where the FMU settles ({})",
+        fmu.body.0
+    );
     // At H = 3 (too few) the result says so instead of claiming no stable state exists.
     let c = curve(&[], 3.0, 8.0, Some(3));
     assert!(
@@ -419,12 +434,13 @@ fn d7_a_bistable_sensor_has_stable_in_well_states_where_the_fmu_settles() {
     let cases: [(&[&str], f64); 2] = [(&["sensor.lambda0=0.4"], 3.0), (&platform, 3.0)];
     for (sets, w) in cases {
         let c = curve(sets, 1.0, 40.0, None);
+        let found = c.events.iter().find_map(|e| match e {
+            Event::Bistable { well, .. } => *well,
+            _ => None,
+        });
         assert!(
-            c.events
-                .iter()
-                .any(|e| matches!(e, Event::Bistable { in_well: true, .. })),
-            "{sets:?}: {:?}",
-            c.events
+            found.is_some_and(|u| (u - well).abs() < 1e-9),
+            "{sets:?}: static well {found:?}, analytic {well}"
         );
         let states = stable_states_at(&c, w);
         let mean = |s: &HbSolution| c.family.system(w).output_coeffs(s, Var::SensorU)[0];
@@ -487,4 +503,41 @@ fn validity_marks_the_strokes_the_fmu_shows_beyond_the_limit() {
         })
         .unwrap();
     assert!(c.valid[small]);
+}
+
+#[test]
+fn bistability_is_judged_over_the_range_and_the_h_check_is_finite() {
+    let spec_l = |from: f64, to: f64| FreqSpec {
+        param: Param::Lambda0,
+        ..spec(from, to, Some(3))
+    };
+    let base = |sets: &[&str]| config(sets).system().unwrap();
+    // λ0 continued below λ0* = 0.3 from a bistable base value: not bistable anywhere.
+    let below = compute_curve(
+        "below".into(),
+        base(&["sensor.lambda0=0.4", "road.omega=3"]),
+        &spec_l(0.15, 0.29),
+    )
+    .unwrap();
+    assert!(!below
+        .events
+        .iter()
+        .any(|e| matches!(e, Event::Bistable { .. })));
+    // Continued into the bistable range: said, at its end.
+    let into = compute_curve("into".into(), base(&["road.omega=3"]), &spec_l(0.25, 0.45)).unwrap();
+    assert!(into
+        .events
+        .iter()
+        .any(|e| matches!(e, Event::Bistable { at, .. } if *at == 0.45)));
+    // H = 1 with a fold: the check skips the fold (singular at fixed ω) and stays finite.
+    let c = curve(&[], 1.0, 40.0, Some(1));
+    let k = c
+        .events
+        .iter()
+        .find_map(|e| match e {
+            Event::Convergence(k) => Some(*k),
+            _ => None,
+        })
+        .unwrap();
+    assert!(k.change.is_finite() && !k.converged, "{k:?}");
 }

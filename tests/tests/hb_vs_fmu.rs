@@ -7,7 +7,7 @@ use qzs_controller::hb::stability::max_multiplier;
 use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_controller::plants::{output_named, PlantSystem};
 use qzs_controller::report::first_harmonic;
-use qzs_integration_tests::load;
+use qzs_integration_tests::{load, set_initial_state};
 use std::f64::consts::PI;
 
 fn check(sets: &[&str], omega: f64, name: &str) {
@@ -31,15 +31,7 @@ fn check(sets: &[&str], omega: f64, name: &str) {
     s.set_integers(&ints).unwrap();
     s.set_reals(&reals).unwrap();
     let (x0, v0) = sol.initial_state(sys.dofs());
-    let names: &[&str] = if sys.dofs() == 3 {
-        &["wheel", "body", "sensor"]
-    } else {
-        &["body", "sensor"]
-    };
-    for (d, n) in names.iter().enumerate() {
-        s.set_reals(&[(&format!("{n}.x0"), x0[d]), (&format!("{n}.v0"), v0[d])])
-            .unwrap();
-    }
+    set_initial_state(&mut s, &x0, &v0);
     s.initialize(0.0, None).unwrap();
     let period = 2.0 * PI / omega;
     let h = period / 128.0;

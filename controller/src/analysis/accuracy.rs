@@ -33,8 +33,10 @@ pub struct AccuracySpec {
     pub z0s: Vec<f64>,
     /// Pre-compressions [m].
     pub lambdas: Vec<f64>,
-    /// Number of harmonics.
+    /// Number of harmonics (the first tried when `auto_harmonics`).
     pub harmonics: usize,
+    /// Raise H per (z0, λ0) until the convergence check passes.
+    pub auto_harmonics: bool,
     /// Amplitude ratio error tolerance (fraction) for the summary.
     pub tolerance: f64,
     /// Numerical settings.
@@ -229,7 +231,7 @@ pub fn accuracy(
         from: lo,
         to: hi,
         harmonics: spec.harmonics,
-        auto_harmonics: false,
+        auto_harmonics: spec.auto_harmonics,
         outputs: vec![Var::SensorU, Var::BodyX],
         stability: true,
         numerics: spec.numerics,
@@ -276,10 +278,14 @@ pub fn summary_text(s: &PairSummary, spec: &AccuracySpec) -> String {
 /// The map as a table, the summaries and warnings as notes.
 pub fn accuracy_table(map: &AccuracyMap, spec: &AccuracySpec) -> Table {
     let mut t = Table::new(
-        format!(
-            "Sensor accuracy on the stable states of up- and down-sweeps, H = {}",
-            spec.harmonics
-        ),
+        if spec.auto_harmonics {
+            "Sensor accuracy on the stable states of up- and down-sweeps, H chosen per (z0, λ0) by the convergence check".to_string()
+        } else {
+            format!(
+                "Sensor accuracy on the stable states of up- and down-sweeps, H = {}",
+                spec.harmonics
+            )
+        },
         &[
             "z0 [m]",
             "lambda0 [m]",
@@ -366,6 +372,7 @@ mod tests {
             z0s: vec![0.003],
             lambdas: vec![0.32],
             harmonics: 5,
+            auto_harmonics: false,
             tolerance: 0.05,
             numerics: NumericalSettings::default(),
         };

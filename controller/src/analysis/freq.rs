@@ -170,12 +170,15 @@ pub enum Event {
         /// The largest stroke's problem.
         problem: StrokeProblem,
     },
-    /// λ0 > λ0*: the sensor is bistable.
+    /// λ0 > λ0*: the sensor is bistable (at least at one end of the range).
     Bistable {
-        /// Linear stiffness β [N/m] (negative).
+        /// Linear stiffness β [N/m] (negative) there.
         beta: f64,
-        /// Whether in-well states were found from the static off-centre equilibria.
-        in_well: bool,
+        /// The parameter value (range end) where it is bistable.
+        at: f64,
+        /// The wells' stroke u* [m], where in-well states were found from the static off-centre
+        /// equilibrium.
+        well: Option<f64>,
     },
     /// The convergence check in the number of harmonics.
     Convergence(Convergence),
@@ -306,12 +309,24 @@ impl Curve {
             let (mut x0, v0) = start.initial_state(sys.dofs());
             // Nudge the sensor off a symmetric orbit, which a symmetric motion never leaves.
             x0[sys.sensor()] += 1e-3 * start.coeffs.amax().max(1e-6);
-            match sys.settle(&hb, &x0, &v0, settle.max_periods, settle.tolerance) {
-                None => Landing::NotPeriodic,
-                Some((_, moved)) if moved > spec.numerics.matching.known_branch => {
-                    Landing::NotRepresented
+            let tol = spec.numerics.matching.known_branch;
+            let run = |x0: &[f64], v0: &[f64]| {
+                sys.settle(&hb, x0, v0, settle.max_periods, settle.tolerance)
+            };
+            let landed = match run(&x0, &v0) {
+                // Newton moved the sampled period far: either the motion was still drifting
+                // (slowly, near a bifurcation) or H harmonics cannot hold it. Simulate again
+                // from the harmonic-balance state: a periodic orbit that is really there holds.
+                Some((sol, moved)) if moved > tol => {
+                    let (x1, v1) = sol.initial_state(sys.dofs());
+                    run(&x1, &v1).map(|(s, m)| (s, m > tol))
                 }
-                Some((mut sol, _)) => {
+                other => other.map(|(s, _)| (s, false)),
+            };
+            match landed {
+                None => Landing::NotPeriodic,
+                Some((_, true)) => Landing::NotRepresented,
+                Some((mut sol, false)) => {
                     sol.param = beyond;
                     Landing::Settled(sol)
                 }
@@ -322,7 +337,7 @@ impl Curve {
                 up,
                 match_tolerance: spec.numerics.matching.known_branch,
                 beyond: spec.numerics.matching.landing_offset,
-                retry: 1e-2,
+                retry: spec.numerics.matching.retry_step,
                 range: (spec.from.min(spec.to), spec.from.max(spec.to)),
             };
             sweep(
@@ -432,24 +447,12 @@ pub fn peak_value(c: &[f64]) -> f64 {
 /// Whether `sol` lies on `branch`: on a linked segment whose parameter values bracket its own,
 /// within `tol` (relative to its largest coefficient) of the interpolated point.
 fn on_branch(branch: &Branch, sol: &HbSolution, tol: f64) -> bool {
-    let scale = sol.coeffs.amax().max(1e-12);
-    (1..branch.points.len()).any(|i| {
-        let (p, q) = (&branch.points[i - 1].solution, &branch.points[i].solution);
-        if !branch.linked(i - 1, i) || (p.param - sol.param) * (q.param - sol.param) > 0.0 {
-            return false;
-        }
-        let s = if q.param != p.param {
-            (sol.param - p.param) / (q.param - p.param)
-        } else {
-            0.0
-        };
-        let mid = &p.coeffs + (&q.coeffs - &p.coeffs) * s;
-        (&mid - &sol.coeffs).amax() < tol * scale
-    })
+    (1..branch.points.len()).any(|i| branch.segment_distance(i, sol).is_some_and(|d| d < tol))
 }
 
 /// `new` up to (and including) its first point on `known`: a branch that runs onto a known
-/// one is cut there. `None` when it starts on it (a duplicate).
+/// one is cut there (its last point is the junction). `None` when it starts on it (a
+/// duplicate).
 fn trim_known(new: Branch, known: &Branch, tol: f64) -> Option<Branch> {
     let first = new
         .points
@@ -520,16 +523,17 @@ fn continue_both_ends(
     Ok(Branch::join(std::iter::once(forward).chain(back).collect()))
 }
 
-/// A bistable sensor's in-well states at the start of the range: harmonic balance from the
-/// static off-centre equilibrium (the spring's zero-force stroke), continued over the range
-/// (one well; the other is its mirror image).
+/// A bistable sensor's in-well states at the range end `at`: harmonic balance from the static
+/// off-centre equilibrium (the spring's zero-force stroke u*), continued over the range (one
+/// well; the other is its mirror image). Returns u* and the branch.
 fn in_well_branch(
     hb: &HarmonicBalance,
     family: &PlantFamily,
     spec: &FreqSpec,
+    at: f64,
     known: &Branch,
-) -> Option<Branch> {
-    let sys = family.system(spec.from);
+) -> Option<(f64, Branch)> {
+    let sys = family.system(at);
     let spring = sys.params.sensor.spring;
     let limit = spring.l0 * 0.999;
     let grid: Vec<f64> = (1..=400).map(|k| limit * k as f64 / 400.0).collect();
@@ -550,7 +554,7 @@ fn in_well_branch(
     let (coeffs, _) = hb.solve(&sys, &guess).ok()?;
     let seed = HbSolution {
         omega: sys.omega(),
-        param: spec.from,
+        param: at,
         coeffs,
         harmonics: hb.harmonics,
     };
@@ -558,7 +562,8 @@ fn in_well_branch(
     if offset.abs() < 0.25 * (a + b) {
         return None;
     }
-    continue_seed(hb, family, spec, &seed, known)
+    let well = 0.5 * (a + b);
+    continue_seed(hb, family, spec, &seed, known).map(|branch| (well, branch))
 }
 
 /// The critical Floquet multiplier of every point of `branch`, in parallel.
@@ -602,15 +607,17 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
         param: spec.param,
     };
     let mut branch = continue_both_ends(&hb, &family, spec, &label)?;
-    let beta = family.base.params.sensor.spring.beta();
     let mut events = vec![];
-    if beta < -1e-9 {
-        let well = in_well_branch(&hb, &family, spec, &branch);
+    // The sensor is bistable at an end of the range (λ0 may be the parameter).
+    let beta = |v: f64| family.system(v).params.sensor.spring.beta();
+    if let Some(end) = [spec.from, spec.to].into_iter().find(|&v| beta(v) < -1e-9) {
+        let well = in_well_branch(&hb, &family, spec, end, &branch);
         events.push(Event::Bistable {
-            beta,
-            in_well: well.is_some(),
+            beta: beta(end),
+            at: end,
+            well: well.as_ref().map(|(u, _)| *u),
         });
-        if let Some(w) = well {
+        if let Some((_, w)) = well {
             branch = Branch::join(vec![branch, w]);
         }
     }
@@ -627,7 +634,7 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
     };
     if spec.stability {
         add_stability(&mut curve.branch, &curve.family);
-        curve.bifurcations = bifurcations(&hb, &curve);
+        curve.bifurcations = bifurcations(&hb, &curve, spec.numerics.matching.known_branch);
         follow_sweeps(&mut curve, &hb, spec);
     }
     let derived = curve.derived_events();
@@ -642,10 +649,14 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
 }
 
 /// The located folds and bifurcations of `curve`'s branches.
-fn bifurcations(hb: &HarmonicBalance, curve: &Curve) -> Vec<Bifurcation> {
-    classify(hb, &curve.family, &curve.branch, |sol| {
-        critical_multiplier(&curve.family.system(sol.param), sol)
-    })
+fn bifurcations(hb: &HarmonicBalance, curve: &Curve, join_tolerance: f64) -> Vec<Bifurcation> {
+    classify(
+        hb,
+        &curve.family,
+        &curve.branch,
+        |sol| critical_multiplier(&curve.family.system(sol.param), sol),
+        join_tolerance,
+    )
 }
 
 /// Largest number of new branches the sweeps may open.
@@ -680,7 +691,7 @@ fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
         });
         let main = std::mem::replace(&mut curve.branch, Branch::join(vec![]));
         curve.branch = Branch::join(vec![main, b]);
-        curve.bifurcations = bifurcations(hb, curve);
+        curve.bifurcations = bifurcations(hb, curve, spec.numerics.matching.known_branch);
     }
 }
 
@@ -709,8 +720,10 @@ fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
         .par_iter()
         .map(|&i| {
             let sol = &curve.branch.points[i].solution;
+            // Where Newton with more harmonics fails (at a fold, where the Jacobian at fixed
+            // parameter is singular) the point is left out.
             let Some(fine) = refine_harmonics(&hb, &curve.family, sol) else {
-                return (f64::INFINITY, sol.param);
+                return (0.0, sol.param);
             };
             let change = spec
                 .outputs
@@ -825,13 +838,13 @@ fn amplitudes(curve: &Curve, sol: &HbSolution, outputs: &[Var]) -> String {
         .join(", ")
 }
 
-/// `|o| a → b` for each output, from point `i` to state `to`.
-fn changes(curve: &Curve, i: usize, to: &HbSolution, outputs: &[Var]) -> String {
+/// `|o| a → b` for each output, from state `from` to state `to`.
+fn changes(curve: &Curve, from: &HbSolution, to: &HbSolution, outputs: &[Var]) -> String {
     outputs
         .iter()
         .map(|&o| {
             let (a, b) = (
-                curve.first_harmonic(o, i).0,
+                curve.first_harmonic_of(from, o).0,
                 curve.first_harmonic_of(to, o).0,
             );
             format!("|{}| {a:.6e} → {b:.6e}", output_name(o))
@@ -845,10 +858,12 @@ pub fn describe(curve: &Curve, event: &Event, param: Param, outputs: &[Var]) -> 
     let (label, p) = (&curve.label, param.label());
     match event {
         Event::Bifurcation(b) => {
-            let mu = b.multiplier.filter(|_| b.kind != Kind::Fold).map_or(String::new(), |m| {
-                format!(", critical multiplier {:.4}{:+.4}i", m.re, m.im)
-            });
-            format!("{label}: {} at {p} = {:.6}, {}{mu}", b.kind.name(), b.param, amplitudes(curve, &b.solution, outputs))
+            let mu = match b.multiplier.filter(|_| b.kind != Kind::Fold) {
+                Some(m) if m.im == 0.0 => format!("; critical multiplier {:.4}", m.re),
+                Some(m) => format!("; critical multiplier {:.4} ± {:.4}i", m.re, m.im.abs()),
+                None => String::new(),
+            };
+            format!("{label}: {} at {p} = {:.6} ({}): {}{mu}", b.kind.name(), b.param, b.kind.meaning(), amplitudes(curve, &b.solution, outputs))
         }
         Event::Jump { direction, jump } => {
             let onto = if curve.branch_of(jump.to) != curve.branch_of(jump.from) {
@@ -859,9 +874,9 @@ pub fn describe(curve: &Curve, event: &Event, param: Param, outputs: &[Var]) -> 
             let land = jump.landing.param;
             let cause = match jump.cause {
                 Kind::Fold => "the fold".to_string(),
-                k => format!("a loss of stability ({})", k.name()),
+                k => format!("the {}", k.name()),
             };
-            format!("{label}: {} jumps at {cause} {p} = {:.6}{onto} (a time simulation from the event's state at {land:.6} settles on the state landed on): {}", direction.name(), jump.param, changes(curve, jump.from, &jump.landing, outputs))
+            format!("{label}: {} jumps at {cause} {p} = {:.6}{onto}; a time simulation started from there settles, at {p} = {land:.6}, on: {}", direction.name(), jump.param, changes(curve, &jump.departure, &jump.landing, outputs))
         }
         Event::BranchSwitched { param, sensor_offset } => format!("{label}: past {p} = {param:.6} a time simulation settles on a periodic state on none of the known branches (constant term of sensor.u = {sensor_offset:.4e} m); it was continued as a new branch"),
         Event::NotPeriodic { direction, param } => format!("{label}: warning: the {} leaves its branch at {p} = {param:.6}, and a time simulation from there does not settle on a periodic orbit of the excitation period: the steady state is not periodic (quasi-periodic, chaotic or subharmonic) from there to the end of the range", direction.name()),
@@ -870,13 +885,17 @@ pub fn describe(curve: &Curve, event: &Event, param: Param, outputs: &[Var]) -> 
         Event::SweepEnds { direction, param } => format!("{label}: warning: the {} ends at {p} = {param:.6}, where the branch it follows ends (continuation stopped there or the landing state could not be continued)", direction.name()),
         Event::Stopped(why) => format!("{label}: warning: continuation stopped early: {why}"),
         Event::Stroke { from, to, points, problem } => format!("{label}: warning: {points} stable point(s) for {p} in [{from:.6}, {to:.6}] are beyond the sensor's validity limit (numerics.validity): at the largest stroke {problem}; these are solutions of the equations, not motions of the device"),
-        Event::Bistable { beta, in_well } => {
-            let wells = if *in_well {
-                "the in-well states (from the static off-centre equilibrium; the other well mirrors them) are continued as their own branch"
-            } else {
-                "no in-well periodic state was found from the static off-centre equilibrium"
+        Event::Bistable { beta, at, well } => {
+            let wells = match well {
+                Some(u) => {
+                    let limit = curve.family.system(*at).params.sensor.spring.centre_length();
+                    let beyond = if *u > limit { format!(" — the wells lie beyond the geometric validity limit {limit:.4} m, so every in-well state is marked (raise numerics.validity.geometry_fraction to judge the motion about a well)") } else { String::new() };
+                    format!("the in-well states (from the static off-centre equilibrium u* = ±{u:.4} m; the other well mirrors them) are continued as their own branch{beyond}")
+                }
+                None => "no in-well periodic state was found from the static off-centre equilibrium".to_string(),
             };
-            format!("{label}: warning: λ0 > λ0*: the linear sensor stiffness β = {beta:.4} N/m is negative, the centre is unstable and the sensor is bistable; it cannot measure absolute motion; {wells}")
+            let place = if param == Param::Lambda0 { format!("at {p} = {at} ") } else { String::new() };
+            format!("{label}: warning: {place}λ0 > λ0*: the linear sensor stiffness β = {beta:.4} N/m is negative, the centre is unstable and the sensor is bistable; it cannot measure absolute motion; {wells}")
         }
         Event::Convergence(c) if c.converged => format!("{label}: H = {}{} is converged: with H = {} the first-harmonic amplitudes change by at most {:.1e} of their largest value", c.harmonics, if c.automatic { " (chosen automatically)" } else { "" }, c.check, c.change),
         Event::Convergence(c) => format!("{label}: warning: H = {} is not converged: with H = {} a first-harmonic amplitude changes by {:.2e} of its largest value (at {p} = {:.6}); raise --harmonics", c.harmonics, c.check, c.change, c.param),

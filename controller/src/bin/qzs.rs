@@ -172,9 +172,9 @@ struct AccuracyArgs {
     /// Pre-compressions λ0 [m].
     #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = [0.25, 0.28, 0.3])]
     lambda0: Vec<f64>,
-    /// Number of harmonics H.
-    #[arg(long, default_value_t = 3)]
-    harmonics: usize,
+    /// Number of harmonics H (default: chosen per (z0, λ0) from 5 up by the convergence check).
+    #[arg(long)]
+    harmonics: Option<usize>,
     /// Amplitude ratio error tolerance (fraction).
     #[arg(long, default_value_t = 0.05)]
     tolerance: f64,
@@ -526,7 +526,8 @@ fn cmd_accuracy(a: AccuracyArgs) -> Result<()> {
         omegas: omega_grid(&a.omega)?,
         z0s: a.z0,
         lambdas: a.lambda0,
-        harmonics: a.harmonics,
+        harmonics: a.harmonics.unwrap_or(5),
+        auto_harmonics: a.harmonics.is_none(),
         tolerance: a.tolerance,
         numerics: cfg.numerics,
     };

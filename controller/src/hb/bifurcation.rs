@@ -34,12 +34,22 @@ impl Kind {
     /// A short name for notes.
     pub fn name(self) -> &'static str {
         match self {
-            Kind::Fold => "fold (saddle-node)",
+            Kind::Fold => "fold",
+            Kind::BranchPoint => "branch point",
+            Kind::PeriodDoubling => "period doubling",
+            Kind::NeimarkSacker => "Neimark–Sacker bifurcation",
+        }
+    }
+
+    /// What it means, for the note that reports the event.
+    pub fn meaning(self) -> &'static str {
+        match self {
+            Kind::Fold => "saddle-node: the branch turns back",
             Kind::BranchPoint => {
-                "branch point (a real multiplier through +1 without a fold: symmetry-breaking pitchfork)"
+                "a real multiplier through +1 without a fold: a symmetry-breaking pitchfork"
             }
-            Kind::PeriodDoubling => "period doubling (a multiplier through −1)",
-            Kind::NeimarkSacker => "Neimark–Sacker bifurcation (a complex pair of multipliers through the unit circle)",
+            Kind::PeriodDoubling => "a multiplier through −1",
+            Kind::NeimarkSacker => "a complex pair of multipliers through the unit circle",
         }
     }
 
@@ -77,12 +87,16 @@ fn through_plus_one(mu: Complex<f64>) -> bool {
 }
 
 /// The located events of `branch` (stability computed), in branch order. `multiplier` gives
-/// the critical Floquet multiplier of a solution.
+/// the critical Floquet multiplier of a solution. An event of a later branch (of those joined
+/// in `branch`) that lies on an earlier one, within `join_tolerance` (relative), is where the
+/// two meet — the earlier branch's branch point, seen from the branch that leaves it — and is
+/// left out.
 pub fn classify<F: Family>(
     hb: &HarmonicBalance,
     family: &F,
     branch: &Branch,
     multiplier: impl Fn(&HbSolution) -> Complex<f64>,
+    join_tolerance: f64,
 ) -> Vec<Bifurcation> {
     let pts = &branch.points;
     let linked = |i: usize| i >= 1 && branch.linked(i - 1, i);
@@ -124,8 +138,15 @@ pub fn classify<F: Family>(
             continue;
         }
         let stable = |s: &HbSolution, _: f64| multiplier(s).norm() < 1.0 + MARGIN;
-        let solution = bisect_between(hb, family, (&a.solution, &b.solution), stable, 1e-6)
-            .unwrap_or_else(|| b.solution.clone());
+        let located = bisect_between(hb, family, (&a.solution, &b.solution), stable, 1e-6);
+        // The multiplier at the located crossing (|μ| ≈ 1) names it; the neighbour's otherwise.
+        let (solution, mu) = match located {
+            Some(s) => {
+                let m = multiplier(&s);
+                (s, if m.norm().is_finite() { m } else { mu })
+            }
+            None => (b.solution.clone(), mu),
+        };
         events.push(Bifurcation {
             kind: Kind::of_crossing(mu),
             param: solution.param,
@@ -134,6 +155,16 @@ pub fn classify<F: Family>(
             multiplier: Some(mu),
         });
     }
+    let branch_of = |i: usize| branch.breaks.iter().filter(|&&b| b <= i).count();
+    events.retain(|e| {
+        let own = branch_of(e.between.0);
+        !(1..pts.len()).any(|k| {
+            branch_of(k) < own
+                && branch
+                    .segment_distance(k, &e.solution)
+                    .is_some_and(|d| d < join_tolerance)
+        })
+    });
     events.sort_by_key(|e| e.between.0);
     events
 }

@@ -196,6 +196,26 @@ impl Branch {
         a.abs_diff(b) == 1 && !self.breaks.contains(&a.max(b))
     }
 
+    /// How far `sol` is from the linked segment of points `i − 1` and `i` (the segment's
+    /// point interpolated at `sol`'s parameter, largest coefficient difference relative to
+    /// `sol`'s largest coefficient); `None` when they are not linked or do not bracket it.
+    pub fn segment_distance(&self, i: usize, sol: &HbSolution) -> Option<f64> {
+        if i == 0 || !self.linked(i - 1, i) {
+            return None;
+        }
+        let (p, q) = (&self.points[i - 1].solution, &self.points[i].solution);
+        if (p.param - sol.param) * (q.param - sol.param) > 0.0 {
+            return None;
+        }
+        let s = if q.param != p.param {
+            (sol.param - p.param) / (q.param - p.param)
+        } else {
+            0.0
+        };
+        let mid = &p.coeffs + (&q.coeffs - &p.coeffs) * s;
+        Some((&mid - &sol.coeffs).amax() / sol.coeffs.amax().max(1e-12))
+    }
+
     /// The same branch traversed the other way (tangents and fold indices follow).
     pub fn reversed(mut self) -> Branch {
         let n = self.points.len();

@@ -21,6 +21,8 @@ pub struct Jump {
     pub from: usize,
     /// Branch point the sweep goes on from (the nearest at or past the landing).
     pub to: usize,
+    /// The state at the event the sweep leaves.
+    pub departure: HbSolution,
     /// The periodic state the time simulation settled on, at its parameter value.
     pub landing: HbSolution,
     /// What the sweep leaves at.
@@ -179,6 +181,39 @@ impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
             .min_by(|&a, &b| (self.measure)(a).total_cmp(&(self.measure)(b)))
     }
 
+    /// Where no branch is stable at the start of the range: the state a time simulation from
+    /// the branch point there settles on — a branch point if it is on one, otherwise a new
+    /// state to continue.
+    fn start_by_simulation(
+        &self,
+        land: &mut impl FnMut(&HbSolution, f64) -> Landing,
+    ) -> Result<usize, SweepEnd> {
+        let first = if self.settings.up {
+            self.range.0
+        } else {
+            self.range.1
+        };
+        let seed = (0..self.branch.points.len())
+            .min_by(|&a, &b| {
+                (self.p(a) - first)
+                    .abs()
+                    .total_cmp(&(self.p(b) - first).abs())
+            })
+            .ok_or(SweepEnd::Range)?;
+        let state = match land(&self.branch.points[seed].solution, self.p(seed)) {
+            Landing::Settled(state) => state,
+            Landing::NotPeriodic => return Err(SweepEnd::NotPeriodic { param: first }),
+            Landing::NotRepresented => return Err(SweepEnd::NotRepresented { param: first }),
+        };
+        match self.locate(&state, None) {
+            Some(j) if self.stable(j) => Ok(j),
+            _ => Err(SweepEnd::NewState {
+                state,
+                after: first,
+            }),
+        }
+    }
+
     /// The linked neighbour of `cur` that moves the parameter forward, if stable.
     fn next_on_branch(&self, cur: usize) -> Option<usize> {
         self.forward_neighbour(cur).filter(|&j| self.stable(j))
@@ -216,23 +251,10 @@ impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
     /// The branch point matching `state` (within the tolerance, on a linked segment that
     /// brackets its parameter), on the side ahead of it in sweep order; not on `skip`'s branch.
     fn locate(&self, state: &HbSolution, skip: Option<usize>) -> Option<usize> {
-        let pts = &self.branch.points;
-        let scale = state.coeffs.amax().max(1e-12);
-        (1..pts.len())
-            .filter(|&i| self.branch.linked(i - 1, i))
+        (1..self.branch.points.len())
             .filter(|&i| skip.is_none_or(|s| self.branch_of(i) != self.branch_of(s)))
             .filter_map(|i| {
-                let (p, q) = (&pts[i - 1].solution, &pts[i].solution);
-                if (p.param - state.param) * (q.param - state.param) > 0.0 {
-                    return None;
-                }
-                let s = if q.param != p.param {
-                    (state.param - p.param) / (q.param - p.param)
-                } else {
-                    0.0
-                };
-                let mid = &p.coeffs + (&q.coeffs - &p.coeffs) * s;
-                let d = (&mid - &state.coeffs).amax() / scale;
+                let d = self.branch.segment_distance(i, state)?;
                 (d < self.settings.match_tolerance).then_some((i, d))
             })
             .min_by(|a, b| a.1.total_cmp(&b.1))
@@ -286,6 +308,12 @@ impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
         }
     }
 
+    /// Largest coefficient difference between point `j` and `sol`, relative to `sol`'s largest.
+    fn distance(&self, j: usize, sol: &HbSolution) -> f64 {
+        let c = &self.branch.points[j].solution.coeffs;
+        (c - &sol.coeffs).amax() / sol.coeffs.amax().max(1e-12)
+    }
+
     fn at_range_end(&self, cur: usize) -> bool {
         let end = if self.settings.up {
             self.range.1
@@ -316,8 +344,17 @@ pub fn sweep(
         measure,
         range,
     };
-    let Some(first) = sw.start() else {
-        return Sweep::empty();
+    let first = match sw.start() {
+        Some(first) => first,
+        None => match sw.start_by_simulation(&mut land) {
+            Ok(first) => first,
+            Err(end) => {
+                return Sweep {
+                    end,
+                    ..Sweep::empty()
+                }
+            }
+        },
     };
     let (mut path, mut jumps, mut gaps, mut cur) = (vec![first], vec![], vec![], first);
     let end = loop {
@@ -362,14 +399,17 @@ pub fn sweep(
         if path.contains(&j) {
             break SweepEnd::Range;
         }
-        // A loss of stability that the motion passes over on the same branch (the state it
-        // settles on is the branch it left, just ahead) is not a jump.
+        // Not a jump: a loss of stability the motion passes over on the same branch, or a
+        // branch point where it goes on continuously along the branch that starts there.
         let same = sw.branch_of(j) == sw.branch_of(cur) && cur.abs_diff(j) <= 4;
-        if !same {
+        let continuous = gaps.last().is_none_or(|g| g.from != event.param)
+            && sw.distance(j, &event.solution) < 5.0 * settings.match_tolerance;
+        if !same && !continuous {
             jumps.push(Jump {
                 param: event.param,
                 from: cur,
                 to: j,
+                departure: event.solution.clone(),
                 landing: state,
                 cause: event.kind,
             });
