@@ -486,7 +486,15 @@ pub fn continue_branch<F: Family>(
         }
     }
     if stopped.is_none() {
-        land_on_end(hb, family, &mut points, end);
+        // The last step left the range: through the end, or back through the start after a
+        // fold.
+        let last = points.last().map_or(end, |p| p.solution.param);
+        let boundary = if (last - start).abs() < (last - end).abs() {
+            start
+        } else {
+            end
+        };
+        land_on_end(hb, family, &mut points, boundary);
     }
     if points.len() >= c.max_points {
         stopped = Some(StopReason::PointLimit(c.max_points));
@@ -501,7 +509,7 @@ pub fn continue_branch<F: Family>(
     })
 }
 
-/// Moves the last point exactly onto the end value when the final step overshot it.
+/// Moves the last point exactly onto the boundary value `end` when the final step overshot it.
 fn land_on_end<F: Family>(hb: &HarmonicBalance, family: &F, points: &mut [BranchPoint], end: f64) {
     let k = points.len().saturating_sub(1);
     if k == 0 {
