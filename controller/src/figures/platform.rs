@@ -28,7 +28,8 @@ fn platform(lambda0: f64) -> Result<Config> {
 /// Fig 3: λ1 against the sensor mass.
 pub fn fig03(ctx: &Context) -> Result<Vec<Figure>> {
     let (l0, k2, k3) = (0.5, 300.0, 300.0);
-    let title = "Fig 3: λ1 against M2 (l0 = 0.5 m, k2 = 300 N/m)";
+    let title = format!("Fig 3: λ1 against M2 (l0 = {l0} m, k2 = {k2} N/m)");
+    let title = title.as_str();
     let pts: Vec<(f64, f64, f64)> = (0..=60)
         .map(|i| 14.0 * i as f64 / 60.0)
         .filter_map(|m| static_assembly(m, k2, l0).map(|(x0, l1)| (m, x0, l1)))
@@ -57,7 +58,7 @@ pub fn fig03(ctx: &Context) -> Result<Vec<Figure>> {
         title: "Initial deformation λ1 of the horizontal springs against the sensor mass M2".into(),
         paper: "λ1 grows with M2 (l0 = 0.5, k3 = 300; k2 not stated); λ1 follows from eq 7 and eq 8.",
         findings: vec![
-            format!("With the physical relation k2·x0 = M2·g (k2 = 300 N/m assumed, the §IV value) and eq 8, λ1 grows monotonically with M2: λ1 = {l144:.5} m at M2 = 1.44 kg, up to {top:.4} m at 14 kg."),
+            format!("With the physical relation k2·x0 = M2·g (k2 = {k2} N/m assumed, the §IV value) and eq 8, λ1 grows monotonically with M2: λ1 = {l144:.5} m at M2 = 1.44 kg, up to {top:.4} m at 14 kg."),
             format!("Eq 7 as printed cannot be used: its derivative is at least {printed_min:.3} N > 0 on 0 < x0 < l0 (M2 = 1.44 kg), so it has no positive root; k3 does not enter the physical relation."),
         ],
         files: vec![csv, "fig03.svg".into()],
@@ -508,6 +509,13 @@ pub fn figs11_12(ctx: &Context) -> Result<Vec<Figure>> {
         (Var::RoadSeed, 2014.0),
     ];
     let cfg = with(platform(0.3)?, &rnd)?;
+    let v = &cfg.values;
+    let (seed, count) = (v.i(Var::RoadSeed), v.i(Var::RandomComponents));
+    let (lo, hi, set_rms) = (
+        v.r(Var::RandomOmegaMin),
+        v.r(Var::RandomOmegaMax),
+        v.r(Var::RandomRms),
+    );
     let spec = SimulateSpec {
         outputs: vec!["road.z".into()],
         stop: 20.0,
@@ -546,7 +554,7 @@ pub fn figs11_12(ctx: &Context) -> Result<Vec<Figure>> {
         notes.push(format!("λ0 = {l}: RMS(u2 + x1)/RMS(x1) = {err:.3}"));
     }
     Ok(vec![
-        Figure { number: "11", title: "Random input signal".into(), paper: "Zero mean, unbiased variance O(10⁻³), band [15, 65] rad/s.", findings: vec![format!("Seeded random-phase multi-sine (seed 2014, 256 components in [15, 65] rad/s, RMS set to 3 mm): measured mean {mean:.2e} m, RMS {rms:.5} m over 20 s. The paper's variance “O(10⁻³)” would be an RMS of 3 cm, ten times z0 of §IV; 3 mm is used.")], files: vec![csv, "fig11.svg".into()] },
+        Figure { number: "11", title: "Random input signal".into(), paper: "Zero mean, unbiased variance O(10⁻³), band [15, 65] rad/s.", findings: vec![format!("Seeded random-phase multi-sine (seed {seed}, {count} components in [{lo}, {hi}] rad/s, RMS set to {:.0} mm): measured mean {mean:.2e} m, RMS {rms:.5} m over 20 s. The paper's variance “O(10⁻³)” would be an RMS of {:.0} cm, {:.0} times the RMS used, z0 of §IV.", set_rms * 1e3, 1e-3f64.sqrt() * 1e2, 1e-3f64.sqrt() / set_rms)], files: vec![csv, "fig11.svg".into()] },
         Figure { number: "12", title: "u2 and −x1 under the random road".into(), paper: "For λ0 = 0.3 u2 is very close to −x1; the error decreases as the linear stiffness approaches zero.", findings: notes, files },
     ])
 }
