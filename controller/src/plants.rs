@@ -274,10 +274,7 @@ impl PlantSystem {
     ) -> Option<(HbSolution, f64)> {
         let mut p = self.params.clone();
         p.road = RoadSource::Cosines(self.road.cosines());
-        p.tolerances = Tolerances {
-            rtol: 1e-10,
-            atol: 1e-13,
-        };
+        p.tolerances = Tolerances::new(1e-10, 1e-13);
         p.initial_state = self.state(x0, v0);
         let mut sim = Simulation::new(p, 0.0);
         let period = self.road.period();

@@ -607,6 +607,7 @@ variables! {
     TyreDeflection = out("tyre.deflection", "m", "x_wheel − z (plant 2); 0 (plant 1)"), output = |o| o.tyre_deflection, feedthrough = [RoadZIn];
     RoadZ = out("road.z", "m", "Road (base) displacement z"), output = |o| o.road_z, feedthrough = [RoadZIn];
     Delta = tunable("controller.delta", "N.s/m", 0.0, "Feedback gain δ on the rate ẏ of the sensor signal y = x_body − x_sensor: g = α·y + δ·ẏ + f_ext; δ > 0 is a sky-hook damper, δ = 0 the paper's controller. Tunable between steps");
+    SolverMaxSteps = int("solver.max_steps", 1_000_000, 1, 100_000_000, "Work budget of one fmi2DoStep: the largest number of internal integrator steps (six right-hand-side evaluations each); beyond it the step returns fmi2Discard and the FMU stays at the step's start");
 }
 
 use Var::*;
@@ -778,6 +779,7 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
         tolerances: Tolerances {
             rtol: v.r(SolverRtol),
             atol: v.r(SolverAtol),
+            max_steps: v.i(SolverMaxSteps) as usize,
         },
     })
 }

@@ -27,6 +27,8 @@ pub fn load() -> Fmu {
 pub const OK: fmi2Status = 0;
 /// `fmi2Warning`.
 pub const WARNING: fmi2Status = 1;
+/// `fmi2Discard`.
+pub const DISCARD: fmi2Status = 2;
 /// `fmi2Error`.
 pub const ERROR: fmi2Status = 3;
 

@@ -4,7 +4,7 @@
 use fmi::fmi2::CallbackFunctions;
 use fmi::traits::FmiImport;
 use qzs_controller::fmu::MessageLog;
-use qzs_integration_tests::{load, Raw, ERROR, OK, WARNING};
+use qzs_integration_tests::{load, Raw, DISCARD, ERROR, OK, WARNING};
 use std::ffi::CString;
 
 fn last_error(name: &str) -> String {
@@ -261,7 +261,7 @@ fn logging_follows_set_debug_logging_and_categories() {
 }
 
 #[test]
-fn unsupported_functions_return_errors() {
+fn unsupported_functions_return_errors_and_unavailable_statuses_discard() {
     let fmu = load();
     let r = Raw::new(&fmu, "unsupported");
     assert_eq!(r.init(), OK);
@@ -273,8 +273,9 @@ fn unsupported_functions_return_errors() {
             ERROR
         );
         assert_eq!(r.b.fmi2CancelStep(r.c), ERROR);
+        // FMI 2.0 §4.2.3: status information the FMU cannot give is fmi2Discard.
         let mut st = 0;
-        assert_eq!(r.b.fmi2GetStatus(r.c, 0, &mut st), ERROR);
+        assert_eq!(r.b.fmi2GetStatus(r.c, 0, &mut st), DISCARD);
         let mut t = -1.0;
         assert_eq!(r.do_step(0.0, 0.25), OK);
         assert_eq!(r.b.fmi2GetRealStatus(r.c, 2, &mut t), OK);
@@ -282,10 +283,14 @@ fn unsupported_functions_return_errors() {
         let mut term = 7;
         assert_eq!(r.b.fmi2GetBooleanStatus(r.c, 3, &mut term), OK);
         assert_eq!(term, 0);
+        assert_eq!(r.b.fmi2GetRealStatus(r.c, 0, &mut t), DISCARD);
+        assert_eq!(r.b.fmi2GetBooleanStatus(r.c, 0, &mut term), DISCARD);
         let mut i = 0;
-        assert_eq!(r.b.fmi2GetIntegerStatus(r.c, 0, &mut i), ERROR);
+        assert_eq!(r.b.fmi2GetIntegerStatus(r.c, 0, &mut i), DISCARD);
         let mut s: *const std::os::raw::c_char = std::ptr::null();
-        assert_eq!(r.b.fmi2GetStringStatus(r.c, 1, &mut s), ERROR);
+        assert_eq!(r.b.fmi2GetStringStatus(r.c, 1, &mut s), DISCARD);
+        // The instance is still usable.
+        assert_eq!(r.do_step(0.25, 0.25), OK);
         assert_eq!(r.b.fmi2GetBoolean(r.c, &vr, 1, &mut i), ERROR);
         assert_eq!(r.b.fmi2GetBoolean(r.c, &vr, 0, &mut i), OK);
     }
@@ -439,4 +444,96 @@ fn fmu_state_calls_check_their_pointers() {
         assert_eq!(r.b.fmi2SetFMUstate(r.c, stale), ERROR);
         assert_eq!(other.b.fmi2FreeFMUstate(other.c, &mut s2), OK);
     }
+}
+
+#[test]
+fn a_step_that_cannot_complete_discards_and_the_instance_goes_on() {
+    // A work budget of 200 internal steps cannot integrate 100 s of the quarter car: the step
+    // is refused with fmi2Discard, the FMU stays at its start, and shorter steps go on.
+    let fmu = load();
+    let name = "discard-budget";
+    let r = Raw::new(&fmu, name);
+    let max_steps = fmu.vr("solver.max_steps").unwrap();
+    assert_eq!(r.set_integer(max_steps, 200), OK);
+    assert_eq!(r.init(), OK);
+    let body = fmu.vr("body.x").unwrap();
+    assert_eq!(r.do_step(0.0, 0.1), OK);
+    let before = r.get_real(body).1;
+    assert_eq!(r.do_step(0.1, 100.0), DISCARD);
+    let warn = MessageLog::global()
+        .for_instance(name)
+        .into_iter()
+        .map(|m| m.text)
+        .filter(|t| t.contains("work budget"))
+        .count();
+    assert!(warn > 0, "the discard says what ran out");
+    let mut t = -1.0;
+    unsafe {
+        assert_eq!(r.b.fmi2GetRealStatus(r.c, 2, &mut t), OK);
+    }
+    assert_eq!(t, 0.1, "fmi2LastSuccessfulTime is the step's start");
+    assert_eq!(r.get_real(body).1, before, "the state is the step's start");
+    // Shorter steps from there: the same trajectory as an instance that never failed.
+    let clean = Raw::new(&fmu, "discard-clean");
+    assert_eq!(clean.set_integer(max_steps, 200), OK);
+    assert_eq!(clean.init(), OK);
+    assert_eq!(clean.do_step(0.0, 0.1), OK);
+    for k in 1..=10 {
+        let t0 = 0.1 * k as f64;
+        assert_eq!(r.do_step(t0, 0.1), OK);
+        assert_eq!(clean.do_step(t0, 0.1), OK);
+    }
+    assert_eq!(
+        r.get_real(body).1,
+        clean.get_real(body).1,
+        "bit for bit after the refusal"
+    );
+}
+
+#[test]
+fn steps_below_the_resolution_of_time_are_discarded_not_fatal() {
+    let fmu = load();
+    let r = Raw::new(&fmu, "tiny-step");
+    assert_eq!(r.init(), OK);
+    assert_eq!(r.do_step(0.0, 1e-17), DISCARD);
+    assert_eq!(r.do_step(0.0, 0.01), OK, "the instance goes on");
+    // At t = 1e16 s a 1 s step cannot move time: refused.
+    let far = Raw::new(&fmu, "far-time");
+    unsafe {
+        assert_eq!(far.b.fmi2SetupExperiment(far.c, 0, 0.0, 1e16, 0, 0.0), OK);
+        assert_eq!(far.b.fmi2EnterInitializationMode(far.c), OK);
+        assert_eq!(far.b.fmi2ExitInitializationMode(far.c), OK);
+    }
+    assert_eq!(far.do_step(1e16, 1.0), DISCARD);
+    // A representable step there cannot be integrated either (the internal steps are below
+    // the resolution of time): refused, and the instance still answers.
+    assert_eq!(far.do_step(1e16, 1024.0), DISCARD);
+    let mut t = 0.0;
+    unsafe {
+        assert_eq!(far.b.fmi2GetRealStatus(far.c, 2, &mut t), OK);
+    }
+    assert_eq!(t, 1e16);
+    assert_eq!(far.get_real(fmu.vr("body.x").unwrap()).0, OK);
+}
+
+#[test]
+fn huge_category_counts_are_refused_without_allocating() {
+    let fmu = load();
+    let name = "huge-n";
+    let r = Raw::new(&fmu, name);
+    let cat = CString::new("logAll").unwrap();
+    let cats = [cat.as_ptr()];
+    for n in [1usize << 40, 1usize << 61] {
+        unsafe {
+            assert_eq!(r.b.fmi2SetDebugLogging(r.c, 1, n, cats.as_ptr()), ERROR);
+        }
+        assert!(
+            last_error(name).contains("names: refused"),
+            "{}",
+            last_error(name)
+        );
+    }
+    // Not in the error state: the instance goes on.
+    assert_eq!(r.init(), OK);
+    assert_eq!(r.do_step(0.0, 0.01), OK);
 }

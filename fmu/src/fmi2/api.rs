@@ -75,6 +75,11 @@ unsafe fn slice<'a, T>(
         Ok(&[])
     } else if ptr.is_null() {
         Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
+    } else if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        Err(inst.fail(
+            func,
+            format_args!("argument {what}: {n} elements cannot exist in memory"),
+        ))
     } else {
         // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise).
         Ok(unsafe { std::slice::from_raw_parts(ptr, n) })
@@ -96,6 +101,11 @@ unsafe fn slice_mut<'a, T>(
         Ok(&mut [])
     } else if ptr.is_null() {
         Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
+    } else if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        Err(inst.fail(
+            func,
+            format_args!("argument {what}: {n} elements cannot exist in memory"),
+        ))
     } else {
         // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise)
         // that nothing else accesses during the call.
@@ -214,6 +224,10 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     }));
 }
 
+/// The most category names `fmi2SetDebugLogging` reads (the FMU has a handful; repeats are
+/// allowed).
+const MAX_CATEGORY_NAMES: usize = 1024;
+
 /// # Safety
 /// Pointer arguments must be null or valid as the FMI 2.0 standard describes.
 #[no_mangle]
@@ -224,9 +238,18 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     categories: *const fmi2String,
 ) -> fmi2Status {
     with_instance(c, F::SetDebugLogging, |inst, func| {
+        // A count far beyond the FMU's categories is a caller's mistake: refused before any
+        // memory is read or reserved from it.
+        if n > MAX_CATEGORY_NAMES {
+            return inst.fail(
+                func,
+                format_args!("nCategories = {n} is more than {MAX_CATEGORY_NAMES} names: refused"),
+            );
+        }
         // SAFETY: `categories` holds `n` string pointers (this function's contract).
         let cats = tri!(unsafe { slice(inst, func, "categories", categories, n) });
-        let mut names = Vec::with_capacity(n);
+        // No allocation from the caller's count: names are collected as they are read.
+        let mut names = Vec::new();
         for &p in cats {
             if p.is_null() {
                 return inst.fail(func, "a category name is a null pointer");
@@ -721,7 +744,7 @@ pub unsafe extern "C" fn fmi2GetStatus(
     _value: *mut fmi2Status,
 ) -> fmi2Status {
     with_instance(c, F::GetStatus, |inst, func| {
-        inst.fail(
+        inst.discard(
             func,
             format_args!("status kind {kind} is not available: {}", never_pending()),
         )
@@ -756,7 +779,7 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
     with_instance(c, F::GetIntegerStatus, |inst, func| {
-        inst.fail(
+        inst.discard(
             func,
             format_args!("status kind {kind} is not available (FMI 2.0 defines no integer status)"),
         )
@@ -796,7 +819,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
         } else {
             "only fmi2PendingStatus is defined"
         };
-        inst.fail(
+        inst.discard(
             func,
             format_args!("status kind {kind} is not available ({what})"),
         )

@@ -20,6 +20,8 @@ pub enum Status {
     Ok,
     /// `fmi2Warning`.
     Warning,
+    /// `fmi2Discard`: the call could not be done now; the instance stays usable.
+    Discard,
     /// `fmi2Error`.
     Error,
 }
@@ -30,6 +32,7 @@ impl Status {
         match self {
             Status::Ok => FMI2_OK,
             Status::Warning => FMI2_WARNING,
+            Status::Discard => FMI2_DISCARD,
             Status::Error => FMI2_ERROR,
         }
     }
@@ -144,6 +147,14 @@ impl Instance {
         self.logger
             .log(CAT_ERROR, FMI2_ERROR, &format!("{func}: {message}"));
         Status::Error
+    }
+
+    /// Logs why `func` cannot do what was asked now, and returns `Status::Discard`: the instance
+    /// stays usable.
+    pub fn discard(&self, func: Fmi2Function, message: impl fmt::Display) -> Status {
+        self.logger
+            .log(CAT_WARNING, FMI2_DISCARD, &format!("{func}: {message}"));
+        Status::Discard
     }
 
     /// Logs a warning and returns `Status::Warning`.
@@ -549,6 +560,14 @@ impl Instance {
             );
         }
         let t_end = t + h;
+        if t_end - t < 0.5 * h || h < 4.0 * f64::EPSILON * t.abs().max(1.0) {
+            return self.discard(
+                func,
+                format_args!(
+                    "communicationStepSize = {h} s is below the resolution of time at t = {t} s (t + h = {t_end} s): the step is refused, the FMU stays at {t} s"
+                ),
+            );
+        }
         if let Some(stop) = self.stop_time {
             if t_end > stop + 1e-9 * stop.abs().max(1.0) {
                 return self.fail(
@@ -565,6 +584,7 @@ impl Instance {
             .as_mut()
             .expect("a simulation exists in StepComplete");
         sim.time = t;
+        let start = sim.checkpoint();
         match sim.advance_to(t_end) {
             Ok(()) => {
                 // The interpolated inputs hold their end-of-step values; rates apply to one step.
@@ -579,10 +599,12 @@ impl Instance {
                 Status::Ok
             }
             Err(e) => {
-                self.phase = Error;
-                self.fail(
+                // Back to the step's start: the importer may retry with a shorter step or
+                // restore a saved FMU state.
+                sim.restore(start);
+                self.discard(
                     func,
-                    format_args!("integration from {t} s to {t_end} s failed: {e}"),
+                    format_args!("the step from {t} s to {t_end} s cannot be completed: {e}; the FMU stays at {t} s"),
                 )
             }
         }
@@ -616,7 +638,7 @@ impl Instance {
         if kind == FMI2_LAST_SUCCESSFUL_TIME {
             Ok(self.time())
         } else {
-            Err(self.fail(
+            Err(self.discard(
                 F::GetRealStatus,
                 format_args!("status kind {kind} is not available (only fmi2LastSuccessfulTime)"),
             ))
@@ -629,7 +651,7 @@ impl Instance {
         if kind == FMI2_TERMINATED {
             Ok(false)
         } else {
-            Err(self.fail(
+            Err(self.discard(
                 F::GetBooleanStatus,
                 format_args!("status kind {kind} is not available (only fmi2Terminated)"),
             ))

@@ -6,13 +6,27 @@
 //! a serialised FMU state, so that a restored state continues bit for bit.
 
 /// Error-control settings: a step is accepted when the RMS over components of
-/// `err_i / (atol + rtol·max(|y_i|, |y_new_i|))` is ≤ 1.
+/// `err_i / (atol + rtol·max(|y_i|, |y_new_i|))` is ≤ 1; and the work budget of one call.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tolerances {
     /// Relative tolerance [-].
     pub rtol: f64,
     /// Absolute tolerance [state units: m and m/s].
     pub atol: f64,
+    /// Largest number of internal steps (accepted or rejected, six right-hand-side evaluations
+    /// each) in one call to [`Dopri5::advance`].
+    pub max_steps: usize,
+}
+
+impl Tolerances {
+    /// `rtol` and `atol` with the default work budget [`MAX_STEPS_PER_CALL`].
+    pub fn new(rtol: f64, atol: f64) -> Self {
+        Tolerances {
+            rtol,
+            atol,
+            max_steps: MAX_STEPS_PER_CALL,
+        }
+    }
 }
 
 /// Why an integration stopped early.
@@ -22,8 +36,8 @@ pub enum IntegrationError {
     StepSizeUnderflow { t: f64 },
     /// The state or its derivative became NaN or infinite at `t` [s].
     NonFinite { t: f64 },
-    /// More than the allowed number of steps in one call.
-    TooManySteps { t: f64, steps: usize },
+    /// More than the allowed number of steps in one call, which started at `t0` [s].
+    TooManySteps { t0: f64, t: f64, steps: usize },
 }
 
 impl std::fmt::Display for IntegrationError {
@@ -31,7 +45,7 @@ impl std::fmt::Display for IntegrationError {
         match self {
             IntegrationError::StepSizeUnderflow { t } => write!(f, "step size underflow at t = {t} s (stiff or singular dynamics)"),
             IntegrationError::NonFinite { t } => write!(f, "state became NaN or infinite at t = {t} s (the motion diverged)"),
-            IntegrationError::TooManySteps { t, steps } => write!(f, "more than {steps} integration steps in one communication step, stopped at t = {t} s"),
+            IntegrationError::TooManySteps { t0, t, steps } => write!(f, "the work budget of {steps} internal steps (solver.max_steps) ran out at t = {t} s, {:.3e} s into the step (average internal step {:.3e} s): the communication step is too long for the model's fastest dynamics, or the model is stiff there (the explicit Dormand–Prince pair needs tiny steps); take shorter communication steps or raise solver.max_steps", t - t0, (t - t0) / *steps as f64),
         }
     }
 }
@@ -77,8 +91,8 @@ const E5: f64 = -17253.0 / 339200.0;
 const E6: f64 = 22.0 / 525.0;
 const E7: f64 = -1.0 / 40.0;
 
-/// Largest number of steps one call to [`Dopri5::advance`] may take.
-pub const MAX_STEPS_PER_CALL: usize = 5_000_000;
+/// Default work budget: the largest number of steps one call to [`Dopri5::advance`] may take.
+pub const MAX_STEPS_PER_CALL: usize = 1_000_000;
 
 /// Integrator state kept between calls: the step-size proposal and the controller's memory.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -179,10 +193,11 @@ impl Dopri5 {
         let mut steps = 0usize;
         while *t < t_end {
             steps += 1;
-            if steps > MAX_STEPS_PER_CALL {
+            if steps > tol.max_steps {
                 return Err(IntegrationError::TooManySteps {
+                    t0: t_end - span,
                     t: *t,
-                    steps: MAX_STEPS_PER_CALL,
+                    steps: tol.max_steps,
                 });
             }
             let remaining = t_end - *t;
@@ -248,10 +263,7 @@ mod tests {
         let mut ig = Dopri5::default();
         let mut t = 0.0;
         let mut y = [1.0, 0.0];
-        let tol = Tolerances {
-            rtol: 1e-10,
-            atol: 1e-12,
-        };
+        let tol = Tolerances::new(1e-10, 1e-12);
         for k in 1..=1000 {
             let t_end = k as f64 * 0.01;
             ig.advance(rhs, &mut t, &mut y, t_end, tol).unwrap();
@@ -271,10 +283,7 @@ mod tests {
                 ..Default::default()
             };
             let (mut t, mut y) = (0.0, [1.0]);
-            let tol = Tolerances {
-                rtol: 1e3,
-                atol: 1e3,
-            };
+            let tol = Tolerances::new(1e3, 1e3);
             let n = (2.0 / h).round() as usize;
             for k in 1..=n {
                 ig.h = h;
@@ -292,16 +301,7 @@ mod tests {
         let rhs = |_t: f64, y: &[f64; 1]| [y[0] * y[0]];
         let mut ig = Dopri5::default();
         let (mut t, mut y) = (0.0, [1.0]);
-        let r = ig.advance(
-            rhs,
-            &mut t,
-            &mut y,
-            2.0,
-            Tolerances {
-                rtol: 1e-8,
-                atol: 1e-10,
-            },
-        );
+        let r = ig.advance(rhs, &mut t, &mut y, 2.0, Tolerances::new(1e-8, 1e-10));
         assert!(r.is_err());
         assert!(t <= 1.0 + 1e-9, "stopped at {t}");
     }

@@ -227,7 +227,34 @@ pub struct Simulation {
     pub integrator: Dopri5,
 }
 
+/// What a failed step must put back: time, state, inputs and the integrator's memory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Checkpoint {
+    time: f64,
+    state: State<f64>,
+    inputs: Inputs,
+    integrator: Dopri5,
+}
+
 impl Simulation {
+    /// The simulation's position now, to return to with [`Simulation::restore`].
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            time: self.time,
+            state: self.state,
+            inputs: self.inputs,
+            integrator: self.integrator,
+        }
+    }
+
+    /// Returns to `c` (taken from this simulation).
+    pub fn restore(&mut self, c: Checkpoint) {
+        self.time = c.time;
+        self.state = c.state;
+        self.inputs = c.inputs;
+        self.integrator = c.integrator;
+    }
+
     /// A simulation at `start_time` [s] in the parameters' initial state.
     pub fn new(params: Parameters, start_time: f64) -> Self {
         let state = params.host().restrict(&params.initial_state);

@@ -41,10 +41,7 @@ fn paper_quarter_car(law: ForceLaw) -> Parameters {
         feedback: Default::default(),
         road: RoadSource::Cosines(CosineSum::harmonic(0.035, 6.0)),
         initial_state: [0.0; 6],
-        tolerances: Tolerances {
-            rtol: 1e-10,
-            atol: 1e-13,
-        },
+        tolerances: Tolerances::new(1e-10, 1e-13),
     }
 }
 
@@ -194,10 +191,7 @@ fn default_tolerances_match_an_independent_fine_rk4_solution() {
         let mut p = paper_quarter_car(ForceLaw::Exact);
         p.plant = plant;
         p.feedback.alpha = 500.0;
-        p.tolerances = Tolerances {
-            rtol: 1e-9,
-            atol: 1e-12,
-        };
+        p.tolerances = Tolerances::new(1e-9, 1e-12);
         if plant == PlantKind::Platform {
             p.sensor.mass = 1.44;
             p.sensor.c_rel = 0.0;
