@@ -157,7 +157,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
     _resource_location: fmi2String,
     functions: *const fmi2CallbackFunctions,
     _visible: fmi2Boolean,
-    logging_on: fmi2Boolean,
+    // Status messages are always on and the call trace only by name (see `Logger::new`), so
+    // loggingOn changes nothing.
+    _logging_on: fmi2Boolean,
 ) -> fmi2Component {
     let func = F::Instantiate;
     let result = catch_unwind(AssertUnwindSafe(|| {
@@ -168,7 +170,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let cb = unsafe { *functions };
         // SAFETY: a non-null instanceName is a NUL-terminated string (FMI 2.0 §2.1.5).
         let name = unsafe { string_arg(instance_name) };
-        let logger = Logger::new(cb.logger, cb.component_environment, &name, logging_on != 0);
+        let logger = Logger::new(cb.logger, cb.component_environment, &name);
         let probe = Instance::new(logger);
         if name.is_empty() {
             probe.fail(func, "instanceName must be a non-empty string");

@@ -52,6 +52,10 @@ pub const LOG_CATEGORIES: [(&str, &str); 4] = [
     ("logCalls", "Trace of the FMI calls made on the instance"),
 ];
 
+/// Categories on at instantiation and after `fmi2SetDebugLogging(c, on, 0, NULL)` (either
+/// `on`): status messages yes, the call trace no (it is switched on only by name).
+const DEFAULT_CATEGORIES: [bool; 4] = [true, true, true, false];
+
 const CAT_WARNING: usize = 0;
 const CAT_ERROR: usize = 1;
 const CAT_FATAL: usize = 2;
@@ -66,20 +70,20 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// A logger for `instance_name`; warnings and errors are on, the call trace follows
-    /// `logging_on`.
+    /// A logger for `instance_name`: warnings, errors and fatal messages are on whatever
+    /// `loggingOn` says; the call trace (`logCalls`) is off until it is switched on by name, so
+    /// an importer that instantiates with `loggingOn = true` pays nothing for it.
     pub fn new(
         callback: fmi2CallbackLogger,
         environment: fmi2ComponentEnvironment,
         instance_name: &str,
-        logging_on: bool,
     ) -> Self {
         let instance_name = CString::new(instance_name.replace('\0', "")).unwrap_or_default();
         Logger {
             callback,
             environment,
             instance_name,
-            enabled: [true, true, true, logging_on],
+            enabled: DEFAULT_CATEGORIES,
         }
     }
 
@@ -200,7 +204,9 @@ impl Instance {
     /// `fmi2SetDebugLogging`.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
         if categories.is_empty() {
-            self.logger.enabled = [on; LOG_CATEGORIES.len()];
+            // Without names, `on` or off means the defaults: status messages, no trace — the
+            // same as `loggingOn` at instantiation, either way. Names switch any category.
+            self.logger.enabled = DEFAULT_CATEGORIES;
             return Status::Ok;
         }
         let mut idx = Vec::new();
