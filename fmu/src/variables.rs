@@ -21,6 +21,7 @@ use crate::model::platform::Platform;
 use crate::model::quarter_car::QuarterCar;
 use crate::model::sensor::{Feedback, Sensor};
 use crate::model::spring::{ForceLaw, QzsSpring};
+use crate::model::state::{Forcing, State};
 use crate::model::{multisine_terms, Outputs, Parameters, PlantKind, RoadSource};
 use std::fmt;
 
@@ -108,6 +109,14 @@ pub struct Variable {
 }
 
 impl Variable {
+    /// The start value of a Real variable.
+    pub fn start_real(&self) -> Option<f64> {
+        match self.kind {
+            Kind::Real { start, .. } => start,
+            Kind::Integer { .. } => None,
+        }
+    }
+
     /// Value reference.
     pub fn vr(&self) -> u32 {
         self.id as u32
@@ -209,6 +218,15 @@ pub enum Problem {
         /// Why, if it is not obvious.
         reason: Option<&'static str>,
     },
+    /// A quantity derived from this and other parameters is out of what the FMU can integrate.
+    Derived {
+        /// The value.
+        value: f64,
+        /// What the derived quantity is and its limit.
+        what: &'static str,
+        /// Its value.
+        derived: f64,
+    },
 }
 
 /// An invalid parameter value: the variable and what is wrong with it. `Display` gives the
@@ -250,6 +268,14 @@ impl fmt::Display for ParamError {
                     "{name} = {value} is out of range: it must be in [{min}, {max}]"
                 )
             }
+            Problem::Derived {
+                value,
+                what,
+                derived,
+            } => write!(
+                f,
+                "{name} = {value}{u} gives {what} = {derived:e}, which the FMU refuses (check this parameter against the others)"
+            ),
             Problem::NotSmallerThan {
                 value,
                 other,
@@ -405,6 +431,22 @@ const fn par(
         },
         description,
     }
+}
+
+/// A fixed Real parameter in `(min, max]`.
+const fn bounded(
+    id: Var,
+    name: &'static str,
+    unit: &'static str,
+    start: f64,
+    (min, max): (f64, f64),
+    description: &'static str,
+) -> Variable {
+    let mut v = par(id, name, unit, start, min, true, description);
+    if let Kind::Real { max: ref mut m, .. } = v.kind {
+        *m = max;
+    }
+    v
 }
 
 /// A fixed Real parameter `> 0`.
@@ -587,7 +629,7 @@ variables! {
     SensorX0 = any("sensor.x0", "m", 0.0, "Initial sensor-mass displacement (absolute)");
     SensorV0 = any("sensor.v0", "m/s", 0.0, "Initial sensor-mass velocity (absolute)");
     SolverRtol = unitless("solver.rtol", 1e-9, 1e-14, 0.1, "Relative tolerance of the error-controlled Dormand–Prince 5(4) integrator");
-    SolverAtol = positive("solver.atol", "m", 1e-12, "Absolute tolerance of the integrator (applies to displacements [m] and velocities [m/s])");
+    SolverAtol = bounded("solver.atol", "m", 1e-12, (0.0, 1e-3), "Absolute tolerance of the integrator (applies to displacements [m] and velocities [m/s]); at most 1 mm, so that error control stays on");
     SensorBeta = calculated("sensor.beta", "N/m", "Linear sensor stiffness β = k2 + 2k3 − 2k3·l0/(l0 − λ0) (eq 12); β < 0 means bistable"), value = |s| s.beta();
     SensorGamma = calculated("sensor.gamma", "N/m3", "Cubic sensor stiffness γ = k3·l0/(l0 − λ0)³ (eq 12)"), value = |s| s.gamma();
     SensorLambda0Star = calculated("sensor.lambda0_star", "m", "Pre-compression for zero linear stiffness, λ0* = k2·l0/(k2 + 2k3)"), value = |s| s.lambda0_star();
@@ -740,7 +782,7 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
         SensorL0,
         Some("the horizontal springs cannot be compressed beyond their free length"),
     )?;
-    Ok(Parameters {
+    let p = Parameters {
         plant,
         platform: Platform {
             mass: v.r(PlatformM),
@@ -781,7 +823,118 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
             atol: v.r(SolverAtol),
             max_steps: v.i(SolverMaxSteps) as usize,
         },
-    })
+    };
+    check_derived(v, &p)?;
+    Ok(p)
+}
+
+/// Largest acceleration [m/s²] the model may give at a 1 mm, 1 mm/s probe state: natural
+/// frequencies up to about 10⁶ rad/s.
+pub const MAX_PROBE_ACCELERATION: f64 = 1e9;
+
+/// Largest excitation frequency [rad/s] of a road.
+pub const MAX_ROAD_OMEGA: f64 = 1e6;
+
+/// Quantities derived from several parameters, which a range per parameter cannot catch: the
+/// spring's β and γ finite, the accelerations at a small probe state finite and bounded, the
+/// road's frequencies bounded. The error names the parameter most likely at fault.
+fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
+    let err = |var: Var, what: &'static str, derived: f64| ParamError {
+        var,
+        problem: Problem::Derived {
+            value: v.r(var),
+            what,
+            derived,
+        },
+    };
+    let spring = p.sensor.spring;
+    for (d, what) in [(spring.beta(), "β [N/m]"), (spring.gamma(), "γ [N/m³]")] {
+        if !d.is_finite() {
+            let var = if v.r(SensorK3).abs() > 1e12 {
+                SensorK3
+            } else {
+                SensorL0
+            };
+            return Err(err(var, what, d));
+        }
+    }
+    if let RoadSource::Cosines(c) = &p.road {
+        if let Some(w) = c.terms.iter().map(|t| t.omega.abs()).reduce(f64::max) {
+            if w.is_nan() || w > MAX_ROAD_OMEGA {
+                let var = if v.i(RoadSourceCode) == 1 {
+                    RoadOmega
+                } else {
+                    RandomOmegaMax
+                };
+                return Err(err(var, "a road frequency above 1e6 rad/s", w));
+            }
+        }
+    }
+    // Every dof displaced and moving differently, so that every spring and damper is loaded.
+    let probe: State<f64> = [1e-3, -2e-3, 3e-3, 1e-3, -1e-3, 2e-3];
+    let zero = Forcing {
+        z: 0.0,
+        zdot: 0.0,
+        f_ext: 0.0,
+    };
+    let d = p.derivatives(&p.host().restrict(&probe), &zero);
+    if let Some(a) = d.iter().map(|a| a.abs()).reduce(|m, a| {
+        if a.is_nan() || m.is_nan() {
+            f64::NAN
+        } else {
+            m.max(a)
+        }
+    }) {
+        if a.is_nan() || a > MAX_PROBE_ACCELERATION {
+            return Err(err(
+                heaviest_suspect(v, p),
+                "an acceleration at 1 mm and 1 mm/s above 1e9 m/s²",
+                a,
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The mass or stiffness most likely behind an absurd acceleration: the smallest mass or the
+/// largest stiffness relative to its default.
+fn heaviest_suspect(v: &Values, p: &Parameters) -> Var {
+    let masses: &[Var] = match p.plant {
+        PlantKind::Platform => &[PlatformM, SensorM],
+        PlantKind::QuarterCar => &[WheelM, BodyM, SensorM],
+    };
+    let stiff: &[Var] = &[
+        TyreK,
+        SuspensionK,
+        PlatformKLin,
+        PlatformKCubic,
+        SensorK2,
+        SensorK3,
+        Alpha,
+        Delta,
+    ];
+    let ratio = |var: Var| {
+        let d = VARIABLES[var as usize]
+            .start_real()
+            .unwrap_or(1.0)
+            .abs()
+            .max(1.0);
+        v.r(var).abs() / d
+    };
+    let small = masses
+        .iter()
+        .copied()
+        .min_by(|a, b| ratio(*a).total_cmp(&ratio(*b)));
+    let large = stiff
+        .iter()
+        .copied()
+        .max_by(|a, b| ratio(*a).total_cmp(&ratio(*b)));
+    match (small, large) {
+        (Some(m), Some(k)) if 1.0 / ratio(m).max(1e-300) >= ratio(k) => m,
+        (_, Some(k)) => k,
+        (Some(m), None) => m,
+        _ => SensorM,
+    }
 }
 
 /// A GUID that changes whenever the variable table changes: an FNV-1a hash of every entry and

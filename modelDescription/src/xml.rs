@@ -175,12 +175,14 @@ fn write_variables(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
                         start,
                         min,
                         max,
-                        ..
+                        min_exclusive,
                     } => {
                         let mut a: Vec<(&str, String)> = Vec::new();
                         if let Some(u) = unit {
                             a.push(("unit", u.into()));
                         }
+                        // FMI's min is inclusive: for `> min` the smallest value accepted.
+                        let min = if min_exclusive { next_up(min) } else { min };
                         if min.is_finite() {
                             a.push(("min", num(min)));
                         }
@@ -246,4 +248,17 @@ fn write_structure(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
             Ok(())
         })?;
     Ok(())
+}
+
+/// The smallest f64 greater than `x` (finite `x`; `f64::next_up` needs a newer Rust than the
+/// crate's minimum).
+fn next_up(x: f64) -> f64 {
+    if x.is_nan() || x == f64::INFINITY {
+        return x;
+    }
+    if x == 0.0 {
+        return f64::from_bits(1);
+    }
+    let bits = x.to_bits();
+    f64::from_bits(if x > 0.0 { bits + 1 } else { bits - 1 })
 }

@@ -429,9 +429,9 @@ fn fmu_state_calls_check_their_pointers() {
         assert_eq!(r.b.fmi2SerializedFMUstateSize(r.c, s, &mut size), OK);
         let mut buf = vec![0 as std::os::raw::c_char; size + 3];
         assert_eq!(
-            r.b.fmi2SerializeFMUstate(r.c, s, buf.as_mut_ptr(), size + 3),
+            r.b.fmi2SerializeFMUstate(r.c, s, buf.as_mut_ptr(), size - 1),
             ERROR,
-            "wrong buffer size"
+            "too small a buffer"
         );
         assert_eq!(
             r.b.fmi2SerializeFMUstate(r.c, s, buf.as_mut_ptr(), size),
@@ -545,4 +545,131 @@ fn huge_category_counts_are_refused_without_allocating() {
     // Not in the error state: the instance goes on.
     assert_eq!(r.init(), OK);
     assert_eq!(r.do_step(0.0, 0.01), OK);
+}
+
+#[test]
+fn parameter_sets_whose_derived_values_overflow_are_refused_naming_a_parameter() {
+    let fmu = load();
+    let cases: [(&str, f64); 5] = [
+        ("sensor.k3", 1.797e308),
+        ("sensor.m", 1e-300),
+        ("tyre.k", 1e300),
+        ("road.omega", 1e300),
+        ("controller.alpha", -1e300),
+    ];
+    for (k, (name, value)) in cases.into_iter().enumerate() {
+        let inst = format!("derived-{k}");
+        let r = Raw::new(&fmu, &inst);
+        let set = r.set_real(fmu.vr(name).unwrap(), value);
+        let init = if set == OK { r.init() } else { set };
+        assert_eq!(init, ERROR, "{name} = {value} was accepted");
+        let msg = last_error(&inst);
+        assert!(
+            msg.contains(" = "),
+            "{name}: the message names a parameter: {msg}"
+        );
+        // Nothing NaN escaped: the instance refuses to run instead.
+        assert_ne!(r.do_step(0.0, 0.01), OK);
+    }
+    // Tolerances that would switch error control off are refused at the set.
+    let r = Raw::new(&fmu, "atol");
+    assert_eq!(r.set_real(fmu.vr("solver.atol").unwrap(), 1e300), ERROR);
+    assert!(last_error("atol").contains("solver.atol"));
+}
+
+#[test]
+fn a_diverging_closed_loop_is_discarded_before_its_state_leaves_the_bound() {
+    let fmu = load();
+    let r = Raw::new(&fmu, "diverge");
+    assert_eq!(r.set_real(fmu.vr("controller.alpha").unwrap(), -1e7), OK);
+    assert_eq!(r.init(), OK);
+    let body = fmu.vr("body.x").unwrap();
+    let mut discarded = false;
+    for k in 0..2000 {
+        let s = r.do_step(0.01 * k as f64, 0.01);
+        if s == DISCARD {
+            discarded = true;
+            break;
+        }
+        assert_eq!(s, OK);
+        let x = r.get_real(body).1;
+        assert!(
+            x.is_finite() && x.abs() <= 1e6,
+            "step {k}: body.x = {x} with fmi2OK"
+        );
+    }
+    assert!(discarded, "the diverging motion is refused");
+}
+
+#[test]
+fn serialised_states_are_checked_by_content_and_larger_buffers_are_fine() {
+    let fmu = load();
+    let r = Raw::new(&fmu, "ser");
+    assert_eq!(r.init(), OK);
+    assert_eq!(r.do_step(0.0, 0.01), OK);
+    unsafe {
+        let mut st: *mut std::ffi::c_void = std::ptr::null_mut();
+        assert_eq!(r.b.fmi2GetFMUstate(r.c, &mut st), OK);
+        let mut size = 0usize;
+        assert_eq!(r.b.fmi2SerializedFMUstateSize(r.c, st, &mut size), OK);
+        let mut big = vec![0u8; size + 100];
+        assert_eq!(
+            r.b.fmi2SerializeFMUstate(r.c, st, big.as_mut_ptr() as *mut _, big.len()),
+            OK,
+            "a buffer larger than needed is accepted"
+        );
+        let mut small = vec![0u8; size - 1];
+        assert_eq!(
+            r.b.fmi2SerializeFMUstate(r.c, st, small.as_mut_ptr() as *mut _, small.len()),
+            ERROR
+        );
+        let good = big[..size].to_vec();
+        // A state entry of 1e300 with a recomputed checksum: refused by content.
+        let refused = |bytes: &[u8]| {
+            let mut out: *mut std::ffi::c_void = std::ptr::null_mut();
+            r.b.fmi2DeSerializeFMUstate(r.c, bytes.as_ptr() as *const _, bytes.len(), &mut out)
+                == ERROR
+        };
+        let with_crc = |mut b: Vec<u8>| {
+            let n = b.len() - 4;
+            let crc = crc32(&b[..n]);
+            b[n..].copy_from_slice(&crc.to_le_bytes());
+            b
+        };
+        // The running simulation is the tail: time, 6 states, 5 inputs, h, err_prev, 2 counters.
+        let tail = 4 + 8 * (1 + 6 + 5 + 2) + 16;
+        let state0 = size - tail + 8;
+        let mut bad = good.clone();
+        bad[state0..state0 + 8].copy_from_slice(&1e300f64.to_le_bytes());
+        assert!(refused(&with_crc(bad)), "a state of 1e300 m is refused");
+        let h_at = size - 4 - 16 - 16;
+        let mut bad = good.clone();
+        bad[h_at..h_at + 8].copy_from_slice(&5e-324f64.to_le_bytes());
+        assert!(
+            refused(&with_crc(bad)),
+            "a step size of 5e-324 s is refused"
+        );
+        let mut out: *mut std::ffi::c_void = std::ptr::null_mut();
+        assert_eq!(
+            r.b.fmi2DeSerializeFMUstate(r.c, good.as_ptr() as *const _, good.len(), &mut out),
+            OK,
+            "the unchanged state is taken"
+        );
+    }
+}
+
+/// CRC-32 (IEEE), as the FMU's serialised states use.
+fn crc32(data: &[u8]) -> u32 {
+    let mut crc = 0xFFFF_FFFFu32;
+    for &b in data {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
 }

@@ -606,18 +606,20 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     with_instance(c, F::SerializeFMUstate, |inst, func| {
         // SAFETY: the instance's live states are boxed snapshots not yet freed.
         let data = tri!(unsafe { owned_state(inst, func, state) }).serialize();
-        if size != data.len() {
+        // The standard asks for a buffer of at least the size reported; a larger one is fine.
+        if size < data.len() {
             return inst.fail(
                 func,
                 format_args!(
-                    "buffer of {size} bytes given, the state needs exactly {} ({})",
+                    "buffer of {size} bytes given, the state needs {} ({})",
                     data.len(),
                     F::SerializedFMUstateSize
                 ),
             );
         }
-        // SAFETY: `bytes` has room for `size` bytes (this function's contract).
-        let out = tri!(unsafe { slice_mut(inst, func, "serializedState", bytes as *mut u8, size) });
+        // SAFETY: `bytes` has room for `size` ≥ data.len() bytes (this function's contract).
+        let out =
+            tri!(unsafe { slice_mut(inst, func, "serializedState", bytes as *mut u8, data.len()) });
         out.copy_from_slice(&data);
         Status::Ok
     })

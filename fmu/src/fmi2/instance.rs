@@ -52,6 +52,10 @@ pub const LOG_CATEGORIES: [(&str, &str); 4] = [
     ("logCalls", "Trace of the FMI calls made on the instance"),
 ];
 
+/// Largest displacement [m] or velocity [m/s] of any state entry after a step; beyond it the
+/// step is discarded (the motion diverges).
+pub const MAX_STATE: f64 = 1e6;
+
 /// Categories on at instantiation and after `fmi2SetDebugLogging(c, on, 0, NULL)` (either
 /// `on`): status messages yes, the call trace no (it is switched on only by name).
 const DEFAULT_CATEGORIES: [bool; 4] = [true, true, true, false];
@@ -591,7 +595,16 @@ impl Instance {
             .expect("a simulation exists in StepComplete");
         sim.time = t;
         let start = sim.checkpoint();
-        match sim.advance_to(t_end) {
+        let outcome = sim.advance_to(t_end).map_err(|e| e.to_string()).and_then(|()| {
+            match sim.state.iter().position(|x| x.abs() > MAX_STATE) {
+                Some(k) => Err(format!(
+                    "the state left its bound |x| ≤ {MAX_STATE:e} (entry {k} = {:e} at {t_end} s): the motion diverges (is the closed loop unstable, e.g. a destabilising controller.alpha?)",
+                    sim.state[k]
+                )),
+                None => Ok(()),
+            }
+        });
+        match outcome {
             Ok(()) => {
                 // The interpolated inputs hold their end-of-step values; rates apply to one step.
                 let inp = &mut sim.inputs;

@@ -19,6 +19,7 @@
 //! Loading checks length, magic, version, GUID, checksum, the phase and every value's range;
 //! any mismatch is an error, never a crash.
 
+use super::instance::MAX_STATE;
 use super::states::Phase;
 use crate::model::integrator::{Dopri5, Statistics};
 use crate::model::{Inputs, Simulation};
@@ -125,8 +126,18 @@ fn read_simulation(r: &mut Reader, values: &Values) -> Result<Simulation, String
         accepted: r.u64()?,
         rejected: r.u64()?,
     };
-    if h < 0.0 || err_prev <= 0.0 {
-        return Err("serialised state has an invalid integrator step size".into());
+    // The content, not only the checksum: a step size the integrator can use at this time,
+    // states within the bound a step keeps them in.
+    let resolution = 4.0 * f64::EPSILON * time.abs().max(1.0);
+    if !(h == 0.0 || h >= resolution) || err_prev <= 0.0 {
+        return Err(format!(
+            "serialised state has an invalid integrator step size {h:e} s at t = {time} s (0 or at least {resolution:e} s)"
+        ));
+    }
+    if let Some(x) = state.iter().find(|x| x.abs() > MAX_STATE) {
+        return Err(format!(
+            "serialised state has a state entry {x:e} beyond the bound {MAX_STATE:e} the FMU keeps"
+        ));
     }
     Ok(Simulation {
         params,
