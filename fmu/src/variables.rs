@@ -650,6 +650,7 @@ variables! {
     RoadZ = out("road.z", "m", "Road (base) displacement z"), output = |o| o.road_z, feedthrough = [RoadZIn];
     Delta = tunable("controller.delta", "N.s/m", 0.0, "Feedback gain δ on the rate ẏ of the sensor signal y = x_body − x_sensor: g = α·y + δ·ẏ + f_ext; δ > 0 is a sky-hook damper, δ = 0 the paper's controller. Tunable between steps");
     SolverMaxSteps = int("solver.max_steps", 1_000_000, 1, 100_000_000, "Work budget of one fmi2DoStep: the largest number of internal integrator steps (six right-hand-side evaluations each); beyond it the step returns fmi2Discard and the FMU stays at the step's start");
+    RoadZInRate = int("road.z_in_rate", 0, 0, 1, "Rate of road.z_in within a step when the importer gives no derivative (fmi2SetRealInputDerivatives): 0 = none, the road is held and its velocity is 0; 1 = estimated from the last two communication points (z and ż extrapolated linearly)");
 }
 
 use Var::*;

@@ -673,3 +673,42 @@ fn crc32(data: &[u8]) -> u32 {
     }
     !crc
 }
+
+#[test]
+fn a_road_given_without_derivatives_can_have_its_rate_estimated() {
+    // The §VI car on its own harmonic road z0·cos ωt, against the same road fed through
+    // road.z_in at 1 ms steps without derivatives (as fmusim, libcosim and fmpy do by default).
+    let fmu = load();
+    let vr = |n: &str| fmu.vr(n).unwrap();
+    let (z0, w) = (0.035, 6.0);
+    let reference = Raw::new(&fmu, "zin-reference");
+    assert_eq!(reference.init(), OK);
+    let run = |estimate: i32| {
+        let r = Raw::new(&fmu, &format!("zin-{estimate}"));
+        assert_eq!(r.set_integer(vr("road.source"), 0), OK);
+        assert_eq!(r.set_integer(vr("road.z_in_rate"), estimate), OK);
+        assert_eq!(r.set_real(vr("road.z_in"), z0), OK);
+        assert_eq!(r.init(), OK);
+        r
+    };
+    let (off, on) = (run(0), run(1));
+    let (mut err_off, mut err_on) = (0.0f64, 0.0f64);
+    let h = 1e-3;
+    for k in 0..3000 {
+        let t = k as f64 * h;
+        for r in [&off, &on] {
+            assert_eq!(r.set_real(vr("road.z_in"), z0 * (w * t).cos()), OK);
+            assert_eq!(r.do_step(t, h), OK);
+        }
+        assert_eq!(reference.do_step(t, h), OK);
+        let x = reference.get_real(vr("body.x")).1;
+        err_off = err_off.max((off.get_real(vr("body.x")).1 - x).abs());
+        err_on = err_on.max((on.get_real(vr("body.x")).1 - x).abs());
+    }
+    println!("body.x error against the harmonic road: held {err_off:.3e} m, estimated rate {err_on:.3e} m");
+    assert!(err_off > 1e-4, "the held road is visibly off ({err_off})");
+    assert!(
+        err_on < err_off / 20.0,
+        "the estimate removes the error: {err_on} vs {err_off}"
+    );
+}

@@ -133,6 +133,11 @@ pub struct Instance {
     pub input_rates: [f64; 2],
     /// FMU states handed out and not yet freed (addresses of boxed [`Snapshot`]s).
     pub live_states: Vec<usize>,
+    /// `road.z_in` at the start of the last completed step and that time, for estimating its
+    /// rate (`road.z_in_rate = 1`).
+    pub z_history: Option<(f64, f64)>,
+    /// Whether the importer gave the derivative of `road.z_in` for the coming step.
+    pub z_rate_set: bool,
 }
 
 impl Instance {
@@ -147,6 +152,8 @@ impl Instance {
             sim: None,
             input_rates: [0.0; 2],
             live_states: Vec::new(),
+            z_history: None,
+            z_rate_set: false,
         }
     }
 
@@ -321,6 +328,8 @@ impl Instance {
         self.stop_time = None;
         self.sim = None;
         self.input_rates = [0.0; 2];
+        self.z_history = None;
+        self.z_rate_set = false;
         Status::Ok
     }
 
@@ -541,6 +550,7 @@ impl Instance {
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
             let z_in = variables::VARIABLES[vr as usize].id == Var::RoadZIn;
+            self.z_rate_set |= z_in;
             let slot = match &mut self.sim {
                 Some(sim) if z_in => &mut sim.inputs.z_in_rate,
                 Some(sim) => &mut sim.inputs.f_ext_rate,
@@ -594,6 +604,16 @@ impl Instance {
             .as_mut()
             .expect("a simulation exists in StepComplete");
         sim.time = t;
+        // No derivative given for road.z_in this step: estimate it from the last two values
+        // (`road.z_in_rate = 1`), or hold the road (0, the default).
+        let z_now = sim.inputs.z_in + sim.inputs.z_in_rate * (t - sim.inputs.t_ref);
+        if !self.z_rate_set && self.values.i(Var::RoadZInRate) == 1 {
+            if let Some((t0, z0)) = self.z_history.filter(|&(t0, _)| t > t0) {
+                sim.inputs.z_in = z_now;
+                sim.inputs.t_ref = t;
+                sim.inputs.z_in_rate = (z_now - z0) / (t - t0);
+            }
+        }
         let start = sim.checkpoint();
         let outcome = sim.advance_to(t_end).map_err(|e| e.to_string()).and_then(|()| {
             match sim.state.iter().position(|x| x.abs() > MAX_STATE) {
@@ -615,6 +635,8 @@ impl Instance {
                 inp.t_ref = t_end;
                 self.values.real[Var::RoadZIn as usize] = inp.z_in;
                 self.values.real[Var::ActuatorFExt as usize] = inp.f_ext;
+                self.z_history = Some((t, z_now));
+                self.z_rate_set = false;
                 Status::Ok
             }
             Err(e) => {
@@ -685,6 +707,8 @@ impl Instance {
             start_time: self.start_time,
             stop_time: self.stop_time,
             input_rates: self.input_rates,
+            z_history: self.z_history,
+            z_rate_set: self.z_rate_set,
             sim: self.sim.clone(),
         }
     }
@@ -696,6 +720,8 @@ impl Instance {
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
         self.input_rates = s.input_rates;
+        self.z_history = s.z_history;
+        self.z_rate_set = s.z_rate_set;
         self.sim = s.sim.clone();
     }
 }

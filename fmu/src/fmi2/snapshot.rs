@@ -38,13 +38,17 @@ pub struct Snapshot {
     pub stop_time: Option<f64>,
     /// Pending input rates.
     pub input_rates: [f64; 2],
+    /// `road.z_in` history for its rate estimate.
+    pub z_history: Option<(f64, f64)>,
+    /// Whether a `road.z_in` derivative was given for the coming step.
+    pub z_rate_set: bool,
     /// Running simulation.
     pub sim: Option<Simulation>,
 }
 
 const MAGIC: &[u8; 8] = b"QZSSTATE";
 /// Current serialisation format version.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The phase codes of the format: a phase is stored as its index here. Never reorder; a phase
 /// an instance never enters (`StepInProgress`) has no code.
@@ -168,6 +172,11 @@ impl Snapshot {
         for r in self.input_rates {
             b.extend_from_slice(&r.to_le_bytes());
         }
+        b.push(self.z_history.is_some() as u8);
+        let (zt, zv) = self.z_history.unwrap_or((0.0, 0.0));
+        b.extend_from_slice(&zt.to_le_bytes());
+        b.extend_from_slice(&zv.to_le_bytes());
+        b.push(self.z_rate_set as u8);
         for v in &self.values.real {
             b.extend_from_slice(&v.to_le_bytes());
         }
@@ -237,6 +246,9 @@ impl Snapshot {
         let stop_defined = r.u8()?;
         let stop = r.f64()?;
         let input_rates = [r.f64()?, r.f64()?];
+        let has_history = r.u8()?;
+        let z_history = (r.f64()?, r.f64()?);
+        let z_rate_set = r.u8()? != 0;
         let mut values = Values::default();
         for v in values.real.iter_mut() {
             *v = r.f64()?;
@@ -269,6 +281,8 @@ impl Snapshot {
             start_time,
             stop_time: (stop_defined != 0).then_some(stop),
             input_rates,
+            z_history: (has_history != 0).then_some(z_history),
+            z_rate_set,
             sim,
         })
     }
