@@ -2,7 +2,7 @@
 
 use nalgebra::{Complex, DMatrix, DVector};
 use num_dual::DualNum;
-use qzs_controller::hb::bifurcation::{classify, Kind};
+use qzs_controller::hb::bifurcation::{classify, Kind, Scope};
 use qzs_controller::hb::continuation::{continue_branch, Family, Settings};
 use qzs_controller::hb::stability::critical_multiplier;
 use qzs_controller::hb::sweep::{sweep, Landing, SweepSettings};
@@ -198,7 +198,10 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
         &family,
         &branch,
         |s| critical_multiplier(&family.system(s.param), s),
-        2e-2,
+        Scope {
+            from: 0,
+            join_tolerance: 2e-2,
+        },
     );
     assert_eq!(
         events.iter().map(|e| e.kind).collect::<Vec<_>>(),

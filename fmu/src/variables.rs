@@ -879,20 +879,14 @@ fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
         f_ext: 0.0,
     };
     let d = p.derivatives(&p.host().restrict(&probe), &zero);
-    if let Some(a) = d.iter().map(|a| a.abs()).reduce(|m, a| {
-        if a.is_nan() || m.is_nan() {
-            f64::NAN
-        } else {
-            m.max(a)
-        }
-    }) {
-        if a.is_nan() || a > MAX_PROBE_ACCELERATION {
-            return Err(err(
-                heaviest_suspect(v, p),
-                "an acceleration at 1 mm and 1 mm/s above 1e9 m/s²",
-                a,
-            ));
-        }
+    // The first acceleration that is not finite or beyond the bound.
+    let bad = |a: &f64| a.is_nan() || *a > MAX_PROBE_ACCELERATION;
+    if let Some(a) = d.iter().map(|a| a.abs()).find(bad) {
+        return Err(err(
+            heaviest_suspect(v, p),
+            "an acceleration at 1 mm and 1 mm/s above 1e9 m/s²",
+            a,
+        ));
     }
     Ok(())
 }

@@ -108,6 +108,14 @@ fn fmu_steady(
     }
 }
 
+/// Asserts `|tool − fmu| < rel·|reference|`, naming what is compared.
+fn assert_close(what: &str, tool: f64, fmu: f64, rel: f64, reference: f64) {
+    assert!(
+        (tool - fmu).abs() < rel * reference.abs(),
+        "{what}: tool {tool} vs FMU {fmu}"
+    );
+}
+
 fn amp(c: &Curve, sol: &HbSolution, out: Var) -> f64 {
     c.first_harmonic_of(sol, out).0
 }
@@ -217,11 +225,13 @@ fn d1_d8_the_fold_jump_lands_where_the_fmu_settles_and_reports_every_output() {
                 .total_cmp(&(amp(&c, b, Var::SensorU) - fmu.sensor.0).abs())
         })
         .unwrap();
-    assert!(
-        (amp(&c, closest, Var::SensorU) - fmu.sensor.0).abs() < 1e-3 * fmu.sensor.0,
-        "FMU sensor amplitude {} vs harmonic balance {}",
+    let tool = amp(&c, closest, Var::SensorU);
+    assert_close(
+        "sensor amplitude past the fold",
+        tool,
         fmu.sensor.0,
-        amp(&c, closest, Var::SensorU)
+        1e-3,
+        fmu.sensor.0,
     );
     let landing = &c.branch.points[jump.to].solution;
     assert!(
@@ -361,8 +371,8 @@ fn d4_the_resonance_state_is_found_whatever_the_range() {
     assert!(
         c.events
             .iter()
-            .any(|e| matches!(e, Event::NotRepresented { .. })
-                || matches!(e, Event::Convergence(k) if !k.converged)),
+            .any(|e| matches!(e, Event::NotRepresented { .. }))
+            || c.convergence().is_some_and(|k| !k.converged),
         "{:?}",
         c.events
     );
@@ -378,11 +388,7 @@ fn d5_values_at_requested_frequencies_are_solved_not_interpolated() {
         let (x0, v0) = s.initial_state(2);
         let fmu = fmu_steady(&sets, w, Some((x0, v0)), 60.0);
         for (out, f) in [(Var::BodyX, fmu.body.0), (Var::SensorU, fmu.sensor.0)] {
-            let tool = amp(&c, &s, out);
-            assert!(
-                (tool - f).abs() < 1e-5 * f,
-                "{out:?} at {w}: tool {tool} vs FMU {f}"
-            );
+            assert_close(&format!("{out:?} at {w}"), amp(&c, &s, out), f, 1e-5, f);
         }
     }
 }
@@ -391,21 +397,12 @@ fn d5_values_at_requested_frequencies_are_solved_not_interpolated() {
 fn d6_too_few_harmonics_are_flagged_and_the_automatic_choice_converges() {
     let low = curve(&PLATFORM, 1.0, 40.0, Some(2));
     assert!(
-        low.events
-            .iter()
-            .any(|e| matches!(e, Event::Convergence(k) if !k.converged)),
+        low.convergence().is_some_and(|k| !k.converged),
         "H = 2 must be flagged: {:?}",
         low.events
     );
     let auto = curve(&PLATFORM, 1.0, 40.0, None);
-    let conv = auto
-        .events
-        .iter()
-        .find_map(|e| match e {
-            Event::Convergence(k) => Some(*k),
-            _ => None,
-        })
-        .unwrap();
+    let conv = auto.convergence().unwrap();
     assert!(conv.converged && conv.automatic, "{conv:?}");
     // The large branch at 23 rad/s is stable (H = 1–2 said otherwise): the FMU started on it
     // stays there.
@@ -416,11 +413,7 @@ fn d6_too_few_harmonics_are_flagged_and_the_automatic_choice_converges() {
     let (x0, v0) = large.initial_state(2);
     let fmu = fmu_steady(&PLATFORM, 23.0, Some((x0, v0)), 200.0);
     let tool = amp(&auto, &large, Var::BodyX);
-    assert!(
-        (tool - fmu.body.0).abs() < 1e-3 * tool,
-        "large branch at 23 rad/s: tool {tool} vs FMU {}",
-        fmu.body.0
-    );
+    assert_close("large branch at 23 rad/s", tool, fmu.body.0, 1e-3, tool);
 }
 
 #[test]
@@ -453,17 +446,16 @@ fn d7_a_bistable_sensor_has_stable_in_well_states_where_the_fmu_settles() {
         let mut x0 = vec![0.0; n];
         x0[n - 1] = mean(in_well);
         let fmu = fmu_steady(sets, w, Some((x0, vec![0.0; n])), 600.0);
-        assert!(
-            (fmu.mean_u.abs() - mean(in_well).abs()).abs() < 1e-3 * well,
-            "{sets:?}: mean u FMU {} vs {}",
-            fmu.mean_u,
-            mean(in_well)
-        );
+        let what = format!("{sets:?}");
+        let (u, u_fmu) = (mean(in_well).abs(), fmu.mean_u.abs());
+        assert_close(&format!("{what}: mean u"), u, u_fmu, 1e-3, well);
         let tool = amp(&c, in_well, Var::BodyX);
-        assert!(
-            (tool - fmu.body.0).abs() < 1e-3 * tool,
-            "{sets:?}: body amplitude FMU {} vs {tool}",
-            fmu.body.0
+        assert_close(
+            &format!("{what}: body amplitude"),
+            tool,
+            fmu.body.0,
+            1e-3,
+            tool,
         );
     }
 }
@@ -531,13 +523,6 @@ fn bistability_is_judged_over_the_range_and_the_h_check_is_finite() {
         .any(|e| matches!(e, Event::Bistable { at, .. } if *at == 0.45)));
     // H = 1 with a fold: the check skips the fold (singular at fixed ω) and stays finite.
     let c = curve(&[], 1.0, 40.0, Some(1));
-    let k = c
-        .events
-        .iter()
-        .find_map(|e| match e {
-            Event::Convergence(k) => Some(*k),
-            _ => None,
-        })
-        .unwrap();
+    let k = c.convergence().unwrap();
     assert!(k.change.is_finite() && !k.converged, "{k:?}");
 }

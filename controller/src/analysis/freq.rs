@@ -5,7 +5,7 @@
 //! (continuation from both ends, Floquet stability, sweeps, branch switching) → a [`Curve`]
 //! with typed [`Event`]s → views ([`curves_table`], [`curve_series`]).
 
-use crate::hb::bifurcation::{classify, Bifurcation, Kind};
+use crate::hb::bifurcation::{classify, Bifurcation, Kind, Scope};
 use crate::hb::continuation::{continue_branch, Branch, Family, StopReason};
 use crate::hb::stability::critical_multiplier;
 use crate::hb::sweep::{sweep, Gap, Jump, Landing, Sweep, SweepEnd, SweepSettings};
@@ -257,6 +257,14 @@ impl Curve {
     /// Number of coexisting branches.
     pub fn branch_count(&self) -> usize {
         self.branch.breaks.len() + 1
+    }
+
+    /// The convergence check in H, once computed.
+    pub fn convergence(&self) -> Option<Convergence> {
+        self.events.iter().find_map(|e| match e {
+            Event::Convergence(k) => Some(*k),
+            _ => None,
+        })
     }
 
     /// Whether branch switching found a coexisting periodic state.
@@ -587,10 +595,7 @@ pub fn compute_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Resul
             .events
             .iter()
             .any(|e| matches!(e, Event::NotRepresented { .. }));
-        let converged = curve
-            .events
-            .iter()
-            .all(|e| !matches!(e, Event::Convergence(k) if !k.converged));
+        let converged = curve.convergence().is_none_or(|k| k.converged);
         if !spec.auto_harmonics || (converged && !unrepresented) || next > c.max_harmonics {
             return Ok(curve);
         }
@@ -634,7 +639,11 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
     };
     if spec.stability {
         add_stability(&mut curve.branch, &curve.family);
-        curve.bifurcations = bifurcations(&hb, &curve, spec.numerics.matching.known_branch);
+        let scope = Scope {
+            from: 0,
+            join_tolerance: spec.numerics.matching.known_branch,
+        };
+        curve.bifurcations = bifurcations(&hb, &curve, scope);
         follow_sweeps(&mut curve, &hb, spec);
     }
     let derived = curve.derived_events();
@@ -648,14 +657,14 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
     Ok(curve)
 }
 
-/// The located folds and bifurcations of `curve`'s branches.
-fn bifurcations(hb: &HarmonicBalance, curve: &Curve, join_tolerance: f64) -> Vec<Bifurcation> {
+/// The located folds and bifurcations of `curve`'s branches (from `scope.from` on).
+fn bifurcations(hb: &HarmonicBalance, curve: &Curve, scope: Scope) -> Vec<Bifurcation> {
     classify(
         hb,
         &curve.family,
         &curve.branch,
         |sol| critical_multiplier(&curve.family.system(sol.param), sol),
-        join_tolerance,
+        scope,
     )
 }
 
@@ -690,8 +699,15 @@ fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
             sensor_offset,
         });
         let main = std::mem::replace(&mut curve.branch, Branch::join(vec![]));
+        let from = main.points.len();
         curve.branch = Branch::join(vec![main, b]);
-        curve.bifurcations = bifurcations(hb, curve, spec.numerics.matching.known_branch);
+        // Only the new branch needs classifying: the known ones keep their events.
+        let scope = Scope {
+            from,
+            join_tolerance: spec.numerics.matching.known_branch,
+        };
+        let new_events = bifurcations(hb, curve, scope);
+        curve.bifurcations.extend(new_events);
     }
 }
 
@@ -705,20 +721,23 @@ fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
     );
     let mut hb = HarmonicBalance::new(check);
     hb.newton = spec.numerics.newton;
-    let n = curve.branch.points.len();
-    let peaks: Vec<f64> = spec
+    // The first-harmonic amplitudes at H, per output and point, and their largest.
+    let coarse: Vec<Vec<f64>> = spec
         .outputs
         .iter()
         .map(|&o| {
-            (0..n)
+            (0..curve.branch.points.len())
                 .map(|i| curve.first_harmonic(o, i).0)
-                .fold(1e-300, f64::max)
+                .collect()
         })
         .collect();
-    let sample: Vec<usize> = (0..n).collect();
-    let changes: Vec<(f64, f64)> = sample
-        .par_iter()
-        .map(|&i| {
+    let peaks: Vec<f64> = coarse
+        .iter()
+        .map(|a| a.iter().copied().fold(1e-300, f64::max))
+        .collect();
+    let changes: Vec<(f64, f64)> = (0..curve.branch.points.len())
+        .into_par_iter()
+        .map(|i| {
             let sol = &curve.branch.points[i].solution;
             // Where Newton with more harmonics fails (at a fold, where the Jacobian at fixed
             // parameter is singular) the point is left out.
@@ -728,13 +747,9 @@ fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
             let change = spec
                 .outputs
                 .iter()
-                .zip(&peaks)
-                .map(|(&o, peak)| {
-                    let (a, b) = (
-                        curve.first_harmonic_of(sol, o).0,
-                        curve.first_harmonic_of(&fine, o).0,
-                    );
-                    (a - b).abs() / peak
+                .enumerate()
+                .map(|(k, &o)| {
+                    (coarse[k][i] - curve.first_harmonic_of(&fine, o).0).abs() / peaks[k]
                 })
                 .fold(0.0, f64::max);
             (change, sol.param)

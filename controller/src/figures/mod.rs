@@ -7,7 +7,7 @@
 pub mod platform;
 pub mod quarter_car;
 
-use crate::analysis::freq::{check_harmonics, Curve, Event, FreqSpec};
+use crate::analysis::freq::{check_harmonics, Curve, FreqSpec};
 use crate::analysis::simulate::TimeSeries;
 use crate::config::Config;
 use crate::fmu::Fmu;
@@ -121,11 +121,9 @@ pub fn method(curves: &[Curve]) -> String {
         if !hs.contains(&c.branch.harmonics) {
             hs.push(c.branch.harmonics);
         }
-        for e in &c.events {
-            if let Event::Convergence(k) = e {
-                change = change.max(k.change);
-                converged &= k.converged;
-            }
+        if let Some(k) = c.convergence() {
+            change = change.max(k.change);
+            converged &= k.converged;
         }
     }
     hs.sort_unstable();

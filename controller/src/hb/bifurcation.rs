@@ -86,24 +86,50 @@ fn through_plus_one(mu: Complex<f64>) -> bool {
     mu.re > 0.0 && mu.im.abs() <= 1e-6 * mu.norm()
 }
 
-/// The located events of `branch` (stability computed), in branch order. `multiplier` gives
-/// the critical Floquet multiplier of a solution. An event of a later branch (of those joined
-/// in `branch`) that lies on an earlier one, within `join_tolerance` (relative), is where the
-/// two meet — the earlier branch's branch point, seen from the branch that leaves it — and is
-/// left out.
+/// Which part of a branch [`classify`] looks at, and when an event is a junction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scope {
+    /// Points before this index were classified already (branches joined earlier).
+    pub from: usize,
+    /// An event of a later branch (of those joined in the branch) that lies on an earlier one
+    /// within this distance (relative) is where the two meet — the earlier branch's branch
+    /// point, seen from the branch that leaves it — and is left out.
+    pub join_tolerance: f64,
+}
+
+/// The located events of `branch` (stability computed) from `scope.from` on, in branch order.
+/// `multiplier` gives the critical Floquet multiplier of a solution.
 pub fn classify<F: Family>(
     hb: &HarmonicBalance,
     family: &F,
     branch: &Branch,
     multiplier: impl Fn(&HbSolution) -> Complex<f64>,
-    join_tolerance: f64,
+    scope: Scope,
 ) -> Vec<Bifurcation> {
+    let mut events = fold_events(branch, scope.from);
+    events.extend(stability_events(hb, family, branch, multiplier, scope.from));
     let pts = &branch.points;
-    let linked = |i: usize| i >= 1 && branch.linked(i - 1, i);
-    let fold_at: Vec<usize> = branch.folds.iter().map(|f| f.after).collect();
-    let mut events: Vec<Bifurcation> = branch
+    let branch_of = |i: usize| branch.breaks.iter().filter(|&&b| b <= i).count();
+    events.retain(|e| {
+        let own = branch_of(e.between.0);
+        !(1..pts.len()).any(|k| {
+            branch_of(k) < own
+                && branch
+                    .segment_distance(k, &e.solution)
+                    .is_some_and(|d| d < scope.join_tolerance)
+        })
+    });
+    events.sort_by_key(|e| e.between.0);
+    events
+}
+
+/// The branch's located folds from point `from` on, as events.
+fn fold_events(branch: &Branch, from: usize) -> Vec<Bifurcation> {
+    let pts = &branch.points;
+    branch
         .folds
         .iter()
+        .filter(|f| f.after > from)
         .map(|f| {
             let i = f.after;
             let unstable = [i - 1, i]
@@ -117,15 +143,29 @@ pub fn classify<F: Family>(
                 multiplier: unstable.and_then(|k| pts[k].multiplier),
             }
         })
-        .collect();
+        .collect()
+}
+
+/// Changes of stability from point `from` on that are not a fold seen a step early or late,
+/// each located by bisection and named by the multiplier at the crossing.
+fn stability_events<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    branch: &Branch,
+    multiplier: impl Fn(&HbSolution) -> Complex<f64>,
+    from: usize,
+) -> Vec<Bifurcation> {
+    let pts = &branch.points;
+    let linked = |i: usize| i >= 1 && branch.linked(i - 1, i);
     // Whether segment `i` is within two points of a fold on the same branch.
     let near_fold = |i: usize| {
-        fold_at.iter().any(|&f| {
-            let (lo, hi) = (f.min(i), f.max(i));
+        branch.folds.iter().any(|f| {
+            let (lo, hi) = (f.after.min(i), f.after.max(i));
             hi - lo <= 2 && (lo + 1..=hi).all(linked)
         })
     };
-    for i in (1..pts.len()).filter(|&i| linked(i)) {
+    let mut events = vec![];
+    for i in (from.max(1)..pts.len()).filter(|&i| linked(i)) {
         let (a, b) = (&pts[i - 1], &pts[i]);
         let (Some(sa), Some(sb)) = (a.stable(), b.stable()) else {
             continue;
@@ -155,16 +195,5 @@ pub fn classify<F: Family>(
             multiplier: Some(mu),
         });
     }
-    let branch_of = |i: usize| branch.breaks.iter().filter(|&&b| b <= i).count();
-    events.retain(|e| {
-        let own = branch_of(e.between.0);
-        !(1..pts.len()).any(|k| {
-            branch_of(k) < own
-                && branch
-                    .segment_distance(k, &e.solution)
-                    .is_some_and(|d| d < join_tolerance)
-        })
-    });
-    events.sort_by_key(|e| e.between.0);
     events
 }

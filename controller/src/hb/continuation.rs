@@ -486,15 +486,7 @@ pub fn continue_branch<F: Family>(
         }
     }
     if stopped.is_none() {
-        // The last step left the range: through the end, or back through the start after a
-        // fold.
-        let last = points.last().map_or(end, |p| p.solution.param);
-        let boundary = if (last - start).abs() < (last - end).abs() {
-            start
-        } else {
-            end
-        };
-        land_on_end(hb, family, &mut points, boundary);
+        land_on_boundary(hb, family, &mut points, (start, end));
     }
     if points.len() >= c.max_points {
         stopped = Some(StopReason::PointLimit(c.max_points));
@@ -509,12 +501,24 @@ pub fn continue_branch<F: Family>(
     })
 }
 
-/// Moves the last point exactly onto the boundary value `end` when the final step overshot it.
-fn land_on_end<F: Family>(hb: &HarmonicBalance, family: &F, points: &mut [BranchPoint], end: f64) {
+/// Moves the last point exactly onto the range boundary its final step crossed: the end, or
+/// the start when the branch turned back at a fold.
+fn land_on_boundary<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    points: &mut [BranchPoint],
+    (start, end): (f64, f64),
+) {
     let k = points.len().saturating_sub(1);
     if k == 0 {
         return;
     }
+    let last = points[k].solution.param;
+    let end = if (last - start).abs() < (last - end).abs() {
+        start
+    } else {
+        end
+    };
     let (a, b) = (&points[k - 1].solution, &points[k].solution);
     if (a.param - end) * (b.param - end) >= 0.0 {
         return;

@@ -356,56 +356,66 @@ pub fn sweep(
             }
         },
     };
-    let (mut path, mut jumps, mut gaps, mut cur) = (vec![first], vec![], vec![], first);
-    let end = loop {
-        if let Some(j) = sw.next_on_branch(cur) {
-            if path.contains(&j) {
-                break SweepEnd::Range;
-            }
-            path.push(j);
-            cur = j;
-            continue;
-        }
-        let Some(event) = sw.cause(cur) else {
-            match sw.hand_over(cur, &path) {
-                Ok(j) => {
-                    path.push(j);
-                    cur = j;
-                    continue;
-                }
-                Err(end) => break end,
-            }
+    let mut out = Sweep {
+        path: vec![first],
+        ..Sweep::empty()
+    };
+    let mut cur = first;
+    out.end = loop {
+        let next = match (sw.next_on_branch(cur), sw.cause(cur)) {
+            (Some(j), _) => Ok(j),
+            (None, None) => sw.hand_over(cur, &out.path),
+            (None, Some(event)) => sw.leave(cur, event, &mut land, &mut out),
         };
-        let state = match land_beyond(&sw, event, &mut land) {
-            Ok(state) => state,
+        match next {
+            Ok(j) if !out.path.contains(&j) => {
+                out.path.push(j);
+                cur = j;
+            }
+            Ok(_) => break SweepEnd::Range,
             Err(end) => break end,
-        };
+        }
+    };
+    out
+}
+
+impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
+    /// Leaves the stable run ending at `cur` at `event`: where the motion settles (a time
+    /// simulation), the branch point the sweep goes on from, and the jump or gap on the way
+    /// (recorded in `out`).
+    fn leave(
+        &self,
+        cur: usize,
+        event: &Bifurcation,
+        land: &mut impl FnMut(&HbSolution, f64) -> Landing,
+        out: &mut Sweep,
+    ) -> Result<usize, SweepEnd> {
+        let state = land_beyond(self, event, land)?;
         // After a stretch without a periodic state the sweep resumes where it settled.
-        let mut resume = event.param;
-        if (state.param - event.param).abs() > 1.5 * settings.beyond * sw.span() {
-            gaps.push(Gap {
+        let gap = (state.param - event.param).abs() > 1.5 * self.settings.beyond * self.span();
+        let resume = if gap {
+            out.gaps.push(Gap {
                 from: event.param,
                 to: state.param,
             });
-            resume = state.param;
-        }
-        let Some(j) = sw.locate(&state, None) else {
-            break SweepEnd::NewState {
+            state.param
+        } else {
+            event.param
+        };
+        let Some(j) = self.locate(&state, None) else {
+            return Err(SweepEnd::NewState {
                 state,
                 after: event.param,
-            };
+            });
         };
-        let j = sw.walk_back(j, resume);
-        if path.contains(&j) {
-            break SweepEnd::Range;
-        }
+        let j = self.walk_back(j, resume);
         // Not a jump: a loss of stability the motion passes over on the same branch, or a
         // branch point where it goes on continuously along the branch that starts there.
-        let same = sw.branch_of(j) == sw.branch_of(cur) && cur.abs_diff(j) <= 4;
-        let continuous = gaps.last().is_none_or(|g| g.from != event.param)
-            && sw.distance(j, &event.solution) < 5.0 * settings.match_tolerance;
+        let same = self.branch_of(j) == self.branch_of(cur) && cur.abs_diff(j) <= 4;
+        let continuous =
+            !gap && self.distance(j, &event.solution) < 5.0 * self.settings.match_tolerance;
         if !same && !continuous {
-            jumps.push(Jump {
+            out.jumps.push(Jump {
                 param: event.param,
                 from: cur,
                 to: j,
@@ -414,14 +424,7 @@ pub fn sweep(
                 cause: event.kind,
             });
         }
-        path.push(j);
-        cur = j;
-    };
-    Sweep {
-        path,
-        jumps,
-        gaps,
-        end,
+        Ok(j)
     }
 }
 

@@ -60,6 +60,27 @@ fn with_instance(
     }
 }
 
+/// An error unless an array argument of `n > 0` elements of `T` can be read: its pointer is
+/// not null and `n` elements fit in memory (checked before any slice is made from `n`).
+fn check_array<T>(
+    inst: &Instance,
+    func: Fmi2Function,
+    what: &str,
+    null: bool,
+    n: usize,
+) -> Result<(), Status> {
+    if null {
+        Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
+    } else if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        Err(inst.fail(
+            func,
+            format_args!("argument {what}: {n} elements cannot exist in memory"),
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 /// A slice from an FMI array argument; an error if the pointer is null while `n > 0`.
 ///
 /// # Safety
@@ -72,18 +93,11 @@ unsafe fn slice<'a, T>(
     n: usize,
 ) -> Result<&'a [T], Status> {
     if n == 0 {
-        Ok(&[])
-    } else if ptr.is_null() {
-        Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
-    } else if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        Err(inst.fail(
-            func,
-            format_args!("argument {what}: {n} elements cannot exist in memory"),
-        ))
-    } else {
-        // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise).
-        Ok(unsafe { std::slice::from_raw_parts(ptr, n) })
+        return Ok(&[]);
     }
+    check_array::<T>(inst, func, what, ptr.is_null(), n)?;
+    // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise).
+    Ok(unsafe { std::slice::from_raw_parts(ptr, n) })
 }
 
 /// A mutable slice from an FMI array argument.
@@ -98,19 +112,12 @@ unsafe fn slice_mut<'a, T>(
     n: usize,
 ) -> Result<&'a mut [T], Status> {
     if n == 0 {
-        Ok(&mut [])
-    } else if ptr.is_null() {
-        Err(inst.fail(func, format_args!("argument {what} is a null pointer")))
-    } else if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        Err(inst.fail(
-            func,
-            format_args!("argument {what}: {n} elements cannot exist in memory"),
-        ))
-    } else {
-        // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise)
-        // that nothing else accesses during the call.
-        Ok(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
+        return Ok(&mut []);
     }
+    check_array::<T>(inst, func, what, ptr.is_null(), n)?;
+    // SAFETY: `ptr` is not null and points to `n` valid elements (the caller's promise), which
+    // nothing else borrows during the call.
+    Ok(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
 }
 
 macro_rules! tri {

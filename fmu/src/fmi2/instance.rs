@@ -604,35 +604,18 @@ impl Instance {
             .as_mut()
             .expect("a simulation exists in StepComplete");
         sim.time = t;
-        // No derivative given for road.z_in this step: estimate it from the last two values
-        // (`road.z_in_rate = 1`), or hold the road (0, the default).
         let z_now = sim.inputs.z_in + sim.inputs.z_in_rate * (t - sim.inputs.t_ref);
-        if !self.z_rate_set && self.values.i(Var::RoadZInRate) == 1 {
-            if let Some((t0, z0)) = self.z_history.filter(|&(t0, _)| t > t0) {
-                sim.inputs.z_in = z_now;
-                sim.inputs.t_ref = t;
-                sim.inputs.z_in_rate = (z_now - z0) / (t - t0);
-            }
+        let estimate = !self.z_rate_set && self.values.i(Var::RoadZInRate) == 1;
+        if let Some((t0, z0)) = self.z_history.filter(|&(t0, _)| estimate && t > t0) {
+            // No derivative given for road.z_in this step: from the last two values.
+            sim.inputs.z_in = z_now;
+            sim.inputs.t_ref = t;
+            sim.inputs.z_in_rate = (z_now - z0) / (t - t0);
         }
         let start = sim.checkpoint();
-        let outcome = sim.advance_to(t_end).map_err(|e| e.to_string()).and_then(|()| {
-            match sim.state.iter().position(|x| x.abs() > MAX_STATE) {
-                Some(k) => Err(format!(
-                    "the state left its bound |x| ≤ {MAX_STATE:e} (entry {k} = {:e} at {t_end} s): the motion diverges (is the closed loop unstable, e.g. a destabilising controller.alpha?)",
-                    sim.state[k]
-                )),
-                None => Ok(()),
-            }
-        });
-        match outcome {
+        match advance_within_bound(sim, t_end) {
             Ok(()) => {
-                // The interpolated inputs hold their end-of-step values; rates apply to one step.
-                let inp = &mut sim.inputs;
-                inp.z_in += inp.z_in_rate * (t_end - inp.t_ref);
-                inp.f_ext += inp.f_ext_rate * (t_end - inp.t_ref);
-                inp.z_in_rate = 0.0;
-                inp.f_ext_rate = 0.0;
-                inp.t_ref = t_end;
+                let inp = end_of_step_inputs(&mut sim.inputs, t_end);
                 self.values.real[Var::RoadZIn as usize] = inp.z_in;
                 self.values.real[Var::ActuatorFExt as usize] = inp.f_ext;
                 self.z_history = Some((t, z_now));
@@ -724,4 +707,28 @@ impl Instance {
         self.z_rate_set = s.z_rate_set;
         self.sim = s.sim.clone();
     }
+}
+
+/// Integrates `sim` to `t_end`; an error (as a message) where the integrator fails or the state
+/// leaves its bound [`MAX_STATE`].
+fn advance_within_bound(sim: &mut Simulation, t_end: f64) -> Result<(), String> {
+    sim.advance_to(t_end).map_err(|e| e.to_string())?;
+    match sim.state.iter().position(|x| x.abs() > MAX_STATE) {
+        Some(k) => Err(format!(
+            "the state left its bound |x| ≤ {MAX_STATE:e} (entry {k} = {:e} at {t_end} s): the motion diverges (is the closed loop unstable, e.g. a destabilising controller.alpha?)",
+            sim.state[k]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// The interpolated inputs at the end of a step: their end-of-step values held, the rates
+/// (which apply to one step) cleared.
+fn end_of_step_inputs(inp: &mut Inputs, t_end: f64) -> Inputs {
+    inp.z_in += inp.z_in_rate * (t_end - inp.t_ref);
+    inp.f_ext += inp.f_ext_rate * (t_end - inp.t_ref);
+    inp.z_in_rate = 0.0;
+    inp.f_ext_rate = 0.0;
+    inp.t_ref = t_end;
+    *inp
 }
