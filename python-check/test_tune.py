@@ -32,29 +32,51 @@ def first_harmonic(t, y, omega):
     return math.hypot(a, b)
 
 
+def measure(fmu_path, start, run, z0):
+    """Repeats one run of the tuner's FMU verification in fmpy: from its start state, settled,
+    then |X2|/z0 (first harmonic over 8 periods) or the force (half the peak-to-peak over 40
+    periods, or its first harmonic)."""
+    omega = run["omega"]
+    period = 2.0 * math.pi / omega
+    settle = math.ceil(run["settle"] / period) * period
+    periods = 8 if run["first_harmonic"] else 40
+    step = period / 256.0
+    values = dict(start, **{"road.omega": omega})
+    names = ["wheel", "body", "sensor"] if len(run["x0"]) == 3 else ["body", "sensor"]
+    for name, x, v in zip(names, run["x0"], run["v0"]):
+        values[f"{name}.x0"] = x
+        values[f"{name}.v0"] = v
+    res = simulate_fmu(fmu_path, start_values=values, stop_time=settle + periods * period,
+                       output_interval=step, output=["body.x", "actuator.g"])
+    t = res["time"]
+    window = (t >= settle - 1e-9) & (t < settle + periods * period - 0.5 * step)
+    key = "body.x" if run["measures"] == "peak" else "actuator.g"
+    y = res[key][window]
+    value = first_harmonic(t[window], y, omega) if run["first_harmonic"] else 0.5 * (y.max() - y.min())
+    return value / z0 if run["measures"] == "peak" else value
+
+
 def test_fmpy_confirms_the_tuned_peak_and_force(fmu_path, tmp_path):
     qzs = ROOT / "target" / "release" / "qzs"
     config = tmp_path / "tuned.toml"
     run = subprocess.run(
-        [str(qzs), "tune", "--max-force", "300", "--bounds", "alpha=0:20000", "--format", "json",
+        [str(qzs), "tune", "--max-force", "1500", "--format", "json",
          "--fmu", fmu_path, "--write-config", str(config)],
         capture_output=True, text=True, check=True)
     report = json.loads(run.stdout)
     start = flatten(tomllib.loads(config.read_text()))
+    start.pop("numerics", None)
+    start = {k: v for k, v in start.items() if not k.startswith("numerics.")}
     assert start["controller.alpha"] == report["gains"]["controller.alpha"]
-    fmu = report["verification"]["fmu"]
-    omega = fmu["peak_omega"]
-    period = 2.0 * math.pi / omega
-    settle = math.ceil(60.0 / period) * period
-    step = period / 64.0
-    start["road.omega"] = omega
-    res = simulate_fmu(fmu_path, start_values=start, stop_time=settle + 8 * period,
-                       output_interval=step, output=["body.x", "actuator.g"])
-    t = res["time"]
-    window = (t >= settle - 1e-9) & (t < settle + 8 * period - 0.5 * step)
+    assert report["stop"] == "converged" and not report["errors"], report["errors"]
+    runs = {r["measures"]: r for r in report["verification"]["fmu"]["runs"]}
     z0 = 0.035
-    peak = first_harmonic(t[window], res["body.x"][window], omega) / z0
-    force = first_harmonic(t[window], res["actuator.g"][window], omega)
-    assert abs(peak - fmu["objective"]) <= 1e-3 * fmu["objective"], (peak, fmu["objective"])
-    assert force <= 300.0 * 1.01, force
-    assert force <= fmu["max_force"] * (1.0 + 1e-3), (force, fmu["max_force"])
+    peak = measure(fmu_path, start, runs["peak"], z0)
+    force = measure(fmu_path, start, runs["max_force"], z0)
+    hb = report["verification"]["hb"]
+    # fmpy repeats the FMU verification's runs and confirms the harmonic-balance figures.
+    assert abs(peak - runs["peak"]["value"]) <= 1e-3 * peak, (peak, runs["peak"])
+    assert abs(peak - hb["objective"]) <= 1e-2 * peak, (peak, hb["objective"])
+    assert abs(force - runs["max_force"]["value"]) <= 1e-2 * force, (force, runs["max_force"])
+    assert abs(force - hb["max_force"]) <= 1e-2 * force, (force, hb["max_force"])
+    assert force <= 1500.0 * 1.005, force

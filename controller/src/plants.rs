@@ -27,6 +27,17 @@ pub struct PlantSystem {
     pub actuator: f64,
 }
 
+/// Half the peak-to-peak of outputs over a measured stretch of a time simulation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Extremes {
+    /// Body displacement `body.x` [m].
+    pub body: f64,
+    /// Actuator force `actuator.g` [N].
+    pub force: f64,
+    /// Suspension travel `suspension.travel` [m].
+    pub travel: f64,
+}
+
 /// The model linearised at rest (`x = v = 0`, `z = 0`, the spring's tangent β): accelerations
 /// `a = −S·x − D·v + b_z·z + b_ż·ż + b_f·f_ext`, per degree of freedom.
 #[derive(Clone, Debug, PartialEq)]
@@ -296,6 +307,46 @@ impl PlantSystem {
             }
         }
         None
+    }
+
+    /// Integrates the model from `x0, v0` at `t = 0` for `settle` periods of the road, then
+    /// measures `measure` periods (64 samples each) of a motion that need not be periodic:
+    /// half the peak-to-peak of the body displacement, the actuator force and the suspension
+    /// travel (for periodic motion close to the first-harmonic amplitude). `None` when the
+    /// integration fails.
+    pub fn extremes(
+        &self,
+        x0: &[f64],
+        v0: &[f64],
+        settle: usize,
+        measure: usize,
+    ) -> Option<Extremes> {
+        let mut p = self.params.clone();
+        p.road = RoadSource::Cosines(self.road.cosines());
+        p.tolerances = Tolerances::new(1e-9, 1e-12);
+        p.initial_state = self.state(x0, v0);
+        let mut sim = Simulation::new(p, 0.0);
+        let period = self.road.period();
+        sim.advance_to(settle as f64 * period).ok()?;
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for j in 1..=64 * measure {
+            sim.advance_to((settle as f64 + j as f64 / 64.0) * period)
+                .ok()?;
+            let o = sim.outputs();
+            for (k, v) in [o.body_x, o.actuator_g, o.suspension_travel]
+                .into_iter()
+                .enumerate()
+            {
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+        }
+        let half = |k: usize| 0.5 * (hi[k] - lo[k]);
+        Some(Extremes {
+            body: half(0),
+            force: half(1),
+            travel: half(2),
+        })
     }
 
     /// Projects one period of `sim`'s motion from `t0` onto the harmonics (64 samples).

@@ -67,6 +67,20 @@ fn car_matrices(alpha: f64, delta: f64) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<
     (m, c, k)
 }
 
+/// Whether the hand-built linear car is stable at (α, δ) (the structural zero at β = 0 aside).
+fn linear_stable(alpha: f64, delta: f64) -> bool {
+    let (m, c, k) = car_matrices(alpha, delta);
+    let mi = m.try_inverse().unwrap();
+    let mut a = DMatrix::zeros(6, 6);
+    a.view_mut((0, 3), (3, 3)).fill_with_identity();
+    a.view_mut((3, 0), (3, 3)).copy_from(&(-&mi * &k));
+    a.view_mut((3, 3), (3, 3)).copy_from(&(-&mi * &c));
+    a.complex_eigenvalues()
+        .iter()
+        .filter(|l| l.norm() > 1e-9)
+        .all(|l| l.re < 0.0)
+}
+
 /// Dense log grid of ω over [1, 40] rad/s.
 fn dense_omegas() -> Vec<f64> {
     (0..3000).map(|i| 40f64.powf(i as f64 / 2999.0)).collect()
@@ -84,7 +98,7 @@ fn linear_truth(alpha: f64, delta: f64, z0: f64, omegas: &[f64]) -> (f64, f64) {
 /// The best grid point of `f` over α ∈ [lo, hi] (and δ ∈ [0, d_hi] when `d_hi > 0`), refined
 /// once around the best coarse point; returns (objective, α, δ, evaluations).
 fn grid_optimum(
-    f: impl Fn(f64, f64) -> Option<f64>,
+    f: impl Fn(f64, f64) -> Option<f64> + Sync,
     (lo, hi): (f64, f64),
     d_hi: f64,
     n: usize,
@@ -92,24 +106,26 @@ fn grid_optimum(
     let mut evals = 0;
     let mut search = |(a0, a1): (f64, f64), (d0, d1): (f64, f64)| {
         let nd = if d_hi > 0.0 { n } else { 1 };
-        let mut best = (f64::INFINITY, 0.0, 0.0);
-        for i in 0..n {
-            for j in 0..nd {
-                let a = a0 + (a1 - a0) * i as f64 / (n - 1) as f64;
-                let d = if nd > 1 {
-                    d0 + (d1 - d0) * j as f64 / (nd - 1) as f64
-                } else {
-                    0.0
-                };
-                evals += 1;
-                if let Some(v) = f(a, d) {
-                    if v < best.0 {
-                        best = (v, a, d);
-                    }
-                }
-            }
-        }
-        best
+        use rayon::prelude::*;
+        let points: Vec<(f64, f64)> = (0..n)
+            .flat_map(|i| {
+                (0..nd).map(move |j| {
+                    let a = a0 + (a1 - a0) * i as f64 / (n - 1) as f64;
+                    let d = if nd > 1 {
+                        d0 + (d1 - d0) * j as f64 / (nd - 1) as f64
+                    } else {
+                        0.0
+                    };
+                    (a, d)
+                })
+            })
+            .collect();
+        evals += points.len();
+        points
+            .par_iter()
+            .filter_map(|&(a, d)| f(a, d).map(|v| (v, a, d)))
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .unwrap_or((f64::INFINITY, 0.0, 0.0))
     };
     let coarse = search((lo, hi), (0.0, d_hi));
     let (sa, sd) = ((hi - lo) / (n - 1) as f64, d_hi / (n - 1).max(1) as f64);
@@ -132,12 +148,39 @@ fn spec(free: Vec<Gain>, sampler: Sampler, limits: Vec<(Limit, f64)>) -> TuneSpe
         harmonics: 5,
         tolerance: 1e-4,
         max_iterations: 60,
+        scan: 11,
+        within_validity: false,
+    }
+}
+
+/// The stop reason is `converged` only when no ±1 % probe is feasible and better.
+fn assert_probes_back_the_stop(t: &tune::Tuned) {
+    assert!(!t.optimality.is_empty(), "no optimality probes");
+    if t.stop == tune::StopReason::Converged {
+        for p in t
+            .optimality
+            .iter()
+            .filter(|p| p.step.contains("1%") || p.step.contains("0.001"))
+        {
+            assert!(
+                !(p.feasible && p.objective < t.best.objective * (1.0 - 1e-4)),
+                "converged, yet the probe {} at {:?} is better: {} < {}",
+                p.step,
+                p.gains,
+                p.objective,
+                t.best.objective
+            );
+        }
     }
 }
 
 fn check_linear(free: Vec<Gain>, limits: Vec<(Limit, f64)>) {
     let cfg = Config::default();
-    let s = spec(free.clone(), Sampler::Linear, limits.clone());
+    let mut s = spec(free.clone(), Sampler::Linear, limits.clone());
+    if free == [Gain::Alpha] {
+        // Wide enough that no bound binds.
+        s.bounds[0] = (-50_000.0, 300_000.0);
+    }
     let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
     let omegas = dense_omegas();
     let z0 = 0.035;
@@ -147,7 +190,7 @@ fn check_linear(free: Vec<Gain>, limits: Vec<(Limit, f64)>) {
         .map_or(f64::INFINITY, |l| l.1);
     let truth = |a: f64, d: f64| {
         let (p, f) = linear_truth(a, d, z0, &omegas);
-        (f <= max_force).then_some(p)
+        (f <= max_force && linear_stable(a, d)).then_some(p)
     };
     let d_hi = if free.contains(&Gain::Delta) {
         10_000.0
@@ -155,8 +198,8 @@ fn check_linear(free: Vec<Gain>, limits: Vec<(Limit, f64)>) {
         0.0
     };
     let n = if d_hi > 0.0 { 41 } else { 301 };
-    let (best, a, d, evals) = grid_optimum(truth, (0.0, 60_000.0), d_hi, n);
-    let (got, force) = linear_truth(t.gains[0], t.gains[1], z0, &omegas);
+    let (best, a, d, evals) = grid_optimum(truth, s.bounds[0], d_hi, n);
+    let (got, force) = linear_truth(t.gains()[0], t.gains()[1], z0, &omegas);
     assert!(
         force <= max_force * 1.005,
         "force {force} over the limit {max_force}"
@@ -164,13 +207,21 @@ fn check_linear(free: Vec<Gain>, limits: Vec<(Limit, f64)>) {
     assert!(
         got <= best * 1.005,
         "tuned peak {got} at {:?} vs grid optimum {best} at α = {a}, δ = {d}",
-        t.gains
+        t.gains()
     );
+    if limits.is_empty() && free == [Gain::Alpha] {
+        assert!(
+            (t.gains()[0] - a).abs() <= 0.01 * a.abs(),
+            "α = {} vs the dense grid's {a}",
+            t.gains()[0]
+        );
+    }
+    assert_probes_back_the_stop(&t);
     let grid_evals = evals * omegas.len();
     assert!(
-        t.evaluations * 10 <= grid_evals,
-        "{} evaluations vs the grid's {grid_evals}",
-        t.evaluations
+        t.responses * 10 <= grid_evals,
+        "{} responses vs the grid's {grid_evals}",
+        t.responses
     );
 }
 
@@ -193,64 +244,164 @@ fn linear_alpha_and_delta_reach_the_dense_grid_optimum() {
     );
 }
 
-/// Peak body transmissibility of the nonlinear model by harmonic balance at gain α, over the
-/// tuner's own sample frequencies (solved here directly, not through the tuner).
-fn hb_truth(cfg: &Config, alpha: f64, omegas: &[f64]) -> (f64, f64) {
-    use qzs_controller::hb::HarmonicBalance;
+/// The verified objective the user sees, computed here from the library's continuation (not
+/// through the tuner): at gains (α, δ), harmonic balance over the band with stability and the
+/// sweeps, the highest |X2|/z0 and force of every stable state, and the motion inside each
+/// sweep's window without a periodic state measured by time simulation (half the
+/// peak-to-peak after 400 periods). `None` when the loop is unstable at rest.
+fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Option<(f64, f64)> {
+    use qzs_controller::analysis::freq::{compute_curve, FreqSpec};
+    use qzs_controller::hb::continuation::Family;
+    use qzs_controller::hb::Oscillator;
+    use qzs_controller::plants::Param;
     use qzs_fmu::variables::Var;
-    let hb = HarmonicBalance::new(5);
+    if !linear_stable(alpha, delta) {
+        return None;
+    }
     let mut sys = cfg.system().unwrap();
     sys.params.feedback.alpha = alpha;
-    omegas.iter().fold((0.0, 0.0), |(p, f), &w| {
-        sys.road.omega = w;
-        let sol = sys.solve(&hb).unwrap();
-        let amp = |v: Var| {
-            let c = sys.output_coeffs(&sol, v);
-            c[1].hypot(c[2])
+    sys.params.feedback.delta = delta;
+    let z0 = sys.road.z0;
+    let fs = FreqSpec {
+        param: Param::Omega,
+        from: band.0,
+        to: band.1,
+        harmonics: 5,
+        auto_harmonics: false,
+        convergence_check: false,
+        outputs: vec![Var::BodyX, Var::SensorU],
+        stability: true,
+        numerics: cfg.numerics,
+    };
+    let c = compute_curve("truth".into(), sys, &fs).ok()?;
+    let (mut peak, mut force) = (0.0f64, 0.0f64);
+    for i in 0..c.branch.points.len() {
+        if c.branch.points[i].stable() == Some(true) {
+            peak = peak.max(c.first_harmonic(Var::BodyX, i).0 / z0);
+            force = force.max(c.first_harmonic(Var::ActuatorG, i).0);
+        }
+    }
+    for s in [&c.up, &c.down] {
+        for gap in &s.gaps {
+            let near = |i: &usize| (c.branch.points[*i].solution.param - gap.from).abs();
+            let start = s.path.iter().min_by(|a, b| near(a).total_cmp(&near(b)))?;
+            let sol = &c.branch.points[*start].solution;
+            for k in 1..=4 {
+                let w = gap.from + (gap.to - gap.from) * k as f64 / 5.0;
+                let sys = c.family.system(w);
+                let (mut x0, v0) = sol.initial_state(sys.dofs());
+                x0[sys.sensor()] += 1e-3 * sol.coeffs.amax().max(1e-6);
+                let e = sys.extremes(&x0, &v0, 400, 40)?;
+                peak = peak.max(e.body / z0);
+                force = force.max(e.force);
+            }
+        }
+    }
+    (peak > 0.0).then_some((peak, force))
+}
+
+/// Tunes `free` on the nonlinear car under a force limit and compares with a dense grid of
+/// verified objectives computed here: within 0.5 %, the force within the limit.
+fn check_nonlinear(
+    free: Vec<Gain>,
+    limit: f64,
+    band: (f64, f64),
+    grid: (usize, f64),
+) -> tune::Tuned {
+    let cfg = Config::default();
+    let mut s = spec(free.clone(), Sampler::Hb, vec![(Limit::MaxForce, limit)]);
+    s.band = band;
+    s.bounds = [(0.0, 30_000.0), (-1_000.0, 4_000.0)];
+    s.scan = if free.len() == 1 { 11 } else { 5 };
+    s.max_iterations = 100;
+    let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
+    let g = t.gains();
+    let (got, force) = verified_truth(&cfg, band, g[0], g[1]).unwrap();
+    assert!(
+        force <= limit * 1.005,
+        "force {force} N over {limit} N at {g:?}"
+    );
+    assert!(
+        (t.best.objective - got).abs() <= 5e-3 * got,
+        "the tuner's objective {} vs the verified {got} at {g:?}",
+        t.best.objective
+    );
+    let truth = |a: f64, d: f64| {
+        let (p, f) = verified_truth(&cfg, band, a, d)?;
+        (f <= limit).then_some(p)
+    };
+    // A dense grid around the result (it is the independent search), and the coarse box.
+    let (n, half) = grid;
+    let d_hi = if free.contains(&Gain::Delta) {
+        1.0
+    } else {
+        0.0
+    };
+    let local = |a: f64, d: f64| {
+        let delta = if d_hi > 0.0 {
+            g[1] + half * 0.4 * (2.0 * d - 1.0)
+        } else {
+            g[1]
         };
-        (
-            p.max(amp(Var::BodyX) / sys.road.z0),
-            f.max(amp(Var::ActuatorG)),
-        )
-    })
+        truth(g[0] + half * (2.0 * a - 1.0), delta)
+    };
+    let (best, a, d, _) = grid_optimum(local, (0.0, 1.0), d_hi, n);
+    let (wide, wa, wd, _) = grid_optimum(
+        &truth,
+        (0.0, 30_000.0),
+        if d_hi > 0.0 { 4_000.0 } else { 0.0 },
+        7,
+    );
+    assert!(
+        got <= best.min(wide) * 1.005,
+        "tuned {got} at {g:?} vs the grid's {best} near it (at {a}, {d}) and {wide} at α = {wa}, δ = {wd}"
+    );
+    assert_probes_back_the_stop(&t);
+    t
 }
 
 #[test]
-fn hb_sampler_reaches_the_dense_hb_grid_optimum_and_decreases_monotonically() {
-    let cfg = Config::default();
-    let s = spec(
-        vec![Gain::Alpha],
-        Sampler::Hb,
-        vec![(Limit::MaxForce, 300.0)],
+fn nonlinear_alpha_with_a_force_limit_reaches_the_dense_verified_grid_optimum() {
+    let t = check_nonlinear(vec![Gain::Alpha], 1500.0, (1.0, 40.0), (21, 1500.0));
+    assert_eq!(t.stop, tune::StopReason::Converged);
+}
+
+#[test]
+fn nonlinear_alpha_and_delta_with_a_force_limit_reach_the_dense_verified_grid_optimum() {
+    check_nonlinear(
+        vec![Gain::Alpha, Gain::Delta],
+        1500.0,
+        (3.0, 12.0),
+        (7, 1500.0),
     );
-    let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
-    let omegas: Vec<f64> = t.after.iter().map(|x| x.omega).collect();
-    let accepted: Vec<f64> = t
-        .iterations
-        .iter()
-        .filter(|i| i.accepted)
-        .map(|i| i.objective)
-        .collect();
-    assert!(
-        accepted.windows(2).all(|w| w[1] < w[0]),
-        "not monotone: {accepted:?}"
-    );
-    let (best, a, _, _) = grid_optimum(
-        |a, _| {
-            let (p, f) = hb_truth(&cfg, a, &omegas);
-            (f <= 300.0).then_some(p)
-        },
-        (0.0, 4000.0),
-        0.0,
-        21,
-    );
-    let (got, force) = hb_truth(&cfg, t.gains[0], &omegas);
-    assert!(force <= 300.0 * 1.005, "force {force}");
-    assert!(
-        got <= best * 1.005,
-        "tuned {got} at α = {} vs grid {best} at α = {a}",
-        t.gains[0]
-    );
+}
+
+#[test]
+fn far_starts_reach_the_same_result() {
+    // The linear car without a limit, from α = 0 and from the upper bound, with and without
+    // the global scan.
+    let mut results = vec![];
+    for (start, scan) in [(0.0, 11), (300_000.0, 11), (0.0, 0), (300_000.0, 0)] {
+        let mut cfg = Config::default();
+        cfg.set_value("controller.alpha", start).unwrap();
+        let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![]);
+        s.bounds[0] = (-50_000.0, 300_000.0);
+        s.scan = scan;
+        s.max_iterations = 200;
+        let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
+        results.push((start, scan, t.gains()[0], t.best.objective));
+    }
+    let best = results.iter().map(|r| r.3).fold(f64::INFINITY, f64::min);
+    for r in &results {
+        assert!(
+            r.3 <= best * 1.001,
+            "start {} scan {}: objective {} at α = {} vs {best}",
+            r.0,
+            r.1,
+            r.3,
+            r.2
+        );
+    }
 }
 
 #[test]
@@ -261,27 +412,10 @@ fn destabilising_gains_are_never_returned_and_infeasible_limits_are_named() {
     let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![]);
     s.bounds[0] = (-200_000.0, 0.0);
     let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
-    // Eigenvalues of the closed loop from the hand-built matrices (the structural zero at
-    // β = 0 aside): all in the left half-plane.
-    let (al, de) = (t.gains[0], t.gains[1]);
-    let (m, c, k) = car_matrices(al, de);
-    let mi = m.try_inverse().unwrap();
-    let mut a = DMatrix::zeros(6, 6);
-    a.view_mut((0, 3), (3, 3)).fill_with_identity();
-    a.view_mut((3, 0), (3, 3)).copy_from(&(-&mi * &k));
-    a.view_mut((3, 3), (3, 3)).copy_from(&(-&mi * &c));
-    let worst = a
-        .complex_eigenvalues()
-        .iter()
-        .filter(|l| l.norm() > 1e-9)
-        .map(|l| l.re)
-        .fold(f64::NEG_INFINITY, f64::max);
-    assert!(
-        worst < 0.0,
-        "α = {al} gives an eigenvalue with real part {worst}"
-    );
+    let (al, de) = (t.gains()[0], t.gains()[1]);
+    assert!(linear_stable(al, de), "α = {al} destabilises the car");
     // An impossible travel limit (1 mm under a 35 mm road): a clear error naming it and the
-    // best reachable value.
+    // best value found, after the global scan.
     let s = spec(
         vec![Gain::Alpha],
         Sampler::Linear,
@@ -292,21 +426,16 @@ fn destabilising_gains_are_never_returned_and_infeasible_limits_are_named() {
         tune::tune(&s, &Config::default(), Progress::Hidden).unwrap_err()
     );
     assert!(
-        e.contains("the limits cannot be met: the binding one is --max-travel = 0.001 m"),
+        e.contains("the limits cannot be met within the bounds (global scan and refinement): the binding one is --max-travel = 0.001 m"),
         "{e}"
     );
-    assert!(
-        e.contains("the smallest value the iteration reached"),
-        "{e}"
-    );
-    // Not converged within the iterations allowed: an error, never a gain.
+    assert!(e.contains("the smallest value found"), "{e}");
+    // Out of steps: the best point is returned, marked as not converged.
     let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![]);
     s.max_iterations = 1;
-    let e = format!(
-        "{:#}",
-        tune::tune(&s, &Config::default(), Progress::Hidden).unwrap_err()
-    );
-    assert!(e.contains("did not converge in 1 iterations"), "{e}");
+    let t = tune::tune(&s, &Config::default(), Progress::Hidden).unwrap();
+    assert_eq!(t.stop, tune::StopReason::IterationLimit);
+    assert!(t.best.objective <= t.start.objective);
     // An unstable start is refused.
     let mut cfg = Config::default();
     cfg.set_value("controller.alpha", -100_000.0).unwrap();
@@ -350,18 +479,19 @@ fn fmu_sampler_agrees_with_the_hb_sampler_at_small_amplitude() {
             );
         }
     }
-    // Tuned through either sampler, the gains agree to 1 %.
+    // Tuned through either sampler (no scan: the FMU sampler is slow), the gains agree to 1 %.
     let mut s = spec(vec![Gain::Alpha], Sampler::Hb, vec![(Limit::MaxForce, 5.0)]);
     s.band = (3.0, 9.0);
     s.bounds[0] = (0.0, 20_000.0);
+    s.scan = 0;
     let hb = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
     s.sampler = fmu;
     let fm = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
     assert!(
-        (hb.gains[0] - fm.gains[0]).abs() <= 0.01 * hb.gains[0],
+        (hb.gains()[0] - fm.gains()[0]).abs() <= 0.01 * hb.gains()[0],
         "α: HB {} vs FMU {}",
-        hb.gains[0],
-        fm.gains[0]
+        hb.gains()[0],
+        fm.gains()[0]
     );
 }
 
@@ -397,12 +527,24 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
     assert!(j["gains"]["controller.delta"].as_f64().unwrap() == 0.0);
     assert!(j["objective"]["after"].as_f64().unwrap() < j["objective"]["before"].as_f64().unwrap());
     assert_eq!(j["constraints"][0]["name"], "max_force");
+    assert_eq!(j["stop"], "converged");
+    assert!(j["stop_test"].as_str().is_some());
     assert!(
-        j["evaluations"].as_u64().unwrap() >= 400
-            && !j["iterations"].as_array().unwrap().is_empty()
+        j["errors"].as_array().unwrap().is_empty(),
+        "{}",
+        j["errors"]
     );
+    assert!(j["scan"].as_array().unwrap().len() >= 10);
+    let probes = j["optimality"].as_array().unwrap();
+    assert!(!probes.is_empty());
+    for p in probes {
+        assert!(
+            p["better"] == false,
+            "a better probe at a converged result: {p}"
+        );
+    }
     for v in ["hb", "fmu"] {
-        for k in ["objective", "max_force", "max_travel"] {
+        for k in ["objective", "max_force", "max_travel", "max_tyre_load"] {
             assert!(
                 j["verification"][v][k].as_f64().is_some(),
                 "verification.{v}.{k}"
@@ -415,7 +557,7 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
     let fmu = qzs_controller::fmu::Fmu::load(&path).unwrap();
     let (reals, ints) = cfg.assignments();
     let mut worst: f64 = 0.0;
-    for (i, w) in (0..15).map(|i| 4.0 + 0.25 * i as f64).enumerate() {
+    for (i, w) in (0..40).map(|i| 40f64.powf(i as f64 / 39.0)).enumerate() {
         let (amp, _, _) = qzs_controller::report::harmonic_point(
             &fmu,
             &format!("check-{i}"),
@@ -467,10 +609,10 @@ fn linear_rms_acceleration_reaches_the_dense_grid_optimum() {
         0.0,
         301,
     );
-    let got = linear_rms(t.gains[0], &omegas);
+    let got = linear_rms(t.gains()[0], &omegas);
     assert!(
         got <= best * 1.005,
         "tuned RMS {got} at α = {} vs grid {best} at α = {a}",
-        t.gains[0]
+        t.gains()[0]
     );
 }

@@ -41,6 +41,7 @@ fn spec(from: f64, to: f64, harmonics: Option<usize>) -> FreqSpec {
         to,
         harmonics: harmonics.unwrap_or(5),
         auto_harmonics: harmonics.is_none(),
+        convergence_check: true,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
         numerics: Default::default(),

@@ -117,6 +117,7 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
         to: 6.5,
         harmonics: 7,
         auto_harmonics: false,
+        convergence_check: true,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
         numerics: Default::default(),

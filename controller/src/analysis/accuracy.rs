@@ -232,6 +232,7 @@ pub fn accuracy(
         to: hi,
         harmonics: spec.harmonics,
         auto_harmonics: spec.auto_harmonics,
+        convergence_check: true,
         outputs: vec![Var::SensorU, Var::BodyX],
         stability: true,
         numerics: spec.numerics,

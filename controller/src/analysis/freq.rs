@@ -36,6 +36,9 @@ pub struct FreqSpec {
     /// Raise H (by `numerics.convergence.extra_harmonics` up to its `max_harmonics`) until the
     /// convergence check passes and the sweeps' states are reproduced.
     pub auto_harmonics: bool,
+    /// Whether to re-solve every point with more harmonics (the convergence check; without
+    /// it, and without `auto_harmonics`, H is taken as given and no convergence is reported).
+    pub convergence_check: bool,
     /// Outputs reported (FMU output variables); the first measures the sweeps.
     pub outputs: Vec<Var>,
     /// Whether to compute Floquet stability (and hence sweeps and branch switching).
@@ -651,9 +654,11 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
     let limits = spec.numerics.validity.limits();
     let stroke = curve.mark_validity(&limits);
     curve.events.extend(stroke);
-    curve
-        .events
-        .push(Event::Convergence(convergence(&curve, spec)));
+    if spec.convergence_check || spec.auto_harmonics {
+        curve
+            .events
+            .push(Event::Convergence(convergence(&curve, spec)));
+    }
     Ok(curve)
 }
 

@@ -8,7 +8,7 @@
 
 #![forbid(unsafe_code)]
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use qzs_controller::analysis::{accuracy, design, force, freq, simulate};
 use qzs_controller::config::Config;
@@ -302,6 +302,20 @@ struct TuneArgs {
     /// Write the configuration with the tuned gains to this TOML file.
     #[arg(long)]
     write_config: Option<PathBuf>,
+    /// Points per tuned gain of the global scan (0: none; default 11 for one gain, 7 for two).
+    #[arg(long)]
+    scan: Option<usize>,
+    /// Tune over states within the sensor's validity limit only (`numerics.validity`).
+    #[arg(long)]
+    within_validity: bool,
+    /// Accept a linear- or FMU-sampler design that is worse than the start on the nonlinear
+    /// loop (otherwise that is an error).
+    #[arg(long)]
+    accept_model_design: bool,
+    /// Write every note (scan, iterations, probes, verification details) to this file; the
+    /// output then counts them.
+    #[arg(long)]
+    notes: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -472,6 +486,7 @@ fn freq_spec(a: &FreqArgs, cfg: &Config, base: &PlantSystem) -> Result<freq::Fre
         to,
         harmonics: a.harmonics.unwrap_or(5),
         auto_harmonics: a.harmonics.is_none(),
+        convergence_check: true,
         outputs,
         stability: !a.no_stability,
         numerics: cfg.numerics,
@@ -723,6 +738,9 @@ fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune::TuneSpec>
         [lo, hi] => (*lo, *hi),
         _ => bail!("--band: expected ω_min,ω_max"),
     };
+    let scan = a
+        .scan
+        .unwrap_or(tune::DEFAULT_SCAN[(free.len().max(1) - 1).min(1)]);
     Ok(tune::TuneSpec {
         free,
         bounds,
@@ -737,6 +755,8 @@ fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune::TuneSpec>
         harmonics: a.harmonics,
         tolerance: a.tolerance,
         max_iterations: a.max_iterations,
+        scan,
+        within_validity: a.within_validity,
     })
 }
 
@@ -745,6 +765,15 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
     let path = fmu::locate(a.fmu.as_deref())?;
     let spec = tune_spec(&a, &path)?;
     spec.validate(&cfg)?;
+    for (p, option) in [
+        (&a.plot, "--plot"),
+        (&a.write_config, "--write-config"),
+        (&a.notes, "--notes"),
+    ] {
+        if let Some(p) = p {
+            tune::view::check_writable(p, option)?;
+        }
+    }
     let tuned = tune::tune(&spec, &cfg, Progress::Shown)?;
     let bar = Progress::Shown.spinner("verifying by harmonic balance and through the FMU");
     let target = tune::samples::FmuSampler {
@@ -752,34 +781,62 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
         names: fmu_names(&a)?,
         settle: a.settle.max(60.0),
     };
-    let hb = if target.names == tune::samples::FmuNames::default() {
-        tune::verify::hb_check(&spec, &cfg, &tuned.gains, &tuned.after)?.0
+    let ours = target.names == tune::samples::FmuNames::default();
+    let (hb, hb_eval) = if ours {
+        let (c, e) = tune::verify::hb_check(&spec, &cfg, &tuned.gains())?;
+        (c, Some(e))
     } else {
-        tune::verify::Check { objective: f64::NAN, peak_omega: f64::NAN, max_force: f64::NAN, max_travel: f64::NAN, notes: vec!["skipped: harmonic balance verifies this project's model, and the FMU is driven by other variable names".into()] }
+        (tune::verify::Check { objective: f64::NAN, peak_omega: f64::NAN, max_force: f64::NAN, max_travel: f64::NAN, max_tyre_load: f64::NAN, points: 0, runs: vec![], notes: vec!["skipped: harmonic balance verifies this project's model, and the FMU is driven by other variable names".into()] }, None)
     };
-    let sampled_peak = tune::step::peak(&tuned.after, &tuned.gains).1;
-    let mut omegas = vec![hb.peak_omega, sampled_peak];
-    omegas.retain(|w| w.is_finite());
-    omegas.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
-    let fmu_check = tune::verify::fmu_check(&target, &cfg, &tuned.gains, &omegas)?;
+    let hb_before = match (&spec.sampler, ours) {
+        (tune::samples::Sampler::Hb, _) => tuned.start.objective,
+        (_, true) => {
+            tune::verify::hb_check(&spec, &cfg, &tuned.start.gains)?
+                .0
+                .objective
+        }
+        (_, false) => tuned.start.objective,
+    };
+    let fmu_check =
+        tune::verify::fmu_check(&target, &spec, &cfg, &tuned.gains(), hb_eval.as_ref())?;
     bar.finish_and_clear();
     let report = tune::view::report(
         &spec,
-        &cfg,
         &tuned,
         tune::verify::Verification { hb, fmu: fmu_check },
+        hb_before,
+        a.accept_model_design,
     );
+    let mut table = tune::view::table(&report);
+    if let Some(p) = &a.notes {
+        let notes = tune::view::long_notes(&report);
+        std::fs::write(p, notes.join("\n") + "\n")
+            .with_context(|| format!("writing {}", p.display()))?;
+        table.notes.push(format!(
+            "{} notes (scan, steps, probes, verification details) written to {}",
+            notes.len(),
+            p.display()
+        ));
+    } else {
+        table.notes.extend(tune::view::long_notes(&report));
+    }
     match a.common.format {
         qzs_controller::table::Format::Json => {
             println!("{}", serde_json::to_string_pretty(&report)?)
         }
-        f => print!("{}", tune::view::table(&report).render(f)),
+        f => print!("{}", table.render(f)),
     }
     if let Some(p) = &a.plot {
-        tune::view::plot_result(p, &spec, &cfg, &tuned)?;
+        tune::view::plot_result(p, &spec, &cfg, &tuned, hb_eval.as_ref())?;
     }
     if let Some(p) = &a.write_config {
-        tune::view::write_config(p, &cfg, &tuned.gains)?;
+        tune::view::write_config(p, &cfg, &tuned.gains())?;
+    }
+    if tuned.stop == tune::StopReason::IterationLimit {
+        bail!("the search did not converge in {} steps: the best verified point found is reported above (α = {:.3} N/m, δ = {:.3} N·s/m); raise --max-iterations or loosen --tolerance", spec.max_iterations, tuned.gains()[0], tuned.gains()[1]);
+    }
+    if !report.errors.is_empty() {
+        bail!("the result is not valid:\n  {}", report.errors.join("\n  "));
     }
     Ok(())
 }

@@ -92,6 +92,7 @@ pub fn omega_spec(ctx: &Context, from: f64, to: f64) -> FreqSpec {
         to,
         harmonics: ctx.harmonics.unwrap_or(5),
         auto_harmonics: ctx.harmonics.is_none(),
+        convergence_check: true,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
         numerics: ctx.numerics,

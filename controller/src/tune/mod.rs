@@ -11,15 +11,20 @@
 //! With `K(jω) = α + jωδ`, every closed-loop response is `N(ρ)/D(ρ)` with `D = 1 − K·P_yf` and
 //! `N` affine in the gains (see [`samples::LoopSample`]).
 
+pub mod evaluate;
 pub mod samples;
+pub mod search;
 pub mod step;
 pub mod verify;
 pub mod view;
 
 use crate::config::Config;
 use anyhow::{bail, Result};
+pub use evaluate::Evaluation;
 use samples::{LoopSample, Perf, Sampler};
+pub use search::tune;
 use serde::Serialize;
+use std::sync::Arc;
 
 /// A feedback gain.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -75,7 +80,7 @@ impl Gain {
     pub fn default_bounds(self) -> (f64, f64) {
         match self {
             Gain::Alpha => (-10_000.0, 50_000.0),
-            Gain::Delta => (0.0, 10_000.0),
+            Gain::Delta => (-10_000.0, 10_000.0),
         }
     }
 }
@@ -154,9 +159,16 @@ pub struct TuneSpec {
     pub harmonics: usize,
     /// Stop when the objective changes by less than this, relative.
     pub tolerance: f64,
-    /// Largest number of outer iterations.
+    /// Largest number of local (trust-region) steps over the whole tuning.
     pub max_iterations: usize,
+    /// Points per tuned gain of the global scan (0: none, start from the configured gains).
+    pub scan: usize,
+    /// Optimise over states within the sensor's validity limit only (`numerics.validity`).
+    pub within_validity: bool,
 }
+
+/// Default points per gain of the global scan: one gain, two gains.
+pub const DEFAULT_SCAN: [usize; 2] = [11, 7];
 
 /// Smallest number of sample frequencies.
 pub const MIN_SAMPLES: usize = 200;
@@ -209,10 +221,29 @@ impl TuneSpec {
                 bail!("--speed must be in (0, 200] m/s, got {speed}");
             }
         }
+        if let Sampler::Fmu(f) = &self.sampler {
+            if !(f.settle >= 1.0 && f.settle <= 3600.0) {
+                bail!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", f.settle);
+            }
+        }
         if cfg.harmonic_road().z0 <= 0.0 {
             bail!("road.z0 must be > 0 m: the samples are taken under the harmonic road of that amplitude");
         }
         crate::analysis::freq::check_harmonics(self.harmonics)?;
+        if self.scan != 0 && !(3..=41).contains(&self.scan) {
+            bail!(
+                "--scan: points per gain must be 0 (no scan) or in [3, 41], got {}",
+                self.scan
+            );
+        }
+        if self.scan.pow(self.free.len() as u32) > 400 {
+            bail!(
+                "--scan: {} points per gain over {} gains is {} verified evaluations; at most 400",
+                self.scan,
+                self.free.len(),
+                self.scan.pow(self.free.len() as u32)
+            );
+        }
         if !(self.tolerance > 0.0
             && self.tolerance < 0.1
             && (1..=200).contains(&self.max_iterations))
@@ -245,52 +276,6 @@ pub fn sample_grid(band: (f64, f64), n: usize, peak: Option<f64>) -> Vec<f64> {
     w.sort_by(f64::total_cmp);
     w.dedup_by(|x, y| (*x - *y).abs() <= 1e-12 * y.abs());
     w
-}
-
-/// One outer iteration.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Iteration {
-    /// Iteration number (0: the start).
-    pub iteration: usize,
-    /// Gains tried.
-    pub gains: Gains,
-    /// True (resampled) objective there.
-    pub objective: f64,
-    /// Trust-region radius, relative to each gain's interval.
-    pub trust_radius: f64,
-    /// Whether the step was accepted.
-    pub accepted: bool,
-}
-
-/// How a tuning ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StopReason {
-    /// The objective changed by less than the tolerance.
-    Converged,
-    /// The trust region shrank to nothing without a better point.
-    TrustRegionCollapsed,
-    /// The iteration limit.
-    IterationLimit,
-}
-
-/// The result before verification.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Tuned {
-    /// Start gains.
-    pub start: Gains,
-    /// Final gains.
-    pub gains: Gains,
-    /// Samples at the start gains.
-    pub before: Vec<LoopSample>,
-    /// Samples at the final gains.
-    pub after: Vec<LoopSample>,
-    /// The history.
-    pub iterations: Vec<Iteration>,
-    /// Response evaluations used (one per sample frequency per sampling).
-    pub evaluations: usize,
-    /// Why it stopped.
-    pub stop: StopReason,
 }
 
 /// The closed loop linearised at rest with gains `g`: `Ok(largest real part)` of its
@@ -334,202 +319,128 @@ pub fn objective_value(spec: &TuneSpec, samples: &[LoopSample], g: &Gains) -> f6
     }
 }
 
-/// Relative slack within which a resampled limit counts as met (the samplers' accuracy).
+/// Relative slack within which a verified limit counts as met (the samplers' accuracy).
 pub const LIMIT_SLACK: f64 = 1e-4;
 
-/// Merit of a point: limits first (their largest ratio, when above 1), then the objective.
-fn merit(spec: &TuneSpec, cfg: &Config, samples: &[LoopSample], g: &Gains) -> (f64, f64) {
-    let (ratio, _) = step::limit_ratio(spec, cfg, samples, g);
-    let stable = samples.iter().all(|s| s.den().at(g).norm().is_finite());
-    let j = objective_value(spec, samples, g);
-    if !stable || !j.is_finite() {
-        return (f64::INFINITY, f64::INFINITY);
-    }
-    (
-        if ratio > 1.0 + LIMIT_SLACK {
-            ratio
-        } else {
-            0.0
-        },
-        j,
-    )
+/// One step of the local (trust-region) phase.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Iteration {
+    /// Step number over the whole tuning (0: the start gains).
+    pub iteration: usize,
+    /// Which local search (0: from the best scanned point, then the next starts, then the
+    /// restarts from better probes).
+    pub search: usize,
+    /// Gains tried.
+    pub gains: Gains,
+    /// Verified objective there.
+    pub objective: f64,
+    /// What the convex model predicted there (on the iterate's samples).
+    pub predicted: f64,
+    /// Actual over predicted decrease of the merit (the trust-region ratio).
+    pub ratio: f64,
+    /// Trust-region radius of the step, relative to each gain's interval.
+    pub trust_radius: f64,
+    /// Whether the step was accepted.
+    pub accepted: bool,
 }
 
-/// Whether the model behind the sampler can be checked for stability by its linearisation.
-fn model_based(sampler: &Sampler) -> bool {
-    !matches!(sampler, Sampler::Fmu(_))
-}
-
-/// The error a finished iteration ends in, if any: limits still violated (naming the binding
-/// one and the best value reached), or no convergence.
-fn outcome_error(
-    spec: &TuneSpec,
-    cfg: &Config,
-    cur: &[LoopSample],
-    g: &Gains,
-    m: (f64, f64),
-    stop: StopReason,
-) -> Result<()> {
-    if m.0 > 0.0 {
-        let (ratio, binding) = step::limit_ratio(spec, cfg, cur, g);
-        let Some(l) = binding else {
-            bail!("the objective is not finite at α = {} N/m, δ = {} N·s/m: check the road and band settings", g[0], g[1]);
-        };
-        let value = spec
-            .limits
-            .iter()
-            .find(|x| x.0 == l)
-            .map_or(f64::NAN, |x| x.1);
-        bail!("the limits cannot be met: the binding one is --{} = {value} {}; the smallest value the iteration reached within the bounds is {:.4} {} (a local search; at α = {:.1} N/m, δ = {:.1} N·s/m)", l.name().replace('_', "-"), l.unit(), ratio * value, l.unit(), g[0], g[1]);
-    }
-    if stop == StopReason::IterationLimit {
-        bail!("the iteration did not converge in {} iterations (last objective {:.6} at α = {:.3} N/m, δ = {:.3} N·s/m): no gain is returned; raise --max-iterations or loosen --tolerance", spec.max_iterations, m.1, g[0], g[1]);
-    }
-    Ok(())
-}
-
-/// A sampling at gains over frequencies.
-type Take<'a> = dyn Fn(&Gains, &[f64]) -> Result<Vec<LoopSample>> + 'a;
-
-/// The samples at the start: a coarse pass finds the peak, the fine grid is refined around it.
-/// Returns them and the evaluations used.
-fn initial_samples(
-    spec: &TuneSpec,
-    start: &Gains,
-    take: &Take<'_>,
-) -> Result<(Vec<LoopSample>, usize)> {
-    let coarse = take(start, &sample_grid(spec.band, spec.samples / 4, None))?;
-    let omegas = sample_grid(spec.band, spec.samples, Some(step::peak(&coarse, start).1));
-    let before = take(start, &omegas)?;
-    let evaluations = coarse.len() + before.len();
-    Ok((before, evaluations))
-}
-
-/// What one outer iteration found.
-enum Trial {
-    /// The solver certified no step from the iterate.
-    NoStep,
-    /// The convex model predicts (almost) no gain: converged, without resampling.
+/// How a tuning ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The verified objective stopped improving and no optimality probe is better.
     Converged,
-    /// A candidate, its samples, its merit and the evaluations they took.
-    Point(Gains, Vec<LoopSample>, (f64, f64), usize),
+    /// The iteration limit, before convergence: the best verified point is reported.
+    IterationLimit,
 }
 
-/// The convex step from `g` and, unless it stays or predicts no gain, the candidate resampled
-/// on a grid refined around its (predicted) peak: the peak moves with the gains, and a grid
-/// fixed around the old one would miss it. (For the RMS objective the grid stays: its integral
-/// must be compared on one grid.)
-fn trial(
-    spec: &TuneSpec,
-    cfg: &Config,
-    cur: &[LoopSample],
-    g: &Gains,
-    m: (f64, f64),
-    radius: f64,
-    take: &Take<'_>,
-) -> Result<Trial> {
-    let cand = step::step(spec, cfg, cur, g, radius)?;
-    if cand == *g {
-        return Ok(Trial::NoStep);
-    }
-    let predicted = merit(spec, cfg, cur, &cand);
-    if m.0 == 0.0 && predicted.0 == 0.0 && (m.1 - predicted.1) <= spec.tolerance * m.1 {
-        return Ok(Trial::Converged);
-    }
-    let grid = match spec.objective {
-        Objective::Peak => sample_grid(spec.band, spec.samples, Some(step::peak(cur, &cand).1)),
-        Objective::Rms { .. } => cur.iter().map(|x| x.omega).collect(),
-    };
-    let next = take(&cand, &grid)?;
-    let mn = merit(spec, cfg, &next, &cand);
-    Ok(Trial::Point(cand, next, mn, grid.len()))
+/// Which test ended the last local search.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopTest {
+    /// An accepted step inside the trust region changed the gains and the objective by less
+    /// than the tolerance.
+    SmallStep,
+    /// The convex model certified no decrease at the full trust radius.
+    NoDecreaseAtFullRadius,
+    /// Every step was rejected until the trust region shrank below 1e-4 of the intervals.
+    TrustRegionCollapsed,
+    /// A model step was rejected with the verified objective moving against the prediction:
+    /// the descent on the verified objective took over from there.
+    ModelUnreliable,
+    /// The iteration limit.
+    IterationLimit,
 }
 
-/// Tunes the gains: samples, convex steps within a trust region, resampling, acceptance.
-pub fn tune(spec: &TuneSpec, cfg: &Config, progress: crate::progress::Progress) -> Result<Tuned> {
-    spec.validate(cfg)?;
-    let start = start_gains(cfg);
-    if model_based(&spec.sampler) {
-        linear_stability(cfg, &start)
-            .map_err(|e| anyhow::anyhow!("the start gains must give a stable loop: {e}"))?;
-    }
-    let warm = samples::Warm::default();
-    let take = |g: &Gains, w: &[f64]| {
-        samples::sample(
-            &spec.sampler,
-            cfg,
-            g,
-            w,
-            spec.harmonics,
-            progress,
-            Some(&warm),
-        )
-    };
-    let (before, mut evaluations) = initial_samples(spec, &start, &take)?;
-    let (mut g, mut cur, mut m) = (start, before.clone(), merit(spec, cfg, &before, &start));
-    let mut radius = 0.25;
-    let mut iterations = vec![Iteration {
-        iteration: 0,
-        gains: g,
-        objective: m.1,
-        trust_radius: radius,
-        accepted: true,
-    }];
-    let mut stop = StopReason::IterationLimit;
-    for k in 1..=spec.max_iterations {
-        let (cand, next, mn, used) = match trial(spec, cfg, &cur, &g, m, radius, &take)? {
-            Trial::NoStep => {
-                // No certified step: a smaller trust region, not a claim of convergence.
-                radius *= 0.5;
-                if radius < 1e-4 {
-                    stop = StopReason::TrustRegionCollapsed;
-                    break;
-                }
-                continue;
-            }
-            Trial::Converged => {
-                stop = StopReason::Converged;
-                break;
-            }
-            Trial::Point(cand, next, mn, used) => (cand, next, mn, used),
-        };
-        evaluations += used;
-        let stable = !model_based(&spec.sampler) || linear_stability(cfg, &cand).is_ok();
-        let accepted = stable && (mn.0 < m.0 || (mn.0 == m.0 && mn.1 < m.1));
-        iterations.push(Iteration {
-            iteration: k,
-            gains: cand,
-            objective: mn.1,
-            trust_radius: radius,
-            accepted,
-        });
-        if accepted {
-            let change = if m.0 > 0.0 {
-                (m.0 - mn.0) / m.0
-            } else {
-                (m.1 - mn.1) / m.1
-            };
-            (g, cur, m) = (cand, next, mn);
-            if change < spec.tolerance && m.0 == 0.0 {
-                stop = StopReason::Converged;
-                break;
-            }
-        } else {
-            radius *= 0.5;
-            if radius < 1e-4 {
-                stop = StopReason::TrustRegionCollapsed;
-                break;
-            }
+impl StopTest {
+    /// In words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            StopTest::SmallStep => "an accepted step inside the trust region changed the gains and the verified objective by less than the tolerance",
+            StopTest::NoDecreaseAtFullRadius => "the convex model certifies no decrease at the full trust radius",
+            StopTest::TrustRegionCollapsed => "every step was rejected until the trust region shrank to 1e-4 of the intervals",
+            StopTest::ModelUnreliable => "the convex model's step went against the verified objective; the line searches on the verified objective then found no better probe",
+            StopTest::IterationLimit => "the iteration limit",
         }
     }
-    outcome_error(spec, cfg, &cur, &g, m, stop)?;
-    Ok(Tuned {
-        start,
-        gains: g,
-        before,
-        after: cur,
-        iterations,
-        evaluations,
-        stop,
-    })
+}
+
+/// A point of the global scan.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ScanPoint {
+    /// Gains.
+    pub gains: Gains,
+    /// Verified objective (infinite where the loop is not acceptable).
+    pub objective: f64,
+    /// Whether every limit holds there.
+    pub feasible: bool,
+}
+
+/// An optimality probe: the result with one gain moved.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Probe {
+    /// Gains probed.
+    pub gains: Gains,
+    /// The move, relative to the gain (`0.01`, `-0.1`, …) or absolute for a gain near 0.
+    pub step: String,
+    /// Verified objective there.
+    pub objective: f64,
+    /// Each limit's verified value there, in the spec's order.
+    pub limits: Vec<f64>,
+    /// Whether every limit holds there.
+    pub feasible: bool,
+    /// Whether it is feasible and better than the result.
+    pub better: bool,
+}
+
+/// The result before the final verification.
+#[derive(Clone, Debug)]
+pub struct Tuned {
+    /// At the start gains.
+    pub start: Arc<Evaluation>,
+    /// At the tuned gains.
+    pub best: Arc<Evaluation>,
+    /// The global scan.
+    pub scan: Vec<ScanPoint>,
+    /// The local searches' steps.
+    pub iterations: Vec<Iteration>,
+    /// The optimality probes around the result.
+    pub optimality: Vec<Probe>,
+    /// Distinct gain points evaluated (each a full verified response over the band).
+    pub evaluations: usize,
+    /// Steady-state responses computed (frequencies × states).
+    pub responses: usize,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Which test ended the last local search.
+    pub stop_test: StopTest,
+    /// What the user must know about the search (better probes, a wrong local model).
+    pub warnings: Vec<String>,
+}
+
+impl Tuned {
+    /// The tuned gains.
+    pub fn gains(&self) -> Gains {
+        self.best.gains
+    }
 }

@@ -364,9 +364,10 @@ fn hb(
     Ok(out.into_iter().map(|(s, _)| s).collect())
 }
 
-/// First harmonics of `names` in one FMU run: the road at `w`, the gains `g`, and the added
+/// First harmonics of `names` in one FMU run: the road at `w`, the gains `g`, the added
 /// force `f0·cos ωt` (held over each of 256 steps per period at its mid-step value, its
-/// first harmonic corrected for the hold).
+/// first harmonic corrected for the hold), from rest or from `initial` (dof positions and
+/// velocities at t = 0, this project's FMU).
 pub(crate) fn fmu_run(
     fmu: &Fmu,
     f: &FmuSampler,
@@ -374,12 +375,99 @@ pub(crate) fn fmu_run(
     g: &Gains,
     (w, f0): (f64, f64),
     name: &str,
+    initial: Option<&(Vec<f64>, Vec<f64>)>,
 ) -> Result<Vec<C>> {
+    let n = &f.names;
+    let outs: Vec<&str> = std::iter::once(n.measured.0.as_str())
+        .chain(n.perf.iter().map(String::as_str))
+        .collect();
+    let run = FmuRun {
+        w,
+        f0,
+        name,
+        initial,
+    };
+    let (t, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, 8.0)?;
+    Ok(columns
+        .iter()
+        .map(|y| {
+            let (a, b) = crate::report::first_harmonic(&t, y, w);
+            C::new(a, -b)
+        })
+        .collect())
+}
+
+/// Half the peak-to-peak of `body.x`, `actuator.g` and `suspension.travel` (this project's
+/// FMU) over 40 periods after settling, from `initial`: motion that need not be periodic.
+pub(crate) fn fmu_extremes(
+    fmu: &Fmu,
+    f: &FmuSampler,
+    cfg: &Config,
+    g: &Gains,
+    w: f64,
+    name: &str,
+    initial: &(Vec<f64>, Vec<f64>),
+) -> Result<[f64; 3]> {
+    let run = FmuRun {
+        w,
+        f0: 0.0,
+        name,
+        initial: Some(initial),
+    };
+    let outs = ["body.x", "actuator.g", "suspension.travel"];
+    let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, 40.0)?;
+    Ok([0, 1, 2].map(|k| {
+        let (lo, hi) = columns[k]
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        0.5 * (hi - lo)
+    }))
+}
+
+/// One FMU run's set-up: road frequency, added force amplitude, instance name, start state.
+struct FmuRun<'a> {
+    w: f64,
+    f0: f64,
+    name: &'a str,
+    initial: Option<&'a (Vec<f64>, Vec<f64>)>,
+}
+
+/// The run of [`fmu_run`]: after settling, `measured` periods of `outs` (time, columns).
+fn fmu_rows(
+    fmu: &Fmu,
+    f: &FmuSampler,
+    cfg: &Config,
+    g: &Gains,
+    run: &FmuRun<'_>,
+    outs: &[&str],
+    measured: f64,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
+    let FmuRun {
+        w,
+        f0,
+        name,
+        initial,
+    } = *run;
     let (n, settle) = (&f.names, f.settle);
     let mut s = fmu.instantiate(name)?;
     let (reals, ints) = cfg.assignments();
     s.set_integers(&ints)?;
     s.set_reals(&reals)?;
+    if let Some((x0, v0)) = initial {
+        let dofs: &[&str] = if x0.len() == 3 {
+            &["wheel", "body", "sensor"]
+        } else {
+            &["body", "sensor"]
+        };
+        for (d, dof) in dofs.iter().enumerate() {
+            s.set_reals(&[
+                (format!("{dof}.x0").as_str(), x0[d]),
+                (format!("{dof}.v0").as_str(), v0[d]),
+            ])?;
+        }
+    }
     let z0 = cfg.harmonic_road().z0;
     s.set_reals(&[
         (n.gains[0].as_str(), g[0]),
@@ -400,19 +488,13 @@ pub(crate) fn fmu_run(
     };
     let periods = (settle / period).ceil();
     s.record_with(&[], periods * period, h, &mut force)?;
-    let outs: Vec<&str> = std::iter::once(n.measured.0.as_str())
-        .chain(n.perf.iter().map(String::as_str))
-        .collect();
-    let rows = s.record_with(&outs, (periods + 8.0) * period, h, &mut force)?;
+    let rows = s.record_with(outs, (periods + measured) * period, h, &mut force)?;
     let rows = &rows[..rows.len() - 1];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-    Ok((0..outs.len())
-        .map(|k| {
-            let y: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
-            let (a, b) = crate::report::first_harmonic(&t, &y, w);
-            C::new(a, -b)
-        })
-        .collect())
+    let columns = (0..outs.len())
+        .map(|k| rows.iter().map(|r| r[k + 1]).collect())
+        .collect();
+    Ok((t, columns))
 }
 
 /// The loop identified from black-box FMU runs at gains `g` (two runs per frequency).
@@ -431,8 +513,8 @@ fn fmu(
         .par_iter()
         .enumerate()
         .map(|(i, &w)| {
-            let road = fmu_run(&fmu, f, cfg, g, (w, 0.0), &format!("tune-{i}-road"))?;
-            let probed = fmu_run(&fmu, f, cfg, g, (w, f0), &format!("tune-{i}-probe"))?;
+            let road = fmu_run(&fmu, f, cfg, g, (w, 0.0), &format!("tune-{i}-road"), None)?;
+            let probed = fmu_run(&fmu, f, cfg, g, (w, f0), &format!("tune-{i}-probe"), None)?;
             let pair =
                 |k: usize, sign: f64| (road[k] * sign / z0, (probed[k] - road[k]) * sign / f0);
             let t_y = pair(0, n.measured.1);

@@ -180,6 +180,13 @@ fn tyre(spec_cfg: &crate::config::Config) -> (f64, f64, f64) {
     )
 }
 
+/// The dynamic tyre load `|K1 + jωC1|·|deflection|` over the static wheel load, for a tyre
+/// deflection of complex amplitude `deflection` [m] at `omega` [rad/s].
+pub fn tyre_load(cfg: &crate::config::Config, omega: f64, deflection: C) -> f64 {
+    let (w, k, c) = tyre(cfg);
+    (C::new(k, omega * c) * deflection).norm() / w
+}
+
 /// The numerator a limit bounds, per unit road, and the limit in the same unit.
 fn limit_form(
     s: &LoopSample,
@@ -334,8 +341,14 @@ pub fn step(
 ) -> Result<Gains> {
     let mut next = free_step(spec, cfg, samples, g, radius)?;
     // The fixed gains exactly as they were (the solver meets the equality to round-off).
-    for gain in Gain::ALL.into_iter().filter(|x| !spec.free.contains(x)) {
-        next[gain.index()] = g[gain.index()];
+    for gain in Gain::ALL {
+        let i = gain.index();
+        next[i] = if spec.free.contains(&gain) {
+            // The solver meets the box to its tolerance: never a hair outside it.
+            next[i].clamp(spec.bounds[i].0, spec.bounds[i].1)
+        } else {
+            g[i]
+        };
     }
     Ok(next)
 }

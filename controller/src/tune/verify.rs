@@ -1,25 +1,29 @@
-//! Verification of tuned gains, always: harmonic-balance continuation of the nonlinear model
-//! over the whole band (coexisting branches, jumps and Floquet stability included) and FMU time
-//! simulation at the peak frequencies, with the objective and the limits recomputed from those
-//! runs.
+//! Verification of tuned gains, always: the tuner's own measure recomputed with H raised until
+//! the convergence check passes (harmonic-balance continuation over the band, every stable
+//! state on every branch, the non-periodic windows measured by time simulation), and FMU time
+//! simulation across the band started from each of those stable states (so that the FMU
+//! confirms both that the state is an attractor and its amplitudes), with the objective and
+//! every limit recomputed from those runs.
 
+use super::evaluate::{Evaluation, Evaluator};
 use super::samples::{fmu_run, FmuNames, FmuSampler};
 use super::{Gains, TuneSpec};
-use crate::analysis::freq::{
-    compute_curve, stable_peak, stable_valid_peak, Curve, Event, FreqSpec,
-};
+use crate::analysis::freq::{describe, stable_states_at, stable_valid_peak, Curve, Event};
 use crate::config::Config;
 use crate::fmu::Fmu;
+use crate::hb::continuation::Family;
+use crate::hb::Oscillator;
 use crate::plants::Param;
 use anyhow::Result;
-use qzs_fmu::model::sensor::Feedback;
+use nalgebra::Complex;
 use qzs_fmu::variables::Var;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// One verification's numbers.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Check {
-    /// The objective recomputed (peak: highest stable |X2|/z0).
+    /// The objective recomputed (peak: highest |X2|/z0 of the states that count).
     pub objective: f64,
     /// Where the body response peaks [rad/s].
     pub peak_omega: f64,
@@ -27,8 +31,36 @@ pub struct Check {
     pub max_force: f64,
     /// Largest suspension travel amplitude [m].
     pub max_travel: f64,
+    /// Largest dynamic tyre load over the static wheel load [-].
+    pub max_tyre_load: f64,
+    /// Frequencies run (FMU) or branch points used (harmonic balance).
+    pub points: usize,
+    /// The FMU run that reached the objective, and the one that reached the largest force:
+    /// where they started, so that another importer can repeat them.
+    pub runs: Vec<RunStart>,
     /// What the user must know (coexisting branches, jumps, strokes, instability).
     pub notes: Vec<String>,
+}
+
+/// How an FMU run of the verification started and what it measured.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunStart {
+    /// `peak` (the objective) or `max_force`.
+    pub measures: &'static str,
+    /// Road frequency [rad/s].
+    pub omega: f64,
+    /// Start values of `wheel.x0`, `body.x0`, `sensor.x0` (quarter car; platform: body,
+    /// sensor) [m]; empty: from rest.
+    pub x0: Vec<f64>,
+    /// Start velocities, in the same order [m/s].
+    pub v0: Vec<f64>,
+    /// Whether the value is the first-harmonic amplitude (`false`: half the peak-to-peak of a
+    /// motion without a periodic state, over 40 periods after settling for `settle` s).
+    pub first_harmonic: bool,
+    /// Settling time of the run [s].
+    pub settle: f64,
+    /// What it measured: |X2|/z0, or the force [N].
+    pub value: f64,
 }
 
 /// Both verifications.
@@ -36,115 +68,248 @@ pub struct Check {
 pub struct Verification {
     /// Harmonic-balance continuation of the nonlinear model over the band.
     pub hb: Check,
-    /// FMU steady states at the peak frequencies (the `fmi` crate).
+    /// FMU steady states over the band (the `fmi` crate).
     pub fmu: Check,
 }
 
-/// The highest first-harmonic amplitude of `output` over the stable points of `curve`.
-fn stable_max(curve: &Curve, output: Var) -> f64 {
-    (0..curve.branch.points.len())
-        .filter(|&i| curve.branch.points[i].stable() == Some(true))
-        .map(|i| curve.first_harmonic(output, i).0)
-        .fold(0.0, f64::max)
+impl Check {
+    /// The value of limit `l` in this check.
+    pub fn limit_value(&self, l: super::Limit) -> f64 {
+        match l {
+            super::Limit::MaxForce => self.max_force,
+            super::Limit::MaxTravel => self.max_travel,
+            super::Limit::MaxTyreLoad => self.max_tyre_load,
+        }
+    }
 }
 
-/// Harmonic-balance continuation over the band at gains `g`, compared with the objective on
-/// the tuner's samples.
-pub fn hb_check(
-    spec: &TuneSpec,
-    cfg: &Config,
-    g: &Gains,
-    tuned_samples: &[super::samples::LoopSample],
-) -> Result<(Check, Curve)> {
-    let mut sys = cfg.system()?;
-    sys.params.feedback = Feedback {
-        alpha: g[0],
-        delta: g[1],
+/// The harmonic-balance verification at `g`: the evaluation with H chosen by the convergence
+/// check, its notes, and the evaluation (whose curve the FMU check starts from).
+pub fn hb_check(spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<(Check, Evaluation)> {
+    let ev = Evaluator::new(spec, cfg, crate::progress::Progress::Hidden);
+    let e = ev.verify(g)?;
+    let mut notes = vec![];
+    if let Some(curve) = &e.curve {
+        notes.extend(curve_notes(curve, cfg));
+    }
+    for n in &e.non_periodic {
+        notes.push(format!("no periodic state on a sweep at ω = {:.3} rad/s: a time simulation there moves the body by ±{:.4}·z0 and the actuator by ±{:.1} N (counted in the objective and the limits)", n.omega, n.body, n.force));
+    }
+    if let Some(r) = &e.reason {
+        notes.push(r.clone());
+    }
+    let check = Check {
+        objective: e.objective,
+        peak_omega: e.peak_omega,
+        max_force: e.max_force,
+        max_travel: e.max_travel,
+        max_tyre_load: e.max_tyre_load,
+        points: e.samples.len(),
+        runs: vec![],
+        notes,
     };
-    let z0 = sys.road.z0;
-    let fs = FreqSpec {
-        param: Param::Omega,
-        from: spec.band.0,
-        to: spec.band.1,
-        harmonics: spec.harmonics,
-        auto_harmonics: true,
-        outputs: vec![Var::BodyX, Var::SensorU],
-        stability: true,
-        numerics: cfg.numerics,
-    };
-    let curve = compute_curve(format!("α = {:.1}, δ = {:.1}", g[0], g[1]), sys, &fs)?;
-    let (amp, w) = stable_peak(&curve, Var::BodyX).unwrap_or((f64::NAN, f64::NAN));
+    Ok((check, e))
+}
+
+/// The curve's own warnings, jumps and branches as sentences.
+fn curve_notes(curve: &Curve, cfg: &Config) -> Vec<String> {
     let mut notes = vec![];
     if curve.branch_count() > 1 {
-        notes.push(format!("{} coexisting branches over the band: the peak is the highest stable state on any of them", curve.branch_count()));
+        notes.push(format!(
+            "{} coexisting branches over the band: every stable state on any of them counts",
+            curve.branch_count()
+        ));
     }
     for e in &curve.events {
         if e.is_warning() || matches!(e, Event::Jump { .. }) {
-            notes.push(crate::analysis::freq::describe(
-                &curve,
+            notes.push(describe(
+                curve,
                 e,
                 Param::Omega,
                 &[Var::BodyX, Var::SensorU],
             ));
         }
     }
-    let sampled = super::step::peak(tuned_samples, g).0;
-    if amp / z0 > sampled * (1.0 + 1e-3) {
-        notes.push(format!("a stable state on the band reaches |X2|/z0 = {:.4} at {w:.3} rad/s, above the tuned objective {sampled:.4} (the sampler followed another state there)", amp / z0));
-    } else if amp / z0 < sampled * (1.0 - 1e-3) {
-        notes.push(format!("the sampled peak {sampled:.4} lies on a state that is not the stable one: the highest stable state reaches {:.4}", amp / z0));
-    }
-    if let Some((valid, wv)) = stable_valid_peak(&curve, Var::BodyX) {
+    let z0 = cfg.harmonic_road().z0;
+    let all = crate::analysis::freq::stable_peak(curve, Var::BodyX);
+    if let (Some((amp, _)), Some((valid, wv))) = (all, stable_valid_peak(curve, Var::BodyX)) {
         if valid < amp * (1.0 - 1e-6) {
-            notes.push(format!("the highest stable state needs a sensor stroke beyond the validity limit (not a motion of the device); within the limit the highest stable state reaches |X2|/z0 = {:.4} at {wv:.3} rad/s", valid / z0));
+            notes.push(format!("the highest stable state needs a sensor stroke beyond the validity limit (not a motion of the device); within the limit the highest stable state reaches |X2|/z0 = {:.4} at {wv:.3} rad/s (--within-validity tunes for that)", valid / z0));
         }
     }
-    if !curve.branch.points.iter().any(|p| p.stable() == Some(true)) {
-        notes.push("no stable periodic state on the band".into());
-    }
-    let check = Check {
-        objective: amp / z0,
-        peak_omega: w,
-        max_force: stable_max(&curve, Var::ActuatorG),
-        max_travel: stable_max(&curve, Var::SuspensionTravel),
-        notes,
-    };
-    Ok((check, curve))
+    notes
 }
 
-/// FMU steady states at `omegas` with gains `g` (the FMU and its variable names as the FMU
-/// sampler drives it): the largest transmissibility, actuator force `|K(jω)·Y|` and travel.
-pub fn fmu_check(f: &FmuSampler, cfg: &Config, g: &Gains, omegas: &[f64]) -> Result<Check> {
+/// Frequencies of the FMU check: a log grid over the band and, from the evaluation, where
+/// the body response, the force, the travel and the tyre load peak.
+fn check_omegas(spec: &TuneSpec, cfg: &Config, e: &Evaluation) -> Vec<f64> {
+    let mut w = super::sample_grid(spec.band, 24, None);
+    w.push(e.peak_omega);
+    let z0 = cfg.harmonic_road().z0;
+    for l in [
+        super::Limit::MaxForce,
+        super::Limit::MaxTravel,
+        super::Limit::MaxTyreLoad,
+    ] {
+        let top = e
+            .samples
+            .iter()
+            .map(|s| {
+                (
+                    super::step::limit_value(std::slice::from_ref(s), l, z0, cfg, &e.gains),
+                    s.omega,
+                )
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        w.extend(top.map(|t| t.1));
+    }
+    w.retain(|x| x.is_finite());
+    w.sort_by(f64::total_cmp);
+    w.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs());
+    w
+}
+
+/// One FMU run's numbers: frequency, |X2|/z0, force, travel, tyre load, and how it started.
+type Run = (f64, f64, f64, f64, f64, Start);
+
+/// A run's start state (none: from rest), whether it measured first harmonics, its settling.
+type Start = (Option<(Vec<f64>, Vec<f64>)>, bool, f64);
+
+/// FMU steady states over the band with gains `g`: at each frequency of [`check_omegas`], one
+/// run from each stable state of the harmonic-balance verification there (this project's FMU;
+/// otherwise, and where there is none, from rest), each measured after settling.
+pub fn fmu_check(
+    f: &FmuSampler,
+    spec: &TuneSpec,
+    cfg: &Config,
+    g: &Gains,
+    hb: Option<&Evaluation>,
+) -> Result<Check> {
     let fmu = Fmu::load(&f.path)?;
     let z0 = cfg.harmonic_road().z0;
     let ours = f.names == FmuNames::default();
-    let mut best = Check {
-        objective: 0.0,
-        peak_omega: f64::NAN,
-        max_force: 0.0,
-        max_travel: 0.0,
-        notes: vec![],
+    let omegas = match hb {
+        Some(e) => check_omegas(spec, cfg, e),
+        None => super::sample_grid(spec.band, 24, None),
     };
-    for (i, &w) in omegas.iter().enumerate() {
-        // [y, body, accel, travel, tyre] first harmonics.
-        let ph = fmu_run(&fmu, f, cfg, g, (w, 0.0), &format!("verify-{i}"))?;
-        let t = ph[1].norm() / z0;
-        if t > best.objective {
-            best.objective = t;
-            best.peak_omega = w;
-        }
-        best.max_travel = best.max_travel.max(ph[3].norm());
-        best.max_force = best
-            .max_force
-            .max((nalgebra::Complex::new(g[0], w * g[1]) * ph[0]).norm());
-        if ours {
-            let spring = cfg.parameters()?.sensor.spring;
-            if let Some(p) =
-                spring.check_stroke_within(ph[0].norm(), &cfg.numerics.validity.limits())
-            {
-                best.notes.push(format!("at ω = {w:.3} rad/s {p}"));
+    let curve = hb.and_then(|e| e.curve.clone()).filter(|_| ours);
+    let jobs: Vec<(f64, Option<(Vec<f64>, Vec<f64>)>)> = omegas
+        .iter()
+        .flat_map(|&w| {
+            let states = curve.as_ref().map_or(vec![], |c| stable_states_at(c, w));
+            let dofs = curve.as_ref().map_or(0, |c| c.family.system(w).dofs());
+            if states.is_empty() {
+                vec![(w, None)]
+            } else {
+                states
+                    .into_iter()
+                    .map(|s| (w, Some(s.initial_state(dofs))))
+                    .collect()
             }
-        }
+        })
+        .collect();
+    let runs: Result<Vec<Run>> = jobs
+        .par_iter()
+        .enumerate()
+        .map(|(i, (w, init))| {
+            // [y, body, accel, travel, tyre] first harmonics.
+            let ph = fmu_run(
+                &fmu,
+                f,
+                cfg,
+                g,
+                (*w, 0.0),
+                &format!("verify-{i}"),
+                init.as_ref(),
+            )?;
+            let force = (Complex::new(g[0], w * g[1]) * ph[0]).norm();
+            let tyre = super::step::tyre_load(cfg, *w, ph[4]);
+            Ok((
+                *w,
+                ph[1].norm() / z0,
+                force,
+                ph[3].norm(),
+                tyre,
+                (init.clone(), true, f.settle),
+            ))
+        })
+        .collect();
+    let mut runs = runs?;
+    // The windows without a periodic state, from the same starts as the tuner's simulations.
+    let windows: Vec<&super::evaluate::NonPeriodic> = match (hb, ours) {
+        (Some(e), true) => e.non_periodic.iter().collect(),
+        _ => vec![],
+    };
+    let np: Result<Vec<Run>> = windows
+        .par_iter()
+        .enumerate()
+        .map(|(i, n)| {
+            // The same settling as the harmonic-balance side's simulation.
+            let settle = super::evaluate::WINDOW_SETTLE_PERIODS as f64 * 2.0 * std::f64::consts::PI
+                / n.omega;
+            let same = FmuSampler {
+                settle,
+                ..f.clone()
+            };
+            let [body, force, travel] = super::samples::fmu_extremes(
+                &fmu,
+                &same,
+                cfg,
+                g,
+                n.omega,
+                &format!("verify-window-{i}"),
+                &n.start,
+            )?;
+            Ok((
+                n.omega,
+                body / z0,
+                force,
+                travel,
+                0.0,
+                (Some(n.start.clone()), false, settle),
+            ))
+        })
+        .collect();
+    runs.extend(np?);
+    let top = |k: fn(&Run) -> f64| runs.iter().map(k).fold(0.0, f64::max);
+    let peak = runs
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or((f64::NAN, f64::NAN), |r| (r.1, r.0));
+    let mut notes = vec![];
+    if ours && curve.is_some() {
+        notes.push(format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 40 periods)", runs.len(), omegas.len(), f.settle, windows.len()));
+    } else {
+        notes.push(format!(
+            "{} runs from rest at {} frequencies, {:.0} s settling",
+            runs.len(),
+            omegas.len(),
+            f.settle
+        ));
     }
-    Ok(best)
+    let start = |measures: &'static str, k: fn(&Run) -> f64| {
+        runs.iter().max_by(|a, b| k(a).total_cmp(&k(b))).map(|r| {
+            let (x0, v0) = r.5 .0.clone().unwrap_or_default();
+            RunStart {
+                measures,
+                omega: r.0,
+                x0,
+                v0,
+                first_harmonic: r.5 .1,
+                settle: r.5 .2,
+                value: k(r),
+            }
+        })
+    };
+    let starts = [start("peak", |r| r.1), start("max_force", |r| r.2)];
+    Ok(Check {
+        objective: peak.0,
+        peak_omega: peak.1,
+        max_force: top(|r| r.2),
+        max_travel: top(|r| r.3),
+        max_tyre_load: top(|r| r.4),
+        points: runs.len(),
+        runs: starts.into_iter().flatten().collect(),
+        notes,
+    })
 }

@@ -1,27 +1,39 @@
 //! Views of a tuning result: the [`TuneReport`] (the documented JSON contract), the
-//! before/after table, the SVG plot and the config file with the tuned gains.
+//! before/after table with a short summary, the long notes, the SVG plot and the config file
+//! with the tuned gains.
 
-use super::samples::{LoopSample, Perf};
-use super::step::{limit_value, peak};
-use super::verify::Verification;
-use super::{Gain, Gains, Iteration, Limit, Objective, StopReason, TuneSpec, Tuned};
+use super::evaluate::Evaluation;
+use super::samples::{Perf, Sampler};
+use super::verify::{Check, Verification};
+use super::{
+    Gain, Gains, Iteration, Objective, Probe, ScanPoint, StopReason, StopTest, TuneSpec, Tuned,
+};
 use crate::config::Config;
 use crate::plot::{plot, PlotSpec, Series, Style};
 use crate::table::{Cell, Table};
 use anyhow::{Context, Result};
+use qzs_fmu::variables::Var;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
+
+/// Relative agreement required between the tuner's objective and both verifications, and
+/// the relative amount by which a verification may exceed a limit.
+pub const AGREEMENT: f64 = 0.005;
 
 /// The objective before and after.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ObjectiveReport {
     /// `peak` or `rms`.
     pub kind: &'static str,
-    /// At the start gains (on the final sample grid).
+    /// Its unit.
+    pub unit: &'static str,
+    /// At the start gains, verified.
     pub before: f64,
-    /// At the tuned gains.
+    /// At the tuned gains, verified (harmonic balance with converged H).
     pub after: f64,
+    /// At the tuned gains, as the search measured it.
+    pub tuned: f64,
     /// Where the body transmissibility peaks at the tuned gains [rad/s].
     pub peak_omega: f64,
 }
@@ -35,17 +47,19 @@ pub struct ConstraintReport {
     pub limit: f64,
     /// Its unit.
     pub unit: &'static str,
-    /// The value at the tuned gains (largest over the samples).
+    /// The verified value at the tuned gains (harmonic balance over the band).
     pub value: f64,
+    /// The FMU's value over the band.
+    pub fmu: f64,
     /// Whether the result sits on it (within 1 %).
     pub active: bool,
 }
 
-/// What the loop does at one set of gains, from the samples.
+/// What the loop does at one set of gains.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
     /// Gains by FMU parameter name.
-    pub gains: BTreeMap<&'static str, f64>,
+    pub gains: BTreeMap<String, f64>,
     /// The objective.
     pub objective: f64,
     /// Peak body transmissibility |X2|/z0 and where [rad/s].
@@ -65,38 +79,99 @@ pub struct Summary {
 pub struct TuneReport {
     /// `linear`, `hb` or `fmu`.
     pub sampler: &'static str,
+    /// The FMU parameter names of the gains `[α, δ]`.
+    pub gain_names: [String; 2],
     /// Tuned gains by FMU parameter name.
-    pub gains: BTreeMap<&'static str, f64>,
+    pub gains: BTreeMap<String, f64>,
     /// The objective.
     pub objective: ObjectiveReport,
     /// Every limit at the result.
     pub constraints: Vec<ConstraintReport>,
-    /// Response evaluations used.
+    /// Distinct gain points evaluated (each a full response over the band).
     pub evaluations: usize,
-    /// The iteration history.
+    /// Steady-state responses computed (frequencies × states).
+    pub responses: usize,
+    /// The global scan.
+    pub scan: Vec<ScanPoint>,
+    /// The local searches' steps.
     pub iterations: Vec<Iteration>,
-    /// Why the iteration stopped.
+    /// Probes around the result.
+    pub optimality: Vec<Probe>,
+    /// Why the search stopped: `converged` or `iteration_limit`.
     pub stop: StopReason,
+    /// Which test ended the last local search.
+    pub stop_test: StopTest,
     /// At the start gains.
     pub before: Summary,
     /// At the tuned gains.
     pub after: Summary,
     /// The tuned gains proved on the nonlinear model and the FMU.
     pub verification: Verification,
-    /// What the user must know: gains on a bound, verifications that disagree with each other
-    /// or break a limit.
+    /// What the user must know: gains on a bound, better probes.
     pub warnings: Vec<String>,
+    /// What makes the result wrong: a limit broken in a verification, verifications that
+    /// disagree, a result worse than the start on the nonlinear loop. Empty on success.
+    pub errors: Vec<String>,
 }
 
-/// Warnings about the result: gains on their bounds, limits broken in a verification, and
-/// verifications that disagree by more than 5 %.
-fn warnings(
-    spec: &TuneSpec,
-    g: &Gains,
-    constraints: &[ConstraintReport],
-    v: &Verification,
-) -> Vec<String> {
-    let mut out = vec![];
+/// The name a gain has in the FMU the tuner drives.
+pub fn gain_name(spec: &TuneSpec, g: Gain) -> String {
+    match &spec.sampler {
+        Sampler::Fmu(f) => f.names.gains[g.index()].clone(),
+        _ => g.fmu_name().to_string(),
+    }
+}
+
+fn named(spec: &TuneSpec, g: &Gains) -> BTreeMap<String, f64> {
+    Gain::ALL
+        .iter()
+        .map(|x| (gain_name(spec, *x), g[x.index()]))
+        .collect()
+}
+
+/// The unit of the objective.
+pub fn objective_unit(spec: &TuneSpec) -> &'static str {
+    match spec.objective {
+        Objective::Peak => "|X2|/z0",
+        Objective::Rms {
+            output: Perf::Accel,
+            ..
+        } => "m/s2 rms",
+        Objective::Rms { .. } => "m rms",
+    }
+}
+
+/// The summary of an evaluation.
+pub fn summary(spec: &TuneSpec, e: &Evaluation) -> Summary {
+    let g = &e.gains;
+    let at = e.samples.iter().min_by(|a, b| {
+        (a.omega - e.peak_omega)
+            .abs()
+            .total_cmp(&(b.omega - e.peak_omega).abs())
+    });
+    let err = at.map_or(f64::NAN, |s| {
+        (s.y_num().at(g) / s.den().at(g) - s.closed(Perf::Body, g)).norm()
+            / s.closed(Perf::Body, g).norm()
+    });
+    let peak = super::step::peak(&e.samples, g).0;
+    Summary {
+        gains: named(spec, g),
+        objective: e.objective,
+        peak: (
+            peak.max(e.non_periodic.iter().map(|n| n.body).fold(0.0, f64::max)),
+            e.peak_omega,
+        ),
+        max_force: e.max_force,
+        max_travel: e.max_travel,
+        max_tyre_load: e.max_tyre_load,
+        sensor_error_at_peak: err,
+    }
+}
+
+/// Warnings about the result: gains on their bounds, what the search found.
+fn warnings(spec: &TuneSpec, t: &Tuned) -> Vec<String> {
+    let mut out = t.warnings.clone();
+    let g = t.gains();
     for gain in spec.free.iter() {
         let (lo, hi) = spec.bounds[gain.index()];
         let x = g[gain.index()];
@@ -104,78 +179,68 @@ fn warnings(
             out.push(format!("{} = {x:.1} {} sits on its bound [{lo}, {hi}]: the optimum may lie beyond it (widen --bounds)", gain.name(), gain.unit()));
         }
     }
-    for c in constraints
-        .iter()
-        .filter(|c| c.name == Limit::MaxForce.name() || c.name == Limit::MaxTravel.name())
-    {
-        for (name, check) in [("harmonic balance", &v.hb), ("FMU", &v.fmu)] {
-            let value = if c.name == Limit::MaxForce.name() {
-                check.max_force
-            } else {
-                check.max_travel
-            };
-            if value > c.limit * 1.001 {
+    out
+}
+
+/// What makes the result wrong (see [`TuneReport::errors`]).
+fn errors(
+    spec: &TuneSpec,
+    t: &Tuned,
+    v: &Verification,
+    hb_before: f64,
+    linear_design: bool,
+) -> Vec<String> {
+    let mut out = vec![];
+    for &(l, limit) in &spec.limits {
+        for (name, check) in [("harmonic-balance", &v.hb), ("FMU", &v.fmu)] {
+            let value = check.limit_value(l);
+            if value > limit * (1.0 + AGREEMENT) {
                 out.push(format!(
-                    "the {name} verification exceeds {} = {} {}: {value:.4}",
-                    c.name, c.limit, c.unit
+                    "the {name} verification breaks --{} = {limit} {}: {value:.4}",
+                    l.name().replace('_', "-"),
+                    l.unit()
                 ));
             }
         }
     }
+    let tuned = t.best.objective;
     let differ = |a: f64, b: f64| {
-        a.is_finite() && b.is_finite() && (a - b).abs() > 0.05 * a.abs().max(b.abs())
+        !(a.is_finite() && b.is_finite()) || (a - b).abs() > AGREEMENT * a.abs().max(b.abs())
     };
-    if differ(v.hb.objective, v.fmu.objective) || differ(v.hb.max_force, v.fmu.max_force) {
-        out.push(format!("the verifications disagree (|X2|/z0 {:.4} by harmonic balance vs {:.4} by the FMU, force {:.1} vs {:.1} N): the FMU runs may not have settled (--settle) or sit on another state", v.hb.objective, v.fmu.objective, v.hb.max_force, v.fmu.max_force));
+    if matches!(spec.sampler, Sampler::Hb) && differ(tuned, v.hb.objective) {
+        out.push(format!("the tuned objective {tuned:.4} and the harmonic-balance verification {:.4} differ by more than {:.1} %", v.hb.objective, AGREEMENT * 100.0));
+    }
+    if matches!(spec.objective, Objective::Peak) && differ(v.hb.objective, v.fmu.objective) {
+        out.push(format!("the verifications disagree: |X2|/z0 = {:.4} by harmonic balance, {:.4} by the FMU (more than {:.1} %)", v.hb.objective, v.fmu.objective, AGREEMENT * 100.0));
+    }
+    if !matches!(spec.sampler, Sampler::Hb) && v.hb.objective > hb_before && !linear_design {
+        out.push(format!("on the nonlinear loop the result is worse than the start: |X2|/z0 = {:.4} against {hb_before:.4} at the start gains (the {} sampler's model does not describe the loop at this amplitude; --accept-model-design accepts it)", v.hb.objective, spec.sampler.name()));
     }
     out
 }
 
-fn named(g: &Gains) -> BTreeMap<&'static str, f64> {
-    Gain::ALL
-        .iter()
-        .map(|x| (x.fmu_name(), g[x.index()]))
-        .collect()
-}
-
-/// The summary of `samples` at gains `g`.
-pub fn summary(spec: &TuneSpec, cfg: &Config, samples: &[LoopSample], g: &Gains) -> Summary {
-    let z0 = cfg.harmonic_road().z0;
-    let (p, w) = peak(samples, g);
-    let at = samples.iter().find(|s| s.omega == w);
-    let err = at.map_or(f64::NAN, |s| {
-        (s.y_num().at(g) / s.den().at(g) - s.closed(Perf::Body, g)).norm()
-            / s.closed(Perf::Body, g).norm()
-    });
-    Summary {
-        gains: named(g),
-        objective: super::objective_value(spec, samples, g),
-        peak: (p, w),
-        max_force: limit_value(samples, Limit::MaxForce, z0, cfg, g),
-        max_travel: limit_value(samples, Limit::MaxTravel, z0, cfg, g),
-        max_tyre_load: limit_value(samples, Limit::MaxTyreLoad, z0, cfg, g),
-        sensor_error_at_peak: err,
-    }
-}
-
-/// The report of a tuning and its verification.
-pub fn report(spec: &TuneSpec, cfg: &Config, t: &Tuned, verification: Verification) -> TuneReport {
-    let after = summary(spec, cfg, &t.after, &t.gains);
-    let before = summary(spec, cfg, &t.before, &t.start);
-    let constraints: Vec<ConstraintReport> = spec
+/// The report of a tuning and its verification; `hb_before` is the verified objective at
+/// the start gains.
+pub fn report(
+    spec: &TuneSpec,
+    t: &Tuned,
+    verification: Verification,
+    hb_before: f64,
+    linear_design: bool,
+) -> TuneReport {
+    let after = summary(spec, &t.best);
+    let before = summary(spec, &t.start);
+    let constraints = spec
         .limits
         .iter()
         .map(|&(l, limit)| {
-            let value = match l {
-                Limit::MaxForce => after.max_force,
-                Limit::MaxTravel => after.max_travel,
-                Limit::MaxTyreLoad => after.max_tyre_load,
-            };
+            let value = verification.hb.limit_value(l);
             ConstraintReport {
                 name: l.name(),
                 limit,
                 unit: l.unit(),
                 value,
+                fmu: verification.fmu.limit_value(l),
                 active: value >= 0.99 * limit,
             }
         })
@@ -184,33 +249,44 @@ pub fn report(spec: &TuneSpec, cfg: &Config, t: &Tuned, verification: Verificati
         Objective::Peak => "peak",
         Objective::Rms { .. } => "rms",
     };
-    let warnings = warnings(spec, &t.gains, &constraints, &verification);
     TuneReport {
-        warnings,
+        warnings: warnings(spec, t),
+        errors: errors(spec, t, &verification, hb_before, linear_design),
         sampler: spec.sampler.name(),
-        gains: named(&t.gains),
+        gain_names: Gain::ALL.map(|g| gain_name(spec, g)),
+        gains: named(spec, &t.gains()),
         objective: ObjectiveReport {
             kind,
-            before: before.objective,
-            after: after.objective,
+            unit: objective_unit(spec),
+            before: hb_before,
+            after: if matches!(spec.objective, Objective::Peak) {
+                verification.hb.objective
+            } else {
+                after.objective
+            },
+            tuned: t.best.objective,
             peak_omega: after.peak.1,
         },
         constraints,
         evaluations: t.evaluations,
+        responses: t.responses,
+        scan: t.scan.clone(),
         iterations: t.iterations.clone(),
+        optimality: t.optimality.clone(),
         stop: t.stop,
+        stop_test: t.stop_test,
         before,
         after,
         verification,
     }
 }
 
-/// The before/after table; the iteration log, limits and verification as notes.
+/// The before/after table; the summary lines as notes.
 pub fn table(r: &TuneReport) -> Table {
     let mut t = Table::new(
         format!(
-            "qzs tune: {} objective, {} sampler, {} response evaluations",
-            r.objective.kind, r.sampler, r.evaluations
+            "qzs tune: {} objective, {} sampler, {} gain points evaluated ({} steady-state responses)",
+            r.objective.kind, r.sampler, r.evaluations, r.responses
         ),
         &["quantity", "before", "after", "unit"],
     );
@@ -222,23 +298,14 @@ pub fn table(r: &TuneReport) -> Table {
             Cell::from(u),
         ])
     };
-    for g in Gain::ALL {
-        row(
-            g.fmu_name(),
-            r.before.gains[g.fmu_name()],
-            r.after.gains[g.fmu_name()],
-            g.unit(),
-        );
+    for (name, gain) in r.gain_names.iter().zip(Gain::ALL) {
+        row(name, r.before.gains[name], r.after.gains[name], gain.unit());
     }
     row(
-        "objective",
-        r.before.objective,
-        r.after.objective,
-        if r.objective.kind == "peak" {
-            "|X2|/z0"
-        } else {
-            "rms"
-        },
+        "objective (verified)",
+        r.objective.before,
+        r.objective.after,
+        r.objective.unit,
     );
     row("peak |X2|/z0", r.before.peak.0, r.after.peak.0, "-");
     row("peak frequency", r.before.peak.1, r.after.peak.1, "rad/s");
@@ -266,33 +333,28 @@ pub fn table(r: &TuneReport) -> Table {
         r.after.sensor_error_at_peak,
         "|Y−X2|/|X2|",
     );
-    t.notes = notes(r);
+    t.notes = summary_lines(r);
     t
 }
 
-/// The iteration log, the limits and the verification as sentences.
-fn notes(r: &TuneReport) -> Vec<String> {
+/// The short summary: stop, optimality, limits, verification figures, warnings, errors.
+pub fn summary_lines(r: &TuneReport) -> Vec<String> {
     let mut out = Vec::new();
-    for it in &r.iterations {
-        out.push(format!("iteration {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6}, trust radius {:.3e}, {}", it.iteration, it.gains[0], it.gains[1], it.objective, it.trust_radius, if it.accepted { "accepted" } else { "rejected" }));
-    }
-    out.push(format!(
-        "stopped: {}",
-        match r.stop {
-            StopReason::Converged => "converged (the objective changes by less than the tolerance)",
-            StopReason::TrustRegionCollapsed =>
-                "no better point near the result (the trust region shrank to nothing)",
-            StopReason::IterationLimit => "iteration limit",
-        }
-    ));
-    out.extend(r.warnings.iter().map(|w| format!("warning: {w}")));
+    let feasible = r.scan.iter().filter(|s| s.feasible).count();
+    out.push(format!("search: global scan of {} gain points ({feasible} feasible), {} trust-region steps ({} accepted)", r.scan.len(), r.iterations.len(), r.iterations.iter().filter(|i| i.accepted).count()));
+    out.push(match r.stop {
+        StopReason::Converged => format!("stopped: converged ({})", r.stop_test.describe()),
+        StopReason::IterationLimit => "stopped: iteration limit before convergence (the best verified point is reported; raise --max-iterations)".to_string(),
+    });
+    out.push(optimality_line(r));
     for c in &r.constraints {
         out.push(format!(
-            "limit {} = {} {}: {:.4} at the result{}",
+            "limit {} = {} {}: {:.4} by harmonic balance, {:.4} by the FMU{}",
             c.name,
             c.limit,
             c.unit,
             c.value,
+            c.fmu,
             if c.active { " (active)" } else { "" }
         ));
     }
@@ -300,7 +362,61 @@ fn notes(r: &TuneReport) -> Vec<String> {
         ("harmonic balance", &r.verification.hb),
         ("FMU", &r.verification.fmu),
     ] {
-        out.push(format!("verification by {name}: highest stable |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m", v.objective, v.peak_omega, v.max_force, v.max_travel));
+        out.push(verification_line(name, v));
+    }
+    out.extend(r.warnings.iter().map(|w| format!("warning: {w}")));
+    out.extend(r.errors.iter().map(|e| format!("error: {e}")));
+    out
+}
+
+fn optimality_line(r: &TuneReport) -> String {
+    let n = r.optimality.len();
+    let feasible: Vec<&Probe> = r.optimality.iter().filter(|p| p.feasible).collect();
+    let best = feasible
+        .iter()
+        .min_by(|a, b| a.objective.total_cmp(&b.objective));
+    let better = r.optimality.iter().filter(|p| p.better).count();
+    match best {
+        Some(b) => format!("optimality: {n} probes (each tuned gain ±1 % and ±10 %, or a small absolute step near 0): {} feasible, {better} better; the best feasible probe ({}) reaches {:.6} against {:.6}", feasible.len(), b.step, b.objective, r.objective.tuned),
+        None => format!("optimality: {n} probes (each tuned gain ±1 % and ±10 %): none feasible"),
+    }
+}
+
+fn verification_line(name: &str, v: &Check) -> String {
+    format!("verification by {name}: |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m, max tyre load {:.4} ({} {})", v.objective, v.peak_omega, v.max_force, v.max_travel, v.max_tyre_load, v.points, if name == "FMU" { "runs" } else { "stable states" })
+}
+
+/// Every note: the scan, the iteration log, the probes, the verifications' notes.
+pub fn long_notes(r: &TuneReport) -> Vec<String> {
+    let mut out = vec![];
+    for s in &r.scan {
+        out.push(format!(
+            "scan: α = {:.3} N/m, δ = {:.3} N·s/m: objective {:.6}{}",
+            s.gains[0],
+            s.gains[1],
+            s.objective,
+            if s.feasible { "" } else { " (infeasible)" }
+        ));
+    }
+    for it in &r.iterations {
+        out.push(format!("search {} step {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6} (predicted {:.6}, ratio {:.3}), trust radius {:.3e}, {}", it.search, it.iteration, it.gains[0], it.gains[1], it.objective, it.predicted, it.ratio, it.trust_radius, if it.accepted { "accepted" } else { "rejected" }));
+    }
+    for p in &r.optimality {
+        out.push(format!(
+            "probe {}: α = {:.3} N/m, δ = {:.3} N·s/m: objective {:.6}, limits {:?}, {}{}",
+            p.step,
+            p.gains[0],
+            p.gains[1],
+            p.objective,
+            p.limits,
+            if p.feasible { "feasible" } else { "infeasible" },
+            if p.better { ", better" } else { "" }
+        ));
+    }
+    for (name, v) in [
+        ("harmonic balance", &r.verification.hb),
+        ("FMU", &r.verification.fmu),
+    ] {
         out.extend(
             v.notes
                 .iter()
@@ -310,43 +426,108 @@ fn notes(r: &TuneReport) -> Vec<String> {
     out
 }
 
-/// Transmissibility before and after against ω, with each limit's use (value/limit) dashed.
-pub fn plot_result(path: &Path, spec: &TuneSpec, cfg: &Config, t: &Tuned) -> Result<()> {
-    let curve = |s: &[LoopSample], g: &Gains| {
-        s.iter()
-            .map(|x| (x.omega, x.closed(Perf::Body, g).norm()))
-            .collect::<Vec<_>>()
-    };
-    let mut series = vec![
-        Series::line("|X2|/z0 before", curve(&t.before, &t.start), 0),
-        Series::line("|X2|/z0 after", curve(&t.after, &t.gains), 1),
-    ];
+/// Transmissibility before and after against ω (stable states solid, unstable dashed, on
+/// every branch), with each limit's use (value/limit) after, dotted.
+pub fn plot_result(
+    path: &Path,
+    spec: &TuneSpec,
+    cfg: &Config,
+    t: &Tuned,
+    after: Option<&Evaluation>,
+) -> Result<()> {
     let z0 = cfg.harmonic_road().z0;
+    let after = after.unwrap_or(&t.best);
+    let mut series = vec![];
+    for (k, (label, e)) in [("before", &*t.start), ("after", after)]
+        .into_iter()
+        .enumerate()
+    {
+        match &e.curve {
+            Some(c) => {
+                for mut s in crate::analysis::freq::curve_series(
+                    std::slice::from_ref(c),
+                    Var::BodyX,
+                    false,
+                    k,
+                ) {
+                    s.name = format!(
+                        "|X2|/z0 {label}{}",
+                        if s.style == Style::Dashed {
+                            " (unstable)"
+                        } else {
+                            ""
+                        }
+                    );
+                    for seg in &mut s.segments {
+                        seg.iter_mut().for_each(|p| p.1 /= z0);
+                    }
+                    series.push(s);
+                }
+            }
+            None => {
+                let mut pts: Vec<(f64, f64)> = e
+                    .samples
+                    .iter()
+                    .map(|x| (x.omega, x.closed(Perf::Body, &e.gains).norm()))
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                series.push(Series::line(format!("|X2|/z0 {label}"), pts, k));
+            }
+        }
+        if !e.non_periodic.is_empty() {
+            series.push(Series {
+                name: format!("non-periodic motion {label} (±peak/z0)"),
+                segments: vec![e.non_periodic.iter().map(|n| (n.omega, n.body)).collect()],
+                style: Style::Dots,
+                color: k,
+            });
+        }
+    }
     for (k, &(l, v)) in spec.limits.iter().enumerate() {
-        let pts = t
-            .after
+        let mut pts: Vec<(f64, f64)> = after
+            .samples
             .iter()
             .map(|s| {
                 (
                     s.omega,
-                    limit_value(std::slice::from_ref(s), l, z0, cfg, &t.gains) / v,
+                    super::step::limit_value(std::slice::from_ref(s), l, z0, cfg, &after.gains) / v,
                 )
             })
             .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         series.push(Series {
             name: format!("{} / limit after", l.name()),
             segments: vec![pts],
-            style: Style::Dashed,
+            style: Style::Dots,
             color: 2 + k,
         });
     }
     let ps = PlotSpec::new(
-        "qzs tune: body transmissibility before and after (dashed: limits used, 1 = at the limit)",
+        "qzs tune: body transmissibility before and after (dotted: limits used after, 1 = at the limit)",
         "ω [rad/s]",
         "|X2|/z0 [-], value/limit [-]",
     )
     .log_y_if_wide(&series);
     plot(path, &ps, &series)
+}
+
+/// Checks that `path` can be written (before any computation): its folder exists.
+pub fn check_writable(path: &Path, option: &str) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        anyhow::bail!(
+            "{option} {}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    if path.is_dir() {
+        anyhow::bail!("{option} {}: is a folder", path.display());
+    }
+    Ok(())
 }
 
 /// A TOML key for an FMU name: dotted, with segments quoted where they need it.
@@ -380,5 +561,14 @@ pub fn write_config(path: &Path, cfg: &Config, g: &Gains) -> Result<()> {
     for x in Gain::ALL {
         text += &format!("{} = {:?}\n", toml_key(x.fmu_name()), g[x.index()]);
     }
+    let mut numerics = toml::Table::new();
+    numerics.insert(
+        "numerics".into(),
+        toml::Value::try_from(cfg.numerics).context("the numerical settings as TOML")?,
+    );
+    text += &format!(
+        "\n{}",
+        toml::to_string(&numerics).context("the numerical settings as TOML")?
+    );
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }

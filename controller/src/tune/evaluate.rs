@@ -1,0 +1,406 @@
+//! The objective the user sees, at one set of gains: what the tuner minimises, scans, probes
+//! and reports, measured on the same states the verification reports.
+//!
+//! - **Harmonic balance, peak objective** (the default): continuation over the band with
+//!   Floquet stability, the up- and down-sweeps and branch switching (the `qzs freq` curve at
+//!   the tuner's H, without its convergence check). At each frequency every *stable* periodic
+//!   state on every branch counts, offset states included; where a sweep finds no periodic
+//!   motion (quasi-periodic windows), time simulations through the window measure it (half
+//!   the peak-to-peak), and those count too. The objective is the largest |X2|/z0 of all that,
+//!   every limit the largest value of its quantity. The local model for the convex step is the
+//!   open loop identified at each stable branch point (a solve with a small added actuator
+//!   force), so that the model at the current gains *is* that objective.
+//! - **Harmonic balance, RMS objective**, **linear** and **FMU** samplers: the loop sampled on
+//!   a log grid refined around the peak (the symmetric periodic state for harmonic balance, the
+//!   linearisation at rest, runs from rest for the FMU), the objective and limits from those
+//!   samples.
+//!
+//! Every evaluation is cached by its gains, so a probe or a restart never pays twice.
+
+use super::samples::{self, LoopSample, Perf, Sampler};
+use super::{step, Gains, Limit, Objective, TuneSpec};
+use crate::analysis::freq::{compute_curve, Curve, FreqSpec};
+use crate::config::Config;
+use crate::hb::continuation::Family;
+use crate::hb::{HarmonicBalance, Oscillator};
+use crate::plants::{Param, PlantSystem};
+use crate::progress::Progress;
+use anyhow::{Context, Result};
+use nalgebra::Complex;
+use qzs_fmu::model::sensor::Feedback;
+use qzs_fmu::variables::Var;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Motion without a periodic state, measured by time simulation inside a sweep's window.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct NonPeriodic {
+    /// Frequency [rad/s].
+    pub omega: f64,
+    /// Half the peak-to-peak body displacement over the road amplitude [-].
+    pub body: f64,
+    /// Half the peak-to-peak actuator force [N].
+    pub force: f64,
+    /// Half the peak-to-peak suspension travel [m].
+    pub travel: f64,
+    /// Where the simulation started: dof positions and velocities at t = 0.
+    #[serde(skip)]
+    pub start: (Vec<f64>, Vec<f64>),
+}
+
+/// The closed loop at one set of gains, as the user sees it.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    /// The gains `[α, δ]`.
+    pub gains: Gains,
+    /// Whether the loop is acceptable at all: stable at rest with a stable periodic state.
+    pub stable: bool,
+    /// The objective (peak: largest |X2|/z0; RMS: in the output's unit).
+    pub objective: f64,
+    /// Where the body response peaks [rad/s].
+    pub peak_omega: f64,
+    /// Largest actuator force amplitude [N].
+    pub max_force: f64,
+    /// Largest suspension travel amplitude [m].
+    pub max_travel: f64,
+    /// Largest dynamic tyre load over the static wheel load [-] (periodic states only).
+    pub max_tyre_load: f64,
+    /// The local model: the open loop identified at each state that counts.
+    pub samples: Vec<LoopSample>,
+    /// Measured windows without a periodic state.
+    pub non_periodic: Vec<NonPeriodic>,
+    /// The harmonic-balance curve behind it (peak objective, harmonic-balance sampler).
+    pub curve: Option<Arc<Curve>>,
+    /// Why the loop is not acceptable, when it is not.
+    pub reason: Option<String>,
+}
+
+impl Evaluation {
+    /// The value of limit `l` here.
+    pub fn limit_value(&self, l: Limit) -> f64 {
+        match l {
+            Limit::MaxForce => self.max_force,
+            Limit::MaxTravel => self.max_travel,
+            Limit::MaxTyreLoad => self.max_tyre_load,
+        }
+    }
+
+    /// The largest ratio of a limit's value to the limit (≤ 1: every limit holds) and the
+    /// binding limit.
+    pub fn limit_ratio(&self, spec: &TuneSpec) -> (f64, Option<Limit>) {
+        spec.limits
+            .iter()
+            .map(|&(l, v)| (self.limit_value(l) / v, Some(l)))
+            .fold((0.0, None), |a, b| if b.0 > a.0 { b } else { a })
+    }
+
+    /// Merit: the limits' violation first (their largest ratio when above 1 + slack, else 0),
+    /// then the objective; an unacceptable loop is infinitely bad.
+    pub fn merit(&self, spec: &TuneSpec) -> (f64, f64) {
+        if !self.stable || !self.objective.is_finite() {
+            return (f64::INFINITY, f64::INFINITY);
+        }
+        let (ratio, _) = self.limit_ratio(spec);
+        let violation = if ratio > 1.0 + super::LIMIT_SLACK {
+            ratio
+        } else {
+            0.0
+        };
+        (violation, self.objective)
+    }
+
+    /// Whether every limit holds (within the slack) on an acceptable loop.
+    pub fn feasible(&self, spec: &TuneSpec) -> bool {
+        self.merit(spec).0 == 0.0
+    }
+
+    fn unacceptable(g: &Gains, reason: String) -> Evaluation {
+        Evaluation {
+            gains: *g,
+            stable: false,
+            objective: f64::INFINITY,
+            peak_omega: f64::NAN,
+            max_force: f64::INFINITY,
+            max_travel: f64::INFINITY,
+            max_tyre_load: f64::INFINITY,
+            samples: vec![],
+            non_periodic: vec![],
+            curve: None,
+            reason: Some(reason),
+        }
+    }
+}
+
+/// `a` better than `b` by merit (lexicographic: violation, then objective).
+pub fn better(a: (f64, f64), b: (f64, f64)) -> bool {
+    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+/// Evaluates gains for one tuning problem, caching every result.
+pub struct Evaluator<'a> {
+    spec: &'a TuneSpec,
+    cfg: &'a Config,
+    progress: Progress,
+    cache: Mutex<Vec<Arc<Evaluation>>>,
+    responses: AtomicUsize,
+    warm: samples::Warm,
+}
+
+impl<'a> Evaluator<'a> {
+    /// An evaluator for `spec` on `cfg`.
+    pub fn new(spec: &'a TuneSpec, cfg: &'a Config, progress: Progress) -> Evaluator<'a> {
+        Evaluator {
+            spec,
+            cfg,
+            progress,
+            cache: Mutex::new(vec![]),
+            responses: AtomicUsize::new(0),
+            warm: samples::Warm::default(),
+        }
+    }
+
+    /// Distinct gain points evaluated so far.
+    pub fn points(&self) -> usize {
+        self.cache.lock().unwrap_or_else(|e| e.into_inner()).len()
+    }
+
+    /// Steady-state responses computed so far (one per frequency and state).
+    pub fn responses(&self) -> usize {
+        self.responses.load(Ordering::Relaxed)
+    }
+
+    /// The loop at gains `g` (cached).
+    pub fn evaluate(&self, g: &Gains) -> Result<Arc<Evaluation>> {
+        if let Some(e) = self.cached(g) {
+            return Ok(e);
+        }
+        let e = Arc::new(self.compute(g)?);
+        self.cache
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(e.clone());
+        Ok(e)
+    }
+
+    /// Several points in parallel, in order.
+    pub fn evaluate_all(&self, gs: &[Gains]) -> Result<Vec<Arc<Evaluation>>> {
+        gs.par_iter().map(|g| self.evaluate(g)).collect()
+    }
+
+    fn cached(&self, g: &Gains) -> Option<Arc<Evaluation>> {
+        let c = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        c.iter().find(|e| e.gains == *g).cloned()
+    }
+
+    fn compute(&self, g: &Gains) -> Result<Evaluation> {
+        if !matches!(self.spec.sampler, Sampler::Fmu(_)) {
+            if let Err(e) = super::linear_stability(self.cfg, g) {
+                return Ok(Evaluation::unacceptable(g, e.to_string()));
+            }
+        }
+        match (&self.spec.sampler, self.spec.objective) {
+            (Sampler::Hb, Objective::Peak) => self.on_curve(g, false),
+            _ => self.on_grid(g),
+        }
+    }
+
+    /// The verification's evaluation at `g` (not cached): the curve-based one (whatever the
+    /// sampler) with H raised until the convergence check passes.
+    pub fn verify(&self, g: &Gains) -> Result<Evaluation> {
+        self.on_curve(g, true)
+    }
+
+    /// The sampler on a log grid refined around the peak (RMS: the plain grid).
+    fn on_grid(&self, g: &Gains) -> Result<Evaluation> {
+        let spec = self.spec;
+        let take = |w: &[f64]| {
+            self.responses.fetch_add(w.len(), Ordering::Relaxed);
+            samples::sample(
+                &spec.sampler,
+                self.cfg,
+                g,
+                w,
+                spec.harmonics,
+                self.progress,
+                Some(&self.warm),
+            )
+        };
+        let samples = match spec.objective {
+            Objective::Peak => {
+                let coarse = take(&super::sample_grid(spec.band, spec.samples / 4, None))?;
+                let peak = step::peak(&coarse, g).1;
+                take(&super::sample_grid(spec.band, spec.samples, Some(peak)))?
+            }
+            Objective::Rms { .. } => take(&super::sample_grid(spec.band, spec.samples, None))?,
+        };
+        Ok(self.from_samples(g, samples, vec![], None))
+    }
+
+    /// Objective and limits from `samples` (and measured non-periodic windows) at `g`.
+    fn from_samples(
+        &self,
+        g: &Gains,
+        samples: Vec<LoopSample>,
+        non_periodic: Vec<NonPeriodic>,
+        curve: Option<Arc<Curve>>,
+    ) -> Evaluation {
+        let (spec, cfg) = (self.spec, self.cfg);
+        let z0 = cfg.harmonic_road().z0;
+        let finite =
+            !samples.is_empty() && samples.iter().all(|s| s.den().at(g).norm().is_finite());
+        let (peak, peak_omega) = step::peak(&samples, g);
+        let np_max = |f: fn(&NonPeriodic) -> f64| non_periodic.iter().map(f).fold(0.0, f64::max);
+        let (peak, peak_omega) = match non_periodic.iter().max_by(|a, b| a.body.total_cmp(&b.body))
+        {
+            Some(n) if n.body > peak => (n.body, n.omega),
+            _ => (peak, peak_omega),
+        };
+        let objective = match spec.objective {
+            Objective::Peak => peak,
+            _ => super::objective_value(spec, &samples, g),
+        };
+        let lim = |l: Limit| step::limit_value(&samples, l, z0, cfg, g);
+        Evaluation {
+            gains: *g,
+            stable: finite,
+            objective,
+            peak_omega,
+            max_force: lim(Limit::MaxForce).max(np_max(|n| n.force)),
+            max_travel: lim(Limit::MaxTravel).max(np_max(|n| n.travel)),
+            max_tyre_load: lim(Limit::MaxTyreLoad),
+            samples,
+            non_periodic,
+            curve,
+            reason: (!finite).then(|| "no stable periodic state to sample on the band".into()),
+        }
+    }
+
+    /// The curve-based evaluation (see the module documentation).
+    fn on_curve(&self, g: &Gains, auto_harmonics: bool) -> Result<Evaluation> {
+        let (spec, cfg) = (self.spec, self.cfg);
+        let sys = with_gains(cfg.system()?, g);
+        let fs = FreqSpec {
+            param: Param::Omega,
+            from: spec.band.0,
+            to: spec.band.1,
+            harmonics: spec.harmonics,
+            auto_harmonics,
+            convergence_check: auto_harmonics,
+            outputs: vec![Var::BodyX, Var::SensorU],
+            stability: true,
+            numerics: cfg.numerics,
+        };
+        let curve = compute_curve(format!("α = {:.1}, δ = {:.1}", g[0], g[1]), sys, &fs)
+            .with_context(|| format!("harmonic balance at α = {} N/m, δ = {} N·s/m", g[0], g[1]))?;
+        let points: Vec<usize> = (0..curve.branch.points.len())
+            .filter(|&i| curve.branch.points[i].stable() == Some(true))
+            .filter(|&i| !spec.within_validity || curve.valid.get(i).copied().unwrap_or(true))
+            .collect();
+        self.responses
+            .fetch_add(curve.branch.points.len(), Ordering::Relaxed);
+        let samples = identify(&curve, &points, g, cfg)?;
+        let non_periodic = measure_windows(&curve, cfg);
+        let e = self.from_samples(g, samples, non_periodic, Some(Arc::new(curve)));
+        if e.stable {
+            return Ok(e);
+        }
+        Ok(Evaluation::unacceptable(
+            g,
+            "no stable periodic state on the band (within the validity limit where asked)".into(),
+        ))
+    }
+}
+
+/// `sys` with the feedback gains `g`.
+pub fn with_gains(mut sys: PlantSystem, g: &Gains) -> PlantSystem {
+    sys.params.feedback = Feedback {
+        alpha: g[0],
+        delta: g[1],
+    };
+    sys
+}
+
+/// The open loop at each branch point of `points` (stable states at gains `g`): the road
+/// response is the point itself, the force response one solve with the probe force from it.
+fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<Vec<LoopSample>> {
+    let f0 = samples::probe_force(cfg);
+    let mut hb = HarmonicBalance::new(curve.branch.harmonics);
+    hb.newton = cfg.numerics.newton;
+    points
+        .par_iter()
+        .filter_map(|&i| {
+            let road = &curve.branch.points[i].solution;
+            let sys = curve.system(i);
+            let probed = PlantSystem {
+                actuator: f0,
+                ..sys.clone()
+            };
+            // A state Newton cannot follow under the probe (at a fold) is left out.
+            let (c, _) = hb.solve(&probed, &road.coeffs).ok()?;
+            let both = crate::hb::HbSolution {
+                coeffs: c,
+                ..road.clone()
+            };
+            let z0 = sys.road.z0;
+            let pair = |o: Var, sign: f64| {
+                let a = phasor(&sys.output_coeffs(road, o)) * sign;
+                let b = phasor(&probed.output_coeffs(&both, o)) * sign;
+                (a / z0, (b - a) / f0)
+            };
+            let t_y = pair(Var::SensorU, -1.0);
+            let t_o = Perf::ALL.map(|o| pair(o.var(), 1.0));
+            Some(Ok(LoopSample::from_closed(road.omega, g, t_y, t_o)))
+        })
+        .collect()
+}
+
+/// First harmonic `a·cos + b·sin` as the complex amplitude `a − jb`.
+fn phasor(c: &[f64]) -> Complex<f64> {
+    Complex::new(c[1], -c[2])
+}
+
+/// Frequencies measured inside each window without a periodic state.
+const WINDOW_POINTS: usize = 4;
+
+/// Periods simulated before a window's motion is measured (40 periods).
+pub const WINDOW_SETTLE_PERIODS: usize = 400;
+
+/// Each sweep's windows without a periodic state, measured by time simulation at
+/// [`WINDOW_POINTS`] frequencies inside, each started from the state the sweep left (nudged
+/// off symmetry as the sweep's own simulations are).
+fn measure_windows(curve: &Curve, cfg: &Config) -> Vec<NonPeriodic> {
+    let jobs: Vec<(f64, usize)> = [&curve.up, &curve.down]
+        .into_iter()
+        .flat_map(|s| {
+            s.gaps.iter().flat_map(move |gap| {
+                let start = s.path.iter().copied().min_by(|&a, &b| {
+                    let d = |i: usize| (curve.branch.points[i].solution.param - gap.from).abs();
+                    d(a).total_cmp(&d(b))
+                });
+                (1..=WINDOW_POINTS).filter_map(move |k| {
+                    let w = gap.from + (gap.to - gap.from) * k as f64 / (WINDOW_POINTS + 1) as f64;
+                    start.map(|i| (w, i))
+                })
+            })
+        })
+        .collect();
+    let z0 = cfg.harmonic_road().z0;
+    let periods = WINDOW_SETTLE_PERIODS;
+    jobs.par_iter()
+        .filter_map(|&(w, i)| {
+            let sys = curve.family.system(w);
+            let sol = &curve.branch.points[i].solution;
+            let (mut x0, v0) = sol.initial_state(sys.dofs());
+            x0[sys.sensor()] += 1e-3 * sol.coeffs.amax().max(1e-6);
+            let e = sys.extremes(&x0, &v0, periods, 40)?;
+            Some(NonPeriodic {
+                omega: w,
+                body: e.body / z0,
+                force: e.force,
+                travel: e.travel,
+                start: (x0, v0),
+            })
+        })
+        .collect()
+}

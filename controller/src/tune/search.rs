@@ -1,0 +1,477 @@
+//! The search over the gains, every decision taken on the verified objective
+//! ([`super::evaluate`]): a global scan of the bounded box, trust-region refinement by convex
+//! (SOCP) steps from the best few scanned points, and optimality probes around the result
+//! that restart the refinement when one of them is better.
+//!
+//! Trust region (radius relative to each gain's interval): a step is accepted when its
+//! verified merit is better (limits first, then the objective); the ratio of the actual to the
+//! predicted decrease enlarges the radius (> 0.75 with the step on the boundary) or shrinks it
+//! (< 0.25, or a rejected step). A local search ends converged when an accepted step inside
+//! the region moves the gains and the objective by less than the tolerance, or when the convex
+//! model certifies no decrease at the full radius; it gives up when the radius collapses.
+
+use super::evaluate::{better, Evaluation, Evaluator};
+use super::{
+    start_gains, step, Gains, Iteration, Probe, ScanPoint, StopReason, StopTest, TuneSpec, Tuned,
+};
+use crate::config::Config;
+use crate::progress::Progress;
+use anyhow::{bail, Result};
+use std::sync::Arc;
+
+/// Most rounds of probes that each find a better point and restart the descent.
+const PROBE_ROUNDS: usize = 12;
+
+/// Bisections toward a limit's boundary at the end of a line search.
+const BOUNDARY_BISECTIONS: usize = 5;
+
+/// The search's running record.
+struct Log {
+    iterations: Vec<Iteration>,
+    budget: usize,
+    warnings: Vec<String>,
+    /// Local searches whose every model step was rejected.
+    model_failures: usize,
+    /// Line-search moves that improved on the verified objective.
+    descents: usize,
+}
+
+/// Tunes the gains of `spec` on `cfg`: scan, refine, probe (see the module documentation).
+pub fn tune(spec: &TuneSpec, cfg: &Config, progress: Progress) -> Result<Tuned> {
+    spec.validate(cfg)?;
+    let ev = Evaluator::new(spec, cfg, progress);
+    let start = ev.evaluate(&start_gains(cfg))?;
+    if !start.stable {
+        bail!(
+            "the start gains must give a stable loop: {}",
+            start.reason.clone().unwrap_or_default()
+        );
+    }
+    let mut log = Log {
+        iterations: vec![],
+        budget: spec.max_iterations,
+        warnings: vec![],
+        model_failures: 0,
+        descents: 0,
+    };
+    let scanned = scan(spec, &ev, &start, progress)?;
+    let mut best = start.clone();
+    for e in &scanned {
+        if better(e.merit(spec), best.merit(spec)) {
+            best = e.clone();
+        }
+    }
+    let mut test = StopTest::SmallStep;
+    for (k, s) in starts(spec, &scanned, &start).into_iter().enumerate() {
+        let (e, t) = refine(spec, cfg, &ev, s, k, &mut log)?;
+        if better(e.merit(spec), best.merit(spec)) || Arc::ptr_eq(&e, &best) {
+            (best, test) = (e, t);
+        }
+    }
+    let (best, test, optimality) = descend(spec, cfg, &ev, best, test, &mut log)?;
+    if log.model_failures > 0 && log.descents > 0 {
+        log.warnings.push(format!("the convex model's step was rejected in {} local search(es) (it predicted a decrease the verified objective did not show: the open loop identified at the nonlinear states is a small-signal model), and {} line-search move(s) on the verified objective found the result{}", log.model_failures, log.descents, if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { "; with --samples fmu also check the sign of --fmu-measured and the order of --fmu-gains" } else { "" }));
+    }
+    let exhausted = log.budget == 0 || test == StopTest::IterationLimit;
+    if !best.feasible(spec) {
+        bail!(infeasible(spec, &best));
+    }
+    if optimality.iter().any(|p| p.better) && !exhausted {
+        log.warnings.push(format!("after {PROBE_ROUNDS} rounds an optimality probe is still better: the result is not a local optimum at the probes' resolution"));
+    }
+    Ok(Tuned {
+        start,
+        best,
+        scan: scanned
+            .iter()
+            .map(|e| ScanPoint {
+                gains: e.gains,
+                objective: e.objective,
+                feasible: e.feasible(spec),
+            })
+            .collect(),
+        iterations: log.iterations,
+        optimality,
+        evaluations: ev.points(),
+        responses: ev.responses(),
+        stop: if exhausted {
+            StopReason::IterationLimit
+        } else {
+            StopReason::Converged
+        },
+        stop_test: if exhausted {
+            StopTest::IterationLimit
+        } else {
+            test
+        },
+        warnings: log.warnings,
+    })
+}
+
+/// The error of a search that found no point meeting every limit: the binding limit and the
+/// best point found.
+fn infeasible(spec: &TuneSpec, best: &Evaluation) -> String {
+    let (ratio, binding) = best.limit_ratio(spec);
+    let Some(l) = binding else {
+        return format!(
+            "no acceptable loop found within the bounds: {}",
+            best.reason.clone().unwrap_or_default()
+        );
+    };
+    let value = spec
+        .limits
+        .iter()
+        .find(|x| x.0 == l)
+        .map_or(f64::NAN, |x| x.1);
+    format!("the limits cannot be met within the bounds (global scan and refinement): the binding one is --{} = {value} {}; the smallest value found is {:.4} {} at α = {:.1} N/m, δ = {:.1} N·s/m (objective {:.4} there)", l.name().replace('_', "-"), l.unit(), ratio * value, l.unit(), best.gains[0], best.gains[1], best.objective)
+}
+
+/// The scan's gain points: `spec.scan` evenly spaced values per tuned gain over its bounds
+/// (the others at their start values), the grid of all combinations.
+pub fn scan_gains(spec: &TuneSpec, start: &Gains) -> Vec<Gains> {
+    let mut out = vec![*start];
+    if spec.scan == 0 {
+        return out;
+    }
+    let n = spec.scan;
+    let value = |g: super::Gain, i: usize| {
+        let (lo, hi) = spec.bounds[g.index()];
+        lo + (hi - lo) * i as f64 / (n - 1) as f64
+    };
+    let combos = n.pow(spec.free.len() as u32);
+    for c in 0..combos {
+        let mut g = *start;
+        let mut rest = c;
+        for &gain in &spec.free {
+            g[gain.index()] = value(gain, rest % n);
+            rest /= n;
+        }
+        out.push(g);
+    }
+    out
+}
+
+/// Evaluates the scan in parallel; the start first.
+fn scan(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    start: &Arc<Evaluation>,
+    progress: Progress,
+) -> Result<Vec<Arc<Evaluation>>> {
+    let gains = scan_gains(spec, &start.gains);
+    let bar = progress.bar("global scan", gains.len(), "gain points");
+    let out: Result<Vec<_>> = {
+        use rayon::prelude::*;
+        gains
+            .par_iter()
+            .map(|g| {
+                let e = ev.evaluate(g);
+                bar.inc(1);
+                e
+            })
+            .collect()
+    };
+    bar.finish_and_clear();
+    out
+}
+
+/// Where the refinement starts: the scan's feasible local minima (better than every
+/// neighbour on the grid), best first, up to two for one gain and three for two; with none
+/// feasible, the least violating point; without a scan, the start.
+fn starts(
+    spec: &TuneSpec,
+    scanned: &[Arc<Evaluation>],
+    start: &Arc<Evaluation>,
+) -> Vec<Arc<Evaluation>> {
+    if scanned.len() <= 1 {
+        return vec![start.clone()];
+    }
+    let grid = &scanned[1..];
+    let n = spec.scan;
+    let neighbours = |i: usize| -> Vec<usize> {
+        let mut out = vec![];
+        let mut stride = 1;
+        for _ in &spec.free {
+            let pos = (i / stride) % n;
+            if pos > 0 {
+                out.push(i - stride);
+            }
+            if pos + 1 < n {
+                out.push(i + stride);
+            }
+            stride *= n;
+        }
+        out
+    };
+    let mut minima: Vec<&Arc<Evaluation>> = (0..grid.len())
+        .filter(|&i| grid[i].feasible(spec))
+        .filter(|&i| {
+            neighbours(i)
+                .into_iter()
+                .all(|j| !better(grid[j].merit(spec), grid[i].merit(spec)))
+        })
+        .map(|i| &grid[i])
+        .collect();
+    minima.sort_by(|a, b| a.objective.total_cmp(&b.objective));
+    let keep = if spec.free.len() == 1 { 2 } else { 3 };
+    let mut out: Vec<Arc<Evaluation>> = minima.into_iter().take(keep).cloned().collect();
+    if out.is_empty() {
+        let least = scanned
+            .iter()
+            .filter(|e| e.stable)
+            .min_by(|a, b| a.merit(spec).0.total_cmp(&b.merit(spec).0));
+        out.push(least.unwrap_or(start).clone());
+    }
+    out
+}
+
+/// The merit the convex model predicts at `g` on `x`'s samples.
+fn predicted(spec: &TuneSpec, cfg: &Config, x: &Evaluation, g: &Gains) -> (f64, f64) {
+    let (ratio, _) = step::limit_ratio(spec, cfg, &x.samples, g);
+    let j = super::objective_value(spec, &x.samples, g);
+    let v = if ratio > 1.0 + super::LIMIT_SLACK {
+        ratio
+    } else {
+        0.0
+    };
+    (v, j)
+}
+
+/// The scalar decrease from merit `a` to merit `b` that the ratio test compares: in the
+/// violation while `a` violates a limit, else in the objective (−∞ if `b` violates one).
+fn decrease(a: (f64, f64), b: (f64, f64)) -> f64 {
+    if a.0 > 0.0 {
+        a.0 - b.0
+    } else if b.0 > 0.0 || !b.1.is_finite() {
+        f64::NEG_INFINITY
+    } else {
+        a.1 - b.1
+    }
+}
+
+/// The largest move of `b` from `a`, relative to each gain's interval.
+fn step_length(spec: &TuneSpec, a: &Gains, b: &Gains) -> f64 {
+    spec.free
+        .iter()
+        .map(|g| {
+            let (lo, hi) = spec.bounds[g.index()];
+            (a[g.index()] - b[g.index()]).abs() / (hi - lo)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Trust-region refinement from `x` (see the module documentation); search number `k`.
+fn refine(
+    spec: &TuneSpec,
+    cfg: &Config,
+    ev: &Evaluator<'_>,
+    mut x: Arc<Evaluation>,
+    k: usize,
+    log: &mut Log,
+) -> Result<(Arc<Evaluation>, StopTest)> {
+    let mut radius: f64 = 0.1;
+    let (mut rejected, mut accepted_any) = (0usize, false);
+    let result = loop {
+        if log.budget == 0 {
+            break StopTest::IterationLimit;
+        }
+        let cand = step::step(spec, cfg, &x.samples, &x.gains, radius)?;
+        if cand == x.gains {
+            if radius >= 1.0 {
+                break StopTest::NoDecreaseAtFullRadius;
+            }
+            radius = 1.0;
+            continue;
+        }
+        log.budget -= 1;
+        let (mx, pred) = (x.merit(spec), predicted(spec, cfg, &x, &cand));
+        let y = ev.evaluate(&cand)?;
+        let my = y.merit(spec);
+        let (actual, expect) = (decrease(mx, my), decrease(mx, pred));
+        let ratio = if expect > 0.0 { actual / expect } else { 0.0 };
+        let accepted = better(my, mx) && y.stable;
+        let length = step_length(spec, &x.gains, &cand);
+        log.iterations.push(Iteration {
+            iteration: log.iterations.len() + 1,
+            search: k,
+            gains: cand,
+            objective: y.objective,
+            predicted: pred.1,
+            ratio,
+            trust_radius: radius,
+            accepted,
+        });
+        if !accepted {
+            rejected += 1;
+            if ratio <= 0.0 && expect > 0.0 {
+                // The model points the wrong way here: the descent on the verified objective
+                // (probes and line searches) takes over.
+                break StopTest::ModelUnreliable;
+            }
+            radius = 0.5 * radius.min(length.max(1e-6));
+            if radius < 1e-4 {
+                break StopTest::TrustRegionCollapsed;
+            }
+            continue;
+        }
+        accepted_any = true;
+        let small = length < spec.tolerance
+            && (mx.1 - my.1).abs() <= spec.tolerance * mx.1.abs()
+            && mx.0 == 0.0;
+        x = y;
+        if small && length < 0.99 * radius {
+            break StopTest::SmallStep;
+        }
+        if ratio > 0.75 && length >= 0.99 * radius {
+            radius = (2.0 * radius).min(1.0);
+        } else if ratio < 0.25 {
+            radius *= 0.5;
+        }
+    };
+    if !accepted_any && rejected >= 1 {
+        log.model_failures += 1;
+    }
+    Ok((x, result))
+}
+
+/// Descent on the verified objective from `best`: probes around it; while one is feasible
+/// and better, a line search along its direction (doubling the step while it improves,
+/// then bisecting toward the boundary of a limit it runs into) and a new round of probes.
+/// Returns the result, the test that ended the last search, and the final probes.
+fn descend(
+    spec: &TuneSpec,
+    cfg: &Config,
+    ev: &Evaluator<'_>,
+    mut best: Arc<Evaluation>,
+    mut test: StopTest,
+    log: &mut Log,
+) -> Result<(Arc<Evaluation>, StopTest, Vec<Probe>)> {
+    let mut optimality = probes(spec, ev, &best)?;
+    for _ in 0..PROBE_ROUNDS {
+        let Some(p) = best_probe(&optimality, ev)? else {
+            break;
+        };
+        if log.budget == 0 {
+            test = StopTest::IterationLimit;
+            break;
+        }
+        let moved = line_search(spec, ev, &best, p, log)?;
+        log.descents += 1;
+        let k = log.iterations.last().map_or(0, |i| i.search + 1);
+        let (e, t) = refine(spec, cfg, ev, moved, k, log)?;
+        (best, test) = (e, t);
+        optimality = probes(spec, ev, &best)?;
+    }
+    Ok((best, test, optimality))
+}
+
+/// From `x` through the better point `p`: doubling steps while the verified merit improves
+/// within the bounds, then bisection between the last feasible point and an infeasible one.
+fn line_search(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    x: &Evaluation,
+    p: Arc<Evaluation>,
+    log: &mut Log,
+) -> Result<Arc<Evaluation>> {
+    let d: Gains = [p.gains[0] - x.gains[0], p.gains[1] - x.gains[1]];
+    let inside = |g: &Gains| {
+        (0..2).all(|i| g[i] >= spec.bounds[i].0 - 1e-12 && g[i] <= spec.bounds[i].1 + 1e-12)
+    };
+    let clamp =
+        |g: Gains| -> Gains { [0, 1].map(|i| g[i].clamp(spec.bounds[i].0, spec.bounds[i].1)) };
+    let (mut best, mut t) = (p, 1.0);
+    let mut infeasible: Option<f64> = None;
+    while log.budget > 0 {
+        let t_next = 2.0 * t;
+        let g = [x.gains[0] + t_next * d[0], x.gains[1] + t_next * d[1]];
+        if !inside(&g) && best.gains == clamp(g) {
+            break;
+        }
+        let e = ev.evaluate(&clamp(g))?;
+        log.budget -= 1;
+        if !e.feasible(spec) {
+            infeasible = Some(t_next);
+            break;
+        }
+        if !better(e.merit(spec), best.merit(spec)) {
+            break;
+        }
+        (best, t) = (e, t_next);
+    }
+    if let Some(mut hi) = infeasible {
+        let mut lo = t;
+        for _ in 0..BOUNDARY_BISECTIONS {
+            if log.budget == 0 {
+                break;
+            }
+            let mid = 0.5 * (lo + hi);
+            let e = ev.evaluate(&clamp([x.gains[0] + mid * d[0], x.gains[1] + mid * d[1]]))?;
+            log.budget -= 1;
+            if e.feasible(spec) && better(e.merit(spec), best.merit(spec)) {
+                (best, lo) = (e, mid);
+            } else {
+                hi = mid;
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// The moves of the probes for a gain at `x` in `[lo, hi]`: ±1 % and ±10 % of it, or ±0.1 %
+/// and ±1 % of the interval for a gain within 1 % of the interval from 0.
+fn probe_moves(x: f64, lo: f64, hi: f64) -> Vec<(f64, String)> {
+    let span = hi - lo;
+    let moves: Vec<(f64, String)> = if x.abs() < 0.01 * span {
+        [-0.01, -0.001, 0.001, 0.01]
+            .into_iter()
+            .map(|f| (x + f * span, format!("{:+} of the interval", f)))
+            .collect()
+    } else {
+        [-0.1, -0.01, 0.01, 0.1]
+            .into_iter()
+            .map(|f| (x * (1.0 + f), format!("{:+}%", f * 100.0)))
+            .collect()
+    };
+    moves
+        .into_iter()
+        .filter(|(v, _)| *v >= lo && *v <= hi)
+        .collect()
+}
+
+/// The optimality probes around `best`: each tuned gain moved alone (see [`probe_moves`]).
+fn probes(spec: &TuneSpec, ev: &Evaluator<'_>, best: &Evaluation) -> Result<Vec<Probe>> {
+    let mut points: Vec<(Gains, String)> = vec![];
+    for &gain in &spec.free {
+        let (lo, hi) = spec.bounds[gain.index()];
+        for (v, what) in probe_moves(best.gains[gain.index()], lo, hi) {
+            let mut g = best.gains;
+            g[gain.index()] = v;
+            points.push((g, format!("{} {what}", gain.name())));
+        }
+    }
+    let evals = ev.evaluate_all(&points.iter().map(|p| p.0).collect::<Vec<_>>())?;
+    let threshold = best.objective * (1.0 - spec.tolerance);
+    Ok(points
+        .into_iter()
+        .zip(evals)
+        .map(|((gains, step), e)| Probe {
+            gains,
+            step,
+            objective: e.objective,
+            limits: spec.limits.iter().map(|&(l, _)| e.limit_value(l)).collect(),
+            feasible: e.feasible(spec),
+            better: e.feasible(spec) && e.objective < threshold,
+        })
+        .collect())
+}
+
+/// The best better probe's evaluation, if any.
+fn best_probe(probes: &[Probe], ev: &Evaluator<'_>) -> Result<Option<Arc<Evaluation>>> {
+    probes
+        .iter()
+        .filter(|p| p.better)
+        .min_by(|a, b| a.objective.total_cmp(&b.objective))
+        .map(|p| ev.evaluate(&p.gains))
+        .transpose()
+}
