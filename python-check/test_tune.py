@@ -34,12 +34,12 @@ def first_harmonic(t, y, omega):
 
 def measure(fmu_path, start, run, z0):
     """Repeats one run of the tuner's FMU verification in fmpy: from its start state, settled,
-    then |X2|/z0 (first harmonic over 8 periods) or the force (half the peak-to-peak over 40
-    periods, or its first harmonic)."""
+    then |X2|/z0 or the force: the first harmonic, or half the peak-to-peak of a motion without
+    a periodic state, over the run's periods."""
     omega = run["omega"]
     period = 2.0 * math.pi / omega
     settle = math.ceil(run["settle"] / period) * period
-    periods = 8 if run["first_harmonic"] else 40
+    periods = run["periods"]
     step = period / 256.0
     values = dict(start, **{"road.omega": omega})
     names = ["wheel", "body", "sensor"] if len(run["x0"]) == 3 else ["body", "sensor"]

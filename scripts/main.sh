@@ -1,11 +1,25 @@
 #!/usr/bin/env bash
 # The main job: build and pack the FMU (target/fmu/QzsSensor.fmu), then tune the sensor-feedback
-# gain α of the paper's quarter car (road z0 = 35 mm, band 1–40 rad/s) for the lowest peak body
-# transmissibility under a 300 N actuator-force limit, by harmonic balance of the nonlinear model,
-# and verify the result by continuation and through the FMU. Extra arguments go to `qzs tune`
-# (see `qzs tune --help`), e.g. `--gains alpha,delta` or `--samples fmu`.
+# gains α and δ of the paper's quarter car (band 1–40 rad/s) for the lowest peak body
+# transmissibility under a 1500 N actuator-force limit, robustly over two road amplitudes
+# (z0 = 15 and 35 mm), on the nonlinear model, verified by harmonic balance and through the
+# FMU; then the trade-off front of α alone against the force limit. Everything lands in
+# target/tune/: result.json, tuned.toml, transmissibility.svg, notes.txt, front.json,
+# front.svg. Extra arguments go to the first `qzs tune` (see `qzs tune --help`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 cargo run --quiet --release -p qzs-model-description >/dev/null
-cargo run --quiet --release -p qzs-controller --bin qzs -- tune --max-force 300 --bounds alpha=0:20000 "$@"
+cargo build --quiet --release -p qzs-controller --bin qzs
+mkdir -p target/tune
+qzs=target/release/qzs
+echo "== tuning α and δ under 1500 N, robust over z0 = 15 and 35 mm"
+"$qzs" tune --gains alpha,delta --max-force 1500 --vary road.z0=0.015,0.035 --scan 5 \
+    --report target/tune/result.json --write-config target/tune/tuned.toml \
+    --plot target/tune/transmissibility.svg --notes target/tune/notes.txt "$@"
+echo
+echo "== the trade-off front: α alone against the force limit (z0 = 35 mm)"
+"$qzs" tune --gains alpha --sweep max-force=500:2500:5 \
+    --report target/tune/front.json --plot target/tune/front.svg
+echo
+echo "written: $(ls target/tune | tr '\n' ' ')"

@@ -25,13 +25,14 @@ fn spec(free: Vec<Gain>) -> TuneSpec {
         max_iterations: 100,
         scan,
         within_validity: false,
+        scenarios: vec![],
     }
 }
 
 /// The best feasible α on a grid of `n` points over the bounds: (objective, α), each point
 /// evaluated afresh.
 fn grid(s: &TuneSpec, cfg: &Config, n: usize) -> (f64, f64) {
-    let ev = Evaluator::new(s, cfg, Progress::Hidden);
+    let ev = Evaluator::new(s, cfg, Progress::Hidden).expect("the spec is valid");
     let (lo, hi) = s.bounds[0];
     let gains: Vec<[f64; 2]> = (0..n)
         .map(|i| [lo + (hi - lo) * i as f64 / (n - 1) as f64, 0.0])

@@ -188,6 +188,38 @@ impl Config {
     }
 }
 
+/// The scenarios of a TOML file: an array of tables `[[scenario]]`, each of FMU parameter
+/// values (dotted names or nested tables), in file order; `origin` names it in errors.
+pub fn scenario_file(text: &str, origin: &str) -> Result<Vec<Vec<(String, f64)>>> {
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e| anyhow!("{origin}: not valid TOML: {e}"))?;
+    let Some(toml::Value::Array(list)) = table.get("scenario") else {
+        bail!("{origin}: expected an array of tables [[scenario]]");
+    };
+    if list.is_empty() {
+        bail!("{origin}: no [[scenario]] in it");
+    }
+    list.iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let toml::Value::Table(t) = s else {
+                bail!("{origin}: scenario {} is not a table", k + 1);
+            };
+            let mut entries = Vec::new();
+            flatten("", t, &mut entries);
+            entries
+                .into_iter()
+                .map(|(name, v)| match v {
+                    toml::Value::Integer(i) => Ok((name, i as f64)),
+                    toml::Value::Float(f) => Ok((name, f)),
+                    other => bail!("{origin}: scenario {}: {name} must be a number, got {other}", k + 1),
+                })
+                .collect()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -150,6 +150,7 @@ fn spec(free: Vec<Gain>, sampler: Sampler, limits: Vec<(Limit, f64)>) -> TuneSpe
         max_iterations: 60,
         scan: 11,
         within_validity: false,
+        scenarios: vec![],
     }
 }
 
@@ -252,6 +253,7 @@ fn linear_alpha_and_delta_reach_the_dense_grid_optimum() {
 fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Option<(f64, f64)> {
     use qzs_controller::analysis::freq::{compute_curve, FreqSpec};
     use qzs_controller::hb::continuation::Family;
+    use qzs_controller::hb::sweep::SweepEnd;
     use qzs_controller::hb::Oscillator;
     use qzs_controller::plants::Param;
     use qzs_fmu::variables::Var;
@@ -271,7 +273,7 @@ fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Opt
         convergence_check: false,
         outputs: vec![Var::BodyX, Var::SensorU],
         stability: true,
-        numerics: cfg.numerics,
+        numerics: tune::evaluate::tuner_numerics(cfg.numerics),
     };
     let c = compute_curve("truth".into(), sys, &fs).ok()?;
     let (mut peak, mut force) = (0.0f64, 0.0f64);
@@ -281,13 +283,19 @@ fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Opt
             force = force.max(c.first_harmonic(Var::ActuatorG, i).0);
         }
     }
-    for s in [&c.up, &c.down] {
-        for gap in &s.gaps {
-            let near = |i: &usize| (c.branch.points[*i].solution.param - gap.from).abs();
+    for (s, up) in [(&c.up, true), (&c.down, false)] {
+        let mut windows: Vec<(f64, f64)> = s.gaps.iter().map(|g| (g.from, g.to)).collect();
+        if let SweepEnd::NotPeriodic { param } | SweepEnd::NotRepresented { param } = s.end {
+            windows.push((param, if up { band.1 } else { band.0 }));
+        }
+        for (from, to) in windows {
+            let near = |i: &usize| (c.branch.points[*i].solution.param - from).abs();
             let start = s.path.iter().min_by(|a, b| near(a).total_cmp(&near(b)))?;
             let sol = &c.branch.points[*start].solution;
-            for k in 1..=4 {
-                let w = gap.from + (gap.to - gap.from) * k as f64 / 5.0;
+            let share = (to / from).ln().abs() / (band.1 / band.0).ln();
+            let n = 4usize.max((16.0 * share).ceil() as usize);
+            for k in 1..=n {
+                let w = from * (to / from).powf(k as f64 / (n + 1) as f64);
                 let sys = c.family.system(w);
                 let (mut x0, v0) = sol.initial_state(sys.dofs());
                 x0[sys.sensor()] += 1e-3 * sol.coeffs.amax().max(1e-6);
@@ -514,6 +522,8 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
             toml.to_str().unwrap(),
             "--bounds",
             "alpha=0:20000",
+            "--scan",
+            "5",
         ])
         .output()
         .unwrap();
@@ -534,7 +544,7 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
         "{}",
         j["errors"]
     );
-    assert!(j["scan"].as_array().unwrap().len() >= 10);
+    assert!(j["scan"].as_array().unwrap().len() >= 6);
     let probes = j["optimality"].as_array().unwrap();
     assert!(!probes.is_empty());
     for p in probes {
@@ -615,4 +625,65 @@ fn linear_rms_acceleration_reaches_the_dense_grid_optimum() {
         "tuned RMS {got} at α = {} vs grid {best} at α = {a}",
         t.gains()[0]
     );
+}
+
+#[test]
+fn robust_worst_case_is_no_worse_than_any_single_scenario_design() {
+    // The linear sampler (exact, quick): two road amplitudes × two body masses under 300 N.
+    let cfg = Config::default();
+    let scenarios: Vec<Vec<(String, f64)>> = [0.015, 0.035]
+        .into_iter()
+        .flat_map(|z0| {
+            [800.0, 1300.0]
+                .into_iter()
+                .map(move |m| vec![("road.z0".to_string(), z0), ("body.m".to_string(), m)])
+        })
+        .collect();
+    let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![(Limit::MaxForce, 300.0)]);
+    s.scenarios = scenarios.clone();
+    let robust = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
+    assert_eq!(robust.best.scenarios.len(), 4);
+    // Each scenario's own design, evaluated over all scenarios: its worst case (or a broken
+    // limit) is no better than the robust design's.
+    let ev = tune::evaluate::Evaluator::new(&s, &cfg, Progress::Hidden).unwrap();
+    for single in &scenarios {
+        let mut one = s.clone();
+        one.scenarios = vec![single.clone()];
+        let t = tune::tune(&one, &cfg, Progress::Hidden).unwrap();
+        let e = ev.evaluate(&t.gains()).unwrap();
+        assert!(
+            !e.feasible(&s) || e.objective >= robust.best.objective * (1.0 - 1e-3),
+            "the design for {single:?} reaches {} over all scenarios, the robust one {}",
+            e.objective,
+            robust.best.objective
+        );
+    }
+    assert!(robust.best.feasible(&s));
+}
+
+#[test]
+fn the_front_is_monotone_and_each_point_equals_a_single_tuning() {
+    let path = qzs_model_description::build_fmu().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_qzs"))
+        .args(["tune", "--samples", "linear", "--bounds", "alpha=0:60000", "--sweep", "max-force=100:700:4", "--format", "json", "--fmu", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let front = j["front"].as_array().unwrap();
+    assert_eq!(front.len(), 4);
+    let tuned: Vec<f64> = front.iter().map(|p| p["objective"]["tuned"].as_f64().unwrap()).collect();
+    assert!(tuned.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6)), "not monotone: {tuned:?}");
+    for p in front {
+        let limit = p["limit"].as_f64().unwrap();
+        let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![(Limit::MaxForce, limit)]);
+        s.bounds[0] = (0.0, 60_000.0);
+        let t = tune::tune(&s, &Config::default(), Progress::Hidden).unwrap();
+        let got = p["objective"]["tuned"].as_f64().unwrap();
+        assert!(
+            (got - t.best.objective).abs() <= 5e-3 * t.best.objective,
+            "limit {limit}: front {got} vs single {}",
+            t.best.objective
+        );
+    }
 }

@@ -316,6 +316,150 @@ struct TuneArgs {
     /// output then counts them.
     #[arg(long)]
     notes: Option<PathBuf>,
+    /// Robust tuning: an operating-point parameter and its values, `name=v1,v2,…`
+    /// (repeatable; every combination is a scenario; the worst case is minimised and every
+    /// limit held in each), e.g. `--vary road.z0=0.015,0.035 --vary body.m=800,1300`.
+    #[arg(long, value_name = "NAME=V1,V2,…")]
+    vary: Vec<String>,
+    /// Robust tuning over the scenarios of a TOML file: `[[scenario]]` tables of parameter
+    /// values (FMU names), for sets that are not a grid.
+    #[arg(long)]
+    scenarios: Option<PathBuf>,
+    /// Also write the JSON report (the `--format json` output) to this file.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Trade-off front: tune at each value of a limit, `max-force=300:3000:10` (limit = lo:hi:
+    /// number of values, evenly spaced), and report the optimal objective against it.
+    #[arg(long, value_name = "LIMIT=LO:HI:N")]
+    sweep: Option<String>,
+}
+
+/// `limit=lo:hi:n` into a limit and its `n` evenly spaced values.
+fn sweep_values(text: &str) -> Result<(tune::Limit, Vec<f64>)> {
+    let bad = || anyhow!("--sweep {text:?}: expected limit=lo:hi:n, e.g. max-force=300:3000:10");
+    let (name, range) = text.split_once('=').ok_or_else(bad)?;
+    let limit = [tune::Limit::MaxForce, tune::Limit::MaxTravel, tune::Limit::MaxTyreLoad]
+        .into_iter()
+        .find(|l| l.name().replace('_', "-") == name.trim() || l.name() == name.trim())
+        .ok_or_else(|| anyhow!("--sweep: {name:?} is not a limit (max-force, max-travel, max-tyre-load)"))?;
+    let parts: Vec<&str> = range.split(':').collect();
+    let [lo, hi, n] = parts.as_slice() else {
+        return Err(bad());
+    };
+    let (lo, hi): (f64, f64) = (lo.trim().parse().map_err(|_| bad())?, hi.trim().parse().map_err(|_| bad())?);
+    let n: usize = n.trim().parse().map_err(|_| bad())?;
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo) || !(2..=50).contains(&n) {
+        bail!("--sweep {text:?}: need 0 < lo < hi and 2 ≤ n ≤ 50");
+    }
+    Ok((limit, (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()))
+}
+
+/// `qzs tune --sweep`: a tuning at each value of the limit, sharing every evaluation; each
+/// result verified by harmonic balance with converged H.
+fn tune_front(a: &TuneArgs, cfg: &Config, spec: &tune::TuneSpec, sweep: &str) -> Result<()> {
+    use tune::view::{FrontObjective, FrontPoint, FrontReport};
+    let (limit, values) = sweep_values(sweep)?;
+    let ev = tune::evaluate::Evaluator::new(spec, cfg, Progress::Hidden)?;
+    let bar = Progress::Shown.bar("trade-off front", values.len(), "limit values");
+    let mut seeds = vec![];
+    let mut front = vec![];
+    for v in values {
+        let mut s = spec.clone();
+        s.limits.retain(|x| x.0 != limit);
+        s.limits.push((limit, v));
+        let point = match tune::search::tune_with(&s, cfg, &ev, &seeds, Progress::Hidden) {
+            Ok(t) => {
+                let (hb, _) = tune::verify::hb_check(&s, cfg, &t.gains())?;
+                seeds.push(t.gains());
+                let (ratio, binding) = t.best.limit_ratio(&s);
+                FrontPoint {
+                    limit: v,
+                    objective: FrontObjective { before: t.start.objective, after: hb.objective, tuned: t.best.objective },
+                    gains: s.free.iter().map(|g| (tune::view::gain_name(&s, *g), t.gains()[g.index()])).collect(),
+                    binding: binding.filter(|_| ratio >= 0.99).map(|l| l.name()),
+                    error: None,
+                }
+            }
+            Err(e) => FrontPoint {
+                limit: v,
+                objective: FrontObjective { before: f64::NAN, after: f64::NAN, tuned: f64::NAN },
+                gains: Default::default(),
+                binding: None,
+                error: Some(format!("{e:#}")),
+            },
+        };
+        front.push(point);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let start = ev.evaluate(&tune::start_gains(cfg))?;
+    for p in &mut front {
+        p.objective.before = start.objective;
+    }
+    let report = FrontReport {
+        limit: limit.name(),
+        unit: limit.unit(),
+        objective_unit: tune::view::objective_unit(spec),
+        gains: spec.free.iter().map(|g| tune::view::gain_name(spec, *g)).collect(),
+        front,
+    };
+    let json = serde_json::to_string_pretty(&report)?;
+    if let Some(p) = &a.report {
+        std::fs::write(p, format!("{json}\n")).with_context(|| format!("writing {}", p.display()))?;
+    }
+    match a.common.format {
+        qzs_controller::table::Format::Json => println!("{json}"),
+        f => print!("{}", tune::view::front_table(&report).render(f)),
+    }
+    if let Some(p) = &a.plot {
+        tune::view::plot_front(p, &report)?;
+    }
+    Ok(())
+}
+
+/// `name=v1,v2,…` into a parameter and its values.
+fn vary_values(text: &str) -> Result<(String, Vec<f64>)> {
+    let bad = || anyhow!("--vary {text:?}: expected name=v1,v2,…, e.g. road.z0=0.015,0.035");
+    let (name, values) = text.split_once('=').ok_or_else(bad)?;
+    let values: Vec<f64> = values
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|_| bad()))
+        .collect::<Result<_>>()?;
+    if values.is_empty() || values.iter().any(|v| !v.is_finite()) {
+        return Err(bad());
+    }
+    Ok((name.trim().to_string(), values))
+}
+
+/// The scenarios of `--vary` (every combination) and `--scenarios` (a file's list).
+fn scenarios(a: &TuneArgs) -> Result<Vec<Vec<(String, f64)>>> {
+    let mut out: Vec<Vec<(String, f64)>> = vec![];
+    if !a.vary.is_empty() {
+        out.push(vec![]);
+        for v in &a.vary {
+            let (name, values) = vary_values(v)?;
+            if out[0].iter().any(|(n, _)| *n == name) {
+                bail!("--vary: {name} is named twice");
+            }
+            let mut next = vec![];
+            for s in &out {
+                for &x in &values {
+                    let mut t = s.clone();
+                    t.push((name.clone(), x));
+                    next.push(t);
+                }
+            }
+            out = next;
+            if out.len() > tune::MAX_SCENARIOS {
+                bail!("--vary: {} scenarios; at most {}", out.len(), tune::MAX_SCENARIOS);
+            }
+        }
+    }
+    if let Some(p) = &a.scenarios {
+        let text = std::fs::read_to_string(p).with_context(|| format!("reading --scenarios {}", p.display()))?;
+        out.extend(qzs_controller::config::scenario_file(&text, &p.display().to_string())?);
+    }
+    Ok(out)
 }
 
 #[derive(Args)]
@@ -757,6 +901,7 @@ fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune::TuneSpec>
         max_iterations: a.max_iterations,
         scan,
         within_validity: a.within_validity,
+        scenarios: scenarios(a)?,
     })
 }
 
@@ -773,6 +918,9 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
         if let Some(p) = p {
             tune::view::check_writable(p, option)?;
         }
+    }
+    if let Some(sweep) = &a.sweep {
+        return tune_front(&a, &cfg, &spec, sweep);
     }
     let tuned = tune::tune(&spec, &cfg, Progress::Shown)?;
     let bar = Progress::Shown.spinner("verifying by harmonic balance and through the FMU");
@@ -820,10 +968,12 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
     } else {
         table.notes.extend(tune::view::long_notes(&report));
     }
+    let json = serde_json::to_string_pretty(&report)?;
+    if let Some(p) = &a.report {
+        std::fs::write(p, format!("{json}\n")).with_context(|| format!("writing {}", p.display()))?;
+    }
     match a.common.format {
-        qzs_controller::table::Format::Json => {
-            println!("{}", serde_json::to_string_pretty(&report)?)
-        }
+        qzs_controller::table::Format::Json => println!("{json}"),
         f => print!("{}", table.render(f)),
     }
     if let Some(p) = &a.plot {

@@ -6,12 +6,12 @@
 //!   the tuner's H, without its convergence check). At each frequency every *stable* periodic
 //!   state on every branch counts, offset states included; where a sweep finds no periodic
 //!   motion (quasi-periodic windows), time simulations through the window measure it (half
-//!   the peak-to-peak), and those count too. The objective is the largest |X2|/z0 of all that,
+//!   the peak-to-peak over 100 periods after 400), and those count too. The objective is the largest |X2|/z0 of all that,
 //!   every limit the largest value of its quantity. The local model for the convex step is the
 //!   open loop identified at each stable branch point (a solve with a small added actuator
 //!   force), so that the model at the current gains *is* that objective.
 //! - **Harmonic balance, RMS objective**, **linear** and **FMU** samplers: the loop sampled on
-//!   a log grid refined around the peak (the symmetric periodic state for harmonic balance, the
+//!   a log grid refined around the highest local maxima of the response (the symmetric periodic state for harmonic balance, the
 //!   linearisation at rest, runs from rest for the FMU), the objective and limits from those
 //!   samples.
 //!
@@ -74,6 +74,9 @@ pub struct Evaluation {
     pub curve: Option<Arc<Curve>>,
     /// Why the loop is not acceptable, when it is not.
     pub reason: Option<String>,
+    /// With several scenarios (robust tuning): each scenario's own evaluation, in the spec's
+    /// order; this one is then their worst case.
+    pub scenarios: Vec<Arc<Evaluation>>,
 }
 
 impl Evaluation {
@@ -128,6 +131,31 @@ impl Evaluation {
             non_periodic: vec![],
             curve: None,
             reason: Some(reason),
+            scenarios: vec![],
+        }
+    }
+
+    /// The worst case of several scenarios' evaluations at the same gains: every objective
+    /// and limit at its largest, acceptable only if each is, the samples of all.
+    fn worst_case(g: &Gains, parts: Vec<Evaluation>) -> Evaluation {
+        let top = |f: fn(&Evaluation) -> f64| parts.iter().map(f).fold(0.0, f64::max);
+        let worst = parts
+            .iter()
+            .max_by(|a, b| a.objective.total_cmp(&b.objective))
+            .expect("at least one scenario");
+        Evaluation {
+            gains: *g,
+            stable: parts.iter().all(|p| p.stable),
+            objective: worst.objective,
+            peak_omega: worst.peak_omega,
+            max_force: top(|p| p.max_force),
+            max_travel: top(|p| p.max_travel),
+            max_tyre_load: top(|p| p.max_tyre_load),
+            samples: parts.iter().flat_map(|p| p.samples.iter().copied()).collect(),
+            non_periodic: parts.iter().flat_map(|p| p.non_periodic.iter().cloned()).collect(),
+            curve: None,
+            reason: parts.iter().find_map(|p| p.reason.clone()),
+            scenarios: parts.into_iter().map(Arc::new).collect(),
         }
     }
 }
@@ -140,24 +168,31 @@ pub fn better(a: (f64, f64), b: (f64, f64)) -> bool {
 /// Evaluates gains for one tuning problem, caching every result.
 pub struct Evaluator<'a> {
     spec: &'a TuneSpec,
-    cfg: &'a Config,
+    /// One configuration per scenario (the base one alone without scenarios).
+    cfgs: Vec<Config>,
     progress: Progress,
     cache: Mutex<Vec<Arc<Evaluation>>>,
     responses: AtomicUsize,
-    warm: samples::Warm,
+    warm: Vec<samples::Warm>,
 }
 
 impl<'a> Evaluator<'a> {
-    /// An evaluator for `spec` on `cfg`.
-    pub fn new(spec: &'a TuneSpec, cfg: &'a Config, progress: Progress) -> Evaluator<'a> {
-        Evaluator {
+    /// An evaluator for `spec` on `cfg` (with each of the spec's scenarios applied to it).
+    pub fn new(spec: &'a TuneSpec, cfg: &Config, progress: Progress) -> Result<Evaluator<'a>> {
+        let cfgs = super::scenario_configs(spec, cfg)?;
+        Ok(Evaluator {
             spec,
-            cfg,
+            warm: cfgs.iter().map(|_| samples::Warm::default()).collect(),
+            cfgs,
             progress,
             cache: Mutex::new(vec![]),
             responses: AtomicUsize::new(0),
-            warm: samples::Warm::default(),
-        }
+        })
+    }
+
+    /// The scenarios' configurations.
+    pub fn configs(&self) -> &[Config] {
+        &self.cfgs
     }
 
     /// Distinct gain points evaluated so far.
@@ -175,7 +210,19 @@ impl<'a> Evaluator<'a> {
         if let Some(e) = self.cached(g) {
             return Ok(e);
         }
+        let started = std::time::Instant::now();
         let e = Arc::new(self.compute(g)?);
+        if std::env::var_os("QZS_DEBUG_TUNE").is_some() {
+            eprintln!(
+                "evaluate α = {:.3}, δ = {:.3}: objective {:.6}, force {:.1}, {} windows, {:.2} s",
+                g[0],
+                g[1],
+                e.objective,
+                e.max_force,
+                e.non_periodic.len(),
+                started.elapsed().as_secs_f64()
+            );
+        }
         self.cache
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -194,43 +241,68 @@ impl<'a> Evaluator<'a> {
     }
 
     fn compute(&self, g: &Gains) -> Result<Evaluation> {
-        if !matches!(self.spec.sampler, Sampler::Fmu(_)) {
-            if let Err(e) = super::linear_stability(self.cfg, g) {
-                return Ok(Evaluation::unacceptable(g, e.to_string()));
+        self.each_scenario(g, |cfg, warm| {
+            // This project's model is checked at rest (a foreign FMU cannot be).
+            let ours = match &self.spec.sampler {
+                Sampler::Fmu(f) => f.names == samples::FmuNames::default(),
+                _ => true,
+            };
+            if ours {
+                if let Err(e) = super::linear_stability(cfg, g) {
+                    return Ok(Evaluation::unacceptable(g, e.to_string()));
+                }
             }
+            match (&self.spec.sampler, self.spec.objective) {
+                (Sampler::Hb, Objective::Peak) => self.on_curve(cfg, g, false),
+                _ => self.on_grid(cfg, warm, g),
+            }
+        })
+    }
+
+    /// `f` for every scenario (in parallel), combined into their worst case.
+    fn each_scenario(
+        &self,
+        g: &Gains,
+        f: impl Fn(&Config, &samples::Warm) -> Result<Evaluation> + Sync,
+    ) -> Result<Evaluation> {
+        let mut parts: Vec<Evaluation> = self
+            .cfgs
+            .par_iter()
+            .zip(&self.warm)
+            .map(|(c, w)| f(c, w))
+            .collect::<Result<_>>()?;
+        if parts.len() == 1 {
+            return Ok(parts.remove(0));
         }
-        match (&self.spec.sampler, self.spec.objective) {
-            (Sampler::Hb, Objective::Peak) => self.on_curve(g, false),
-            _ => self.on_grid(g),
-        }
+        Ok(Evaluation::worst_case(g, parts))
     }
 
     /// The verification's evaluation at `g` (not cached): the curve-based one (whatever the
-    /// sampler) with H raised until the convergence check passes.
+    /// sampler) with H raised until the convergence check passes, in every scenario.
     pub fn verify(&self, g: &Gains) -> Result<Evaluation> {
-        self.on_curve(g, true)
+        self.each_scenario(g, |cfg, _| self.on_curve(cfg, g, true))
     }
 
     /// The sampler on a log grid refined around the peak (RMS: the plain grid).
-    fn on_grid(&self, g: &Gains) -> Result<Evaluation> {
+    fn on_grid(&self, cfg: &Config, warm: &samples::Warm, g: &Gains) -> Result<Evaluation> {
         let spec = self.spec;
         let take = |w: &[f64]| {
             self.responses.fetch_add(w.len(), Ordering::Relaxed);
             samples::sample(
                 &spec.sampler,
-                self.cfg,
+                cfg,
                 g,
                 w,
                 spec.harmonics,
                 self.progress,
-                Some(&self.warm),
+                Some(warm),
             )
         };
         let samples = match spec.objective {
             Objective::Peak => {
                 let coarse = take(&super::sample_grid(spec.band, spec.samples / 4, None))?;
-                let peak = step::peak(&coarse, g).1;
-                take(&super::sample_grid(spec.band, spec.samples, Some(peak)))?
+                let peaks = super::local_peaks(&coarse, g);
+                take(&super::sample_grid_around(spec.band, spec.samples, &peaks))?
             }
             Objective::Rms { .. } => take(&super::sample_grid(spec.band, spec.samples, None))?,
         };
@@ -245,8 +317,7 @@ impl<'a> Evaluator<'a> {
         non_periodic: Vec<NonPeriodic>,
         curve: Option<Arc<Curve>>,
     ) -> Evaluation {
-        let (spec, cfg) = (self.spec, self.cfg);
-        let z0 = cfg.harmonic_road().z0;
+        let spec = self.spec;
         let finite =
             !samples.is_empty() && samples.iter().all(|s| s.den().at(g).norm().is_finite());
         let (peak, peak_omega) = step::peak(&samples, g);
@@ -260,7 +331,7 @@ impl<'a> Evaluator<'a> {
             Objective::Peak => peak,
             _ => super::objective_value(spec, &samples, g),
         };
-        let lim = |l: Limit| step::limit_value(&samples, l, z0, cfg, g);
+        let lim = |l: Limit| step::limit_value(&samples, l, g);
         Evaluation {
             gains: *g,
             stable: finite,
@@ -273,12 +344,13 @@ impl<'a> Evaluator<'a> {
             non_periodic,
             curve,
             reason: (!finite).then(|| "no stable periodic state to sample on the band".into()),
+            scenarios: vec![],
         }
     }
 
     /// The curve-based evaluation (see the module documentation).
-    fn on_curve(&self, g: &Gains, auto_harmonics: bool) -> Result<Evaluation> {
-        let (spec, cfg) = (self.spec, self.cfg);
+    fn on_curve(&self, cfg: &Config, g: &Gains, auto_harmonics: bool) -> Result<Evaluation> {
+        let spec = self.spec;
         let sys = with_gains(cfg.system()?, g);
         let fs = FreqSpec {
             param: Param::Omega,
@@ -289,7 +361,7 @@ impl<'a> Evaluator<'a> {
             convergence_check: auto_harmonics,
             outputs: vec![Var::BodyX, Var::SensorU],
             stability: true,
-            numerics: cfg.numerics,
+            numerics: tuner_numerics(cfg.numerics),
         };
         let curve = compute_curve(format!("α = {:.1}, δ = {:.1}", g[0], g[1]), sys, &fs)
             .with_context(|| format!("harmonic balance at α = {} N/m, δ = {} N·s/m", g[0], g[1]))?;
@@ -300,7 +372,7 @@ impl<'a> Evaluator<'a> {
         self.responses
             .fetch_add(curve.branch.points.len(), Ordering::Relaxed);
         let samples = identify(&curve, &points, g, cfg)?;
-        let non_periodic = measure_windows(&curve, cfg);
+        let non_periodic = measure_windows(&curve, cfg, spec.band);
         let e = self.from_samples(g, samples, non_periodic, Some(Arc::new(curve)));
         if e.stable {
             return Ok(e);
@@ -350,7 +422,7 @@ fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<
             };
             let t_y = pair(Var::SensorU, -1.0);
             let t_o = Perf::ALL.map(|o| pair(o.var(), 1.0));
-            Some(Ok(LoopSample::from_closed(road.omega, g, t_y, t_o)))
+            Some(Ok(LoopSample::from_closed(road.omega, g, t_y, t_o, samples::Scale::of(cfg))))
         })
         .collect()
 }
@@ -363,28 +435,59 @@ fn phasor(c: &[f64]) -> Complex<f64> {
 /// Frequencies measured inside each window without a periodic state.
 const WINDOW_POINTS: usize = 4;
 
-/// Periods simulated before a window's motion is measured (40 periods).
+/// Periods simulated before a window's motion is measured.
 pub const WINDOW_SETTLE_PERIODS: usize = 400;
 
-/// Each sweep's windows without a periodic state, measured by time simulation at
-/// [`WINDOW_POINTS`] frequencies inside, each started from the state the sweep left (nudged
+/// Periods over which a window's motion is measured (its extremes over a long stretch: the
+/// envelope of a quasi-periodic motion varies slowly).
+pub const WINDOW_MEASURE_PERIODS: usize = 100;
+
+/// The numerical settings of the tuner's curves: the user's, with the sweeps' landing
+/// simulations cut to [`WINDOW_SETTLE_PERIODS`] periods and retried at 3 % of the band at
+/// least. A slowly settling motion that this calls non-periodic is measured by time
+/// simulation (see [`measure_windows`]), so it still counts; the cut bounds the cost of a
+/// gain point whose motion is not periodic over much of the band.
+pub fn tuner_numerics(mut n: crate::settings::NumericalSettings) -> crate::settings::NumericalSettings {
+    n.settle.max_periods = n.settle.max_periods.min(WINDOW_SETTLE_PERIODS);
+    n.matching.retry_step = n.matching.retry_step.max(0.03);
+    n
+}
+
+/// The windows without a periodic state of one sweep: its gaps, and from where it ends
+/// without one to the end of the band it was heading for.
+fn windows(s: &crate::hb::sweep::Sweep, up: bool, band: (f64, f64)) -> Vec<(f64, f64)> {
+    use crate::hb::sweep::SweepEnd;
+    let mut out: Vec<(f64, f64)> = s.gaps.iter().map(|g| (g.from, g.to)).collect();
+    if let SweepEnd::NotPeriodic { param } | SweepEnd::NotRepresented { param } = s.end {
+        out.push((param, if up { band.1 } else { band.0 }));
+    }
+    out
+}
+
+/// Frequencies inside the window `(from, to)`: [`WINDOW_POINTS`], and more for a window
+/// wider than a tenth of the band (log-spaced share), never the ends.
+fn window_omegas((from, to): (f64, f64), band: (f64, f64)) -> Vec<f64> {
+    let share = (to / from).ln().abs() / (band.1 / band.0).ln();
+    let n = WINDOW_POINTS.max((16.0 * share).ceil() as usize);
+    (1..=n)
+        .map(|k| from * (to / from).powf(k as f64 / (n + 1) as f64))
+        .collect()
+}
+
+/// Each sweep's windows without a periodic state, measured by time simulation at the
+/// frequencies of [`window_omegas`], each run started from the state the sweep left (nudged
 /// off symmetry as the sweep's own simulations are).
-fn measure_windows(curve: &Curve, cfg: &Config) -> Vec<NonPeriodic> {
-    let jobs: Vec<(f64, usize)> = [&curve.up, &curve.down]
-        .into_iter()
-        .flat_map(|s| {
-            s.gaps.iter().flat_map(move |gap| {
-                let start = s.path.iter().copied().min_by(|&a, &b| {
-                    let d = |i: usize| (curve.branch.points[i].solution.param - gap.from).abs();
-                    d(a).total_cmp(&d(b))
-                });
-                (1..=WINDOW_POINTS).filter_map(move |k| {
-                    let w = gap.from + (gap.to - gap.from) * k as f64 / (WINDOW_POINTS + 1) as f64;
-                    start.map(|i| (w, i))
-                })
-            })
-        })
-        .collect();
+fn measure_windows(curve: &Curve, cfg: &Config, band: (f64, f64)) -> Vec<NonPeriodic> {
+    let mut jobs: Vec<(f64, usize)> = vec![];
+    for (s, up) in [(&curve.up, true), (&curve.down, false)] {
+        for window in windows(s, up, band) {
+            let near = |i: &usize| (curve.branch.points[*i].solution.param - window.0).abs();
+            let Some(&start) = s.path.iter().min_by(|a, b| near(a).total_cmp(&near(b))) else {
+                continue;
+            };
+            jobs.extend(window_omegas(window, band).into_iter().map(|w| (w, start)));
+        }
+    }
     let z0 = cfg.harmonic_road().z0;
     let periods = WINDOW_SETTLE_PERIODS;
     jobs.par_iter()
@@ -393,7 +496,7 @@ fn measure_windows(curve: &Curve, cfg: &Config) -> Vec<NonPeriodic> {
             let sol = &curve.branch.points[i].solution;
             let (mut x0, v0) = sol.initial_state(sys.dofs());
             x0[sys.sensor()] += 1e-3 * sol.coeffs.amax().max(1e-6);
-            let e = sys.extremes(&x0, &v0, periods, 40)?;
+            let e = sys.extremes(&x0, &v0, periods, WINDOW_MEASURE_PERIODS)?;
             Some(NonPeriodic {
                 omega: w,
                 body: e.body / z0,

@@ -165,6 +165,45 @@ pub struct TuneSpec {
     pub scan: usize,
     /// Optimise over states within the sensor's validity limit only (`numerics.validity`).
     pub within_validity: bool,
+    /// Operating points of a robust tuning, each a list of FMU parameter values set on top of
+    /// the configuration (empty: the configuration alone); the worst case is minimised and
+    /// every limit held in each.
+    pub scenarios: Vec<Vec<(String, f64)>>,
+}
+
+/// Most scenarios of a robust tuning.
+pub const MAX_SCENARIOS: usize = 27;
+
+/// The configuration of each scenario of `spec` (just `cfg` without scenarios); errors name
+/// the scenario and the parameter.
+pub fn scenario_configs(spec: &TuneSpec, cfg: &Config) -> Result<Vec<Config>> {
+    if spec.scenarios.is_empty() {
+        return Ok(vec![cfg.clone()]);
+    }
+    spec.scenarios
+        .iter()
+        .enumerate()
+        .map(|(k, values)| {
+            let mut c = cfg.clone();
+            for (name, v) in values {
+                if Gain::parse(name).is_some() {
+                    bail!("scenario {}: {name} is a tuned gain, not an operating point", k + 1);
+                }
+                c.set_value(name, *v)
+                    .map_err(|e| anyhow::anyhow!("scenario {}: {e:#}", k + 1))?;
+            }
+            Ok(c)
+        })
+        .collect()
+}
+
+/// A scenario's parameter values as `name = value, …`.
+pub fn scenario_label(values: &[(String, f64)]) -> String {
+    values
+        .iter()
+        .map(|(n, v)| format!("{n} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Default points per gain of the global scan: one gain, two gains.
@@ -236,6 +275,14 @@ impl TuneSpec {
                 self.scan
             );
         }
+        if self.scenarios.len() > MAX_SCENARIOS {
+            bail!("--vary/--scenarios: {} scenarios; at most {MAX_SCENARIOS} (each costs a full evaluation at every gain point)", self.scenarios.len());
+        }
+        for c in scenario_configs(self, cfg)? {
+            if c.harmonic_road().z0 <= 0.0 {
+                bail!("road.z0 must be > 0 m in every scenario");
+            }
+        }
         if self.scan.pow(self.free.len() as u32) > 400 {
             bail!(
                 "--scan: {} points per gain over {} gains is {} verified evaluations; at most 400",
@@ -263,19 +310,36 @@ pub fn start_gains(cfg: &Config) -> Gains {
 /// The sample frequencies: a log grid over the band with `n − n/4` points, plus `n/4` points
 /// refined around `peak` (±15 %) when given.
 pub fn sample_grid(band: (f64, f64), n: usize, peak: Option<f64>) -> Vec<f64> {
+    sample_grid_around(band, n, peak.as_slice())
+}
+
+/// The log grid of [`sample_grid`] refined around each of `peaks` (±15 %, `n/4` points each).
+pub fn sample_grid_around(band: (f64, f64), n: usize, peaks: &[f64]) -> Vec<f64> {
     let (a, b) = band;
-    let refine = if peak.is_some() { n / 4 } else { 0 };
+    let refine = if peaks.is_empty() { 0 } else { n / 4 };
     let m = n - refine;
     let mut w: Vec<f64> = (0..m)
         .map(|i| a * (b / a).powf(i as f64 / (m - 1) as f64))
         .collect();
-    if let Some(p) = peak {
+    for &p in peaks {
         let (lo, hi) = ((0.85 * p).max(a), (1.15 * p).min(b));
         w.extend((0..refine).map(|i| lo + (hi - lo) * (i as f64 + 0.5) / refine as f64));
     }
     w.sort_by(f64::total_cmp);
     w.dedup_by(|x, y| (*x - *y).abs() <= 1e-12 * y.abs());
     w
+}
+
+/// The frequencies of the (up to three) highest local maxima of the body response on
+/// `samples` (sorted by frequency) at gains `g`.
+pub fn local_peaks(samples: &[LoopSample], g: &Gains) -> Vec<f64> {
+    let v: Vec<f64> = samples.iter().map(|s| s.closed(Perf::Body, g).norm()).collect();
+    let mut peaks: Vec<(f64, f64)> = (0..v.len())
+        .filter(|&i| (i == 0 || v[i] >= v[i - 1]) && (i + 1 == v.len() || v[i] >= v[i + 1]))
+        .map(|i| (v[i], samples[i].omega))
+        .collect();
+    peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
+    peaks.into_iter().take(3).map(|p| p.1).collect()
 }
 
 /// The closed loop linearised at rest with gains `g`: `Ok(largest real part)` of its
@@ -330,6 +394,8 @@ pub struct Iteration {
     /// Which local search (0: from the best scanned point, then the next starts, then the
     /// restarts from better probes).
     pub search: usize,
+    /// Which model proposed the step.
+    pub kind: StepKind,
     /// Gains tried.
     pub gains: Gains,
     /// Verified objective there.
@@ -342,6 +408,16 @@ pub struct Iteration {
     pub trust_radius: f64,
     /// Whether the step was accepted.
     pub accepted: bool,
+}
+
+/// The model behind a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepKind {
+    /// The convex (SOCP) step on the open loop identified at the iterate's states.
+    Convex,
+    /// The linear program on the slopes of the optimality probes.
+    ProbeModel,
 }
 
 /// How a tuning ended.

@@ -75,11 +75,43 @@ impl Affine {
     }
 }
 
+/// What turns a sample's per-metre-of-road responses into its limits' units: the road
+/// amplitude and the tyre of its operating point (each scenario of a robust tuning has its own).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scale {
+    /// Road amplitude z0 [m].
+    pub z0: f64,
+    /// Static wheel load `(m1 + m2 + m3)·g` [N].
+    pub wheel_load: f64,
+    /// Tyre stiffness K1 [N/m] and damping C1 [N·s/m].
+    pub tyre: (f64, f64),
+}
+
+impl Scale {
+    /// The scale of configuration `cfg` (standard gravity 9.80665 m/s²).
+    pub fn of(cfg: &Config) -> Scale {
+        let v = &cfg.values;
+        Scale {
+            z0: cfg.harmonic_road().z0,
+            wheel_load: (v.r(Var::WheelM) + v.r(Var::BodyM) + v.r(Var::SensorM)) * 9.80665,
+            tyre: (v.r(Var::TyreK), v.r(Var::TyreC)),
+        }
+    }
+
+    /// The dynamic tyre load `|K1 + jωC1|·|deflection|` over the static wheel load for a tyre
+    /// deflection of complex amplitude `deflection` [m] at `omega` [rad/s].
+    pub fn tyre_load(&self, omega: f64, deflection: C) -> f64 {
+        (C::new(self.tyre.0, omega * self.tyre.1) * deflection).norm() / self.wheel_load
+    }
+}
+
 /// The open loop at one frequency.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopSample {
     /// Frequency ω [rad/s].
     pub omega: f64,
+    /// The operating point's scale.
+    pub scale: Scale,
     /// `P_yz` (per m of road) and `P_yf` (per N of actuator force) of the measured signal y.
     pub y: (C, C),
     /// `P_oz`, `P_of` of each [`Perf`] output, in [`Perf::ALL`] order.
@@ -129,7 +161,13 @@ impl LoopSample {
 
     /// The open loop from closed-loop responses measured at gains `g`: `t_y = (T_yz, T_ye)`
     /// and `t_o[k] = (T_oz, T_oe)` (per m of road, per N of added actuator force).
-    pub fn from_closed(omega: f64, g: &Gains, t_y: (C, C), t_o: [(C, C); 4]) -> LoopSample {
+    pub fn from_closed(
+        omega: f64,
+        g: &Gains,
+        t_y: (C, C),
+        t_o: [(C, C); 4],
+        scale: Scale,
+    ) -> LoopSample {
         let k = C::new(g[0], omega * g[1]);
         let den = C::new(1.0, 0.0) + k * t_y.1;
         let y = (t_y.0 / den, t_y.1 / den);
@@ -137,7 +175,12 @@ impl LoopSample {
             let pf = te / den;
             (tz - pf * k * t_y.0, pf)
         });
-        LoopSample { omega, y, perf }
+        LoopSample {
+            omega,
+            scale,
+            y,
+            perf,
+        }
     }
 }
 
@@ -271,6 +314,7 @@ fn linear(cfg: &Config, omegas: &[f64]) -> Result<Vec<LoopSample>> {
             let (yz, yf) = pair(Var::SensorU);
             Ok(LoopSample {
                 omega: w,
+                scale: Scale::of(cfg),
                 y: (-yz, -yf),
                 perf: Perf::ALL.map(|o| pair(o.var())),
             })
@@ -290,6 +334,7 @@ fn hb_point(
     g: &Gains,
     (w, f0): (f64, f64),
     guess: Option<nalgebra::DVector<f64>>,
+    scale: Scale,
 ) -> Result<(LoopSample, nalgebra::DVector<f64>)> {
     let mut sys = base.clone();
     sys.params.feedback = Feedback {
@@ -331,7 +376,7 @@ fn hb_point(
     };
     let t_y = pair(Var::SensorU, -1.0);
     let t_o = Perf::ALL.map(|o| pair(o.var(), 1.0));
-    Ok((LoopSample::from_closed(w, g, t_y, t_o), road.coeffs))
+    Ok((LoopSample::from_closed(w, g, t_y, t_o, scale), road.coeffs))
 }
 
 /// The loop identified by harmonic balance of the nonlinear model at gains `g`.
@@ -351,7 +396,7 @@ fn hb(
     let out: Result<Vec<(LoopSample, nalgebra::DVector<f64>)>> = omegas
         .par_iter()
         .map(|&w| {
-            let s = hb_point(&base, &hb, g, (w, f0), warm.and_then(|c| c.near(w)));
+            let s = hb_point(&base, &hb, g, (w, f0), warm.and_then(|c| c.near(w)), Scale::of(cfg));
             bar.inc(1);
             s
         })
@@ -398,7 +443,8 @@ pub(crate) fn fmu_run(
 }
 
 /// Half the peak-to-peak of `body.x`, `actuator.g` and `suspension.travel` (this project's
-/// FMU) over 40 periods after settling, from `initial`: motion that need not be periodic.
+/// FMU) over `periods` periods after settling, from `initial`: motion that need not be
+/// periodic.
 pub(crate) fn fmu_extremes(
     fmu: &Fmu,
     f: &FmuSampler,
@@ -407,6 +453,7 @@ pub(crate) fn fmu_extremes(
     w: f64,
     name: &str,
     initial: &(Vec<f64>, Vec<f64>),
+    periods: usize,
 ) -> Result<[f64; 3]> {
     let run = FmuRun {
         w,
@@ -415,7 +462,7 @@ pub(crate) fn fmu_extremes(
         initial: Some(initial),
     };
     let outs = ["body.x", "actuator.g", "suspension.travel"];
-    let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, 40.0)?;
+    let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, periods as f64)?;
     Ok([0, 1, 2].map(|k| {
         let (lo, hi) = columns[k]
             .iter()
@@ -520,7 +567,7 @@ fn fmu(
             let t_y = pair(0, n.measured.1);
             let t_o = [pair(1, 1.0), pair(2, 1.0), pair(3, 1.0), pair(4, 1.0)];
             bar.inc(1);
-            Ok(LoopSample::from_closed(w, g, t_y, t_o))
+            Ok(LoopSample::from_closed(w, g, t_y, t_o, Scale::of(cfg)))
         })
         .collect();
     bar.finish_and_clear();

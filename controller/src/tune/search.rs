@@ -12,7 +12,8 @@
 
 use super::evaluate::{better, Evaluation, Evaluator};
 use super::{
-    start_gains, step, Gains, Iteration, Probe, ScanPoint, StopReason, StopTest, TuneSpec, Tuned,
+    start_gains, step, Gains, Iteration, Probe, ScanPoint, StepKind, StopReason, StopTest, TuneSpec,
+    Tuned,
 };
 use crate::config::Config;
 use crate::progress::Progress;
@@ -39,7 +40,21 @@ struct Log {
 /// Tunes the gains of `spec` on `cfg`: scan, refine, probe (see the module documentation).
 pub fn tune(spec: &TuneSpec, cfg: &Config, progress: Progress) -> Result<Tuned> {
     spec.validate(cfg)?;
-    let ev = Evaluator::new(spec, cfg, progress);
+    let ev = Evaluator::new(spec, cfg, progress)?;
+    tune_with(spec, cfg, &ev, &[], progress)
+}
+
+/// [`tune`] with the evaluations of `ev`, which may serve several specs that differ only in
+/// their limits (a trade-off front): its cache is shared. Each feasible point of `seeds` is
+/// refined too (a front passes the optimum of the previous, tighter limit).
+pub fn tune_with(
+    spec: &TuneSpec,
+    cfg: &Config,
+    ev: &Evaluator<'_>,
+    seeds: &[Gains],
+    progress: Progress,
+) -> Result<Tuned> {
+    spec.validate(cfg)?;
     let start = ev.evaluate(&start_gains(cfg))?;
     if !start.stable {
         bail!(
@@ -54,7 +69,7 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: Progress) -> Result<Tuned> 
         model_failures: 0,
         descents: 0,
     };
-    let scanned = scan(spec, &ev, &start, progress)?;
+    let scanned = scan(spec, ev, &start, progress)?;
     let mut best = start.clone();
     for e in &scanned {
         if better(e.merit(spec), best.merit(spec)) {
@@ -62,15 +77,24 @@ pub fn tune(spec: &TuneSpec, cfg: &Config, progress: Progress) -> Result<Tuned> 
         }
     }
     let mut test = StopTest::SmallStep;
-    for (k, s) in starts(spec, &scanned, &start).into_iter().enumerate() {
-        let (e, t) = refine(spec, cfg, &ev, s, k, &mut log)?;
+    let mut from = starts(spec, &scanned, &start);
+    for e in ev.evaluate_all(seeds)? {
+        if e.feasible(spec) {
+            from.push(e);
+        }
+    }
+    for (k, s) in from.into_iter().enumerate() {
+        let (e, t) = refine(spec, ev, s, k, &mut log)?;
         if better(e.merit(spec), best.merit(spec)) || Arc::ptr_eq(&e, &best) {
             (best, test) = (e, t);
         }
     }
-    let (best, test, optimality) = descend(spec, cfg, &ev, best, test, &mut log)?;
+    let (best, test, optimality) = descend(spec, ev, best, test, &mut log)?;
     if log.model_failures > 0 && log.descents > 0 {
         log.warnings.push(format!("the convex model's step was rejected in {} local search(es) (it predicted a decrease the verified objective did not show: the open loop identified at the nonlinear states is a small-signal model), and {} line-search move(s) on the verified objective found the result{}", log.model_failures, log.descents, if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { "; with --samples fmu also check the sign of --fmu-measured and the order of --fmu-gains" } else { "" }));
+    }
+    if best.gains == start.gains {
+        log.warnings.push(format!("no improving direction was found: the result is the start gains{}", if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { " (with --samples fmu check the sign of --fmu-measured, the order of --fmu-gains and that --fmu-force-input adds to the feedback force)" } else { "" }));
     }
     let exhausted = log.budget == 0 || test == StopTest::IterationLimit;
     if !best.feasible(spec) {
@@ -226,8 +250,8 @@ fn starts(
 }
 
 /// The merit the convex model predicts at `g` on `x`'s samples.
-fn predicted(spec: &TuneSpec, cfg: &Config, x: &Evaluation, g: &Gains) -> (f64, f64) {
-    let (ratio, _) = step::limit_ratio(spec, cfg, &x.samples, g);
+fn predicted(spec: &TuneSpec, x: &Evaluation, g: &Gains) -> (f64, f64) {
+    let (ratio, _) = step::limit_ratio(spec, &x.samples, g);
     let j = super::objective_value(spec, &x.samples, g);
     let v = if ratio > 1.0 + super::LIMIT_SLACK {
         ratio
@@ -263,7 +287,6 @@ fn step_length(spec: &TuneSpec, a: &Gains, b: &Gains) -> f64 {
 /// Trust-region refinement from `x` (see the module documentation); search number `k`.
 fn refine(
     spec: &TuneSpec,
-    cfg: &Config,
     ev: &Evaluator<'_>,
     mut x: Arc<Evaluation>,
     k: usize,
@@ -275,7 +298,7 @@ fn refine(
         if log.budget == 0 {
             break StopTest::IterationLimit;
         }
-        let cand = step::step(spec, cfg, &x.samples, &x.gains, radius)?;
+        let cand = step::step(spec, &x.samples, &x.gains, radius)?;
         if cand == x.gains {
             if radius >= 1.0 {
                 break StopTest::NoDecreaseAtFullRadius;
@@ -284,16 +307,18 @@ fn refine(
             continue;
         }
         log.budget -= 1;
-        let (mx, pred) = (x.merit(spec), predicted(spec, cfg, &x, &cand));
+        let (mx, pred) = (x.merit(spec), predicted(spec, &x, &cand));
         let y = ev.evaluate(&cand)?;
         let my = y.merit(spec);
         let (actual, expect) = (decrease(mx, my), decrease(mx, pred));
-        let ratio = if expect > 0.0 { actual / expect } else { 0.0 };
+        // A candidate that breaks a limit counts as a ratio of −1 (no finite decrease).
+        let ratio = if expect > 0.0 { (actual / expect).max(-1.0) } else { 0.0 };
         let accepted = better(my, mx) && y.stable;
         let length = step_length(spec, &x.gains, &cand);
         log.iterations.push(Iteration {
             iteration: log.iterations.len() + 1,
             search: k,
+            kind: StepKind::Convex,
             gains: cand,
             objective: y.objective,
             predicted: pred.1,
@@ -340,7 +365,6 @@ fn refine(
 /// Returns the result, the test that ended the last search, and the final probes.
 fn descend(
     spec: &TuneSpec,
-    cfg: &Config,
     ev: &Evaluator<'_>,
     mut best: Arc<Evaluation>,
     mut test: StopTest,
@@ -348,21 +372,147 @@ fn descend(
 ) -> Result<(Arc<Evaluation>, StopTest, Vec<Probe>)> {
     let mut optimality = probes(spec, ev, &best)?;
     for _ in 0..PROBE_ROUNDS {
-        let Some(p) = best_probe(&optimality, ev)? else {
-            break;
-        };
         if log.budget == 0 {
             test = StopTest::IterationLimit;
             break;
         }
+        let p = match best_probe(&optimality, ev)? {
+            Some(p) => p,
+            // No probe alone is better: a step of the linear models the probes define (it
+            // can move along an active limit, which no single-gain probe does).
+            None => match model_step(spec, ev, &best, &optimality, log)? {
+                Some(p) => p,
+                None => break,
+            },
+        };
         let moved = line_search(spec, ev, &best, p, log)?;
         log.descents += 1;
         let k = log.iterations.last().map_or(0, |i| i.search + 1);
-        let (e, t) = refine(spec, cfg, ev, moved, k, log)?;
+        let (e, t) = refine(spec, ev, moved, k, log)?;
         (best, test) = (e, t);
         optimality = probes(spec, ev, &best)?;
     }
     Ok((best, test, optimality))
+}
+
+/// The model step aims this far inside each limit: the limits measured on motion without a
+/// periodic state scatter by a few tenths of a percent from one gain point to the next.
+const MODEL_BACK_OFF: f64 = 5e-3;
+
+/// Shrink factors of the model step's box, tried in turn until a step is better.
+const MODEL_STEP_SHRINK: [f64; 3] = [1.0, 0.25, 0.0625];
+
+/// The linear models of the objective and of each limit's value around `x` from its ±1 %
+/// probes (central differences where both lie in the bounds): per free gain, the slopes.
+fn probe_slopes(spec: &TuneSpec, x: &Evaluation, probes: &[Probe]) -> Option<Vec<(usize, f64, Vec<f64>)>> {
+    let here: Vec<f64> = spec.limits.iter().map(|&(l, _)| x.limit_value(l)).collect();
+    spec.free
+        .iter()
+        .map(|&gain| {
+            let i = gain.index();
+            let near: Vec<&Probe> = probes
+                .iter()
+                .filter(|p| p.step.starts_with(gain.name()) && (p.step.contains("1%") || p.step.contains("0.001")))
+                .filter(|p| p.objective.is_finite() && p.limits.iter().all(|v| v.is_finite()))
+                .collect();
+            let slope = |a: (f64, f64), b: (f64, f64)| (b.1 - a.1) / (b.0 - a.0);
+            let (obj, lims) = match near.as_slice() {
+                [a, b] => (
+                    slope((a.gains[i], a.objective), (b.gains[i], b.objective)),
+                    (0..here.len()).map(|k| slope((a.gains[i], a.limits[k]), (b.gains[i], b.limits[k]))).collect(),
+                ),
+                [a] => (
+                    slope((x.gains[i], x.objective), (a.gains[i], a.objective)),
+                    (0..here.len()).map(|k| slope((x.gains[i], here[k]), (a.gains[i], a.limits[k]))).collect(),
+                ),
+                _ => return None,
+            };
+            Some((i, obj, lims))
+        })
+        .collect()
+}
+
+/// A step of the probes' linear models (a linear program, Clarabel): the objective's slope
+/// minimised with every limit's linear model held (0.1 % inside), in a box of the probes'
+/// ±10 % moves, shrunk in turn by [`MODEL_STEP_SHRINK`]; the first better point, if any.
+fn model_step(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    x: &Evaluation,
+    probes: &[Probe],
+    log: &mut Log,
+) -> Result<Option<Arc<Evaluation>>> {
+    let Some(slopes) = probe_slopes(spec, x, probes) else {
+        return Ok(None);
+    };
+    for shrink in MODEL_STEP_SHRINK {
+        if log.budget == 0 {
+            break;
+        }
+        let Some(d) = lp_step(spec, x, &slopes, shrink) else {
+            continue;
+        };
+        let mut g = x.gains;
+        for (k, (i, ..)) in slopes.iter().enumerate() {
+            g[*i] = (g[*i] + d[k]).clamp(spec.bounds[*i].0, spec.bounds[*i].1);
+        }
+        if g == x.gains {
+            continue;
+        }
+        let e = ev.evaluate(&g)?;
+        log.budget -= 1;
+        let better = e.feasible(spec) && e.objective < x.objective * (1.0 - spec.tolerance);
+        log.iterations.push(Iteration {
+            iteration: log.iterations.len() + 1,
+            search: log.iterations.last().map_or(0, |i| i.search),
+            kind: StepKind::ProbeModel,
+            gains: g,
+            objective: e.objective,
+            predicted: x.objective + slopes.iter().zip(&d).map(|(s, dk)| s.1 * dk).sum::<f64>(),
+            ratio: 0.0,
+            trust_radius: shrink * 0.1,
+            accepted: better,
+        });
+        if better {
+            return Ok(Some(e));
+        }
+    }
+    Ok(None)
+}
+
+/// The linear program of [`model_step`] in the gain moves `d` (one per free gain).
+fn lp_step(spec: &TuneSpec, x: &Evaluation, slopes: &[(usize, f64, Vec<f64>)], shrink: f64) -> Option<Vec<f64>> {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+    let n = slopes.len();
+    let mut rows: Vec<Vec<f64>> = vec![];
+    let mut b: Vec<f64> = vec![];
+    for (k, &(l, limit)) in spec.limits.iter().enumerate() {
+        rows.push(slopes.iter().map(|s| s.2[k]).collect());
+        b.push(limit * (1.0 - MODEL_BACK_OFF) - x.limit_value(l));
+    }
+    for (j, &(i, ..)) in slopes.iter().enumerate() {
+        let (lo, hi) = spec.bounds[i];
+        let span = hi - lo;
+        let g = x.gains[i];
+        let r = shrink * if g.abs() < 0.01 * span { 0.01 * span } else { 0.1 * g.abs() };
+        let mut up = vec![0.0; n];
+        up[j] = 1.0;
+        rows.push(up.clone());
+        b.push(r.min(hi - g));
+        rows.push(up.iter().map(|v| -v).collect());
+        b.push(r.min(g - lo));
+    }
+    // Scaled variables: d_j = scale_j·y_j with the box's size as scale.
+    let scale: Vec<f64> = (0..n).map(|j| b[spec.limits.len() + 2 * j].abs().max(b[spec.limits.len() + 2 * j + 1].abs()).max(1e-12)).collect();
+    let a: Vec<Vec<f64>> = rows.iter().map(|r| r.iter().zip(&scale).map(|(v, s)| v * s).collect()).collect();
+    let q: Vec<f64> = slopes.iter().zip(&scale).map(|(s, k)| s.1 * k).collect();
+    let settings = DefaultSettingsBuilder::default().verbose(false).build().ok()?;
+    let p = CscMatrix::zeros((n, n));
+    let mut solver = DefaultSolver::new(&p, &q, &CscMatrix::from(&a), &b, &[SupportedConeT::NonnegativeConeT(b.len())], settings).ok()?;
+    solver.solve();
+    matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+        .then(|| solver.solution.x.iter().zip(&scale).map(|(y, s)| y * s).collect())
 }
 
 /// From `x` through the better point `p`: doubling steps while the verified merit improves

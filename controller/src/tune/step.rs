@@ -21,9 +21,6 @@ use clarabel::solver::{
 /// on the current samples still meets it when resampled on a grid refined around the new peak.
 const BACK_OFF: f64 = 0.998;
 
-/// Standard gravity [m/s²].
-const G: f64 = 9.80665;
-
 /// A real affine form in the SOCP's variables `[α, δ, extra…]`: `c0 + Σ c_j·x_j`.
 #[derive(Clone, Debug, PartialEq)]
 struct Lin {
@@ -169,60 +166,35 @@ impl Program {
     }
 }
 
-/// The static wheel load `(m1 + m2 + m3)·g` [N] and the tyre's `K1 + jωC1` factor.
-fn tyre(spec_cfg: &crate::config::Config) -> (f64, f64, f64) {
-    use qzs_fmu::variables::Var;
-    let v = &spec_cfg.values;
-    (
-        (v.r(Var::WheelM) + v.r(Var::BodyM) + v.r(Var::SensorM)) * G,
-        v.r(Var::TyreK),
-        v.r(Var::TyreC),
-    )
-}
-
-/// The dynamic tyre load `|K1 + jωC1|·|deflection|` over the static wheel load, for a tyre
-/// deflection of complex amplitude `deflection` [m] at `omega` [rad/s].
+/// The dynamic tyre load `|K1 + jωC1|·|deflection|` over the static wheel load of `cfg`, for
+/// a tyre deflection of complex amplitude `deflection` [m] at `omega` [rad/s].
 pub fn tyre_load(cfg: &crate::config::Config, omega: f64, deflection: C) -> f64 {
-    let (w, k, c) = tyre(cfg);
-    (C::new(k, omega * c) * deflection).norm() / w
+    super::samples::Scale::of(cfg).tyre_load(omega, deflection)
 }
 
-/// The numerator a limit bounds, per unit road, and the limit in the same unit.
-fn limit_form(
-    s: &LoopSample,
-    l: Limit,
-    value: f64,
-    z0: f64,
-    cfg: &crate::config::Config,
-) -> (Affine, C, f64) {
+/// The numerator a limit bounds, per unit road, its factor to the limit's unit, and the
+/// limit in the same unit (the sample's own scale: road amplitude, tyre, wheel load).
+fn limit_form(s: &LoopSample, l: Limit, value: f64) -> (Affine, C, f64) {
+    let sc = s.scale;
+    let z0 = C::new(sc.z0, 0.0);
     match l {
-        Limit::MaxForce => (s.force_num(), C::new(z0, 0.0), value),
-        Limit::MaxTravel => (s.num(Perf::Travel), C::new(z0, 0.0), value),
-        Limit::MaxTyreLoad => {
-            let (w, k, c) = tyre(cfg);
-            (s.num(Perf::Tyre), C::new(k, s.omega * c) * z0, value * w)
-        }
+        Limit::MaxForce => (s.force_num(), z0, value),
+        Limit::MaxTravel => (s.num(Perf::Travel), z0, value),
+        Limit::MaxTyreLoad => (
+            s.num(Perf::Tyre),
+            C::new(sc.tyre.0, s.omega * sc.tyre.1) * sc.z0,
+            value * sc.wheel_load,
+        ),
     }
 }
 
 /// Value of a limit's quantity at gains `g` over all samples (its largest amplitude).
-pub fn limit_value(
-    samples: &[LoopSample],
-    l: Limit,
-    z0: f64,
-    cfg: &crate::config::Config,
-    g: &Gains,
-) -> f64 {
+pub fn limit_value(samples: &[LoopSample], l: Limit, g: &Gains) -> f64 {
     samples
         .iter()
         .map(|s| {
-            let (num, scale, _) = limit_form(s, l, 1.0, z0, cfg);
-            let v = (num.at(g) * scale / s.den().at(g)).norm();
-            if l == Limit::MaxTyreLoad {
-                v / tyre(cfg).0
-            } else {
-                v
-            }
+            let (num, scale, unit) = limit_form(s, l, 1.0);
+            (num.at(g) * scale / s.den().at(g)).norm() / unit
         })
         .fold(0.0, f64::max)
 }
@@ -231,7 +203,6 @@ pub fn limit_value(
 /// scaled by `scale_limits` (1: as given).
 fn base(
     spec: &TuneSpec,
-    cfg: &crate::config::Config,
     samples: &[LoopSample],
     g: &Gains,
     radius: f64,
@@ -254,12 +225,11 @@ fn base(
         p.nonneg(x.scaled(-1.0).plus(&Lin::new(up, n)));
         p.nonneg(x.plus(&Lin::new(down, n)));
     }
-    let z0 = cfg.harmonic_road().z0;
     for s in samples {
         let l = lower_bound(s, &f, n);
         p.nonneg(l.plus(&Lin::new(-1e-9, n)));
         for &(lim, value) in &spec.limits {
-            let (num, scale, limit) = limit_form(s, lim, value, z0, cfg);
+            let (num, scale, limit) = limit_form(s, lim, value);
             let (re, im) = parts(&num, scale, n, &f);
             p.soc(vec![l.scaled(limit * scale_limits * BACK_OFF), re, im]);
         }
@@ -318,14 +288,12 @@ fn bisect(
 /// The largest ratio of a limit's quantity to its value at `g` (≤ 1: all limits hold).
 pub fn limit_ratio(
     spec: &TuneSpec,
-    cfg: &crate::config::Config,
     samples: &[LoopSample],
     g: &Gains,
 ) -> (f64, Option<Limit>) {
-    let z0 = cfg.harmonic_road().z0;
     spec.limits
         .iter()
-        .map(|&(l, v)| (limit_value(samples, l, z0, cfg, g) / v, Some(l)))
+        .map(|&(l, v)| (limit_value(samples, l, g) / v, Some(l)))
         .fold((0.0, None), |a, b| if b.0 > a.0 { b } else { a })
 }
 
@@ -334,12 +302,11 @@ pub fn limit_ratio(
 /// largest violation instead.
 pub fn step(
     spec: &TuneSpec,
-    cfg: &crate::config::Config,
     samples: &[LoopSample],
     g: &Gains,
     radius: f64,
 ) -> Result<Gains> {
-    let mut next = free_step(spec, cfg, samples, g, radius)?;
+    let mut next = free_step(spec, samples, g, radius)?;
     // The fixed gains exactly as they were (the solver meets the equality to round-off).
     for gain in Gain::ALL {
         let i = gain.index();
@@ -355,25 +322,24 @@ pub fn step(
 
 fn free_step(
     spec: &TuneSpec,
-    cfg: &crate::config::Config,
     samples: &[LoopSample],
     g: &Gains,
     radius: f64,
 ) -> Result<Gains> {
-    let (ratio, _) = limit_ratio(spec, cfg, samples, g);
+    let (ratio, _) = limit_ratio(spec, samples, g);
     if ratio > 1.0 {
         // At g every limit holds when scaled by `ratio`: find the smallest common scale.
-        let phase1 = |t: f64| base(spec, cfg, samples, g, radius, 2, t);
+        let phase1 = |t: f64| base(spec, samples, g, radius, 2, t);
         // No certified step: stay (the outer loop then shrinks its trust region).
         return Ok(bisect(spec, g, ratio * (1.0 + 1e-6), phase1).map_or(*g, |(_, next)| next));
     }
     match spec.objective {
-        Objective::Peak => peak_step(spec, cfg, samples, g, radius),
+        Objective::Peak => peak_step(spec, samples, g, radius),
         Objective::Rms {
             output,
             class,
             speed,
-        } => rms_step(spec, cfg, samples, g, radius, output, class, speed),
+        } => rms_step(spec, samples, g, radius, output, class, speed),
     }
 }
 
@@ -387,20 +353,18 @@ pub fn peak(samples: &[LoopSample], g: &Gains) -> (f64, f64) {
 
 fn peak_step(
     spec: &TuneSpec,
-    cfg: &crate::config::Config,
     samples: &[LoopSample],
     g: &Gains,
     radius: f64,
 ) -> Result<Gains> {
     let (now, _) = peak(samples, g);
-    let z0 = cfg.harmonic_road().z0;
     // Active set: the samples whose response or limit use is at least half its bound at g; the
     // others are checked at the step and added if they would be violated there.
     let uses = |s: &LoopSample, x: &Gains, gamma: f64| {
         let l = lower_bound_at(s, g, x);
         let body = s.num(Perf::Body).at(x).norm() / (gamma * l);
         let lims = spec.limits.iter().map(|&(lim, value)| {
-            let (num, scale, limit) = limit_form(s, lim, value, z0, cfg);
+            let (num, scale, limit) = limit_form(s, lim, value);
             (num.at(x) * scale).norm() / (limit * BACK_OFF * l)
         });
         if l <= 1e-9 {
@@ -416,7 +380,7 @@ fn peak_step(
         .collect();
     loop {
         let make = |gamma: f64| {
-            let mut p = base(spec, cfg, &active, g, radius, 2, 1.0);
+            let mut p = base(spec, &active, g, radius, 2, 1.0);
             let f = Frame::new(spec, g);
             for s in &active {
                 let (re, im) = parts(&s.num(Perf::Body), C::new(1.0, 0.0), 2, &f);
@@ -483,7 +447,6 @@ pub fn rms(samples: &[LoopSample], g: &Gains, output: Perf, class: i32, speed: f
 #[allow(clippy::too_many_arguments)]
 fn rms_step(
     spec: &TuneSpec,
-    cfg: &crate::config::Config,
     samples: &[LoopSample],
     g: &Gains,
     radius: f64,
@@ -515,7 +478,7 @@ fn rms_step(
             .take(n)
             .collect(),
     };
-    let b = base(spec, cfg, samples, g, radius, 2, 1.0);
+    let b = base(spec, samples, g, radius, 2, 1.0);
     let mut p = Program {
         rows: b.rows.into_iter().map(widen).collect(),
         cones: b.cones,

@@ -54,9 +54,11 @@ pub struct RunStart {
     pub x0: Vec<f64>,
     /// Start velocities, in the same order [m/s].
     pub v0: Vec<f64>,
-    /// Whether the value is the first-harmonic amplitude (`false`: half the peak-to-peak of a
-    /// motion without a periodic state, over 40 periods after settling for `settle` s).
+    /// Whether the value is the first-harmonic amplitude over 8 periods (`false`: half the
+    /// peak-to-peak of a motion without a periodic state, over `periods` periods).
     pub first_harmonic: bool,
+    /// Periods measured after settling.
+    pub periods: usize,
     /// Settling time of the run [s].
     pub settle: f64,
     /// What it measured: |X2|/z0, or the force [N].
@@ -86,11 +88,17 @@ impl Check {
 /// The harmonic-balance verification at `g`: the evaluation with H chosen by the convergence
 /// check, its notes, and the evaluation (whose curve the FMU check starts from).
 pub fn hb_check(spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<(Check, Evaluation)> {
-    let ev = Evaluator::new(spec, cfg, crate::progress::Progress::Hidden);
+    let ev = Evaluator::new(spec, cfg, crate::progress::Progress::Hidden)?;
     let e = ev.verify(g)?;
     let mut notes = vec![];
     if let Some(curve) = &e.curve {
         notes.extend(curve_notes(curve, cfg));
+    }
+    for (k, (part, c)) in e.scenarios.iter().zip(ev.configs()).enumerate() {
+        let label = super::scenario_label(&spec.scenarios[k]);
+        if let Some(curve) = &part.curve {
+            notes.extend(curve_notes(curve, c).into_iter().map(|n| format!("scenario {label}: {n}")));
+        }
     }
     for n in &e.non_periodic {
         notes.push(format!("no periodic state on a sweep at ω = {:.3} rad/s: a time simulation there moves the body by ±{:.4}·z0 and the actuator by ±{:.1} N (counted in the objective and the limits)", n.omega, n.body, n.force));
@@ -142,10 +150,9 @@ fn curve_notes(curve: &Curve, cfg: &Config) -> Vec<String> {
 
 /// Frequencies of the FMU check: a log grid over the band and, from the evaluation, where
 /// the body response, the force, the travel and the tyre load peak.
-fn check_omegas(spec: &TuneSpec, cfg: &Config, e: &Evaluation) -> Vec<f64> {
+fn check_omegas(spec: &TuneSpec, e: &Evaluation) -> Vec<f64> {
     let mut w = super::sample_grid(spec.band, 24, None);
     w.push(e.peak_omega);
-    let z0 = cfg.harmonic_road().z0;
     for l in [
         super::Limit::MaxForce,
         super::Limit::MaxTravel,
@@ -156,7 +163,7 @@ fn check_omegas(spec: &TuneSpec, cfg: &Config, e: &Evaluation) -> Vec<f64> {
             .iter()
             .map(|s| {
                 (
-                    super::step::limit_value(std::slice::from_ref(s), l, z0, cfg, &e.gains),
+                    super::step::limit_value(std::slice::from_ref(s), l, &e.gains),
                     s.omega,
                 )
             })
@@ -185,11 +192,57 @@ pub fn fmu_check(
     g: &Gains,
     hb: Option<&Evaluation>,
 ) -> Result<Check> {
+    let parts = hb.map_or(vec![], |e| e.scenarios.clone());
+    if parts.is_empty() {
+        return fmu_check_one(f, spec, cfg, g, hb);
+    }
+    // Robust tuning: each scenario on its own configuration, the worst case of all.
+    let cfgs = super::scenario_configs(spec, cfg)?;
+    let mut all: Option<Check> = None;
+    for (k, (part, c)) in parts.iter().zip(&cfgs).enumerate() {
+        let mut one = fmu_check_one(f, spec, c, g, Some(part))?;
+        let label = super::scenario_label(&spec.scenarios[k]);
+        one.notes = one.notes.into_iter().map(|n| format!("scenario {label}: {n}")).collect();
+        all = Some(match all {
+            None => one,
+            Some(a) => merge(a, one),
+        });
+    }
+    Ok(all.expect("at least one scenario"))
+}
+
+/// The worst case of two checks.
+fn merge(a: Check, b: Check) -> Check {
+    let (peak, omega) = if b.objective > a.objective {
+        (b.objective, b.peak_omega)
+    } else {
+        (a.objective, a.peak_omega)
+    };
+    Check {
+        objective: peak,
+        peak_omega: omega,
+        max_force: a.max_force.max(b.max_force),
+        max_travel: a.max_travel.max(b.max_travel),
+        max_tyre_load: a.max_tyre_load.max(b.max_tyre_load),
+        points: a.points + b.points,
+        runs: a.runs.into_iter().chain(b.runs).collect(),
+        notes: a.notes.into_iter().chain(b.notes).collect(),
+    }
+}
+
+/// [`fmu_check`] of one operating point.
+fn fmu_check_one(
+    f: &FmuSampler,
+    spec: &TuneSpec,
+    cfg: &Config,
+    g: &Gains,
+    hb: Option<&Evaluation>,
+) -> Result<Check> {
     let fmu = Fmu::load(&f.path)?;
     let z0 = cfg.harmonic_road().z0;
     let ours = f.names == FmuNames::default();
     let omegas = match hb {
-        Some(e) => check_omegas(spec, cfg, e),
+        Some(e) => check_omegas(spec, e),
         None => super::sample_grid(spec.band, 24, None),
     };
     let curve = hb.and_then(|e| e.curve.clone()).filter(|_| ours);
@@ -259,6 +312,7 @@ pub fn fmu_check(
                 n.omega,
                 &format!("verify-window-{i}"),
                 &n.start,
+                super::evaluate::WINDOW_MEASURE_PERIODS,
             )?;
             Ok((
                 n.omega,
@@ -278,7 +332,7 @@ pub fn fmu_check(
         .map_or((f64::NAN, f64::NAN), |r| (r.1, r.0));
     let mut notes = vec![];
     if ours && curve.is_some() {
-        notes.push(format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 40 periods)", runs.len(), omegas.len(), f.settle, windows.len()));
+        notes.push(format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 100 periods after 400)", runs.len(), omegas.len(), f.settle, windows.len()));
     } else {
         notes.push(format!(
             "{} runs from rest at {} frequencies, {:.0} s settling",
@@ -296,6 +350,7 @@ pub fn fmu_check(
                 x0,
                 v0,
                 first_harmonic: r.5 .1,
+                periods: if r.5 .1 { 8 } else { super::evaluate::WINDOW_MEASURE_PERIODS },
                 settle: r.5 .2,
                 value: k(r),
             }

@@ -112,6 +112,38 @@ pub struct TuneReport {
     /// What makes the result wrong: a limit broken in a verification, verifications that
     /// disagree, a result worse than the start on the nonlinear loop. Empty on success.
     pub errors: Vec<String>,
+    /// Robust tuning: each scenario before and after (empty without scenarios).
+    pub scenarios: Vec<ScenarioReport>,
+}
+
+/// One scenario of a robust tuning.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ScenarioReport {
+    /// Its parameter values by FMU name.
+    pub values: BTreeMap<String, f64>,
+    /// The objective at the start gains.
+    pub before: f64,
+    /// The objective at the tuned gains.
+    pub after: f64,
+    /// The limit it sits on at the tuned gains (within 1 %), if any.
+    pub binding: Option<&'static str>,
+}
+
+/// The scenarios' reports of a tuning.
+fn scenario_reports(spec: &TuneSpec, t: &Tuned) -> Vec<ScenarioReport> {
+    spec.scenarios
+        .iter()
+        .zip(t.start.scenarios.iter().zip(&t.best.scenarios))
+        .map(|(values, (before, after))| {
+            let (ratio, binding) = after.limit_ratio(spec);
+            ScenarioReport {
+                values: values.iter().cloned().collect(),
+                before: before.objective,
+                after: after.objective,
+                binding: binding.filter(|_| ratio >= 0.99).map(|l| l.name()),
+            }
+        })
+        .collect()
 }
 
 /// The name a gain has in the FMU the tuner drives.
@@ -250,6 +282,7 @@ pub fn report(
         Objective::Rms { .. } => "rms",
     };
     TuneReport {
+        scenarios: scenario_reports(spec, t),
         warnings: warnings(spec, t),
         errors: errors(spec, t, &verification, hb_before, linear_design),
         sampler: spec.sampler.name(),
@@ -347,6 +380,10 @@ pub fn summary_lines(r: &TuneReport) -> Vec<String> {
         StopReason::IterationLimit => "stopped: iteration limit before convergence (the best verified point is reported; raise --max-iterations)".to_string(),
     });
     out.push(optimality_line(r));
+    for sc in &r.scenarios {
+        let label: Vec<String> = sc.values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+        out.push(format!("scenario {}: objective {:.4} → {:.4}{}", label.join(", "), sc.before, sc.after, sc.binding.map_or(String::new(), |b| format!(", on {b}"))));
+    }
     for c in &r.constraints {
         out.push(format!(
             "limit {} = {} {}: {:.4} by harmonic balance, {:.4} by the FMU{}",
@@ -383,6 +420,9 @@ fn optimality_line(r: &TuneReport) -> String {
 }
 
 fn verification_line(name: &str, v: &Check) -> String {
+    if !v.objective.is_finite() {
+        return format!("verification by {name}: skipped ({})", v.notes.join("; "));
+    }
     format!("verification by {name}: |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m, max tyre load {:.4} ({} {})", v.objective, v.peak_omega, v.max_force, v.max_travel, v.max_tyre_load, v.points, if name == "FMU" { "runs" } else { "stable states" })
 }
 
@@ -399,7 +439,12 @@ pub fn long_notes(r: &TuneReport) -> Vec<String> {
         ));
     }
     for it in &r.iterations {
-        out.push(format!("search {} step {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6} (predicted {:.6}, ratio {:.3}), trust radius {:.3e}, {}", it.search, it.iteration, it.gains[0], it.gains[1], it.objective, it.predicted, it.ratio, it.trust_radius, if it.accepted { "accepted" } else { "rejected" }));
+        let kind = if it.kind == super::StepKind::Convex {
+            format!("convex step, predicted {:.6}, ratio {:.3}, trust radius {:.3e}", it.predicted, it.ratio, it.trust_radius)
+        } else {
+            format!("probes' linear model step, predicted {:.6}, box {:.3e} of each gain", it.predicted, it.trust_radius)
+        };
+        out.push(format!("search {} step {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6} ({kind}), {}", it.search, it.iteration, it.gains[0], it.gains[1], it.objective, if it.accepted { "accepted" } else { "rejected" }));
     }
     for p in &r.optimality {
         out.push(format!(
@@ -490,7 +535,7 @@ pub fn plot_result(
             .map(|s| {
                 (
                     s.omega,
-                    super::step::limit_value(std::slice::from_ref(s), l, z0, cfg, &after.gains) / v,
+                    super::step::limit_value(std::slice::from_ref(s), l, &after.gains) / v,
                 )
             })
             .collect();
@@ -571,4 +616,81 @@ pub fn write_config(path: &Path, cfg: &Config, g: &Gains) -> Result<()> {
         toml::to_string(&numerics).context("the numerical settings as TOML")?
     );
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// One point of a trade-off front.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrontPoint {
+    /// The limit's value.
+    pub limit: f64,
+    /// The objective before and after (verified, harmonic balance with converged H).
+    pub objective: FrontObjective,
+    /// Tuned gains by FMU parameter name (empty where the limit cannot be met).
+    pub gains: BTreeMap<String, f64>,
+    /// The limit the result sits on (within 1 %), if any.
+    pub binding: Option<&'static str>,
+    /// Why there is no result at this limit, if there is none.
+    pub error: Option<String>,
+}
+
+/// A front point's objective.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrontObjective {
+    /// At the start gains.
+    pub before: f64,
+    /// At the tuned gains, verified.
+    pub after: f64,
+    /// At the tuned gains, as the search measured it.
+    pub tuned: f64,
+}
+
+/// The trade-off front (`qzs tune --sweep`), the JSON contract.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrontReport {
+    /// The limit swept.
+    pub limit: &'static str,
+    /// Its unit.
+    pub unit: &'static str,
+    /// The objective's unit.
+    pub objective_unit: &'static str,
+    /// The tuned gains' names.
+    pub gains: Vec<String>,
+    /// One point per limit value, in increasing order.
+    pub front: Vec<FrontPoint>,
+}
+
+/// The front as a table.
+pub fn front_table(r: &FrontReport) -> Table {
+    let mut cols = vec![format!("{} [{}]", r.limit, r.unit), format!("objective before [{}]", r.objective_unit), format!("objective after [{}]", r.objective_unit)];
+    cols.extend(r.gains.iter().cloned());
+    cols.push("binding".into());
+    let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
+    let mut t = Table::new(format!("qzs tune --sweep: the optimum against the {} limit", r.limit), &cols);
+    for p in &r.front {
+        let mut row = vec![Cell::Num(p.limit), Cell::Num(p.objective.before)];
+        row.push(if p.error.is_some() { Cell::from("-") } else { Cell::Num(p.objective.after) });
+        for g in &r.gains {
+            row.push(p.gains.get(g).map_or(Cell::from("-"), |v| Cell::Num(*v)));
+        }
+        row.push(Cell::from(p.binding.unwrap_or(if p.error.is_some() { "cannot be met" } else { "none" })));
+        t.push(row);
+    }
+    t.notes = r.front.iter().filter_map(|p| p.error.as_ref().map(|e| format!("{} = {}: {e}", r.limit, p.limit))).collect();
+    t
+}
+
+/// The front as an SVG: the optimal objective against the limit.
+pub fn plot_front(path: &Path, r: &FrontReport) -> Result<()> {
+    let pts: Vec<(f64, f64)> = r.front.iter().filter(|p| p.error.is_none()).map(|p| (p.limit, p.objective.after)).collect();
+    let before: Vec<(f64, f64)> = r.front.iter().map(|p| (p.limit, p.objective.before)).collect();
+    let series = vec![
+        Series::line(format!("optimum, gains {}", r.gains.join(" + ")), pts, 0),
+        Series { name: "start gains".into(), segments: vec![before], style: Style::Dashed, color: 1 },
+    ];
+    let ps = PlotSpec::new(
+        &format!("qzs tune: the trade-off front (verified objective against the {} limit)", r.limit),
+        &format!("{} [{}]", r.limit, r.unit),
+        &format!("objective [{}]", r.objective_unit),
+    );
+    plot(path, &ps, &series)
 }
