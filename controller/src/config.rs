@@ -213,7 +213,10 @@ pub fn scenario_file(text: &str, origin: &str) -> Result<Vec<Vec<(String, f64)>>
                 .map(|(name, v)| match v {
                     toml::Value::Integer(i) => Ok((name, i as f64)),
                     toml::Value::Float(f) => Ok((name, f)),
-                    other => bail!("{origin}: scenario {}: {name} must be a number, got {other}", k + 1),
+                    other => bail!(
+                        "{origin}: scenario {}: {name} must be a number, got {other}",
+                        k + 1
+                    ),
                 })
                 .collect()
         })

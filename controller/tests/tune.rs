@@ -355,7 +355,7 @@ fn check_nonlinear(
     };
     let (best, a, d, _) = grid_optimum(local, (0.0, 1.0), d_hi, n);
     let (wide, wa, wd, _) = grid_optimum(
-        &truth,
+        truth,
         (0.0, 30_000.0),
         if d_hi > 0.0 { 4_000.0 } else { 0.0 },
         7,
@@ -639,7 +639,11 @@ fn robust_worst_case_is_no_worse_than_any_single_scenario_design() {
                 .map(move |m| vec![("road.z0".to_string(), z0), ("body.m".to_string(), m)])
         })
         .collect();
-    let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![(Limit::MaxForce, 300.0)]);
+    let mut s = spec(
+        vec![Gain::Alpha],
+        Sampler::Linear,
+        vec![(Limit::MaxForce, 300.0)],
+    );
     s.scenarios = scenarios.clone();
     let robust = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
     assert_eq!(robust.best.scenarios.len(), 4);
@@ -665,18 +669,44 @@ fn robust_worst_case_is_no_worse_than_any_single_scenario_design() {
 fn the_front_is_monotone_and_each_point_equals_a_single_tuning() {
     let path = qzs_model_description::build_fmu().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_qzs"))
-        .args(["tune", "--samples", "linear", "--bounds", "alpha=0:60000", "--sweep", "max-force=100:700:4", "--format", "json", "--fmu", path.to_str().unwrap()])
+        .args([
+            "tune",
+            "--samples",
+            "linear",
+            "--bounds",
+            "alpha=0:60000",
+            "--sweep",
+            "max-force=100:700:4",
+            "--format",
+            "json",
+            "--fmu",
+            path.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let front = j["front"].as_array().unwrap();
     assert_eq!(front.len(), 4);
-    let tuned: Vec<f64> = front.iter().map(|p| p["objective"]["tuned"].as_f64().unwrap()).collect();
-    assert!(tuned.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6)), "not monotone: {tuned:?}");
+    let tuned: Vec<f64> = front
+        .iter()
+        .map(|p| p["objective"]["tuned"].as_f64().unwrap())
+        .collect();
+    assert!(
+        tuned.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6)),
+        "not monotone: {tuned:?}"
+    );
     for p in front {
         let limit = p["limit"].as_f64().unwrap();
-        let mut s = spec(vec![Gain::Alpha], Sampler::Linear, vec![(Limit::MaxForce, limit)]);
+        let mut s = spec(
+            vec![Gain::Alpha],
+            Sampler::Linear,
+            vec![(Limit::MaxForce, limit)],
+        );
         s.bounds[0] = (0.0, 60_000.0);
         let t = tune::tune(&s, &Config::default(), Progress::Hidden).unwrap();
         let got = p["objective"]["tuned"].as_f64().unwrap();

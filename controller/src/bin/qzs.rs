@@ -338,20 +338,34 @@ struct TuneArgs {
 fn sweep_values(text: &str) -> Result<(tune::Limit, Vec<f64>)> {
     let bad = || anyhow!("--sweep {text:?}: expected limit=lo:hi:n, e.g. max-force=300:3000:10");
     let (name, range) = text.split_once('=').ok_or_else(bad)?;
-    let limit = [tune::Limit::MaxForce, tune::Limit::MaxTravel, tune::Limit::MaxTyreLoad]
-        .into_iter()
-        .find(|l| l.name().replace('_', "-") == name.trim() || l.name() == name.trim())
-        .ok_or_else(|| anyhow!("--sweep: {name:?} is not a limit (max-force, max-travel, max-tyre-load)"))?;
+    let limit = [
+        tune::Limit::MaxForce,
+        tune::Limit::MaxTravel,
+        tune::Limit::MaxTyreLoad,
+    ]
+    .into_iter()
+    .find(|l| l.name().replace('_', "-") == name.trim() || l.name() == name.trim())
+    .ok_or_else(|| {
+        anyhow!("--sweep: {name:?} is not a limit (max-force, max-travel, max-tyre-load)")
+    })?;
     let parts: Vec<&str> = range.split(':').collect();
     let [lo, hi, n] = parts.as_slice() else {
         return Err(bad());
     };
-    let (lo, hi): (f64, f64) = (lo.trim().parse().map_err(|_| bad())?, hi.trim().parse().map_err(|_| bad())?);
+    let (lo, hi): (f64, f64) = (
+        lo.trim().parse().map_err(|_| bad())?,
+        hi.trim().parse().map_err(|_| bad())?,
+    );
     let n: usize = n.trim().parse().map_err(|_| bad())?;
-    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo) || !(2..=50).contains(&n) {
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo && (2..=50).contains(&n)) {
         bail!("--sweep {text:?}: need 0 < lo < hi and 2 ≤ n ≤ 50");
     }
-    Ok((limit, (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()))
+    Ok((
+        limit,
+        (0..n)
+            .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+            .collect(),
+    ))
 }
 
 /// `qzs tune --sweep`: a tuning at each value of the limit, sharing every evaluation; each
@@ -374,15 +388,27 @@ fn tune_front(a: &TuneArgs, cfg: &Config, spec: &tune::TuneSpec, sweep: &str) ->
                 let (ratio, binding) = t.best.limit_ratio(&s);
                 FrontPoint {
                     limit: v,
-                    objective: FrontObjective { before: t.start.objective, after: hb.objective, tuned: t.best.objective },
-                    gains: s.free.iter().map(|g| (tune::view::gain_name(&s, *g), t.gains()[g.index()])).collect(),
+                    objective: FrontObjective {
+                        before: t.start.objective,
+                        after: hb.objective,
+                        tuned: t.best.objective,
+                    },
+                    gains: s
+                        .free
+                        .iter()
+                        .map(|g| (tune::view::gain_name(&s, *g), t.gains()[g.index()]))
+                        .collect(),
                     binding: binding.filter(|_| ratio >= 0.99).map(|l| l.name()),
                     error: None,
                 }
             }
             Err(e) => FrontPoint {
                 limit: v,
-                objective: FrontObjective { before: f64::NAN, after: f64::NAN, tuned: f64::NAN },
+                objective: FrontObjective {
+                    before: f64::NAN,
+                    after: f64::NAN,
+                    tuned: f64::NAN,
+                },
                 gains: Default::default(),
                 binding: None,
                 error: Some(format!("{e:#}")),
@@ -400,12 +426,17 @@ fn tune_front(a: &TuneArgs, cfg: &Config, spec: &tune::TuneSpec, sweep: &str) ->
         limit: limit.name(),
         unit: limit.unit(),
         objective_unit: tune::view::objective_unit(spec),
-        gains: spec.free.iter().map(|g| tune::view::gain_name(spec, *g)).collect(),
+        gains: spec
+            .free
+            .iter()
+            .map(|g| tune::view::gain_name(spec, *g))
+            .collect(),
         front,
     };
     let json = serde_json::to_string_pretty(&report)?;
     if let Some(p) = &a.report {
-        std::fs::write(p, format!("{json}\n")).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(p, format!("{json}\n"))
+            .with_context(|| format!("writing {}", p.display()))?;
     }
     match a.common.format {
         qzs_controller::table::Format::Json => println!("{json}"),
@@ -451,13 +482,21 @@ fn scenarios(a: &TuneArgs) -> Result<Vec<Vec<(String, f64)>>> {
             }
             out = next;
             if out.len() > tune::MAX_SCENARIOS {
-                bail!("--vary: {} scenarios; at most {}", out.len(), tune::MAX_SCENARIOS);
+                bail!(
+                    "--vary: {} scenarios; at most {}",
+                    out.len(),
+                    tune::MAX_SCENARIOS
+                );
             }
         }
     }
     if let Some(p) = &a.scenarios {
-        let text = std::fs::read_to_string(p).with_context(|| format!("reading --scenarios {}", p.display()))?;
-        out.extend(qzs_controller::config::scenario_file(&text, &p.display().to_string())?);
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("reading --scenarios {}", p.display()))?;
+        out.extend(qzs_controller::config::scenario_file(
+            &text,
+            &p.display().to_string(),
+        )?);
     }
     Ok(out)
 }
@@ -970,7 +1009,8 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
     }
     let json = serde_json::to_string_pretty(&report)?;
     if let Some(p) = &a.report {
-        std::fs::write(p, format!("{json}\n")).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(p, format!("{json}\n"))
+            .with_context(|| format!("writing {}", p.display()))?;
     }
     match a.common.format {
         qzs_controller::table::Format::Json => println!("{json}"),

@@ -151,8 +151,14 @@ impl Evaluation {
             max_force: top(|p| p.max_force),
             max_travel: top(|p| p.max_travel),
             max_tyre_load: top(|p| p.max_tyre_load),
-            samples: parts.iter().flat_map(|p| p.samples.iter().copied()).collect(),
-            non_periodic: parts.iter().flat_map(|p| p.non_periodic.iter().cloned()).collect(),
+            samples: parts
+                .iter()
+                .flat_map(|p| p.samples.iter().copied())
+                .collect(),
+            non_periodic: parts
+                .iter()
+                .flat_map(|p| p.non_periodic.iter().cloned())
+                .collect(),
             curve: None,
             reason: parts.iter().find_map(|p| p.reason.clone()),
             scenarios: parts.into_iter().map(Arc::new).collect(),
@@ -302,15 +308,30 @@ impl<'a> Evaluator<'a> {
             Objective::Peak => {
                 let coarse = take(&super::sample_grid(spec.band, spec.samples / 4, None))?;
                 let peaks = super::local_peaks(&coarse, g);
-                take(&super::sample_grid_around(spec.band, spec.samples, &peaks))?
+                let fine = take(&super::sample_grid_around(spec.band, spec.samples, &peaks))?;
+                if !matches!(spec.sampler, Sampler::Linear) {
+                    fine
+                } else {
+                    // The closed form is cheap: zoom once more (±1 %) on each local maximum,
+                    // so that a minimax between two peaks is located to the grid's accuracy.
+                    let zoom: Vec<f64> = super::local_peaks(&fine, g)
+                        .into_iter()
+                        .flat_map(|p| (0..40).map(move |i| p * (0.99 + 0.02 * i as f64 / 39.0)))
+                        .filter(|w| *w >= spec.band.0 && *w <= spec.band.1)
+                        .collect();
+                    let mut all = fine;
+                    all.extend(take(&zoom)?);
+                    all.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+                    all
+                }
             }
             Objective::Rms { .. } => take(&super::sample_grid(spec.band, spec.samples, None))?,
         };
-        Ok(self.from_samples(g, samples, vec![], None))
+        Ok(self.summarise(g, samples, vec![], None))
     }
 
     /// Objective and limits from `samples` (and measured non-periodic windows) at `g`.
-    fn from_samples(
+    fn summarise(
         &self,
         g: &Gains,
         samples: Vec<LoopSample>,
@@ -373,7 +394,7 @@ impl<'a> Evaluator<'a> {
             .fetch_add(curve.branch.points.len(), Ordering::Relaxed);
         let samples = identify(&curve, &points, g, cfg)?;
         let non_periodic = measure_windows(&curve, cfg, spec.band);
-        let e = self.from_samples(g, samples, non_periodic, Some(Arc::new(curve)));
+        let e = self.summarise(g, samples, non_periodic, Some(Arc::new(curve)));
         if e.stable {
             return Ok(e);
         }
@@ -422,7 +443,13 @@ fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<
             };
             let t_y = pair(Var::SensorU, -1.0);
             let t_o = Perf::ALL.map(|o| pair(o.var(), 1.0));
-            Some(Ok(LoopSample::from_closed(road.omega, g, t_y, t_o, samples::Scale::of(cfg))))
+            Some(Ok(LoopSample::from_closed(
+                road.omega,
+                g,
+                t_y,
+                t_o,
+                samples::Scale::of(cfg),
+            )))
         })
         .collect()
 }
@@ -447,7 +474,9 @@ pub const WINDOW_MEASURE_PERIODS: usize = 100;
 /// least. A slowly settling motion that this calls non-periodic is measured by time
 /// simulation (see [`measure_windows`]), so it still counts; the cut bounds the cost of a
 /// gain point whose motion is not periodic over much of the band.
-pub fn tuner_numerics(mut n: crate::settings::NumericalSettings) -> crate::settings::NumericalSettings {
+pub fn tuner_numerics(
+    mut n: crate::settings::NumericalSettings,
+) -> crate::settings::NumericalSettings {
     n.settle.max_periods = n.settle.max_periods.min(WINDOW_SETTLE_PERIODS);
     n.matching.retry_step = n.matching.retry_step.max(0.03);
     n

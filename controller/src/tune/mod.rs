@@ -187,7 +187,10 @@ pub fn scenario_configs(spec: &TuneSpec, cfg: &Config) -> Result<Vec<Config>> {
             let mut c = cfg.clone();
             for (name, v) in values {
                 if Gain::parse(name).is_some() {
-                    bail!("scenario {}: {name} is a tuned gain, not an operating point", k + 1);
+                    bail!(
+                        "scenario {}: {name} is a tuned gain, not an operating point",
+                        k + 1
+                    );
                 }
                 c.set_value(name, *v)
                     .map_err(|e| anyhow::anyhow!("scenario {}: {e:#}", k + 1))?;
@@ -333,7 +336,10 @@ pub fn sample_grid_around(band: (f64, f64), n: usize, peaks: &[f64]) -> Vec<f64>
 /// The frequencies of the (up to three) highest local maxima of the body response on
 /// `samples` (sorted by frequency) at gains `g`.
 pub fn local_peaks(samples: &[LoopSample], g: &Gains) -> Vec<f64> {
-    let v: Vec<f64> = samples.iter().map(|s| s.closed(Perf::Body, g).norm()).collect();
+    let v: Vec<f64> = samples
+        .iter()
+        .map(|s| s.closed(Perf::Body, g).norm())
+        .collect();
     let mut peaks: Vec<(f64, f64)> = (0..v.len())
         .filter(|&i| (i == 0 || v[i] >= v[i - 1]) && (i + 1 == v.len() || v[i] >= v[i + 1]))
         .map(|i| (v[i], samples[i].omega))

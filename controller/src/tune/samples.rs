@@ -396,7 +396,14 @@ fn hb(
     let out: Result<Vec<(LoopSample, nalgebra::DVector<f64>)>> = omegas
         .par_iter()
         .map(|&w| {
-            let s = hb_point(&base, &hb, g, (w, f0), warm.and_then(|c| c.near(w)), Scale::of(cfg));
+            let s = hb_point(
+                &base,
+                &hb,
+                g,
+                (w, f0),
+                warm.and_then(|c| c.near(w)),
+                Scale::of(cfg),
+            );
             bar.inc(1);
             s
         })
@@ -450,8 +457,7 @@ pub(crate) fn fmu_extremes(
     f: &FmuSampler,
     cfg: &Config,
     g: &Gains,
-    w: f64,
-    name: &str,
+    (w, name): (f64, &str),
     initial: &(Vec<f64>, Vec<f64>),
     periods: usize,
 ) -> Result<[f64; 3]> {

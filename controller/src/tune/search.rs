@@ -12,8 +12,8 @@
 
 use super::evaluate::{better, Evaluation, Evaluator};
 use super::{
-    start_gains, step, Gains, Iteration, Probe, ScanPoint, StepKind, StopReason, StopTest, TuneSpec,
-    Tuned,
+    start_gains, step, Gains, Iteration, Probe, ScanPoint, StepKind, StopReason, StopTest,
+    TuneSpec, Tuned,
 };
 use crate::config::Config;
 use crate::progress::Progress;
@@ -312,7 +312,11 @@ fn refine(
         let my = y.merit(spec);
         let (actual, expect) = (decrease(mx, my), decrease(mx, pred));
         // A candidate that breaks a limit counts as a ratio of −1 (no finite decrease).
-        let ratio = if expect > 0.0 { (actual / expect).max(-1.0) } else { 0.0 };
+        let ratio = if expect > 0.0 {
+            (actual / expect).max(-1.0)
+        } else {
+            0.0
+        };
         let accepted = better(my, mx) && y.stable;
         let length = step_length(spec, &x.gains, &cand);
         log.iterations.push(Iteration {
@@ -343,10 +347,17 @@ fn refine(
         let small = length < spec.tolerance
             && (mx.1 - my.1).abs() <= spec.tolerance * mx.1.abs()
             && mx.0 == 0.0;
-        x = y;
         if small && length < 0.99 * radius {
+            x = y;
             break StopTest::SmallStep;
         }
+        // The convex bound is conservative away from the iterate, so its steps fall short
+        // of what they predict well: where the prediction held, go on along the step.
+        x = if ratio > 0.75 && mx.0 == 0.0 {
+            line_search(spec, ev, &x, y, log)?
+        } else {
+            y
+        };
         if ratio > 0.75 && length >= 0.99 * radius {
             radius = (2.0 * radius).min(1.0);
         } else if ratio < 0.25 {
@@ -404,7 +415,11 @@ const MODEL_STEP_SHRINK: [f64; 3] = [1.0, 0.25, 0.0625];
 
 /// The linear models of the objective and of each limit's value around `x` from its ±1 %
 /// probes (central differences where both lie in the bounds): per free gain, the slopes.
-fn probe_slopes(spec: &TuneSpec, x: &Evaluation, probes: &[Probe]) -> Option<Vec<(usize, f64, Vec<f64>)>> {
+fn probe_slopes(
+    spec: &TuneSpec,
+    x: &Evaluation,
+    probes: &[Probe],
+) -> Option<Vec<(usize, f64, Vec<f64>)>> {
     let here: Vec<f64> = spec.limits.iter().map(|&(l, _)| x.limit_value(l)).collect();
     spec.free
         .iter()
@@ -412,18 +427,25 @@ fn probe_slopes(spec: &TuneSpec, x: &Evaluation, probes: &[Probe]) -> Option<Vec
             let i = gain.index();
             let near: Vec<&Probe> = probes
                 .iter()
-                .filter(|p| p.step.starts_with(gain.name()) && (p.step.contains("1%") || p.step.contains("0.001")))
+                .filter(|p| {
+                    p.step.starts_with(gain.name())
+                        && (p.step.contains("1%") || p.step.contains("0.001"))
+                })
                 .filter(|p| p.objective.is_finite() && p.limits.iter().all(|v| v.is_finite()))
                 .collect();
             let slope = |a: (f64, f64), b: (f64, f64)| (b.1 - a.1) / (b.0 - a.0);
             let (obj, lims) = match near.as_slice() {
                 [a, b] => (
                     slope((a.gains[i], a.objective), (b.gains[i], b.objective)),
-                    (0..here.len()).map(|k| slope((a.gains[i], a.limits[k]), (b.gains[i], b.limits[k]))).collect(),
+                    (0..here.len())
+                        .map(|k| slope((a.gains[i], a.limits[k]), (b.gains[i], b.limits[k])))
+                        .collect(),
                 ),
                 [a] => (
                     slope((x.gains[i], x.objective), (a.gains[i], a.objective)),
-                    (0..here.len()).map(|k| slope((x.gains[i], here[k]), (a.gains[i], a.limits[k]))).collect(),
+                    (0..here.len())
+                        .map(|k| slope((x.gains[i], here[k]), (a.gains[i], a.limits[k])))
+                        .collect(),
                 ),
                 _ => return None,
             };
@@ -481,9 +503,16 @@ fn model_step(
 }
 
 /// The linear program of [`model_step`] in the gain moves `d` (one per free gain).
-fn lp_step(spec: &TuneSpec, x: &Evaluation, slopes: &[(usize, f64, Vec<f64>)], shrink: f64) -> Option<Vec<f64>> {
+fn lp_step(
+    spec: &TuneSpec,
+    x: &Evaluation,
+    slopes: &[(usize, f64, Vec<f64>)],
+    shrink: f64,
+) -> Option<Vec<f64>> {
     use clarabel::algebra::CscMatrix;
-    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+    use clarabel::solver::{
+        DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    };
     let n = slopes.len();
     let mut rows: Vec<Vec<f64>> = vec![];
     let mut b: Vec<f64> = vec![];
@@ -495,7 +524,12 @@ fn lp_step(spec: &TuneSpec, x: &Evaluation, slopes: &[(usize, f64, Vec<f64>)], s
         let (lo, hi) = spec.bounds[i];
         let span = hi - lo;
         let g = x.gains[i];
-        let r = shrink * if g.abs() < 0.01 * span { 0.01 * span } else { 0.1 * g.abs() };
+        let r = shrink
+            * if g.abs() < 0.01 * span {
+                0.01 * span
+            } else {
+                0.1 * g.abs()
+            };
         let mut up = vec![0.0; n];
         up[j] = 1.0;
         rows.push(up.clone());
@@ -504,15 +538,47 @@ fn lp_step(spec: &TuneSpec, x: &Evaluation, slopes: &[(usize, f64, Vec<f64>)], s
         b.push(r.min(g - lo));
     }
     // Scaled variables: d_j = scale_j·y_j with the box's size as scale.
-    let scale: Vec<f64> = (0..n).map(|j| b[spec.limits.len() + 2 * j].abs().max(b[spec.limits.len() + 2 * j + 1].abs()).max(1e-12)).collect();
-    let a: Vec<Vec<f64>> = rows.iter().map(|r| r.iter().zip(&scale).map(|(v, s)| v * s).collect()).collect();
+    let scale: Vec<f64> = (0..n)
+        .map(|j| {
+            b[spec.limits.len() + 2 * j]
+                .abs()
+                .max(b[spec.limits.len() + 2 * j + 1].abs())
+                .max(1e-12)
+        })
+        .collect();
+    let a: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| r.iter().zip(&scale).map(|(v, s)| v * s).collect())
+        .collect();
     let q: Vec<f64> = slopes.iter().zip(&scale).map(|(s, k)| s.1 * k).collect();
-    let settings = DefaultSettingsBuilder::default().verbose(false).build().ok()?;
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .ok()?;
     let p = CscMatrix::zeros((n, n));
-    let mut solver = DefaultSolver::new(&p, &q, &CscMatrix::from(&a), &b, &[SupportedConeT::NonnegativeConeT(b.len())], settings).ok()?;
+    let mut solver = DefaultSolver::new(
+        &p,
+        &q,
+        &CscMatrix::from(&a),
+        &b,
+        &[SupportedConeT::NonnegativeConeT(b.len())],
+        settings,
+    )
+    .ok()?;
     solver.solve();
-    matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-        .then(|| solver.solution.x.iter().zip(&scale).map(|(y, s)| y * s).collect())
+    matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    )
+    .then(|| {
+        solver
+            .solution
+            .x
+            .iter()
+            .zip(&scale)
+            .map(|(y, s)| y * s)
+            .collect()
+    })
 }
 
 /// From `x` through the better point `p`: doubling steps while the verified merit improves

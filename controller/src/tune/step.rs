@@ -286,11 +286,7 @@ fn bisect(
 }
 
 /// The largest ratio of a limit's quantity to its value at `g` (≤ 1: all limits hold).
-pub fn limit_ratio(
-    spec: &TuneSpec,
-    samples: &[LoopSample],
-    g: &Gains,
-) -> (f64, Option<Limit>) {
+pub fn limit_ratio(spec: &TuneSpec, samples: &[LoopSample], g: &Gains) -> (f64, Option<Limit>) {
     spec.limits
         .iter()
         .map(|&(l, v)| (limit_value(samples, l, g) / v, Some(l)))
@@ -300,12 +296,7 @@ pub fn limit_ratio(
 /// The step from `g` within the trust region `radius` (relative to each interval): the gains
 /// that minimise the convex bound. Where a limit is violated at `g`, the step reduces the
 /// largest violation instead.
-pub fn step(
-    spec: &TuneSpec,
-    samples: &[LoopSample],
-    g: &Gains,
-    radius: f64,
-) -> Result<Gains> {
+pub fn step(spec: &TuneSpec, samples: &[LoopSample], g: &Gains, radius: f64) -> Result<Gains> {
     let mut next = free_step(spec, samples, g, radius)?;
     // The fixed gains exactly as they were (the solver meets the equality to round-off).
     for gain in Gain::ALL {
@@ -320,12 +311,7 @@ pub fn step(
     Ok(next)
 }
 
-fn free_step(
-    spec: &TuneSpec,
-    samples: &[LoopSample],
-    g: &Gains,
-    radius: f64,
-) -> Result<Gains> {
+fn free_step(spec: &TuneSpec, samples: &[LoopSample], g: &Gains, radius: f64) -> Result<Gains> {
     let (ratio, _) = limit_ratio(spec, samples, g);
     if ratio > 1.0 {
         // At g every limit holds when scaled by `ratio`: find the smallest common scale.
@@ -351,12 +337,7 @@ pub fn peak(samples: &[LoopSample], g: &Gains) -> (f64, f64) {
         .fold((0.0, f64::NAN), |a, b| if b.0 > a.0 { b } else { a })
 }
 
-fn peak_step(
-    spec: &TuneSpec,
-    samples: &[LoopSample],
-    g: &Gains,
-    radius: f64,
-) -> Result<Gains> {
+fn peak_step(spec: &TuneSpec, samples: &[LoopSample], g: &Gains, radius: f64) -> Result<Gains> {
     let (now, _) = peak(samples, g);
     // Active set: the samples whose response or limit use is at least half its bound at g; the
     // others are checked at the step and added if they would be violated there.

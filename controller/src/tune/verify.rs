@@ -97,7 +97,11 @@ pub fn hb_check(spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<(Check, Eval
     for (k, (part, c)) in e.scenarios.iter().zip(ev.configs()).enumerate() {
         let label = super::scenario_label(&spec.scenarios[k]);
         if let Some(curve) = &part.curve {
-            notes.extend(curve_notes(curve, c).into_iter().map(|n| format!("scenario {label}: {n}")));
+            notes.extend(
+                curve_notes(curve, c)
+                    .into_iter()
+                    .map(|n| format!("scenario {label}: {n}")),
+            );
         }
     }
     for n in &e.non_periodic {
@@ -176,11 +180,14 @@ fn check_omegas(spec: &TuneSpec, e: &Evaluation) -> Vec<f64> {
     w
 }
 
+/// Dof positions and velocities at t = 0.
+type StartState = (Vec<f64>, Vec<f64>);
+
 /// One FMU run's numbers: frequency, |X2|/z0, force, travel, tyre load, and how it started.
 type Run = (f64, f64, f64, f64, f64, Start);
 
 /// A run's start state (none: from rest), whether it measured first harmonics, its settling.
-type Start = (Option<(Vec<f64>, Vec<f64>)>, bool, f64);
+type Start = (Option<StartState>, bool, f64);
 
 /// FMU steady states over the band with gains `g`: at each frequency of [`check_omegas`], one
 /// run from each stable state of the harmonic-balance verification there (this project's FMU;
@@ -202,7 +209,11 @@ pub fn fmu_check(
     for (k, (part, c)) in parts.iter().zip(&cfgs).enumerate() {
         let mut one = fmu_check_one(f, spec, c, g, Some(part))?;
         let label = super::scenario_label(&spec.scenarios[k]);
-        one.notes = one.notes.into_iter().map(|n| format!("scenario {label}: {n}")).collect();
+        one.notes = one
+            .notes
+            .into_iter()
+            .map(|n| format!("scenario {label}: {n}"))
+            .collect();
         all = Some(match all {
             None => one,
             Some(a) => merge(a, one),
@@ -246,7 +257,7 @@ fn fmu_check_one(
         None => super::sample_grid(spec.band, 24, None),
     };
     let curve = hb.and_then(|e| e.curve.clone()).filter(|_| ours);
-    let jobs: Vec<(f64, Option<(Vec<f64>, Vec<f64>)>)> = omegas
+    let jobs: Vec<(f64, Option<StartState>)> = omegas
         .iter()
         .flat_map(|&w| {
             let states = curve.as_ref().map_or(vec![], |c| stable_states_at(c, w));
@@ -309,8 +320,7 @@ fn fmu_check_one(
                 &same,
                 cfg,
                 g,
-                n.omega,
-                &format!("verify-window-{i}"),
+                (n.omega, &format!("verify-window-{i}")),
                 &n.start,
                 super::evaluate::WINDOW_MEASURE_PERIODS,
             )?;
@@ -350,7 +360,11 @@ fn fmu_check_one(
                 x0,
                 v0,
                 first_harmonic: r.5 .1,
-                periods: if r.5 .1 { 8 } else { super::evaluate::WINDOW_MEASURE_PERIODS },
+                periods: if r.5 .1 {
+                    8
+                } else {
+                    super::evaluate::WINDOW_MEASURE_PERIODS
+                },
                 settle: r.5 .2,
                 value: k(r),
             }

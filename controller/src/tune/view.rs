@@ -381,8 +381,18 @@ pub fn summary_lines(r: &TuneReport) -> Vec<String> {
     });
     out.push(optimality_line(r));
     for sc in &r.scenarios {
-        let label: Vec<String> = sc.values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
-        out.push(format!("scenario {}: objective {:.4} → {:.4}{}", label.join(", "), sc.before, sc.after, sc.binding.map_or(String::new(), |b| format!(", on {b}"))));
+        let label: Vec<String> = sc
+            .values
+            .iter()
+            .map(|(n, v)| format!("{n} = {v}"))
+            .collect();
+        out.push(format!(
+            "scenario {}: objective {:.4} → {:.4}{}",
+            label.join(", "),
+            sc.before,
+            sc.after,
+            sc.binding.map_or(String::new(), |b| format!(", on {b}"))
+        ));
     }
     for c in &r.constraints {
         out.push(format!(
@@ -440,11 +450,25 @@ pub fn long_notes(r: &TuneReport) -> Vec<String> {
     }
     for it in &r.iterations {
         let kind = if it.kind == super::StepKind::Convex {
-            format!("convex step, predicted {:.6}, ratio {:.3}, trust radius {:.3e}", it.predicted, it.ratio, it.trust_radius)
+            format!(
+                "convex step, predicted {:.6}, ratio {:.3}, trust radius {:.3e}",
+                it.predicted, it.ratio, it.trust_radius
+            )
         } else {
-            format!("probes' linear model step, predicted {:.6}, box {:.3e} of each gain", it.predicted, it.trust_radius)
+            format!(
+                "probes' linear model step, predicted {:.6}, box {:.3e} of each gain",
+                it.predicted, it.trust_radius
+            )
         };
-        out.push(format!("search {} step {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6} ({kind}), {}", it.search, it.iteration, it.gains[0], it.gains[1], it.objective, if it.accepted { "accepted" } else { "rejected" }));
+        out.push(format!(
+            "search {} step {}: α = {:.3} N/m, δ = {:.3} N·s/m, objective {:.6} ({kind}), {}",
+            it.search,
+            it.iteration,
+            it.gains[0],
+            it.gains[1],
+            it.objective,
+            if it.accepted { "accepted" } else { "rejected" }
+        ));
     }
     for p in &r.optimality {
         out.push(format!(
@@ -483,10 +507,20 @@ pub fn plot_result(
     let z0 = cfg.harmonic_road().z0;
     let after = after.unwrap_or(&t.best);
     let mut series = vec![];
-    for (k, (label, e)) in [("before", &*t.start), ("after", after)]
-        .into_iter()
-        .enumerate()
-    {
+    // One curve per scenario of a robust tuning (their worst case has no curve of its own).
+    let mut shown: Vec<(String, &Evaluation)> = vec![];
+    for (label, e) in [("before", &*t.start), ("after", after)] {
+        if e.scenarios.is_empty() {
+            shown.push((label.to_string(), e));
+        }
+        for (part, values) in e.scenarios.iter().zip(&spec.scenarios) {
+            shown.push((
+                format!("{label}, {}", super::scenario_label(values)),
+                &**part,
+            ));
+        }
+    }
+    for (k, (label, e)) in shown.into_iter().enumerate() {
         match &e.curve {
             Some(c) => {
                 for mut s in crate::analysis::freq::curve_series(
@@ -661,36 +695,79 @@ pub struct FrontReport {
 
 /// The front as a table.
 pub fn front_table(r: &FrontReport) -> Table {
-    let mut cols = vec![format!("{} [{}]", r.limit, r.unit), format!("objective before [{}]", r.objective_unit), format!("objective after [{}]", r.objective_unit)];
+    let mut cols = vec![
+        format!("{} [{}]", r.limit, r.unit),
+        format!("objective before [{}]", r.objective_unit),
+        format!("objective after [{}]", r.objective_unit),
+    ];
     cols.extend(r.gains.iter().cloned());
     cols.push("binding".into());
     let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
-    let mut t = Table::new(format!("qzs tune --sweep: the optimum against the {} limit", r.limit), &cols);
+    let mut t = Table::new(
+        format!(
+            "qzs tune --sweep: the optimum against the {} limit",
+            r.limit
+        ),
+        &cols,
+    );
     for p in &r.front {
         let mut row = vec![Cell::Num(p.limit), Cell::Num(p.objective.before)];
-        row.push(if p.error.is_some() { Cell::from("-") } else { Cell::Num(p.objective.after) });
+        row.push(if p.error.is_some() {
+            Cell::from("-")
+        } else {
+            Cell::Num(p.objective.after)
+        });
         for g in &r.gains {
             row.push(p.gains.get(g).map_or(Cell::from("-"), |v| Cell::Num(*v)));
         }
-        row.push(Cell::from(p.binding.unwrap_or(if p.error.is_some() { "cannot be met" } else { "none" })));
+        row.push(Cell::from(p.binding.unwrap_or(if p.error.is_some() {
+            "cannot be met"
+        } else {
+            "none"
+        })));
         t.push(row);
     }
-    t.notes = r.front.iter().filter_map(|p| p.error.as_ref().map(|e| format!("{} = {}: {e}", r.limit, p.limit))).collect();
+    t.notes = r
+        .front
+        .iter()
+        .filter_map(|p| {
+            p.error
+                .as_ref()
+                .map(|e| format!("{} = {}: {e}", r.limit, p.limit))
+        })
+        .collect();
     t
 }
 
 /// The front as an SVG: the optimal objective against the limit.
 pub fn plot_front(path: &Path, r: &FrontReport) -> Result<()> {
-    let pts: Vec<(f64, f64)> = r.front.iter().filter(|p| p.error.is_none()).map(|p| (p.limit, p.objective.after)).collect();
-    let before: Vec<(f64, f64)> = r.front.iter().map(|p| (p.limit, p.objective.before)).collect();
+    let pts: Vec<(f64, f64)> = r
+        .front
+        .iter()
+        .filter(|p| p.error.is_none())
+        .map(|p| (p.limit, p.objective.after))
+        .collect();
+    let before: Vec<(f64, f64)> = r
+        .front
+        .iter()
+        .map(|p| (p.limit, p.objective.before))
+        .collect();
     let series = vec![
         Series::line(format!("optimum, gains {}", r.gains.join(" + ")), pts, 0),
-        Series { name: "start gains".into(), segments: vec![before], style: Style::Dashed, color: 1 },
+        Series {
+            name: "start gains".into(),
+            segments: vec![before],
+            style: Style::Dashed,
+            color: 1,
+        },
     ];
     let ps = PlotSpec::new(
-        &format!("qzs tune: the trade-off front (verified objective against the {} limit)", r.limit),
-        &format!("{} [{}]", r.limit, r.unit),
-        &format!("objective [{}]", r.objective_unit),
+        format!(
+            "qzs tune: the trade-off front (verified objective against the {} limit)",
+            r.limit
+        ),
+        format!("{} [{}]", r.limit, r.unit),
+        format!("objective [{}]", r.objective_unit),
     );
     plot(path, &ps, &series)
 }
