@@ -335,22 +335,27 @@ fn fmu_check_one(
         })
         .collect();
     runs.extend(np?);
+    let notes = vec![if ours && curve.is_some() {
+        format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 100 periods after 400)", runs.len(), omegas.len(), f.settle, windows.len())
+    } else {
+        format!(
+            "{} runs from rest at {} frequencies, {:.0} s settling",
+            runs.len(),
+            omegas.len(),
+            f.settle
+        )
+    }];
+    Ok(check_of_runs(&runs, notes))
+}
+
+/// The check that FMU runs make: the largest of each quantity, and the start states of the
+/// runs that measured the peak and the largest force.
+fn check_of_runs(runs: &[Run], notes: Vec<String>) -> Check {
     let top = |k: fn(&Run) -> f64| runs.iter().map(k).fold(0.0, f64::max);
     let peak = runs
         .iter()
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .map_or((f64::NAN, f64::NAN), |r| (r.1, r.0));
-    let mut notes = vec![];
-    if ours && curve.is_some() {
-        notes.push(format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 100 periods after 400)", runs.len(), omegas.len(), f.settle, windows.len()));
-    } else {
-        notes.push(format!(
-            "{} runs from rest at {} frequencies, {:.0} s settling",
-            runs.len(),
-            omegas.len(),
-            f.settle
-        ));
-    }
     let start = |measures: &'static str, k: fn(&Run) -> f64| {
         runs.iter().max_by(|a, b| k(a).total_cmp(&k(b))).map(|r| {
             let (x0, v0) = r.5 .0.clone().unwrap_or_default();
@@ -371,7 +376,7 @@ fn fmu_check_one(
         })
     };
     let starts = [start("peak", |r| r.1), start("max_force", |r| r.2)];
-    Ok(Check {
+    Check {
         objective: peak.0,
         peak_omega: peak.1,
         max_force: top(|r| r.2),
@@ -380,5 +385,5 @@ fn fmu_check_one(
         points: runs.len(),
         runs: starts.into_iter().flatten().collect(),
         notes,
-    })
+    }
 }
