@@ -257,21 +257,7 @@ fn fmu_check_one(
         None => super::sample_grid(spec.band, 24, None),
     };
     let curve = hb.and_then(|e| e.curve.clone()).filter(|_| ours);
-    let jobs: Vec<(f64, Option<StartState>)> = omegas
-        .iter()
-        .flat_map(|&w| {
-            let states = curve.as_ref().map_or(vec![], |c| stable_states_at(c, w));
-            let dofs = curve.as_ref().map_or(0, |c| c.family.system(w).dofs());
-            if states.is_empty() {
-                vec![(w, None)]
-            } else {
-                states
-                    .into_iter()
-                    .map(|s| (w, Some(s.initial_state(dofs))))
-                    .collect()
-            }
-        })
-        .collect();
+    let jobs = run_starts(curve.as_deref(), &omegas);
     let runs: Result<Vec<Run>> = jobs
         .par_iter()
         .enumerate()
@@ -346,6 +332,25 @@ fn fmu_check_one(
         )
     }];
     Ok(check_of_runs(&runs, notes))
+}
+
+/// The runs at `omegas`: one from each stable state of `curve` there, or one from rest.
+fn run_starts(curve: Option<&Curve>, omegas: &[f64]) -> Vec<(f64, Option<StartState>)> {
+    omegas
+        .iter()
+        .flat_map(|&w| {
+            let states = curve.map_or(vec![], |c| stable_states_at(c, w));
+            let dofs = curve.map_or(0, |c| c.family.system(w).dofs());
+            if states.is_empty() {
+                vec![(w, None)]
+            } else {
+                states
+                    .into_iter()
+                    .map(|s| (w, Some(s.initial_state(dofs))))
+                    .collect()
+            }
+        })
+        .collect()
 }
 
 /// The check that FMU runs make: the largest of each quantity, and the start states of the
