@@ -1,7 +1,8 @@
 //! Benchmark (not a test): `qzs tune`'s search on the paper's car under a 1500 N force limit
 //! (α alone and α + δ, harmonic-balance sampler, band 1–40 rad/s), against a dense grid over
 //! α of the same verified objective, refined until its best point is as good as the tuner's
-//! (equal optimum). Prints times and evaluations, and their ratios, all measured in this run.
+//! (equal optimum; at most 161 points, the last grid is printed either way). Prints times and
+//! evaluations, and their ratios, all measured in this run.
 
 use qzs_controller::config::Config;
 use qzs_controller::progress::Progress;
@@ -74,15 +75,16 @@ fn main() {
         }
         // Refine the grid until its best point is within 0.1 % of the tuner's objective.
         let mut n = 11;
-        let (grid_s, grid_n) = loop {
+        let (grid_s, grid_n, grid_best) = loop {
             let start = Instant::now();
             let (g, _) = grid(&s, &cfg, n);
             let secs = start.elapsed().as_secs_f64();
-            if g <= objective * (1.0 + 1e-3) || n > 2_000 {
-                break (secs, n);
+            if g <= objective * (1.0 + 1e-3) || n >= 161 {
+                break (secs, n, g);
             }
             n = 2 * n - 1;
         };
+        println!("dense grid over α: best feasible {grid_best:.6} with {grid_n} points (the tuner: {objective:.6})");
         println!(
             "{name:<12} {secs:>9.1} {:>7} {objective:>11.6} {grid_s:>10.1} {grid_n:>9} {:>7.1} {:>8.1}",
             t.evaluations,
