@@ -10,6 +10,14 @@ use qzs_controller::tune::samples::{Perf, Sampler};
 use qzs_controller::tune::{self, Gain, Limit, Objective, TuneSpec};
 use std::process::Command;
 
+/// The packed FMU, built once for every test of this file (parallel builds of the same
+/// package would race).
+fn packed_fmu() -> std::path::PathBuf {
+    static FMU: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    FMU.get_or_init(|| qzs_model_description::build_fmu().unwrap())
+        .clone()
+}
+
 /// The paper's §VI car (m1, m2, m3, K1, C1, K2, C2) and sensor (β = 0 at λ0 = 0.3, C3).
 const CAR: [f64; 7] = [100.0, 1000.0, 1.0, 101.1e3, 20.0, 42.7e3, 1095.0];
 const C3: f64 = 2.0;
@@ -455,7 +463,7 @@ fn destabilising_gains_are_never_returned_and_infeasible_limits_are_named() {
 
 #[test]
 fn fmu_sampler_agrees_with_the_hb_sampler_at_small_amplitude() {
-    let path = qzs_model_description::build_fmu().unwrap();
+    let path = packed_fmu();
     let mut cfg = Config::default();
     cfg.set_value("road.z0", 0.001).unwrap();
     let omegas: Vec<f64> = (0..12).map(|i| 3.0 + 0.5 * i as f64).collect();
@@ -505,7 +513,7 @@ fn fmu_sampler_agrees_with_the_hb_sampler_at_small_amplitude() {
 
 #[test]
 fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
-    let path = qzs_model_description::build_fmu().unwrap();
+    let path = packed_fmu();
     let dir = std::env::temp_dir().join(format!("qzs-tune-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let toml = dir.join("tuned.toml");
@@ -667,7 +675,7 @@ fn robust_worst_case_is_no_worse_than_any_single_scenario_design() {
 
 #[test]
 fn the_front_is_monotone_and_each_point_equals_a_single_tuning() {
-    let path = qzs_model_description::build_fmu().unwrap();
+    let path = packed_fmu();
     let out = Command::new(env!("CARGO_BIN_EXE_qzs"))
         .args([
             "tune",

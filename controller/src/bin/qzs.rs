@@ -334,6 +334,19 @@ struct TuneArgs {
     sweep: Option<String>,
 }
 
+/// Writes the JSON report to `--report` and prints it, or `table`, in the `--format` asked.
+fn emit_tune(a: &TuneArgs, json: &str, table: &Table) -> Result<()> {
+    if let Some(p) = &a.report {
+        std::fs::write(p, format!("{json}\n"))
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    match a.common.format {
+        Format::Json => println!("{json}"),
+        f => print!("{}", table.render(f)),
+    }
+    Ok(())
+}
+
 /// `limit=lo:hi:n` into a limit and its `n` evenly spaced values.
 fn sweep_values(text: &str) -> Result<(tune::Limit, Vec<f64>)> {
     let bad = || anyhow!("--sweep {text:?}: expected limit=lo:hi:n, e.g. max-force=300:3000:10");
@@ -433,15 +446,11 @@ fn tune_front(a: &TuneArgs, cfg: &Config, spec: &tune::TuneSpec, sweep: &str) ->
             .collect(),
         front,
     };
-    let json = serde_json::to_string_pretty(&report)?;
-    if let Some(p) = &a.report {
-        std::fs::write(p, format!("{json}\n"))
-            .with_context(|| format!("writing {}", p.display()))?;
-    }
-    match a.common.format {
-        qzs_controller::table::Format::Json => println!("{json}"),
-        f => print!("{}", tune::view::front_table(&report).render(f)),
-    }
+    emit_tune(
+        a,
+        &serde_json::to_string_pretty(&report)?,
+        &tune::view::front_table(&report),
+    )?;
     if let Some(p) = &a.plot {
         tune::view::plot_front(p, &report)?;
     }
@@ -1007,15 +1016,7 @@ fn cmd_tune(a: TuneArgs) -> Result<()> {
     } else {
         table.notes.extend(tune::view::long_notes(&report));
     }
-    let json = serde_json::to_string_pretty(&report)?;
-    if let Some(p) = &a.report {
-        std::fs::write(p, format!("{json}\n"))
-            .with_context(|| format!("writing {}", p.display()))?;
-    }
-    match a.common.format {
-        qzs_controller::table::Format::Json => println!("{json}"),
-        f => print!("{}", table.render(f)),
-    }
+    emit_tune(&a, &serde_json::to_string_pretty(&report)?, &table)?;
     if let Some(p) = &a.plot {
         tune::view::plot_result(p, &spec, &cfg, &tuned, hb_eval.as_ref())?;
     }
