@@ -1,14 +1,19 @@
 //! The search over the gains, every decision taken on the verified objective
-//! ([`super::evaluate`]): a global scan of the bounded box, trust-region refinement by convex
-//! (SOCP) steps from the best few scanned points, and optimality probes around the result
-//! that restart the refinement when one of them is better.
+//! ([`super::evaluate`]): a global scan of the bounded box; trust-region refinement by convex
+//! (SOCP) steps from the best few scanned points; then a descent on the verified objective
+//! (optimality probes, line searches along a better probe, and a linear program on the
+//! probes' slopes that moves along an active limit), which restarts the refinement from each
+//! better point.
 //!
 //! Trust region (radius relative to each gain's interval): a step is accepted when its
 //! verified merit is better (limits first, then the objective); the ratio of the actual to the
 //! predicted decrease enlarges the radius (> 0.75 with the step on the boundary) or shrinks it
-//! (< 0.25, or a rejected step). A local search ends converged when an accepted step inside
-//! the region moves the gains and the objective by less than the tolerance, or when the convex
-//! model certifies no decrease at the full radius; it gives up when the radius collapses.
+//! (< 0.25, or a rejected step), and an accepted step whose prediction held is followed by a
+//! line search. A local search ends when an accepted step inside the region moves the gains and
+//! the objective by less than the tolerance, when the convex model certifies no decrease at the
+//! full radius, when the radius collapses, or when a step goes against its prediction (the
+//! model is unreliable there); the tuning as a whole is `converged` only when no ±1 % probe
+//! is feasible and better.
 
 use super::evaluate::{better, Evaluation, Evaluator};
 use super::{
