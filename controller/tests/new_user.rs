@@ -1,5 +1,5 @@
-//! The wrong or silent answers a new user met (issue 6 §4), each pinned by a test through the
-//! `qzs` binary. The number in each test's name is the defect's number in the issue.
+//! The wrong or silent answers a new user met, each pinned by a test through the `qzs`
+//! binary and named after the behaviour it pins.
 
 use num_complex_free::*;
 use std::path::PathBuf;
@@ -124,7 +124,7 @@ fn notes(j: &serde_json::Value) -> Vec<String> {
 }
 
 #[test]
-fn d01_a_bistable_sensor_is_assessed_on_its_in_well_states_with_the_warning() {
+fn a_bistable_sensor_is_assessed_on_its_in_well_states_with_the_warning() {
     // λ0 = 0.32 > λ0*: the symmetric orbit is unstable everywhere; the stable states are in
     // the wells (found from the static off-centre equilibrium), and they are what is assessed.
     let j = json(&[
@@ -151,7 +151,7 @@ fn d01_a_bistable_sensor_is_assessed_on_its_in_well_states_with_the_warning() {
 }
 
 #[test]
-fn d02_continuation_ranges_follow_the_parameter() {
+fn continuation_ranges_follow_the_parameter() {
     // λ0 defaults to [λ0*/2, λ0*] = [0.15, 0.3] m, inside (0, l0).
     let j = json(&[
         "freq",
@@ -222,7 +222,7 @@ fn stable_peak_csv(csv: &str, label: &str) -> f64 {
 }
 
 #[test]
-fn d03_d04_figures_validate_h_and_agree_with_freq_and_fig9_is_on_the_small_branch() {
+fn figures_validate_h_and_agree_with_freq_and_fig9_is_on_the_small_branch() {
     refused(
         &["figures", "--harmonics", "0", "--fmu", &fmu()],
         "--harmonics: must be in [1, 50], got 0",
@@ -392,7 +392,7 @@ fn linear_platform(lambda0: f64, w: f64, z0: f64) -> (f64, f64) {
 }
 
 #[test]
-fn d05_run_refuses_nonsense_and_warns_on_impossible_strokes() {
+fn run_refuses_nonsense_and_warns_on_impossible_strokes() {
     refused(
         &["run", "--fmu", &fmu(), "--z0", "0"],
         "--z0: the road amplitude must be a finite number > 0 m, got 0",
@@ -439,7 +439,7 @@ fn d05_run_refuses_nonsense_and_warns_on_impossible_strokes() {
 }
 
 #[test]
-fn d06_simulate_ends_at_stop_and_takes_a_road_from_csv() {
+fn simulate_ends_at_stop_and_takes_a_road_from_csv() {
     for step in ["0.3", "0.4"] {
         let j = json(&["simulate", "--fmu", &fmu(), "--stop", "1", "--step", step]);
         let t: Vec<f64> = column(&j, "time [s]")
@@ -511,7 +511,7 @@ fn d06_simulate_ends_at_stop_and_takes_a_road_from_csv() {
 }
 
 #[test]
-fn d07_d08_no_silent_options_and_both_list_spellings() {
+fn no_silent_options_and_both_list_spellings() {
     refused(
         &["design", "--plot", "x.svg"],
         "unexpected argument '--plot'",
@@ -537,7 +537,7 @@ fn d07_d08_no_silent_options_and_both_list_spellings() {
 }
 
 #[test]
-fn d09_absurd_grid_sizes_are_refused() {
+fn absurd_grid_sizes_are_refused() {
     refused(
         &["force", "--points", "100000000"],
         "--points must be in [2, 100000]",
@@ -573,7 +573,7 @@ fn d09_absurd_grid_sizes_are_refused() {
 }
 
 #[test]
-fn d10_accuracy_plot_keeps_sweeps_apart_and_labels_units() {
+fn accuracy_plot_keeps_sweeps_apart_and_labels_units() {
     let dir = std::env::temp_dir().join(format!("qzs-plot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let svg = dir.join("acc.svg");
@@ -598,7 +598,7 @@ fn d10_accuracy_plot_keeps_sweeps_apart_and_labels_units() {
 }
 
 #[test]
-fn d11_the_three_error_measures_are_named_and_consistent() {
+fn the_three_error_measures_are_named_and_consistent() {
     let j = json(&[
         "run",
         "--fmu",
@@ -623,7 +623,7 @@ fn d11_the_three_error_measures_are_named_and_consistent() {
 }
 
 #[test]
-fn d13_frequencies_in_hz() {
+fn frequencies_in_hz() {
     let hz = json(&[
         "run",
         "--fmu",

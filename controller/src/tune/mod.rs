@@ -272,6 +272,11 @@ impl TuneSpec {
             bail!("road.z0 must be > 0 m: the samples are taken under the harmonic road of that amplitude");
         }
         crate::analysis::freq::check_harmonics(self.harmonics)?;
+        self.validate_search(cfg)
+    }
+
+    /// The search's own settings: scan, scenarios, tolerance and iterations.
+    fn validate_search(&self, cfg: &Config) -> Result<()> {
         if self.scan != 0 && !(3..=41).contains(&self.scan) {
             bail!(
                 "--scan: points per gain must be 0 (no scan) or in [3, 41], got {}",

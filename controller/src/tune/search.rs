@@ -95,12 +95,7 @@ pub fn tune_with(
         }
     }
     let (best, test, optimality) = descend(spec, ev, best, test, &mut log)?;
-    if log.model_failures > 0 && log.descents > 0 {
-        log.warnings.push(format!("the convex model's step was rejected in {} local search(es) (it predicted a decrease the verified objective did not show: the open loop identified at the nonlinear states is a small-signal model), and {} line-search move(s) on the verified objective found the result{}", log.model_failures, log.descents, if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { "; with --samples fmu also check the sign of --fmu-measured and the order of --fmu-gains" } else { "" }));
-    }
-    if best.gains == start.gains {
-        log.warnings.push(format!("no improving direction was found: the result is the start gains{}", if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { " (with --samples fmu check the sign of --fmu-measured, the order of --fmu-gains and that --fmu-force-input adds to the feedback force)" } else { "" }));
-    }
+    search_warnings(spec, &best, &start, &mut log);
     let exhausted = log.budget == 0 || test == StopTest::IterationLimit;
     if !best.feasible(spec) {
         bail!(infeasible(spec, &best));
@@ -135,6 +130,17 @@ pub fn tune_with(
         },
         warnings: log.warnings,
     })
+}
+
+/// What the user must know about how the search went: a convex model that failed, a result
+/// equal to the start.
+fn search_warnings(spec: &TuneSpec, best: &Evaluation, start: &Evaluation, log: &mut Log) {
+    if log.model_failures > 0 && log.descents > 0 {
+        log.warnings.push(format!("the convex model's step was rejected in {} local search(es) (it predicted a decrease the verified objective did not show: the open loop identified at the nonlinear states is a small-signal model), and {} line-search move(s) on the verified objective found the result{}", log.model_failures, log.descents, if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { "; with --samples fmu also check the sign of --fmu-measured and the order of --fmu-gains" } else { "" }));
+    }
+    if best.gains == start.gains {
+        log.warnings.push(format!("no improving direction was found: the result is the start gains{}", if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { " (with --samples fmu check the sign of --fmu-measured, the order of --fmu-gains and that --fmu-force-input adds to the feedback force)" } else { "" }));
+    }
 }
 
 /// The error of a search that found no point meeting every limit: the binding limit and the
@@ -289,6 +295,19 @@ fn step_length(spec: &TuneSpec, a: &Gains, b: &Gains) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The trust radius after an accepted step of `length` with trust-region `ratio`: doubled
+/// (up to the whole interval) when the prediction held and the step reached the boundary,
+/// halved when the prediction was poor.
+fn next_radius(radius: f64, ratio: f64, length: f64) -> f64 {
+    if ratio > 0.75 && length >= 0.99 * radius {
+        (2.0 * radius).min(1.0)
+    } else if ratio < 0.25 {
+        0.5 * radius
+    } else {
+        radius
+    }
+}
+
 /// Trust-region refinement from `x` (see the module documentation); search number `k`.
 fn refine(
     spec: &TuneSpec,
@@ -363,11 +382,7 @@ fn refine(
         } else {
             y
         };
-        if ratio > 0.75 && length >= 0.99 * radius {
-            radius = (2.0 * radius).min(1.0);
-        } else if ratio < 0.25 {
-            radius *= 0.5;
-        }
+        radius = next_radius(radius, ratio, length);
     };
     if !accepted_any && rejected >= 1 {
         log.model_failures += 1;

@@ -425,6 +425,22 @@ pub fn rms(samples: &[LoopSample], g: &Gains, output: Perf, class: i32, speed: f
         .sqrt()
 }
 
+/// The samples of the RMS integral worth a cone: those that carry at least 1e-9 of it at `g`
+/// (the others only spoil the conditioning).
+fn rms_kept(samples: &[LoopSample], weights: &[f64], g: &Gains, output: Perf) -> Vec<usize> {
+    let value =
+        |s: &LoopSample| (s.num(output).at(g).norm_sqr() / s.den().at(g).norm_sqr()).max(1e-300);
+    let total: f64 = samples
+        .iter()
+        .zip(weights)
+        .map(|(s, w)| w * value(s))
+        .sum::<f64>()
+        .max(1e-300);
+    (0..samples.len())
+        .filter(|&i| weights[i] * value(&samples[i]) >= 1e-9 * total)
+        .collect()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn rms_step(
     spec: &TuneSpec,
@@ -435,19 +451,8 @@ fn rms_step(
     class: i32,
     speed: f64,
 ) -> Result<Gains> {
-    // Samples that carry less than 1e-9 of the integral only spoil the conditioning: left out.
     let weights_all = rms_weights(samples, class, speed);
-    let value =
-        |s: &LoopSample| (s.num(output).at(g).norm_sqr() / s.den().at(g).norm_sqr()).max(1e-300);
-    let total_all: f64 = samples
-        .iter()
-        .zip(&weights_all)
-        .map(|(s, w)| w * value(s))
-        .sum::<f64>()
-        .max(1e-300);
-    let kept: Vec<usize> = (0..samples.len())
-        .filter(|&i| weights_all[i] * value(&samples[i]) >= 1e-9 * total_all)
-        .collect();
+    let kept = rms_kept(samples, &weights_all, g, output);
     let m = kept.len();
     let n = 2 + m;
     let widen = |l: Lin| Lin {

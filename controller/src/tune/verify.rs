@@ -290,7 +290,32 @@ fn fmu_check_one(
         (Some(e), true) => e.non_periodic.iter().collect(),
         _ => vec![],
     };
-    let np: Result<Vec<Run>> = windows
+    let np = window_runs(&fmu, f, cfg, g, &windows);
+    runs.extend(np?);
+    let notes = vec![if ours && curve.is_some() {
+        format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 100 periods after 400)", runs.len(), omegas.len(), f.settle, windows.len())
+    } else {
+        format!(
+            "{} runs from rest at {} frequencies, {:.0} s settling",
+            runs.len(),
+            omegas.len(),
+            f.settle
+        )
+    }];
+    Ok(check_of_runs(&runs, notes))
+}
+
+/// FMU runs inside the windows without a periodic state: half the peak-to-peak after the
+/// same settling as the harmonic-balance side's simulations.
+fn window_runs(
+    fmu: &Fmu,
+    f: &FmuSampler,
+    cfg: &Config,
+    g: &Gains,
+    windows: &[&super::evaluate::NonPeriodic],
+) -> Result<Vec<Run>> {
+    let z0 = cfg.harmonic_road().z0;
+    windows
         .par_iter()
         .enumerate()
         .map(|(i, n)| {
@@ -302,7 +327,7 @@ fn fmu_check_one(
                 ..f.clone()
             };
             let [body, force, travel] = super::samples::fmu_extremes(
-                &fmu,
+                fmu,
                 &same,
                 cfg,
                 g,
@@ -319,19 +344,7 @@ fn fmu_check_one(
                 (Some(n.start.clone()), false, settle),
             ))
         })
-        .collect();
-    runs.extend(np?);
-    let notes = vec![if ours && curve.is_some() {
-        format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 100 periods after 400)", runs.len(), omegas.len(), f.settle, windows.len())
-    } else {
-        format!(
-            "{} runs from rest at {} frequencies, {:.0} s settling",
-            runs.len(),
-            omegas.len(),
-            f.settle
-        )
-    }];
-    Ok(check_of_runs(&runs, notes))
+        .collect()
 }
 
 /// The runs at `omegas`: one from each stable state of `curve` there, or one from rest.

@@ -495,6 +495,28 @@ pub fn long_notes(r: &TuneReport) -> Vec<String> {
     out
 }
 
+/// The evaluations a plot draws, labelled: before and after, or each scenario of a robust
+/// tuning before and after (their worst case has no curve of its own).
+fn shown<'a>(
+    spec: &TuneSpec,
+    before: &'a Evaluation,
+    after: &'a Evaluation,
+) -> Vec<(String, &'a Evaluation)> {
+    let mut out: Vec<(String, &Evaluation)> = vec![];
+    for (label, e) in [("before", before), ("after", after)] {
+        if e.scenarios.is_empty() {
+            out.push((label.to_string(), e));
+        }
+        for (part, values) in e.scenarios.iter().zip(&spec.scenarios) {
+            out.push((
+                format!("{label}, {}", super::scenario_label(values)),
+                &**part,
+            ));
+        }
+    }
+    out
+}
+
 /// Transmissibility before and after against ω (stable states solid, unstable dashed, on
 /// every branch), with each limit's use (value/limit) after, dotted.
 pub fn plot_result(
@@ -507,20 +529,7 @@ pub fn plot_result(
     let z0 = cfg.harmonic_road().z0;
     let after = after.unwrap_or(&t.best);
     let mut series = vec![];
-    // One curve per scenario of a robust tuning (their worst case has no curve of its own).
-    let mut shown: Vec<(String, &Evaluation)> = vec![];
-    for (label, e) in [("before", &*t.start), ("after", after)] {
-        if e.scenarios.is_empty() {
-            shown.push((label.to_string(), e));
-        }
-        for (part, values) in e.scenarios.iter().zip(&spec.scenarios) {
-            shown.push((
-                format!("{label}, {}", super::scenario_label(values)),
-                &**part,
-            ));
-        }
-    }
-    for (k, (label, e)) in shown.into_iter().enumerate() {
+    for (k, (label, e)) in shown(spec, &t.start, after).into_iter().enumerate() {
         match &e.curve {
             Some(c) => {
                 for mut s in crate::analysis::freq::curve_series(
