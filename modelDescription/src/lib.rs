@@ -224,11 +224,11 @@ mod tests {
     }
 
     #[test]
-    fn readme_variable_table_is_the_generated_one() {
-        let readme =
-            std::fs::read_to_string(workspace_root().join("README.md")).expect("README.md");
+    fn documented_variable_table_is_the_generated_one() {
+        let doc = std::fs::read_to_string(workspace_root().join("docs").join("fmu.md"))
+            .expect("docs/fmu.md");
         for row in docs::markdown_table().lines() {
-            assert!(readme.contains(row), "README.md lacks or has a stale row (regenerate with `qzs-pack --markdown`):\n{row}");
+            assert!(doc.contains(row), "docs/fmu.md lacks or has a stale row (regenerate with `qzs-pack --markdown`):\n{row}");
         }
     }
 
