@@ -80,3 +80,45 @@ def test_fmpy_confirms_the_tuned_peak_and_force(fmu_path, tmp_path):
     assert abs(force - runs["max_force"]["value"]) <= 1e-2 * force, (force, runs["max_force"])
     assert abs(force - hb["max_force"]) <= 1e-2 * force, (force, hb["max_force"])
     assert force <= 1500.0 * 1.005, force
+
+
+def road_run(fmu_path, values, band=(1.0, 40.0), speed=20.0, road_class=3):
+    """The tuner's RMS measurement repeated in fmpy: the FMU over the ISO 8608 road limited to
+    the band, settled 60 s, then the RMS of body.a about its mean and the largest |actuator.g|
+    over the next 240 s (16 samples per period of the band's top)."""
+    k = 1.0 / (2.0 * math.pi * speed)
+    values = dict(values, **{"road.source": 4, "road.iso.class": road_class,
+                             "road.iso.speed": speed, "road.iso.n_min": band[0] * k,
+                             "road.iso.n_max": band[1] * k})
+    step = 2.0 * math.pi / (16.0 * band[1])
+    res = simulate_fmu(fmu_path, start_values=values, stop_time=300.0 + step,
+                       output_interval=step, output=["body.a", "actuator.g"])
+    window = (res["time"] >= 60.0) & (res["time"] <= 300.0)
+    accel = res["body.a"][window]
+    return float(np.std(accel)), float(np.abs(res["actuator.g"][window]).max())
+
+
+def test_fmpy_confirms_the_tuned_rms_on_the_iso_road(fmu_path, tmp_path):
+    qzs = ROOT / "target" / "release" / "qzs"
+    config = tmp_path / "tuned.toml"
+    run = subprocess.run(
+        [str(qzs), "tune", "--objective", "rms", "--gains", "alpha,delta", "--max-force", "1500",
+         "--format", "json", "--fmu", fmu_path, "--write-config", str(config)],
+        capture_output=True, text=True, check=True)
+    report = json.loads(run.stdout)
+    assert report["stop"] == "converged" and not report["errors"], report["errors"]
+    assert report["objective"]["unit"] == "m/s2"
+    start = {k: v for k, v in flatten(tomllib.loads(config.read_text())).items()
+             if not k.startswith("numerics")}
+    rms, force = road_run(fmu_path, start)
+    after = report["objective"]["after"]
+    assert abs(rms - after) <= 1e-2 * after, (rms, after)
+    assert abs(rms - report["verification"]["fmu"]["objective"]) <= 1e-2 * rms
+    assert force <= 1500.0 * 1.01, force
+    assert after < 0.8 * report["objective"]["before"], report["objective"]
+    # fmpy's own ±1 % probes: each breaks the limit or is no better.
+    for name in ("controller.alpha", "controller.delta"):
+        for factor in (0.99, 1.01):
+            probe = dict(start, **{name: start[name] * factor})
+            r, f = road_run(fmu_path, probe)
+            assert f > 1500.0 or r >= rms * (1.0 - 1e-3), (name, factor, r, f, rms)

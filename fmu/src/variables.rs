@@ -383,6 +383,13 @@ macro_rules! variables {
     };
 }
 
+impl Var {
+    /// The variable's FMU name.
+    pub fn name(self) -> &'static str {
+        VARIABLES[self as usize].name
+    }
+}
+
 /// Applies a row's accessor (gives the closure its argument type).
 fn read<T>(from: &T, f: impl Fn(&T) -> f64) -> f64 {
     f(from)

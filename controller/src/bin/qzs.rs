@@ -239,7 +239,8 @@ struct TuneArgs {
     /// Band of the objective `ω_min,ω_max` [rad/s, or with a unit].
     #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values = ["1", "40"])]
     band: Vec<f64>,
-    /// Objective: `peak` (largest body transmissibility) or `rms` (ISO 8608 road).
+    /// Objective: `peak` (largest body transmissibility) or `rms` (measured on an ISO 8608
+    /// road over the band, in time: docs/tuning.md).
     #[arg(long, default_value = "peak")]
     objective: String,
     /// Output of the RMS objective: `accel` (body acceleration) or `body` (displacement).
@@ -251,13 +252,14 @@ struct TuneArgs {
     /// Vehicle speed of the RMS objective [m/s].
     #[arg(long, default_value_t = 20.0)]
     speed: f64,
-    /// Limit on the actuator force amplitude [N].
+    /// Limit on the actuator force amplitude [N] (with `rms`: largest |force| on the road).
     #[arg(long)]
     max_force: Option<f64>,
-    /// Limit on the suspension travel amplitude [m].
+    /// Limit on the suspension travel amplitude [m] (with `rms`: largest on the road).
     #[arg(long)]
     max_travel: Option<f64>,
-    /// Limit on the dynamic tyre load amplitude, as a fraction of the static wheel load.
+    /// Limit on the dynamic tyre load amplitude, as a fraction of the static wheel load
+    /// (with `rms`: largest on the road).
     #[arg(long)]
     max_tyre_load: Option<f64>,
     /// Sampler: `hb` (harmonic balance of the nonlinear model), `linear` or `fmu` (black box).

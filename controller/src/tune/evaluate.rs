@@ -10,13 +10,17 @@
 //!   every limit the largest value of its quantity. The local model for the convex step is the
 //!   open loop identified at each stable branch point (a solve with a small added actuator
 //!   force), so that the model at the current gains *is* that objective.
-//! - **Harmonic balance, RMS objective**, **linear** and **FMU** samplers: the loop sampled on
-//!   a log grid refined around the highest local maxima of the response (the symmetric periodic state for harmonic balance, the
-//!   linearisation at rest, runs from rest for the FMU), the objective and limits from those
-//!   samples.
+//! - **RMS objective** (harmonic-balance and FMU samplers): measured by a road run of the
+//!   nonlinear loop over the ISO 8608 road ([`super::road`]), objective and limits alike; the
+//!   convex model is the sampler's loop at the road's equivalent harmonic amplitude,
+//!   calibrated to the run at each iterate ([`Calibration`]).
+//! - **Linear** sampler, and the **FMU** sampler's peak objective: the loop sampled on a log
+//!   grid refined around the highest local maxima of the response (the linearisation at rest,
+//!   runs from rest for the FMU), the objective and limits from those samples.
 //!
 //! Every evaluation is cached by its gains, so a probe or a restart never pays twice.
 
+use super::road::{self, RoadRun};
 use super::samples::{self, LoopSample, Perf, Sampler};
 use super::{step, Gains, Limit, Objective, TuneSpec};
 use crate::analysis::freq::{compute_curve, Curve, FreqSpec};
@@ -77,6 +81,21 @@ pub struct Evaluation {
     /// With several scenarios (robust tuning): each scenario's own evaluation, in the spec's
     /// order; this one is then their worst case.
     pub scenarios: Vec<Arc<Evaluation>>,
+    /// RMS objective: the road run that measured the objective and the limits.
+    pub road: Option<RoadRun>,
+    /// RMS objective: measured over modelled value at these gains, of the objective and of
+    /// each limit (the convex model's samples are taken at the road's equivalent level).
+    pub calibration: Option<Calibration>,
+}
+
+/// Measured over modelled values at one gain point: the factors that make the convex model
+/// agree with the measurement there.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// Of the objective.
+    pub objective: f64,
+    /// Of each limit, in the spec's order.
+    pub limits: Vec<f64>,
 }
 
 impl Evaluation {
@@ -113,6 +132,25 @@ impl Evaluation {
         (violation, self.objective)
     }
 
+    /// The problem the convex model steps on from here: `spec` with each limit divided by
+    /// its calibration factor (RMS objective), so that the model meets the measured limits
+    /// at these gains.
+    pub fn model_spec(&self, spec: &TuneSpec) -> TuneSpec {
+        let mut s = spec.clone();
+        if let Some(c) = &self.calibration {
+            for ((_, v), k) in s.limits.iter_mut().zip(&c.limits) {
+                *v /= *k;
+            }
+        }
+        s
+    }
+
+    /// The convex model's objective at `g` on these samples, calibrated (RMS objective).
+    pub fn model_objective(&self, spec: &TuneSpec, g: &Gains) -> f64 {
+        let k = self.calibration.as_ref().map_or(1.0, |c| c.objective);
+        k * super::objective_value(spec, &self.samples, g)
+    }
+
     /// Whether every limit holds (within the slack) on an acceptable loop.
     pub fn feasible(&self, spec: &TuneSpec) -> bool {
         self.merit(spec).0 == 0.0
@@ -132,12 +170,14 @@ impl Evaluation {
             curve: None,
             reason: Some(reason),
             scenarios: vec![],
+            road: None,
+            calibration: None,
         }
     }
 
     /// The worst case of several scenarios' evaluations at the same gains: every objective
     /// and limit at its largest, acceptable only if each is, the samples of all.
-    fn worst_case(g: &Gains, parts: Vec<Evaluation>) -> Evaluation {
+    fn worst_case(g: &Gains, parts: Vec<Evaluation>, rms: bool) -> Evaluation {
         let top = |f: fn(&Evaluation) -> f64| parts.iter().map(f).fold(0.0, f64::max);
         let worst = parts
             .iter()
@@ -151,10 +191,17 @@ impl Evaluation {
             max_force: top(|p| p.max_force),
             max_travel: top(|p| p.max_travel),
             max_tyre_load: top(|p| p.max_tyre_load),
-            samples: parts
-                .iter()
-                .flat_map(|p| p.samples.iter().copied())
-                .collect(),
+            // The RMS model is a sum over one scenario's band: the worst scenario's model.
+            samples: if rms {
+                worst.samples.clone()
+            } else {
+                parts
+                    .iter()
+                    .flat_map(|p| p.samples.iter().copied())
+                    .collect()
+            },
+            road: worst.road,
+            calibration: worst.calibration.clone(),
             non_periodic: parts
                 .iter()
                 .flat_map(|p| p.non_periodic.iter().cloned())
@@ -260,7 +307,8 @@ impl<'a> Evaluator<'a> {
             }
             match (&self.spec.sampler, self.spec.objective) {
                 (Sampler::Hb, Objective::Peak) => self.on_curve(cfg, g, false),
-                _ => self.on_grid(cfg, warm, g),
+                (Sampler::Linear, _) | (_, Objective::Peak) => self.on_grid(cfg, warm, g),
+                (_, Objective::Rms { output, .. }) => self.on_road(cfg, warm, g, output),
             }
         })
     }
@@ -280,13 +328,62 @@ impl<'a> Evaluator<'a> {
         if parts.len() == 1 {
             return Ok(parts.remove(0));
         }
-        Ok(Evaluation::worst_case(g, parts))
+        let rms = matches!(self.spec.objective, Objective::Rms { .. });
+        Ok(Evaluation::worst_case(g, parts, rms))
     }
 
     /// The verification's evaluation at `g` (not cached): the curve-based one (whatever the
-    /// sampler) with H raised until the convergence check passes, in every scenario.
+    /// sampler) with H raised until the convergence check passes, in every scenario; for the
+    /// RMS objective the road run of the nonlinear model (whatever the sampler).
     pub fn verify(&self, g: &Gains) -> Result<Evaluation> {
-        self.each_scenario(g, |cfg, _| self.on_curve(cfg, g, true))
+        self.each_scenario(g, |cfg, warm| match self.spec.objective {
+            Objective::Peak => self.on_curve(cfg, g, true),
+            Objective::Rms { output, .. } => self.on_road(cfg, warm, g, output),
+        })
+    }
+
+    /// The RMS objective measured on the road (see [`super::road`]), with the sampler's
+    /// model taken at the road's equivalent harmonic amplitude and calibrated to the run.
+    fn on_road(
+        &self,
+        cfg: &Config,
+        warm: &samples::Warm,
+        g: &Gains,
+        output: Perf,
+    ) -> Result<Evaluation> {
+        let spec = self.spec;
+        let road = spec.iso_road_in(cfg).expect("the RMS objective has a road");
+        let run = match road::road_run(&road, cfg, g, output) {
+            Ok(run) => run,
+            Err(e) => return Ok(Evaluation::unacceptable(g, format!("{e:#}"))),
+        };
+        let mut level = cfg.clone();
+        level.set_value(Var::RoadZ0.name(), road.equivalent_amplitude(cfg)?)?;
+        // The samples are only the convex model: where the sampler fails, the measurement
+        // stands without one (the search then moves on the measured objective alone).
+        let mut e = match self.on_grid(&level, warm, g) {
+            Ok(e) if e.stable => e,
+            _ => Evaluation {
+                samples: vec![],
+                reason: None,
+                stable: true,
+                peak_omega: f64::NAN,
+                ..Evaluation::unacceptable(g, String::new())
+            },
+        };
+        let model = super::objective_value(spec, &e.samples, g);
+        e.calibration = (!e.samples.is_empty()).then(|| Calibration {
+            objective: run.rms / model,
+            limits: spec
+                .limits
+                .iter()
+                .map(|&(l, _)| run.limit_value(l) / step::limit_value(&e.samples, l, g))
+                .collect(),
+        });
+        (e.objective, e.max_force, e.max_travel, e.max_tyre_load) =
+            (run.rms, run.max_force, run.max_travel, run.max_tyre_load);
+        e.road = Some(run);
+        Ok(e)
     }
 
     /// The sampler on a log grid refined around the peak (RMS: the plain grid).
@@ -366,6 +463,8 @@ impl<'a> Evaluator<'a> {
             curve,
             reason: (!finite).then(|| "no stable periodic state to sample on the band".into()),
             scenarios: vec![],
+            road: None,
+            calibration: None,
         }
     }
 

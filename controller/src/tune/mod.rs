@@ -12,6 +12,7 @@
 //! `N` affine in the gains (see [`samples::LoopSample`]).
 
 pub mod evaluate;
+pub mod road;
 pub mod samples;
 pub mod search;
 pub mod step;
@@ -19,7 +20,7 @@ pub mod verify;
 pub mod view;
 
 use crate::config::Config;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 pub use evaluate::Evaluation;
 use samples::{LoopSample, Perf, Sampler};
 pub use search::tune;
@@ -171,6 +172,68 @@ pub struct TuneSpec {
     pub scenarios: Vec<Vec<(String, f64)>>,
 }
 
+impl TuneSpec {
+    /// The ISO 8608 road of the RMS objective over the band (`None`: the peak objective).
+    pub fn iso_road(&self) -> Option<road::IsoRoad> {
+        match self.objective {
+            Objective::Peak => None,
+            Objective::Rms { class, speed, .. } => Some(road::IsoRoad {
+                class,
+                speed,
+                band: self.band,
+            }),
+        }
+    }
+
+    /// The road of the RMS objective in scenario configuration `cfg`: a scenario that sets
+    /// `road.iso.class` or `road.iso.speed` drives over its own class or at its own speed.
+    pub fn iso_road_in(&self, cfg: &Config) -> Option<road::IsoRoad> {
+        use qzs_fmu::variables::Var;
+        let mut r = self.iso_road()?;
+        let set = |v: Var| cfg.set.iter().any(|n| n == v.name());
+        if set(Var::IsoClass) {
+            r.class = cfg.values.i(Var::IsoClass);
+        }
+        if set(Var::IsoSpeed) {
+            r.speed = cfg.values.r(Var::IsoSpeed);
+        }
+        Some(r)
+    }
+
+    /// The RMS objective's road options against the configuration and the scenarios: the
+    /// road is set by `--road-class`, `--speed` and `--band`, and a scenario may vary only
+    /// its class and speed.
+    fn validate_road(&self, cfg: &Config) -> Result<()> {
+        use qzs_fmu::variables::Var;
+        let road_vars = [
+            Var::RoadSourceCode,
+            Var::IsoClass,
+            Var::IsoSpeed,
+            Var::IsoNMin,
+            Var::IsoNMax,
+        ];
+        if let Some(n) = cfg
+            .set
+            .iter()
+            .find(|n| road_vars.iter().any(|v| v.name() == *n))
+        {
+            bail!("--objective rms: {n} is set by --road-class, --speed and --band (the road over the tuner's band); set those instead");
+        }
+        let varied = |n: &str| n == Var::IsoClass.name() || n == Var::IsoSpeed.name();
+        for sc in &self.scenarios {
+            for (n, _) in sc {
+                if road_vars.iter().any(|v| v.name() == n) && !varied(n) {
+                    bail!("--objective rms: a scenario may vary road.iso.class and road.iso.speed, not {n} (the road covers the tuner's band)");
+                }
+                if varied(n) && matches!(self.sampler, Sampler::Linear) {
+                    bail!("--objective rms with --samples linear: the linear design weighs the --road-class and --speed road; a scenario cannot vary {n} (use --samples hb)");
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Most scenarios of a robust tuning.
 pub const MAX_SCENARIOS: usize = 27;
 
@@ -261,6 +324,18 @@ impl TuneSpec {
             }
             if !(speed > 0.0 && speed <= 200.0) {
                 bail!("--speed must be in (0, 200] m/s, got {speed}");
+            }
+            if let Sampler::Fmu(f) = &self.sampler {
+                if f.names != samples::FmuNames::default() {
+                    bail!("--objective rms runs the ISO 8608 road of this project's FMU (road.source = 4); an FMU driven by other variable names has no such road: use --objective peak");
+                }
+            }
+            self.validate_road(cfg)?;
+            for c in scenario_configs(self, cfg)? {
+                self.iso_road_in(&c)
+                    .expect("rms")
+                    .config(&c)
+                    .context("--objective rms")?;
             }
         }
         if let Sampler::Fmu(f) = &self.sampler {

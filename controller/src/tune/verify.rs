@@ -6,8 +6,9 @@
 //! every limit recomputed from those runs.
 
 use super::evaluate::{Evaluation, Evaluator};
+use super::road::{self, IsoRoad, RoadRun};
 use super::samples::{fmu_run, FmuNames, FmuSampler};
-use super::{Gains, TuneSpec};
+use super::{Gains, Objective, TuneSpec};
 use crate::analysis::freq::{describe, stable_states_at, stable_valid_peak, Curve, Event};
 use crate::config::Config;
 use crate::fmu::Fmu;
@@ -110,17 +111,101 @@ pub fn hb_check(spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<(Check, Eval
     if let Some(r) = &e.reason {
         notes.push(r.clone());
     }
+    if let Some(road) = spec.iso_road() {
+        notes.extend(road_notes(spec, &road, cfg, &e)?);
+    }
     let check = Check {
         objective: e.objective,
         peak_omega: e.peak_omega,
         max_force: e.max_force,
         max_travel: e.max_travel,
         max_tyre_load: e.max_tyre_load,
-        points: e.samples.len(),
+        points: match spec.iso_road() {
+            Some(_) => ev.configs().len(),
+            None => e.samples.len(),
+        },
         runs: vec![],
         notes,
     };
     Ok((check, e))
+}
+
+/// RMS objective: the road, the run, the convex model's level, and how much the RMS changes
+/// on a second realisation of the same road (`road.seed + 1`).
+fn road_notes(
+    spec: &TuneSpec,
+    road: &IsoRoad,
+    cfg: &Config,
+    e: &Evaluation,
+) -> Result<Vec<String>> {
+    let Objective::Rms { output, .. } = spec.objective else {
+        return Ok(vec![]);
+    };
+    let (n_min, n_max) = road.spatial_band();
+    let sigma = road.road_rms(cfg)?;
+    let mut notes = vec![format!(
+        "the road: ISO 8608 class {} at {} m/s over {}–{} rad/s ({n_min:.4}–{n_max:.4} cycles/m), {} components from road.seed = {}: road RMS {:.2} mm; each run settles {:.0} s from rest and is measured over the next {:.0} s",
+        (b'A' + (road.class - 1) as u8) as char,
+        road.speed,
+        road.band.0,
+        road.band.1,
+        cfg.values.i(Var::RandomComponents),
+        cfg.values.i(Var::RoadSeed),
+        sigma * 1e3,
+        road::SETTLE,
+        road::MEASURE
+    )];
+
+    if let Some(c) = &e.calibration {
+        notes.push(format!("the convex model (the loop sampled at the road's equivalent harmonic amplitude √2·σ = {:.2} mm) predicts {:.4} here, {:+.1} % from the road run", 2f64.sqrt() * sigma * 1e3, e.objective / c.objective, (1.0 / c.objective - 1.0) * 100.0));
+    }
+    let mut other = cfg.clone();
+    let seed = cfg.values.i(Var::RoadSeed);
+    other.set_value(Var::RoadSeed.name(), f64::from(seed.wrapping_add(1).max(0)))?;
+    let first = road::road_run(road, cfg, &e.gains, output)?;
+    let second = road::road_run(road, &other, &e.gains, output)?;
+    notes.push(format!(
+        "on a second realisation of the road (road.seed = {}) the RMS is {:.4} against {:.4} ({:+.1} %){}: the spread of one realisation",
+        other.values.i(Var::RoadSeed),
+        second.rms,
+        first.rms,
+        (second.rms / first.rms - 1.0) * 100.0,
+        if spec.scenarios.is_empty() { "" } else { " in the base configuration" }
+    ));
+    Ok(notes)
+}
+
+/// RMS objective: the FMU driven over the same road at `g`, in every scenario (their worst
+/// case), measured from the same samples as the tuner's road runs.
+fn fmu_road_check(f: &FmuSampler, spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<Check> {
+    let Objective::Rms { output, .. } = spec.objective else {
+        anyhow::bail!("the road check needs the RMS objective");
+    };
+    let fmu = Fmu::load(&f.path)?;
+    let cfgs = super::scenario_configs(spec, cfg)?;
+    let runs: Vec<RoadRun> = cfgs
+        .par_iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let road = spec.iso_road_in(c).expect("rms");
+            road::fmu_road_run(&fmu, &road, c, g, output, &format!("verify-road-{k}"))
+        })
+        .collect::<Result<_>>()?;
+    let top = |k: fn(&RoadRun) -> f64| runs.iter().map(k).fold(0.0, f64::max);
+    Ok(Check {
+        objective: top(|r| r.rms),
+        peak_omega: f64::NAN,
+        max_force: top(|r| r.max_force),
+        max_travel: top(|r| r.max_travel),
+        max_tyre_load: top(|r| r.max_tyre_load),
+        points: runs.len(),
+        runs: vec![],
+        notes: vec![format!(
+            "{} run(s) over the same road through the FMU (road.source = 4), sampled every {:.4} s",
+            runs.len(),
+            spec.iso_road().expect("rms").sample_step()
+        )],
+    })
 }
 
 /// The curve's own warnings, jumps and branches as sentences.
@@ -199,6 +284,9 @@ pub fn fmu_check(
     g: &Gains,
     hb: Option<&Evaluation>,
 ) -> Result<Check> {
+    if spec.iso_road().is_some() {
+        return fmu_road_check(f, spec, cfg, g);
+    }
     let parts = hb.map_or(vec![], |e| e.scenarios.clone());
     if parts.is_empty() {
         return fmu_check_one(f, spec, cfg, g, hb);

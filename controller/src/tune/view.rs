@@ -25,7 +25,7 @@ pub const AGREEMENT: f64 = 0.005;
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ObjectiveReport {
     /// `peak` or `rms`.
-    pub kind: &'static str,
+    pub kind: ObjectiveKind,
     /// Its unit.
     pub unit: &'static str,
     /// At the start gains, verified.
@@ -34,8 +34,44 @@ pub struct ObjectiveReport {
     pub after: f64,
     /// At the tuned gains, as the search measured it.
     pub tuned: f64,
-    /// Where the body transmissibility peaks at the tuned gains [rad/s].
-    pub peak_omega: f64,
+    /// Where the body transmissibility peaks at the tuned gains [rad/s] (peak objective).
+    pub peak_omega: Option<f64>,
+}
+
+/// Which objective, as the JSON names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectiveKind {
+    /// The largest body transmissibility under the harmonic road.
+    Peak,
+    /// The RMS of an output on the ISO 8608 road.
+    Rms,
+}
+
+impl ObjectiveKind {
+    /// Of the spec's objective.
+    pub fn of(o: &Objective) -> ObjectiveKind {
+        match o {
+            Objective::Peak => ObjectiveKind::Peak,
+            Objective::Rms { .. } => ObjectiveKind::Rms,
+        }
+    }
+
+    /// The name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObjectiveKind::Peak => "peak",
+            ObjectiveKind::Rms => "rms",
+        }
+    }
+
+    /// What the two verifications are (`verification.hb`, `verification.fmu`).
+    pub fn checks(self) -> [&'static str; 2] {
+        match self {
+            ObjectiveKind::Peak => ["harmonic balance", "FMU"],
+            ObjectiveKind::Rms => ["the model on the road", "the FMU on the road"],
+        }
+    }
 }
 
 /// One limit at the result.
@@ -62,16 +98,17 @@ pub struct Summary {
     pub gains: BTreeMap<String, f64>,
     /// The objective.
     pub objective: f64,
-    /// Peak body transmissibility |X2|/z0 and where [rad/s].
-    pub peak: (f64, f64),
-    /// Largest actuator force amplitude [N].
+    /// Peak body transmissibility |X2|/z0 and where [rad/s] (peak objective).
+    pub peak: Option<(f64, f64)>,
+    /// Largest actuator force amplitude [N] (RMS objective: largest |force| on the road).
     pub max_force: f64,
-    /// Largest suspension travel amplitude [m].
+    /// Largest suspension travel amplitude [m] (RMS objective: on the road).
     pub max_travel: f64,
-    /// Largest dynamic tyre load over the static wheel load.
+    /// Largest dynamic tyre load over the static wheel load (RMS objective: on the road).
     pub max_tyre_load: f64,
-    /// Sensor estimation error |Y − X2|/|X2| at the peak (y stands for the body motion).
-    pub sensor_error_at_peak: f64,
+    /// Sensor estimation error |Y − X2|/|X2| at the peak (y stands for the body motion; peak
+    /// objective).
+    pub sensor_error_at_peak: Option<f64>,
 }
 
 /// The JSON contract of `qzs tune`.
@@ -168,8 +205,16 @@ pub fn objective_unit(spec: &TuneSpec) -> &'static str {
         Objective::Rms {
             output: Perf::Accel,
             ..
-        } => "m/s2 rms",
-        Objective::Rms { .. } => "m rms",
+        } => "m/s2",
+        Objective::Rms { .. } => "m",
+    }
+}
+
+/// What the objective is, for sentences: `|X2|/z0` or `RMS [unit]`.
+pub fn objective_label(spec: &TuneSpec) -> String {
+    match spec.objective {
+        Objective::Peak => "|X2|/z0".into(),
+        Objective::Rms { .. } => format!("RMS [{}]", objective_unit(spec)),
     }
 }
 
@@ -186,23 +231,29 @@ pub fn summary(spec: &TuneSpec, e: &Evaluation) -> Summary {
             / s.closed(Perf::Body, g).norm()
     });
     let peak = super::step::peak(&e.samples, g).0;
+    let harmonic = matches!(spec.objective, Objective::Peak);
     Summary {
         gains: named(spec, g),
         objective: e.objective,
-        peak: (
-            peak.max(e.non_periodic.iter().map(|n| n.body).fold(0.0, f64::max)),
-            e.peak_omega,
-        ),
+        peak: harmonic.then(|| {
+            (
+                peak.max(e.non_periodic.iter().map(|n| n.body).fold(0.0, f64::max)),
+                e.peak_omega,
+            )
+        }),
         max_force: e.max_force,
         max_travel: e.max_travel,
         max_tyre_load: e.max_tyre_load,
-        sensor_error_at_peak: err,
+        sensor_error_at_peak: harmonic.then_some(err),
     }
 }
 
 /// Warnings about the result: gains on their bounds, what the search found.
 fn warnings(spec: &TuneSpec, t: &Tuned) -> Vec<String> {
     let mut out = t.warnings.clone();
+    if let Some(r) = t.best.road.filter(|r| !r.settled()) {
+        out.push(format!("the loop's slowest pole has a time constant of {:.1} s: the start transient has not decayed by e⁻⁸ within the {:.0} s of settling, and the RMS includes some of it", r.time_constant, super::road::SETTLE));
+    }
     let g = t.gains();
     for gain in spec.free.iter() {
         let (lo, hi) = spec.bounds[gain.index()];
@@ -223,12 +274,13 @@ fn errors(
     linear_design: bool,
 ) -> Vec<String> {
     let mut out = vec![];
+    let names = ObjectiveKind::of(&spec.objective).checks();
     for &(l, limit) in &spec.limits {
-        for (name, check) in [("harmonic-balance", &v.hb), ("FMU", &v.fmu)] {
+        for (name, check) in [(names[0], &v.hb), (names[1], &v.fmu)] {
             let value = check.limit_value(l);
             if value > limit * (1.0 + AGREEMENT) {
                 out.push(format!(
-                    "the {name} verification breaks --{} = {limit} {}: {value:.4}",
+                    "the verification by {name} breaks --{} = {limit} {}: {value:.4}",
                     l.name().replace('_', "-"),
                     l.unit()
                 ));
@@ -239,14 +291,25 @@ fn errors(
     let differ = |a: f64, b: f64| {
         !(a.is_finite() && b.is_finite()) || (a - b).abs() > AGREEMENT * a.abs().max(b.abs())
     };
-    if matches!(spec.sampler, Sampler::Hb) && differ(tuned, v.hb.objective) {
-        out.push(format!("the tuned objective {tuned:.4} and the harmonic-balance verification {:.4} differ by more than {:.1} %", v.hb.objective, AGREEMENT * 100.0));
+    let verified_sampler = !matches!(spec.sampler, Sampler::Linear)
+        && (matches!(spec.sampler, Sampler::Hb) || spec.iso_road().is_some());
+    if verified_sampler && differ(tuned, v.hb.objective) {
+        out.push(format!("the tuned objective {tuned:.4} and the verification by {} {:.4} differ by more than {:.1} %", names[0], v.hb.objective, AGREEMENT * 100.0));
     }
-    if matches!(spec.objective, Objective::Peak) && differ(v.hb.objective, v.fmu.objective) {
-        out.push(format!("the verifications disagree: |X2|/z0 = {:.4} by harmonic balance, {:.4} by the FMU (more than {:.1} %)", v.hb.objective, v.fmu.objective, AGREEMENT * 100.0));
+    let skipped = v.hb.points == 0 && !v.hb.objective.is_finite();
+    if !skipped && differ(v.hb.objective, v.fmu.objective) {
+        out.push(format!(
+            "the verifications disagree: {} = {:.4} by {}, {:.4} by {} (more than {:.1} %)",
+            objective_label(spec),
+            v.hb.objective,
+            names[0],
+            v.fmu.objective,
+            names[1],
+            AGREEMENT * 100.0
+        ));
     }
-    if !matches!(spec.sampler, Sampler::Hb) && v.hb.objective > hb_before && !linear_design {
-        out.push(format!("on the nonlinear loop the result is worse than the start: |X2|/z0 = {:.4} against {hb_before:.4} at the start gains (the {} sampler's model does not describe the loop at this amplitude; --accept-model-design accepts it)", v.hb.objective, spec.sampler.name()));
+    if !verified_sampler && v.hb.objective > hb_before && !linear_design {
+        out.push(format!("on the nonlinear loop the result is worse than the start: {} = {:.4} against {hb_before:.4} at the start gains (the {} sampler's model does not describe the loop at this amplitude; --accept-model-design accepts it)", objective_label(spec), v.hb.objective, spec.sampler.name()));
     }
     out
 }
@@ -277,10 +340,7 @@ pub fn report(
             }
         })
         .collect();
-    let kind = match spec.objective {
-        Objective::Peak => "peak",
-        Objective::Rms { .. } => "rms",
-    };
+    let kind = ObjectiveKind::of(&spec.objective);
     TuneReport {
         scenarios: scenario_reports(spec, t),
         warnings: warnings(spec, t),
@@ -298,7 +358,7 @@ pub fn report(
                 after.objective
             },
             tuned: t.best.objective,
-            peak_omega: after.peak.1,
+            peak_omega: after.peak.map(|p| p.1),
         },
         constraints,
         evaluations: t.evaluations,
@@ -319,7 +379,7 @@ pub fn table(r: &TuneReport) -> Table {
     let mut t = Table::new(
         format!(
             "qzs tune: {} objective, {} sampler, {} gain points evaluated ({} steady-state responses)",
-            r.objective.kind, r.sampler, r.evaluations, r.responses
+            r.objective.kind.name(), r.sampler, r.evaluations, r.responses
         ),
         &["quantity", "before", "after", "unit"],
     );
@@ -340,8 +400,10 @@ pub fn table(r: &TuneReport) -> Table {
         r.objective.after,
         r.objective.unit,
     );
-    row("peak |X2|/z0", r.before.peak.0, r.after.peak.0, "-");
-    row("peak frequency", r.before.peak.1, r.after.peak.1, "rad/s");
+    if let (Some(b), Some(a)) = (r.before.peak, r.after.peak) {
+        row("peak |X2|/z0", b.0, a.0, "-");
+        row("peak frequency", b.1, a.1, "rad/s");
+    }
     row(
         "max actuator force",
         r.before.max_force,
@@ -360,12 +422,9 @@ pub fn table(r: &TuneReport) -> Table {
         r.after.max_tyre_load,
         "× static",
     );
-    row(
-        "sensor error at the peak",
-        r.before.sensor_error_at_peak,
-        r.after.sensor_error_at_peak,
-        "|Y−X2|/|X2|",
-    );
+    if let (Some(b), Some(a)) = (r.before.sensor_error_at_peak, r.after.sensor_error_at_peak) {
+        row("sensor error at the peak", b, a, "|Y−X2|/|X2|");
+    }
     t.notes = summary_lines(r);
     t
 }
@@ -396,20 +455,20 @@ pub fn summary_lines(r: &TuneReport) -> Vec<String> {
     }
     for c in &r.constraints {
         out.push(format!(
-            "limit {} = {} {}: {:.4} by harmonic balance, {:.4} by the FMU{}",
+            "limit {} = {} {}: {:.4} by {}, {:.4} by {}{}",
             c.name,
             c.limit,
             c.unit,
             c.value,
+            r.objective.kind.checks()[0],
             c.fmu,
+            r.objective.kind.checks()[1],
             if c.active { " (active)" } else { "" }
         ));
     }
-    for (name, v) in [
-        ("harmonic balance", &r.verification.hb),
-        ("FMU", &r.verification.fmu),
-    ] {
-        out.push(verification_line(name, v));
+    let [hb, fmu] = r.objective.kind.checks();
+    for (name, v) in [(hb, &r.verification.hb), (fmu, &r.verification.fmu)] {
+        out.push(verification_line(r, name, v));
     }
     out.extend(r.warnings.iter().map(|w| format!("warning: {w}")));
     out.extend(r.errors.iter().map(|e| format!("error: {e}")));
@@ -429,9 +488,12 @@ fn optimality_line(r: &TuneReport) -> String {
     }
 }
 
-fn verification_line(name: &str, v: &Check) -> String {
+fn verification_line(r: &TuneReport, name: &str, v: &Check) -> String {
     if !v.objective.is_finite() {
         return format!("verification by {name}: skipped ({})", v.notes.join("; "));
+    }
+    if r.objective.kind == ObjectiveKind::Rms {
+        return format!("verification by {name}: RMS {:.4} {}, largest force {:.1} N, travel {:.4} m, tyre load {:.4} × static ({} run(s))", v.objective, r.objective.unit, v.max_force, v.max_travel, v.max_tyre_load, v.points);
     }
     format!("verification by {name}: |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m, max tyre load {:.4} ({} {})", v.objective, v.peak_omega, v.max_force, v.max_travel, v.max_tyre_load, v.points, if name == "FMU" { "runs" } else { "stable states" })
 }
@@ -482,10 +544,8 @@ pub fn long_notes(r: &TuneReport) -> Vec<String> {
             if p.better { ", better" } else { "" }
         ));
     }
-    for (name, v) in [
-        ("harmonic balance", &r.verification.hb),
-        ("FMU", &r.verification.fmu),
-    ] {
+    let [hb, fmu] = r.objective.kind.checks();
+    for (name, v) in [(hb, &r.verification.hb), (fmu, &r.verification.fmu)] {
         out.extend(
             v.notes
                 .iter()
