@@ -84,8 +84,8 @@ def test_fmpy_confirms_the_tuned_peak_and_force(fmu_path, tmp_path):
 
 def road_run(fmu_path, values, band=(1.0, 40.0), speed=20.0, road_class=3):
     """The tuner's RMS measurement repeated in fmpy: the FMU over the ISO 8608 road limited to
-    the band, settled 60 s, then the RMS of body.a about its mean and the largest |actuator.g|
-    over the next 240 s (16 samples per period of the band's top)."""
+    the band, settled 60 s, then the RMS of body.a about its mean and three times the RMS of
+    actuator.g over the next 240 s (16 samples per period of the band's top)."""
     k = 1.0 / (2.0 * math.pi * speed)
     values = dict(values, **{"road.source": 4, "road.iso.class": road_class,
                              "road.iso.speed": speed, "road.iso.n_min": band[0] * k,
@@ -95,7 +95,8 @@ def road_run(fmu_path, values, band=(1.0, 40.0), speed=20.0, road_class=3):
                        output_interval=step, output=["body.a", "actuator.g"])
     window = (res["time"] >= 60.0) & (res["time"] <= 300.0)
     accel = res["body.a"][window]
-    return float(np.std(accel)), float(np.abs(res["actuator.g"][window]).max())
+    force = res["actuator.g"][window]
+    return float(np.std(accel)), float(3.0 * np.sqrt(np.mean(force * force)))
 
 
 def test_fmpy_confirms_the_tuned_rms_on_the_iso_road(fmu_path, tmp_path):

@@ -3,7 +3,8 @@
 # gains α and δ of the paper's quarter car (band 1–40 rad/s) for the lowest peak body
 # transmissibility under a 1500 N actuator-force limit, robustly over two road amplitudes
 # (z0 = 15 and 35 mm), on the nonlinear model, verified by harmonic balance and through the
-# FMU; then the trade-off front of α alone against the force limit. Everything lands in
+# FMU; then the trade-off front of the RMS body acceleration on the ISO 8608 road (α+δ and α
+# alone, each beside the linear model's prediction) against the force limit. Everything lands in
 # target/tune/: result.json, tuned.toml, transmissibility.svg, notes.txt, front.json,
 # front.svg. Extra arguments go to the first `qzs tune` (see `qzs tune --help`).
 set -euo pipefail
@@ -18,8 +19,9 @@ echo "== tuning α and δ under 1500 N, robust over z0 = 15 and 35 mm"
     --report target/tune/result.json --write-config target/tune/tuned.toml \
     --plot target/tune/transmissibility.svg --notes target/tune/notes.txt "$@"
 echo
-echo "== the trade-off front: α alone against the force limit (z0 = 35 mm)"
-"$qzs" tune --gains alpha --sweep max-force=500:2500:5 \
+echo "== the trade-off front on the ISO 8608 class-C road at 20 m/s: RMS body acceleration of"
+echo "   α+δ and α alone (verified) and the linear model's predictions, against the force limit (3σ)"
+"$qzs" tune --objective rms --gains alpha,delta --sweep max-force=500:2500:5 \
     --report target/tune/front.json --plot target/tune/front.svg
 echo
 echo "written: $(ls target/tune | tr '\n' ' ')"

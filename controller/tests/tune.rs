@@ -708,6 +708,17 @@ fn the_front_is_monotone_and_each_point_equals_a_single_tuning() {
         tuned.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6)),
         "not monotone: {tuned:?}"
     );
+    // On the linear sampler the linear prediction beside the front is the front itself.
+    let curves = j["curves"].as_array().unwrap();
+    assert_eq!(curves.len(), 1, "{curves:?}");
+    assert_eq!(curves[0]["model"], "linear");
+    let predicted: Vec<f64> = curves[0]["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p[1].as_f64().unwrap())
+        .collect();
+    assert_eq!(predicted, tuned);
     for p in front {
         let limit = p["limit"].as_f64().unwrap();
         let mut s = spec(

@@ -20,8 +20,8 @@ const SPEED: f64 = 20.0;
 const SETTLE: f64 = 60.0;
 const MEASURE: f64 = 240.0;
 
-/// RMS body acceleration about its mean [m/s²] and largest |actuator force| [N] at (α, δ) on
-/// the class-C road limited to the band, sampled 16 times per period of 40 rad/s.
+/// RMS body acceleration about its mean [m/s²] and three times the RMS actuator force [N] at
+/// (α, δ) on the class-C road limited to the band, sampled 16 times per period of 40 rad/s.
 fn road_truth(alpha: f64, delta: f64) -> Option<(f64, f64)> {
     let mut cfg = Config::default();
     let k = 1.0 / (2.0 * PI * SPEED);
@@ -39,16 +39,17 @@ fn road_truth(alpha: f64, delta: f64) -> Option<(f64, f64)> {
     let mut sim = Simulation::new(p, 0.0);
     let h = 2.0 * PI / (16.0 * BAND.1);
     let n = (MEASURE / h).round() as usize + 1;
-    let (mut sum, mut sum2, mut force) = (0.0, 0.0, 0.0f64);
+    let (mut sum, mut sum2, mut force2) = (0.0, 0.0, 0.0);
     for i in 0..n {
         sim.advance_to(SETTLE + i as f64 * h).ok()?;
         let o = sim.outputs();
         sum += o.body_a;
         sum2 += o.body_a * o.body_a;
-        force = force.max(o.actuator_g.abs());
+        force2 += o.actuator_g * o.actuator_g;
     }
     let mean = sum / n as f64;
-    Some(((sum2 / n as f64 - mean * mean).max(0.0).sqrt(), force))
+    let rms = (sum2 / n as f64 - mean * mean).max(0.0).sqrt();
+    Some((rms, 3.0 * (force2 / n as f64).sqrt()))
 }
 
 fn rms_spec(free: Vec<Gain>, limit: f64) -> TuneSpec {
@@ -146,13 +147,13 @@ fn rms_alpha_and_delta_beat_every_alpha_alone_and_hold_the_limit() {
         })
         .reduce(|| f64::INFINITY, f64::min);
     assert!(rms < alone, "α+δ {rms} vs α alone {alone}");
-    // A neighbourhood grid around the result (±5 % of each interval, 9 × 9): none feasible
-    // and better by more than 0.5 %.
+    // A grid around the result (±20 % of each gain, 9 × 9): none feasible and better by
+    // more than 0.5 %.
     let near: Vec<(f64, f64, f64, f64)> = (0..81)
         .into_par_iter()
         .filter_map(|k| {
             let (i, j) = ((k / 9) as f64 - 4.0, (k % 9) as f64 - 4.0);
-            let (a, d) = (g[0] + i * 750.0, g[1] + j * 250.0);
+            let (a, d) = (g[0] * (1.0 + 0.05 * i), g[1] * (1.0 + 0.05 * j));
             tune::linear_stability(&Config::default(), &[a, d]).ok()?;
             road_truth(a, d).map(|(r, f)| (a, d, r, f))
         })

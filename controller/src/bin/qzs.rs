@@ -386,58 +386,12 @@ fn sweep_values(text: &str) -> Result<(tune::Limit, Vec<f64>)> {
 /// `qzs tune --sweep`: a tuning at each value of the limit, sharing every evaluation; each
 /// result verified by harmonic balance with converged H.
 fn tune_front(a: &TuneArgs, cfg: &Config, spec: &tune::TuneSpec, sweep: &str) -> Result<()> {
-    use tune::view::{FrontObjective, FrontPoint, FrontReport};
     let (limit, values) = sweep_values(sweep)?;
-    let ev = tune::evaluate::Evaluator::new(spec, cfg, Progress::Hidden)?;
-    let bar = Progress::Shown.bar("trade-off front", values.len(), "limit values");
-    let mut seeds = vec![];
-    let mut front = vec![];
-    for v in values {
-        let mut s = spec.clone();
-        s.limits.retain(|x| x.0 != limit);
-        s.limits.push((limit, v));
-        let point = match tune::search::tune_with(&s, cfg, &ev, &seeds, Progress::Hidden) {
-            Ok(t) => {
-                let (hb, _) = tune::verify::hb_check(&s, cfg, &t.gains())?;
-                seeds.push(t.gains());
-                let (ratio, binding) = t.best.limit_ratio(&s);
-                FrontPoint {
-                    limit: v,
-                    objective: FrontObjective {
-                        before: t.start.objective,
-                        after: hb.objective,
-                        tuned: t.best.objective,
-                    },
-                    gains: s
-                        .free
-                        .iter()
-                        .map(|g| (tune::view::gain_name(&s, *g), t.gains()[g.index()]))
-                        .collect(),
-                    binding: binding.filter(|_| ratio >= 0.99).map(|l| l.name()),
-                    error: None,
-                }
-            }
-            Err(e) => FrontPoint {
-                limit: v,
-                objective: FrontObjective {
-                    before: f64::NAN,
-                    after: f64::NAN,
-                    tuned: f64::NAN,
-                },
-                gains: Default::default(),
-                binding: None,
-                error: Some(format!("{e:#}")),
-            },
-        };
-        front.push(point);
-        bar.inc(1);
-    }
+    let front = tune::front::front(spec, cfg, limit, &values, Progress::Shown)?;
+    let bar = Progress::Shown.spinner("comparison curves: α alone, the linear model's prediction");
+    let curves = tune::front::comparison(spec, cfg, limit, &values, &front)?;
     bar.finish_and_clear();
-    let start = ev.evaluate(&tune::start_gains(cfg))?;
-    for p in &mut front {
-        p.objective.before = start.objective;
-    }
-    let report = FrontReport {
+    let report = tune::view::FrontReport {
         limit: limit.name(),
         unit: limit.unit(),
         objective_unit: tune::view::objective_unit(spec),
@@ -446,7 +400,9 @@ fn tune_front(a: &TuneArgs, cfg: &Config, spec: &tune::TuneSpec, sweep: &str) ->
             .iter()
             .map(|g| tune::view::gain_name(spec, *g))
             .collect(),
+        set: spec.free.clone(),
         front,
+        curves,
     };
     emit_tune(
         a,

@@ -12,6 +12,7 @@
 //! `N` affine in the gains (see [`samples::LoopSample`]).
 
 pub mod evaluate;
+pub mod front;
 pub mod road;
 pub mod samples;
 pub mod search;
@@ -54,6 +55,14 @@ impl Gain {
         match self {
             Gain::Alpha => "controller.alpha",
             Gain::Delta => "controller.delta",
+        }
+    }
+
+    /// Symbol: `α` or `δ`.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Gain::Alpha => "α",
+            Gain::Delta => "δ",
         }
     }
 

@@ -95,14 +95,30 @@ impl IsoRoad {
 pub struct RoadRun {
     /// RMS of the objective's output about its mean [m/s² or m].
     pub rms: f64,
-    /// Largest |actuator.g| [N].
+    /// 3σ of actuator.g [N].
     pub max_force: f64,
-    /// Largest |suspension.travel| [m].
+    /// 3σ of suspension.travel [m].
     pub max_travel: f64,
-    /// Largest dynamic tyre load over the static wheel load [-].
+    /// 3σ of the dynamic tyre load over the static wheel load [-].
     pub max_tyre_load: f64,
     /// Time constant of the slowest pole of the loop linearised at rest [s].
     pub time_constant: f64,
+}
+
+/// Standard deviations in a limit's value on the road: a Gaussian response exceeds 3σ
+/// 0.27 % of the time.
+pub const SIGMAS: f64 = 3.0;
+
+/// Standard deviation about the mean.
+fn std_dev(x: &[f64]) -> f64 {
+    let n = x.len().max(1) as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt()
+}
+
+/// Root mean square (about zero).
+fn rms_value(x: &[f64]) -> f64 {
+    (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt()
 }
 
 /// The outputs a road run records, in this order.
@@ -132,26 +148,19 @@ impl RoadRun {
         scale: &Scale,
         time_constant: f64,
     ) -> RoadRun {
-        let column = match output {
-            Perf::Accel => 1,
-            _ => 0,
-        };
-        let n = rows.len().max(1) as f64;
-        let mean = rows.iter().map(|r| r[column]).sum::<f64>() / n;
-        let var = rows.iter().map(|r| (r[column] - mean).powi(2)).sum::<f64>() / n;
-        let top = |k: usize| rows.iter().map(|r| r[k].abs()).fold(0.0, f64::max);
-        let d: Vec<f64> = rows.iter().map(|r| r[4]).collect();
-        let tyre = (2..d.len().saturating_sub(2))
+        let column = |k: usize| -> Vec<f64> { rows.iter().map(|r| r[k]).collect() };
+        let d = column(4);
+        let tyre: Vec<f64> = (2..d.len().saturating_sub(2))
             .map(|i| {
                 let rate = (d[i - 2] - 8.0 * d[i - 1] + 8.0 * d[i + 1] - d[i + 2]) / (12.0 * h);
-                (scale.tyre.0 * d[i] + scale.tyre.1 * rate).abs() / scale.wheel_load
+                (scale.tyre.0 * d[i] + scale.tyre.1 * rate) / scale.wheel_load
             })
-            .fold(0.0, f64::max);
+            .collect();
         RoadRun {
-            rms: var.sqrt(),
-            max_force: top(2),
-            max_travel: top(3),
-            max_tyre_load: tyre,
+            rms: std_dev(&column(if output == Perf::Accel { 1 } else { 0 })),
+            max_force: SIGMAS * rms_value(&column(2)),
+            max_travel: SIGMAS * std_dev(&column(3)),
+            max_tyre_load: SIGMAS * std_dev(&tyre),
             time_constant,
         }
     }

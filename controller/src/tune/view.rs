@@ -736,6 +736,57 @@ pub struct FrontPoint {
     pub error: Option<String>,
 }
 
+impl FrontPoint {
+    /// The point of a limit value without a result, and why.
+    pub fn failed(limit: f64, why: String) -> FrontPoint {
+        FrontPoint {
+            limit,
+            objective: FrontObjective {
+                before: f64::NAN,
+                after: f64::NAN,
+                tuned: f64::NAN,
+            },
+            gains: Default::default(),
+            binding: None,
+            error: Some(why),
+        }
+    }
+}
+
+/// A comparison curve beside the front: another gain set, or the linear model's prediction.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrontCurve {
+    /// The tuned gains.
+    pub set: Vec<Gain>,
+    /// The tuned gains' names.
+    pub gains: Vec<String>,
+    /// `linear` (the linear model's predicted optimum) or `nonlinear` (verified).
+    pub model: &'static str,
+    /// `[limit, objective]` where the limit can be met.
+    pub points: Vec<[f64; 2]>,
+}
+
+impl FrontCurve {
+    /// The curve of `pts`, reading each objective with `value`.
+    pub fn of(
+        (set, gains): (Vec<Gain>, Vec<String>),
+        linear: bool,
+        pts: &[FrontPoint],
+        value: fn(&FrontObjective) -> f64,
+    ) -> FrontCurve {
+        FrontCurve {
+            set,
+            gains,
+            model: if linear { "linear" } else { "nonlinear" },
+            points: pts
+                .iter()
+                .filter(|p| p.error.is_none() && value(&p.objective).is_finite())
+                .map(|p| [p.limit, value(&p.objective)])
+                .collect(),
+        }
+    }
+}
+
 /// A front point's objective.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FrontObjective {
@@ -758,8 +809,13 @@ pub struct FrontReport {
     pub objective_unit: &'static str,
     /// The tuned gains' names.
     pub gains: Vec<String>,
+    /// The tuned gains.
+    pub set: Vec<Gain>,
     /// One point per limit value, in increasing order.
     pub front: Vec<FrontPoint>,
+    /// Comparison curves: α alone (when α and δ are tuned) and the linear model's predicted
+    /// optimum for each gain set.
+    pub curves: Vec<FrontCurve>,
 }
 
 /// The front as a table.
@@ -805,6 +861,23 @@ pub fn front_table(r: &FrontReport) -> Table {
                 .map(|e| format!("{} = {}: {e}", r.limit, p.limit))
         })
         .collect();
+    for c in &r.curves {
+        let pts: Vec<String> = c
+            .points
+            .iter()
+            .map(|p| format!("{} → {:.4}", p[0], p[1]))
+            .collect();
+        let what = if c.model == "linear" {
+            "the linear model's predicted optimum"
+        } else {
+            "nonlinear, verified"
+        };
+        t.notes.push(format!(
+            "{}, {what}: {}",
+            c.gains.join(" + "),
+            pts.join(", ")
+        ));
+    }
     t
 }
 
@@ -821,18 +894,41 @@ pub fn plot_front(path: &Path, r: &FrontReport) -> Result<()> {
         .iter()
         .map(|p| (p.limit, p.objective.before))
         .collect();
-    let series = vec![
-        Series::line(format!("optimum, gains {}", r.gains.join(" + ")), pts, 0),
-        Series {
-            name: "start gains".into(),
-            segments: vec![before],
-            style: Style::Dashed,
-            color: 1,
-        },
-    ];
+    // One colour per gain set: the front's own set is colour 0.
+    let colour = |set: &[Gain]| usize::from(set != r.set.as_slice());
+    let symbols =
+        |set: &[Gain]| -> String { set.iter().map(|g| g.symbol()).collect::<Vec<_>>().join("+") };
+    let mut series = vec![Series::line(
+        format!("{}: nonlinear, verified", symbols(&r.set)),
+        pts,
+        0,
+    )];
+    for c in &r.curves {
+        let linear = c.model == "linear";
+        series.push(Series {
+            name: format!(
+                "{}: {}",
+                symbols(&c.set),
+                if linear {
+                    "linear model"
+                } else {
+                    "nonlinear, verified"
+                }
+            ),
+            segments: vec![c.points.iter().map(|p| (p[0], p[1])).collect()],
+            style: if linear { Style::Dashed } else { Style::Solid },
+            color: colour(&c.set),
+        });
+    }
+    series.push(Series {
+        name: "start gains".into(),
+        segments: vec![before],
+        style: Style::Dots,
+        color: 2,
+    });
     let ps = PlotSpec::new(
         format!(
-            "qzs tune: the trade-off front (verified objective against the {} limit)",
+            "qzs tune: the trade-off front (optimal objective against the {} limit)",
             r.limit
         ),
         format!("{} [{}]", r.limit, r.unit),
