@@ -68,7 +68,7 @@ impl ObjectiveKind {
     /// What the two verifications are (`verification.hb`, `verification.fmu`).
     pub fn checks(self) -> [&'static str; 2] {
         match self {
-            ObjectiveKind::Peak => ["harmonic balance", "FMU"],
+            ObjectiveKind::Peak => ["harmonic balance", "the FMU"],
             ObjectiveKind::Rms => ["the model on the road", "the FMU on the road"],
         }
     }
@@ -404,20 +404,25 @@ pub fn table(r: &TuneReport) -> Table {
         row("peak |X2|/z0", b.0, a.0, "-");
         row("peak frequency", b.1, a.1, "rad/s");
     }
+    let max = if r.objective.kind == ObjectiveKind::Rms {
+        "3σ"
+    } else {
+        "max"
+    };
     row(
-        "max actuator force",
+        &format!("{max} actuator force"),
         r.before.max_force,
         r.after.max_force,
         "N",
     );
     row(
-        "max suspension travel",
+        &format!("{max} suspension travel"),
         r.before.max_travel,
         r.after.max_travel,
         "m",
     );
     row(
-        "max dynamic tyre load",
+        &format!("{max} dynamic tyre load"),
         r.before.max_tyre_load,
         r.after.max_tyre_load,
         "× static",
@@ -493,9 +498,9 @@ fn verification_line(r: &TuneReport, name: &str, v: &Check) -> String {
         return format!("verification by {name}: skipped ({})", v.notes.join("; "));
     }
     if r.objective.kind == ObjectiveKind::Rms {
-        return format!("verification by {name}: RMS {:.4} {}, largest force {:.1} N, travel {:.4} m, tyre load {:.4} × static ({} run(s))", v.objective, r.objective.unit, v.max_force, v.max_travel, v.max_tyre_load, v.points);
+        return format!("verification by {name}: RMS {:.4} {}, 3σ force {:.1} N, 3σ travel {:.4} m, 3σ tyre load {:.4} × static ({} run(s))", v.objective, r.objective.unit, v.max_force, v.max_travel, v.max_tyre_load, v.points);
     }
-    format!("verification by {name}: |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m, max tyre load {:.4} ({} {})", v.objective, v.peak_omega, v.max_force, v.max_travel, v.max_tyre_load, v.points, if name == "FMU" { "runs" } else { "stable states" })
+    format!("verification by {name}: |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m, max tyre load {:.4} ({} {})", v.objective, v.peak_omega, v.max_force, v.max_travel, v.max_tyre_load, v.points, if name == r.objective.kind.checks()[1] { "runs" } else { "stable states" })
 }
 
 /// Every note: the scan, the iteration log, the probes, the verifications' notes.
