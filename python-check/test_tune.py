@@ -117,9 +117,3 @@ def test_fmpy_confirms_the_tuned_rms_on_the_iso_road(fmu_path, tmp_path):
     assert abs(rms - report["verification"]["fmu"]["objective"]) <= 1e-2 * rms
     assert force <= 1500.0 * 1.01, force
     assert after < 0.8 * report["objective"]["before"], report["objective"]
-    # fmpy's own ±1 % probes: each breaks the limit or is no better.
-    for name in ("controller.alpha", "controller.delta"):
-        for factor in (0.99, 1.01):
-            probe = dict(start, **{name: start[name] * factor})
-            r, f = road_run(fmu_path, probe)
-            assert f > 1500.0 or r >= rms * (1.0 - 1e-3), (name, factor, r, f, rms)

@@ -131,6 +131,38 @@ pub fn output_named(name: &str) -> Result<Var, String> {
         })
 }
 
+/// Drift between two successive periods (relative to the largest state entry) at which
+/// [`PlantSystem::settle`] polishes the sampled period by Newton once, before the settle
+/// tolerance is reached: the result is returned if the orbit is stable (Floquet) and Newton
+/// moved it by at most ten times this — the attractor the motion is converging to, found
+/// without simulating the rest of the transient. Otherwise the simulation goes on.
+const EARLY_POLISH: f64 = 1e-4;
+
+/// Periods per window of [`not_converging`].
+const PLATEAU_WINDOW: usize = 50;
+
+/// Whether the drifts between successive periods (relative, one per period so far) show a
+/// motion that is not converging to a periodic orbit: at the end of each window of
+/// [`PLATEAU_WINDOW`] periods, the smallest drift of each of the last two windows fell by
+/// less than 10 % against the window before, while still above [`EARLY_POLISH`]. A transient
+/// that decays that slowly (a multiplier above 0.9979) would need more than 3000 periods to
+/// settle from there, so the landing would fail anyway; the test only saves the simulation.
+fn not_converging(drift: &[f64]) -> bool {
+    let w = PLATEAU_WINDOW;
+    let k = drift.len();
+    if k % w != 0 || k < 3 * w {
+        return false;
+    }
+    let least = |i: usize| {
+        drift[k - (i + 1) * w..k - i * w]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (m0, m1, m2) = (least(2), least(1), least(0));
+    m2 > EARLY_POLISH && m2 > 0.9 * m1 && m1 > 0.9 * m0
+}
+
 impl PlantSystem {
     /// The plant's degrees of freedom, in harmonic-balance order (host first, sensor last).
     pub fn dof_list(&self) -> &'static [Dof] {
@@ -270,7 +302,8 @@ impl PlantSystem {
 
     /// Integrates the model (the FMU's integrator, tolerances 1e-10) from `x0, v0` at `t = 0`
     /// under the road for up to `max_periods` periods and, if the motion settles on a periodic
-    /// orbit of the excitation period (two successive periods agree to `settle_tol` relative),
+    /// orbit of the excitation period (two successive periods agree to `settle_tol` relative,
+    /// or to [`EARLY_POLISH`] with a stable polished orbit close by),
     /// returns its harmonic-balance coefficients (64 samples of one period), polished by Newton,
     /// and how far Newton moved them (relative to the largest coefficient: large when `hb`'s
     /// harmonics cannot represent the orbit). `None` when the motion does not become periodic
@@ -290,6 +323,8 @@ impl PlantSystem {
         let mut sim = Simulation::new(p, 0.0);
         let period = self.road.period();
         let mut prev = sim.state;
+        let mut early = EARLY_POLISH > settle_tol;
+        let mut drift = Vec::with_capacity(max_periods);
         for k in 1..=max_periods {
             sim.advance_to(k as f64 * period).ok()?;
             let scale = sim.state.iter().fold(1e-12f64, |m, v| m.max(v.abs()));
@@ -299,11 +334,29 @@ impl PlantSystem {
                 .zip(&prev)
                 .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
             prev = sim.state;
-            if diff <= settle_tol * scale {
+            drift.push(diff / scale);
+            if not_converging(&drift) {
+                return None;
+            }
+            let settled = diff <= settle_tol * scale;
+            if settled || (early && diff <= EARLY_POLISH * scale) {
                 let coeffs = self.sample_period(hb, &mut sim, k as f64 * period)?;
-                let (c, _) = hb.solve(self, &coeffs).ok()?;
-                let moved = (&c - &coeffs).amax() / coeffs.amax().max(1e-300);
-                return Some((self.solution(hb, c), moved));
+                let polished = hb.solve(self, &coeffs).ok().map(|(c, _)| {
+                    let moved = (&c - &coeffs).amax() / coeffs.amax().max(1e-300);
+                    (self.solution(hb, c), moved)
+                });
+                if settled {
+                    return polished;
+                }
+                // Early: the polished orbit stands for the motion only if it attracts it.
+                early = false;
+                if let Some((sol, moved)) = polished {
+                    let stable = crate::hb::stability::max_multiplier(self, &sol)
+                        < 1.0 + crate::hb::stability::MARGIN;
+                    if stable && moved <= 10.0 * EARLY_POLISH {
+                        return Some((sol, moved));
+                    }
+                }
             }
         }
         None
