@@ -142,12 +142,15 @@ const EARLY_POLISH: f64 = 1e-4;
 const PLATEAU_WINDOW: usize = 50;
 
 /// Whether the drifts between successive periods (relative, one per period so far) show a
-/// motion that is not converging to a periodic orbit: at the end of each window of
-/// [`PLATEAU_WINDOW`] periods, the smallest drift of each of the last two windows fell by
-/// less than 10 % against the window before, while still above [`EARLY_POLISH`]. A transient
-/// that decays that slowly (a multiplier above 0.9979) would need more than 3000 periods to
-/// settle from there, so the landing would fail anyway; the test only saves the simulation.
-fn not_converging(drift: &[f64]) -> bool {
+/// motion that cannot settle within `max_periods` at the settle tolerance `settle_tol`:
+/// checked at the end of each window of [`PLATEAU_WINDOW`] periods from the third on, with
+/// the smallest drift of each of the last three windows `m0, m1, m2`. A motion whose drift
+/// grows (`m2 ≥ m1`, or `m1 ≥ 1.5·m0` just before: escaping an unstable state, slowly near a
+/// pitchfork) is left to run. Otherwise: the drift is still above [`EARLY_POLISH`] and, at the
+/// last window's decay rate `(m2/m1)^(1/W)` per period, it would reach `settle_tol` only after
+/// the period cap. A quasi-periodic motion's drift only fluctuates, so one of its windows
+/// soon meets that.
+fn not_converging(drift: &[f64], settle_tol: f64, max_periods: usize) -> bool {
     let w = PLATEAU_WINDOW;
     let k = drift.len();
     if k % w != 0 || k < 3 * w {
@@ -160,7 +163,11 @@ fn not_converging(drift: &[f64]) -> bool {
             .fold(f64::INFINITY, f64::min)
     };
     let (m0, m1, m2) = (least(2), least(1), least(0));
-    m2 > EARLY_POLISH && m2 > 0.9 * m1 && m1 > 0.9 * m0
+    if m2 <= EARLY_POLISH || m2 >= m1 || m1 >= 1.5 * m0 {
+        return false;
+    }
+    let rate = (m2 / m1).powf(1.0 / w as f64);
+    k as f64 + (settle_tol / m2).ln() / rate.ln() > max_periods as f64
 }
 
 impl PlantSystem {
@@ -335,7 +342,7 @@ impl PlantSystem {
                 .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
             prev = sim.state;
             drift.push(diff / scale);
-            if not_converging(&drift) {
+            if not_converging(&drift, settle_tol, max_periods) {
                 return None;
             }
             let settled = diff <= settle_tol * scale;
