@@ -219,3 +219,36 @@ fn figures_regenerates_every_figure_with_an_index() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn negative_values_reach_the_range_checks_and_the_readme_spelling_parses() {
+    for (args, field) in [
+        (
+            &["simulate", "--stop", "-1"][..],
+            "--stop: must be a finite time > 0 s, got -1",
+        ),
+        (
+            &["simulate", "--step", "-0.01"][..],
+            "--step: must be > 0 s",
+        ),
+    ] {
+        let o = qzs(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(field), "{args:?}: {}", stderr(&o));
+    }
+    // `--fmu-measured -sensor.u` as the README writes it: parsed, so the next check speaks.
+    let o = qzs(&[
+        "tune",
+        "--samples",
+        "fmu",
+        "--fmu-measured",
+        "-sensor.u",
+        "--tolerance",
+        "0",
+    ]);
+    assert!(
+        stderr(&o).contains("--tolerance must be in (0, 0.1)"),
+        "{}",
+        stderr(&o)
+    );
+}

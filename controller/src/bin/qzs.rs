@@ -184,6 +184,7 @@ struct AccuracyArgs {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 struct SimulateArgs {
     #[command(flatten)]
     common: Common,
@@ -290,7 +291,7 @@ struct TuneArgs {
     #[arg(long, default_value = "actuator.f_ext")]
     fmu_force_input: String,
     /// FMU sampler: the measured output y (a leading `-` negates it).
-    #[arg(long, default_value = "-sensor.u")]
+    #[arg(long, default_value = "-sensor.u", allow_hyphen_values = true)]
     fmu_measured: String,
     /// FMU sampler: body displacement, body acceleration, suspension travel, tyre deflection.
     #[arg(long, value_delimiter = ',', default_values = ["body.x", "body.a", "suspension.travel", "tyre.deflection"])]
