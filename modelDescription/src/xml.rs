@@ -283,6 +283,44 @@ fn write_enumeration(w: &mut Writer<Vec<u8>>, e: &Enumeration, first: i32) -> io
     Ok(())
 }
 
+/// The attributes of a Real variable's `<Real>` element: declared type and unit, range,
+/// start, and for a state derivative the state it is the derivative of.
+fn real_attributes(v: &variables::Variable) -> Vec<(&'static str, String)> {
+    let Kind::Real {
+        unit,
+        start,
+        min,
+        max,
+        min_exclusive,
+    } = v.kind
+    else {
+        return vec![];
+    };
+    let mut a: Vec<(&str, String)> = Vec::new();
+    if let Some(u) = unit {
+        let (quantity, _) = unit_info(u).expect("every unit is defined");
+        a.push(("declaredType", quantity.into()));
+        a.push(("unit", u.into()));
+    }
+    // FMI's min is inclusive: for `> min` the smallest value accepted.
+    let min = if min_exclusive { next_up(min) } else { min };
+    if min.is_finite() {
+        a.push(("min", num(min)));
+    }
+    if max.is_finite() {
+        a.push(("max", num(max)));
+    }
+    if let Some(s) = start {
+        a.push(("start", num(s)));
+    }
+    if let Causality::Local(Local::Derivative(i)) = v.causality {
+        let state =
+            variables::local_variable(Local::State(i)).expect("every derivative has its state");
+        a.push(("derivative", (state.vr() + 1).to_string()));
+    }
+    a
+}
+
 fn write_variables(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
     for v in &VARIABLES {
         let vr = v.vr().to_string();
@@ -304,35 +342,8 @@ fn write_variables(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
             .with_attributes(attrs.iter().map(|(n, s)| (*n, s.as_str())))
             .write_inner_content(|w| {
                 match v.kind {
-                    Kind::Real {
-                        unit,
-                        start,
-                        min,
-                        max,
-                        min_exclusive,
-                    } => {
-                        let mut a: Vec<(&str, String)> = Vec::new();
-                        if let Some(u) = unit {
-                            let (quantity, _) = unit_info(u).expect("every unit is defined");
-                            a.push(("declaredType", quantity.into()));
-                            a.push(("unit", u.into()));
-                        }
-                        // FMI's min is inclusive: for `> min` the smallest value accepted.
-                        let min = if min_exclusive { next_up(min) } else { min };
-                        if min.is_finite() {
-                            a.push(("min", num(min)));
-                        }
-                        if max.is_finite() {
-                            a.push(("max", num(max)));
-                        }
-                        if let Some(s) = start {
-                            a.push(("start", num(s)));
-                        }
-                        if let Causality::Local(Local::Derivative(i)) = v.causality {
-                            let state = variables::local_variable(Local::State(i))
-                                .expect("every derivative has its state");
-                            a.push(("derivative", (state.vr() + 1).to_string()));
-                        }
+                    Kind::Real { .. } => {
+                        let a = real_attributes(v);
                         w.create_element("Real")
                             .with_attributes(a.iter().map(|(n, s)| (*n, s.as_str())))
                             .write_empty()?;

@@ -1,5 +1,5 @@
 //! Branch tracking against the FMU's time simulation (through the `fmi` crate) and analytic
-//! properties, one test per defect of issue 8: folds told apart from bifurcations, no duplicate
+//! properties, one test per behaviour: folds told apart from bifurcations, no duplicate
 //! branches, sweeps that land where the motion settles, branch switching independent of the
 //! range, values solved at the requested frequency, the check in H, bistable sensors, jump
 //! notes for every output, and the stroke validity limit.
@@ -148,7 +148,7 @@ fn solution_near(c: &Curve, near: &HbSolution, omega: f64) -> bool {
 }
 
 #[test]
-fn d1_folds_are_classified_as_folds_and_located_at_the_turning_point() {
+fn folds_are_classified_as_folds_and_located_at_the_turning_point() {
     // The turning points the old nearest-point logic called "secondary bifurcations".
     // (settings, range, a fold, the number of folds: the ends of the offset branches where
     // they meet the symmetric one are branch points, not folds).
@@ -199,7 +199,7 @@ fn d1_folds_are_classified_as_folds_and_located_at_the_turning_point() {
 }
 
 #[test]
-fn d1_d8_the_fold_jump_lands_where_the_fmu_settles_and_reports_every_output() {
+fn the_fold_jump_lands_where_the_fmu_settles_and_reports_every_output() {
     // α = 2000: the up-sweep leaves the resonance branch at the fold near 8.05 rad/s; the FMU
     // started from the fold's state just beyond it settles on the state the sweep lands on.
     let sets = ["controller.alpha=2000"];
@@ -255,7 +255,7 @@ fn d1_d8_the_fold_jump_lands_where_the_fmu_settles_and_reports_every_output() {
 }
 
 #[test]
-fn d2_no_branch_repeats_another() {
+fn no_branch_repeats_another() {
     let c = curve(&["controller.alpha=2000"], 1.0, 40.0, None);
     let f = folds(&c);
     for (i, a) in f.iter().enumerate() {
@@ -295,7 +295,7 @@ fn d2_no_branch_repeats_another() {
 }
 
 #[test]
-fn d3_the_down_sweep_stays_on_the_small_branch_the_fmu_settles_on() {
+fn the_down_sweep_stays_on_the_small_branch_the_fmu_settles_on() {
     // Fig 9's case: platform, z0 = 1 mm, 20 rad/s. A slow down-sweep from 30 rad/s stays on
     // the small-amplitude branch; the FMU started from rest at 20 rad/s settles there too.
     for lambda0 in [0.25, 0.28, 0.29] {
@@ -325,7 +325,7 @@ fn d3_the_down_sweep_stays_on_the_small_branch_the_fmu_settles_on() {
 }
 
 #[test]
-fn d4_the_resonance_state_is_found_whatever_the_range() {
+fn the_resonance_state_is_found_whatever_the_range() {
     // The default car (exact law): near the body resonance the symmetric state is unstable and
     // the motion settles on an offset state. Both ranges find the same stable peak, and the FMU
     // started from rest at that frequency settles on it.
@@ -380,7 +380,7 @@ fn d4_the_resonance_state_is_found_whatever_the_range() {
 }
 
 #[test]
-fn d5_values_at_requested_frequencies_are_solved_not_interpolated() {
+fn values_at_requested_frequencies_are_solved_not_interpolated() {
     let sets = [&PLATFORM[..5], &["sensor.lambda0=0.28"]].concat();
     let c = curve(&sets, 1.0, 40.0, Some(7));
     for w in [12.345, 33.3] {
@@ -395,7 +395,7 @@ fn d5_values_at_requested_frequencies_are_solved_not_interpolated() {
 }
 
 #[test]
-fn d6_too_few_harmonics_are_flagged_and_the_automatic_choice_converges() {
+fn too_few_harmonics_are_flagged_and_the_automatic_choice_converges() {
     let low = curve(&PLATFORM, 1.0, 40.0, Some(2));
     assert!(
         low.convergence().is_some_and(|k| !k.converged),
@@ -418,7 +418,7 @@ fn d6_too_few_harmonics_are_flagged_and_the_automatic_choice_converges() {
 }
 
 #[test]
-fn d7_a_bistable_sensor_has_stable_in_well_states_where_the_fmu_settles() {
+fn a_bistable_sensor_has_stable_in_well_states_where_the_fmu_settles() {
     // λ0 = 0.4 > λ0* = 0.3. The exact law f(u) = k2·u + 2k3·u·(1 − l0/√(u² + a²)), a = l0 − λ0,
     // vanishes off centre where √(u² + a²) = l0/(1 + k2/(2k3)): the wells at ±u*.
     let (k2, k3, l0, a) = (300.0, 100.0, 0.5, 0.1);

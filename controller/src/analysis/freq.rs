@@ -16,7 +16,7 @@ use crate::settings::NumericalSettings;
 use crate::table::{Cell, Table};
 use anyhow::{bail, Context, Result};
 use qzs_fmu::model::spring::{StrokeLimits, StrokeProblem};
-use qzs_fmu::variables::{lookup, Var};
+use qzs_fmu::variables::Var;
 use rayon::prelude::*;
 
 /// Largest number of harmonics accepted.
@@ -822,7 +822,7 @@ pub fn compute_curves(base: &PlantSystem, alphas: &[f64], spec: &FreqSpec) -> Re
 
 /// The FMU name of an output variable.
 pub fn output_name(v: Var) -> &'static str {
-    lookup(v as u32).expect("a table variable").name
+    v.name()
 }
 
 impl Event {

@@ -361,6 +361,32 @@ fn small_branch_error(ctx: &Context, z0: f64, l: f64) -> Result<(Option<Errors>,
 }
 
 /// Fig 9: accuracy against z0 and λ0 on the small-amplitude branch.
+/// Fig 9's plot: the amplitude ratio error against z0, one curve per λ0, from the grid of
+/// `(z0, λ0, error)` (no point where there is no stable state).
+fn plot_fig09(ctx: &Context, lambdas: &[f64], grid: &[(f64, f64, Option<f64>)]) -> Result<()> {
+    let series: Vec<Series> = lambdas
+        .iter()
+        .enumerate()
+        .map(|(c, &l)| {
+            Series::line(
+                format!("λ0 = {l}"),
+                grid.iter()
+                    .filter(|g| g.1 == l)
+                    .filter_map(|g| g.2.map(|e| (g.0, e)))
+                    .collect(),
+                c,
+            )
+        })
+        .collect();
+    let spec = PlotSpec::new(
+        "Fig 9: |A_u − A_x|/A_x at ω = 20 rad/s (small-amplitude branch)",
+        "z0 [m]",
+        "amplitude ratio error [-]",
+    )
+    .log_y_if_wide(&series);
+    plot(&ctx.out.join("fig09.svg"), &spec, &series)
+}
+
 pub fn fig09(ctx: &Context) -> Result<Vec<Figure>> {
     let z0s = [0.001, 0.002, 0.003, 0.004, 0.005, 0.006];
     let lambdas = [0.25, 0.26, 0.27, 0.28, 0.29, 0.3];
@@ -399,27 +425,7 @@ pub fn fig09(ctx: &Context) -> Result<Vec<Figure>> {
         }
     }
     let csv = write_csv(ctx, "fig09.csv", &t)?;
-    let series: Vec<Series> = lambdas
-        .iter()
-        .enumerate()
-        .map(|(c, &l)| {
-            Series::line(
-                format!("λ0 = {l}"),
-                grid.iter()
-                    .filter(|g| g.1 == l)
-                    .filter_map(|g| g.2.map(|e| (g.0, e)))
-                    .collect(),
-                c,
-            )
-        })
-        .collect();
-    let spec = PlotSpec::new(
-        "Fig 9: |A_u − A_x|/A_x at ω = 20 rad/s (small-amplitude branch)",
-        "z0 [m]",
-        "amplitude ratio error [-]",
-    )
-    .log_y_if_wide(&series);
-    plot(&ctx.out.join("fig09.svg"), &spec, &series)?;
+    plot_fig09(ctx, &lambdas, &grid)?;
     let at = |z: f64, l: f64| {
         grid.iter()
             .find(|g| g.0 == z && g.1 == l)

@@ -28,6 +28,18 @@ pub fn front(
     values: &[f64],
     progress: Progress,
 ) -> Result<Vec<FrontPoint>> {
+    front_of(spec, cfg, limit, values, progress, true)
+}
+
+/// [`front`], each result verified (`after`) or, for a prediction, not (`after` NaN).
+fn front_of(
+    spec: &TuneSpec,
+    cfg: &Config,
+    limit: Limit,
+    values: &[f64],
+    progress: Progress,
+    verified: bool,
+) -> Result<Vec<FrontPoint>> {
     let ev = Evaluator::new(spec, cfg, Progress::Hidden)?;
     let bar = progress.bar("trade-off front", values.len(), "limit values");
     let mut seeds = vec![];
@@ -37,14 +49,18 @@ pub fn front(
         out.push(
             match search::tune_with(&s, cfg, &ev, &seeds, Progress::Hidden) {
                 Ok(t) => {
-                    let (hb, _) = verify::hb_check(&s, cfg, &t.gains())?;
+                    let after = if verified {
+                        verify::hb_check(&s, cfg, &t.gains())?.0.objective
+                    } else {
+                        f64::NAN
+                    };
                     seeds.push(t.gains());
                     let (ratio, binding) = t.best.limit_ratio(&s);
                     FrontPoint {
                         limit: v,
                         objective: FrontObjective {
                             before: f64::NAN,
-                            after: hb.objective,
+                            after,
                             tuned: t.best.objective,
                         },
                         gains: s
@@ -109,46 +125,11 @@ pub fn comparison(
                     sampler: Sampler::Linear,
                     ..s
                 };
-                let pts = linear_front(&ls, cfg, limit, values)?;
+                let pts = front_of(&ls, cfg, limit, values, Progress::Hidden, false)?;
                 FrontCurve::of(names, true, &pts, |o| o.tuned)
             }
         };
         out.push(linear);
-    }
-    Ok(out)
-}
-
-/// The linear sampler's tuned optima over `values` (no verification: a prediction).
-fn linear_front(
-    spec: &TuneSpec,
-    cfg: &Config,
-    limit: Limit,
-    values: &[f64],
-) -> Result<Vec<FrontPoint>> {
-    let ev = Evaluator::new(spec, cfg, Progress::Hidden)?;
-    let mut seeds = vec![];
-    let mut out = vec![];
-    for &v in values {
-        let s = with_limit(spec, limit, v);
-        out.push(
-            match search::tune_with(&s, cfg, &ev, &seeds, Progress::Hidden) {
-                Ok(t) => {
-                    seeds.push(t.gains());
-                    FrontPoint {
-                        limit: v,
-                        objective: FrontObjective {
-                            before: f64::NAN,
-                            after: f64::NAN,
-                            tuned: t.best.objective,
-                        },
-                        gains: Default::default(),
-                        binding: None,
-                        error: None,
-                    }
-                }
-                Err(e) => FrontPoint::failed(v, format!("{e:#}")),
-            },
-        );
     }
     Ok(out)
 }

@@ -284,6 +284,19 @@ fn decrease(a: (f64, f64), b: (f64, f64)) -> f64 {
     }
 }
 
+/// The trust-region ratio of actual to predicted decrease from merit `mx` (predicted `pred`,
+/// found `my`), and the predicted decrease. A candidate that breaks a limit counts as a ratio
+/// of −1 (no finite decrease); without a predicted decrease the ratio is 0.
+fn trust_ratio(mx: (f64, f64), pred: (f64, f64), my: (f64, f64)) -> (f64, f64) {
+    let (actual, expect) = (decrease(mx, my), decrease(mx, pred));
+    let ratio = if expect > 0.0 {
+        (actual / expect).max(-1.0)
+    } else {
+        0.0
+    };
+    (ratio, expect)
+}
+
 /// The largest move of `b` from `a`, relative to each gain's interval.
 fn step_length(spec: &TuneSpec, a: &Gains, b: &Gains) -> f64 {
     spec.free
@@ -339,13 +352,7 @@ fn refine(
         let (mx, pred) = (x.merit(spec), predicted(spec, &x, &cand));
         let y = ev.evaluate(&cand)?;
         let my = y.merit(spec);
-        let (actual, expect) = (decrease(mx, my), decrease(mx, pred));
-        // A candidate that breaks a limit counts as a ratio of −1 (no finite decrease).
-        let ratio = if expect > 0.0 {
-            (actual / expect).max(-1.0)
-        } else {
-            0.0
-        };
+        let (ratio, expect) = trust_ratio(mx, pred, my);
         let accepted = better(my, mx) && y.stable;
         let length = step_length(spec, &x.gains, &cand);
         log.iterations.push(Iteration {
