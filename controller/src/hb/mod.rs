@@ -35,29 +35,26 @@ pub trait Oscillator: Sync {
         t: f64,
         out: &mut [T],
     );
-}
 
-/// Accelerations and their derivatives at one state, by `2n` dual-number evaluations:
-/// `sink(d, e, ∂a_d/∂y_e, a_d)` for `y = [x, v]` (`e < n`: positions, `e ≥ n`: velocities).
-pub fn sensitivities<O: Oscillator>(
-    sys: &O,
-    x: &[f64],
-    v: &[f64],
-    t: f64,
-    mut sink: impl FnMut(usize, usize, f64, f64),
-) {
-    let n = sys.dofs();
-    let mut xd = vec![Dual64::from(0.0); n];
-    let mut vd = vec![Dual64::from(0.0); n];
-    let mut out = vec![Dual64::from(0.0); n];
-    for e in 0..2 * n {
-        for d in 0..n {
-            xd[d] = Dual64::new(x[d], if e == d { 1.0 } else { 0.0 });
-            vd[d] = Dual64::new(v[d], if e == n + d { 1.0 } else { 0.0 });
-        }
-        sys.accelerations(&xd, &vd, t, &mut out);
-        for (d, o) in out.iter().enumerate() {
-            sink(d, e, o.eps, o.re);
+    /// Accelerations `a` [m/s²] and their Jacobian at one state: `jac[d·2n + e] = ∂a_d/∂y_e`
+    /// (row-major `n × 2n`, `y = [x, v]`: `e < n` positions, `e ≥ n` velocities). The default
+    /// takes `2n` dual-number evaluations of [`Oscillator::accelerations`]; a system may
+    /// override it with one pass of vector dual numbers.
+    fn linearised(&self, x: &[f64], v: &[f64], t: f64, a: &mut [f64], jac: &mut [f64]) {
+        let n = self.dofs();
+        let mut xd = vec![Dual64::from(0.0); n];
+        let mut vd = vec![Dual64::from(0.0); n];
+        let mut out = vec![Dual64::from(0.0); n];
+        for e in 0..2 * n {
+            for d in 0..n {
+                xd[d] = Dual64::new(x[d], if e == d { 1.0 } else { 0.0 });
+                vd[d] = Dual64::new(v[d], if e == n + d { 1.0 } else { 0.0 });
+            }
+            self.accelerations(&xd, &vd, t, &mut out);
+            for (d, o) in out.iter().enumerate() {
+                jac[d * 2 * n + e] = o.eps;
+                a[d] = o.re;
+            }
         }
     }
 }
@@ -258,18 +255,19 @@ impl HarmonicBalance {
         let ns = self.samples;
         let mut sens = vec![vec![vec![0.0; 2 * ns]; n]; n];
         let (mut xj, mut vj) = (vec![0.0; n], vec![0.0; n]);
+        let (mut acc, mut lin) = (vec![0.0; n], vec![0.0; 2 * n * n]);
         for j in 0..ns {
             for d in 0..n {
                 xj[d] = xs[(j, d)];
                 vj[d] = vs[(j, d)];
             }
-            sensitivities(sys, &xj, &vj, self.sample_time(j, omega), |d, e, da, _| {
-                if e < n {
-                    sens[d][e][j] = da;
-                } else {
-                    sens[d][e - n][ns + j] = da * omega;
+            sys.linearised(&xj, &vj, self.sample_time(j, omega), &mut acc, &mut lin);
+            for d in 0..n {
+                for e in 0..n {
+                    sens[d][e][j] = lin[d * 2 * n + e];
+                    sens[d][e][ns + j] = lin[d * 2 * n + n + e] * omega;
                 }
-            });
+            }
         }
         // Block (d, e) of the Jacobian: −[P·diag(∂a/∂x) | P·diag(ω∂a/∂v)]·[E; Ė].
         let stacked = {

@@ -2,7 +2,7 @@
 //! integrated over one period (classical RK4, fixed steps) from the harmonic-balance initial
 //! state, and the eigenvalues of the monodromy matrix are computed.
 
-use super::{sensitivities, HbSolution, Oscillator};
+use super::{HbSolution, Oscillator};
 use nalgebra::{Complex, DMatrix};
 use std::f64::consts::PI;
 
@@ -10,20 +10,58 @@ use std::f64::consts::PI;
 /// (a quasi-zero-stiffness sensor has a multiplier close to 1 at small amplitude).
 pub const MARGIN: f64 = 1e-6;
 
-/// First-order right-hand side `[v, a(x, v, t)]` and its Jacobian.
-fn rhs_and_jacobian<O: Oscillator>(sys: &O, y: &[f64], t: f64) -> (Vec<f64>, DMatrix<f64>) {
-    let n = sys.dofs();
-    let mut f = vec![0.0; 2 * n];
-    let mut jac = DMatrix::zeros(2 * n, 2 * n);
-    sensitivities(sys, &y[..n], &y[n..], t, |d, e, da, a| {
-        jac[(n + d, e)] = da;
-        f[n + d] = a;
-    });
-    for d in 0..n {
-        f[d] = y[n + d];
-        jac[(d, n + d)] = 1.0;
+/// The variational equations' workspace for a system of `n` dofs (`m = 2n` first-order
+/// states): the right-hand side `[v, a(x, v, t)]` and the product of its Jacobian
+/// `J = [[0, I], [∂a/∂x, ∂a/∂v]]` with an `m × m` matrix, all row-major and allocation-free per
+/// step.
+struct Variational {
+    n: usize,
+    /// `∂a/∂y`, row-major `n × 2n`.
+    lin: Vec<f64>,
+    acc: Vec<f64>,
+}
+
+impl Variational {
+    fn new(n: usize) -> Self {
+        Variational {
+            n,
+            lin: vec![0.0; 2 * n * n],
+            acc: vec![0.0; n],
+        }
     }
-    (f, jac)
+
+    /// `f = [v, a]` at `(y, t)`, keeping the Jacobian for [`Variational::apply`].
+    fn rhs<O: Oscillator>(&mut self, sys: &O, y: &[f64], t: f64, f: &mut [f64]) {
+        let n = self.n;
+        sys.linearised(&y[..n], &y[n..], t, &mut self.acc, &mut self.lin);
+        f[..n].copy_from_slice(&y[n..]);
+        f[n..].copy_from_slice(&self.acc);
+    }
+
+    /// `out = J·mat` for the Jacobian of the last [`Variational::rhs`] (`m × m`, row-major).
+    fn apply(&self, mat: &[f64], out: &mut [f64]) {
+        let (n, m) = (self.n, 2 * self.n);
+        out[..n * m].copy_from_slice(&mat[n * m..]);
+        for d in 0..n {
+            let row = &mut out[(n + d) * m..(n + d + 1) * m];
+            row.fill(0.0);
+            for e in 0..m {
+                let g = self.lin[d * m + e];
+                if g != 0.0 {
+                    for (r, v) in row.iter_mut().zip(&mat[e * m..(e + 1) * m]) {
+                        *r += g * v;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `out = a + c·k`, elementwise.
+fn add_scaled(a: &[f64], k: &[f64], c: f64, out: &mut [f64]) {
+    for ((o, a), k) in out.iter_mut().zip(a).zip(k) {
+        *o = a + c * k;
+    }
 }
 
 /// Floquet multipliers' moduli (descending) of the periodic solution `sol` of `sys`, from
@@ -81,37 +119,41 @@ fn eigenvalues_from_state<O: Oscillator>(
 /// The monodromy matrix over one excitation period from `y0` (RK4, fixed steps); `None` when
 /// it is not finite.
 fn monodromy<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: usize) -> Option<DMatrix<f64>> {
-    let omega = sys.omega();
     let n = sys.dofs();
     let m = 2 * n;
+    let h = 2.0 * PI / sys.omega() / steps_per_period as f64;
+    let mut var = Variational::new(n);
     let mut y = y0.to_vec();
-    let mut phi = DMatrix::<f64>::identity(m, m);
-    let period = 2.0 * PI / omega;
-    let h = period / steps_per_period as f64;
-    let add = |a: &[f64], k: &[f64], c: f64| {
-        a.iter()
-            .zip(k)
-            .map(|(a, k)| a + c * k)
-            .collect::<Vec<f64>>()
-    };
-    for s in 0..steps_per_period {
-        let t = s as f64 * h;
-        let (k1, j1) = rhs_and_jacobian(sys, &y, t);
-        let p1 = &j1 * &phi;
-        let y2 = add(&y, &k1, h / 2.0);
-        let (k2, j2) = rhs_and_jacobian(sys, &y2, t + h / 2.0);
-        let p2 = &j2 * (&phi + &p1 * (h / 2.0));
-        let y3 = add(&y, &k2, h / 2.0);
-        let (k3, j3) = rhs_and_jacobian(sys, &y3, t + h / 2.0);
-        let p3 = &j3 * (&phi + &p2 * (h / 2.0));
-        let y4 = add(&y, &k3, h);
-        let (k4, j4) = rhs_and_jacobian(sys, &y4, t + h);
-        let p4 = &j4 * (&phi + &p3 * h);
-        for i in 0..m {
-            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    let mut phi = DMatrix::<f64>::identity(m, m).as_slice().to_vec();
+    let (mut yt, mut mt) = (vec![0.0; m], vec![0.0; m * m]);
+    let mut k = [vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]];
+    let mut p = [(); 4].map(|_| vec![0.0; m * m]);
+    // Stage s starts from the previous stage's slope scaled by `c[s]`, at time offset `c[s]·h`.
+    let c = [0.0, 0.5, 0.5, 1.0];
+    for step in 0..steps_per_period {
+        let t = step as f64 * h;
+        for s in 0..4 {
+            let (done, rest) = k.split_at_mut(s);
+            let (pd, pr) = p.split_at_mut(s);
+            if s == 0 {
+                yt.copy_from_slice(&y);
+                mt.copy_from_slice(&phi);
+            } else {
+                add_scaled(&y, &done[s - 1], c[s] * h, &mut yt);
+                add_scaled(&phi, &pd[s - 1], c[s] * h, &mut mt);
+            }
+            var.rhs(sys, &yt, t + c[s] * h, &mut rest[0]);
+            var.apply(&mt, &mut pr[0]);
         }
-        phi += (p1 + p2 * 2.0 + p3 * 2.0 + p4) * (h / 6.0);
+        for i in 0..m {
+            y[i] += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+        }
+        for i in 0..m * m {
+            phi[i] += h / 6.0 * (p[0][i] + 2.0 * p[1][i] + 2.0 * p[2][i] + p[3][i]);
+        }
     }
+    // `phi` is the row-major transpose of what nalgebra's column-major slice means.
+    let phi = DMatrix::from_row_slice(m, m, &phi);
     phi.iter().all(|v| v.is_finite()).then_some(phi)
 }
 
@@ -121,8 +163,14 @@ fn fastest_rate<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
     let n = sys.dofs();
     let (x0, v0) = sol.initial_state(n);
     let y: Vec<f64> = x0.into_iter().chain(v0).collect();
-    let (_, jac) = rhs_and_jacobian(sys, &y, 0.0);
-    let row = |d: usize, off: usize| (0..n).map(|e| jac[(n + d, off + e)].abs()).sum::<f64>();
+    let mut var = Variational::new(n);
+    let mut f = vec![0.0; 2 * n];
+    var.rhs(sys, &y, 0.0, &mut f);
+    let row = |d: usize, off: usize| {
+        (0..n)
+            .map(|e| var.lin[d * 2 * n + off + e].abs())
+            .sum::<f64>()
+    };
     let kx = (0..n).map(|d| row(d, 0)).fold(0.0, f64::max);
     let cv = (0..n).map(|d| row(d, n)).fold(0.0, f64::max);
     kx.sqrt() + cv
