@@ -86,6 +86,37 @@ impl log::Log for MessageLog {
     fn flush(&self) {}
 }
 
+/// An `fmi2DoStep` the FMU did not complete: where, with which status, and why (the last
+/// warning or error the instance logged).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepFailure {
+    /// Communication time at the start of the step [s].
+    pub time: f64,
+    /// Step size [s].
+    pub h: f64,
+    /// The status (`Discard`, `Error`, …).
+    pub status: String,
+    /// The FMU's message, if it logged one.
+    pub reason: Option<String>,
+}
+
+impl std::fmt::Display for StepFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (t, h) = (crate::table::short(self.time), crate::table::short(self.h));
+        write!(
+            f,
+            "the FMU did not complete the step from t = {t} s (h = {h} s, status {}): ",
+            self.status
+        )?;
+        match &self.reason {
+            Some(r) => write!(f, "{r}"),
+            None => write!(f, "it logged no reason"),
+        }
+    }
+}
+
+impl std::error::Error for StepFailure {}
+
 /// A loaded FMU archive (extracted to a temporary folder, library loaded on instantiation).
 pub struct Fmu {
     import: Fmi2Import,
@@ -204,13 +235,32 @@ impl<'a> Session<'a> {
         Ok(())
     }
 
-    /// One `fmi2DoStep` of `h` seconds.
+    /// One `fmi2DoStep` of `h` seconds; a step the FMU does not complete is a [`StepFailure`]
+    /// carrying the FMU's own message.
     pub fn step(&mut self, h: f64) -> Result<()> {
-        status(
-            &format!("fmi2DoStep(t = {}, h = {h})", self.time),
-            self.instance.do_step(self.time, h, true),
-        )?;
-        self.time += h;
+        self.step_to(self.time + h)
+    }
+
+    /// One `fmi2DoStep` from the current time to exactly `target` [s] (see [`Session::step`]).
+    fn step_to(&mut self, target: f64) -> Result<()> {
+        let h = target - self.time;
+        if let Err(e) = self.instance.do_step(self.time, h, true) {
+            let reason = self
+                .messages()
+                .into_iter()
+                .rev()
+                // The `fmi` crate logs fmi2OK as Info and fmi2Discard as Trace.
+                .find(|m| m.level != log::Level::Info)
+                .map(|m| m.text);
+            return Err(StepFailure {
+                time: self.time,
+                h,
+                status: e.to_string(),
+                reason,
+            }
+            .into());
+        }
+        self.time = target;
         Ok(())
     }
 
@@ -257,12 +307,7 @@ impl<'a> Session<'a> {
             // Communication points from the start time, not accumulated, to avoid drift.
             let target = (t0 + k as f64 * h).min(t_end);
             before_step(self, target)?;
-            let step = target - self.time;
-            status(
-                &format!("fmi2DoStep(t = {}, h = {step})", self.time),
-                self.instance.do_step(self.time, step, true),
-            )?;
-            self.time = target;
+            self.step_to(target)?;
             row(self)?;
         }
         Ok(rows)

@@ -3,10 +3,11 @@
 
 use crate::analysis::accuracy::Errors;
 use crate::config::Config;
-use crate::fmu::{Fmu, Session};
+use crate::fmu::{Fmu, Session, StepFailure};
 use crate::progress::Progress;
-use crate::table::{Cell, Table};
+use crate::table::{short, Cell, Table};
 use anyhow::{bail, Result};
+use qzs_fmu::model::linear::growing_mode;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -39,7 +40,14 @@ pub struct RunSpec {
     pub settle: f64,
     /// Periods measured.
     pub periods: usize,
+    /// Run configurations whose loop is unstable at rest too (their transient is measured and
+    /// reported as not settled unless it settles); without it they are refused.
+    pub transient: bool,
 }
+
+/// A run counts as periodic when no measured output changes, from the period before the
+/// measurement to the last measured period, by more than this share of its peak-to-peak.
+pub const PERIODIC_TOLERANCE: f64 = 1e-3;
 
 impl RunSpec {
     /// Checks the gains, frequencies and amplitude; errors name the option.
@@ -66,6 +74,14 @@ impl RunSpec {
         if !(self.settle >= 1.0 && self.settle <= 3600.0) {
             bail!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", self.settle);
         }
+        if let Some(w) = self.omegas.iter().find(|w| 2.0 * PI / **w > self.settle) {
+            bail!(
+                "--omega {w} rad/s: one period ({:.4e} s) is longer than the settling time --settle {} s, so the run could not settle before it is measured; the lowest frequency at this settling time is {:.4} rad/s (2π/settle)",
+                2.0 * PI / w,
+                self.settle,
+                2.0 * PI / self.settle
+            );
+        }
         if !(1..=1000).contains(&self.periods) {
             bail!("--periods: must be in [1, 1000], got {}", self.periods);
         }
@@ -77,22 +93,42 @@ impl RunSpec {
     }
 }
 
-/// Steady-state first harmonics at one road frequency and gain.
+/// One run at a road frequency and gain: its measurement, or where the FMU stopped it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HarmonicPoint {
     /// Feedback gain α [N/m].
     pub alpha: f64,
     /// Road frequency ω [rad/s].
     pub omega: f64,
-    /// Amplitudes of [`MEASURED`], in their units (m, N).
-    pub amplitude: [f64; 6],
-    /// Phases of [`MEASURED`] relative to the road `z0·cos ωt` [rad].
-    pub phase: [f64; 6],
-    /// Largest sensor stroke max |u(t)| over the measured periods [m].
-    pub stroke: f64,
+    /// What the run gave.
+    pub outcome: Outcome,
+}
+
+/// What one run gave.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// It ran to the end and was measured (periodic or not: [`Measured::periodic`]).
+    Measured(Measured),
+    /// The FMU did not complete a step (a motion that grew to a bound, a budget, stiffness).
+    Stopped(StepFailure),
 }
 
 impl HarmonicPoint {
+    /// The measurement of a motion that settled to a periodic state, if it did.
+    pub fn steady(&self) -> Option<&Measured> {
+        match &self.outcome {
+            Outcome::Measured(m) if m.periodic() => Some(m),
+            _ => None,
+        }
+    }
+}
+
+impl Measured {
+    /// Whether the motion had settled to a periodic state (see [`PERIODIC_TOLERANCE`]).
+    pub fn periodic(&self) -> bool {
+        self.change <= PERIODIC_TOLERANCE
+    }
+
     /// The sensor's errors (amplitude ratio, phase, complex) from the first harmonics of
     /// `sensor.u` and `body.x`.
     pub fn errors(&self) -> Errors {
@@ -115,9 +151,49 @@ pub fn first_harmonic(t: &[f64], y: &[f64], omega: f64) -> (f64, f64) {
     (2.0 * a / n, 2.0 * b / n)
 }
 
+/// The steady-state measurement of one run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measured {
+    /// First-harmonic amplitudes of [`MEASURED`], in their units (m, N).
+    pub amplitude: [f64; 6],
+    /// Their phases relative to the road `z0·cos ωt` [rad].
+    pub phase: [f64; 6],
+    /// Largest |sensor.u| over the measured periods [m].
+    pub stroke: f64,
+    /// Largest change of a measured output from the period before the measurement to the
+    /// last measured period, over its peak-to-peak (0: exactly periodic).
+    pub change: f64,
+}
+
+/// Largest change of any column of `rows` (time first) between the first period `before` and
+/// the last `period` samples, over that column's peak-to-peak over all rows.
+fn period_change(rows: &[Vec<f64>], per_period: usize) -> f64 {
+    let (first, last) = (&rows[..per_period], &rows[rows.len() - per_period..]);
+    (1..rows[0].len())
+        .map(|k| {
+            let (lo, hi) = rows
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), r| {
+                    (l.min(r[k]), h.max(r[k]))
+                });
+            let change = first
+                .iter()
+                .zip(last)
+                .map(|(a, b)| (a[k] - b[k]).abs())
+                .fold(0.0, f64::max);
+            if change == 0.0 {
+                0.0
+            } else {
+                change / (hi - lo)
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
 /// Runs one instance at road frequency `omega` with the settings `reals`/`integers` applied,
-/// lets it settle for `settle` seconds, then measures over `periods` periods sampled at 64 points
-/// per period. Returns amplitudes and phases of [`MEASURED`] and the largest |sensor.u|.
+/// lets it settle for `settle` seconds (rounded up to whole periods), then measures over
+/// `periods` periods sampled at 64 points per period, and the period before them for
+/// [`Measured::change`].
 pub fn harmonic_point(
     fmu: &Fmu,
     name: &str,
@@ -126,18 +202,21 @@ pub fn harmonic_point(
     omega: f64,
     settle: f64,
     periods: usize,
-) -> Result<([f64; 6], [f64; 6], f64)> {
+) -> Result<Measured> {
+    const PER_PERIOD: usize = 64;
     let mut s: Session = fmu.instantiate(name)?;
     s.set_integers(integers)?;
     s.set_reals(reals)?;
     s.set_reals(&[("road.omega", omega)])?;
     s.initialize(0.0, None)?;
     let period = 2.0 * PI / omega;
-    let h = period / 64.0;
-    let settle_periods = (settle / period).ceil();
-    s.record(&[], settle_periods * period, h)?;
+    let h = period / PER_PERIOD as f64;
+    let settle_periods = (settle / period).ceil().max(1.0);
+    s.record(&[], (settle_periods - 1.0) * period, h)?;
     let rows = s.record(&MEASURED, (settle_periods + periods as f64) * period, h)?;
     let rows = &rows[..rows.len() - 1];
+    let change = period_change(rows, PER_PERIOD);
+    let rows = &rows[PER_PERIOD..];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let (mut amplitude, mut phase) = ([0.0; 6], [0.0; 6]);
     for k in 0..MEASURED.len() {
@@ -147,7 +226,32 @@ pub fn harmonic_point(
         phase[k] = (-b).atan2(a);
     }
     let stroke = rows.iter().map(|r| r[2].abs()).fold(0.0, f64::max);
-    Ok((amplitude, phase, stroke))
+    Ok(Measured {
+        amplitude,
+        phase,
+        stroke,
+        change,
+    })
+}
+
+/// Refuses a gain whose closed loop, linearised at rest, is unstable (no steady state near rest
+/// to measure), unless `spec.transient` asks for the motion anyway.
+fn refuse_unstable(cfg: &Config, spec: &RunSpec) -> Result<()> {
+    let mut p = cfg.parameters()?;
+    for &alpha in &spec.alphas {
+        p.feedback.alpha = alpha;
+        if let (Some(l), false) = (growing_mode(&p), spec.transient) {
+            bail!(
+                "--alpha {alpha}: the closed loop linearised at rest is unstable (eigenvalue {:.4} {} {:.4}i 1/s: small motions grow e-fold every {:.3e} s), so there is no steady state near rest to measure; check the sign and size of the gain (g = α·y + δ·ẏ, y = x_body − x_sensor, controller.delta = {} N·s/m), or pass --transient to run and report the motion anyway",
+                l.re,
+                if l.im < 0.0 { '-' } else { '+' },
+                l.im.abs(),
+                1.0 / l.re,
+                p.feedback.delta
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Runs every (α, ω) of `spec` on the configuration `cfg` through `fmu`, in parallel.
@@ -158,7 +262,7 @@ pub fn run(
     progress: Progress,
 ) -> Result<Vec<HarmonicPoint>> {
     spec.validate()?;
-    cfg.parameters()?;
+    refuse_unstable(cfg, spec)?;
     let (cfg_reals, ints) = cfg.assignments();
     let jobs: Vec<(f64, f64)> = spec
         .alphas
@@ -172,7 +276,7 @@ pub fn run(
         .map(|(i, &(alpha, omega))| {
             let mut reals = cfg_reals.clone();
             reals.extend([("controller.alpha", alpha), ("road.z0", spec.z0)]);
-            let (amplitude, phase, stroke) = harmonic_point(
+            let measured = harmonic_point(
                 fmu,
                 &format!("run-{i}"),
                 &reals,
@@ -180,19 +284,101 @@ pub fn run(
                 omega,
                 spec.settle,
                 spec.periods,
-            )?;
+            );
             bar.inc(1);
+            let outcome = match measured {
+                Ok(m) => Outcome::Measured(m),
+                Err(e) => Outcome::Stopped(e.downcast::<StepFailure>()?),
+            };
             Ok(HarmonicPoint {
                 alpha,
                 omega,
-                amplitude,
-                phase,
-                stroke,
+                outcome,
             })
         })
         .collect();
     bar.finish_and_clear();
     points
+}
+
+/// One row of the run table: the amplitudes and errors of a periodic motion, blanks otherwise.
+fn run_row(q: &HarmonicPoint, z0: f64) -> Vec<Cell> {
+    let motion = match &q.outcome {
+        Outcome::Measured(m) if m.periodic() => "periodic",
+        Outcome::Measured(_) => "not settled",
+        Outcome::Stopped(_) => "stopped by the FMU",
+    };
+    let head = [
+        Cell::Num(q.alpha),
+        Cell::Num(q.omega),
+        Cell::Text(motion.into()),
+    ];
+    let Some(m) = q.steady() else {
+        return head
+            .into_iter()
+            .chain([(); 10].map(|_| Cell::Empty))
+            .collect();
+    };
+    let (e, a) = (m.errors(), m.amplitude);
+    let values = [
+        a[0] / z0,
+        m.phase[0].to_degrees(),
+        a[0],
+        a[1],
+        e.amplitude_ratio,
+        e.phase_deg,
+        e.complex,
+        a[3],
+        a[4],
+        a[5],
+    ];
+    head.into_iter().chain(values.map(Cell::Num)).collect()
+}
+
+/// Why a run gave no steady state, for the notes (`None` for a periodic one).
+fn unsettled_note(q: &HarmonicPoint, settle: f64) -> Option<String> {
+    let at = format!("α = {} N/m, ω = {} rad/s", short(q.alpha), short(q.omega));
+    match &q.outcome {
+        Outcome::Measured(m) if m.periodic() => None,
+        Outcome::Measured(m) => Some(format!(
+            "{at}: not settled: after {settle} s of settling an output still changes by {:.2} % of its peak-to-peak between the period before the measurement and the last period measured (a growing or non-periodic motion, or a slow transient), so no amplitude is reported; raise --settle, or see `qzs freq` for the periodic states there",
+            100.0 * m.change
+        )),
+        Outcome::Stopped(f) => Some(format!("{at}: no amplitude: {f}")),
+    }
+}
+
+/// The peak on the grid and the stroke warning of gain `alpha`, from its periodic runs only.
+fn alpha_notes(t: &mut Table, points: &[HarmonicPoint], alpha: f64, cfg: &Config, z0: f64) {
+    let limits = cfg.numerics.validity.limits();
+    let spring = cfg.parameters().map(|p| p.sensor.spring);
+    let mine: Vec<(f64, &Measured)> = points
+        .iter()
+        .filter(|q| q.alpha == alpha)
+        .filter_map(|q| q.steady().map(|m| (q.omega, m)))
+        .collect();
+    let Some((peak_omega, peak)) = mine
+        .iter()
+        .max_by(|a, b| a.1.amplitude[0].total_cmp(&b.1.amplitude[0]))
+    else {
+        t.notes.push(format!(
+            "α = {alpha} N/m: no run settled to a periodic state, so there is no peak on this grid"
+        ));
+        return;
+    };
+    t.notes.push(format!(
+        "α = {alpha} N/m: peak body transmissibility on this grid {:.3} at ω = {:.2} rad/s",
+        peak.amplitude[0] / z0,
+        peak_omega
+    ));
+    let big = mine.iter().max_by(|a, b| a.1.stroke.total_cmp(&b.1.stroke));
+    if let (Some((big_omega, big)), Ok(spring)) = (big, spring) {
+        if let Some(problem) = spring.check_stroke_within(big.stroke, &limits) {
+            t.notes.push(format!(
+                "α = {alpha} N/m: warning: at ω = {big_omega:.2} rad/s {problem}"
+            ));
+        }
+    }
 }
 
 /// The points as a table: body transmissibility, amplitudes, the sensor's errors, travel and
@@ -209,6 +395,7 @@ pub fn run_table(points: &[HarmonicPoint], cfg: &Config, spec: &RunSpec) -> Resu
         &[
             "alpha [N/m]",
             "omega [rad/s]",
+            "motion",
             "|X2|/z0",
             "phase body.x [deg]",
             "|body.x| [m]",
@@ -222,45 +409,12 @@ pub fn run_table(points: &[HarmonicPoint], cfg: &Config, spec: &RunSpec) -> Resu
         ],
     );
     for q in points {
-        let e = q.errors();
-        let a = q.amplitude;
-        t.push(vec![
-            Cell::Num(q.alpha),
-            Cell::Num(q.omega),
-            Cell::Num(a[0] / spec.z0),
-            Cell::Num(q.phase[0].to_degrees()),
-            Cell::Num(a[0]),
-            Cell::Num(a[1]),
-            Cell::Num(e.amplitude_ratio),
-            Cell::Num(e.phase_deg),
-            Cell::Num(e.complex),
-            Cell::Num(a[3]),
-            Cell::Num(a[4]),
-            Cell::Num(a[5]),
-        ]);
+        t.push(run_row(q, spec.z0));
     }
+    t.notes
+        .extend(points.iter().filter_map(|q| unsettled_note(q, spec.settle)));
     for &alpha in &spec.alphas {
-        let mine: Vec<&HarmonicPoint> = points.iter().filter(|q| q.alpha == alpha).collect();
-        if let Some(peak) = mine
-            .iter()
-            .max_by(|a, b| a.amplitude[0].total_cmp(&b.amplitude[0]))
-        {
-            t.notes.push(format!(
-                "α = {alpha} N/m: peak body transmissibility on this grid {:.3} at ω = {:.2} rad/s",
-                peak.amplitude[0] / spec.z0,
-                peak.omega
-            ));
-        }
-        if let Some(big) = mine.iter().max_by(|a, b| a.stroke.total_cmp(&b.stroke)) {
-            if let Some(problem) =
-                s.check_stroke_within(big.stroke, &cfg.numerics.validity.limits())
-            {
-                t.notes.push(format!(
-                    "α = {alpha} N/m: warning: at ω = {:.2} rad/s {problem}",
-                    big.omega
-                ));
-            }
-        }
+        alpha_notes(&mut t, points, alpha, cfg, spec.z0);
     }
     t.notes.push("amplitude ratio error = |A_u − A_x|/A_x (as in `qzs accuracy`), complex error = |U + X|/|X| = first harmonic of sensor.error over that of body.x".into());
     Ok(t)

@@ -77,7 +77,9 @@ pub struct Table {
     pub settings: Option<serde_json::Value>,
 }
 
-fn short(v: f64) -> String {
+/// A number for a table or a message: at most 6 decimals (trailing zeros trimmed), or 4-digit
+/// scientific notation outside [1e-3, 1e6).
+pub fn short(v: f64) -> String {
     if v == 0.0 {
         "0".into()
     } else if v.abs() >= 1e-3 && v.abs() < 1e6 {

@@ -729,3 +729,100 @@ fn small_ones_articles_integers_bistability_and_csv() {
         notes(&a)
     );
 }
+
+/// `qzs run` reports only settled periodic motion as a steady state: an unstable loop is refused
+/// (or, with `--transient`, shown as not settled with no amplitude and no peak), a slow
+/// transient is flagged until it has settled, and a period longer than the settling is refused.
+#[test]
+fn run_shows_no_unsettled_or_unstable_motion_as_a_steady_state() {
+    for alpha in ["1e7", "-1e5"] {
+        refused(
+            &["run", "--fmu", &fmu(), "--omega", "5", "--alpha", alpha],
+            "the closed loop linearised at rest is unstable",
+        );
+    }
+    let transient = |settle: &str| {
+        let args = [
+            "run",
+            "--fmu",
+            &fmu(),
+            "--omega",
+            "5",
+            "--alpha",
+            "1e7",
+            "--transient",
+        ];
+        json(&[&args[..], &["--settle", settle]].concat())
+    };
+    // Growing e-fold every 2.5 s: still growing after 20 s, beyond the FMU's state bound by 100 s.
+    for (settle, motion) in [("20", "not settled"), ("100", "stopped by the FMU")] {
+        let j = transient(settle);
+        assert_eq!(column(&j, "motion")[0], motion);
+        assert!(column(&j, "|X2|/z0")[0].is_null() && column(&j, "|actuator.g| [N]")[0].is_null());
+        let n = notes(&j);
+        assert!(
+            n.iter()
+                .any(|s| s.contains("no run settled to a periodic state")),
+            "{n:?}"
+        );
+        assert!(!n
+            .iter()
+            .any(|s| s.contains("peak body transmissibility") || s.contains("stroke")));
+        if motion == "stopped by the FMU" {
+            assert!(
+                n.iter().any(|s| s.contains("the state left its bound")),
+                "{n:?}"
+            );
+        }
+    }
+    // α = 2000 N/m at 5 rad/s settles slowly: not yet after 40 s; after 100 s its amplitude is
+    // the one a three times longer settling gives.
+    let at = |settle: &str| {
+        let args = [
+            "run",
+            "--fmu",
+            &fmu(),
+            "--omega",
+            "5",
+            "--alpha",
+            "2000",
+            "--settle",
+            settle,
+        ];
+        json(&args)
+    };
+    let early = at("40");
+    assert_eq!(column(&early, "motion")[0], "not settled");
+    assert!(notes(&early).iter().any(|s| s.contains("no run settled")));
+    let (settled, long) = (at("100"), at("300"));
+    assert_eq!(column(&settled, "motion")[0], "periodic");
+    let x = |j: &serde_json::Value| column(j, "|X2|/z0")[0].as_f64().unwrap();
+    assert!(
+        (x(&settled) - x(&long)).abs() < 1e-5 * x(&long),
+        "{} {}",
+        x(&settled),
+        x(&long)
+    );
+    refused(
+        &["run", "--fmu", &fmu(), "--omega", "1e-9"],
+        "is longer than the settling time --settle 100 s",
+    );
+}
+
+/// A step the FMU refuses ends `simulate` with the FMU's own reason and the time.
+#[test]
+fn the_fmus_reason_for_a_refused_step_is_shown() {
+    let args = [
+        "simulate",
+        "--fmu",
+        &fmu(),
+        "--set",
+        "controller.alpha=-1e6",
+        "--stop",
+        "5",
+    ];
+    refused(
+        &args,
+        "the FMU did not complete the step from t = 1.35 s (h = 0.01 s, status Discard): fmi2DoStep: the step from 1.35 s to 1.36 s cannot be completed: the state left its bound",
+    );
+}

@@ -93,11 +93,15 @@ struct RunArgs {
     #[arg(long)]
     z0: Option<f64>,
     /// Settling time before measuring [s].
-    #[arg(long, default_value_t = 40.0)]
+    #[arg(long, default_value_t = 100.0)]
     settle: f64,
     /// Periods measured.
     #[arg(long, default_value_t = 8)]
     periods: usize,
+    /// Also run gains whose loop is unstable at rest (refused otherwise): the motion is
+    /// reported as not settled unless it settles on a periodic state.
+    #[arg(long)]
+    transient: bool,
 }
 
 #[derive(Args)]
@@ -552,6 +556,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         z0: a.z0.unwrap_or(cfg.harmonic_road().z0),
         settle: a.settle,
         periods: a.periods,
+        transient: a.transient,
     };
     spec.validate()?;
     let fmu = load_fmu(a.fmu)?;
