@@ -826,3 +826,37 @@ fn the_fmus_reason_for_a_refused_step_is_shown() {
         "the FMU did not complete the step from t = 1.35 s (h = 0.01 s, status Discard): fmi2DoStep: the step from 1.35 s to 1.36 s cannot be completed: the state left its bound",
     );
 }
+
+/// An extreme but accepted parameter set gives numbers, not NaN: a body of 1e308 kg leaves the
+/// wheel hop at √((k1 + k2)/m1) and the body mode at √(k1·k2/((k1 + k2)·m2)) (the limit of
+/// the two-mass formula for m2 ≫ m1), and the refusal of an absurd one prints its value short.
+#[test]
+fn design_prints_no_nan_for_an_extreme_mass() {
+    let (k1, k2, m1, m2): (f64, f64, f64, f64) = (2.0e5, 2.0e4, 40.0, 1e308);
+    let sets = [
+        format!("tyre.k={k1}"),
+        format!("suspension.k={k2}"),
+        format!("wheel.m={m1}"),
+        format!("body.m={m2}"),
+    ];
+    let mut args = vec!["design"];
+    for s in &sets {
+        args.extend(["--set", s.as_str()]);
+    }
+    let text = ok(&args);
+    assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+    let j = json(&args);
+    let value = |q: &str| {
+        let rows = j["rows"].as_array().unwrap();
+        let row = rows.iter().find(|r| r[0] == q).unwrap();
+        row[1].as_f64().unwrap()
+    };
+    let hop = ((k1 + k2) / m1).sqrt();
+    let body = (k1 * k2 / (k1 + k2) / m2).sqrt();
+    assert!((value("wheel hop (no sensor)") - hop).abs() < 1e-12 * hop);
+    assert!((value("body mode (no sensor)") - body).abs() < 1e-9 * body);
+    refused(
+        &["design", "--set", "tyre.k=1e308"],
+        "tyre.k = 1e308 N/m gives an acceleration",
+    );
+}

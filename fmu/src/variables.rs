@@ -283,13 +283,17 @@ impl fmt::Display for ParamError {
                 let rel = if exclusive { ">" } else { "≥" };
                 write!(
                     f,
-                    "{name} = {value}{u} is out of range: it must be {rel} {min}{u}"
+                    "{name} = {}{u} is out of range: it must be {rel} {}{u}",
+                    readable(value),
+                    readable(min)
                 )
             }
             Problem::AboveMax { value, max } => {
                 write!(
                     f,
-                    "{name} = {value}{u} is out of range: it must be ≤ {max}{u}"
+                    "{name} = {}{u} is out of range: it must be ≤ {}{u}",
+                    readable(value),
+                    readable(max)
                 )
             }
             Problem::IntegerOutOfRange { value, min, max } => {
@@ -304,7 +308,8 @@ impl fmt::Display for ParamError {
                 derived,
             } => write!(
                 f,
-                "{name} = {value}{u} gives {what} = {derived:e}, which the FMU refuses (check this parameter against the others)"
+                "{name} = {}{u} gives {what} = {derived:e}, which the FMU refuses (check this parameter against the others)",
+                readable(value)
             ),
             Problem::NotSmallerThan {
                 value,
@@ -316,7 +321,9 @@ impl fmt::Display for ParamError {
                 let (other_name, other_u) = (other.name, other.unit_suffix());
                 write!(
                     f,
-                    "{name} = {value}{u} must be smaller than {other_name} = {other_value}{other_u}"
+                    "{name} = {}{u} must be smaller than {other_name} = {}{other_u}",
+                    readable(value),
+                    readable(other_value)
                 )?;
                 match reason {
                     Some(r) => write!(f, " ({r})"),
@@ -324,6 +331,16 @@ impl fmt::Display for ParamError {
                 }
             }
         }
+    }
+}
+
+/// Numbers in messages: as written for ordinary sizes, in scientific notation (shortest
+/// round-trip mantissa) below 1e-4 or from 1e6 on.
+fn readable(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }
 

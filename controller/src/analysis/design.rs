@@ -18,7 +18,7 @@ pub const G: f64 = 9.80665;
 /// zero has no positive root) and it involves k3, although horizontal springs carry no vertical
 /// load in the horizontal position. This is the physical relation.
 pub fn static_assembly(mass: f64, k2: f64, l0: f64) -> Option<(f64, f64)> {
-    let x0 = mass * G / k2;
+    let x0 = mass * (G / k2);
     (x0 < l0).then(|| (x0, l0 - (l0 * l0 - x0 * x0).sqrt()))
 }
 

@@ -145,3 +145,16 @@ impl Plant for Host<'_> {
         with_plant!(self, p => p.energy(x, z))
     }
 }
+
+/// Roots `λ_lo ≤ λ_hi` of `λ² − sum·λ + p1·p2 = 0` with real roots (a symmetric stiffness
+/// matrix per unit mass), without cancellation or intermediate overflow:
+/// `λ_hi = (sum/2)·(1 + √(1 − (p1/(sum/2))·(p2/(sum/2))))` (the radicand clipped at 0, a
+/// double root) and `λ_lo = p1·(p2/λ_hi)`.
+pub fn symmetric_pair_roots(sum: f64, p1: f64, p2: f64) -> [f64; 2] {
+    let half = 0.5 * sum;
+    if half <= 0.0 {
+        return [0.0, 0.0];
+    }
+    let hi = half * (1.0 + (1.0 - (p1 / half) * (p2 / half)).max(0.0).sqrt());
+    [p1 * (p2 / hi), hi]
+}

@@ -102,12 +102,10 @@ impl Platform {
     /// eq 15 of the paper; `model.md` §4). Returned ascending; for β = 0 the first is 0.
     pub fn coupled_resonances(&self, sensor_mass: f64, beta: f64) -> [f64; 2] {
         let (m1, m2, k) = (self.mass, sensor_mass, self.k_lin);
-        let a = m1 * m2;
-        let b = -(k * m2 + beta * (m1 + m2));
-        let c = k * beta;
-        let disc = (b * b - 4.0 * a * c).max(0.0).sqrt();
-        let lo = ((-b - disc) / (2.0 * a)).max(0.0);
-        let hi = (-b + disc) / (2.0 * a);
-        [lo.sqrt(), hi.sqrt()]
+        // Ω⁴ − (k/M1 + β/M1 + β/M2)·Ω² + (k/M1)·(β/M2) = 0, per unit mass so that no product
+        // of masses or stiffnesses can overflow.
+        let [lo, hi] =
+            super::plant::symmetric_pair_roots(k / m1 + beta / m1 + beta / m2, k / m1, beta / m2);
+        [lo.max(0.0).sqrt(), hi.sqrt()]
     }
 }

@@ -121,14 +121,10 @@ impl QuarterCar {
             self.tyre_k,
             self.suspension_k,
         );
-        // det([k1+k2 − m1Ω², −k2; −k2, k2 − m2Ω²]) = 0
-        let a = m1 * m2;
-        let b = -((k1 + k2) * m2 + k2 * m1);
-        let c = k1 * k2;
-        let disc = (b * b - 4.0 * a * c).sqrt();
-        [
-            ((-b - disc) / (2.0 * a)).sqrt(),
-            ((-b + disc) / (2.0 * a)).sqrt(),
-        ]
+        // det([k1+k2 − m1Ω², −k2; −k2, k2 − m2Ω²]) = 0, as the eigenvalues of M⁻¹K written
+        // per unit mass so that no product of masses or stiffnesses can overflow.
+        let (w1, w2, c) = (k1 / m1, k2 / m2, k2 / m1);
+        let [lo, hi] = super::plant::symmetric_pair_roots(w1 + c + w2, w1, w2);
+        [lo.sqrt(), hi.sqrt()]
     }
 }
