@@ -45,8 +45,9 @@ pub struct RunSpec {
     pub transient: bool,
 }
 
-/// A run counts as periodic when no measured output changes, from the period before the
-/// measurement to the last measured period, by more than this share of its peak-to-peak.
+/// A run counts as periodic when no measured output's first harmonic (amplitude and phase, as
+/// one complex number) changes, from the period before the measurement to the last measured
+/// period, by more than this share of its size.
 pub const PERIODIC_TOLERANCE: f64 = 1e-3;
 
 impl RunSpec {
@@ -160,31 +161,30 @@ pub struct Measured {
     pub phase: [f64; 6],
     /// Largest |sensor.u| over the measured periods [m].
     pub stroke: f64,
-    /// Largest change of a measured output from the period before the measurement to the
-    /// last measured period, over its peak-to-peak (0: exactly periodic).
+    /// Largest relative change of a measured output's first harmonic from the period before
+    /// the measurement to the last measured period (0: exactly periodic).
     pub change: f64,
 }
 
-/// Largest change of any column of `rows` (time first) between the first period `before` and
-/// the last `period` samples, over that column's peak-to-peak over all rows.
-fn period_change(rows: &[Vec<f64>], per_period: usize) -> f64 {
+/// Largest change of the first harmonic of any column of `rows` (time first) at `omega`
+/// between the first and the last `per_period` samples (one period each), relative to the
+/// larger of the two (0 where both vanish): a slowly drifting mean does not count, a growing,
+/// decaying or modulated oscillation does.
+fn period_change(rows: &[Vec<f64>], per_period: usize, omega: f64) -> f64 {
     let (first, last) = (&rows[..per_period], &rows[rows.len() - per_period..]);
+    let harmonic = |part: &[Vec<f64>], k: usize| {
+        let t: Vec<f64> = part.iter().map(|r| r[0]).collect();
+        let y: Vec<f64> = part.iter().map(|r| r[k]).collect();
+        first_harmonic(&t, &y, omega)
+    };
     (1..rows[0].len())
         .map(|k| {
-            let (lo, hi) = rows
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), r| {
-                    (l.min(r[k]), h.max(r[k]))
-                });
-            let change = first
-                .iter()
-                .zip(last)
-                .map(|(a, b)| (a[k] - b[k]).abs())
-                .fold(0.0, f64::max);
-            if change == 0.0 {
+            let ((a0, b0), (a1, b1)) = (harmonic(first, k), harmonic(last, k));
+            let size = a0.hypot(b0).max(a1.hypot(b1));
+            if size == 0.0 {
                 0.0
             } else {
-                change / (hi - lo)
+                (a0 - a1).hypot(b0 - b1) / size
             }
         })
         .fold(0.0, f64::max)
@@ -215,7 +215,7 @@ pub fn harmonic_point(
     s.record(&[], (settle_periods - 1.0) * period, h)?;
     let rows = s.record(&MEASURED, (settle_periods + periods as f64) * period, h)?;
     let rows = &rows[..rows.len() - 1];
-    let change = period_change(rows, PER_PERIOD);
+    let change = period_change(rows, PER_PERIOD, omega);
     let rows = &rows[PER_PERIOD..];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let (mut amplitude, mut phase) = ([0.0; 6], [0.0; 6]);
@@ -341,7 +341,7 @@ fn unsettled_note(q: &HarmonicPoint, settle: f64) -> Option<String> {
     match &q.outcome {
         Outcome::Measured(m) if m.periodic() => None,
         Outcome::Measured(m) => Some(format!(
-            "{at}: not settled: after {settle} s of settling an output still changes by {:.2} % of its peak-to-peak between the period before the measurement and the last period measured (a growing or non-periodic motion, or a slow transient), so no amplitude is reported; raise --settle, or see `qzs freq` for the periodic states there",
+            "{at}: not settled: after {settle} s of settling the first harmonic of an output still changes by {:.2} % between the period before the measurement and the last period measured (a growing, decaying or modulated oscillation), so no amplitude is reported; raise --settle, or see `qzs freq` for the periodic states there",
             100.0 * m.change
         )),
         Outcome::Stopped(f) => Some(format!("{at}: no amplitude: {f}")),

@@ -40,10 +40,11 @@ pub struct MatchSettings {
     /// runs onto a known one (where it is cut off).
     pub known_branch: f64,
     /// Where a sweep leaves a branch at a fold or a loss of stability, the time simulation
-    /// that finds where it lands runs this fraction of the range beyond the event.
+    /// that finds where it lands runs this fraction of the parameter's reference span (its
+    /// default range, or the range swept where that is narrower) beyond the event.
     pub landing_offset: f64,
     /// Where the motion is not periodic there, the landing simulation is tried again this
-    /// fraction of the range further on.
+    /// fraction of the same span further on.
     pub retry_step: f64,
 }
 

@@ -215,6 +215,7 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
         beyond: 2e-3,
         retry: 1e-2,
         range: (0.5, 2.0),
+        scale: 1.5,
     };
     let up = sweep(&branch, &events, &settings(true), amp, land);
     let down = sweep(&branch, &events, &settings(false), amp, land);

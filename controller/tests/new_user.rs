@@ -366,6 +366,10 @@ fn index_statements_match_fmu_runs(index: &str) {
             "0.001",
             "--omega",
             "20",
+            // The sensor's slow transient at 1 mm settles (to 1e-3 in its first harmonics)
+            // after 100–200 s.
+            "--settle",
+            "300",
         ]);
         let e = column(&r, "amplitude ratio error")[0].as_f64().unwrap();
         assert!(
@@ -599,17 +603,7 @@ fn accuracy_plot_keeps_sweeps_apart_and_labels_units() {
 
 #[test]
 fn the_three_error_measures_are_named_and_consistent() {
-    let j = json(&[
-        "run",
-        "--fmu",
-        &fmu(),
-        "--omega",
-        "12",
-        "--alpha",
-        "0",
-        "--settle",
-        "20",
-    ]);
+    let j = json(&["run", "--fmu", &fmu(), "--omega", "12", "--alpha", "0"]);
     let get = |c: &str| column(&j, c)[0].as_f64().unwrap();
     let (au, ax) = (get("|sensor.u| [m]"), get("|body.x| [m]"));
     assert!((get("amplitude ratio error") - (au - ax).abs() / ax).abs() < 1e-12);
@@ -775,33 +769,40 @@ fn run_shows_no_unsettled_or_unstable_motion_as_a_steady_state() {
             );
         }
     }
-    // α = 2000 N/m at 5 rad/s settles slowly: not yet after 40 s; after 100 s its amplitude is
-    // the one a three times longer settling gives.
+    // The §IV platform at z0 = 1 mm settles slowly (the sensor's light damping): not yet after
+    // 100 s; after 300 s its sensor error is the one a longer settling gives.
     let at = |settle: &str| {
         let args = [
             "run",
             "--fmu",
             &fmu(),
+            "--config",
+            "../configs/paper-sec4-platform.toml",
+            "--set",
+            "sensor.lambda0=0.25",
+            "--z0",
+            "0.001",
             "--omega",
-            "5",
+            "20",
             "--alpha",
-            "2000",
+            "0",
             "--settle",
             settle,
         ];
         json(&args)
     };
-    let early = at("40");
+    let early = at("100");
     assert_eq!(column(&early, "motion")[0], "not settled");
+    assert!(column(&early, "amplitude ratio error")[0].is_null());
     assert!(notes(&early).iter().any(|s| s.contains("no run settled")));
-    let (settled, long) = (at("100"), at("300"));
+    let (settled, long) = (at("300"), at("1000"));
     assert_eq!(column(&settled, "motion")[0], "periodic");
-    let x = |j: &serde_json::Value| column(j, "|X2|/z0")[0].as_f64().unwrap();
+    let e = |j: &serde_json::Value| column(j, "complex error |U+X|/|X|")[0].as_f64().unwrap();
     assert!(
-        (x(&settled) - x(&long)).abs() < 1e-5 * x(&long),
+        (e(&settled) - e(&long)).abs() < 1e-5 * e(&long),
         "{} {}",
-        x(&settled),
-        x(&long)
+        e(&settled),
+        e(&long)
     );
     refused(
         &["run", "--fmu", &fmu(), "--omega", "1e-9"],
@@ -859,4 +860,38 @@ fn design_prints_no_nan_for_an_extreme_mass() {
         &["design", "--set", "tyre.k=1e308"],
         "tyre.k = 1e308 N/m gives an acceleration",
     );
+}
+
+/// The same curve whatever outputs are asked for (H is chosen from every output the model
+/// has), and the same jumps whatever the far end of the range (landings are offset by a
+/// fraction of the parameter's default range, not of the range asked for).
+#[test]
+fn a_curve_depends_neither_on_the_outputs_shown_nor_on_the_far_end_of_the_range() {
+    let base = ["freq", "--alpha", "0,2000,10000"];
+    let default = json(&base);
+    let asked = json(
+        &[
+            &base[..],
+            &["--outputs", "body.x,actuator.g,suspension.travel"],
+        ]
+        .concat(),
+    );
+    let body = |j: &serde_json::Value| column(j, "|body.x| [m]");
+    assert_eq!(body(&default), body(&asked), "the branch points differ");
+    assert_eq!(
+        column(&default, "omega [rad/s]"),
+        column(&asked, "omega [rad/s]")
+    );
+    let jumps = |j: &serde_json::Value| -> Vec<String> {
+        let n = notes(j);
+        let jump = |s: &&String| s.starts_with("α = 0: ") && s.contains("-sweep jumps at");
+        n.iter()
+            .filter(jump)
+            .map(|s| s[..s.find("; a time").unwrap()].to_string())
+            .collect()
+    };
+    let wide = json(&["freq", "--alpha", "0", "--to", "1000"]);
+    let (near, far) = (jumps(&default), jumps(&wide));
+    assert!(!near.is_empty());
+    assert_eq!(near, far.into_iter().take(near.len()).collect::<Vec<_>>());
 }

@@ -309,9 +309,14 @@ impl Curve {
     }
 
     /// The sweeps measured by the amplitude of `output`, landing by time simulation.
-    fn sweep_pair(&self, output: Var, spec: &FreqSpec) -> (Sweep, Sweep) {
-        let amp: Vec<f64> = (0..self.branch.points.len())
-            .map(|i| self.first_harmonic(output, i).0)
+    fn sweep_pair(&self, spec: &FreqSpec) -> (Sweep, Sweep) {
+        // Among coexisting states at the start, the smallest motion (all dofs' harmonics), so
+        // that the sweeps do not depend on which outputs were asked for.
+        let amp: Vec<f64> = self
+            .branch
+            .points
+            .iter()
+            .map(|p| p.solution.coeffs.norm())
             .collect();
         let hb = self.hb();
         let settle = spec.numerics.settle;
@@ -350,6 +355,12 @@ impl Curve {
                 beyond: spec.numerics.matching.landing_offset,
                 retry: spec.numerics.matching.retry_step,
                 range: (spec.from.min(spec.to), spec.from.max(spec.to)),
+                // The parameter's reference span (its default range), or the range swept where
+                // that is narrower: a wider range does not move the landings.
+                scale: {
+                    let (lo, hi) = spec.param.default_range(&self.family.base);
+                    (hi - lo).min((spec.to - spec.from).abs())
+                },
             };
             sweep(
                 &self.branch,
@@ -680,7 +691,7 @@ const MAX_NEW_BRANCHES: usize = 8;
 /// branch (branch switching) and the sweeps are redone.
 fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
     for _ in 0..=MAX_NEW_BRANCHES {
-        let (up, down) = curve.sweep_pair(spec.outputs[0], spec);
+        let (up, down) = curve.sweep_pair(spec);
         (curve.up, curve.down) = (up, down);
         let new = [&curve.up.end, &curve.down.end]
             .into_iter()
@@ -716,10 +727,12 @@ fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
     }
 }
 
-/// Re-solves every point with more harmonics and compares each output's first-harmonic
-/// amplitude, relative to its largest on the curve.
+/// Re-solves every point with more harmonics and compares the first-harmonic amplitude of
+/// every output the model has (not only the requested ones, so that H does not depend on
+/// them), relative to its largest on the curve.
 fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
     let c = spec.numerics.convergence;
+    let outputs: Vec<Var> = crate::plants::hb_outputs().map(|v| v.id).collect();
     let (h, check) = (
         curve.branch.harmonics,
         curve.branch.harmonics + c.extra_harmonics,
@@ -727,8 +740,7 @@ fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
     let mut hb = HarmonicBalance::new(check);
     hb.newton = spec.numerics.newton;
     // The first-harmonic amplitudes at H, per output and point, and their largest.
-    let coarse: Vec<Vec<f64>> = spec
-        .outputs
+    let coarse: Vec<Vec<f64>> = outputs
         .iter()
         .map(|&o| {
             (0..curve.branch.points.len())
@@ -749,8 +761,7 @@ fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
             let Some(fine) = refine_harmonics(&hb, &curve.family, sol) else {
                 return (0.0, sol.param);
             };
-            let change = spec
-                .outputs
+            let change = outputs
                 .iter()
                 .enumerate()
                 .map(|(k, &o)| {

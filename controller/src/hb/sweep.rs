@@ -111,13 +111,17 @@ pub struct SweepSettings {
     pub up: bool,
     /// A state matches a branch within this distance, relative to its largest coefficient.
     pub match_tolerance: f64,
-    /// The lander starts this fraction of the range beyond the event.
+    /// The lander starts this fraction of `scale` beyond the event.
     pub beyond: f64,
-    /// Where the motion is not periodic, the lander tries again this fraction of the range
+    /// Where the motion is not periodic, the lander tries again this fraction of `scale`
     /// further on, until the end of the range.
     pub retry: f64,
     /// The range swept, `(lowest, highest)`.
     pub range: (f64, f64),
+    /// The length [parameter units] the landing offsets are fractions of: the parameter's
+    /// reference span rather than the range swept, so that where a sweep lands does not depend
+    /// on how far the range reaches.
+    pub scale: f64,
 }
 
 /// The sweep's view of the branches.
@@ -392,7 +396,8 @@ impl<M: Fn(usize) -> f64> Sweeper<'_, M> {
     ) -> Result<usize, SweepEnd> {
         let state = land_beyond(self, event, land)?;
         // After a stretch without a periodic state the sweep resumes where it settled.
-        let gap = (state.param - event.param).abs() > 1.5 * self.settings.beyond * self.span();
+        let gap =
+            (state.param - event.param).abs() > 1.5 * self.settings.beyond * self.settings.scale;
         let resume = if gap {
             out.gaps.push(Gap {
                 from: event.param,
@@ -439,7 +444,7 @@ fn land_beyond<M: Fn(usize) -> f64>(
     let end = if s.up { sw.range.1 } else { sw.range.0 };
     let mut offset = s.beyond;
     loop {
-        let beyond = event.param + sw.dir() * offset * sw.span();
+        let beyond = event.param + sw.dir() * offset * s.scale;
         if sw.forward(end, beyond) {
             return Err(SweepEnd::NotPeriodic { param: event.param });
         }
