@@ -165,8 +165,19 @@ impl Config {
         }
     }
 
-    /// The configured plant under its harmonic road, for harmonic balance.
+    /// The configured plant under its harmonic road, for harmonic balance: refused unless
+    /// `road.z0 > 0` (every command that computes a forced response shares this check).
     pub fn system(&self) -> Result<PlantSystem> {
+        let z0 = self.harmonic_road().z0;
+        if z0 <= 0.0 {
+            bail!("{}", z0_message(z0));
+        }
+        self.plant_at_rest()
+    }
+
+    /// The configured plant with its harmonic road as set (any `road.z0 ≥ 0`), for analyses
+    /// that need no forced response (the static design).
+    pub fn plant_at_rest(&self) -> Result<PlantSystem> {
         Ok(PlantSystem {
             params: self.parameters()?,
             road: self.harmonic_road(),
@@ -292,4 +303,9 @@ mod tests {
             c.parameters().unwrap();
         }
     }
+}
+
+/// Why `road.z0 = z0` is refused for a forced response.
+pub fn z0_message(z0: f64) -> String {
+    format!("road.z0 = {z0} m: a frequency response needs a road amplitude > 0 m (under a road of zero amplitude every steady state is rest)")
 }

@@ -520,6 +520,10 @@ impl Oscillator for PlantSystem {
     }
 }
 
+/// Highest road frequency [rad/s] any command accepts (about 160 Hz: far above the wheel hop,
+/// at 38 rad/s on the paper's car, and the harmonics a response needs).
+pub const MAX_OMEGA: f64 = 1000.0;
+
 /// Parameters harmonic balance can be continued in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -584,7 +588,11 @@ impl Param {
     /// The open interval the parameter must stay in for the plant `base`.
     pub fn limits(self, base: &PlantSystem) -> ParamLimits {
         match self {
-            Param::Omega | Param::Z0 => ParamLimits {
+            Param::Omega => ParamLimits {
+                lo: 0.0,
+                hi: MAX_OMEGA,
+            },
+            Param::Z0 => ParamLimits {
                 lo: 0.0,
                 hi: f64::INFINITY,
             },

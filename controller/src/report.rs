@@ -21,8 +21,7 @@ pub const MEASURED: [&str; 6] = [
     "actuator.g",
 ];
 
-/// Highest road frequency `run` accepts [rad/s].
-pub const MAX_OMEGA: f64 = 1000.0;
+pub use crate::plants::MAX_OMEGA;
 
 /// Largest number of (α, ω) runs accepted.
 pub const MAX_RUNS: usize = 2000;

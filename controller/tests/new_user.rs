@@ -890,8 +890,23 @@ fn a_curve_depends_neither_on_the_outputs_shown_nor_on_the_far_end_of_the_range(
             .map(|s| s[..s.find("; a time").unwrap()].to_string())
             .collect()
     };
-    let wide = json(&["freq", "--alpha", "0", "--to", "1000"]);
+    let wide = json(&["freq", "--alpha", "0", "--to", "900"]);
     let (near, far) = (jumps(&default), jumps(&wide));
     assert!(!near.is_empty());
     assert_eq!(near, far.into_iter().take(near.len()).collect::<Vec<_>>());
+}
+
+/// A range beyond the highest road frequency is refused naming the limit, and a zero road
+/// amplitude is refused with the same message by every command that computes a response.
+#[test]
+fn frequency_limit_and_zero_amplitude_are_refused_alike_everywhere() {
+    refused(
+        &["freq", "--from", "1", "--to", "1e6"],
+        "--from/--to: omega = 1000000 rad/s is outside the range it may take, 0 < omega < 1000 rad/s",
+    );
+    let message = "road.z0 = 0 m: a frequency response needs a road amplitude > 0 m";
+    for command in [&["freq"][..], &["accuracy"], &["tune", "--gains", "alpha"]] {
+        refused(&[command, &["--set", "road.z0=0"]].concat(), message);
+    }
+    ok(&["design", "--set", "road.z0=0"]);
 }

@@ -566,7 +566,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
 }
 
 fn cmd_design(a: DesignArgs) -> Result<()> {
-    let sys = a.common.config()?.system()?;
+    let sys = a.common.config()?.plant_at_rest()?;
     use qzs_fmu::model::plant::Plant;
     let plant = sys.params.host().name();
     a.common

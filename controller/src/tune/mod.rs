@@ -352,9 +352,7 @@ impl TuneSpec {
                 bail!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", f.settle);
             }
         }
-        if cfg.harmonic_road().z0 <= 0.0 {
-            bail!("road.z0 must be > 0 m: the samples are taken under the harmonic road of that amplitude");
-        }
+        cfg.system()?;
         crate::analysis::freq::check_harmonics(self.harmonics)?;
         self.validate_search(cfg)
     }
@@ -372,7 +370,10 @@ impl TuneSpec {
         }
         for c in scenario_configs(self, cfg)? {
             if c.harmonic_road().z0 <= 0.0 {
-                bail!("road.z0 must be > 0 m in every scenario");
+                bail!(
+                    "in a scenario: {}",
+                    crate::config::z0_message(c.harmonic_road().z0)
+                );
             }
         }
         if self.scan.pow(self.free.len() as u32) > 400 {
