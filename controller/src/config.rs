@@ -234,6 +234,11 @@ pub fn scenario_file(text: &str, origin: &str) -> Result<Vec<Vec<(String, f64)>>
         .collect()
 }
 
+/// Why `road.z0 = z0` is refused for a forced response.
+pub fn z0_message(z0: f64) -> String {
+    format!("road.z0 = {z0} m: a frequency response needs a road amplitude > 0 m (under a road of zero amplitude every steady state is rest)")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -303,9 +308,4 @@ mod tests {
             c.parameters().unwrap();
         }
     }
-}
-
-/// Why `road.z0 = z0` is refused for a forced response.
-pub fn z0_message(z0: f64) -> String {
-    format!("road.z0 = {z0} m: a frequency response needs a road amplitude > 0 m (under a road of zero amplitude every steady state is rest)")
 }
