@@ -84,9 +84,10 @@ impl Config {
             anyhow!("--set {assignment:?}: expected name=value, e.g. sensor.lambda0=0.28")
         })?;
         let (name, value) = (name.trim(), value.trim());
-        let v: f64 = value
-            .parse()
-            .map_err(|_| anyhow!("--set {name}: {value:?} is not a number"))?;
+        let v = match value.parse::<f64>() {
+            Ok(v) => v,
+            Err(_) => enumeration_value(name, value)?,
+        };
         self.set_value(name, v)
             .with_context(|| format!("in --set {assignment}"))
     }
@@ -232,6 +233,36 @@ pub fn scenario_file(text: &str, origin: &str) -> Result<Vec<Vec<(String, f64)>>
                 .collect()
         })
         .collect()
+}
+
+/// The value of item `item` of the enumeration parameter `name` (`road.source=input` is 0),
+/// or an error listing the items (or saying that the value must be a number).
+fn enumeration_value(name: &str, item: &str) -> Result<f64> {
+    let items = variables::by_name(name).and_then(|v| match v.kind {
+        Kind::Integer {
+            min,
+            items: Some(e),
+            ..
+        } => Some((min, e.items)),
+        _ => None,
+    });
+    let Some((min, items)) = items else {
+        bail!("--set {name}: {item:?} is not a number");
+    };
+    match items.iter().position(|(n, _)| n.eq_ignore_ascii_case(item)) {
+        Some(k) => Ok((min + k as i32) as f64),
+        None => {
+            let list: Vec<String> = items
+                .iter()
+                .enumerate()
+                .map(|(k, (n, _))| format!("{n} ({})", min + k as i32))
+                .collect();
+            bail!(
+                "--set {name}: {item:?} is not one of its items: {}",
+                list.join(", ")
+            )
+        }
+    }
 }
 
 /// Why `road.z0 = z0` is refused for a forced response.

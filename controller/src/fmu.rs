@@ -141,6 +141,25 @@ impl Fmu {
             .value_reference)
     }
 
+    /// Ok if `name` is a variable an importer may set (a parameter or an input); otherwise an
+    /// error saying what it is.
+    pub fn settable(&self, name: &str) -> Result<()> {
+        use fmi::schema::fmi2::Causality;
+        let var = self
+            .import
+            .model_description()
+            .model_variable_by_name(name)
+            .map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?;
+        let what = match var.causality {
+            Causality::Parameter | Causality::Input => return Ok(()),
+            Causality::Output => "an output",
+            Causality::CalculatedParameter => "a calculated parameter",
+            Causality::Local => "a local variable",
+            Causality::Independent => "the independent variable (time)",
+        };
+        bail!("{name} is {what} of the FMU, not an input or a parameter: it cannot be set")
+    }
+
     /// A new Co-Simulation instance named `name`.
     pub fn instantiate(&self, name: &str) -> Result<Session<'_>> {
         let instance = self
@@ -189,6 +208,7 @@ impl<'a> Session<'a> {
     /// Sets Real variables by name.
     pub fn set_reals(&mut self, values: &[(&str, f64)]) -> Result<()> {
         for (name, v) in values {
+            self.fmu.settable(name)?;
             let vr = self.fmu.vr(name)?;
             status(
                 &format!("fmi2SetReal({name} = {v})"),

@@ -910,3 +910,76 @@ fn frequency_limit_and_zero_amplitude_are_refused_alike_everywhere() {
     }
     ok(&["design", "--set", "road.z0=0"]);
 }
+
+/// The small ones: enumeration items by name, one option named per range error, limits with
+/// units, a stroke range beyond the geometry warned about, an output refused as an input, and
+/// rounded numbers in the accuracy summary.
+#[test]
+fn items_by_name_units_on_limits_and_precise_refusals() {
+    let platform = json(&["design", "--set", "plant=platform"]);
+    assert!(platform["title"]
+        .as_str()
+        .unwrap()
+        .contains("2-DOF platform"));
+    refused(
+        &["design", "--set", "road.source=bumpy"],
+        "--set road.source: \"bumpy\" is not one of its items: input (0), harmonic (1), multisine (2), random (3), iso8608 (4)",
+    );
+    // --max-force with a unit parses: the refusal is then about --tolerance alone.
+    let tune = ["tune", "--gains", "alpha", "--max-force", "1.5kN"];
+    refused(
+        &[&tune[..], &["--tolerance", "0"]].concat(),
+        "--tolerance: must be in (0, 0.1), got 0",
+    );
+    refused(
+        &["tune", "--gains", "alpha", "--max-force", "300kg"],
+        "\"300kg\" is not a force in N (a number, or with a unit: kN, N)",
+    );
+    let force = json(&["force", "--u-max", "0.3", "--points", "3"]);
+    assert!(notes(&force)
+        .iter()
+        .any(|n| n.contains("warning")
+            && n.contains("exceeds the geometric validity limit 0.2000 m")));
+    let ok_force = json(&["force", "--u-max", "0.1", "--points", "3"]);
+    assert!(notes(&ok_force).is_empty(), "{:?}", notes(&ok_force));
+    refused(
+        &[
+            &tune[..],
+            &[
+                "--samples",
+                "fmu",
+                "--fmu",
+                &fmu(),
+                "--fmu-force-input",
+                "body.x",
+            ],
+        ]
+        .concat(),
+        "body.x is an output of the FMU, not an input or a parameter: it cannot be set",
+    );
+    let accuracy = json(&[
+        "accuracy",
+        "--config",
+        "../configs/paper-sec4-platform.toml",
+        "--z0",
+        "0.003",
+        "--lambda0",
+        "0.3",
+        "--omega",
+        "10,40,4",
+    ]);
+    let long = |n: &String| {
+        let digits = n.split(|c: char| !c.is_ascii_digit() && c != '.');
+        digits
+            .into_iter()
+            .any(|w| w.split_once('.').is_some_and(|(_, f)| f.len() > 9))
+    };
+    let summary: Vec<String> = notes(&accuracy)
+        .into_iter()
+        .filter(|n| n.contains("between"))
+        .collect();
+    assert!(
+        !summary.is_empty() && !summary.iter().any(long),
+        "{summary:?}"
+    );
+}

@@ -14,7 +14,7 @@ use crate::plants::{Param, PlantSystem};
 use crate::plot::Series;
 use crate::progress::Progress;
 use crate::settings::NumericalSettings;
-use crate::table::{Cell, Table};
+use crate::table::{short, Cell, Table};
 use anyhow::{bail, Result};
 use qzs_fmu::model::spring::StrokeLimits;
 use qzs_fmu::variables::Var;
@@ -270,8 +270,8 @@ pub fn summary_text(s: &PairSummary, spec: &AccuracySpec) -> String {
     match (s.evaluated, s.exceeding.first(), s.exceeding.last()) {
         (0, _, _) => format!("{head}: no stable periodic state at any of the {n} grid frequencies: nothing to assess"),
         (e, None, _) => format!("{head}: amplitude ratio error ≤ {} on the stable states at {e} of {n} grid frequencies{}", spec.tolerance, if e < n { " (the others have no stable periodic state)" } else { "" }),
-        (e, Some(a), Some(b)) if a == b => format!("{head}: amplitude ratio error > {} (on some stable state) at {a} rad/s only, of {e} grid frequencies with a stable state", spec.tolerance),
-        (e, Some(a), Some(b)) => format!("{head}: amplitude ratio error > {} (on some stable state) at {} of {e} grid frequencies with a stable state, between {a} and {b} rad/s", spec.tolerance, s.exceeding.len()),
+        (e, Some(a), Some(b)) if a == b => format!("{head}: amplitude ratio error > {} (on some stable state) at {} rad/s only, of {e} grid frequencies with a stable state", spec.tolerance, short(*a)),
+        (e, Some(a), Some(b)) => format!("{head}: amplitude ratio error > {} (on some stable state) at {} of {e} grid frequencies with a stable state, between {} and {} rad/s", spec.tolerance, s.exceeding.len(), short(*a), short(*b)),
         _ => unreachable!("a non-empty list has a last element"),
     }
 }

@@ -4,7 +4,7 @@
 use crate::plot::{Series, Style};
 use crate::table::{Cell, Table};
 use anyhow::{bail, Result};
-use qzs_fmu::model::spring::{ForceLaw, QzsSpring};
+use qzs_fmu::model::spring::{ForceLaw, QzsSpring, StrokeLimits};
 
 /// Largest number of points per curve accepted.
 pub const MAX_POINTS: usize = 100_000;
@@ -115,6 +115,31 @@ pub fn force_table(spring: &QzsSpring, points: &[ForcePoint]) -> Table {
         );
     }
     t
+}
+
+/// Warnings for each pre-compression whose stroke range `±u_max` [m] leaves the device's
+/// geometry (`limits.geometry_fraction` of the centre length `l0 − λ0`): the force there is a
+/// value of the formula, not of a real mechanism.
+pub fn stroke_notes(
+    spring: &QzsSpring,
+    lambdas: &[f64],
+    u_max: f64,
+    limits: &StrokeLimits,
+) -> Vec<String> {
+    lambdas
+        .iter()
+        .filter_map(|&lambda0| {
+            let s = QzsSpring {
+                lambda0,
+                law: ForceLaw::Exact,
+                ..*spring
+            };
+            let problem = s.check_stroke_within(u_max, limits)?;
+            Some(format!(
+                "λ0 = {lambda0} m: warning: at the largest stroke {problem}"
+            ))
+        })
+        .collect()
 }
 
 /// Which curves a force plot shows.

@@ -74,6 +74,41 @@ fn frequency(s: &str) -> Result<f64, String> {
         })
 }
 
+/// A number with an optional unit from `units` (suffix, factor to the base unit), the longest
+/// suffix tried first.
+fn with_unit(s: &str, units: &[(&str, f64)], what: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let (number, factor) = units
+        .iter()
+        .find_map(|(u, f)| t.strip_suffix(u).map(|n| (n, *f)))
+        .unwrap_or((t, 1.0));
+    let names: Vec<&str> = units.iter().map(|(u, _)| *u).collect();
+    number
+        .trim()
+        .parse::<f64>()
+        .map(|v| v * factor)
+        .map_err(|_| {
+            format!(
+                "{s:?} is not {what} (a number, or with a unit: {})",
+                names.join(", ")
+            )
+        })
+}
+
+/// A force [N], or with a unit: `300N`, `1.5kN`.
+fn force(s: &str) -> Result<f64, String> {
+    with_unit(s, &[("kN", 1e3), ("N", 1.0)], "a force in N")
+}
+
+/// A length [m], or with a unit: `0.1m`, `100mm`, `10cm`.
+fn length(s: &str) -> Result<f64, String> {
+    with_unit(
+        s,
+        &[("mm", 1e-3), ("cm", 1e-2), ("m", 1.0)],
+        "a length in m",
+    )
+}
+
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 struct RunArgs {
@@ -257,14 +292,14 @@ struct TuneArgs {
     /// Vehicle speed of the RMS objective [m/s].
     #[arg(long, default_value_t = 20.0)]
     speed: f64,
-    /// Limit on the actuator force amplitude [N] (with `rms`: largest |force| on the road).
-    #[arg(long)]
+    /// Limit on the actuator force amplitude [N, or 1.5kN] (with `rms`: 3σ on the road).
+    #[arg(long, value_parser = force)]
     max_force: Option<f64>,
-    /// Limit on the suspension travel amplitude [m] (with `rms`: largest on the road).
-    #[arg(long)]
+    /// Limit on the suspension travel amplitude [m, or 100mm] (with `rms`: 3σ on the road).
+    #[arg(long, value_parser = length)]
     max_travel: Option<f64>,
     /// Limit on the dynamic tyre load amplitude, as a fraction of the static wheel load
-    /// (with `rms`: largest on the road).
+    /// (with `rms`: 3σ on the road).
     #[arg(long)]
     max_tyre_load: Option<f64>,
     /// Sampler: `hb` (harmonic balance of the nonlinear model), `linear` or `fmu` (black box).
@@ -575,7 +610,8 @@ fn cmd_design(a: DesignArgs) -> Result<()> {
 }
 
 fn cmd_force(a: ForceArgs) -> Result<()> {
-    let spring = a.common.config()?.parameters()?.sensor.spring;
+    let cfg = a.common.config()?;
+    let spring = cfg.parameters()?.sensor.spring;
     let lambdas = if a.lambda0.is_empty() {
         vec![spring.lambda0]
     } else {
@@ -583,7 +619,10 @@ fn cmd_force(a: ForceArgs) -> Result<()> {
     };
     force::check_grid(&spring, &lambdas, a.u_max, a.points)?;
     let points = force::force_points(&spring, &lambdas, a.u_max, a.points);
-    a.common.emit(&force::force_table(&spring, &points));
+    let mut table = force::force_table(&spring, &points);
+    let limits = cfg.numerics.validity.limits();
+    table.notes = force::stroke_notes(&spring, &lambdas, a.u_max, &limits);
+    a.common.emit(&table);
     if let Some(path) = &a.plot {
         line_plot(
             path,

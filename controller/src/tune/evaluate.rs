@@ -484,7 +484,13 @@ impl<'a> Evaluator<'a> {
             numerics: tuner_numerics(cfg.numerics),
         };
         let curve = compute_curve(format!("α = {:.1}, δ = {:.1}", g[0], g[1]), sys, &fs)
-            .with_context(|| format!("harmonic balance at α = {} N/m, δ = {} N·s/m", g[0], g[1]))?;
+            .with_context(|| {
+                format!(
+                    "harmonic balance at α = {} N/m, δ = {} N·s/m",
+                    crate::table::short(g[0]),
+                    crate::table::short(g[1])
+                )
+            })?;
         let points: Vec<usize> = (0..curve.branch.points.len())
             .filter(|&i| curve.branch.points[i].stable() == Some(true))
             .filter(|&i| !spec.within_validity || curve.valid.get(i).copied().unwrap_or(true))

@@ -384,11 +384,14 @@ impl TuneSpec {
                 self.scan.pow(self.free.len() as u32)
             );
         }
-        if !(self.tolerance > 0.0
-            && self.tolerance < 0.1
-            && (1..=200).contains(&self.max_iterations))
-        {
-            bail!("--tolerance must be in (0, 0.1) and --max-iterations in [1, 200]");
+        if !(self.tolerance > 0.0 && self.tolerance < 0.1) {
+            bail!("--tolerance: must be in (0, 0.1), got {}", self.tolerance);
+        }
+        if !(1..=200).contains(&self.max_iterations) {
+            bail!(
+                "--max-iterations: must be in [1, 200], got {}",
+                self.max_iterations
+            );
         }
         Ok(())
     }
@@ -462,7 +465,7 @@ pub fn linear_stability(cfg: &Config, g: &Gains) -> Result<f64> {
         .map(|l| l.re)
         .fold(f64::NEG_INFINITY, f64::max);
     if worst > 1e-9 * scale {
-        bail!("the closed loop linearised at rest is unstable at α = {} N/m, δ = {} N·s/m (an eigenvalue with real part {worst:.4e} 1/s)", g[0], g[1]);
+        bail!("the closed loop linearised at rest is unstable at α = {} N/m, δ = {} N·s/m (an eigenvalue with real part {worst:.4e} 1/s)", crate::table::short(g[0]), crate::table::short(g[1]));
     }
     Ok(worst)
 }
