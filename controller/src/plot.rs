@@ -41,7 +41,7 @@ impl Series {
     }
 }
 
-const PALETTE: [RGBColor; 8] = [
+const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -50,6 +50,8 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
+    RGBColor(127, 127, 127),
 ];
 
 /// Title, axis labels (with units) and the amplitude axis' scale of a plot.
@@ -175,19 +177,137 @@ fn legend(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, series: &[Seri
     Ok(())
 }
 
+/// One panel of a plot: its y axis (label with unit, scale) and the series drawn on it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Panel {
+    /// y-axis label with unit, e.g. `|x| [m]`.
+    pub y_label: String,
+    /// Logarithmic y axis.
+    pub log_y: bool,
+    /// The series of this panel.
+    pub series: Vec<Series>,
+}
+
+impl Panel {
+    /// A panel whose y axis is logarithmic where its values span more than two decades.
+    pub fn new(y_label: impl Into<String>, series: Vec<Series>) -> Self {
+        let log_y = PlotSpec::new("", "", "").log_y_if_wide(&series).log_y;
+        Panel {
+            y_label: y_label.into(),
+            log_y,
+            series,
+        }
+    }
+}
+
+/// `series` split into one panel per unit (`unit_of` gives a series' unit), in order of first
+/// appearance, each labelled `what [unit]`.
+pub fn panels_by_unit(
+    series: Vec<Series>,
+    what: &str,
+    unit_of: impl Fn(&Series) -> String,
+) -> Vec<Panel> {
+    let mut groups: Vec<(String, Vec<Series>)> = vec![];
+    for s in series {
+        let unit = unit_of(&s);
+        match groups.iter_mut().find(|(u, _)| *u == unit) {
+            Some((_, g)) => g.push(s),
+            None => groups.push((unit, vec![s])),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(u, g)| Panel::new(format!("{what} [{u}]"), g))
+        .collect()
+}
+
+/// The panel's series with colours renumbered by first appearance, so that within a panel no
+/// two series share a colour (a series' solid and dashed parts keep one).
+fn distinct_colours(series: &[Series]) -> Vec<Series> {
+    let mut seen: Vec<usize> = vec![];
+    series
+        .iter()
+        .map(|s| {
+            let k = seen.iter().position(|&c| c == s.color).unwrap_or_else(|| {
+                seen.push(s.color);
+                seen.len() - 1
+            });
+            Series {
+                color: k,
+                ..s.clone()
+            }
+        })
+        .collect()
+}
+
 /// Writes an SVG plot of `series` to `path` as `spec` says.
 pub fn plot(path: &Path, spec: &PlotSpec, series: &[Series]) -> Result<()> {
+    let panel = Panel {
+        y_label: spec.y_label.clone(),
+        log_y: spec.log_y,
+        series: series.to_vec(),
+    };
+    plot_panels(path, &spec.title, &spec.x_label, &[panel])
+}
+
+/// Writes an SVG of `panels` stacked over a common x axis (one unit per y axis), each with its
+/// legend to its right.
+pub fn plot_panels(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result<()> {
+    if panels.is_empty() {
+        return Err(anyhow!("nothing to plot in {}", path.display()));
+    }
+    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+    let has_legend = panels
+        .iter()
+        .any(|p| p.series.iter().any(|s| !s.name.is_empty()));
+    let height = if panels.len() == 1 {
+        560
+    } else {
+        40 + 360 * panels.len() as u32
+    };
+    let root =
+        SVGBackend::new(path, (if has_legend { 1180 } else { 900 }, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let rows = if panels.len() == 1 {
+        vec![root.clone()]
+    } else {
+        let (head, body) = root.split_vertically(40);
+        head.draw(&Text::new(title.to_string(), (12, 10), ("sans-serif", 20)))
+            .map_err(|e| err(&e))?;
+        body.split_evenly((panels.len(), 1))
+    };
+    for (k, (area, panel)) in rows.iter().zip(panels).enumerate() {
+        let caption = (panels.len() == 1).then_some(title);
+        let spec = PlotSpec {
+            title: caption.unwrap_or("").to_string(),
+            x_label: x_label.to_string(),
+            y_label: panel.y_label.clone(),
+            log_y: panel.log_y,
+        };
+        let series = distinct_colours(&panel.series);
+        draw_panel(area, &spec, &series, path).map_err(|e| anyhow!("panel {}: {e}", k + 1))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// Draws one chart (and its legend, right of it) on `area`.
+fn draw_panel(
+    area: &DrawingArea<SVGBackend, plotters::coord::Shift>,
+    spec: &PlotSpec,
+    series: &[Series],
+    path: &Path,
+) -> Result<()> {
     let Some((x0, x1, y0, y1)) = bounds(spec, series) else {
         return Err(anyhow!("nothing to plot in {}", path.display()));
     };
     let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
-    let has_legend = series.iter().any(|s| !s.name.is_empty());
-    let root =
-        SVGBackend::new(path, (if has_legend { 1180 } else { 900 }, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let (plot_area, legend_area) = root.split_horizontally(900);
-    let mut chart = ChartBuilder::on(&plot_area)
-        .caption(&spec.title, ("sans-serif", 20))
+    let (plot_area, legend_area) = area.split_horizontally(900);
+    let mut builder = ChartBuilder::on(&plot_area);
+    if !spec.title.is_empty() {
+        builder.caption(&spec.title, ("sans-serif", 20));
+    }
+    let mut chart = builder
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(80)
@@ -228,10 +348,9 @@ pub fn plot(path: &Path, spec: &PlotSpec, series: &[Series]) -> Result<()> {
             .map_err(|e| err(&e))?;
         }
     }
-    if has_legend {
+    if series.iter().any(|s| !s.name.is_empty()) {
         legend(&legend_area, series)?;
     }
-    root.present().map_err(|e| err(&e))?;
     Ok(())
 }
 

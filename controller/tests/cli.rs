@@ -247,7 +247,7 @@ fn negative_values_reach_the_range_checks_and_the_readme_spelling_parses() {
         "0",
     ]);
     assert!(
-        stderr(&o).contains("--tolerance must be in (0, 0.1)"),
+        stderr(&o).contains("--tolerance: must be in (0, 0.1), got 0"),
         "{}",
         stderr(&o)
     );

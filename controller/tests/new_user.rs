@@ -983,3 +983,106 @@ fn items_by_name_units_on_limits_and_precise_refusals() {
         "{summary:?}"
     );
 }
+
+/// The solid legend entries of an SVG written by `qzs`: (y, stroke colour) of each.
+fn solid_legend_entries(svg: &str) -> Vec<(f64, String)> {
+    svg.split("<polyline")
+        .skip(1)
+        .filter_map(|p| {
+            let attr = |name: &str| {
+                let at = p.find(&format!("{name}=\""))? + name.len() + 2;
+                Some(p[at..at + p[at..].find('"')?].to_string())
+            };
+            let points = attr("points")?;
+            let xy: Vec<(f64, f64)> = points
+                .split_whitespace()
+                .filter_map(|q| q.split_once(','))
+                .map(|(x, y)| (x.parse().unwrap(), y.parse().unwrap()))
+                .collect();
+            // Solid legend lines run from x = 908 to 936, right of the 900 px charts.
+            (xy.len() == 2 && xy[0].0 == 908.0 && xy[1].0 == 936.0)
+                .then(|| (xy[0].1, attr("stroke").unwrap()))
+        })
+        .collect()
+}
+
+/// Plots put one unit on each y axis (a panel per unit) and give each series of a panel its
+/// own colour; the tuner's plot marks the peak and draws the limit.
+#[test]
+fn plots_have_one_unit_per_axis_and_a_colour_per_series() {
+    let dir = std::env::temp_dir().join(format!("qzs-plots-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let freq = dir.join("freq.svg");
+    ok(&[
+        "freq",
+        "--alpha",
+        "0,2000,10000",
+        "--outputs",
+        "body.x,actuator.g,suspension.travel",
+        "--plot",
+        freq.to_str().unwrap(),
+    ]);
+    let svg = std::fs::read_to_string(&freq).unwrap();
+    for axis in [
+        "first-harmonic amplitude [m]",
+        "first-harmonic amplitude [N]",
+    ] {
+        assert_eq!(svg.matches(axis).count(), 1, "{axis}");
+    }
+    // Two panels of 360 px under a 40 px title: the m panel has 6 curves, the N panel 3.
+    let entries = solid_legend_entries(&svg);
+    for (panel, count) in [(0, 6), (1, 3)] {
+        let range = 40.0 + 360.0 * panel as f64..40.0 + 360.0 * (panel + 1) as f64;
+        let mut colours: Vec<&String> = entries
+            .iter()
+            .filter(|(y, _)| range.contains(y))
+            .map(|(_, c)| c)
+            .collect();
+        assert_eq!(colours.len(), count, "panel {panel}: {entries:?}");
+        colours.sort();
+        colours.dedup();
+        assert_eq!(
+            colours.len(),
+            count,
+            "panel {panel} reuses a colour: {entries:?}"
+        );
+    }
+    let sim = dir.join("sim.svg");
+    let outputs = "body.x,actuator.g,body.a";
+    let args = [
+        "simulate",
+        "--fmu",
+        &fmu(),
+        "--stop",
+        "2",
+        "--outputs",
+        outputs,
+    ];
+    ok(&[&args[..], &["--plot", sim.to_str().unwrap()]].concat());
+    let svg = std::fs::read_to_string(&sim).unwrap();
+    for axis in ["value [m]", "value [N]", "value [m/s2]"] {
+        assert_eq!(svg.matches(axis).count(), 1, "{axis}");
+    }
+    let tuned = dir.join("tune.svg");
+    let tune = [
+        "tune",
+        "--fmu",
+        &fmu(),
+        "--samples",
+        "linear",
+        "--gains",
+        "alpha",
+    ];
+    let more = ["--max-force", "1500", "--accept-model-design", "--plot"];
+    ok(&[&tune[..], &more[..], &[tuned.to_str().unwrap()]].concat());
+    let svg = std::fs::read_to_string(&tuned).unwrap();
+    for text in [
+        "|X2|/z0 [-]",
+        "value / limit [-]",
+        "peak after: ",
+        "the limit",
+    ] {
+        assert!(svg.contains(text), "{text}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

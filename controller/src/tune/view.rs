@@ -9,7 +9,7 @@ use super::{
     Gain, Gains, Iteration, Objective, Probe, ScanPoint, StopReason, StopTest, TuneSpec, Tuned,
 };
 use crate::config::Config;
-use crate::plot::{plot, PlotSpec, Series, Style};
+use crate::plot::{plot, plot_panels, Panel, PlotSpec, Series, Style};
 use crate::table::{Cell, Table};
 use anyhow::{Context, Result};
 use qzs_fmu::variables::Var;
@@ -586,7 +586,8 @@ fn shown<'a>(
 }
 
 /// Transmissibility before and after against ω (stable states solid, unstable dashed, on
-/// every branch), with each limit's use (value/limit) after, dotted.
+/// every branch; the verified peak after marked), and below it each limit's use
+/// (value/limit) after, against the limit at 1.
 pub fn plot_result(
     path: &Path,
     spec: &TuneSpec,
@@ -598,73 +599,109 @@ pub fn plot_result(
     let after = after.unwrap_or(&t.best);
     let mut series = vec![];
     for (k, (label, e)) in shown(spec, &t.start, after).into_iter().enumerate() {
-        match &e.curve {
-            Some(c) => {
-                for mut s in crate::analysis::freq::curve_series(
-                    std::slice::from_ref(c),
-                    Var::BodyX,
-                    false,
-                    k,
-                ) {
-                    s.name = format!(
-                        "|X2|/z0 {label}{}",
-                        if s.style == Style::Dashed {
-                            " (unstable)"
-                        } else {
-                            ""
-                        }
-                    );
-                    for seg in &mut s.segments {
-                        seg.iter_mut().for_each(|p| p.1 /= z0);
-                    }
-                    series.push(s);
+        series.extend(transmissibility_series(e, &label, k, z0));
+    }
+    if after.objective.is_finite() && after.peak_omega.is_finite() {
+        series.push(Series {
+            name: format!(
+                "peak after: {:.3} at {:.2} rad/s",
+                after.objective, after.peak_omega
+            ),
+            segments: vec![vec![(after.peak_omega, after.objective)]],
+            style: Style::Dots,
+            color: usize::MAX,
+        });
+    }
+    let mut panels = vec![Panel {
+        y_label: "|X2|/z0 [-]".into(),
+        log_y: false,
+        series,
+    }];
+    if !spec.limits.is_empty() {
+        panels.push(limit_panel(spec, after));
+    }
+    plot_panels(
+        path,
+        "qzs tune: body transmissibility before and after, and the limits' use after",
+        "ω [rad/s]",
+        &panels,
+    )
+}
+
+/// The transmissibility of `e` (its curve, or its samples where it has none) and its
+/// non-periodic windows, named after `label`, in colour `k`.
+fn transmissibility_series(e: &Evaluation, label: &str, k: usize, z0: f64) -> Vec<Series> {
+    let mut series = vec![];
+    match &e.curve {
+        Some(c) => {
+            let parts =
+                crate::analysis::freq::curve_series(std::slice::from_ref(c), Var::BodyX, false, k);
+            for mut s in parts {
+                let unstable = if s.style == Style::Dashed {
+                    " (unstable)"
+                } else {
+                    ""
+                };
+                s.name = format!("|X2|/z0 {label}{unstable}");
+                for seg in &mut s.segments {
+                    seg.iter_mut().for_each(|p| p.1 /= z0);
                 }
-            }
-            None => {
-                let mut pts: Vec<(f64, f64)> = e
-                    .samples
-                    .iter()
-                    .map(|x| (x.omega, x.closed(Perf::Body, &e.gains).norm()))
-                    .collect();
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                series.push(Series::line(format!("|X2|/z0 {label}"), pts, k));
+                series.push(s);
             }
         }
-        if !e.non_periodic.is_empty() {
-            series.push(Series {
-                name: format!("non-periodic motion {label} (±peak/z0)"),
-                segments: vec![e.non_periodic.iter().map(|n| (n.omega, n.body)).collect()],
-                style: Style::Dots,
-                color: k,
-            });
+        None => {
+            let mut pts: Vec<(f64, f64)> = e
+                .samples
+                .iter()
+                .map(|x| (x.omega, x.closed(Perf::Body, &e.gains).norm()))
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            series.push(Series::line(format!("|X2|/z0 {label}"), pts, k));
         }
     }
+    if !e.non_periodic.is_empty() {
+        series.push(Series {
+            name: format!("non-periodic motion {label} (±peak/z0)"),
+            segments: vec![e.non_periodic.iter().map(|n| (n.omega, n.body)).collect()],
+            style: Style::Dots,
+            color: k,
+        });
+    }
+    series
+}
+
+/// Each limit's value over its limit against ω after tuning, and the limit (1) dashed.
+fn limit_panel(spec: &TuneSpec, after: &Evaluation) -> Panel {
+    let mut series = vec![];
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (k, &(l, v)) in spec.limits.iter().enumerate() {
         let mut pts: Vec<(f64, f64)> = after
             .samples
             .iter()
             .map(|s| {
-                (
-                    s.omega,
-                    super::step::limit_value(std::slice::from_ref(s), l, &after.gains) / v,
-                )
+                let used = super::step::limit_value(std::slice::from_ref(s), l, &after.gains);
+                (s.omega, used / v)
             })
             .collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if let (Some(first), Some(last)) = (pts.first(), pts.last()) {
+            (lo, hi) = (lo.min(first.0), hi.max(last.0));
+        }
+        series.push(Series::line(format!("{} / limit after", l.name()), pts, k));
+    }
+    if lo < hi {
         series.push(Series {
-            name: format!("{} / limit after", l.name()),
-            segments: vec![pts],
-            style: Style::Dots,
-            color: 2 + k,
+            name: "the limit".into(),
+            segments: vec![vec![(lo, 1.0), (hi, 1.0)]],
+            style: Style::Dashed,
+            color: usize::MAX,
         });
     }
-    let ps = PlotSpec::new(
-        "qzs tune: body transmissibility before and after (dotted: limits used after, 1 = at the limit)",
-        "ω [rad/s]",
-        "|X2|/z0 [-], value/limit [-]",
-    )
-    .log_y_if_wide(&series);
-    plot(path, &ps, &series)
+    Panel {
+        y_label: "value / limit [-]".into(),
+        log_y: false,
+        series,
+    }
 }
 
 /// Checks that `path` can be written (before any computation): its folder exists.
