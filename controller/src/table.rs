@@ -58,7 +58,8 @@ pub enum Format {
     Table,
     /// Comma-separated values.
     Csv,
-    /// JSON: an object with `title`, `columns`, `rows`, `notes`.
+    /// JSON: an object with `title`, `columns`, `rows`, `notes` (and `settings` where
+    /// numerical settings apply); `qzs tune` prints its report instead (docs/tuning.md).
     Json,
 }
 
@@ -179,7 +180,7 @@ impl Table {
         out
     }
 
-    /// CSV (notes as `#` comment lines after the data).
+    /// CSV (notes as unquoted `# ` comment lines after the data).
     pub fn csv(&self) -> String {
         let esc = |s: &str| {
             if s.contains([',', '"', '\n']) {
@@ -207,9 +208,10 @@ impl Table {
                 .collect();
             out += &(line.join(",") + "\n");
         }
-        // Notes as comment lines, each one CSV field (quoted where it holds a comma).
+        // Notes as comment lines, all alike: `# ` and the text on one line, never quoted, so that
+        // comment-aware readers (pandas' `comment='#'`, numpy's `comments='#'`) skip them whole.
         for n in &self.notes {
-            out += &format!("{}\n", esc(&format!("# {n}")));
+            out += &format!("# {}\n", n.replace(['\r', '\n'], " "));
         }
         out
     }
@@ -244,16 +246,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn csv_keeps_integers_blanks_and_notes_with_commas_in_one_field() {
+    fn csv_keeps_integers_blanks_and_writes_every_note_as_a_plain_comment_line() {
         let mut t = Table::new("t", &["branch", "value", "state"]);
         t.push(vec![Cell::Int(1), Cell::Empty, Cell::from("a, b")]);
         t.notes.push("fold at 5.1, |x| = 2".into());
-        t.notes.push("plain".into());
+        t.notes.push("plain \"quoted\"\nsecond line".into());
         let csv = t.csv();
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines[1], "1,,\"a, b\"");
-        assert_eq!(lines[2], "\"# fold at 5.1, |x| = 2\"");
-        assert_eq!(lines[3], "# plain");
+        assert_eq!(lines[2], "# fold at 5.1, |x| = 2");
+        assert_eq!(lines[3], "# plain \"quoted\" second line");
+        assert_eq!(lines.len(), 4);
         let j: serde_json::Value = serde_json::from_str(&t.render(Format::Json)).unwrap();
         assert_eq!(j["rows"][0][0], 1);
         assert!(j["rows"][0][1].is_null());

@@ -682,7 +682,8 @@ fn small_ones_articles_integers_bistability_and_csv() {
         "--no-stability",
     ]);
     assert!(notes(&j).iter().any(|n| n.contains("bistable")));
-    // CSV: branch numbers as integers, notes with commas as one quoted field.
+    // CSV: branch numbers as integers; every note a plain `# ` comment line, so that the
+    // other lines are the records, each with the header's number of fields.
     let csv = ok(&[
         "freq",
         "--from",
@@ -696,12 +697,24 @@ fn small_ones_articles_integers_bistability_and_csv() {
     ]);
     let first = csv.lines().nth(1).unwrap();
     assert_eq!(first.split(',').nth(1), Some("1"), "{first}");
-    for l in csv.lines().filter(|l| l.contains("# ")) {
-        assert!(
-            !l.contains(',') || (l.starts_with("\"#") && l.ends_with('"')),
-            "unquoted note: {l}"
-        );
-    }
+    let fields = |l: &str| {
+        let mut quoted = false;
+        1 + l
+            .chars()
+            .filter(|&c| {
+                quoted ^= c == '"';
+                c == ',' && !quoted
+            })
+            .count()
+    };
+    let header = fields(csv.lines().next().unwrap());
+    let (comments, records): (Vec<&str>, Vec<&str>) = csv.lines().partition(|l| l.starts_with('#'));
+    assert!(!comments.is_empty() && comments.iter().all(|l| l.starts_with("# ")));
+    assert!(
+        comments.iter().any(|l| l.contains(',')),
+        "a note with a comma, unquoted"
+    );
+    assert!(records.iter().all(|l| fields(l) == header), "{records:?}");
     // One grid frequency over the tolerance reads "at … only", not "between 20 and 20".
     let a = json(&[
         "accuracy",
@@ -912,8 +925,8 @@ fn frequency_limit_and_zero_amplitude_are_refused_alike_everywhere() {
 }
 
 /// The small ones: enumeration items by name, one option named per range error, limits with
-/// units, a stroke range beyond the geometry warned about, an output refused as an input, and
-/// rounded numbers in the accuracy summary.
+/// units, a stroke range beyond the geometry warned about, an output refused as an input,
+/// wheel lift-off warned about, and rounded numbers in the accuracy summary.
 #[test]
 fn items_by_name_units_on_limits_and_precise_refusals() {
     let platform = json(&["design", "--set", "plant=platform"]);
@@ -974,6 +987,28 @@ fn items_by_name_units_on_limits_and_precise_refusals() {
             .into_iter()
             .any(|w| w.split_once('.').is_some_and(|(_, f)| f.len() > 9))
     };
+    // Under a 50 N limit the tyre load stays above the static wheel load: lift-off is warned.
+    let lifted = json(&[
+        "tune",
+        "--fmu",
+        &fmu(),
+        "--samples",
+        "linear",
+        "--gains",
+        "alpha",
+        "--max-force",
+        "50",
+        "--accept-model-design",
+    ]);
+    let warnings = lifted["warnings"].as_array().unwrap();
+    assert!(lifted["after"]["max_tyre_load"].as_f64().unwrap() > 1.0);
+    assert!(
+        warnings.iter().any(|w| w
+            .as_str()
+            .unwrap()
+            .contains("the wheel would lift off the road")),
+        "{warnings:?}"
+    );
     let summary: Vec<String> = notes(&accuracy)
         .into_iter()
         .filter(|n| n.contains("between"))
@@ -1085,4 +1120,73 @@ fn plots_have_one_unit_per_axis_and_a_colour_per_series() {
         assert!(svg.contains(text), "{text}");
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The JSON shapes the help and the docs describe: a table object for every command but
+/// `tune`, and for `tune` exactly the report keys docs/tuning.md lists.
+#[test]
+fn every_commands_json_has_the_documented_shape() {
+    let tables = [
+        json(&["design"]),
+        json(&["force", "--points", "3"]),
+        json(&["freq", "--from", "4", "--to", "6", "--harmonics", "1"]),
+        json(&["run", "--fmu", &fmu(), "--omega", "12", "--alpha", "0"]),
+        json(&["simulate", "--fmu", &fmu(), "--stop", "0.5"]),
+    ];
+    let allowed = ["title", "columns", "rows", "notes", "settings"];
+    for j in &tables {
+        let keys: Vec<&String> = j.as_object().unwrap().keys().collect();
+        assert!(
+            keys.iter().all(|k| allowed.contains(&k.as_str())),
+            "{keys:?}"
+        );
+        let width = j["columns"].as_array().unwrap().len();
+        let rows = j["rows"].as_array().unwrap();
+        assert!(rows.iter().all(|r| r.as_array().unwrap().len() == width));
+        assert!(j["title"].is_string() && j["notes"].is_array());
+    }
+    let report = json(&[
+        "tune",
+        "--fmu",
+        &fmu(),
+        "--samples",
+        "linear",
+        "--gains",
+        "alpha",
+        "--max-force",
+        "1500",
+        "--accept-model-design",
+    ]);
+    let docs =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/tuning.md")).unwrap();
+    let contract = &docs[docs.find("The JSON output is a contract").unwrap()..];
+    let mut keys: Vec<&String> = report.as_object().unwrap().keys().collect();
+    keys.sort();
+    for k in &keys {
+        assert!(
+            contract.contains(&format!("`{k}`")),
+            "{k} is not documented"
+        );
+    }
+    let expected = [
+        "after",
+        "before",
+        "constraints",
+        "errors",
+        "evaluations",
+        "gain_names",
+        "gains",
+        "iterations",
+        "objective",
+        "optimality",
+        "responses",
+        "sampler",
+        "scan",
+        "scenarios",
+        "stop",
+        "stop_test",
+        "verification",
+        "warnings",
+    ];
+    assert_eq!(keys, expected.iter().collect::<Vec<_>>());
 }
