@@ -873,6 +873,10 @@ fn design_prints_no_nan_for_an_extreme_mass() {
         &["design", "--set", "tyre.k=1e308"],
         "tyre.k = 1e308 N/m gives an acceleration",
     );
+    // A sensor of 1e308 kg: its weight overflows; the design says so instead of printing inf.
+    let heavy = ok(&["design", "--set", "sensor.m=1e308"]);
+    assert!(!heavy.contains("NaN") && !heavy.contains("inf"), "{heavy}");
+    assert!(heavy.contains("overflow (beyond 1.8e308)"), "{heavy}");
 }
 
 /// The same curve whatever outputs are asked for (H is chosen from every output the model
@@ -1002,13 +1006,15 @@ fn items_by_name_units_on_limits_and_precise_refusals() {
     ]);
     let warnings = lifted["warnings"].as_array().unwrap();
     assert!(lifted["after"]["max_tyre_load"].as_f64().unwrap() > 1.0);
-    assert!(
-        warnings.iter().any(|w| w
-            .as_str()
-            .unwrap()
-            .contains("the wheel would lift off the road")),
-        "{warnings:?}"
-    );
+    for which in ["at the result", "at the start"] {
+        assert!(
+            warnings.iter().any(|w| {
+                let w = w.as_str().unwrap();
+                w.starts_with(which) && w.contains("the wheel would lift off the road")
+            }),
+            "{which}: {warnings:?}"
+        );
+    }
     let summary: Vec<String> = notes(&accuracy)
         .into_iter()
         .filter(|n| n.contains("between"))

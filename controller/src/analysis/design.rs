@@ -57,6 +57,9 @@ pub enum DesignValue {
     Num(f64),
     /// An unstable mode (no real frequency).
     Unstable,
+    /// A value beyond the largest floating-point number (absurd parameters, e.g. a sensor mass
+    /// whose weight overflows).
+    Overflow,
 }
 
 /// One row of the design report.
@@ -75,7 +78,11 @@ pub struct DesignRow {
 fn row(quantity: &str, value: f64, unit: &'static str, note: &str) -> DesignRow {
     DesignRow {
         quantity: quantity.into(),
-        value: DesignValue::Num(value),
+        value: if value.is_finite() {
+            DesignValue::Num(value)
+        } else {
+            DesignValue::Overflow
+        },
         unit,
         note: note.into(),
     }
@@ -160,7 +167,7 @@ fn sensor_rows(sys: &PlantSystem) -> Vec<DesignRow> {
         }
         None => rows.push(row(
             "static deflection x0",
-            p.sensor.mass * G / s.k2,
+            p.sensor.mass * (G / s.k2),
             "m",
             "≥ l0: the sensor cannot be assembled horizontally",
         )),
@@ -256,6 +263,7 @@ pub fn design_table(rows: &[DesignRow], plant: &str) -> Table {
         let value = match r.value {
             DesignValue::Num(v) => Cell::Num(v),
             DesignValue::Unstable => Cell::from("unstable"),
+            DesignValue::Overflow => Cell::from("overflow (beyond 1.8e308)"),
         };
         t.push(vec![
             Cell::from(r.quantity.as_str()),

@@ -254,8 +254,10 @@ fn warnings(spec: &TuneSpec, t: &Tuned) -> Vec<String> {
     if let Some(r) = t.best.road.filter(|r| !r.settled()) {
         out.push(format!("the loop's slowest pole has a time constant of {:.1} s: the start transient has not decayed by e⁻⁸ within the {:.0} s of settling, and the RMS includes some of it", r.time_constant, super::road::SETTLE));
     }
-    if t.best.max_tyre_load > 1.0 {
-        out.push(format!("the dynamic tyre load reaches {:.3} × the static wheel load: the wheel would lift off the road, which the linear tyre model does not represent (it pulls on the road), so the result holds only for a tyre that stays in contact; --max-tyre-load 1 keeps it there", t.best.max_tyre_load));
+    for (which, e) in [("the result", &t.best), ("the start", &t.start)] {
+        if e.max_tyre_load > 1.0 {
+            out.push(format!("at {which} the dynamic tyre load reaches {:.3} × the static wheel load: the wheel would lift off the road, which the linear tyre model does not represent (it pulls on the road), so those numbers hold only for a tyre that stays in contact; --max-tyre-load 1 keeps the result there", e.max_tyre_load));
+        }
     }
     let g = t.gains();
     for gain in spec.free.iter() {
