@@ -171,7 +171,7 @@ impl Config {
     pub fn system(&self) -> Result<PlantSystem> {
         let z0 = self.harmonic_road().z0;
         if z0 <= 0.0 {
-            bail!("{}", z0_message(z0));
+            bail!("road.z0 = {z0} m: a frequency response needs a road amplitude > 0 m (under a road of zero amplitude every steady state is rest)");
         }
         self.plant_at_rest()
     }
@@ -263,11 +263,6 @@ fn enumeration_value(name: &str, item: &str) -> Result<f64> {
             )
         }
     }
-}
-
-/// Why `road.z0 = z0` is refused for a forced response.
-pub fn z0_message(z0: f64) -> String {
-    format!("road.z0 = {z0} m: a frequency response needs a road amplitude > 0 m (under a road of zero amplitude every steady state is rest)")
 }
 
 #[cfg(test)]

@@ -141,9 +141,9 @@ impl Fmu {
             .value_reference)
     }
 
-    /// Ok if `name` is a variable an importer may set (a parameter or an input); otherwise an
-    /// error saying what it is.
-    pub fn settable(&self, name: &str) -> Result<()> {
+    /// The value reference of `name` if it is a variable an importer may set (a parameter or
+    /// an input); otherwise an error saying what it is.
+    pub fn settable_vr(&self, name: &str) -> Result<u32> {
         use fmi::schema::fmi2::Causality;
         let var = self
             .import
@@ -151,7 +151,7 @@ impl Fmu {
             .model_variable_by_name(name)
             .map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?;
         let what = match var.causality {
-            Causality::Parameter | Causality::Input => return Ok(()),
+            Causality::Parameter | Causality::Input => return Ok(var.value_reference),
             Causality::Output => "an output",
             Causality::CalculatedParameter => "a calculated parameter",
             Causality::Local => "a local variable",
@@ -208,8 +208,7 @@ impl<'a> Session<'a> {
     /// Sets Real variables by name.
     pub fn set_reals(&mut self, values: &[(&str, f64)]) -> Result<()> {
         for (name, v) in values {
-            self.fmu.settable(name)?;
-            let vr = self.fmu.vr(name)?;
+            let vr = self.fmu.settable_vr(name)?;
             status(
                 &format!("fmi2SetReal({name} = {v})"),
                 self.instance.set_real(&[vr], &[*v]),
@@ -221,7 +220,7 @@ impl<'a> Session<'a> {
     /// Sets Integer variables by name.
     pub fn set_integers(&mut self, values: &[(&str, i32)]) -> Result<()> {
         for (name, v) in values {
-            let vr = self.fmu.vr(name)?;
+            let vr = self.fmu.settable_vr(name)?;
             status(
                 &format!("fmi2SetInteger({name} = {v})"),
                 self.instance.set_integer(&[vr], &[*v]),

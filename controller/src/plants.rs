@@ -502,11 +502,13 @@ impl Oscillator for PlantSystem {
         let dofs = self.dof_list();
         let n = dofs.len();
         let seeded = |re: f64, slot: usize| DualSVec64::<N_STATES>::from_re(re).derivative(slot);
-        let mut state = [DualSVec64::<N_STATES>::from_re(0.0); N_STATES];
-        for (d, dof) in dofs.iter().enumerate() {
-            state[dof.x] = seeded(x[d], d);
-            state[dof.v] = seeded(v[d], n + d);
+        // Stack buffers (this runs at every stage of every Floquet step): n ≤ N_STATES / 2.
+        let zero = DualSVec64::<N_STATES>::from_re(0.0);
+        let (mut xd, mut vd) = ([zero; N_STATES], [zero; N_STATES]);
+        for d in 0..n {
+            (xd[d], vd[d]) = (seeded(x[d], d), seeded(v[d], n + d));
         }
+        let state = self.state(&xd[..n], &vd[..n]);
         let rates = self.params.derivatives(&state, &self.forcing(t));
         for (d, dof) in dofs.iter().enumerate() {
             let rate = &rates[dof.v];

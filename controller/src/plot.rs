@@ -200,16 +200,11 @@ impl Panel {
     }
 }
 
-/// `series` split into one panel per unit (`unit_of` gives a series' unit), in order of first
-/// appearance, each labelled `what [unit]`.
-pub fn panels_by_unit(
-    series: Vec<Series>,
-    what: &str,
-    unit_of: impl Fn(&Series) -> String,
-) -> Vec<Panel> {
+/// Series tagged with their unit, split into one panel per unit in order of first appearance,
+/// each labelled `what [unit]`.
+pub fn panels_by_unit(series: Vec<(String, Series)>, what: &str) -> Vec<Panel> {
     let mut groups: Vec<(String, Vec<Series>)> = vec![];
-    for s in series {
-        let unit = unit_of(&s);
+    for (unit, s) in series {
         match groups.iter_mut().find(|(u, _)| *u == unit) {
             Some((_, g)) => g.push(s),
             None => groups.push((unit, vec![s])),

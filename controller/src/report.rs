@@ -7,7 +7,8 @@ use crate::fmu::{Fmu, Session, StepFailure};
 use crate::progress::Progress;
 use crate::table::{short, Cell, Table};
 use anyhow::{bail, Result};
-use qzs_fmu::model::linear::growing_mode;
+use qzs_fmu::model::linear::{growing_mode, growth_text};
+use qzs_fmu::model::spring::{QzsSpring, StrokeLimits};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -241,11 +242,8 @@ fn refuse_unstable(cfg: &Config, spec: &RunSpec) -> Result<()> {
         p.feedback.alpha = alpha;
         if let (Some(l), false) = (growing_mode(&p), spec.transient) {
             bail!(
-                "--alpha {alpha}: the closed loop linearised at rest is unstable (eigenvalue {:.4} {} {:.4}i 1/s: small motions grow e-fold every {:.3e} s), so there is no steady state near rest to measure; check the sign and size of the gain (g = α·y + δ·ẏ, y = x_body − x_sensor, controller.delta = {} N·s/m), or pass --transient to run and report the motion anyway",
-                l.re,
-                if l.im < 0.0 { '-' } else { '+' },
-                l.im.abs(),
-                1.0 / l.re,
+                "--alpha {alpha}: the closed loop linearised at rest is unstable ({}), so there is no steady state near rest to measure; check the sign and size of the gain (g = α·y + δ·ẏ, y = x_body − x_sensor, controller.delta = {} N·s/m), or pass --transient to run and report the motion anyway",
+                growth_text(l),
                 p.feedback.delta
             );
         }
@@ -312,26 +310,30 @@ fn run_row(q: &HarmonicPoint, z0: f64) -> Vec<Cell> {
         Cell::Num(q.omega),
         Cell::Text(motion.into()),
     ];
-    let Some(m) = q.steady() else {
-        return head
-            .into_iter()
-            .chain([(); 10].map(|_| Cell::Empty))
-            .collect();
-    };
-    let (e, a) = (m.errors(), m.amplitude);
-    let values = [
-        a[0] / z0,
-        m.phase[0].to_degrees(),
-        a[0],
-        a[1],
-        e.amplitude_ratio,
-        e.phase_deg,
-        e.complex,
-        a[3],
-        a[4],
-        a[5],
-    ];
-    head.into_iter().chain(values.map(Cell::Num)).collect()
+    let values = q.steady().map(|m| {
+        let (e, a) = (m.errors(), m.amplitude);
+        [
+            a[0] / z0,
+            m.phase[0].to_degrees(),
+            a[0],
+            a[1],
+            e.amplitude_ratio,
+            e.phase_deg,
+            e.complex,
+            a[3],
+            a[4],
+            a[5],
+        ]
+    });
+    head.into_iter().chain(cells_or_blanks(values)).collect()
+}
+
+/// The values as cells, or as many blank cells where there are none.
+fn cells_or_blanks<const N: usize>(values: Option<[f64; N]>) -> [Cell; N] {
+    match values {
+        Some(v) => v.map(Cell::Num),
+        None => std::array::from_fn(|_| Cell::Empty),
+    }
 }
 
 /// Why a run gave no steady state, for the notes (`None` for a periodic one).
@@ -348,9 +350,14 @@ fn unsettled_note(q: &HarmonicPoint, settle: f64) -> Option<String> {
 }
 
 /// The peak on the grid and the stroke warning of gain `alpha`, from its periodic runs only.
-fn alpha_notes(t: &mut Table, points: &[HarmonicPoint], alpha: f64, cfg: &Config, z0: f64) {
-    let limits = cfg.numerics.validity.limits();
-    let spring = cfg.parameters().map(|p| p.sensor.spring);
+fn alpha_notes(
+    t: &mut Table,
+    points: &[HarmonicPoint],
+    alpha: f64,
+    spring: &QzsSpring,
+    limits: &StrokeLimits,
+    z0: f64,
+) {
     let mine: Vec<(f64, &Measured)> = points
         .iter()
         .filter(|q| q.alpha == alpha)
@@ -371,8 +378,8 @@ fn alpha_notes(t: &mut Table, points: &[HarmonicPoint], alpha: f64, cfg: &Config
         peak_omega
     ));
     let big = mine.iter().max_by(|a, b| a.1.stroke.total_cmp(&b.1.stroke));
-    if let (Some((big_omega, big)), Ok(spring)) = (big, spring) {
-        if let Some(problem) = spring.check_stroke_within(big.stroke, &limits) {
+    if let Some((big_omega, big)) = big {
+        if let Some(problem) = spring.check_stroke_within(big.stroke, limits) {
             t.notes.push(format!(
                 "α = {alpha} N/m: warning: at ω = {big_omega:.2} rad/s {problem}"
             ));
@@ -412,8 +419,9 @@ pub fn run_table(points: &[HarmonicPoint], cfg: &Config, spec: &RunSpec) -> Resu
     }
     t.notes
         .extend(points.iter().filter_map(|q| unsettled_note(q, spec.settle)));
+    let limits = cfg.numerics.validity.limits();
     for &alpha in &spec.alphas {
-        alpha_notes(&mut t, points, alpha, cfg, spec.z0);
+        alpha_notes(&mut t, points, alpha, &s, &limits, spec.z0);
     }
     t.notes.push("amplitude ratio error = |A_u − A_x|/A_x (as in `qzs accuracy`), complex error = |U + X|/|X| = first harmonic of sensor.error over that of body.x".into());
     Ok(t)

@@ -94,6 +94,30 @@ fn fmu() -> String {
         .to_string()
 }
 
+/// An empty folder of this test process for files a command writes, named after `tag`.
+fn scratch(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("qzs-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// `qzs tune` of α alone with the fast linear sampler (its design accepted) under a force
+/// limit of `max_force` N.
+fn linear_tune<'a>(fmu: &'a str, max_force: &'a str) -> Vec<&'a str> {
+    vec![
+        "tune",
+        "--fmu",
+        fmu,
+        "--samples",
+        "linear",
+        "--gains",
+        "alpha",
+        "--max-force",
+        max_force,
+        "--accept-model-design",
+    ]
+}
+
 fn json(args: &[&str]) -> serde_json::Value {
     let mut a = args.to_vec();
     a.extend(["--format", "json"]);
@@ -461,8 +485,7 @@ fn simulate_ends_at_stop_and_takes_a_road_from_csv() {
     // road response (platform, 20 rad/s, 3 mm). The input is held over each step, so its rate
     // is zero there: compare without support damping (platform.c = 0), where the rate does not
     // enter.
-    let dir = std::env::temp_dir().join(format!("qzs-road-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("road");
     let csv = dir.join("road.csv");
     let rows: String = (0..=2000)
         .map(|i| i as f64 * 1e-3)
@@ -578,8 +601,7 @@ fn absurd_grid_sizes_are_refused() {
 
 #[test]
 fn accuracy_plot_keeps_sweeps_apart_and_labels_units() {
-    let dir = std::env::temp_dir().join(format!("qzs-plot-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("plot");
     let svg = dir.join("acc.svg");
     ok(&[
         "accuracy",
@@ -992,18 +1014,7 @@ fn items_by_name_units_on_limits_and_precise_refusals() {
             .any(|w| w.split_once('.').is_some_and(|(_, f)| f.len() > 9))
     };
     // Under a 50 N limit the tyre load stays above the static wheel load: lift-off is warned.
-    let lifted = json(&[
-        "tune",
-        "--fmu",
-        &fmu(),
-        "--samples",
-        "linear",
-        "--gains",
-        "alpha",
-        "--max-force",
-        "50",
-        "--accept-model-design",
-    ]);
+    let lifted = json(&linear_tune(&fmu(), "50"));
     let warnings = lifted["warnings"].as_array().unwrap();
     assert!(lifted["after"]["max_tyre_load"].as_f64().unwrap() > 1.0);
     for which in ["at the result", "at the start"] {
@@ -1051,8 +1062,7 @@ fn solid_legend_entries(svg: &str) -> Vec<(f64, String)> {
 /// own colour; the tuner's plot marks the peak and draws the limit.
 #[test]
 fn plots_have_one_unit_per_axis_and_a_colour_per_series() {
-    let dir = std::env::temp_dir().join(format!("qzs-plots-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("plots");
     let freq = dir.join("freq.svg");
     ok(&[
         "freq",
@@ -1105,17 +1115,12 @@ fn plots_have_one_unit_per_axis_and_a_colour_per_series() {
         assert_eq!(svg.matches(axis).count(), 1, "{axis}");
     }
     let tuned = dir.join("tune.svg");
-    let tune = [
-        "tune",
-        "--fmu",
-        &fmu(),
-        "--samples",
-        "linear",
-        "--gains",
-        "alpha",
-    ];
-    let more = ["--max-force", "1500", "--accept-model-design", "--plot"];
-    ok(&[&tune[..], &more[..], &[tuned.to_str().unwrap()]].concat());
+    let fmu = fmu();
+    ok(&[
+        &linear_tune(&fmu, "1500")[..],
+        &["--plot", tuned.to_str().unwrap()],
+    ]
+    .concat());
     let svg = std::fs::read_to_string(&tuned).unwrap();
     for text in [
         "|X2|/z0 [-]",
@@ -1151,18 +1156,7 @@ fn every_commands_json_has_the_documented_shape() {
         assert!(rows.iter().all(|r| r.as_array().unwrap().len() == width));
         assert!(j["title"].is_string() && j["notes"].is_array());
     }
-    let report = json(&[
-        "tune",
-        "--fmu",
-        &fmu(),
-        "--samples",
-        "linear",
-        "--gains",
-        "alpha",
-        "--max-force",
-        "1500",
-        "--accept-model-design",
-    ]);
+    let report = json(&linear_tune(&fmu(), "1500"));
     let docs =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/tuning.md")).unwrap();
     let contract = &docs[docs.find("The JSON output is a contract").unwrap()..];

@@ -14,9 +14,7 @@ use qzs_controller::analysis::{accuracy, design, force, freq, simulate};
 use qzs_controller::config::Config;
 use qzs_controller::fmu::{self, Fmu, MessageLog};
 use qzs_controller::plants::{output_named, Param, PlantSystem};
-use qzs_controller::plot::{
-    line_plot, panels_by_unit, plot, plot_panels, Panel, PlotSpec, Series, Style,
-};
+use qzs_controller::plot::{line_plot, panels_by_unit, plot, plot_panels, PlotSpec, Style};
 use qzs_controller::progress::Progress;
 use qzs_controller::report;
 use qzs_controller::table::{Format, Table};
@@ -705,25 +703,16 @@ fn cmd_freq(a: FreqArgs) -> Result<()> {
         // One panel per unit, each output's curves in it.
         let mut series = vec![];
         for (k, &o) in spec.outputs.iter().enumerate() {
-            series.push((o, freq::curve_series(&curves, o, false, k * curves.len())));
+            let unit = qzs_controller::plants::unit_of(o).to_string();
+            let curves = freq::curve_series(&curves, o, false, k * curves.len());
+            series.extend(curves.into_iter().map(|s| (unit.clone(), s)));
         }
         let hs: Vec<String> = curves
             .iter()
             .map(|c| c.branch.harmonics.to_string())
             .collect();
         let title = format!("Harmonic balance, H = {} (dashed: unstable)", hs.join(", "));
-        let mut by_unit: Vec<(&str, Vec<Series>)> = vec![];
-        for (o, s) in series {
-            let unit = qzs_controller::plants::unit_of(o);
-            match by_unit.iter_mut().find(|(u, _)| *u == unit) {
-                Some((_, g)) => g.extend(s),
-                None => by_unit.push((unit, s)),
-            }
-        }
-        let panels: Vec<Panel> = by_unit
-            .into_iter()
-            .map(|(u, g)| Panel::new(format!("first-harmonic amplitude [{u}]"), g))
-            .collect();
+        let panels = panels_by_unit(series, "first-harmonic amplitude");
         plot_panels(path, &title, spec.param.label(), &panels)?;
     }
     Ok(())
@@ -808,25 +797,16 @@ fn cmd_simulate(a: SimulateArgs) -> Result<()> {
             .iter()
             .map(|o| (o.as_str(), 1.0, Style::Solid))
             .collect();
-        let units: Vec<&str> = spec
-            .outputs
-            .iter()
-            .map(|o| {
-                let var = qzs_fmu::variables::by_name(o);
-                let unit = var.map_or("", |v| qzs_controller::plants::unit_of(v.id));
-                if unit.is_empty() {
-                    "-"
-                } else {
-                    unit
-                }
-            })
-            .collect();
-        let series = simulate::time_series(&ts, &cols)?;
-        let by_name = |s: &Series| {
-            let k = series.iter().position(|t| t.name == s.name).unwrap_or(0);
-            units[k].to_string()
+        let unit = |name: &str| {
+            let var = qzs_fmu::variables::by_name(name);
+            match var.map_or("", |v| qzs_controller::plants::unit_of(v.id)) {
+                "" => "-".to_string(),
+                u => u.to_string(),
+            }
         };
-        let panels = panels_by_unit(series.clone(), "value", by_name);
+        let series = simulate::time_series(&ts, &cols)?;
+        let tagged = spec.outputs.iter().map(|o| unit(o)).zip(series).collect();
+        let panels = panels_by_unit(tagged, "value");
         plot_panels(path, "FMU time series", "t [s]", &panels)?;
     }
     Ok(())

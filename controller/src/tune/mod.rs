@@ -21,7 +21,7 @@ pub mod verify;
 pub mod view;
 
 use crate::config::Config;
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 pub use evaluate::Evaluation;
 use samples::{LoopSample, Perf, Sampler};
 pub use search::tune;
@@ -369,12 +369,7 @@ impl TuneSpec {
             bail!("--vary/--scenarios: {} scenarios; at most {MAX_SCENARIOS} (each costs a full evaluation at every gain point)", self.scenarios.len());
         }
         for c in scenario_configs(self, cfg)? {
-            if c.harmonic_road().z0 <= 0.0 {
-                bail!(
-                    "in a scenario: {}",
-                    crate::config::z0_message(c.harmonic_road().z0)
-                );
-            }
+            c.system().map_err(|e| anyhow!("in a scenario: {e}"))?;
         }
         if self.scan.pow(self.free.len() as u32) > 400 {
             bail!(

@@ -20,6 +20,18 @@ pub fn growing_mode(p: &Parameters) -> Option<Complex<f64>> {
         .max_by(|a, b| a.re.total_cmp(&b.re))
 }
 
+/// How a growing mode `l` [1/s] shows: `eigenvalue 0.4022 - 31.0153i 1/s, so small motions
+/// grow e-fold every 2.486e0 s`.
+pub fn growth_text(l: Complex<f64>) -> String {
+    format!(
+        "eigenvalue {:.4} {} {:.4}i 1/s, so small motions grow e-fold every {:.3e} s",
+        l.re,
+        if l.im < 0.0 { '-' } else { '+' },
+        l.im.abs(),
+        1.0 / l.re
+    )
+}
+
 /// The Jacobian of the state derivative at rest over the plant's own states (host first,
 /// sensor last) [1/s, 1/s²].
 pub fn jacobian_at_rest(p: &Parameters) -> DMatrix<f64> {

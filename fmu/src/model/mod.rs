@@ -157,11 +157,8 @@ impl Parameters {
             )));
         } else if let Some(l) = linear::growing_mode(self) {
             warnings.push(Warning(format!(
-                "the closed loop linearised at rest is unstable: eigenvalue {:.4} {} {:.4}i 1/s, so small motions grow e-fold every {:.3e} s until the nonlinearity or the state bound stops them; check the signs and sizes of controller.alpha = {} N/m and controller.delta = {} N·s/m (g = α·y + δ·ẏ with y = x_body − x_sensor)",
-                l.re,
-                if l.im < 0.0 { '-' } else { '+' },
-                l.im.abs(),
-                1.0 / l.re,
+                "the closed loop linearised at rest is unstable: {} until the nonlinearity or the state bound stops them; check the signs and sizes of controller.alpha = {} N/m and controller.delta = {} N·s/m (g = α·y + δ·ẏ with y = x_body − x_sensor)",
+                linear::growth_text(l),
                 self.feedback.alpha,
                 self.feedback.delta
             )));
