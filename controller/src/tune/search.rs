@@ -28,7 +28,7 @@ use std::sync::Arc;
 /// Most rounds of probes that each find a better point and restart the descent.
 const PROBE_ROUNDS: usize = 12;
 
-/// Bisections toward a limit's boundary at the end of a line search.
+/// Most evaluations toward a limit's boundary at the end of a line search.
 const BOUNDARY_BISECTIONS: usize = 5;
 
 /// The search's running record.
@@ -499,6 +499,7 @@ fn model_step(
     let Some(slopes) = probe_slopes(spec, x, probes) else {
         return Ok(None);
     };
+    let mut tried: Vec<Gains> = vec![];
     for shrink in MODEL_STEP_SHRINK {
         if log.budget == 0 {
             break;
@@ -510,9 +511,14 @@ fn model_step(
         for (k, (i, ..)) in slopes.iter().enumerate() {
             g[*i] = (g[*i] + d[k]).clamp(spec.bounds[*i].0, spec.bounds[*i].1);
         }
-        if g == x.gains {
+        let predicted = x.objective + slopes.iter().zip(&d).map(|(s, dk)| s.1 * dk).sum::<f64>();
+        // From a feasible point only a predicted decrease is worth an evaluation; a shrunk
+        // box that returns the same step has nothing new to say.
+        let hopeless = x.feasible(spec) && predicted >= x.objective * (1.0 - spec.tolerance);
+        if g == x.gains || hopeless || tried.iter().any(|t| step_length(spec, t, &g) < 1e-9) {
             continue;
         }
+        tried.push(g);
         let e = ev.evaluate(&g)?;
         log.budget -= 1;
         let better = e.feasible(spec) && e.objective < x.objective * (1.0 - spec.tolerance);
@@ -522,7 +528,7 @@ fn model_step(
             kind: StepKind::ProbeModel,
             gains: g,
             objective: e.objective,
-            predicted: x.objective + slopes.iter().zip(&d).map(|(s, dk)| s.1 * dk).sum::<f64>(),
+            predicted,
             ratio: 0.0,
             trust_radius: shrink * 0.1,
             accepted: better,
@@ -614,7 +620,8 @@ fn lp_step(
 }
 
 /// From `x` through the better point `p`: doubling steps while the verified merit improves
-/// within the bounds, then bisection between the last feasible point and an infeasible one.
+/// within the bounds, then [`to_boundary`] between the last feasible point and an infeasible
+/// one.
 fn line_search(
     spec: &TuneSpec,
     ev: &Evaluator<'_>,
@@ -629,7 +636,7 @@ fn line_search(
     let clamp =
         |g: Gains| -> Gains { [0, 1].map(|i| g[i].clamp(spec.bounds[i].0, spec.bounds[i].1)) };
     let (mut best, mut t) = (p, 1.0);
-    let mut infeasible: Option<f64> = None;
+    let mut infeasible: Option<(f64, Arc<Evaluation>)> = None;
     while log.budget > 0 {
         let t_next = 2.0 * t;
         let g = [x.gains[0] + t_next * d[0], x.gains[1] + t_next * d[1]];
@@ -639,7 +646,7 @@ fn line_search(
         let e = ev.evaluate(&clamp(g))?;
         log.budget -= 1;
         if !e.feasible(spec) {
-            infeasible = Some(t_next);
+            infeasible = Some((t_next, e));
             break;
         }
         if !better(e.merit(spec), best.merit(spec)) {
@@ -647,20 +654,62 @@ fn line_search(
         }
         (best, t) = (e, t_next);
     }
-    if let Some(mut hi) = infeasible {
-        let mut lo = t;
-        for _ in 0..BOUNDARY_BISECTIONS {
-            if log.budget == 0 {
-                break;
+    match infeasible {
+        Some((hi, e)) => to_boundary(spec, ev, x, d, (t, best), (hi, e), log),
+        None => Ok(best),
+    }
+}
+
+/// A boundary search ends once the best point's binding limit is this close to its value
+/// (relative): the objective then lies within about a tenth of that of the boundary's.
+const BOUNDARY_CLOSE: f64 = 2e-3;
+
+/// From `x` along `d`, between the feasible `lo` (the best point so far, at step `t_lo`) and
+/// the infeasible `hi`: the step toward the boundary of the limit it runs into, by regula
+/// falsi on the limits' largest ratio (Illinois variant), aimed half of [`BOUNDARY_CLOSE`]
+/// inside; bisection where the ratio says nothing (an unstable or non-finite loop). At most
+/// [`BOUNDARY_BISECTIONS`] evaluations.
+fn to_boundary(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    x: &Evaluation,
+    d: Gains,
+    (mut t_lo, mut best): (f64, Arc<Evaluation>),
+    (mut t_hi, hi): (f64, Arc<Evaluation>),
+    log: &mut Log,
+) -> Result<Arc<Evaluation>> {
+    let ratio = |e: &Evaluation| {
+        let r = e.limit_ratio(spec).0;
+        (e.stable && r.is_finite()).then_some(r)
+    };
+    let aim = 1.0 - 0.5 * BOUNDARY_CLOSE;
+    let (mut r_lo, mut r_hi) = (ratio(&best), ratio(&hi));
+    let mut lo_moved_last: Option<bool> = None;
+    for _ in 0..BOUNDARY_BISECTIONS {
+        if log.budget == 0 || r_lo.is_some_and(|r| r >= 1.0 - BOUNDARY_CLOSE) {
+            break;
+        }
+        let t = match (r_lo, r_hi) {
+            (Some(a), Some(b)) if b > a && a < aim => {
+                let f = ((aim - a) / (b - a)).clamp(0.05, 0.95);
+                t_lo + f * (t_hi - t_lo)
             }
-            let mid = 0.5 * (lo + hi);
-            let e = ev.evaluate(&clamp([x.gains[0] + mid * d[0], x.gains[1] + mid * d[1]]))?;
-            log.budget -= 1;
-            if e.feasible(spec) && better(e.merit(spec), best.merit(spec)) {
-                (best, lo) = (e, mid);
-            } else {
-                hi = mid;
+            _ => 0.5 * (t_lo + t_hi),
+        };
+        let g = [0, 1].map(|i| (x.gains[i] + t * d[i]).clamp(spec.bounds[i].0, spec.bounds[i].1));
+        let e = ev.evaluate(&g)?;
+        log.budget -= 1;
+        if e.feasible(spec) && better(e.merit(spec), best.merit(spec)) {
+            // Illinois: the same end moving twice halves the other end's pull.
+            if lo_moved_last == Some(true) {
+                r_hi = r_hi.map(|b| aim + 0.5 * (b - aim));
             }
+            (t_lo, r_lo, best, lo_moved_last) = (t, ratio(&e), e, Some(true));
+        } else {
+            if lo_moved_last == Some(false) {
+                r_lo = r_lo.map(|a| aim - 0.5 * (aim - a));
+            }
+            (t_hi, r_hi, lo_moved_last) = (t, ratio(&e), Some(false));
         }
     }
     Ok(best)
