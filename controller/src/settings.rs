@@ -114,6 +114,21 @@ impl Default for ConvergenceSettings {
     }
 }
 
+/// The Floquet multipliers that classify each point's stability.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StabilitySettings {
+    /// Screening margin (0: off): a point's multiplier is first computed with a quarter of the
+    /// RK4 steps and stands where its modulus lies more than this from 1 (see
+    /// [`crate::hb::stability::screened_multiplier`]); `qzs tune` screens at
+    /// [`TUNER_SCREEN`].
+    pub screen: f64,
+}
+
+/// The screening margin `qzs tune` uses (where the configuration leaves it at 0): a hundred
+/// times the largest difference between screened and full moduli found on the quarter car.
+pub const TUNER_SCREEN: f64 = 1e-4;
+
 /// Every numerical setting of the harmonic-balance analyses.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -130,6 +145,8 @@ pub struct NumericalSettings {
     pub validity: ValiditySettings,
     /// The convergence check in the number of harmonics.
     pub convergence: ConvergenceSettings,
+    /// The Floquet multipliers.
+    pub stability: StabilitySettings,
 }
 
 fn in_open(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), String> {
@@ -189,6 +206,12 @@ impl NumericalSettings {
         in_whole("convergence.extra_harmonics", c.extra_harmonics, 1, 20)?;
         in_open("convergence.tolerance", c.tolerance, 0.0, 1.0)?;
         in_whole("convergence.max_harmonics", c.max_harmonics, 1, 50)?;
+        if !(0.0..0.5).contains(&self.stability.screen) {
+            return Err(format!(
+                "numerics.stability.screen = {} must be in [0, 0.5)",
+                self.stability.screen
+            ));
+        }
         Ok(())
     }
 }

@@ -7,7 +7,7 @@
 
 use crate::hb::bifurcation::{classify, Bifurcation, Kind, Scope};
 use crate::hb::continuation::{continue_branch, Branch, Family, StopReason};
-use crate::hb::stability::critical_multiplier;
+use crate::hb::stability::{critical_multiplier, screened_multiplier};
 use crate::hb::sweep::{sweep, Gap, Jump, Landing, Sweep, SweepEnd, SweepSettings};
 use crate::hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillator};
 use crate::plants::{Param, PlantFamily, PlantSystem};
@@ -588,11 +588,12 @@ fn in_well_branch(
     continue_seed(hb, family, spec, &seed, known).map(|branch| (well, branch))
 }
 
-/// The critical Floquet multiplier of every point of `branch`, in parallel.
-fn add_stability(branch: &mut Branch, family: &PlantFamily) {
+/// The critical Floquet multiplier of every point of `branch`, in parallel, screened by
+/// `screen` (see [`screened_multiplier`]).
+fn add_stability(branch: &mut Branch, family: &PlantFamily, screen: f64) {
     branch.points.par_iter_mut().for_each(|p| {
         let sys = family.system(p.solution.param);
-        p.multiplier = Some(critical_multiplier(&sys, &p.solution));
+        p.multiplier = Some(screened_multiplier(&sys, &p.solution, screen));
     });
 }
 
@@ -652,7 +653,11 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
         newton: spec.numerics.newton,
     };
     if spec.stability {
-        add_stability(&mut curve.branch, &curve.family);
+        add_stability(
+            &mut curve.branch,
+            &curve.family,
+            spec.numerics.stability.screen,
+        );
         let scope = Scope {
             from: 0,
             join_tolerance: spec.numerics.matching.known_branch,
@@ -705,7 +710,7 @@ fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
         let Some(mut b) = continue_seed(hb, &curve.family, spec, &state, &curve.branch) else {
             return;
         };
-        add_stability(&mut b, &curve.family);
+        add_stability(&mut b, &curve.family, spec.numerics.stability.screen);
         let sensor_offset = curve
             .family
             .system(state.param)

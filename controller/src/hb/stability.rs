@@ -188,6 +188,26 @@ pub fn critical_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> Complex<
     floquet_eigenvalues(sys, sol, steps)[0]
 }
 
+/// The critical multiplier of [`critical_multiplier`], screened: first from a quarter of its
+/// RK4 steps (at least 100, and still h·rate ≤ 0.5 for the fastest mode); where that one's
+/// modulus lies more than `screen` from 1 it stands (stability and the kind of crossing are
+/// then clear: on the quarter car over 1–40 rad/s and α from −10 to 40 kN/m the screened
+/// modulus is within 2e-6 of the full one), else the full computation decides. `screen = 0`:
+/// always the full computation.
+pub fn screened_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution, screen: f64) -> Complex<f64> {
+    if screen > 0.0 {
+        let period = 2.0 * PI / sol.omega;
+        let steps = (16 * sol.harmonics)
+            .max(100)
+            .max((2.0 * period * fastest_rate(sys, sol)).ceil() as usize);
+        let mu = floquet_eigenvalues(sys, sol, steps)[0];
+        if (mu.norm() - 1.0).abs() > screen {
+            return mu;
+        }
+    }
+    critical_multiplier(sys, sol)
+}
+
 /// Largest Floquet multiplier modulus (see [`critical_multiplier`]).
 pub fn max_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
     critical_multiplier(sys, sol).norm()

@@ -578,12 +578,16 @@ pub const WINDOW_MEASURE_PERIODS: usize = 100;
 /// simulations cut to [`WINDOW_SETTLE_PERIODS`] periods and retried at 3 % of the band at
 /// least. A slowly settling motion that this calls non-periodic is measured by time
 /// simulation (see [`measure_windows`]), so it still counts; the cut bounds the cost of a
-/// gain point whose motion is not periodic over much of the band.
+/// gain point whose motion is not periodic over much of the band. Floquet multipliers are
+/// screened at [`crate::settings::TUNER_SCREEN`] unless the configuration sets a margin.
 pub fn tuner_numerics(
     mut n: crate::settings::NumericalSettings,
 ) -> crate::settings::NumericalSettings {
     n.settle.max_periods = n.settle.max_periods.min(WINDOW_SETTLE_PERIODS);
     n.matching.retry_step = n.matching.retry_step.max(0.03);
+    if n.stability.screen == 0.0 {
+        n.stability.screen = crate::settings::TUNER_SCREEN;
+    }
     n
 }
 
