@@ -279,6 +279,10 @@ impl PlantSystem {
         };
         let h = sol.harmonics;
         let samples = 4 * h + 4;
+        // sin and cos of k·θ_j = 2π·(k·j mod samples)/samples, tabulated once.
+        let trig: Vec<(f64, f64)> = (0..samples)
+            .map(|m| (2.0 * PI * m as f64 / samples as f64).sin_cos())
+            .collect();
         let dofs = self.dofs();
         let mut c = vec![0.0; 2 * h + 1];
         let (mut x, mut v) = (vec![0.0; dofs], vec![0.0; dofs]);
@@ -289,7 +293,7 @@ impl PlantSystem {
                 *xd = coeffs[0];
                 *vd = 0.0;
                 for k in 1..=h {
-                    let (s, co) = (k as f64 * theta).sin_cos();
+                    let (s, co) = trig[k * j % samples];
                     *xd += coeffs[2 * k - 1] * co + coeffs[2 * k] * s;
                     *vd += sol.omega * k as f64 * (coeffs[2 * k] * co - coeffs[2 * k - 1] * s);
                 }
@@ -299,7 +303,7 @@ impl PlantSystem {
             let y = variables::output_value(&outputs, output).expect("an output variable");
             c[0] += y / samples as f64;
             for k in 1..=h {
-                let (s, co) = (k as f64 * theta).sin_cos();
+                let (s, co) = trig[k * j % samples];
                 c[2 * k - 1] += 2.0 * y * co / samples as f64;
                 c[2 * k] += 2.0 * y * s / samples as f64;
             }
