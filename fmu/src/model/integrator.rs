@@ -322,7 +322,8 @@ impl Dopri5 {
         let fac = if err == 0.0 {
             5.0
         } else {
-            (SAFETY * err.powf(-ALPHA) * self.err_prev.powf(BETA)).clamp(0.2, 5.0)
+            // err^−α · err_prev^β by one exp of logarithms: half the cost of two powf.
+            (SAFETY * (BETA * self.err_prev.ln() - ALPHA * err.ln()).exp()).clamp(0.2, 5.0)
         };
         self.err_prev = err.max(1e-4);
         self.stats.accepted += 1;
