@@ -390,9 +390,10 @@ impl PlantSystem {
     ) -> Option<Extremes> {
         let mut p = self.params.clone();
         p.road = RoadSource::Cosines(self.road.cosines());
-        // Measured extremes agree with rtol 1e-11 to 1e-8 relative (α = 10 kN/m, ω = 6.9–7.6
-        // rad/s, quasi-periodic motion), far below the spread between measured stretches.
-        p.tolerances = Tolerances::new(1e-7, 1e-10);
+        // Measured extremes agree with rtol 1e-9 to 1e-6 relative (α = 10 050 N/m, ω = 6.5–7.6
+        // rad/s, quasi-periodic motion), far below the spread between measured stretches
+        // (5e-4); rtol 1e-6 takes 0.65× the time of 1e-7 and 0.28× that of 1e-9.
+        p.tolerances = Tolerances::new(1e-6, 1e-9);
         p.initial_state = self.state(x0, v0);
         let mut sim = Simulation::new(p, 0.0);
         let period = self.road.period();
