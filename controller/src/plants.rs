@@ -390,10 +390,11 @@ impl PlantSystem {
     ) -> Option<Extremes> {
         let mut p = self.params.clone();
         p.road = RoadSource::Cosines(self.road.cosines());
-        // Measured extremes agree with rtol 1e-9 to 1e-6 relative (α = 10 050 N/m, ω = 6.5–7.6
-        // rad/s, quasi-periodic motion), far below the spread between measured stretches
-        // (5e-4); rtol 1e-6 takes 0.65× the time of 1e-7 and 0.28× that of 1e-9.
-        p.tolerances = Tolerances::new(1e-6, 1e-9);
+        // Measured extremes agree with those at rtol 1e-8 to 7e-6 relative (α = 10 050 N/m at
+        // ω = 6.5–7.6 rad/s and α = −10 000 N/m at 3.5–5 rad/s, quasi-periodic motion), far
+        // below the spread between measured stretches (5e-4); rtol 1e-5 takes 0.6× the time
+        // of 1e-6 and 0.3× that of 1e-8.
+        p.tolerances = Tolerances::new(1e-5, 1e-8);
         p.initial_state = self.state(x0, v0);
         let mut sim = Simulation::new(p, 0.0);
         let period = self.road.period();

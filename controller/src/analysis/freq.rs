@@ -618,8 +618,17 @@ pub fn compute_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Resul
     }
 }
 
-/// [`compute_curve`] at `spec.harmonics`.
+/// [`compute_curve`] at `spec.harmonics`: [`periodic_curve`], then [`complete_curve`].
 fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result<Curve> {
+    Ok(complete_curve(periodic_curve(label, base, spec)?, spec))
+}
+
+/// A curve's first stage at `spec.harmonics`: its branches (with the in-well branch of a
+/// sensor bistable at an end of the range), each point's critical Floquet multiplier where
+/// `spec.stability` asks, and the validity marks; no bifurcation, sweep or check yet. The
+/// stable states it holds are a subset of the complete curve's (branch switching may add
+/// more), so a maximum over them is a lower bound of the complete curve's.
+pub fn periodic_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Result<Curve> {
     let mut hb = HarmonicBalance::new(spec.harmonics);
     hb.newton = spec.numerics.newton;
     let family = PlantFamily {
@@ -658,6 +667,17 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
             &curve.family,
             spec.numerics.stability.screen,
         );
+    }
+    curve.mark_validity(&spec.numerics.validity.limits());
+    Ok(curve)
+}
+
+/// A curve's second stage (on a [`periodic_curve`] of the same `spec`): with stability, the
+/// located folds and bifurcations and the sweeps (with branch switching); the derived events,
+/// the validity marks and, where asked, the convergence check in H.
+pub fn complete_curve(mut curve: Curve, spec: &FreqSpec) -> Curve {
+    let hb = curve.hb();
+    if spec.stability {
         let scope = Scope {
             from: 0,
             join_tolerance: spec.numerics.matching.known_branch,
@@ -675,7 +695,7 @@ fn compute_curve_at(label: String, base: PlantSystem, spec: &FreqSpec) -> Result
             .events
             .push(Event::Convergence(convergence(&curve, spec)));
     }
-    Ok(curve)
+    curve
 }
 
 /// The located folds and bifurcations of `curve`'s branches (from `scope.from` on).

@@ -86,6 +86,10 @@ pub struct Evaluation {
     /// RMS objective: measured over modelled value at these gains, of the objective and of
     /// each limit (the convex model's samples are taken at the road's equivalent level).
     pub calibration: Option<Calibration>,
+    /// The windows without a periodic state were not measured: the periodic states alone
+    /// break a limit, so the point is infeasible whatever that motion adds (it can only raise
+    /// the objective and the limits, which are then lower bounds).
+    pub windows_skipped: bool,
 }
 
 /// Measured over modelled values at one gain point: the factors that make the convex model
@@ -172,6 +176,7 @@ impl Evaluation {
             scenarios: vec![],
             road: None,
             calibration: None,
+            windows_skipped: false,
         }
     }
 
@@ -208,6 +213,7 @@ impl Evaluation {
                 .collect(),
             curve: None,
             reason: parts.iter().find_map(|p| p.reason.clone()),
+            windows_skipped: parts.iter().any(|p| p.windows_skipped),
             scenarios: parts.into_iter().map(Arc::new).collect(),
         }
     }
@@ -227,6 +233,9 @@ pub struct Evaluator<'a> {
     cache: Mutex<Vec<Arc<Evaluation>>>,
     responses: AtomicUsize,
     warm: Vec<samples::Warm>,
+    /// Above these limits a point's windows are not measured (see
+    /// [`Evaluation::windows_skipped`]): the spec's own, or the loosest of a front's.
+    skip_above: Vec<(Limit, f64)>,
 }
 
 impl<'a> Evaluator<'a> {
@@ -240,7 +249,22 @@ impl<'a> Evaluator<'a> {
             progress,
             cache: Mutex::new(vec![]),
             responses: AtomicUsize::new(0),
+            skip_above: spec.limits.clone(),
         })
+    }
+
+    /// This evaluator serving specs whose limits are all at most `limits` (a trade-off
+    /// front): windows are skipped only where the periodic states break one of these.
+    pub fn skipping_above(mut self, limits: Vec<(Limit, f64)>) -> Self {
+        self.skip_above = limits;
+        self
+    }
+
+    /// Whether the periodic states of `e` alone break a limit of [`Self::skipping_above`].
+    fn beyond_skip_limits(&self, e: &Evaluation) -> bool {
+        self.skip_above
+            .iter()
+            .any(|&(l, v)| e.limit_value(l) > v * (1.0 + super::LIMIT_SLACK))
     }
 
     /// The scenarios' configurations.
@@ -264,7 +288,7 @@ impl<'a> Evaluator<'a> {
             return Ok(e);
         }
         let started = std::time::Instant::now();
-        let e = Arc::new(self.compute(g)?);
+        let e = Arc::new(self.compute(g, true)?);
         if std::env::var_os("QZS_DEBUG_TUNE").is_some() {
             eprintln!(
                 "evaluate α = {:.3}, δ = {:.3}: objective {:.6}, force {:.1}, {} windows, {:.2} s",
@@ -293,7 +317,17 @@ impl<'a> Evaluator<'a> {
         c.iter().find(|e| e.gains == *g).cloned()
     }
 
-    fn compute(&self, g: &Gains) -> Result<Evaluation> {
+    /// The evaluation at `g` with every window measured, also where [`Self::evaluate`]
+    /// skipped them (for reporting a point that breaks a limit).
+    pub fn complete(&self, g: &Gains) -> Result<Arc<Evaluation>> {
+        let e = self.evaluate(g)?;
+        if !e.windows_skipped {
+            return Ok(e);
+        }
+        Ok(Arc::new(self.compute(g, false)?))
+    }
+
+    fn compute(&self, g: &Gains, may_skip: bool) -> Result<Evaluation> {
         self.each_scenario(g, |cfg, warm| {
             // This project's model is checked at rest (a foreign FMU cannot be).
             let ours = match &self.spec.sampler {
@@ -306,7 +340,7 @@ impl<'a> Evaluator<'a> {
                 }
             }
             match (&self.spec.sampler, self.spec.objective) {
-                (Sampler::Hb, Objective::Peak) => self.on_curve(cfg, g, false),
+                (Sampler::Hb, Objective::Peak) => self.on_curve(cfg, g, false, may_skip),
                 (Sampler::Linear, _) | (_, Objective::Peak) => self.on_grid(cfg, warm, g),
                 (_, Objective::Rms { output, .. }) => self.on_road(cfg, warm, g, output),
             }
@@ -337,7 +371,7 @@ impl<'a> Evaluator<'a> {
     /// RMS objective the road run of the nonlinear model (whatever the sampler).
     pub fn verify(&self, g: &Gains) -> Result<Evaluation> {
         self.each_scenario(g, |cfg, warm| match self.spec.objective {
-            Objective::Peak => self.on_curve(cfg, g, true),
+            Objective::Peak => self.on_curve(cfg, g, true, false),
             Objective::Rms { output, .. } => self.on_road(cfg, warm, g, output),
         })
     }
@@ -465,11 +499,19 @@ impl<'a> Evaluator<'a> {
             scenarios: vec![],
             road: None,
             calibration: None,
+            windows_skipped: false,
         }
     }
 
-    /// The curve-based evaluation (see the module documentation).
-    fn on_curve(&self, cfg: &Config, g: &Gains, auto_harmonics: bool) -> Result<Evaluation> {
+    /// The curve-based evaluation (see the module documentation); with `may_skip`, without
+    /// the windows where the periodic states alone break a limit.
+    fn on_curve(
+        &self,
+        cfg: &Config,
+        g: &Gains,
+        auto_harmonics: bool,
+        may_skip: bool,
+    ) -> Result<Evaluation> {
         let spec = self.spec;
         let sys = with_gains(cfg.system()?, g);
         let fs = FreqSpec {
@@ -483,30 +525,50 @@ impl<'a> Evaluator<'a> {
             stability: true,
             numerics: tuner_numerics(cfg.numerics),
         };
-        let curve = compute_curve(format!("α = {:.1}, δ = {:.1}", g[0], g[1]), sys, &fs)
-            .with_context(|| {
-                format!(
-                    "harmonic balance at α = {} N/m, δ = {} N·s/m",
-                    crate::table::short(g[0]),
-                    crate::table::short(g[1])
-                )
-            })?;
-        let points: Vec<usize> = (0..curve.branch.points.len())
-            .filter(|&i| curve.branch.points[i].stable() == Some(true))
-            .filter(|&i| !spec.within_validity || curve.valid.get(i).copied().unwrap_or(true))
-            .collect();
+        let label = format!("α = {:.1}, δ = {:.1}", g[0], g[1]);
+        let context = || {
+            format!(
+                "harmonic balance at α = {} N/m, δ = {} N·s/m",
+                crate::table::short(g[0]),
+                crate::table::short(g[1])
+            )
+        };
+        let curve = compute_curve(label, sys, &fs).with_context(context)?;
+        self.count_responses(&curve);
+        let periodic = self.periodic_evaluation(cfg, g, curve)?;
+        if !periodic.stable {
+            return Ok(Evaluation::unacceptable(
+                g,
+                "no stable periodic state on the band (within the validity limit where asked)"
+                    .into(),
+            ));
+        }
+        // The search needs no window of a point its periodic states already rule out.
+        if may_skip && self.beyond_skip_limits(&periodic) {
+            return Ok(Evaluation {
+                windows_skipped: true,
+                ..periodic
+            });
+        }
+        let curve = periodic.curve.clone().expect("a curve-based evaluation");
+        let non_periodic = measure_windows(&curve, cfg, spec.band);
+        Ok(self.summarise(g, periodic.samples, non_periodic, Some(curve)))
+    }
+
+    /// Counts the steady-state responses of `curve` (one per point).
+    fn count_responses(&self, curve: &Curve) {
         self.responses
             .fetch_add(curve.branch.points.len(), Ordering::Relaxed);
+    }
+
+    /// The evaluation on the stable states of `curve` alone (no window measured).
+    fn periodic_evaluation(&self, cfg: &Config, g: &Gains, curve: Curve) -> Result<Evaluation> {
+        let points: Vec<usize> = (0..curve.branch.points.len())
+            .filter(|&i| curve.branch.points[i].stable() == Some(true))
+            .filter(|&i| !self.spec.within_validity || curve.valid.get(i).copied().unwrap_or(true))
+            .collect();
         let samples = identify(&curve, &points, g, cfg)?;
-        let non_periodic = measure_windows(&curve, cfg, spec.band);
-        let e = self.summarise(g, samples, non_periodic, Some(Arc::new(curve)));
-        if e.stable {
-            return Ok(e);
-        }
-        Ok(Evaluation::unacceptable(
-            g,
-            "no stable periodic state on the band (within the validity limit where asked)".into(),
-        ))
+        Ok(self.summarise(g, samples, vec![], Some(Arc::new(curve))))
     }
 }
 

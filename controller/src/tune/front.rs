@@ -40,7 +40,10 @@ fn front_of(
     progress: Progress,
     verified: bool,
 ) -> Result<Vec<FrontPoint>> {
-    let ev = Evaluator::new(spec, cfg, Progress::Hidden)?;
+    // A point the loosest limit rules out on its periodic states is out for every value.
+    let loosest = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let ev = Evaluator::new(spec, cfg, Progress::Hidden)?
+        .skipping_above(with_limit(spec, limit, loosest).limits);
     let bar = progress.bar("trade-off front", values.len(), "limit values");
     let mut seeds = vec![];
     let mut out = vec![];

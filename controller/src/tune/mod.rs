@@ -564,6 +564,9 @@ pub struct ScanPoint {
     pub objective: f64,
     /// Whether every limit holds there.
     pub feasible: bool,
+    /// The periodic states alone break a limit, so the motion without a periodic state was
+    /// not measured: objective and limits are lower bounds.
+    pub windows_skipped: bool,
 }
 
 /// An optimality probe: the result with one gain moved.
@@ -581,6 +584,8 @@ pub struct Probe {
     pub feasible: bool,
     /// Whether it is feasible and better than the result.
     pub better: bool,
+    /// As [`ScanPoint::windows_skipped`].
+    pub windows_skipped: bool,
 }
 
 /// The result before the final verification.

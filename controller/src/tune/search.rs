@@ -29,7 +29,7 @@ use std::sync::Arc;
 const PROBE_ROUNDS: usize = 12;
 
 /// Most evaluations toward a limit's boundary at the end of a line search.
-const BOUNDARY_BISECTIONS: usize = 5;
+const BOUNDARY_STEPS: usize = 5;
 
 /// The search's running record.
 struct Log {
@@ -98,7 +98,7 @@ pub fn tune_with(
     search_warnings(spec, &best, &start, &mut log);
     let exhausted = log.budget == 0 || test == StopTest::IterationLimit;
     if !best.feasible(spec) {
-        bail!(infeasible(spec, &best));
+        bail!(infeasible(spec, &*ev.complete(&best.gains)?));
     }
     if optimality.iter().any(|p| p.better) && !exhausted {
         log.warnings.push(format!("after {PROBE_ROUNDS} rounds an optimality probe is still better: the result is not a local optimum at the probes' resolution"));
@@ -112,6 +112,7 @@ pub fn tune_with(
                 gains: e.gains,
                 objective: e.objective,
                 feasible: e.feasible(spec),
+                windows_skipped: e.windows_skipped,
             })
             .collect(),
         iterations: log.iterations,
@@ -404,7 +405,7 @@ fn refine(
 
 /// Descent on the verified objective from `best`: probes around it; while one is feasible
 /// and better, a line search along its direction (doubling the step while it improves,
-/// then bisecting toward the boundary of a limit it runs into) and a new round of probes.
+/// then to the boundary of a limit it runs into, see [`to_boundary`]) and a new round of probes.
 /// Returns the result, the test that ended the last search, and the final probes.
 fn descend(
     spec: &TuneSpec,
@@ -668,7 +669,7 @@ const BOUNDARY_CLOSE: f64 = 2e-3;
 /// the infeasible `hi`: the step toward the boundary of the limit it runs into, by regula
 /// falsi on the limits' largest ratio (Illinois variant), aimed half of [`BOUNDARY_CLOSE`]
 /// inside; bisection where the ratio says nothing (an unstable or non-finite loop). At most
-/// [`BOUNDARY_BISECTIONS`] evaluations.
+/// [`BOUNDARY_STEPS`] evaluations.
 fn to_boundary(
     spec: &TuneSpec,
     ev: &Evaluator<'_>,
@@ -685,7 +686,7 @@ fn to_boundary(
     let aim = 1.0 - 0.5 * BOUNDARY_CLOSE;
     let (mut r_lo, mut r_hi) = (ratio(&best), ratio(&hi));
     let mut lo_moved_last: Option<bool> = None;
-    for _ in 0..BOUNDARY_BISECTIONS {
+    for _ in 0..BOUNDARY_STEPS {
         if log.budget == 0 || r_lo.is_some_and(|r| r >= 1.0 - BOUNDARY_CLOSE) {
             break;
         }
@@ -759,6 +760,7 @@ fn probes(spec: &TuneSpec, ev: &Evaluator<'_>, best: &Evaluation) -> Result<Vec<
             limits: spec.limits.iter().map(|&(l, _)| e.limit_value(l)).collect(),
             feasible: e.feasible(spec),
             better: e.feasible(spec) && e.objective < threshold,
+            windows_skipped: e.windows_skipped,
         })
         .collect())
 }

@@ -508,16 +508,30 @@ fn verification_line(r: &TuneReport, name: &str, v: &Check) -> String {
     format!("verification by {name}: |X2|/z0 = {:.4} at {:.3} rad/s, max force {:.1} N, max travel {:.4} m, max tyre load {:.4} ({} {})", v.objective, v.peak_omega, v.max_force, v.max_travel, v.max_tyre_load, v.points, if name == r.objective.kind.checks()[1] { "runs" } else { "stable states" })
 }
 
+/// A search value, `≥` in front where it is a lower bound (windows not measured).
+fn at_least(v: f64, lower_bound: bool) -> String {
+    format!("{}{v:.6}", if lower_bound { "≥ " } else { "" })
+}
+
+/// The scan's mark of an infeasible point, and why its values are lower bounds.
+fn infeasibility(feasible: bool, windows_skipped: bool) -> &'static str {
+    match (feasible, windows_skipped) {
+        (true, _) => "",
+        (false, false) => " (infeasible)",
+        (false, true) => " (infeasible on its periodic states alone; lower bound: windows without a periodic state not measured)",
+    }
+}
+
 /// Every note: the scan, the iteration log, the probes, the verifications' notes.
 pub fn long_notes(r: &TuneReport) -> Vec<String> {
     let mut out = vec![];
     for s in &r.scan {
         out.push(format!(
-            "scan: α = {:.3} N/m, δ = {:.3} N·s/m: objective {:.6}{}",
+            "scan: α = {:.3} N/m, δ = {:.3} N·s/m: objective {}{}",
             s.gains[0],
             s.gains[1],
-            s.objective,
-            if s.feasible { "" } else { " (infeasible)" }
+            at_least(s.objective, s.windows_skipped),
+            infeasibility(s.feasible, s.windows_skipped)
         ));
     }
     for it in &r.iterations {
@@ -544,11 +558,12 @@ pub fn long_notes(r: &TuneReport) -> Vec<String> {
     }
     for p in &r.optimality {
         out.push(format!(
-            "probe {}: α = {:.3} N/m, δ = {:.3} N·s/m: objective {:.6}, limits {:?}, {}{}",
+            "probe {}: α = {:.3} N/m, δ = {:.3} N·s/m: objective {}, limits {}{:?}, {}{}",
             p.step,
             p.gains[0],
             p.gains[1],
-            p.objective,
+            at_least(p.objective, p.windows_skipped),
+            if p.windows_skipped { "≥ " } else { "" },
             p.limits,
             if p.feasible { "feasible" } else { "infeasible" },
             if p.better { ", better" } else { "" }
