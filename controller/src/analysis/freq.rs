@@ -682,7 +682,7 @@ pub fn complete_curve(mut curve: Curve, spec: &FreqSpec) -> Curve {
             from: 0,
             join_tolerance: spec.numerics.matching.known_branch,
         };
-        curve.bifurcations = bifurcations(&hb, &curve, scope);
+        curve.bifurcations = bifurcations(&hb, &curve, scope, spec.numerics.stability.screen);
         follow_sweeps(&mut curve, &hb, spec);
     }
     let derived = curve.derived_events();
@@ -698,13 +698,20 @@ pub fn complete_curve(mut curve: Curve, spec: &FreqSpec) -> Curve {
     curve
 }
 
-/// The located folds and bifurcations of `curve`'s branches (from `scope.from` on).
-fn bifurcations(hb: &HarmonicBalance, curve: &Curve, scope: Scope) -> Vec<Bifurcation> {
+/// The located folds and bifurcations of `curve`'s branches (from `scope.from` on), the
+/// multipliers screened by `screen` (see [`screened_multiplier`]; the crossings themselves,
+/// at |μ| ≈ 1, always get the full computation).
+fn bifurcations(
+    hb: &HarmonicBalance,
+    curve: &Curve,
+    scope: Scope,
+    screen: f64,
+) -> Vec<Bifurcation> {
     classify(
         hb,
         &curve.family,
         &curve.branch,
-        |sol| critical_multiplier(&curve.family.system(sol.param), sol),
+        |sol| screened_multiplier(&curve.family.system(sol.param), sol, screen),
         scope,
     )
 }
@@ -747,7 +754,7 @@ fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &FreqSpec) {
             from,
             join_tolerance: spec.numerics.matching.known_branch,
         };
-        let new_events = bifurcations(hb, curve, scope);
+        let new_events = bifurcations(hb, curve, scope, spec.numerics.stability.screen);
         curve.bifurcations.extend(new_events);
     }
 }
