@@ -534,13 +534,24 @@ fn fmu_rows(
     let hold = (w * h / 2.0).sin() / (w * h / 2.0);
     let input = n.force_input.clone();
     let mut force = |sess: &mut crate::fmu::Session, end: f64| {
+        if f0 == 0.0 {
+            return Ok(());
+        }
         sess.set_reals(&[(
             input.as_str(),
             f0 / hold * (w * 0.5 * (sess.time + end)).cos(),
         )])
     };
+    // Without an added force the input stays at 0 and the settling needs no fine
+    // communication grid: the FMU's integrator controls its own steps.
+    let settle_h = if f0 == 0.0 {
+        s.set_reals(&[(input.as_str(), 0.0)])?;
+        period / 8.0
+    } else {
+        h
+    };
     let periods = (settle / period).ceil();
-    s.record_with(&[], periods * period, h, &mut force)?;
+    s.record_with(&[], periods * period, settle_h, &mut force)?;
     let rows = s.record_with(outs, (periods + measured) * period, h, &mut force)?;
     let rows = &rows[..rows.len() - 1];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
