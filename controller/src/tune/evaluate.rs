@@ -675,35 +675,97 @@ fn window_omegas((from, to): (f64, f64), band: (f64, f64)) -> Vec<f64> {
 }
 
 /// Each sweep's windows without a periodic state, measured by time simulation at the
-/// frequencies of [`window_omegas`], each run started from the state the sweep left (nudged
-/// off symmetry as the sweep's own simulations are).
+/// frequencies of [`window_omegas`], then once more beside the largest body motion, force and
+/// travel of each window (see [`refinements`]); each run started from the state the sweep left
+/// (nudged off symmetry as the sweep's own simulations are). In frequency order per window.
 fn measure_windows(curve: &Curve, cfg: &Config, band: (f64, f64)) -> Vec<NonPeriodic> {
-    let mut jobs: Vec<(f64, usize)> = vec![];
+    // (window, the sweep point its runs start from)
+    let mut found: Vec<((f64, f64), usize)> = vec![];
     for (s, up) in [(&curve.up, true), (&curve.down, false)] {
         for window in windows(s, up, band) {
             let near = |i: &usize| (curve.branch.points[*i].solution.param - window.0).abs();
-            let Some(&start) = s.path.iter().min_by(|a, b| near(a).total_cmp(&near(b))) else {
-                continue;
-            };
-            jobs.extend(window_omegas(window, band).into_iter().map(|w| (w, start)));
+            if let Some(&start) = s.path.iter().min_by(|a, b| near(a).total_cmp(&near(b))) {
+                found.push((window, start));
+            }
         }
     }
+    let jobs: Vec<(f64, usize)> = (0..found.len())
+        .flat_map(|k| {
+            window_omegas(found[k].0, band)
+                .into_iter()
+                .map(move |w| (w, k))
+        })
+        .collect();
+    let mut measured = run_windows(curve, cfg, &found, &jobs);
+    let extra: Vec<(f64, usize)> = (0..found.len())
+        .flat_map(|k| {
+            let own: Vec<&(usize, NonPeriodic)> =
+                measured.iter().filter(|(j, _)| *j == k).collect();
+            refinements(found[k].0, &own.iter().map(|(_, n)| n).collect::<Vec<_>>())
+                .into_iter()
+                .map(move |w| (w, k))
+        })
+        .collect();
+    measured.extend(run_windows(curve, cfg, &found, &extra));
+    measured.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.omega.total_cmp(&b.1.omega)));
+    measured.into_iter().map(|(_, n)| n).collect()
+}
+
+/// The runs of `jobs` (frequency, window index into `found`), in parallel: each measured
+/// window sample with its window.
+fn run_windows(
+    curve: &Curve,
+    cfg: &Config,
+    found: &[((f64, f64), usize)],
+    jobs: &[(f64, usize)],
+) -> Vec<(usize, NonPeriodic)> {
     let z0 = cfg.harmonic_road().z0;
-    let periods = WINDOW_SETTLE_PERIODS;
     jobs.par_iter()
-        .filter_map(|&(w, i)| {
+        .filter_map(|&(w, k)| {
             let sys = curve.family.system(w);
-            let sol = &curve.branch.points[i].solution;
+            let sol = &curve.branch.points[found[k].1].solution;
             let (mut x0, v0) = sol.initial_state(sys.dofs());
             x0[sys.sensor()] += 1e-3 * sol.coeffs.amax().max(1e-6);
-            let e = sys.extremes(&x0, &v0, periods, WINDOW_MEASURE_PERIODS)?;
-            Some(NonPeriodic {
-                omega: w,
-                body: e.body / z0,
-                force: e.force,
-                travel: e.travel,
-                start: (x0, v0),
-            })
+            let e = sys.extremes(&x0, &v0, WINDOW_SETTLE_PERIODS, WINDOW_MEASURE_PERIODS)?;
+            Some((
+                k,
+                NonPeriodic {
+                    omega: w,
+                    body: e.body / z0,
+                    force: e.force,
+                    travel: e.travel,
+                    start: (x0, v0),
+                },
+            ))
         })
         .collect()
+}
+
+/// Where a window's samples are refined: for each of the body motion, the force and the
+/// travel, the geometric midpoint between the sample where it is largest and the larger of
+/// its neighbours (a window's end counts as a neighbour as large as the sample), where a
+/// maximum between two samples lies; distinct, inside the window.
+fn refinements(window: (f64, f64), samples: &[&NonPeriodic]) -> Vec<f64> {
+    let (lo, hi) = (window.0.min(window.1), window.0.max(window.1));
+    let mut sorted: Vec<&NonPeriodic> = samples.to_vec();
+    sorted.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    let mut out: Vec<f64> = vec![];
+    let measures: [fn(&NonPeriodic) -> f64; 3] = [|n| n.body, |n| n.force, |n| n.travel];
+    for m in measures {
+        let Some(k) = (0..sorted.len()).max_by(|&a, &b| m(sorted[a]).total_cmp(&m(sorted[b])))
+        else {
+            continue;
+        };
+        let top = m(sorted[k]);
+        let left = k
+            .checked_sub(1)
+            .map_or((lo, top), |j| (sorted[j].omega, m(sorted[j])));
+        let right = sorted.get(k + 1).map_or((hi, top), |n| (n.omega, m(n)));
+        let side = if left.1 > right.1 { left.0 } else { right.0 };
+        let w = (sorted[k].omega * side).sqrt();
+        if w > lo && w < hi && !out.iter().any(|o| (o - w).abs() <= 1e-9 * w) {
+            out.push(w);
+        }
+    }
+    out
 }
