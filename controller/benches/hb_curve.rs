@@ -7,8 +7,8 @@ use qzs_controller::hb::continuation::{continue_branch, Family, Settings};
 use qzs_controller::hb::HarmonicBalance;
 use qzs_controller::plants::{Param, PlantFamily, PlantSystem};
 use qzs_controller::report::first_harmonic;
-use qzs_fmu::model::excitation::CosineSum;
-use qzs_fmu::model::{RoadSource, Simulation};
+use qzs_model::excitation::CosineSum;
+use qzs_model::{RoadSource, Simulation};
 use std::f64::consts::PI;
 use std::time::Instant;
 
@@ -44,7 +44,7 @@ fn hb_curve(sys: &PlantSystem, from: f64, to: f64, target: usize) -> (usize, f64
 
 /// Steady-state first-harmonic amplitude of the body at ω by time simulation from rest,
 /// settled when two successive 10-period windows agree to 1e-4.
-fn time_domain_point(base: &qzs_fmu::model::Parameters, z0: f64, omega: f64) -> (f64, usize) {
+fn time_domain_point(base: &qzs_model::Parameters, z0: f64, omega: f64) -> (f64, usize) {
     let mut p = base.clone();
     p.road = RoadSource::Cosines(CosineSum::harmonic(z0, omega));
     let mut sim = Simulation::new(p, 0.0);

@@ -6,9 +6,9 @@
 use crate::plants::PlantSystem;
 use crate::settings::NumericalSettings;
 use anyhow::{anyhow, bail, Context, Result};
-use qzs_fmu::model::excitation::HarmonicRoad;
-use qzs_fmu::model::Parameters;
-use qzs_fmu::variables::{self, Causality, Kind, Values, Var};
+use qzs_model::excitation::HarmonicRoad;
+use qzs_model::variables::{self, Causality, Kind, Values, Var};
+use qzs_model::Parameters;
 use std::path::Path;
 
 /// Explicitly set values split by type: Reals and Integers, by FMU name.

@@ -346,7 +346,7 @@ pub fn locate(explicit: Option<&Path>) -> Result<std::path::PathBuf> {
     if let Some(p) = std::env::var_os(FMU_ENV) {
         return existing(p.into(), FMU_ENV);
     }
-    let file = format!("{}.fmu", qzs_fmu::MODEL_IDENTIFIER);
+    let file = format!("{}.fmu", qzs_model::MODEL_IDENTIFIER);
     let mut candidates = vec![];
     if let Ok(exe) = std::env::current_exe() {
         if let Some(dir) = exe.parent() {

@@ -1,5 +1,5 @@
 //! The FMU's plants as harmonic-balance oscillators: the same model code the FMU runs
-//! (`qzs_fmu::model`, through its [`Plant`] trait) under one [`HarmonicRoad`]; the model
+//! (`qzs_model`, through its [`Plant`] trait) under one [`HarmonicRoad`]; the model
 //! linearised at rest by dual numbers; and every FMU output as harmonic coefficients, from the
 //! FMU's own output function evaluated at the time samples of a solution.
 
@@ -7,12 +7,12 @@ use crate::hb::continuation::Family;
 use crate::hb::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use nalgebra::{Complex, DMatrix, DVector};
 use num_dual::{Dual64, DualNum, DualSVec64};
-use qzs_fmu::model::excitation::HarmonicRoad;
-use qzs_fmu::model::integrator::Tolerances;
-use qzs_fmu::model::plant::{Dof, DofRole, Plant};
-use qzs_fmu::model::state::{Forcing, State, N_STATES};
-use qzs_fmu::model::{Parameters, RoadSource, Simulation};
-use qzs_fmu::variables::{self, Causality, Var};
+use qzs_model::excitation::HarmonicRoad;
+use qzs_model::integrator::Tolerances;
+use qzs_model::plant::{Dof, DofRole, Plant};
+use qzs_model::state::{Forcing, State, N_STATES};
+use qzs_model::variables::{self, Causality, Var};
+use qzs_model::{Parameters, RoadSource, Simulation};
 use std::f64::consts::PI;
 
 /// A plant under the harmonic road `z = z0·cos ωt` and, optionally, an added actuator force

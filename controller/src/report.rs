@@ -7,8 +7,8 @@ use crate::fmu::{Fmu, Session, StepFailure};
 use crate::progress::Progress;
 use crate::table::{short, Cell, Table};
 use anyhow::{bail, Result};
-use qzs_fmu::model::linear::{growing_mode, growth_text};
-use qzs_fmu::model::spring::{QzsSpring, StrokeLimits};
+use qzs_model::linear::{growing_mode, growth_text};
+use qzs_model::spring::{QzsSpring, StrokeLimits};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 

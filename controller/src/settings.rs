@@ -7,7 +7,7 @@
 
 use crate::hb::continuation::StepControl;
 use crate::hb::NewtonSettings;
-use qzs_fmu::model::spring::StrokeLimits;
+use qzs_model::spring::StrokeLimits;
 use serde::{Deserialize, Serialize};
 
 /// The time simulation that looks for a periodic state at a loss of stability.

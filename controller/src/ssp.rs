@@ -17,7 +17,7 @@ use crate::config::Config;
 use anyhow::{Context, Result};
 use quick_xml::events::{BytesDecl, Event};
 use quick_xml::Writer;
-use qzs_fmu::variables::{Causality, Kind, VARIABLES};
+use qzs_model::variables::{Causality, Kind, VARIABLES};
 use std::io::Write;
 use std::path::Path;
 use zip::write::SimpleFileOptions;

@@ -9,8 +9,8 @@ use qzs_controller::hb::sweep::{sweep, Landing, SweepSettings};
 use qzs_controller::hb::HbSolution;
 use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_controller::plants::PlantSystem;
-use qzs_fmu::model::excitation::HarmonicRoad;
-use qzs_fmu::variables::Var;
+use qzs_model::excitation::HarmonicRoad;
+use qzs_model::variables::Var;
 
 /// ẍ + c·ẋ + k·x + γ·x³ = F·cos ωt.
 #[derive(Clone)]

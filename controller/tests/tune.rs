@@ -264,7 +264,7 @@ fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Opt
     use qzs_controller::hb::sweep::SweepEnd;
     use qzs_controller::hb::Oscillator;
     use qzs_controller::plants::Param;
-    use qzs_fmu::variables::Var;
+    use qzs_model::variables::Var;
     if !linear_stable(alpha, delta) {
         return None;
     }
@@ -571,7 +571,7 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
     }
     // The limit holds when checked by FMU time simulation around the force peak (1 %).
     let cfg = Config::from_sources(Some(&toml), &[]).unwrap();
-    assert_eq!(cfg.values.r(qzs_fmu::variables::Var::Alpha), alpha);
+    assert_eq!(cfg.values.r(qzs_model::variables::Var::Alpha), alpha);
     let fmu = qzs_controller::fmu::Fmu::load(&path).unwrap();
     let (reals, ints) = cfg.assignments();
     let mut worst: f64 = 0.0;

@@ -6,8 +6,8 @@ use qzs_controller::config::Config;
 use qzs_controller::progress::Progress;
 use qzs_controller::tune::samples::{Perf, Sampler};
 use qzs_controller::tune::{self, Gain, Limit, Objective, TuneSpec};
-use qzs_fmu::model::sensor::Feedback;
-use qzs_fmu::model::Simulation;
+use qzs_model::sensor::Feedback;
+use qzs_model::Simulation;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 

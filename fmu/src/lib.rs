@@ -1,19 +1,12 @@
 //! # qzs-fmu
 //!
-//! The quasi-zero-stiffness (QZS) vibration sensor of Zhao et al. (IEEE TIE 2014) and its host
-//! plants as an FMI 2.0 Co-Simulation FMU. Three layers, kept apart as in the Modelica
-//! Association's Reference FMUs:
-//!
-//! - [`model`]: the physics, pure safe Rust (one file per plant);
-//! - [`variables`]: the variable table read by the FMI layer and the XML generator;
-//! - [`fmi2`]: the exported C API, the state machine and logging.
-//!
-//! `model` and `variables` forbid unsafe code; the unsafe pointer handling of the C API lives
-//! in [`fmi2`] only, each block with a `// SAFETY:` comment.
+//! The FMI 2.0 layer of the QZS sensor FMU (Model Exchange and Co-Simulation): the exported C
+//! API, the state machine with one allowed-state table per function, FMU states and logging.
+//! The physics and the variable table are the `qzs-model` crate (pure safe Rust, re-exported
+//! here as [`model`]); this crate holds all of the FMU's `unsafe` code, each block with a
+//! `// SAFETY:` comment, as in the Modelica Association's Reference FMUs.
 
 pub mod fmi2;
-pub mod model;
-pub mod variables;
 
-/// The FMU's model identifier: the shared library is `binaries/<platform>/QzsSensor.so`.
-pub const MODEL_IDENTIFIER: &str = "QzsSensor";
+pub use qzs_model as model;
+pub use qzs_model::{variables, MODEL_IDENTIFIER};

@@ -2,7 +2,7 @@
 //! and defaults (from the variable table).
 
 use quick_xml::escape::escape;
-use qzs_fmu::variables::{Kind, Variable, VARIABLES};
+use qzs_model::variables::{Kind, Variable, VARIABLES};
 
 const EQUATIONS: &str = r#"
 <h2>Using it</h2>

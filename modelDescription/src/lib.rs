@@ -10,7 +10,7 @@ pub mod docs;
 pub mod structure;
 pub mod xml;
 
-use qzs_fmu::MODEL_IDENTIFIER;
+use qzs_model::MODEL_IDENTIFIER;
 use std::fs::File;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
@@ -203,7 +203,7 @@ pub fn build_fmu() -> io::Result<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use qzs_fmu::variables::VARIABLES;
+    use qzs_model::variables::VARIABLES;
 
     #[test]
     fn every_unit_has_a_definition_and_every_variable_is_written() {
@@ -220,7 +220,7 @@ mod tests {
             );
         }
         assert_eq!(x.matches("<ScalarVariable").count(), VARIABLES.len());
-        assert!(x.contains(&qzs_fmu::variables::guid()));
+        assert!(x.contains(&qzs_model::variables::guid()));
     }
 
     #[test]

@@ -11,9 +11,9 @@
 //!   road source: `road.z = z_in` only when `road.source = input`);
 //! - `constant`: it never changes (for example `der(x) = v`).
 
-use qzs_fmu::model::state::State;
-use qzs_fmu::model::{Inputs, Seeds, Simulation};
-use qzs_fmu::variables::{self, Causality, Kind, Local, Values, Var, Variability, VARIABLES};
+use qzs_model::state::State;
+use qzs_model::variables::{self, Causality, Kind, Local, Values, Var, Variability, VARIABLES};
+use qzs_model::{Inputs, Seeds, Simulation};
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
@@ -230,7 +230,7 @@ pub fn dependencies(unknown: Var) -> Vec<(Var, DependencyKind)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use qzs_fmu::model::state::N_STATES;
+    use qzs_model::state::N_STATES;
 
     #[test]
     fn direct_feedthrough_declared_in_the_table_is_what_the_equations_give() {

@@ -1,14 +1,14 @@
 //! `modelDescription.xml` (FMI 2.0, Model Exchange and Co-Simulation), written from the
 //! variable table with quick-xml. Nothing here is maintained by hand: variables, units, types
-//! and log categories come from `qzs_fmu::variables` and `qzs_fmu::fmi2`, the model
+//! and log categories come from the variable table `qzs_model::variables`, the model
 //! structure's dependencies from the equations ([`crate::structure`]).
 
 use crate::structure;
 use quick_xml::events::{BytesDecl, Event};
 use quick_xml::Writer;
-use qzs_fmu::fmi2::instance::LOG_CATEGORIES;
-use qzs_fmu::variables::{self, Causality, Enumeration, Kind, Local, VARIABLES};
-use qzs_fmu::MODEL_IDENTIFIER;
+use qzs_model::variables::LOG_CATEGORIES;
+use qzs_model::variables::{self, Causality, Enumeration, Kind, Local, VARIABLES};
+use qzs_model::MODEL_IDENTIFIER;
 use std::collections::BTreeSet;
 use std::io;
 

@@ -16,8 +16,8 @@ use qzs_controller::hb::sweep::Jump;
 use qzs_controller::hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillator};
 use qzs_controller::plants::{Param, PlantSystem};
 use qzs_controller::report::first_harmonic;
-use qzs_fmu::variables::Var;
 use qzs_integration_tests::{load, set_initial_state};
+use qzs_model::variables::Var;
 use std::f64::consts::PI;
 
 const PLATFORM: [&str; 6] = [

@@ -320,7 +320,7 @@ fn random_and_iso_roads_are_reproducible_from_the_seed() {
 /// communication schedule, and the response does not depend on the schedule.
 #[test]
 fn gridded_roads_are_the_seeded_cosine_sums_under_any_schedule() {
-    use qzs_fmu::model::excitation::CosineSum;
+    use qzs_model::excitation::CosineSum;
     let fmu = load();
     let random = CosineSum::band_limited_random(0.003, 15.0, 65.0, 256, 11);
     let iso = CosineSum::iso8608(3, 20.0, 0.011, 2.83, 2000, 11);

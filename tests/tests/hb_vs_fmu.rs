@@ -108,7 +108,7 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
     // continuation's branch switching must find that state as a stable coexisting branch.
     use qzs_controller::analysis::freq::{compute_curve, FreqSpec};
     use qzs_controller::plants::Param;
-    use qzs_fmu::variables::Var;
+    use qzs_model::variables::Var;
     let mut base = Config::default().system().unwrap();
     assert_eq!(base.road.z0, 0.035);
     let spec = FreqSpec {

@@ -16,8 +16,8 @@ use crate::progress::Progress;
 use crate::settings::NumericalSettings;
 use crate::table::{short, Cell, Table};
 use anyhow::{bail, Result};
-use qzs_fmu::model::spring::StrokeLimits;
-use qzs_fmu::variables::Var;
+use qzs_model::spring::StrokeLimits;
+use qzs_model::variables::Var;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 

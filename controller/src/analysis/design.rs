@@ -4,8 +4,9 @@
 use crate::plants::PlantSystem;
 use crate::table::{Cell, Table};
 use nalgebra::DMatrix;
-use qzs_fmu::model::plant::{Host, Plant};
-use qzs_fmu::model::spring::{ForceLaw, QzsSpring};
+use qzs_model::host::Host;
+use qzs_model::plant::Plant;
+use qzs_model::spring::{ForceLaw, QzsSpring};
 
 /// Standard gravity [m/s²].
 pub const G: f64 = 9.80665;

@@ -4,7 +4,7 @@
 use crate::plot::{Series, Style};
 use crate::table::{Cell, Table};
 use anyhow::{bail, Result};
-use qzs_fmu::model::spring::{ForceLaw, QzsSpring, StrokeLimits};
+use qzs_model::spring::{ForceLaw, QzsSpring, StrokeLimits};
 
 /// Largest number of points per curve accepted.
 pub const MAX_POINTS: usize = 100_000;

@@ -15,8 +15,8 @@ use crate::plot::{Series, Style};
 use crate::settings::NumericalSettings;
 use crate::table::{Cell, Table};
 use anyhow::{bail, Context, Result};
-use qzs_fmu::model::spring::{StrokeLimits, StrokeProblem};
-use qzs_fmu::variables::Var;
+use qzs_model::spring::{StrokeLimits, StrokeProblem};
+use qzs_model::variables::Var;
 use rayon::prelude::*;
 
 /// Largest number of harmonics accepted.

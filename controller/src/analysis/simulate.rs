@@ -99,7 +99,7 @@ impl SimulateSpec {
                 (self.stop / self.step).ceil()
             );
         }
-        let from_input = cfg.values.i(qzs_fmu::variables::Var::RoadSourceCode) == 0;
+        let from_input = cfg.values.i(qzs_model::variables::Var::RoadSourceCode) == 0;
         match (&self.road, from_input) {
             (None, true) => bail!("road.source = 0 takes the road from the FMU input road.z_in: give it with --road-csv FILE (columns time [s], z [m])"),
             (Some(_), false) => bail!("--road-csv feeds the input road.z_in, which the FMU only uses with road.source = 0: add --set road.source=0"),

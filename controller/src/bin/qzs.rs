@@ -602,7 +602,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
 
 fn cmd_design(a: DesignArgs) -> Result<()> {
     let sys = a.common.config()?.plant_at_rest()?;
-    use qzs_fmu::model::plant::Plant;
+    use qzs_model::plant::Plant;
     let plant = sys.params.host().name();
     a.common
         .emit(&design::design_table(&design::design(&sys), plant));
@@ -798,7 +798,7 @@ fn cmd_simulate(a: SimulateArgs) -> Result<()> {
             .map(|o| (o.as_str(), 1.0, Style::Solid))
             .collect();
         let unit = |name: &str| {
-            let var = qzs_fmu::variables::by_name(name);
+            let var = qzs_model::variables::by_name(name);
             match var.map_or("", |v| qzs_controller::plants::unit_of(v.id)) {
                 "" => "-".to_string(),
                 u => u.to_string(),

@@ -17,8 +17,8 @@ use crate::settings::NumericalSettings;
 use crate::table::Table;
 use anyhow::{Context as _, Result};
 use quick_xml::escape::escape;
-use qzs_fmu::model::spring::ForceLaw;
-use qzs_fmu::variables::{lookup, Var};
+use qzs_model::spring::ForceLaw;
+use qzs_model::variables::{lookup, Var};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 

@@ -17,8 +17,8 @@ use crate::config::Config;
 use crate::plot::{line_plot, plot, PlotSpec, Series, Style};
 use crate::table::{Cell, Table};
 use anyhow::Result;
-use qzs_fmu::model::spring::{ForceLaw, QzsSpring, StrokeProblem};
-use qzs_fmu::variables::Var;
+use qzs_model::spring::{ForceLaw, QzsSpring, StrokeProblem};
+use qzs_model::variables::Var;
 
 /// The §IV platform with pre-compression `lambda0` [m].
 fn platform(lambda0: f64) -> Result<Config> {

@@ -9,7 +9,7 @@ use crate::analysis::freq::{
 use crate::config::Config;
 use crate::plot::{plot, PlotSpec};
 use anyhow::Result;
-use qzs_fmu::variables::Var;
+use qzs_model::variables::Var;
 
 /// The gains of Fig 15 [N/m].
 pub const ALPHAS: [f64; 4] = [0.0, 2000.0, 5000.0, 10000.0];

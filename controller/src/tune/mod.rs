@@ -197,7 +197,7 @@ impl TuneSpec {
     /// The road of the RMS objective in scenario configuration `cfg`: a scenario that sets
     /// `road.iso.class` or `road.iso.speed` drives over its own class or at its own speed.
     pub fn iso_road_in(&self, cfg: &Config) -> Option<road::IsoRoad> {
-        use qzs_fmu::variables::Var;
+        use qzs_model::variables::Var;
         let mut r = self.iso_road()?;
         let set = |v: Var| cfg.set.iter().any(|n| n == v.name());
         if set(Var::IsoClass) {
@@ -213,7 +213,7 @@ impl TuneSpec {
     /// road is set by `--road-class`, `--speed` and `--band`, and a scenario may vary only
     /// its class and speed.
     fn validate_road(&self, cfg: &Config) -> Result<()> {
-        use qzs_fmu::variables::Var;
+        use qzs_model::variables::Var;
         let road_vars = [
             Var::RoadSourceCode,
             Var::IsoClass,
@@ -394,7 +394,7 @@ impl TuneSpec {
 
 /// The configured gains `[α, δ]`.
 pub fn start_gains(cfg: &Config) -> Gains {
-    use qzs_fmu::variables::Var;
+    use qzs_model::variables::Var;
     [cfg.values.r(Var::Alpha), cfg.values.r(Var::Delta)]
 }
 
@@ -441,7 +441,7 @@ pub fn local_peaks(samples: &[LoopSample], g: &Gains) -> Vec<f64> {
 /// unstable one.
 pub fn linear_stability(cfg: &Config, g: &Gains) -> Result<f64> {
     let mut sys = cfg.system()?;
-    sys.params.feedback = qzs_fmu::model::sensor::Feedback {
+    sys.params.feedback = qzs_model::sensor::Feedback {
         alpha: g[0],
         delta: g[1],
     };

@@ -21,8 +21,8 @@ use super::{Gains, Limit};
 use crate::config::Config;
 use crate::fmu::Fmu;
 use anyhow::{anyhow, Context, Result};
-use qzs_fmu::model::Simulation;
-use qzs_fmu::variables::Var;
+use qzs_model::variables::Var;
+use qzs_model::Simulation;
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -191,7 +191,7 @@ pub fn road_run(road: &IsoRoad, cfg: &Config, g: &Gains, output: Perf) -> Result
     let tau = time_constant(super::linear_stability(cfg, g)?);
     let rc = road.config(cfg)?;
     let mut p = rc.parameters()?;
-    p.feedback = qzs_fmu::model::sensor::Feedback {
+    p.feedback = qzs_model::sensor::Feedback {
         alpha: g[0],
         delta: g[1],
     };

@@ -393,7 +393,7 @@ fn lower_bound_at(s: &LoopSample, g: &Gains, x: &Gains) -> f64 {
 
 /// ISO 8608 road PSD in angular frequency [m²/(rad/s)] at `omega` for `class` and `speed`.
 pub fn iso_psd(omega: f64, class: i32, speed: f64) -> f64 {
-    use qzs_fmu::model::excitation::{iso8608_gd_n0, ISO8608_N0};
+    use qzs_model::excitation::{iso8608_gd_n0, ISO8608_N0};
     let n = omega / (2.0 * std::f64::consts::PI * speed);
     iso8608_gd_n0(class) * (n / ISO8608_N0).powi(-2) / (2.0 * std::f64::consts::PI * speed)
 }

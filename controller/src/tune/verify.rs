@@ -17,7 +17,7 @@ use crate::hb::Oscillator;
 use crate::plants::Param;
 use anyhow::Result;
 use nalgebra::Complex;
-use qzs_fmu::variables::Var;
+use qzs_model::variables::Var;
 use rayon::prelude::*;
 use serde::Serialize;
 

@@ -12,7 +12,7 @@ use crate::config::Config;
 use crate::plot::{plot, plot_panels, Panel, PlotSpec, Series, Style};
 use crate::table::{Cell, Table};
 use anyhow::{Context, Result};
-use qzs_fmu::variables::Var;
+use qzs_model::variables::Var;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -8,7 +8,7 @@ use super::instance::{Instance, Logger, Status};
 use super::snapshot::Snapshot;
 use super::states::{Fmi2Function, Interface};
 use super::types::*;
-use crate::variables;
+use qzs_model::variables;
 use std::ffi::CStr;
 use std::os::raw::c_char;
 use std::panic::{catch_unwind, AssertUnwindSafe};

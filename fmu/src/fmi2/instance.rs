@@ -6,10 +6,10 @@
 use super::snapshot::Snapshot;
 use super::states::{Fmi2Function, Interface, Phase};
 use super::types::*;
-use crate::model::{Inputs, Simulation};
-use crate::variables::{
-    self, Causality, Kind, Local, ParamError, Values, Var, Variability, Variable,
+use qzs_model::variables::{
+    self, Causality, Kind, Local, ParamError, Values, Var, Variability, Variable, LOG_CATEGORIES,
 };
+use qzs_model::{Inputs, Simulation, MAX_STATE};
 use std::ffi::CString;
 use std::fmt;
 use Fmi2Function as F;
@@ -39,24 +39,6 @@ impl Status {
         }
     }
 }
-
-/// Log categories declared in `modelDescription.xml`, with their descriptions.
-pub const LOG_CATEGORIES: [(&str, &str); 4] = [
-    (
-        "logStatusWarning",
-        "Warnings: parameter sets that are valid but suspect (for example a bistable sensor)",
-    ),
-    (
-        "logStatusError",
-        "Errors: invalid calls, invalid values, failed steps",
-    ),
-    ("logStatusFatal", "Internal errors"),
-    ("logCalls", "Trace of the FMI calls made on the instance"),
-];
-
-/// Largest displacement [m] or velocity [m/s] of any state entry after a step; beyond it the
-/// step is discarded (the motion diverges).
-pub const MAX_STATE: f64 = 1e6;
 
 /// Categories on at instantiation and after `fmi2SetDebugLogging(c, on, 0, NULL)` (either
 /// `on`): status messages yes, the call trace no (it is switched on only by name).

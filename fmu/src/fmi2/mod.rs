@@ -1,6 +1,6 @@
 //! The FMI 2.0 layer (Model Exchange and Co-Simulation): C types, the exported functions, the state machine with
 //! its table of allowed states per function, the instance and FMU states. No physics: it
-//! reaches the model only through [`crate::variables`] and [`crate::model::Simulation`].
+//! reaches the model only through [`qzs_model::variables`] and [`qzs_model::Simulation`].
 //!
 //! The only unsafe code of the crate is here: every unsafe operation sits in its own
 //! `unsafe { }` block, also inside `unsafe fn`, with a `// SAFETY:` comment saying why it holds.

@@ -3,12 +3,13 @@
 //! excitations are smooth functions of time, so there are no event indicators and no time
 //! events; event mode only passes through. Also the directional derivatives of both interfaces.
 
-use super::instance::{Instance, Status, MAX_STATE};
+use super::instance::{Instance, Status};
 use super::states::Fmi2Function;
 use super::types::*;
-use crate::model::state::N_STATES;
-use crate::model::Seeds;
-use crate::variables::{self, Causality, Local, Var};
+use qzs_model::state::N_STATES;
+use qzs_model::variables::{self, Causality, Local, Var};
+use qzs_model::Seeds;
+use qzs_model::MAX_STATE;
 use Fmi2Function as F;
 
 /// Nominal value of every continuous state [m or m/s].

@@ -21,11 +21,11 @@
 //! Loading checks length, magic, version, GUID, checksum, the phase and every value's range;
 //! any mismatch is an error, never a crash.
 
-use super::instance::MAX_STATE;
 use super::states::{Interface, Phase};
-use crate::model::integrator::{Dopri5, Statistics};
-use crate::model::{Inputs, Simulation};
-use crate::variables::{self, Values, VARIABLES};
+use qzs_model::integrator::{Dopri5, Statistics};
+use qzs_model::variables::{self, Values, VARIABLES};
+use qzs_model::MAX_STATE;
+use qzs_model::{Inputs, Simulation};
 
 /// Everything that defines an instance's future.
 #[derive(Clone, Debug, PartialEq)]

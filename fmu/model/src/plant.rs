@@ -1,11 +1,9 @@
 //! What a host plant is: its degrees of freedom (with names and roles), its equations of
 //! motion, the outputs that depend on its frame (wheel, suspension travel, tyre deflection) and
 //! the energy of its own masses and springs. Each plant implements [`Plant`] once, in its own
-//! file ([`super::platform`], [`super::quarter_car`]); [`Host`] is the one place that picks the
-//! plant a parameter set names.
+//! file ([`crate::platform`], [`crate::quarter_car`]); [`crate::host::Host`] is the one place
+//! that lists them.
 
-use super::platform::Platform;
-use super::quarter_car::QuarterCar;
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State};
 use num_dual::DualNum;
@@ -76,74 +74,6 @@ pub trait Plant {
     /// Kinetic and potential energy [J] of the plant's own masses and springs (the sensor's
     /// not included), the road held at `z` [m].
     fn energy(&self, x: &State<f64>, z: f64) -> f64;
-}
-
-/// The plant a parameter set names, by reference.
-#[derive(Clone, Copy, Debug)]
-pub enum Host<'a> {
-    /// The 2-DOF platform of §III–IV.
-    Platform(&'a Platform),
-    /// The quarter car of §VI.
-    QuarterCar(&'a QuarterCar),
-}
-
-/// Calls `$body` with `$p` bound to the plant inside `$host`.
-macro_rules! with_plant {
-    ($host:expr, $p:ident => $body:expr) => {
-        match $host {
-            Host::Platform($p) => $body,
-            Host::QuarterCar($p) => $body,
-        }
-    };
-}
-
-impl Host<'_> {
-    /// The degree of freedom with role `role`, if the plant has one.
-    pub fn dof(&self, role: DofRole) -> Option<Dof> {
-        self.dofs().iter().copied().find(|d| d.role == role)
-    }
-
-    /// `x` with every entry outside the plant's degrees of freedom set to zero.
-    pub fn restrict(&self, x: &State<f64>) -> State<f64> {
-        let mut out = [0.0; super::state::N_STATES];
-        for d in self.dofs() {
-            out[d.x] = x[d.x];
-            out[d.v] = x[d.v];
-        }
-        out
-    }
-}
-
-impl Plant for Host<'_> {
-    fn name(&self) -> &'static str {
-        with_plant!(self, p => p.name())
-    }
-
-    fn dofs(&self) -> &'static [Dof] {
-        with_plant!(self, p => p.dofs())
-    }
-
-    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
-        &self,
-        sensor: &Sensor,
-        feedback: &Feedback,
-        x: &State<T>,
-        f: &Forcing<T>,
-    ) -> State<T> {
-        with_plant!(self, p => p.derivatives(sensor, feedback, x, f))
-    }
-
-    fn frame<T: DualNum<Primitive = f64> + Copy>(
-        &self,
-        x: &State<T>,
-        f: &Forcing<T>,
-    ) -> FrameOutputs<T> {
-        with_plant!(self, p => p.frame(x, f))
-    }
-
-    fn energy(&self, x: &State<f64>, z: f64) -> f64 {
-        with_plant!(self, p => p.energy(x, z))
-    }
 }
 
 /// Roots `λ_lo ≤ λ_hi` of `λ² − sum·λ + p1·p2 = 0` with real roots (a symmetric stiffness

@@ -1,7 +1,7 @@
 //! The variable table: every FMU variable defined once, with its value reference, name, type,
 //! causality, variability, unit, start value, range and description.
 //!
-//! The FMI layer ([`crate::fmi2`]) dispatches get/set through it and the `modelDescription.xml`
+//! The FMI layer (the `qzs-fmu` crate) dispatches get/set through it and the `modelDescription.xml`
 //! generator (crate `qzs-model-description`) writes ModelVariables, ModelStructure and
 //! UnitDefinitions from it. Value references are the discriminants of [`Var`]: stable, and only
 //! ever appended to.
@@ -13,18 +13,31 @@
 //! parameter also needs its line in [`parameters`], which builds the model's nested
 //! [`Parameters`] (the road source and the initial state combine several variables).
 
-#![forbid(unsafe_code)]
-
-use crate::model::excitation::CosineSum;
-use crate::model::integrator::Tolerances;
-use crate::model::platform::Platform;
-use crate::model::quarter_car::QuarterCar;
-use crate::model::road_grid::GriddedSum;
-use crate::model::sensor::{Feedback, Sensor};
-use crate::model::spring::{ForceLaw, QzsSpring};
-use crate::model::state::{Forcing, State};
-use crate::model::{multisine_terms, Outputs, Parameters, PlantKind, RoadSource};
+use crate::excitation::CosineSum;
+use crate::integrator::Tolerances;
+use crate::platform::Platform;
+use crate::quarter_car::QuarterCar;
+use crate::road_grid::GriddedSum;
+use crate::sensor::{Feedback, Sensor};
+use crate::spring::{ForceLaw, QzsSpring};
+use crate::state::{Forcing, State};
+use crate::{multisine_terms, Outputs, Parameters, PlantKind, RoadSource};
 use std::fmt;
+
+/// Log categories declared in `modelDescription.xml`, with their descriptions (the FMI layer
+/// logs under these names).
+pub const LOG_CATEGORIES: [(&str, &str); 4] = [
+    (
+        "logStatusWarning",
+        "Warnings: parameter sets that are valid but suspect (for example a bistable sensor)",
+    ),
+    (
+        "logStatusError",
+        "Errors: invalid calls, invalid values, failed steps",
+    ),
+    ("logStatusFatal", "Internal errors"),
+    ("logCalls", "Trace of the FMI calls made on the instance"),
+];
 
 /// FMI causality.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -1074,7 +1087,7 @@ fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
         ));
     }
     // The linearisation at rest (the unstable-loop warning reads its eigenvalues).
-    let jacobian = crate::model::linear::jacobian_at_rest(p);
+    let jacobian = crate::linear::jacobian_at_rest(p);
     if let Some(&j) = jacobian.iter().find(|j| !j.is_finite()) {
         let slope = spring.force(num_dual::Dual64::new(0.0, 1.0)).eps;
         let var = if slope.is_finite() {
@@ -1295,7 +1308,7 @@ mod tests {
 
     #[test]
     fn outputs_and_calculated_parameters_have_values() {
-        let sim = crate::model::Simulation::new(parameters(&Values::default()).unwrap(), 0.0);
+        let sim = crate::Simulation::new(parameters(&Values::default()).unwrap(), 0.0);
         let outputs = sim.outputs();
         let v = Values::default();
         for var in &VARIABLES {

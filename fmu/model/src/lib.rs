@@ -1,14 +1,19 @@
-//! The physics: pure safe Rust, no FFI. Parameters, the two plants, the road excitations, the
-//! integrator and the outputs the FMU reports.
+//! # qzs-model
+//!
+//! The quasi-zero-stiffness (QZS) vibration sensor of Zhao et al. (IEEE TIE 2014) and its host
+//! plants: the physics, pure safe Rust, no FFI. Parameters, the two plants, the road
+//! excitations, the integrator and the outputs the FMU reports, and [`variables`], the variable
+//! table that the FMI layer (the `qzs-fmu` crate) and the XML generator both read.
 //!
 //! Each plant's physics is in one file: [`platform`] (paper §III–IV) and [`quarter_car`]
-//! (paper §VI), each implementing [`plant::Plant`]; [`Parameters::host`] is the one place that
-//! picks the plant. The sensor is in [`sensor`], its spring law in [`spring`]. All quantities
-//! are SI.
+//! (paper §VI), each implementing [`plant::Plant`]; [`host`] is the one place that lists the
+//! plants and [`Parameters::host`] picks the one a parameter set names. The sensor is in
+//! [`sensor`], its spring law in [`spring`]. All quantities are SI.
 
 #![forbid(unsafe_code)]
 
 pub mod excitation;
+pub mod host;
 pub mod integrator;
 pub mod linear;
 pub mod plant;
@@ -18,11 +23,21 @@ pub mod road_grid;
 pub mod sensor;
 pub mod spring;
 pub mod state;
+pub mod variables;
+
+/// The FMU's model identifier: the shared library is `binaries/<platform>/QzsSensor.so`.
+pub const MODEL_IDENTIFIER: &str = "QzsSensor";
+
+/// Largest displacement [m] or velocity [m/s] of any state entry after a step; beyond it the
+/// step is discarded (the motion diverges). The FMI layer, its serialised FMU states and the
+/// model share this one bound.
+pub const MAX_STATE: f64 = 1e6;
 
 use excitation::{Cosine, CosineSum};
+use host::Host;
 use integrator::{Dopri5, IntegrationError, Tolerances};
 use num_dual::{Dual64, DualNum};
-use plant::{Host, Plant};
+use plant::Plant;
 use platform::Platform;
 use quarter_car::QuarterCar;
 use road_grid::GriddedSum;

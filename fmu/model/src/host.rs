@@ -1,0 +1,78 @@
+//! The plants there are: [`Host`] lists each plant of its own file once, and [`with_plant!`]
+//! dispatches a [`Plant`] call to the one a parameter set names. A new plant is one variant
+//! here and one arm of the macro.
+
+use super::plant::{Dof, DofRole, FrameOutputs, Plant};
+use super::platform::Platform;
+use super::quarter_car::QuarterCar;
+use super::sensor::{Feedback, Sensor};
+use super::state::{Forcing, State};
+use num_dual::DualNum;
+
+/// The plant a parameter set names, by reference.
+#[derive(Clone, Copy, Debug)]
+pub enum Host<'a> {
+    /// The 2-DOF platform of §III–IV.
+    Platform(&'a Platform),
+    /// The quarter car of §VI.
+    QuarterCar(&'a QuarterCar),
+}
+
+/// Calls `$body` with `$p` bound to the plant inside `$host`.
+macro_rules! with_plant {
+    ($host:expr, $p:ident => $body:expr) => {
+        match $host {
+            Host::Platform($p) => $body,
+            Host::QuarterCar($p) => $body,
+        }
+    };
+}
+
+impl Host<'_> {
+    /// The degree of freedom with role `role`, if the plant has one.
+    pub fn dof(&self, role: DofRole) -> Option<Dof> {
+        self.dofs().iter().copied().find(|d| d.role == role)
+    }
+
+    /// `x` with every entry outside the plant's degrees of freedom set to zero.
+    pub fn restrict(&self, x: &State<f64>) -> State<f64> {
+        let mut out = [0.0; super::state::N_STATES];
+        for d in self.dofs() {
+            out[d.x] = x[d.x];
+            out[d.v] = x[d.v];
+        }
+        out
+    }
+}
+
+impl Plant for Host<'_> {
+    fn name(&self) -> &'static str {
+        with_plant!(self, p => p.name())
+    }
+
+    fn dofs(&self) -> &'static [Dof] {
+        with_plant!(self, p => p.dofs())
+    }
+
+    fn derivatives<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        sensor: &Sensor,
+        feedback: &Feedback,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> State<T> {
+        with_plant!(self, p => p.derivatives(sensor, feedback, x, f))
+    }
+
+    fn frame<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &State<T>,
+        f: &Forcing<T>,
+    ) -> FrameOutputs<T> {
+        with_plant!(self, p => p.frame(x, f))
+    }
+
+    fn energy(&self, x: &State<f64>, z: f64) -> f64 {
+        with_plant!(self, p => p.energy(x, z))
+    }
+}
