@@ -70,6 +70,8 @@ impl Raw {
     ) -> fmi2Component {
         let name = CString::new(name).unwrap();
         let res = CString::new("file:///tmp").unwrap();
+        // SAFETY: every pointer is to a live CString or to `callbacks`, which outlive the call;
+        // the binding was loaded from the FMU's own library.
         unsafe {
             b.fmi2Instantiate(
                 name.as_ptr(),
@@ -85,6 +87,7 @@ impl Raw {
 
     /// fmi2SetupExperiment(no tolerance, start 0, no stop), enter and exit initialisation.
     pub fn init(&self) -> fmi2Status {
+        // SAFETY: `self.c` is a live instance of this binding (freed only in Drop).
         unsafe {
             let s = self.b.fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0);
             if s != OK {
@@ -100,29 +103,34 @@ impl Raw {
 
     /// fmi2SetReal of one value.
     pub fn set_real(&self, vr: u32, v: f64) -> fmi2Status {
+        // SAFETY: a live instance; `vr` and `v` are one-element arrays on the stack.
         unsafe { self.b.fmi2SetReal(self.c, &vr, 1, &v) }
     }
 
     /// fmi2SetInteger of one value.
     pub fn set_integer(&self, vr: u32, v: i32) -> fmi2Status {
+        // SAFETY: a live instance; `vr` and `v` are one-element arrays on the stack.
         unsafe { self.b.fmi2SetInteger(self.c, &vr, 1, &v) }
     }
 
     /// fmi2GetReal of one value.
     pub fn get_real(&self, vr: u32) -> (fmi2Status, f64) {
         let mut v = f64::NAN;
+        // SAFETY: a live instance; `vr` and `v` are one-element arrays on the stack.
         let s = unsafe { self.b.fmi2GetReal(self.c, &vr, 1, &mut v) };
         (s, v)
     }
 
     /// fmi2DoStep.
     pub fn do_step(&self, t: f64, h: f64) -> fmi2Status {
+        // SAFETY: `self.c` is a live instance of this binding.
         unsafe { self.b.fmi2DoStep(self.c, t, h, 1) }
     }
 }
 
 impl Drop for Raw {
     fn drop(&mut self) {
+        // SAFETY: `self.c` is live and freed only here, once.
         unsafe { self.b.fmi2FreeInstance(self.c) }
     }
 }

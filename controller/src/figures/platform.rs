@@ -360,7 +360,6 @@ fn small_branch_error(ctx: &Context, z0: f64, l: f64) -> Result<(Option<Errors>,
     Ok((e, c))
 }
 
-/// Fig 9: accuracy against z0 and λ0 on the small-amplitude branch.
 /// Fig 9's plot: the amplitude ratio error against z0, one curve per λ0, from the grid of
 /// `(z0, λ0, error)` (no point where there is no stable state).
 fn plot_fig09(ctx: &Context, lambdas: &[f64], grid: &[(f64, f64, Option<f64>)]) -> Result<()> {
@@ -387,6 +386,7 @@ fn plot_fig09(ctx: &Context, lambdas: &[f64], grid: &[(f64, f64, Option<f64>)]) 
     plot(&ctx.out.join("fig09.svg"), &spec, &series)
 }
 
+/// Fig 9: accuracy against z0 and λ0 on the small-amplitude branch.
 pub fn fig09(ctx: &Context) -> Result<Vec<Figure>> {
     let z0s = [0.001, 0.002, 0.003, 0.004, 0.005, 0.006];
     let lambdas = [0.25, 0.26, 0.27, 0.28, 0.29, 0.3];

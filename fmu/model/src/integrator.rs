@@ -33,19 +33,37 @@ impl Tolerances {
 #[derive(Clone, Debug, PartialEq)]
 pub enum IntegrationError {
     /// The step size fell below the floating-point resolution of time at `t` [s].
-    StepSizeUnderflow { t: f64 },
+    StepSizeUnderflow {
+        /// Where [s].
+        t: f64,
+    },
     /// The state or its derivative became NaN or infinite at `t` [s].
-    NonFinite { t: f64 },
+    NonFinite {
+        /// Where [s].
+        t: f64,
+    },
     /// More than the allowed number of steps in one call, which started at `t0` [s].
-    TooManySteps { t0: f64, t: f64, steps: usize },
+    TooManySteps {
+        /// The call's start [s].
+        t0: f64,
+        /// Where the budget ran out [s].
+        t: f64,
+        /// The budget [steps].
+        steps: usize,
+    },
     /// The step size has been held at the pair's stability limit (`h·|λ| ≈ 3.3`) by a fast mode
     /// `|λ|` [1/s], at step size `h` [s], and the call's remaining span [s] would need more
     /// steps than the work budget has left: the model is stiff here.
     Stiff {
+        /// Where [s].
         t: f64,
+        /// The step size held there [s].
         h: f64,
+        /// The fast mode's rate |λ| [1/s].
         lambda: f64,
+        /// The call's span still to go [s].
         remaining: f64,
+        /// The steps the work budget has left.
         steps: usize,
     },
 }

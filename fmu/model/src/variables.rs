@@ -108,18 +108,27 @@ pub enum Kind {
     /// `fmi2Real`. `start` is `None` for calculated values. A value must be ≥ `min` (or > `min`
     /// when `min_exclusive`) and ≤ `max`.
     Real {
+        /// The unit, e.g. `"m"`; `None` for dimensionless values.
         unit: Option<&'static str>,
+        /// Start value; `None` for calculated values.
         start: Option<f64>,
+        /// Lower bound.
         min: f64,
+        /// Upper bound.
         max: f64,
+        /// Whether the lower bound itself is excluded.
         min_exclusive: bool,
     },
     /// `fmi2Integer` with an inclusive range; an enumeration when `items` is given (set and
     /// read as an Integer, declared as an Enumeration type with named items `min..=max`).
     Integer {
+        /// Start value.
         start: i32,
+        /// Lower bound (inclusive).
         min: i32,
+        /// Upper bound (inclusive).
         max: i32,
+        /// The named items of an enumeration.
         items: Option<&'static Enumeration>,
     },
 }
