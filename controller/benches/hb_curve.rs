@@ -3,10 +3,10 @@
 //! harmonic settled to 1e-4), timed in one run. Run with `cargo bench -p qzs-controller`.
 
 use qzs_controller::config::Config;
-use qzs_controller::hb::continuation::{continue_branch, Family, Settings};
-use qzs_controller::hb::HarmonicBalance;
 use qzs_controller::plants::{Param, PlantFamily, PlantSystem};
 use qzs_controller::report::first_harmonic;
+use qzs_hb::continuation::{continue_branch, Family, Settings};
+use qzs_hb::HarmonicBalance;
 use qzs_model::excitation::CosineSum;
 use qzs_model::{RoadSource, Simulation};
 use std::f64::consts::PI;

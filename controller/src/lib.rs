@@ -1,7 +1,7 @@
 //! # qzs-controller
 //!
 //! Analysis and design tools for the QZS sensor: harmonic balance with continuation and
-//! stability ([`hb`]) on the FMU's own model code ([`plants`]), and the FMU driven through a
+//! stability (the `qzs-hb` crate) on the FMU's own model code ([`plants`]), and the FMU driven through a
 //! real FMI 2.0 importer, the libloading-based `fmi` crate ([`fmu`]).
 
 #![forbid(unsafe_code)]
@@ -10,7 +10,6 @@ pub mod analysis;
 pub mod config;
 pub mod figures;
 pub mod fmu;
-pub mod hb;
 pub mod plants;
 pub mod plot;
 pub mod progress;

@@ -3,10 +3,10 @@
 //! linearised at rest by dual numbers; and every FMU output as harmonic coefficients, from the
 //! FMU's own output function evaluated at the time samples of a solution.
 
-use crate::hb::continuation::Family;
-use crate::hb::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use nalgebra::{Complex, DMatrix, DVector};
 use num_dual::{Dual64, DualNum, DualSVec64};
+use qzs_hb::continuation::Family;
+use qzs_hb::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use qzs_model::excitation::HarmonicRoad;
 use qzs_model::integrator::Tolerances;
 use qzs_model::plant::{Dof, DofRole, Plant};
@@ -365,8 +365,8 @@ impl PlantSystem {
                 // Early: the polished orbit stands for the motion only if it attracts it.
                 early = false;
                 if let Some((sol, moved)) = polished {
-                    let stable = crate::hb::stability::max_multiplier(self, &sol)
-                        < 1.0 + crate::hb::stability::MARGIN;
+                    let stable = qzs_hb::stability::max_multiplier(self, &sol)
+                        < 1.0 + qzs_hb::stability::MARGIN;
                     if stable && moved <= 10.0 * EARLY_POLISH {
                         return Some((sol, moved));
                     }
@@ -467,11 +467,11 @@ impl PlantSystem {
                     param: Param::Z0,
                 };
                 let small = family.system(self.road.z0 * 1e-3);
-                let branch = crate::hb::continuation::continue_branch(
+                let branch = qzs_hb::continuation::continue_branch(
                     hb,
                     &family,
                     &small.linear_guess(hb),
-                    crate::hb::continuation::Settings::new(small.road.z0, self.road.z0),
+                    qzs_hb::continuation::Settings::new(small.road.z0, self.road.z0),
                 )?;
                 let last = branch.points.last().expect("a branch has its start point");
                 hb.solve(self, &last.solution.coeffs)?.0

@@ -5,8 +5,8 @@
 //! them in its `[numerics]` table (`[numerics.continuation] max_points = 2000`); the JSON
 //! output of every harmonic-balance command reports them.
 
-use crate::hb::continuation::StepControl;
-use crate::hb::NewtonSettings;
+use qzs_hb::continuation::StepControl;
+use qzs_hb::NewtonSettings;
 use qzs_model::spring::StrokeLimits;
 use serde::{Deserialize, Serialize};
 
@@ -120,7 +120,7 @@ impl Default for ConvergenceSettings {
 pub struct StabilitySettings {
     /// Screening margin (0: off): a point's multiplier is first computed with a quarter of the
     /// RK4 steps and stands where its modulus lies more than this from 1 (see
-    /// [`crate::hb::stability::screened_multiplier`]); `qzs tune` screens at
+    /// [`qzs_hb::stability::screened_multiplier`]); `qzs tune` screens at
     /// [`TUNER_SCREEN`].
     pub screen: f64,
 }

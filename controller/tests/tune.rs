@@ -260,10 +260,10 @@ fn linear_alpha_and_delta_reach_the_dense_grid_optimum() {
 /// peak-to-peak after 400 periods). `None` when the loop is unstable at rest.
 fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Option<(f64, f64)> {
     use qzs_controller::analysis::freq::{compute_curve, FreqSpec};
-    use qzs_controller::hb::continuation::Family;
-    use qzs_controller::hb::sweep::SweepEnd;
-    use qzs_controller::hb::Oscillator;
     use qzs_controller::plants::Param;
+    use qzs_hb::continuation::Family;
+    use qzs_hb::sweep::SweepEnd;
+    use qzs_hb::Oscillator;
     use qzs_model::variables::Var;
     if !linear_stable(alpha, delta) {
         return None;

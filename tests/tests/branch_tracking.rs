@@ -10,12 +10,12 @@ use qzs_controller::analysis::freq::{
     FreqSpec,
 };
 use qzs_controller::config::Config;
-use qzs_controller::hb::bifurcation::Kind;
-use qzs_controller::hb::continuation::Family;
-use qzs_controller::hb::sweep::Jump;
-use qzs_controller::hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillator};
 use qzs_controller::plants::{Param, PlantSystem};
 use qzs_controller::report::first_harmonic;
+use qzs_hb::bifurcation::Kind;
+use qzs_hb::continuation::Family;
+use qzs_hb::sweep::Jump;
+use qzs_hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillator};
 use qzs_integration_tests::{load, set_initial_state};
 use qzs_model::variables::Var;
 use std::f64::consts::PI;

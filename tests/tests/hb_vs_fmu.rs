@@ -3,10 +3,10 @@
 //! the `fmi` crate, started on the branch) to 1e-4 relative.
 
 use qzs_controller::config::Config;
-use qzs_controller::hb::stability::max_multiplier;
-use qzs_controller::hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_controller::plants::{output_named, PlantSystem};
 use qzs_controller::report::first_harmonic;
+use qzs_hb::stability::max_multiplier;
+use qzs_hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_integration_tests::{load, set_initial_state};
 use std::f64::consts::PI;
 
@@ -164,7 +164,7 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
     let (c, _) = hb
         .solve(&base, &curve.branch.points[i].solution.coeffs)
         .unwrap();
-    let sol = qzs_controller::hb::HbSolution {
+    let sol = qzs_hb::HbSolution {
         omega: w,
         param: w,
         coeffs: c,

@@ -9,13 +9,13 @@
 //!   motion: the measure `qzs run` reports as `|err|/|x2|`. It combines both others.
 
 use super::freq::{compute_curve, sweep_state, Curve, Direction, FreqSpec};
-use crate::hb::HbSolution;
 use crate::plants::{Param, PlantSystem};
 use crate::plot::Series;
 use crate::progress::Progress;
 use crate::settings::NumericalSettings;
 use crate::table::{short, Cell, Table};
 use anyhow::{bail, Result};
+use qzs_hb::HbSolution;
 use qzs_model::spring::StrokeLimits;
 use qzs_model::variables::Var;
 use rayon::prelude::*;

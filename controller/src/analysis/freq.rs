@@ -5,16 +5,16 @@
 //! (continuation from both ends, Floquet stability, sweeps, branch switching) → a [`Curve`]
 //! with typed [`Event`]s → views ([`curves_table`], [`curve_series`]).
 
-use crate::hb::bifurcation::{classify, Bifurcation, Kind, Scope};
-use crate::hb::continuation::{continue_branch, Branch, Family, StopReason};
-use crate::hb::stability::{critical_multiplier, screened_multiplier};
-use crate::hb::sweep::{sweep, Gap, Jump, Landing, Sweep, SweepEnd, SweepSettings};
-use crate::hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillator};
 use crate::plants::{Param, PlantFamily, PlantSystem};
 use crate::plot::{Series, Style};
 use crate::settings::NumericalSettings;
 use crate::table::{Cell, Table};
 use anyhow::{bail, Context, Result};
+use qzs_hb::bifurcation::{classify, Bifurcation, Kind, Scope};
+use qzs_hb::continuation::{continue_branch, Branch, Family, StopReason};
+use qzs_hb::stability::{critical_multiplier, screened_multiplier};
+use qzs_hb::sweep::{sweep, Gap, Jump, Landing, Sweep, SweepEnd, SweepSettings};
+use qzs_hb::{amplitude_phase, HarmonicBalance, HbSolution, Oscillator};
 use qzs_model::spring::{StrokeLimits, StrokeProblem};
 use qzs_model::variables::Var;
 use rayon::prelude::*;
@@ -225,7 +225,7 @@ pub struct Curve {
     /// Whether each branch point's sensor stroke is within the validity limit.
     pub valid: Vec<bool>,
     /// Newton's settings of the solves at requested values.
-    pub newton: crate::hb::NewtonSettings,
+    pub newton: qzs_hb::NewtonSettings,
 }
 
 impl Curve {
@@ -1201,7 +1201,7 @@ pub fn stable_states_at(curve: &Curve, at: f64) -> Vec<HbSolution> {
         .filter_map(|i| curve.solve_between(i - 1, i, at))
         .filter(|s| {
             let mu = critical_multiplier(&curve.family.system(at), s);
-            mu.norm() < 1.0 + crate::hb::stability::MARGIN
+            mu.norm() < 1.0 + qzs_hb::stability::MARGIN
         })
         .collect()
 }

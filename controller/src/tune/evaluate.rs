@@ -25,12 +25,12 @@ use super::samples::{self, LoopSample, Perf, Sampler};
 use super::{step, Gains, Limit, Objective, TuneSpec};
 use crate::analysis::freq::{compute_curve, Curve, FreqSpec};
 use crate::config::Config;
-use crate::hb::continuation::Family;
-use crate::hb::{HarmonicBalance, Oscillator};
 use crate::plants::{Param, PlantSystem};
 use crate::progress::Progress;
 use anyhow::{Context, Result};
 use nalgebra::Complex;
+use qzs_hb::continuation::Family;
+use qzs_hb::{HarmonicBalance, Oscillator};
 use qzs_model::sensor::Feedback;
 use qzs_model::variables::Var;
 use rayon::prelude::*;
@@ -598,7 +598,7 @@ fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<
             };
             // A state Newton cannot follow under the probe (at a fold) is left out.
             let (c, _) = hb.solve(&probed, &road.coeffs).ok()?;
-            let both = crate::hb::HbSolution {
+            let both = qzs_hb::HbSolution {
                 coeffs: c,
                 ..road.clone()
             };
@@ -655,8 +655,8 @@ pub fn tuner_numerics(
 
 /// The windows without a periodic state of one sweep: its gaps, and from where it ends
 /// without one to the end of the band it was heading for.
-fn windows(s: &crate::hb::sweep::Sweep, up: bool, band: (f64, f64)) -> Vec<(f64, f64)> {
-    use crate::hb::sweep::SweepEnd;
+fn windows(s: &qzs_hb::sweep::Sweep, up: bool, band: (f64, f64)) -> Vec<(f64, f64)> {
+    use qzs_hb::sweep::SweepEnd;
     let mut out: Vec<(f64, f64)> = s.gaps.iter().map(|g| (g.from, g.to)).collect();
     if let SweepEnd::NotPeriodic { param } | SweepEnd::NotRepresented { param } = s.end {
         out.push((param, if up { band.1 } else { band.0 }));

@@ -12,11 +12,11 @@
 use super::Gains;
 use crate::config::Config;
 use crate::fmu::Fmu;
-use crate::hb::HarmonicBalance;
 use crate::plants::PlantSystem;
 use crate::progress::Progress;
 use anyhow::{anyhow, Context, Result};
 use nalgebra::Complex;
+use qzs_hb::HarmonicBalance;
 use qzs_model::excitation::HarmonicRoad;
 use qzs_model::sensor::Feedback;
 use qzs_model::variables::Var;
@@ -347,7 +347,7 @@ fn hb_point(
     };
     let warm = guess.and_then(|c| hb.solve(&sys, &c).ok());
     let road = match warm {
-        Some((coeffs, _)) => crate::hb::HbSolution {
+        Some((coeffs, _)) => qzs_hb::HbSolution {
             omega: w,
             param: w,
             coeffs,
@@ -364,7 +364,7 @@ fn hb_point(
     let (c, _) = hb
         .solve(&probed, &road.coeffs)
         .with_context(|| format!("harmonic balance with the probe force at ω = {w} rad/s"))?;
-    let both = crate::hb::HbSolution {
+    let both = qzs_hb::HbSolution {
         coeffs: c,
         ..road.clone()
     };

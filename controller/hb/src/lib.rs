@@ -1,4 +1,17 @@
-//! Multi-harmonic balance for periodically forced mechanical systems `ẍ = a(x, ẋ, t)`.
+//! # qzs-hb
+//!
+//! Multi-harmonic balance for periodically forced mechanical systems `ẍ = a(x, ẋ, t)`, in
+//! stages, as HarmonicBalance.jl separates them:
+//!
+//! 1. **the system**: an [`Oscillator`] (its accelerations, generic over dual numbers);
+//! 2. **the method**: [`HarmonicBalance`] (AFT with analytic Jacobians, Newton);
+//! 3. **branches and curves**: [`continuation`] (pseudo-arclength over a [`continuation::Family`]
+//!    of systems) and [`sweep`] (up and down sweeps that jump where a branch ends, landing by
+//!    time simulation);
+//! 4. **classification**: [`stability`] (Floquet multipliers) and [`bifurcation`] (fold,
+//!    period doubling, Neimark–Sacker; located by bisection).
+//!
+//! The crate knows nothing of the QZS sensor: the plants are adapted in `qzs-controller`.
 //!
 //! Each degree of freedom is `x(t) = c0 + Σ_{k=1..H} (a_k·cos kωt + b_k·sin kωt)`; the constant
 //! term and even harmonics are kept. The nonlinear accelerations are evaluated by alternating
