@@ -532,8 +532,10 @@ impl Oscillator for PlantSystem {
 /// at 38 rad/s on the paper's car, and the harmonics a response needs).
 pub const MAX_OMEGA: f64 = 1000.0;
 
-/// Parameters harmonic balance can be continued in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// Parameters harmonic balance can be continued in (the `--param` of `qzs freq`).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Param {
     /// Road frequency ω [rad/s].
@@ -567,11 +569,6 @@ impl Param {
             Param::Lambda0 => "lambda0",
             Param::Alpha => "alpha",
         }
-    }
-
-    /// Parses a CLI name.
-    pub fn parse(s: &str) -> Option<Param> {
-        Param::ALL.into_iter().find(|p| p.name() == s)
     }
 
     /// Name and unit for tables.

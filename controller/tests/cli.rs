@@ -48,7 +48,8 @@ fn bad_parameters_are_rejected_naming_the_field_and_range() {
     );
     let o = qzs(&["freq", "--param", "mass"]);
     assert!(
-        stderr(&o).contains("--param: \"mass\" is not one of omega, z0, lambda0, alpha"),
+        stderr(&o).contains("invalid value 'mass' for '--param <PARAM>'")
+            && stderr(&o).contains("[possible values: omega, z0, lambda0, alpha]"),
         "{}",
         stderr(&o)
     );

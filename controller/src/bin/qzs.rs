@@ -169,9 +169,9 @@ struct ForceArgs {
 struct FreqArgs {
     #[command(flatten)]
     common: Common,
-    /// Continuation parameter: omega, z0, lambda0 or alpha.
-    #[arg(long, default_value = "omega")]
-    param: String,
+    /// Continuation parameter.
+    #[arg(long, value_enum, default_value_t = Param::Omega)]
+    param: Param,
     /// Start value (default: 1 rad/s for omega, z0/10 for z0, λ0*/2 for lambda0, 0 for alpha;
     /// frequencies also as 0.5Hz).
     #[arg(long)]
@@ -270,9 +270,10 @@ struct FiguresArgs {
 struct TuneArgs {
     #[command(flatten)]
     common: Common,
-    /// Gains to tune: `alpha` (the paper's controller) or `alpha,delta`.
-    #[arg(long, value_delimiter = ',', num_args = 1.., default_values = ["alpha"])]
-    gains: Vec<String>,
+    /// Gains to tune: `alpha` (the paper's controller) or `alpha,delta` (also as the FMU names
+    /// controller.alpha, controller.delta).
+    #[arg(long, value_enum, value_delimiter = ',', num_args = 1.., default_values = ["alpha"])]
+    gains: Vec<tune::Gain>,
     /// Search interval of a gain, `name=lo:hi` (repeatable; `alpha`, `delta` or the FMU names).
     #[arg(long, value_name = "NAME=LO:HI")]
     bounds: Vec<String>,
@@ -281,11 +282,11 @@ struct TuneArgs {
     band: Vec<f64>,
     /// Objective: `peak` (largest body transmissibility) or `rms` (measured on an ISO 8608
     /// road over the band, in time: docs/tuning.md).
-    #[arg(long, default_value = "peak")]
-    objective: String,
+    #[arg(long, value_enum, default_value = "peak")]
+    objective: tune::view::ObjectiveKind,
     /// Output of the RMS objective: `accel` (body acceleration) or `body` (displacement).
-    #[arg(long, default_value = "accel")]
-    output: String,
+    #[arg(long, value_enum, default_value = "accel")]
+    output: tune::samples::Perf,
     /// ISO 8608 road class of the RMS objective (1 = A … 8 = H).
     #[arg(long, default_value_t = 3)]
     road_class: i32,
@@ -303,8 +304,8 @@ struct TuneArgs {
     #[arg(long)]
     max_tyre_load: Option<f64>,
     /// Sampler: `hb` (harmonic balance of the nonlinear model), `linear` or `fmu` (black box).
-    #[arg(long, default_value = "hb")]
-    samples: String,
+    #[arg(long, value_enum, default_value = "hb")]
+    samples: tune::samples::SamplerKind,
     /// Number of sample frequencies (200 to 5000).
     #[arg(long, default_value_t = 200)]
     points: usize,
@@ -650,12 +651,7 @@ fn param_value(param: Param, text: &str, option: &str) -> Result<f64> {
 }
 
 fn freq_spec(a: &FreqArgs, cfg: &Config, base: &PlantSystem) -> Result<freq::FreqSpec> {
-    let param = Param::parse(&a.param).ok_or_else(|| {
-        anyhow!(
-            "--param: {:?} is not one of omega, z0, lambda0, alpha",
-            a.param
-        )
-    })?;
+    let param = a.param;
     if param == Param::Alpha && !a.alpha.is_empty() {
         bail!("--alpha sets one curve per gain; with --param alpha the gain is the continuation parameter: use --from/--to instead");
     }
@@ -875,16 +871,10 @@ fn fmu_names(a: &TuneArgs) -> Result<tune::samples::FmuNames> {
 }
 
 fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune::TuneSpec> {
-    let free = a
-        .gains
-        .iter()
-        .map(|g| {
-            tune::Gain::parse(g)
-                .ok_or_else(|| anyhow!("--gains: {g:?} is not a gain (alpha, delta)"))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let free = a.gains.clone();
     if free.iter().enumerate().any(|(i, g)| free[..i].contains(g)) {
-        bail!("--gains: a gain is named twice in {:?}", a.gains);
+        let names: Vec<_> = free.iter().map(|g| g.name()).collect();
+        bail!("--gains: a gain is named twice in {}", names.join(","));
     }
     let mut bounds = tune::Gain::ALL.map(|g| g.default_bounds());
     for b in &a.bounds {
@@ -898,29 +888,24 @@ fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune::TuneSpec>
         }
         bounds[g.index()] = r;
     }
-    let output = match a.output.as_str() {
-        "accel" => tune::samples::Perf::Accel,
-        "body" => tune::samples::Perf::Body,
-        o => bail!("--output: {o:?} is not one of accel, body"),
-    };
-    let objective = match a.objective.as_str() {
-        "peak" => tune::Objective::Peak,
-        "rms" => tune::Objective::Rms {
-            output,
+    let objective = match a.objective {
+        tune::view::ObjectiveKind::Peak => tune::Objective::Peak,
+        tune::view::ObjectiveKind::Rms => tune::Objective::Rms {
+            output: a.output,
             class: a.road_class,
             speed: a.speed,
         },
-        o => bail!("--objective: {o:?} is not one of peak, rms"),
     };
-    let sampler = match a.samples.as_str() {
-        "hb" => tune::samples::Sampler::Hb,
-        "linear" => tune::samples::Sampler::Linear,
-        "fmu" => tune::samples::Sampler::Fmu(Box::new(tune::samples::FmuSampler {
-            path: fmu_path.to_path_buf(),
-            names: fmu_names(a)?,
-            settle: a.settle,
-        })),
-        s => bail!("--samples: {s:?} is not one of hb, linear, fmu"),
+    let sampler = match a.samples {
+        tune::samples::SamplerKind::Hb => tune::samples::Sampler::Hb,
+        tune::samples::SamplerKind::Linear => tune::samples::Sampler::Linear,
+        tune::samples::SamplerKind::Fmu => {
+            tune::samples::Sampler::Fmu(Box::new(tune::samples::FmuSampler {
+                path: fmu_path.to_path_buf(),
+                names: fmu_names(a)?,
+                settle: a.settle,
+            }))
+        }
     };
     let limits = [
         (tune::Limit::MaxForce, a.max_force),

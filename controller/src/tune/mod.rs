@@ -28,13 +28,15 @@ pub use search::tune;
 use serde::Serialize;
 use std::sync::Arc;
 
-/// A feedback gain.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+/// A feedback gain (`--gains` takes the short names or the FMU names).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Gain {
     /// α [N/m] on y.
+    #[value(alias = "controller.alpha")]
     Alpha,
     /// δ [N·s/m] on ẏ.
+    #[value(alias = "controller.delta")]
     Delta,
 }
 

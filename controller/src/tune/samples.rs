@@ -28,8 +28,9 @@ use std::path::PathBuf;
 /// A complex amplitude.
 pub type C = Complex<f64>;
 
-/// The performance outputs the tuner reports and constrains.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+/// The performance outputs the tuner reports and constrains (`--output` of the RMS objective:
+/// `body` or `accel`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Perf {
     /// Body displacement `body.x` [m] (transmissibility after dividing by z0).
@@ -37,8 +38,10 @@ pub enum Perf {
     /// Body acceleration `body.a` [m/s²].
     Accel,
     /// Suspension travel `suspension.travel` [m].
+    #[value(skip)]
     Travel,
     /// Tyre deflection `tyre.deflection` [m].
+    #[value(skip)]
     Tyre,
 }
 
@@ -228,6 +231,17 @@ pub enum Sampler {
     Hb,
     /// Steady-state runs of an FMU through the `fmi` crate.
     Fmu(Box<FmuSampler>),
+}
+
+/// Which sampler, as `--samples` names it ([`Sampler`] without its FMU settings).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SamplerKind {
+    /// Harmonic balance of the nonlinear model.
+    Hb,
+    /// The model linearised at rest.
+    Linear,
+    /// Steady-state runs of an FMU (black box).
+    Fmu,
 }
 
 /// A black-box FMU to sample.

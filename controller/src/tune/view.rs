@@ -38,8 +38,8 @@ pub struct ObjectiveReport {
     pub peak_omega: Option<f64>,
 }
 
-/// Which objective, as the JSON names it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+/// Which objective, as the JSON and `--objective` name it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum ObjectiveKind {
     /// The largest body transmissibility under the harmonic road.
