@@ -117,17 +117,24 @@ pub fn unit_of(v: Var) -> &'static str {
     }
 }
 
+/// A name that is not one of the FMU's outputs.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{name:?} is not available: it is not an output of the FMU (choose from {})", .outputs.join(", "))]
+pub struct UnknownOutput {
+    /// The name given.
+    pub name: String,
+    /// The outputs there are.
+    pub outputs: Vec<&'static str>,
+}
+
 /// The output variable named `name`, or an error listing the outputs.
-pub fn output_named(name: &str) -> Result<Var, String> {
+pub fn output_named(name: &str) -> Result<Var, UnknownOutput> {
     hb_outputs()
         .find(|v| v.name == name)
         .map(|v| v.id)
-        .ok_or_else(|| {
-            let all: Vec<&str> = hb_outputs().map(|v| v.name).collect();
-            format!(
-                "{name:?} is not available: it is not an output of the FMU (choose from {})",
-                all.join(", ")
-            )
+        .ok_or_else(|| UnknownOutput {
+            name: name.into(),
+            outputs: hb_outputs().map(|v| v.name).collect(),
         })
 }
 

@@ -6,7 +6,7 @@
 //! output of every harmonic-balance command reports them.
 
 use qzs_hb::continuation::StepControl;
-use qzs_hb::NewtonSettings;
+use qzs_hb::{NewtonSettings, Range, SettingError};
 use qzs_model::spring::StrokeLimits;
 use serde::{Deserialize, Serialize};
 
@@ -149,68 +149,69 @@ pub struct NumericalSettings {
     pub stability: StabilitySettings,
 }
 
-fn in_open(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), String> {
-    if v > lo && v < hi {
-        Ok(())
-    } else {
-        Err(format!("numerics.{name} = {v} must be in ({lo}, {hi})"))
-    }
-}
-
-fn in_whole(name: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
-    if (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(format!("numerics.{name} = {v} must be in [{lo}, {hi}]"))
-    }
-}
-
 impl NumericalSettings {
-    /// Checks every field; the error names it and its range.
-    pub fn validate(&self) -> Result<(), String> {
-        self.newton
-            .validate()
-            .map_err(|e| format!("numerics.{e}"))?;
-        self.continuation
-            .validate()
-            .map_err(|e| format!("numerics.{e}"))?;
-        in_open("settle.tolerance", self.settle.tolerance, 0.0, 1e-2)?;
-        in_whole("settle.max_periods", self.settle.max_periods, 10, 100_000)?;
-        in_open("matching.same_end", self.matching.same_end, 0.0, 1.0)?;
-        in_open(
-            "matching.known_branch",
-            self.matching.known_branch,
-            0.0,
-            1.0,
-        )?;
-        in_open(
-            "matching.landing_offset",
-            self.matching.landing_offset,
-            0.0,
-            0.1,
-        )?;
-        in_open("matching.retry_step", self.matching.retry_step, 0.0, 0.5)?;
-        in_open(
-            "validity.geometry_fraction",
-            self.validity.geometry_fraction,
-            0.0,
-            10.0,
-        )?;
-        in_open(
-            "validity.taylor_tolerance",
-            self.validity.taylor_tolerance,
-            0.0,
-            1.0,
-        )?;
-        let c = &self.convergence;
-        in_whole("convergence.extra_harmonics", c.extra_harmonics, 1, 20)?;
-        in_open("convergence.tolerance", c.tolerance, 0.0, 1.0)?;
-        in_whole("convergence.max_harmonics", c.max_harmonics, 1, 50)?;
-        if !(0.0..0.5).contains(&self.stability.screen) {
-            return Err(format!(
-                "numerics.stability.screen = {} must be in [0, 0.5)",
-                self.stability.screen
-            ));
+    /// Checks every field; the error names it (`numerics.…`) and its range.
+    pub fn validate(&self) -> Result<(), SettingError> {
+        self.check_fields().map_err(|e| e.within("numerics"))
+    }
+
+    fn check_fields(&self) -> Result<(), SettingError> {
+        self.newton.validate()?;
+        self.continuation.validate()?;
+        let whole = |lo: usize, hi: usize| Range::Closed(lo as f64, hi as f64);
+        let (c, m) = (&self.convergence, &self.matching);
+        let checks = [
+            (
+                "settle.tolerance",
+                self.settle.tolerance,
+                Range::Open(0.0, 1e-2),
+            ),
+            (
+                "settle.max_periods",
+                self.settle.max_periods as f64,
+                whole(10, 100_000),
+            ),
+            ("matching.same_end", m.same_end, Range::Open(0.0, 1.0)),
+            (
+                "matching.known_branch",
+                m.known_branch,
+                Range::Open(0.0, 1.0),
+            ),
+            (
+                "matching.landing_offset",
+                m.landing_offset,
+                Range::Open(0.0, 0.1),
+            ),
+            ("matching.retry_step", m.retry_step, Range::Open(0.0, 0.5)),
+            (
+                "validity.geometry_fraction",
+                self.validity.geometry_fraction,
+                Range::Open(0.0, 10.0),
+            ),
+            (
+                "validity.taylor_tolerance",
+                self.validity.taylor_tolerance,
+                Range::Open(0.0, 1.0),
+            ),
+            (
+                "convergence.extra_harmonics",
+                c.extra_harmonics as f64,
+                whole(1, 20),
+            ),
+            ("convergence.tolerance", c.tolerance, Range::Open(0.0, 1.0)),
+            (
+                "convergence.max_harmonics",
+                c.max_harmonics as f64,
+                whole(1, 50),
+            ),
+            (
+                "stability.screen",
+                self.stability.screen,
+                Range::ClosedOpen(0.0, 0.5),
+            ),
+        ];
+        for (field, v, range) in checks {
+            SettingError::check(field, v, range)?;
         }
         Ok(())
     }
@@ -225,15 +226,23 @@ mod tests {
         NumericalSettings::default().validate().unwrap();
         let mut s = NumericalSettings::default();
         s.continuation.max_points = 3;
-        assert!(s
-            .validate()
-            .unwrap_err()
-            .contains("continuation.max_points = 3"));
+        let e = s.validate().unwrap_err();
+        assert_eq!(e.field, "numerics.continuation.max_points");
+        assert_eq!(e.range, Range::Closed(10.0, 100_000.0));
+        assert!(e
+            .to_string()
+            .contains("continuation.max_points = 3 must be in [10, 100000]"));
         let mut s = NumericalSettings::default();
         s.newton.tolerance = -1.0;
-        assert!(s.validate().unwrap_err().contains("newton.tolerance"));
+        assert_eq!(s.validate().unwrap_err().field, "numerics.newton.tolerance");
         let mut s = NumericalSettings::default();
         s.settle.tolerance = 0.5;
-        assert!(s.validate().unwrap_err().contains("settle.tolerance"));
+        assert_eq!(s.validate().unwrap_err().field, "numerics.settle.tolerance");
+        let mut s = NumericalSettings::default();
+        s.stability.screen = 0.5;
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "numerics.stability.screen = 0.5 must be in [0, 0.5)"
+        );
     }
 }

@@ -4,7 +4,7 @@
 //! Unknowns are scaled, `Ŷ = [X/x_ref, λ/λ_ref]`, so that the arclength mixes displacement
 //! coefficients and the parameter in comparable units.
 
-use super::{HarmonicBalance, HbError, HbSolution, Oscillator};
+use super::{HarmonicBalance, HbError, HbSolution, Oscillator, Range, SettingError};
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// A one-parameter family of systems (the system carries its excitation frequency).
@@ -82,29 +82,29 @@ impl Default for StepControl {
 
 impl StepControl {
     /// Checks every field; the error names it and its range.
-    pub fn validate(&self) -> Result<(), String> {
-        let open = |name: &str, v: f64, lo: f64, hi: f64| {
-            (v > lo && v < hi)
-                .then_some(())
-                .ok_or_else(|| format!("continuation.{name} = {v} must be in ({lo}, {hi})"))
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let check = |field, v, range| {
+            SettingError::check(field, v, range).map_err(|e| e.within("continuation"))
         };
-        let whole = |name: &str, v: usize, lo: usize, hi: usize| {
-            (lo..=hi)
-                .contains(&v)
-                .then_some(())
-                .ok_or_else(|| format!("continuation.{name} = {v} must be in [{lo}, {hi}]"))
-        };
-        open("max_step", self.max_step, 0.0, 1.0)?;
-        open("min_step", self.min_step, 0.0, self.max_step)?;
-        if !(self.step >= self.min_step && self.step <= self.max_step) {
-            return Err(format!(
-                "continuation.step = {} must be in [min_step, max_step] = [{}, {}]",
-                self.step, self.min_step, self.max_step
-            ));
-        }
-        whole("max_points", self.max_points, 10, 100_000)?;
-        open("corrector_tolerance", self.corrector_tolerance, 0.0, 1e-3)?;
-        whole("corrector_iterations", self.corrector_iterations, 2, 100)
+        let whole = |lo: usize, hi: usize| Range::Closed(lo as f64, hi as f64);
+        check("max_step", self.max_step, Range::Open(0.0, 1.0))?;
+        check("min_step", self.min_step, Range::Open(0.0, self.max_step))?;
+        check(
+            "step",
+            self.step,
+            Range::Closed(self.min_step, self.max_step),
+        )?;
+        check("max_points", self.max_points as f64, whole(10, 100_000))?;
+        check(
+            "corrector_tolerance",
+            self.corrector_tolerance,
+            Range::Open(0.0, 1e-3),
+        )?;
+        check(
+            "corrector_iterations",
+            self.corrector_iterations as f64,
+            whole(2, 100),
+        )
     }
 
     /// The settings of one run from `start` to `end`.

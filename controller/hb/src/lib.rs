@@ -72,6 +72,74 @@ pub trait Oscillator: Sync {
     }
 }
 
+/// The interval a numerical setting may take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Range {
+    /// `lo < v < hi`.
+    Open(f64, f64),
+    /// `lo ≤ v ≤ hi`.
+    Closed(f64, f64),
+    /// `lo ≤ v < hi`.
+    ClosedOpen(f64, f64),
+}
+
+impl Range {
+    /// Whether `v` lies in the interval.
+    pub fn contains(self, v: f64) -> bool {
+        match self {
+            Range::Open(lo, hi) => v > lo && v < hi,
+            Range::Closed(lo, hi) => v >= lo && v <= hi,
+            Range::ClosedOpen(lo, hi) => v >= lo && v < hi,
+        }
+    }
+}
+
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Range::Open(lo, hi) => write!(f, "({lo}, {hi})"),
+            Range::Closed(lo, hi) => write!(f, "[{lo}, {hi}]"),
+            Range::ClosedOpen(lo, hi) => write!(f, "[{lo}, {hi})"),
+        }
+    }
+}
+
+/// A numerical setting outside the interval it may take; `field` is its dotted name, e.g.
+/// `newton.tolerance` (a caller that nests the settings prefixes its own table's name).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{field} = {value} must be in {range}")]
+pub struct SettingError {
+    /// The setting's dotted name.
+    pub field: String,
+    /// Its value.
+    pub value: f64,
+    /// Where it must lie.
+    pub range: Range,
+}
+
+impl SettingError {
+    /// `Ok` when `value` lies in `range`, else the error for `field`.
+    pub fn check(field: &str, value: f64, range: Range) -> Result<(), SettingError> {
+        if range.contains(value) {
+            Ok(())
+        } else {
+            Err(SettingError {
+                field: field.into(),
+                value,
+                range,
+            })
+        }
+    }
+
+    /// The same error with `prefix.` before the field's name.
+    pub fn within(self, prefix: &str) -> SettingError {
+        SettingError {
+            field: format!("{prefix}.{}", self.field),
+            ..self
+        }
+    }
+}
+
 /// Newton's method settings of a harmonic-balance solve.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -93,20 +161,15 @@ impl Default for NewtonSettings {
 
 impl NewtonSettings {
     /// Checks the values; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.tolerance > 0.0 && self.tolerance < 1e-2) {
-            return Err(format!(
-                "newton.tolerance = {} must be in (0, 0.01)",
-                self.tolerance
-            ));
-        }
-        if !(1..=1000).contains(&self.max_iterations) {
-            return Err(format!(
-                "newton.max_iterations = {} must be in [1, 1000]",
-                self.max_iterations
-            ));
-        }
-        Ok(())
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let check =
+            |field, v, range| SettingError::check(field, v, range).map_err(|e| e.within("newton"));
+        check("tolerance", self.tolerance, Range::Open(0.0, 1e-2))?;
+        check(
+            "max_iterations",
+            self.max_iterations as f64,
+            Range::Closed(1.0, 1000.0),
+        )
     }
 }
 
@@ -128,9 +191,10 @@ pub struct HarmonicBalance {
 }
 
 /// Why a harmonic-balance solve failed.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum HbError {
     /// Newton's method did not converge.
+    #[error("harmonic balance did not converge in {iterations} Newton iterations (residual {residual:.3e})")]
     NoConvergence {
         /// Iterations made.
         iterations: usize,
@@ -138,19 +202,9 @@ pub enum HbError {
         residual: f64,
     },
     /// The Jacobian is singular.
+    #[error("harmonic-balance Jacobian is singular")]
     Singular,
 }
-
-impl std::fmt::Display for HbError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            HbError::NoConvergence { iterations, residual } => write!(f, "harmonic balance did not converge in {iterations} Newton iterations (residual {residual:.3e})"),
-            HbError::Singular => write!(f, "harmonic-balance Jacobian is singular"),
-        }
-    }
-}
-
-impl std::error::Error for HbError {}
 
 impl HarmonicBalance {
     /// A discretisation with `harmonics` harmonics (≥ 1) and `N = 4H + 4` samples.

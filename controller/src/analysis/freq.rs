@@ -63,7 +63,7 @@ impl FreqSpec {
             bail!("--outputs: name at least one output");
         }
         check_harmonics(self.harmonics)?;
-        self.numerics.validate().map_err(anyhow::Error::msg)?;
+        self.numerics.validate()?;
         let (name, unit) = (self.param.name(), self.param.unit());
         if !(self.from.is_finite() && self.to.is_finite()) || self.from == self.to {
             bail!(

@@ -182,7 +182,7 @@ pub fn all(
     if let Some(h) = harmonics {
         check_harmonics(h)?;
     }
-    numerics.validate().map_err(anyhow::Error::msg)?;
+    numerics.validate()?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let ctx = Context {
         fmu,

@@ -6,6 +6,7 @@
 use super::snapshot::Snapshot;
 use super::states::{Fmi2Function, Interface, Phase};
 use super::types::*;
+use qzs_model::integrator::IntegrationError;
 use qzs_model::variables::{
     self, Causality, Kind, Local, ParamError, Values, Var, Variability, Variable, LOG_CATEGORIES,
 };
@@ -431,8 +432,8 @@ impl Instance {
         Status::Ok
     }
 
-    /// Whether `var` may be set now; an error message says why not.
-    fn settable(&self, var: &Variable) -> Result<(), String> {
+    /// Whether `var` may be set now; the error says why not.
+    fn settable(&self, var: &Variable) -> Result<(), NotSettable> {
         let ok = match (var.causality, var.variability) {
             (Causality::Parameter, Variability::Tunable) => matches!(
                 self.phase,
@@ -453,19 +454,21 @@ impl Instance {
                     Causality::Local(Local::Derivative(_)) => "a state derivative",
                     _ => "the independent variable",
                 };
-                return Err(format!("{} is {what} and cannot be set", var.name));
+                return Err(NotSettable::Never {
+                    name: var.name,
+                    what,
+                });
             }
         };
         if ok {
             Ok(())
         } else {
-            Err(format!(
-                "{} ({} {}) cannot be set in state {:?}",
-                var.name,
-                var.variability.as_str(),
-                var.causality.as_str(),
-                self.phase
-            ))
+            Err(NotSettable::NotNow {
+                name: var.name,
+                variability: var.variability.as_str(),
+                causality: var.causality.as_str(),
+                phase: self.phase,
+            })
         }
     }
 
@@ -743,15 +746,59 @@ impl Instance {
     }
 }
 
-/// Integrates `sim` to `t_end`; an error (as a message) where the integrator fails or the state
-/// leaves its bound [`MAX_STATE`].
-fn advance_within_bound(sim: &mut Simulation, t_end: f64) -> Result<(), String> {
-    sim.advance_to(t_end).map_err(|e| e.to_string())?;
+/// Why a variable cannot be set (the message the FMU logs with its `fmi2Error`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+enum NotSettable {
+    /// Its causality never allows it.
+    #[error("{name} is {what} and cannot be set")]
+    Never {
+        /// The variable.
+        name: &'static str,
+        /// What it is, e.g. "an output".
+        what: &'static str,
+    },
+    /// Not in the instance's current state.
+    #[error("{name} ({variability} {causality}) cannot be set in state {phase:?}")]
+    NotNow {
+        /// The variable.
+        name: &'static str,
+        /// Its variability.
+        variability: &'static str,
+        /// Its causality.
+        causality: &'static str,
+        /// The instance's state.
+        phase: Phase,
+    },
+}
+
+/// Why a step cannot be completed (the message the FMU logs with its `fmi2Discard`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+enum StepFailure {
+    /// The integrator stopped.
+    #[error("{0}")]
+    Integration(IntegrationError),
+    /// State entry `entry` reached `value` at `t_end` [s], beyond [`MAX_STATE`].
+    #[error("the state left its bound |x| ≤ {MAX_STATE:e} (entry {entry} = {value:e} at {t_end} s): the motion diverges (is the closed loop unstable, e.g. a destabilising controller.alpha?)")]
+    Diverged {
+        /// Which state entry.
+        entry: usize,
+        /// Its value.
+        value: f64,
+        /// The step's end [s].
+        t_end: f64,
+    },
+}
+
+/// Integrates `sim` to `t_end`; an error where the integrator fails or the state leaves its
+/// bound [`MAX_STATE`].
+fn advance_within_bound(sim: &mut Simulation, t_end: f64) -> Result<(), StepFailure> {
+    sim.advance_to(t_end).map_err(StepFailure::Integration)?;
     match sim.state.iter().position(|x| x.abs() > MAX_STATE) {
-        Some(k) => Err(format!(
-            "the state left its bound |x| ≤ {MAX_STATE:e} (entry {k} = {:e} at {t_end} s): the motion diverges (is the closed loop unstable, e.g. a destabilising controller.alpha?)",
-            sim.state[k]
-        )),
+        Some(entry) => Err(StepFailure::Diverged {
+            entry,
+            value: sim.state[entry],
+            t_end,
+        }),
         None => Ok(()),
     }
 }

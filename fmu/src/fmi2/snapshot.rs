@@ -23,7 +23,7 @@
 
 use super::states::{Interface, Phase};
 use qzs_model::integrator::{Dopri5, Statistics};
-use qzs_model::variables::{self, Values, VARIABLES};
+use qzs_model::variables::{self, ParamError, Values, VARIABLES};
 use qzs_model::MAX_STATE;
 use qzs_model::{Inputs, Simulation};
 
@@ -68,57 +68,129 @@ const PHASES: [Phase; 9] = [
     Phase::ContinuousTimeMode,
 ];
 
+/// What is wrong with bytes given to `fmi2DeSerializeFMUstate`; the message is what the FMU
+/// logs.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SnapshotError {
+    /// Fewer bytes than any state has.
+    #[error("serialised state is {0} bytes long, too short to be a state")]
+    TooShort(usize),
+    /// The content ends before its last field.
+    #[error("serialised state is truncated")]
+    Truncated,
+    /// A number that is NaN or infinite.
+    #[error("serialised state holds a non-finite number at byte {0}")]
+    NonFinite(usize),
+    /// Parameter values the model refuses.
+    #[error("serialised state has invalid parameters: {0}")]
+    InvalidParameters(ParamError),
+    /// A step size the integrator cannot use at that time.
+    #[error("serialised state has an invalid integrator step size {h:e} s at t = {time} s (0 or at least {resolution:e} s)")]
+    StepSize {
+        /// The step size [s].
+        h: f64,
+        /// The state's time [s].
+        time: f64,
+        /// The smallest usable step there [s].
+        resolution: f64,
+    },
+    /// A state entry beyond the bound steps keep states in.
+    #[error(
+        "serialised state has a state entry {0:e} beyond the bound {MAX_STATE:e} the FMU keeps"
+    )]
+    StateBeyondBound(f64),
+    /// The flag for a running simulation is neither 0 nor 1.
+    #[error("serialised state is corrupt (bad simulation flag)")]
+    SimulationFlag,
+    /// Bytes after the content.
+    #[error("serialised state has {0} bytes more than its content")]
+    TrailingBytes(usize),
+    /// A running simulation where the state has none, or none where it needs one.
+    #[error("serialised state is inconsistent: state {phase:?} with{} a running simulation", if *.running { "" } else { "out" })]
+    SimulationMismatch {
+        /// The FMI state.
+        phase: Phase,
+        /// Whether the bytes hold a running simulation.
+        running: bool,
+    },
+    /// Not this FMU's format.
+    #[error("not a serialised state of this FMU (wrong magic bytes)")]
+    Magic,
+    /// Another version of the format.
+    #[error("serialised state has format version {0}, this FMU reads version {FORMAT_VERSION}")]
+    Version(u32),
+    /// Another model's state.
+    #[error("serialised state belongs to another model (GUID mismatch)")]
+    Guid,
+    /// The checksum does not match the content.
+    #[error("serialised state is corrupt (checksum mismatch)")]
+    Checksum,
+    /// Another number of variables.
+    #[error("serialised state has {0} variables, the model has {n}", n = VARIABLES.len())]
+    VariableCount(usize),
+    /// An FMI state code out of range.
+    #[error("serialised state has an unknown FMI state code")]
+    PhaseCode,
+    /// An interface code out of range.
+    #[error("serialised state has an unknown interface code")]
+    InterfaceCode,
+    /// A state of one interface in an instance of the other.
+    #[error("serialised state is inconsistent: state {phase:?} in a {} instance", .interface.name())]
+    PhaseInterface {
+        /// The FMI state.
+        phase: Phase,
+        /// The instance's interface.
+        interface: Interface,
+    },
+}
+
 struct Reader<'a> {
     data: &'a [u8],
     pos: usize,
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], SnapshotError> {
         let end = self
             .pos
             .checked_add(n)
             .filter(|&e| e <= self.data.len())
-            .ok_or("serialised state is truncated")?;
+            .ok_or(SnapshotError::Truncated)?;
         let s = &self.data[self.pos..end];
         self.pos = end;
         Ok(s)
     }
-    fn u8(&mut self) -> Result<u8, String> {
+    fn u8(&mut self) -> Result<u8, SnapshotError> {
         Ok(self.take(1)?[0])
     }
-    fn u32(&mut self) -> Result<u32, String> {
+    fn u32(&mut self) -> Result<u32, SnapshotError> {
         Ok(u32::from_le_bytes(
             self.take(4)?.try_into().expect("4 bytes"),
         ))
     }
-    fn u64(&mut self) -> Result<u64, String> {
+    fn u64(&mut self) -> Result<u64, SnapshotError> {
         Ok(u64::from_le_bytes(
             self.take(8)?.try_into().expect("8 bytes"),
         ))
     }
-    fn i32(&mut self) -> Result<i32, String> {
+    fn i32(&mut self) -> Result<i32, SnapshotError> {
         Ok(i32::from_le_bytes(
             self.take(4)?.try_into().expect("4 bytes"),
         ))
     }
-    fn f64(&mut self) -> Result<f64, String> {
+    fn f64(&mut self) -> Result<f64, SnapshotError> {
         let v = f64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes"));
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(format!(
-                "serialised state holds a non-finite number at byte {}",
-                self.pos - 8
-            ))
+            Err(SnapshotError::NonFinite(self.pos - 8))
         }
     }
 }
 
 /// Reads a running simulation with the parameters given by `values`.
-fn read_simulation(r: &mut Reader, values: &Values) -> Result<Simulation, String> {
-    let params = variables::parameters(values)
-        .map_err(|e| format!("serialised state has invalid parameters: {e}"))?;
+fn read_simulation(r: &mut Reader, values: &Values) -> Result<Simulation, SnapshotError> {
+    let params = variables::parameters(values).map_err(SnapshotError::InvalidParameters)?;
     let time = r.f64()?;
     let mut state = [0.0; 6];
     for x in state.iter_mut() {
@@ -140,14 +212,14 @@ fn read_simulation(r: &mut Reader, values: &Values) -> Result<Simulation, String
     // states within the bound a step keeps them in.
     let resolution = 4.0 * f64::EPSILON * time.abs().max(1.0);
     if !(h == 0.0 || h >= resolution) || err_prev <= 0.0 {
-        return Err(format!(
-            "serialised state has an invalid integrator step size {h:e} s at t = {time} s (0 or at least {resolution:e} s)"
-        ));
+        return Err(SnapshotError::StepSize {
+            h,
+            time,
+            resolution,
+        });
     }
     if let Some(x) = state.iter().find(|x| x.abs() > MAX_STATE) {
-        return Err(format!(
-            "serialised state has a state entry {x:e} beyond the bound {MAX_STATE:e} the FMU keeps"
-        ));
+        return Err(SnapshotError::StateBeyondBound(*x));
     }
     Ok(Simulation {
         params,
@@ -220,12 +292,9 @@ impl Snapshot {
     }
 
     /// Parses and validates serialised bytes; the error says what is wrong.
-    pub fn deserialize(data: &[u8]) -> Result<Snapshot, String> {
+    pub fn deserialize(data: &[u8]) -> Result<Snapshot, SnapshotError> {
         if data.len() < MAGIC.len() + 8 {
-            return Err(format!(
-                "serialised state is {} bytes long, too short to be a state",
-                data.len()
-            ));
+            return Err(SnapshotError::TooShort(data.len()));
         }
         let (body, crc) = data.split_at(data.len() - 4);
         let mut r = Reader { data: body, pos: 0 };
@@ -248,20 +317,17 @@ impl Snapshot {
         let sim = match running {
             0 => None,
             1 => Some(read_simulation(&mut r, &values)?),
-            _ => return Err("serialised state is corrupt (bad simulation flag)".into()),
+            _ => return Err(SnapshotError::SimulationFlag),
         };
         if r.pos != body.len() {
-            return Err(format!(
-                "serialised state has {} bytes more than its content",
-                body.len() - r.pos
-            ));
+            return Err(SnapshotError::TrailingBytes(body.len() - r.pos));
         }
         let needs_sim = !matches!(phase, Phase::Instantiated | Phase::InitializationMode);
         if needs_sim != sim.is_some() {
-            return Err(format!(
-                "serialised state is inconsistent: state {phase:?} with{} a running simulation",
-                if sim.is_some() { "" } else { "out" }
-            ));
+            return Err(SnapshotError::SimulationMismatch {
+                phase,
+                running: sim.is_some(),
+            });
         }
         Ok(Snapshot {
             phase,
@@ -278,40 +344,38 @@ impl Snapshot {
 }
 
 /// Checks magic, version, GUID, checksum and variable count; returns the phase and interface.
-fn read_header(r: &mut Reader<'_>, crc: &[u8], body: &[u8]) -> Result<(Phase, Interface), String> {
+fn read_header(
+    r: &mut Reader<'_>,
+    crc: &[u8],
+    body: &[u8],
+) -> Result<(Phase, Interface), SnapshotError> {
     if r.take(8)? != MAGIC {
-        return Err("not a serialised state of this FMU (wrong magic bytes)".into());
+        return Err(SnapshotError::Magic);
     }
     let version = r.u32()?;
     if version != FORMAT_VERSION {
-        return Err(format!("serialised state has format version {version}, this FMU reads version {FORMAT_VERSION}"));
+        return Err(SnapshotError::Version(version));
     }
     if r.take(38)? != variables::guid().as_bytes() {
-        return Err("serialised state belongs to another model (GUID mismatch)".into());
+        return Err(SnapshotError::Guid);
     }
     if u32::from_le_bytes(crc.try_into().expect("4 bytes")) != crc32fast::hash(body) {
-        return Err("serialised state is corrupt (checksum mismatch)".into());
+        return Err(SnapshotError::Checksum);
     }
     let n = r.u32()? as usize;
     if n != VARIABLES.len() {
-        return Err(format!(
-            "serialised state has {n} variables, the model has {}",
-            VARIABLES.len()
-        ));
+        return Err(SnapshotError::VariableCount(n));
     }
     let phase = *PHASES
         .get(r.u8()? as usize)
-        .ok_or("serialised state has an unknown FMI state code")?;
+        .ok_or(SnapshotError::PhaseCode)?;
     let interface = match r.u8()? {
         0 => Interface::ModelExchange,
         1 => Interface::CoSimulation,
-        _ => return Err("serialised state has an unknown interface code".into()),
+        _ => return Err(SnapshotError::InterfaceCode),
     };
     if phase.interface().is_some_and(|i| i != interface) {
-        return Err(format!(
-            "serialised state is inconsistent: state {phase:?} in a {} instance",
-            interface.name()
-        ));
+        return Err(SnapshotError::PhaseInterface { phase, interface });
     }
     Ok((phase, interface))
 }
