@@ -4,7 +4,6 @@
 use crate::plants::PlantSystem;
 use crate::table::{Cell, Table};
 use nalgebra::DMatrix;
-use qzs_model::host::Host;
 use qzs_model::plant::Plant;
 use qzs_model::spring::{ForceLaw, QzsSpring};
 
@@ -216,33 +215,8 @@ fn plant_rows(sys: &PlantSystem) -> Vec<DesignRow> {
             },
         });
     }
-    match host {
-        Host::Platform(q) => {
-            let [o1, o2] = q.coupled_resonances(p.sensor.mass, p.sensor.spring.beta().max(0.0));
-            rows.push(row(
-                "corrected eq 15: Ω1",
-                o1,
-                "rad/s",
-                "M1·M2·Ω⁴ − (k1l·M2 + β(M1+M2))·Ω² + k1l·β = 0 (α = 0, β clipped at 0)",
-            ));
-            rows.push(row("corrected eq 15: Ω2", o2, "rad/s", ""));
-            rows.push(row(
-                "platform alone",
-                (q.k_lin / q.mass).sqrt(),
-                "rad/s",
-                "√(k1l/M1)",
-            ));
-        }
-        Host::QuarterCar(q) => {
-            let [b, h] = q.natural_frequencies();
-            rows.push(row(
-                "body mode (no sensor)",
-                b,
-                "rad/s",
-                "passive 2-DOF quarter car",
-            ));
-            rows.push(row("wheel hop (no sensor)", h, "rad/s", ""));
-        }
+    for c in host.closed_forms(&p.sensor) {
+        rows.push(row(c.quantity, c.value, c.unit, c.note));
     }
     rows
 }

@@ -2,7 +2,7 @@
 //! dispatches a [`Plant`] call to the one a parameter set names. A new plant is one variant
 //! here and one arm of the macro.
 
-use super::plant::{Dof, DofRole, FrameOutputs, Plant};
+use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant};
 use super::platform::Platform;
 use super::quarter_car::QuarterCar;
 use super::sensor::{Feedback, Sensor};
@@ -74,5 +74,9 @@ impl Plant for Host<'_> {
 
     fn energy(&self, x: &State<f64>, z: f64) -> f64 {
         with_plant!(self, p => p.energy(x, z))
+    }
+
+    fn closed_forms(&self, sensor: &Sensor) -> Vec<ClosedForm> {
+        with_plant!(self, p => p.closed_forms(sensor))
     }
 }

@@ -44,6 +44,19 @@ pub struct FrameOutputs<T> {
     pub tyre_deflection: T,
 }
 
+/// A closed-form design quantity of a plant, for comparison with the model's linearisation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClosedForm {
+    /// What it is, e.g. `"wheel hop (no sensor)"`.
+    pub quantity: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// Its unit, e.g. `"rad/s"`.
+    pub unit: &'static str,
+    /// The formula or the assumptions behind it (may be empty).
+    pub note: &'static str,
+}
+
 /// A host plant carrying the QZS sensor. Generic over dual numbers so that exact derivatives
 /// (output rates, Jacobians, linearisations) come from the same code.
 pub trait Plant {
@@ -74,6 +87,10 @@ pub trait Plant {
     /// Kinetic and potential energy [J] of the plant's own masses and springs (the sensor's
     /// not included), the road held at `z` [m].
     fn energy(&self, x: &State<f64>, z: f64) -> f64;
+
+    /// The plant's closed-form design quantities with sensor `sensor` (the paper's formulas),
+    /// which `qzs design` lists beside the natural frequencies of the linearised model.
+    fn closed_forms(&self, sensor: &Sensor) -> Vec<ClosedForm>;
 }
 
 /// Roots `λ_lo ≤ λ_hi` of `λ² − sum·λ + p1·p2 = 0` with real roots (a symmetric stiffness

@@ -11,7 +11,7 @@
 //! quarter car's; with the defaults α = 0 and f_ext = 0 it vanishes and the paper's model is
 //! recovered. The paper (§IV) damps the sensor to the inertial frame (`c_abs`).
 
-use super::plant::{Dof, DofRole, FrameOutputs, Plant};
+use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant};
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
@@ -93,6 +93,29 @@ impl Plant for Platform {
         0.5 * self.mass * x[BODY_V].powi(2)
             + 0.5 * self.k_lin * r * r
             + 0.25 * self.k_cubic * r.powi(4)
+    }
+
+    fn closed_forms(&self, sensor: &Sensor) -> Vec<ClosedForm> {
+        let [o1, o2] = self.coupled_resonances(sensor.mass, sensor.spring.beta().max(0.0));
+        let rad = |quantity, value, note| ClosedForm {
+            quantity,
+            value,
+            unit: "rad/s",
+            note,
+        };
+        vec![
+            rad(
+                "corrected eq 15: Ω1",
+                o1,
+                "M1·M2·Ω⁴ − (k1l·M2 + β(M1+M2))·Ω² + k1l·β = 0 (α = 0, β clipped at 0)",
+            ),
+            rad("corrected eq 15: Ω2", o2, ""),
+            rad(
+                "platform alone",
+                (self.k_lin / self.mass).sqrt(),
+                "√(k1l/M1)",
+            ),
+        ]
     }
 }
 
