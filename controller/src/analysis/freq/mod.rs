@@ -1,0 +1,116 @@
+//! Frequency (or other parameter) response curves by harmonic balance with continuation,
+//! stability, folds and the jumps of up- and down-sweeps (the paper's Figs 6, 7, 13, 15).
+//!
+//! Stages, one file each: the problem, a [`FreqSpec`] validated against the plant (here) →
+//! the computation (`compute.rs`: continuation from both ends, Floquet stability, sweeps,
+//! branch switching; `seed.rs`: the QZS sensor's in-well states) → the result (`curve.rs`: a
+//! [`Curve`] with typed [`Event`]s and its queries) → views (`view.rs`: [`curves_table`],
+//! [`curve_series`], [`describe`]).
+
+mod compute;
+mod curve;
+mod seed;
+mod view;
+
+pub use compute::{
+    complete_curve, compute_curve, compute_curves, linear_amplitude, periodic_curve,
+};
+pub use curve::{
+    peak_value, stable_peak, stable_states_at, stable_valid_peak, sweep_at, sweep_state,
+    Convergence, Curve, Event,
+};
+pub use view::{curve_series, curves_table, describe, output_name};
+
+use crate::plants::{Param, PlantSystem};
+use crate::settings::NumericalSettings;
+use anyhow::{bail, Result};
+use qzs_model::variables::Var;
+
+/// Largest number of harmonics accepted.
+pub const MAX_HARMONICS: usize = 50;
+
+/// What to compute.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FreqSpec {
+    /// Continuation parameter.
+    pub param: Param,
+    /// Start value.
+    pub from: f64,
+    /// End value.
+    pub to: f64,
+    /// Number of harmonics (the first tried when `auto_harmonics`).
+    pub harmonics: usize,
+    /// Raise H (by `numerics.convergence.extra_harmonics` up to its `max_harmonics`) until the
+    /// convergence check passes and the sweeps' states are reproduced.
+    pub auto_harmonics: bool,
+    /// Whether to re-solve every point with more harmonics (the convergence check; without
+    /// it, and without `auto_harmonics`, H is taken as given and no convergence is reported).
+    pub convergence_check: bool,
+    /// Outputs reported (FMU output variables); the first measures the sweeps.
+    pub outputs: Vec<Var>,
+    /// Whether to compute Floquet stability (and hence sweeps and branch switching).
+    pub stability: bool,
+    /// Numerical settings.
+    pub numerics: NumericalSettings,
+}
+
+/// Checks a number of harmonics; the error names the option.
+pub fn check_harmonics(h: usize) -> Result<()> {
+    if !(1..=MAX_HARMONICS).contains(&h) {
+        bail!("--harmonics: must be in [1, {MAX_HARMONICS}], got {h}");
+    }
+    Ok(())
+}
+
+impl FreqSpec {
+    /// Checks the outputs, the harmonics and the range against the parameter's own limits on
+    /// `base`; errors name the option.
+    pub fn validate(&self, base: &PlantSystem) -> Result<()> {
+        if self.outputs.is_empty() {
+            bail!("--outputs: name at least one output");
+        }
+        check_harmonics(self.harmonics)?;
+        self.numerics.validate()?;
+        let (name, unit) = (self.param.name(), self.param.unit());
+        if !(self.from.is_finite() && self.to.is_finite()) || self.from == self.to {
+            bail!(
+                "--from/--to: need two different finite values of {name}, got {} and {}",
+                self.from,
+                self.to
+            );
+        }
+        let lim = self.param.limits(base);
+        let range = match (lim.lo.is_finite(), lim.hi.is_finite()) {
+            (true, true) => format!("{} < {name} < {} {unit}", lim.lo, lim.hi),
+            (true, false) => format!("{name} > {} {unit}", lim.lo),
+            (false, true) => format!("{name} < {} {unit}", lim.hi),
+            (false, false) => "a finite value".to_string(),
+        };
+        for v in [self.from, self.to] {
+            if !(v > lim.lo && v < lim.hi) {
+                bail!("--from/--to: {name} = {v} {unit} is outside the range it may take, {range}");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Up- or down-sweep.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Parameter increasing.
+    Up,
+    /// Parameter decreasing.
+    Down,
+}
+
+impl Direction {
+    /// `"up-sweep"` or `"down-sweep"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Up => "up-sweep",
+            Direction::Down => "down-sweep",
+        }
+    }
+}

@@ -1,0 +1,238 @@
+//! Views of curves: tables, plot series and the words of each event.
+
+use super::compute::linear_amplitude;
+use super::curve::{Curve, Event};
+use super::FreqSpec;
+use crate::plants::Param;
+use crate::plot::{Series, Style};
+use crate::table::{Cell, Table};
+use qzs_hb::bifurcation::Kind;
+use qzs_hb::continuation::Family;
+use qzs_hb::HbSolution;
+use qzs_model::variables::Var;
+
+/// The FMU name of an output variable.
+pub fn output_name(v: Var) -> &'static str {
+    v.name()
+}
+
+/// `|o| = a` for each output at solution `sol`.
+pub(super) fn amplitudes(curve: &Curve, sol: &HbSolution, outputs: &[Var]) -> String {
+    outputs
+        .iter()
+        .map(|&o| {
+            format!(
+                "|{}| = {:.6e}",
+                output_name(o),
+                curve.first_harmonic_of(sol, o).0
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `|o| a → b` for each output, from state `from` to state `to`.
+pub(super) fn changes(
+    curve: &Curve,
+    from: &HbSolution,
+    to: &HbSolution,
+    outputs: &[Var],
+) -> String {
+    outputs
+        .iter()
+        .map(|&o| {
+            let (a, b) = (
+                curve.first_harmonic_of(from, o).0,
+                curve.first_harmonic_of(to, o).0,
+            );
+            format!("|{}| {a:.6e} → {b:.6e}", output_name(o))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The sentence for `event` on `curve`, amplitudes of `outputs`.
+pub fn describe(curve: &Curve, event: &Event, param: Param, outputs: &[Var]) -> String {
+    let (label, p) = (&curve.label, param.label());
+    match event {
+        Event::Bifurcation(b) => {
+            let mu = match b.multiplier.filter(|_| b.kind != Kind::Fold) {
+                Some(m) if m.im == 0.0 => format!("; critical multiplier {:.4}", m.re),
+                Some(m) => format!("; critical multiplier {:.4} ± {:.4}i", m.re, m.im.abs()),
+                None => String::new(),
+            };
+            format!("{label}: {} at {p} = {:.6} ({}): {}{mu}", b.kind.name(), b.param, b.kind.meaning(), amplitudes(curve, &b.solution, outputs))
+        }
+        Event::Jump { direction, jump } => {
+            let onto = if curve.branch_of(jump.to) != curve.branch_of(jump.from) {
+                format!(" onto branch {}", curve.branch_of(jump.to))
+            } else {
+                String::new()
+            };
+            let land = jump.landing.param;
+            let cause = match jump.cause {
+                Kind::Fold => "the fold".to_string(),
+                k => format!("the {}", k.name()),
+            };
+            format!("{label}: {} jumps at {cause} {p} = {:.6}{onto}; a time simulation started from there settles, at {p} = {land:.6}, on: {}", direction.name(), jump.param, changes(curve, &jump.departure, &jump.landing, outputs))
+        }
+        Event::BranchSwitched { param, sensor_offset } => format!("{label}: past {p} = {param:.6} a time simulation settles on a periodic state on none of the known branches (constant term of sensor.u = {sensor_offset:.4e} m); it was continued as a new branch"),
+        Event::NotPeriodic { direction, param } => format!("{label}: warning: the {} leaves its branch at {p} = {param:.6}, and a time simulation from there does not settle on a periodic orbit of the excitation period: the steady state is not periodic (quasi-periodic, chaotic or subharmonic) from there to the end of the range", direction.name()),
+        Event::NotPeriodicBetween { direction, gap } => format!("{label}: warning: on the {} the motion is not periodic at the excitation period (quasi-periodic, chaotic or subharmonic) from {p} = {:.6} to about {:.6}, where a time simulation settles again on a periodic state; harmonic balance does not describe the motion in between", direction.name(), gap.from, gap.to),
+        Event::NotRepresented { direction, param } => format!("{label}: warning: the {} leaves its branch at {p} = {param:.6}, and a time simulation from there settles on a periodic state that H = {} harmonics do not reproduce; the sweep is not followed further: raise --harmonics", direction.name(), curve.branch.harmonics),
+        Event::SweepEnds { direction, param } => format!("{label}: warning: the {} ends at {p} = {param:.6}, where the branch it follows ends (continuation stopped there or the landing state could not be continued)", direction.name()),
+        Event::Stopped(why) => format!("{label}: warning: continuation stopped early: {why}"),
+        Event::Stroke { from, to, points, problem } => format!("{label}: warning: {points} stable point(s) for {p} in [{from:.6}, {to:.6}] are beyond the sensor's validity limit (numerics.validity): at the largest stroke {problem}; these are solutions of the equations, not motions of the device"),
+        Event::Bistable { beta, at, well } => {
+            let wells = match well {
+                Some(u) => {
+                    let limit = curve.family.system(*at).params.sensor.spring.centre_length();
+                    let beyond = if *u > limit { format!(" — the wells lie beyond the geometric validity limit {limit:.4} m, so every in-well state is marked (raise numerics.validity.geometry_fraction to judge the motion about a well)") } else { String::new() };
+                    format!("the in-well states (from the static off-centre equilibrium u* = ±{u:.4} m; the other well mirrors them) are continued as their own branch{beyond}")
+                }
+                None => "no in-well periodic state was found from the static off-centre equilibrium".to_string(),
+            };
+            let place = if param == Param::Lambda0 { format!("at {p} = {at} ") } else { String::new() };
+            format!("{label}: warning: {place}λ0 > λ0*: the linear sensor stiffness β = {beta:.4} N/m is negative, the centre is unstable and the sensor is bistable; it cannot measure absolute motion; {wells}")
+        }
+        Event::Convergence(c) if c.converged => format!("{label}: H = {}{} is converged: with H = {} the first-harmonic amplitudes change by at most {:.1e} of their largest value", c.harmonics, if c.automatic { " (chosen automatically)" } else { "" }, c.check, c.change),
+        Event::Convergence(c) => format!("{label}: warning: H = {} is not converged: with H = {} a first-harmonic amplitude changes by {:.2e} of its largest value (at {p} = {:.6}); raise --harmonics", c.harmonics, c.check, c.change, c.param),
+    }
+}
+
+/// Column headers of [`curves_table`].
+pub(super) fn columns(spec: &FreqSpec) -> Vec<String> {
+    let mut cols: Vec<String> = vec!["curve".into(), "branch".into(), spec.param.label().into()];
+    if spec.param != Param::Omega {
+        cols.push("omega [rad/s]".into());
+    }
+    for &o in &spec.outputs {
+        let (name, unit) = (output_name(o), crate::plants::unit_of(o));
+        cols.push(format!("|{name}| [{unit}]"));
+        cols.push(format!("phase {name} [deg]"));
+    }
+    if spec.param == Param::Omega {
+        cols.push(format!("linear |{}|", output_name(spec.outputs[0])));
+    }
+    cols.push("mean sensor.u [m]".into());
+    cols.push("stable".into());
+    cols.push("max |multiplier|".into());
+    cols.push("within validity".into());
+    cols
+}
+
+/// One table row per branch point of `c`.
+pub(super) fn curve_rows(c: &Curve, spec: &FreqSpec) -> Vec<Vec<Cell>> {
+    let linear = (spec.param == Param::Omega).then(|| c.family.base.linearise());
+    (0..c.branch.points.len())
+        .map(|i| {
+            let p = &c.branch.points[i];
+            let mut row = vec![
+                Cell::from(c.label.as_str()),
+                Cell::Int(c.branch_of(i) as i64),
+                Cell::Num(p.solution.param),
+            ];
+            if spec.param != Param::Omega {
+                row.push(Cell::Num(p.solution.omega));
+            }
+            for &o in &spec.outputs {
+                let (a, ph) = c.first_harmonic(o, i);
+                row.push(Cell::Num(a));
+                row.push(Cell::Num(ph.to_degrees()));
+            }
+            if let Some(lin) = &linear {
+                row.push(Cell::Num(linear_amplitude(
+                    &c.system(i),
+                    lin,
+                    spec.outputs[0],
+                )));
+            }
+            row.push(Cell::Num(c.coeffs(Var::SensorU, i)[0]));
+            row.push(p.stable().map_or(Cell::from("?"), Cell::from));
+            row.push(p.max_multiplier().map_or(Cell::Empty, Cell::Num));
+            row.push(Cell::from(c.valid.get(i).copied().unwrap_or(true)));
+            row
+        })
+        .collect()
+}
+
+/// The table of all curves: one row per branch point, the events as notes.
+pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
+    let cols = columns(spec);
+    let refs: Vec<&str> = cols.iter().map(String::as_str).collect();
+    let mut hs: Vec<usize> = curves.iter().map(|c| c.branch.harmonics).collect();
+    hs.sort_unstable();
+    hs.dedup();
+    let hs: Vec<String> = hs.iter().map(|h| h.to_string()).collect();
+    let how = if spec.auto_harmonics {
+        " (chosen by the convergence check)"
+    } else {
+        ""
+    };
+    let title = format!(
+        "Harmonic balance, H = {}{how}, continuation in {}",
+        hs.join(", "),
+        spec.param.label()
+    );
+    let mut t = Table::new(title, &refs);
+    for c in curves {
+        t.rows.extend(curve_rows(c, spec));
+        for e in &c.events {
+            t.notes.push(describe(c, e, spec.param, &spec.outputs));
+        }
+        if c.branch_count() > 1 {
+            t.notes.push(format!("{}: {} coexisting branches (continued from both ends of the range and from the states found by branch switching)", c.label, c.branch_count()));
+        }
+    }
+    t.settings = serde_json::to_value(spec.numerics).ok();
+    t
+}
+
+/// Plot series: amplitude (or phase, in degrees) of `output` along each curve, stable parts
+/// solid and unstable parts dashed.
+pub fn curve_series(
+    curves: &[Curve],
+    output: Var,
+    phase: bool,
+    color_offset: usize,
+) -> Vec<Series> {
+    let mut out = vec![];
+    for (ci, c) in curves.iter().enumerate() {
+        let mut segs: Vec<(bool, Vec<(f64, f64)>)> = vec![];
+        for (i, p) in c.branch.points.iter().enumerate() {
+            let (a, ph) = c.first_harmonic(output, i);
+            let xy = (p.solution.param, if phase { ph.to_degrees() } else { a });
+            let stable = p.stable().unwrap_or(true);
+            match segs.last_mut() {
+                _ if c.branch.breaks.contains(&i) => segs.push((stable, vec![xy])),
+                Some((s, pts)) if *s == stable => pts.push(xy),
+                Some((_, pts)) => {
+                    let last = *pts.last().expect("non-empty");
+                    segs.push((stable, vec![last, xy]));
+                }
+                None => segs.push((stable, vec![xy])),
+            }
+        }
+        let (stable, unstable): (Vec<_>, Vec<_>) = segs.into_iter().partition(|(s, _)| *s);
+        let name = if curves.len() > 1 {
+            format!("{}, {}", output_name(output), c.label)
+        } else {
+            output_name(output).to_string()
+        };
+        out.push(Series {
+            name: name.clone(),
+            segments: stable.into_iter().map(|(_, p)| p).collect(),
+            style: Style::Solid,
+            color: ci + color_offset,
+        });
+        if !unstable.is_empty() {
+            out.push(Series {
+                name: format!("{name} (unstable)"),
+                segments: unstable.into_iter().map(|(_, p)| p).collect(),
+                style: Style::Dashed,
+                color: ci + color_offset,
+            });
+        }
+    }
+    out
+}
