@@ -2,9 +2,9 @@
 //! plant, against the same curve by steady-state time simulation at equal accuracy (first
 //! harmonic settled to 1e-4), timed in one run. Run with `cargo bench -p qzs-controller`.
 
+use qzs_controller::analysis::run::first_harmonic;
 use qzs_controller::config::Config;
 use qzs_controller::plants::{Param, PlantFamily, PlantSystem};
-use qzs_controller::report::first_harmonic;
 use qzs_hb::continuation::{continue_branch, Family, Settings};
 use qzs_hb::HarmonicBalance;
 use qzs_model::excitation::CosineSum;

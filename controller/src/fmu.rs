@@ -102,7 +102,10 @@ pub struct StepFailure {
 
 impl std::fmt::Display for StepFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (t, h) = (crate::table::short(self.time), crate::table::short(self.h));
+        let (t, h) = (
+            crate::format::short(self.time),
+            crate::format::short(self.h),
+        );
         write!(
             f,
             "the FMU did not complete the step from t = {t} s (h = {h} s, status {}): ",

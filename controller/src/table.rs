@@ -1,5 +1,6 @@
 //! Result tables and their three output formats: an aligned text table, CSV and JSON.
 
+use crate::format::short;
 use serde_json::json;
 use std::fmt::Write;
 
@@ -76,24 +77,6 @@ pub struct Table {
     pub notes: Vec<String>,
     /// Numerical settings behind the result, reported in the JSON output.
     pub settings: Option<serde_json::Value>,
-}
-
-/// A number for a table or a message: at most 6 decimals (trailing zeros trimmed), or 4-digit
-/// scientific notation outside [1e-3, 1e6).
-pub fn short(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if v.abs() >= 1e-3 && v.abs() < 1e6 {
-        let s = format!("{v:.6}");
-        let s = s.trim_end_matches('0').trim_end_matches('.').to_string();
-        if s.len() > 12 {
-            format!("{v:.4e}")
-        } else {
-            s
-        }
-    } else {
-        format!("{v:.4e}")
-    }
 }
 
 impl Table {

@@ -576,7 +576,7 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
     let (reals, ints) = cfg.assignments();
     let mut worst: f64 = 0.0;
     for (i, w) in (0..40).map(|i| 40f64.powf(i as f64 / 39.0)).enumerate() {
-        let amp = qzs_controller::report::harmonic_point(
+        let amp = qzs_controller::analysis::run::harmonic_point(
             &fmu,
             &format!("check-{i}"),
             &reals,

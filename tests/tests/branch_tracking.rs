@@ -9,9 +9,9 @@ use qzs_controller::analysis::freq::{
     compute_curve, describe, stable_peak, stable_states_at, sweep_state, Curve, Direction, Event,
     FreqSpec,
 };
+use qzs_controller::analysis::run::first_harmonic;
 use qzs_controller::config::Config;
 use qzs_controller::plants::{Param, PlantSystem};
-use qzs_controller::report::first_harmonic;
 use qzs_hb::bifurcation::Kind;
 use qzs_hb::continuation::Family;
 use qzs_hb::sweep::Jump;

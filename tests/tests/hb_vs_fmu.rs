@@ -2,9 +2,9 @@
 //! from the `freq` machinery agree with steady states of the FMU's time simulation (through
 //! the `fmi` crate, started on the branch) to 1e-4 relative.
 
+use qzs_controller::analysis::run::first_harmonic;
 use qzs_controller::config::Config;
 use qzs_controller::plants::{output_named, PlantSystem};
-use qzs_controller::report::first_harmonic;
 use qzs_hb::stability::max_multiplier;
 use qzs_hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_integration_tests::{load, set_initial_state};

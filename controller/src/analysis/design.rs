@@ -2,7 +2,6 @@
 //! and the undamped coupled resonances of both plants.
 
 use crate::plants::PlantSystem;
-use crate::table::{Cell, Table};
 use nalgebra::DMatrix;
 use qzs_model::plant::Plant;
 use qzs_model::spring::{ForceLaw, QzsSpring};
@@ -226,26 +225,4 @@ pub fn design(sys: &PlantSystem) -> Vec<DesignRow> {
     let mut rows = sensor_rows(sys);
     rows.extend(plant_rows(sys));
     rows
-}
-
-/// The design report as a table.
-pub fn design_table(rows: &[DesignRow], plant: &str) -> Table {
-    let mut t = Table::new(
-        format!("QZS sensor design: {plant}"),
-        &["quantity", "value", "unit", "note"],
-    );
-    for r in rows {
-        let value = match r.value {
-            DesignValue::Num(v) => Cell::Num(v),
-            DesignValue::Unstable => Cell::from("unstable"),
-            DesignValue::Overflow => Cell::from("overflow (beyond 1.8e308)"),
-        };
-        t.push(vec![
-            Cell::from(r.quantity.as_str()),
-            value,
-            Cell::from(r.unit),
-            Cell::from(r.note.as_str()),
-        ]);
-    }
-    t
 }

@@ -1,8 +1,9 @@
-//! The analyses behind the CLI's commands: each returns a [`crate::table::Table`] (and plot
-//! series) so that the `figures` command can reuse them.
+//! The analyses behind the CLI's commands: each returns typed data (curves, rows, points,
+//! time series) that the CLI and the figures show through [`crate::views`].
 
 pub mod accuracy;
 pub mod design;
 pub mod force;
 pub mod freq;
+pub mod run;
 pub mod simulate;

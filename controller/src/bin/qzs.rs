@@ -10,15 +10,15 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use qzs_controller::analysis::{accuracy, design, force, freq, simulate};
+use qzs_controller::analysis::{accuracy, design, force, freq, run, simulate};
 use qzs_controller::config::Config;
 use qzs_controller::fmu::{self, Fmu, MessageLog};
 use qzs_controller::plants::{output_named, Param, PlantSystem};
 use qzs_controller::plot::{line_plot, panels_by_unit, plot, plot_panels, PlotSpec, Style};
 use qzs_controller::progress::Progress;
-use qzs_controller::report;
 use qzs_controller::table::{Format, Table};
 use qzs_controller::tune;
+use qzs_controller::views;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -586,7 +586,7 @@ fn cmd_run(a: RunArgs) -> Result<()> {
         (true, true) => vec![tune::start_gains(&cfg)[0]],
         (true, false) => vec![0.0, 2000.0],
     };
-    let spec = report::RunSpec {
+    let spec = run::RunSpec {
         alphas,
         omegas: a.omega,
         z0: a.z0.unwrap_or(cfg.harmonic_road().z0),
@@ -596,8 +596,8 @@ fn cmd_run(a: RunArgs) -> Result<()> {
     };
     spec.validate()?;
     let fmu = load_fmu(a.fmu)?;
-    let points = report::run(&fmu, &cfg, &spec, Progress::Shown)?;
-    a.common.emit(&report::run_table(&points, &cfg, &spec)?);
+    let points = run::run(&fmu, &cfg, &spec, Progress::Shown)?;
+    a.common.emit(&views::run::run_table(&points, &cfg, &spec)?);
     Ok(())
 }
 
@@ -606,7 +606,7 @@ fn cmd_design(a: DesignArgs) -> Result<()> {
     use qzs_model::plant::Plant;
     let plant = sys.params.host().name();
     a.common
-        .emit(&design::design_table(&design::design(&sys), plant));
+        .emit(&views::design::design_table(&design::design(&sys), plant));
     Ok(())
 }
 
@@ -620,7 +620,7 @@ fn cmd_force(a: ForceArgs) -> Result<()> {
     };
     force::check_grid(&spring, &lambdas, a.u_max, a.points)?;
     let points = force::force_points(&spring, &lambdas, a.u_max, a.points);
-    let mut table = force::force_table(&spring, &points);
+    let mut table = views::force::force_table(&spring, &points);
     let limits = cfg.numerics.validity.limits();
     table.notes = force::stroke_notes(&spring, &lambdas, a.u_max, &limits);
     a.common.emit(&table);
@@ -630,7 +630,7 @@ fn cmd_force(a: ForceArgs) -> Result<()> {
             "QZS force: exact (lines) and Taylor (dots)",
             "u [m]",
             "f [N]",
-            &force::force_series(&points, &lambdas, force::ForceCurves::Both),
+            &views::force::force_series(&points, &lambdas, views::force::ForceCurves::Both),
         )?;
     }
     Ok(())
@@ -694,13 +694,13 @@ fn cmd_freq(a: FreqArgs) -> Result<()> {
     let curves = freq::compute_curves(&base, &a.alpha, &spec);
     bar.finish_and_clear();
     let curves = curves?;
-    a.common.emit(&freq::curves_table(&curves, &spec));
+    a.common.emit(&views::freq::curves_table(&curves, &spec));
     if let Some(path) = &a.plot {
         // One panel per unit, each output's curves in it.
         let mut series = vec![];
         for (k, &o) in spec.outputs.iter().enumerate() {
             let unit = qzs_controller::plants::unit_of(o).to_string();
-            let curves = freq::curve_series(&curves, o, false, k * curves.len());
+            let curves = views::freq::curve_series(&curves, o, false, k * curves.len());
             series.extend(curves.into_iter().map(|s| (unit.clone(), s)));
         }
         let hs: Vec<String> = curves
@@ -749,9 +749,9 @@ fn cmd_accuracy(a: AccuracyArgs) -> Result<()> {
     };
     spec.validate(&base)?;
     let map = accuracy::accuracy(&base, &spec, Progress::Shown)?;
-    a.common.emit(&accuracy::accuracy_table(&map, &spec));
+    a.common.emit(&views::accuracy::accuracy_table(&map, &spec));
     if let Some(path) = &a.plot {
-        let series = accuracy::accuracy_series(&map);
+        let series = views::accuracy::accuracy_series(&map);
         let ps = PlotSpec::new(
             "Sensor amplitude ratio error |A_u − A_x|/A_x (lines: up-sweep, dots: down-sweep)",
             "ω [rad/s]",
@@ -786,7 +786,8 @@ fn cmd_simulate(a: SimulateArgs) -> Result<()> {
     let ts = simulate::simulate(&fmu, &cfg, &spec, "qzs-simulate");
     bar.finish_and_clear();
     let ts = ts?;
-    a.common.emit(&simulate::series_table(&ts, spec.step));
+    a.common
+        .emit(&views::simulate::series_table(&ts, spec.step));
     if let Some(path) = &a.plot {
         let cols: Vec<(&str, f64, Style)> = spec
             .outputs
@@ -800,7 +801,7 @@ fn cmd_simulate(a: SimulateArgs) -> Result<()> {
                 u => u.to_string(),
             }
         };
-        let series = simulate::time_series(&ts, &cols)?;
+        let series = views::simulate::time_series(&ts, &cols)?;
         let tagged = spec.outputs.iter().map(|o| unit(o)).zip(series).collect();
         let panels = panels_by_unit(tagged, "value");
         plot_panels(path, "FMU time series", "t [s]", &panels)?;

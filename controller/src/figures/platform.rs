@@ -8,14 +8,15 @@ use super::{
 };
 use crate::analysis::accuracy::{errors_of, Errors};
 use crate::analysis::design::{eq7_as_printed, static_assembly};
-use crate::analysis::force::{force_points, force_series, force_table, ForceCurves};
-use crate::analysis::freq::{
-    compute_curve, curve_series, curves_table, sweep_state, Curve, Direction, Event,
-};
-use crate::analysis::simulate::{series_table, simulate, time_series, SimulateSpec, TimeSeries};
+use crate::analysis::force::force_points;
+use crate::analysis::freq::{compute_curve, sweep_state, Curve, Direction, Event};
+use crate::analysis::simulate::{simulate, SimulateSpec, TimeSeries};
 use crate::config::Config;
 use crate::plot::{line_plot, plot, PlotSpec, Series, Style};
 use crate::table::{Cell, Table};
+use crate::views::force::{force_series, force_table, ForceCurves};
+use crate::views::freq::{curve_series, curves_table};
+use crate::views::simulate::{series_table, time_series};
 use anyhow::Result;
 use qzs_model::spring::{ForceLaw, QzsSpring, StrokeProblem};
 use qzs_model::variables::Var;

@@ -3,11 +3,11 @@
 
 use super::{method, omega_spec, warnings, write_csv, Context, Figure};
 use crate::analysis::freq::{
-    compute_curves, curve_series, curves_table, stable_peak, stable_states_at, stable_valid_peak,
-    Curve,
+    compute_curves, stable_peak, stable_states_at, stable_valid_peak, Curve,
 };
 use crate::config::Config;
 use crate::plot::{plot, PlotSpec};
+use crate::views::freq::{curve_series, curves_table};
 use anyhow::Result;
 use qzs_model::variables::Var;
 

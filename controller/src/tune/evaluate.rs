@@ -529,8 +529,8 @@ impl<'a> Evaluator<'a> {
         let context = || {
             format!(
                 "harmonic balance at α = {} N/m, δ = {} N·s/m",
-                crate::table::short(g[0]),
-                crate::table::short(g[1])
+                crate::format::short(g[0]),
+                crate::format::short(g[1])
             )
         };
         let curve = compute_curve(label, sys, &fs).with_context(context)?;

@@ -462,7 +462,7 @@ pub fn linear_stability(cfg: &Config, g: &Gains) -> Result<f64> {
         .map(|l| l.re)
         .fold(f64::NEG_INFINITY, f64::max);
     if worst > 1e-9 * scale {
-        bail!("the closed loop linearised at rest is unstable at α = {} N/m, δ = {} N·s/m (an eigenvalue with real part {worst:.4e} 1/s)", crate::table::short(g[0]), crate::table::short(g[1]));
+        bail!("the closed loop linearised at rest is unstable at α = {} N/m, δ = {} N·s/m (an eigenvalue with real part {worst:.4e} 1/s)", crate::format::short(g[0]), crate::format::short(g[1]));
     }
     Ok(worst)
 }

@@ -457,7 +457,7 @@ pub(crate) fn fmu_run(
     Ok(columns
         .iter()
         .map(|y| {
-            let (a, b) = crate::report::first_harmonic(&t, y, w);
+            let (a, b) = crate::analysis::run::first_harmonic(&t, y, w);
             C::new(a, -b)
         })
         .collect())

@@ -652,7 +652,7 @@ fn transmissibility_series(e: &Evaluation, label: &str, k: usize, z0: f64) -> Ve
     match &e.curve {
         Some(c) => {
             let parts =
-                crate::analysis::freq::curve_series(std::slice::from_ref(c), Var::BodyX, false, k);
+                crate::views::freq::curve_series(std::slice::from_ref(c), Var::BodyX, false, k);
             for mut s in parts {
                 let unstable = if s.style == Style::Dashed {
                     " (unstable)"

@@ -4,13 +4,13 @@
 //! Stages, one file each: the problem, a [`FreqSpec`] validated against the plant (here) →
 //! the computation (`compute.rs`: continuation from both ends, Floquet stability, sweeps,
 //! branch switching; `seed.rs`: the QZS sensor's in-well states) → the result (`curve.rs`: a
-//! [`Curve`] with typed [`Event`]s and its queries) → views (`view.rs`: [`curves_table`],
-//! [`curve_series`], [`describe`]).
+//! [`Curve`] with typed [`Event`]s and its queries; `words.rs`: what each event means) → views
+//! (in `crate::views::freq`).
 
 mod compute;
 mod curve;
 mod seed;
-mod view;
+mod words;
 
 pub use compute::{
     complete_curve, compute_curve, compute_curves, linear_amplitude, periodic_curve,
@@ -19,7 +19,7 @@ pub use curve::{
     peak_value, stable_peak, stable_states_at, stable_valid_peak, sweep_at, sweep_state,
     Convergence, Curve, Event,
 };
-pub use view::{curve_series, curves_table, describe, output_name};
+pub use words::{describe, output_name};
 
 use crate::plants::{Param, PlantSystem};
 use crate::settings::NumericalSettings;
