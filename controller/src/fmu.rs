@@ -120,6 +120,16 @@ impl std::fmt::Display for StepFailure {
 
 impl std::error::Error for StepFailure {}
 
+/// A variable of a loaded FMU, resolved once by name: the calls in a loop take it instead of
+/// looking the name up in the model description each time.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Handle {
+    /// The variable's name (for messages).
+    pub name: String,
+    /// Its value reference.
+    pub vr: u32,
+}
+
 /// A loaded FMU archive (extracted to a temporary folder, library loaded on instantiation).
 pub struct Fmu {
     import: Fmi2Import,
@@ -142,6 +152,22 @@ impl Fmu {
             .model_variable_by_name(name)
             .map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?
             .value_reference)
+    }
+
+    /// The variable `name`, resolved.
+    pub fn handle(&self, name: &str) -> Result<Handle> {
+        Ok(Handle {
+            name: name.into(),
+            vr: self.vr(name)?,
+        })
+    }
+
+    /// The variable `name` if an importer may set it (a parameter or an input), resolved.
+    pub fn input(&self, name: &str) -> Result<Handle> {
+        Ok(Handle {
+            name: name.into(),
+            vr: self.settable_vr(name)?,
+        })
     }
 
     /// The value reference of `name` if it is a variable an importer may set (a parameter or
@@ -208,7 +234,16 @@ impl<'a> Session<'a> {
         MessageLog::global().for_instance(&self.name)
     }
 
-    /// Sets Real variables by name.
+    /// Sets the Real variable `h` (resolved with [`Fmu::input`]).
+    pub fn set_real(&mut self, h: &Handle, v: f64) -> Result<()> {
+        status(
+            &format!("fmi2SetReal({} = {v})", h.name),
+            self.instance.set_real(&[h.vr], &[v]),
+        )
+        .map(|_| ())
+    }
+
+    /// Sets Real variables by name (each looked up once, for assignments from a config).
     pub fn set_reals(&mut self, values: &[(&str, f64)]) -> Result<()> {
         for (name, v) in values {
             let vr = self.fmu.settable_vr(name)?;

@@ -586,8 +586,9 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
             8,
         )
         .unwrap()
+        .force
         .amplitude;
-        worst = worst.max(amp[5]);
+        worst = worst.max(amp);
     }
     assert!(worst <= 300.0 * 1.01, "FMU force {worst} N over the limit");
     std::fs::remove_dir_all(&dir).ok();

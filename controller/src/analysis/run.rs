@@ -7,17 +7,18 @@ use crate::fmu::{Fmu, Session, StepFailure};
 use crate::progress::Progress;
 use anyhow::{bail, Result};
 use qzs_model::linear::{growing_mode, growth_text};
+use qzs_model::variables::Var;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
-/// Outputs whose first harmonic the report measures, in this order.
-pub const MEASURED: [&str; 6] = [
-    "body.x",
-    "sensor.u",
-    "sensor.error",
-    "suspension.travel",
-    "tyre.deflection",
-    "actuator.g",
+/// Outputs whose first harmonic a run measures, in the order of [`Measured`]'s fields.
+pub const MEASURED: [Var; 6] = [
+    Var::BodyX,
+    Var::SensorU,
+    Var::SensorError,
+    Var::SuspensionTravel,
+    Var::TyreDeflection,
+    Var::ActuatorG,
 ];
 
 pub use crate::plants::MAX_OMEGA;
@@ -132,8 +133,8 @@ impl Measured {
     /// `sensor.u` and `body.x`.
     pub fn errors(&self) -> Errors {
         Errors::new(
-            (self.amplitude[1], self.phase[1]),
-            (self.amplitude[0], self.phase[0]),
+            (self.sensor.amplitude, self.sensor.phase),
+            (self.body.amplitude, self.body.phase),
         )
     }
 }
@@ -150,13 +151,31 @@ pub fn first_harmonic(t: &[f64], y: &[f64], omega: f64) -> (f64, f64) {
     (2.0 * a / n, 2.0 * b / n)
 }
 
+/// The first harmonic of an output: amplitude (in its unit) and phase relative to the road
+/// `z0·cos ωt` [rad].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Harmonic {
+    /// Amplitude, in the output's unit.
+    pub amplitude: f64,
+    /// Phase relative to the road [rad].
+    pub phase: f64,
+}
+
 /// The steady-state measurement of one run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Measured {
-    /// First-harmonic amplitudes of [`MEASURED`], in their units (m, N).
-    pub amplitude: [f64; 6],
-    /// Their phases relative to the road `z0·cos ωt` [rad].
-    pub phase: [f64; 6],
+    /// `body.x` [m].
+    pub body: Harmonic,
+    /// `sensor.u` [m].
+    pub sensor: Harmonic,
+    /// `sensor.error` [m].
+    pub sensor_error: Harmonic,
+    /// `suspension.travel` [m].
+    pub travel: Harmonic,
+    /// `tyre.deflection` [m].
+    pub tyre: Harmonic,
+    /// `actuator.g` [N].
+    pub force: Harmonic,
     /// Largest |sensor.u| over the measured periods [m].
     pub stroke: f64,
     /// Largest relative change of a measured output's first harmonic from the period before
@@ -205,28 +224,35 @@ pub fn harmonic_point(
     let mut s: Session = fmu.instantiate(name)?;
     s.set_integers(integers)?;
     s.set_reals(reals)?;
-    s.set_reals(&[("road.omega", omega)])?;
+    s.set_reals(&[(Var::RoadOmega.name(), omega)])?;
     s.initialize(0.0, None)?;
     let period = 2.0 * PI / omega;
     let h = period / PER_PERIOD as f64;
     let settle_periods = (settle / period).ceil().max(1.0);
     s.record(&[], (settle_periods - 1.0) * period, h)?;
-    let rows = s.record(&MEASURED, (settle_periods + periods as f64) * period, h)?;
+    let names = MEASURED.map(|v| v.name());
+    let rows = s.record(&names, (settle_periods + periods as f64) * period, h)?;
     let rows = &rows[..rows.len() - 1];
     let change = period_change(rows, PER_PERIOD, omega);
     let rows = &rows[PER_PERIOD..];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-    let (mut amplitude, mut phase) = ([0.0; 6], [0.0; 6]);
-    for k in 0..MEASURED.len() {
+    let [body, sensor, sensor_error, travel, tyre, force] = std::array::from_fn(|k| {
         let y: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
         let (a, b) = first_harmonic(&t, &y, omega);
-        amplitude[k] = a.hypot(b);
-        phase[k] = (-b).atan2(a);
-    }
+        Harmonic {
+            amplitude: a.hypot(b),
+            phase: (-b).atan2(a),
+        }
+    });
+    // sensor.u is the second column recorded.
     let stroke = rows.iter().map(|r| r[2].abs()).fold(0.0, f64::max);
     Ok(Measured {
-        amplitude,
-        phase,
+        body,
+        sensor,
+        sensor_error,
+        travel,
+        tyre,
+        force,
         stroke,
         change,
     })

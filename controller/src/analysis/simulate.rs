@@ -4,6 +4,7 @@
 use crate::config::Config;
 use crate::fmu::Fmu;
 use anyhow::{anyhow, bail, Context, Result};
+use qzs_model::variables::Var;
 use std::path::Path;
 
 /// Largest number of communication steps accepted.
@@ -142,10 +143,11 @@ pub fn simulate(fmu: &Fmu, cfg: &Config, spec: &SimulateSpec, name: &str) -> Res
     s.initialize(0.0, None)?;
     let names: Vec<&str> = spec.outputs.iter().map(String::as_str).collect();
     let road = spec.road.as_ref();
+    let z_in = fmu.input(Var::RoadZIn.name())?;
     // The FMU holds road.z_in over a step (this importer sets no input derivatives): hold the
     // profile's mid-step value, which is second-order accurate in the step.
     let rows = s.record_with(&names, spec.stop, spec.step, |session, end| match road {
-        Some(r) => session.set_reals(&[("road.z_in", r.at(0.5 * (session.time + end)))]),
+        Some(r) => session.set_real(&z_in, r.at(0.5 * (session.time + end))),
         None => Ok(()),
     })?;
     let time = rows.iter().map(|r| r[0]).collect();

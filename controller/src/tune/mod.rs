@@ -23,6 +23,7 @@ pub mod view;
 use crate::config::Config;
 use anyhow::{anyhow, bail, Context, Result};
 pub use evaluate::Evaluation;
+use qzs_model::variables::Var;
 use samples::{LoopSample, Perf, Sampler};
 pub use search::tune;
 use serde::Serialize;
@@ -52,12 +53,17 @@ impl Gain {
         }
     }
 
-    /// The FMU parameter: `controller.alpha` or `controller.delta`.
-    pub fn fmu_name(self) -> &'static str {
+    /// The FMU parameter.
+    pub fn var(self) -> Var {
         match self {
-            Gain::Alpha => "controller.alpha",
-            Gain::Delta => "controller.delta",
+            Gain::Alpha => Var::Alpha,
+            Gain::Delta => Var::Delta,
         }
+    }
+
+    /// The FMU parameter's name: `controller.alpha` or `controller.delta`.
+    pub fn fmu_name(self) -> &'static str {
+        self.var().name()
     }
 
     /// Symbol: `α` or `δ`.

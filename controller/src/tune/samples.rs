@@ -206,18 +206,20 @@ pub struct FmuNames {
 
 impl Default for FmuNames {
     fn default() -> Self {
+        let name = |v: Var| v.name().to_string();
         FmuNames {
-            gains: ["controller.alpha".into(), "controller.delta".into()],
-            road_z0: "road.z0".into(),
-            road_omega: "road.omega".into(),
-            force_input: "actuator.f_ext".into(),
-            measured: ("sensor.u".into(), -1.0),
+            gains: [name(Var::Alpha), name(Var::Delta)],
+            road_z0: name(Var::RoadZ0),
+            road_omega: name(Var::RoadOmega),
+            force_input: name(Var::ActuatorFExt),
+            measured: (name(Var::SensorU), -1.0),
             perf: [
-                "body.x".into(),
-                "body.a".into(),
-                "suspension.travel".into(),
-                "tyre.deflection".into(),
-            ],
+                Var::BodyX,
+                Var::BodyA,
+                Var::SuspensionTravel,
+                Var::TyreDeflection,
+            ]
+            .map(name),
         }
     }
 }
@@ -481,7 +483,7 @@ pub(crate) fn fmu_extremes(
         name,
         initial: Some(initial),
     };
-    let outs = ["body.x", "actuator.g", "suspension.travel"];
+    let outs = [Var::BodyX, Var::ActuatorG, Var::SuspensionTravel].map(|v| v.name());
     let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, periods as f64)?;
     Ok([0, 1, 2].map(|k| {
         let (lo, hi) = columns[k]
@@ -546,20 +548,18 @@ fn fmu_rows(
     let period = 2.0 * PI / w;
     let h = period / 256.0;
     let hold = (w * h / 2.0).sin() / (w * h / 2.0);
-    let input = n.force_input.clone();
+    // Set before every communication step: resolved once.
+    let input = fmu.input(&n.force_input)?;
     let mut force = |sess: &mut crate::fmu::Session, end: f64| {
         if f0 == 0.0 {
             return Ok(());
         }
-        sess.set_reals(&[(
-            input.as_str(),
-            f0 / hold * (w * 0.5 * (sess.time + end)).cos(),
-        )])
+        sess.set_real(&input, f0 / hold * (w * 0.5 * (sess.time + end)).cos())
     };
     // Without an added force the input stays at 0 and the settling needs no fine
     // communication grid: the FMU's integrator controls its own steps.
     let settle_h = if f0 == 0.0 {
-        s.set_reals(&[(input.as_str(), 0.0)])?;
+        s.set_real(&input, 0.0)?;
         period / 8.0
     } else {
         h

@@ -21,18 +21,18 @@ fn run_row(q: &HarmonicPoint, z0: f64) -> Vec<Cell> {
         Cell::Text(motion.into()),
     ];
     let values = q.steady().map(|m| {
-        let (e, a) = (m.errors(), m.amplitude);
+        let e = m.errors();
         [
-            a[0] / z0,
-            m.phase[0].to_degrees(),
-            a[0],
-            a[1],
+            m.body.amplitude / z0,
+            m.body.phase.to_degrees(),
+            m.body.amplitude,
+            m.sensor.amplitude,
             e.amplitude_ratio,
             e.phase_deg,
             e.complex,
-            a[3],
-            a[4],
-            a[5],
+            m.travel.amplitude,
+            m.tyre.amplitude,
+            m.force.amplitude,
         ]
     });
     head.into_iter().chain(cells_or_blanks(values)).collect()
@@ -75,7 +75,7 @@ fn alpha_notes(
         .collect();
     let Some((peak_omega, peak)) = mine
         .iter()
-        .max_by(|a, b| a.1.amplitude[0].total_cmp(&b.1.amplitude[0]))
+        .max_by(|a, b| a.1.body.amplitude.total_cmp(&b.1.body.amplitude))
     else {
         t.notes.push(format!(
             "α = {alpha} N/m: no run settled to a periodic state, so there is no peak on this grid"
@@ -84,7 +84,7 @@ fn alpha_notes(
     };
     t.notes.push(format!(
         "α = {alpha} N/m: peak body transmissibility on this grid {:.3} at ω = {:.2} rad/s",
-        peak.amplitude[0] / z0,
+        peak.body.amplitude / z0,
         peak_omega
     ));
     let big = mine.iter().max_by(|a, b| a.1.stroke.total_cmp(&b.1.stroke));
