@@ -9,6 +9,7 @@ use crate::config::Config;
 use crate::plot::{plot, PlotSpec};
 use crate::views::freq::{curve_series, curves_table};
 use anyhow::Result;
+use qzs_model::host::Host;
 use qzs_model::variables::Var;
 
 /// The gains of Fig 15 [N/m].
@@ -111,7 +112,10 @@ pub fn fig15(ctx: &Context) -> Result<Vec<Figure>> {
         notes.push(format!("On {switched} of {} curves the symmetric periodic state loses stability near the peak (a pitchfork); the sweeps land, as a time simulation does, on a state with an offset sensor motion, which is what the curves show there.", curves.len()));
     }
     let (first, last) = (n[0], n[n.len() - 1]);
-    let m2 = curves[0].family.base.params.quarter_car.body_mass;
+    let Host::QuarterCar(car) = curves[0].family.base.params.host() else {
+        anyhow::bail!("Fig 15 needs the quarter car (plant = 2)");
+    };
+    let m2 = car.body_mass;
     notes.push(format!(
         "From α = 0 to {} N/m the resonant frequency {}, the highest stable peak {}, the amplitude at 12 rad/s {} and at 35 rad/s {}.",
         last.alpha, trend(first.at, last.at), trend(first.peak, last.peak), trend(first.mid, last.mid), trend(first.high, last.high)

@@ -7,15 +7,16 @@ use super::platform::Platform;
 use super::quarter_car::QuarterCar;
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State};
+use super::PlantKind;
 use num_dual::DualNum;
 
-/// The plant a parameter set names, by reference.
-#[derive(Clone, Copy, Debug)]
-pub enum Host<'a> {
+/// The plant a parameter set names, with its own parameters (and only its own).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Host {
     /// The 2-DOF platform of §III–IV.
-    Platform(&'a Platform),
+    Platform(Platform),
     /// The quarter car of §VI.
-    QuarterCar(&'a QuarterCar),
+    QuarterCar(QuarterCar),
 }
 
 /// Calls `$body` with `$p` bound to the plant inside `$host`.
@@ -28,7 +29,15 @@ macro_rules! with_plant {
     };
 }
 
-impl Host<'_> {
+impl Host {
+    /// Which plant this is.
+    pub fn kind(&self) -> PlantKind {
+        match self {
+            Host::Platform(_) => PlantKind::Platform,
+            Host::QuarterCar(_) => PlantKind::QuarterCar,
+        }
+    }
+
     /// The degree of freedom with role `role`, if the plant has one.
     pub fn dof(&self, role: DofRole) -> Option<Dof> {
         self.dofs().iter().copied().find(|d| d.role == role)
@@ -45,7 +54,7 @@ impl Host<'_> {
     }
 }
 
-impl Plant for Host<'_> {
+impl Plant for Host {
     fn name(&self) -> &'static str {
         with_plant!(self, p => p.name())
     }

@@ -38,8 +38,6 @@ use host::Host;
 use integrator::{Dopri5, IntegrationError, Tolerances};
 use num_dual::{Dual64, DualNum};
 use plant::Plant;
-use platform::Platform;
-use quarter_car::QuarterCar;
 use road_grid::GriddedSum;
 use sensor::{Feedback, Sensor};
 use state::{Forcing, State, BODY_V, BODY_X, N_STATES, SENSOR_X};
@@ -89,12 +87,8 @@ impl RoadSource {
 /// Everything that defines a simulation run (SI units).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Parameters {
-    /// Host plant.
-    pub plant: PlantKind,
-    /// Platform parameters (used when `plant` is the platform).
-    pub platform: Platform,
-    /// Quarter-car parameters (used when `plant` is the quarter car).
-    pub quarter_car: QuarterCar,
+    /// The host plant and its parameters.
+    pub plant: Host,
     /// The sensor.
     pub sensor: Sensor,
     /// The sensor-feedback controller `g = α·y + δ·ẏ + f_ext`, `y = x_body − x_sensor`.
@@ -112,12 +106,9 @@ pub struct Parameters {
 pub struct Warning(pub String);
 
 impl Parameters {
-    /// The host plant these parameters select: the one place that matches on [`PlantKind`].
-    pub fn host(&self) -> Host<'_> {
-        match self.plant {
-            PlantKind::Platform => Host::Platform(&self.platform),
-            PlantKind::QuarterCar => Host::QuarterCar(&self.quarter_car),
-        }
+    /// The host plant these parameters select.
+    pub fn host(&self) -> &Host {
+        &self.plant
     }
 
     /// State derivative at state `x` under forcing `f`.

@@ -1,7 +1,10 @@
 //! Tests of the model against analytic facts and independent integrations.
 
 use super::excitation::CosineSum;
+use super::host::Host;
 use super::integrator::Tolerances;
+use super::platform::Platform;
+use super::quarter_car::QuarterCar;
 use super::spring::{ForceLaw, QzsSpring};
 use super::*;
 
@@ -22,21 +25,14 @@ fn paper_sensor(law: ForceLaw) -> Sensor {
 
 fn paper_quarter_car(law: ForceLaw) -> Parameters {
     Parameters {
-        plant: PlantKind::QuarterCar,
-        platform: Platform {
-            mass: 15.0,
-            k_lin: 5000.0,
-            k_cubic: 1e5,
-            c: 2.0,
-        },
-        quarter_car: QuarterCar {
+        plant: Host::QuarterCar(QuarterCar {
             wheel_mass: 100.0,
             body_mass: 1000.0,
             tyre_k: 101.1e3,
             tyre_c: 20.0,
             suspension_k: 42.7e3,
             suspension_c: 1095.0,
-        },
+        }),
         sensor: paper_sensor(law),
         feedback: Default::default(),
         road: RoadSource::Cosines(CosineSum::harmonic(0.035, 6.0)),
@@ -45,10 +41,33 @@ fn paper_quarter_car(law: ForceLaw) -> Parameters {
     }
 }
 
+/// The paper's §IV platform (Fig 6's support) in place of the plant of `p`.
+fn with_platform(mut p: Parameters) -> Parameters {
+    p.plant = Host::Platform(Platform {
+        mass: 15.0,
+        k_lin: 5000.0,
+        k_cubic: 1e5,
+        c: 2.0,
+    });
+    p
+}
+
+/// `p` with the plant of `kind`: the paper's quarter car or platform.
+fn with_plant(p: Parameters, kind: PlantKind) -> Parameters {
+    match kind {
+        PlantKind::Platform => with_platform(p),
+        PlantKind::QuarterCar => p,
+    }
+}
+
 fn undamped(mut p: Parameters) -> Parameters {
-    p.platform.c = 0.0;
-    p.quarter_car.tyre_c = 0.0;
-    p.quarter_car.suspension_c = 0.0;
+    match &mut p.plant {
+        Host::Platform(q) => q.c = 0.0,
+        Host::QuarterCar(q) => {
+            q.tyre_c = 0.0;
+            q.suspension_c = 0.0;
+        }
+    }
     p.sensor.c_rel = 0.0;
     p.sensor.c_abs = 0.0;
     p.road = RoadSource::Cosines(CosineSum::default());
@@ -108,9 +127,14 @@ fn corrected_coupled_resonance_equation() {
 fn linear_platform_mode_oscillates_at_its_coupled_resonance() {
     // Tiny k3 makes the sensor a linear spring β ≈ k2; k_cubic = 0; undamped. Started on a mode
     // shape, the exact solution is x(t) = v·cos(Ωt).
+    let platform = Platform {
+        mass: 15.0,
+        k_lin: 5000.0,
+        k_cubic: 0.0,
+        c: 0.0,
+    };
     let mut p = undamped(paper_quarter_car(ForceLaw::Exact));
-    p.plant = PlantKind::Platform;
-    p.platform.k_cubic = 0.0;
+    p.plant = Host::Platform(platform);
     p.sensor.mass = 1.44;
     p.sensor.spring = QzsSpring {
         k2: 300.0,
@@ -120,7 +144,7 @@ fn linear_platform_mode_oscillates_at_its_coupled_resonance() {
         law: ForceLaw::Exact,
     };
     let beta = p.sensor.spring.beta();
-    for w in p.platform.coupled_resonances(1.44, beta) {
+    for w in platform.coupled_resonances(1.44, beta) {
         // Mode shape: (k + β − M1Ω²)·x1 = β·x2.
         let x1 = 0.01;
         let x2 = (5000.0 + beta - 15.0 * w * w) * x1 / beta;
@@ -145,7 +169,9 @@ fn linear_platform_mode_oscillates_at_its_coupled_resonance() {
 
 #[test]
 fn quarter_car_natural_frequencies_make_the_determinant_vanish() {
-    let q = paper_quarter_car(ForceLaw::Exact).quarter_car;
+    let Host::QuarterCar(q) = paper_quarter_car(ForceLaw::Exact).plant else {
+        unreachable!("the paper's car is a quarter car")
+    };
     let [body, hop] = q.natural_frequencies();
     assert!(body > 5.0 && body < 6.0, "body mode {body}");
     assert!(hop > 35.0 && hop < 40.0, "wheel hop {hop}");
@@ -162,8 +188,7 @@ fn quarter_car_natural_frequencies_make_the_determinant_vanish() {
 fn energy_is_conserved_without_damping_excitation_and_feedback() {
     for plant in [PlantKind::Platform, PlantKind::QuarterCar] {
         for law in [ForceLaw::Exact, ForceLaw::Taylor] {
-            let mut p = undamped(paper_quarter_car(law));
-            p.plant = plant;
+            let mut p = undamped(with_plant(paper_quarter_car(law), plant));
             p.initial_state = [0.02, 0.0, -0.03, 0.1, 0.05, 0.0];
             if plant == PlantKind::Platform {
                 p.initial_state[0] = 0.0;
@@ -188,8 +213,7 @@ fn default_tolerances_match_an_independent_fine_rk4_solution() {
     // The FMU's defaults (rtol 1e-9, atol 1e-12) against RK4 at 20 µs, both plants, at the
     // paper's parameters with a harmonic road near the body resonance and feedback on.
     for plant in [PlantKind::Platform, PlantKind::QuarterCar] {
-        let mut p = paper_quarter_car(ForceLaw::Exact);
-        p.plant = plant;
+        let mut p = with_plant(paper_quarter_car(ForceLaw::Exact), plant);
         p.feedback.alpha = 500.0;
         p.tolerances = Tolerances::new(1e-9, 1e-12);
         if plant == PlantKind::Platform {

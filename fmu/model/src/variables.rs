@@ -14,6 +14,7 @@
 //! [`Parameters`] (the road source and the initial state combine several variables).
 
 use crate::excitation::CosineSum;
+use crate::host::Host;
 use crate::integrator::Tolerances;
 use crate::platform::Platform;
 use crate::quarter_car::QuarterCar;
@@ -982,7 +983,23 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
         }
     }
     // The range check above admits only the codes 1 and 2.
-    let plant = PlantKind::from_code(v.i(Plant)).unwrap_or(PlantKind::QuarterCar);
+    let plant = match PlantKind::from_code(v.i(Plant)) {
+        Some(PlantKind::Platform) => Host::Platform(Platform {
+            mass: v.r(PlatformM),
+            k_lin: v.r(PlatformKLin),
+            k_cubic: v.r(PlatformKCubic),
+            c: v.r(PlatformC),
+        }),
+        // The range check above admits only the codes 1 and 2.
+        _ => Host::QuarterCar(QuarterCar {
+            wheel_mass: v.r(WheelM),
+            body_mass: v.r(BodyM),
+            tyre_k: v.r(TyreK),
+            tyre_c: v.r(TyreC),
+            suspension_k: v.r(SuspensionK),
+            suspension_c: v.r(SuspensionC),
+        }),
+    };
     let road = road(v)?;
     smaller(
         v,
@@ -992,20 +1009,6 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
     )?;
     let p = Parameters {
         plant,
-        platform: Platform {
-            mass: v.r(PlatformM),
-            k_lin: v.r(PlatformKLin),
-            k_cubic: v.r(PlatformKCubic),
-            c: v.r(PlatformC),
-        },
-        quarter_car: QuarterCar {
-            wheel_mass: v.r(WheelM),
-            body_mass: v.r(BodyM),
-            tyre_k: v.r(TyreK),
-            tyre_c: v.r(TyreC),
-            suspension_k: v.r(SuspensionK),
-            suspension_c: v.r(SuspensionC),
-        },
         sensor: Sensor {
             mass: v.r(SensorM),
             spring: v.spring(),
@@ -1116,7 +1119,7 @@ fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
 /// The mass or stiffness most likely behind an absurd acceleration: the smallest mass or the
 /// largest stiffness relative to its default.
 fn heaviest_suspect(v: &Values, p: &Parameters) -> Var {
-    let masses: &[Var] = match p.plant {
+    let masses: &[Var] = match p.plant.kind() {
         PlantKind::Platform => &[PlatformM, SensorM],
         PlantKind::QuarterCar => &[WheelM, BodyM, SensorM],
     };
@@ -1198,8 +1201,10 @@ mod tests {
     #[test]
     fn defaults_are_valid_and_the_paper_quarter_car() {
         let p = parameters(&Values::default()).unwrap();
-        assert_eq!(p.plant, PlantKind::QuarterCar);
-        assert_eq!(p.quarter_car.tyre_k, 101.1e3);
+        let Host::QuarterCar(q) = &p.plant else {
+            panic!("the default plant is not the quarter car: {:?}", p.plant)
+        };
+        assert_eq!(q.tyre_k, 101.1e3);
         assert!(p.sensor.spring.beta().abs() < 1e-12);
         for var in &VARIABLES {
             if let Kind::Real { start: Some(s), .. } = var.kind {
