@@ -150,7 +150,7 @@ fn type_unit_start(v: &Variable) -> (&'static str, &'static str, String) {
     }
 }
 
-/// The variable table as Markdown rows (for docs/fmu.md): VR, name, type, causality,
+/// The variable table as Markdown rows (for docs/variables.md): VR, name, type, causality,
 /// variability, unit, start, description.
 pub fn markdown_table() -> String {
     let mut out = String::from("| VR | name | type | causality | variability | unit | start | description |\n|---|---|---|---|---|---|---|---|\n");

@@ -225,10 +225,10 @@ mod tests {
 
     #[test]
     fn documented_variable_table_is_the_generated_one() {
-        let doc = std::fs::read_to_string(workspace_root().join("docs").join("fmu.md"))
-            .expect("docs/fmu.md");
+        let doc = std::fs::read_to_string(workspace_root().join("docs").join("variables.md"))
+            .expect("docs/variables.md");
         for row in docs::markdown_table().lines() {
-            assert!(doc.contains(row), "docs/fmu.md lacks or has a stale row (regenerate with `qzs-pack --markdown`):\n{row}");
+            assert!(doc.contains(row), "docs/variables.md lacks or has a stale row (regenerate with `qzs-pack --markdown`):\n{row}");
         }
     }
 
