@@ -296,7 +296,7 @@ pub fn run(
         .enumerate()
         .map(|(i, &(alpha, omega))| {
             let mut reals = cfg_reals.clone();
-            reals.extend([("controller.alpha", alpha), ("road.z0", spec.z0)]);
+            reals.extend([(Var::Alpha.name(), alpha), (Var::RoadZ0.name(), spec.z0)]);
             let measured = harmonic_point(
                 fmu,
                 &format!("run-{i}"),

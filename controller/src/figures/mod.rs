@@ -165,7 +165,10 @@ fn rms(v: &[f64]) -> f64 {
 
 /// RMS of `u + x` over RMS of `x` in the second half of a time series: how far u is from −x.
 pub fn tracking_error(ts: &TimeSeries) -> Result<f64> {
-    let (u, x) = (ts.output("sensor.u")?, ts.output("body.x")?);
+    let (u, x) = (
+        ts.output(Var::SensorU.name())?,
+        ts.output(Var::BodyX.name())?,
+    );
     let h = u.len() / 2;
     let d: Vec<f64> = u[h..].iter().zip(&x[h..]).map(|(a, b)| a + b).collect();
     Ok(rms(&d) / rms(&x[h..]))

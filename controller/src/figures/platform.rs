@@ -289,7 +289,7 @@ pub fn figs06_07(ctx: &Context) -> Result<Vec<Figure>> {
 /// An FMU run of `cfg` for `stop` s at 2 ms, recording body.x and sensor.u.
 fn run(ctx: &Context, cfg: &Config, stop: f64, name: &str) -> Result<TimeSeries> {
     let spec = SimulateSpec {
-        outputs: vec!["body.x".into(), "sensor.u".into()],
+        outputs: vec![Var::BodyX.name().into(), Var::SensorU.name().into()],
         stop,
         step: 0.002,
         road: None,
@@ -312,8 +312,8 @@ pub fn fig08(ctx: &Context) -> Result<Vec<Figure>> {
         for mut s in time_series(
             &ts,
             &[
-                ("sensor.u", 1.0, Style::Solid),
-                ("body.x", -1.0, Style::Dots),
+                (Var::SensorU.name(), 1.0, Style::Solid),
+                (Var::BodyX.name(), -1.0, Style::Dots),
             ],
         )? {
             s.name = format!("{} (λ0 = {l})", s.name);
@@ -470,8 +470,8 @@ fn tracking_run(
         &time_series(
             &ts,
             &[
-                ("sensor.u", 1.0, Style::Solid),
-                ("body.x", -1.0, Style::Dots),
+                (Var::SensorU.name(), 1.0, Style::Solid),
+                (Var::BodyX.name(), -1.0, Style::Dots),
             ],
         )?,
     )?;
@@ -524,14 +524,14 @@ pub fn figs11_12(ctx: &Context) -> Result<Vec<Figure>> {
         v.r(Var::RandomRms),
     );
     let spec = SimulateSpec {
-        outputs: vec!["road.z".into()],
+        outputs: vec![Var::RoadZ.name().into()],
         stop: 20.0,
         step: 0.002,
         road: None,
     };
     let ts = simulate(ctx.fmu, &cfg, &spec, "fig11")?;
     let csv = write_csv(ctx, "fig11.csv", &series_table(&ts, 0.002))?;
-    let z = ts.output("road.z")?;
+    let z = ts.output(Var::RoadZ.name())?;
     let first: Vec<(f64, f64)> = ts
         .time
         .iter()
@@ -544,7 +544,7 @@ pub fn figs11_12(ctx: &Context) -> Result<Vec<Figure>> {
         "Fig 11: band-limited random road, 15–65 rad/s",
         "t [s]",
         "z [m]",
-        &[Series::line("road.z", first, 0)],
+        &[Series::line(Var::RoadZ.name(), first, 0)],
     )?;
     let mean = z.iter().sum::<f64>() / z.len() as f64;
     let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();

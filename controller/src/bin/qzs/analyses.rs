@@ -7,12 +7,13 @@ use anyhow::{anyhow, bail, Result};
 use clap::Args;
 use qzs_controller::analysis::{accuracy, design, force, freq, run, simulate};
 use qzs_controller::config::Config;
-use qzs_controller::fmu::{self};
+use qzs_controller::fmu;
 use qzs_controller::plants::{output_named, Param, PlantSystem};
 use qzs_controller::plot::{line_plot, panels_by_unit, plot, plot_panels, PlotSpec, Style};
 use qzs_controller::progress::Progress;
 use qzs_controller::tune;
 use qzs_controller::views;
+use qzs_model::variables::Var;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -90,7 +91,7 @@ pub(crate) struct FreqArgs {
     #[arg(long)]
     harmonics: Option<usize>,
     /// Outputs (FMU names; the first measures the sweeps).
-    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = ["body.x".to_string(), "sensor.u".to_string()])]
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = [Var::BodyX, Var::SensorU].map(|v| v.name().to_string()))]
     outputs: Vec<String>,
     /// One curve per feedback gain α [N/m] (default: the configured α).
     #[arg(long, value_delimiter = ',', num_args = 1..)]
@@ -143,7 +144,7 @@ pub(crate) struct SimulateArgs {
     #[arg(long, default_value_t = 0.01)]
     step: f64,
     /// Outputs (FMU names).
-    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = ["body.x".to_string(), "sensor.u".to_string(), "sensor.x_est".to_string(), "road.z".to_string()])]
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_values_t = [Var::BodyX, Var::SensorU, Var::SensorXEst, Var::RoadZ].map(|v| v.name().to_string()))]
     outputs: Vec<String>,
     /// Road profile for road.source = 0: CSV with columns time [s], z [m], interpolated linearly
     /// and held over each communication step at its mid-step value (within a step the road's
@@ -188,7 +189,7 @@ pub(crate) fn cmd_run(a: RunArgs) -> Result<()> {
     let cfg = a.common.config()?;
     let alphas = match (
         a.alpha.is_empty(),
-        cfg.set.iter().any(|n| n == "controller.alpha"),
+        cfg.set.iter().any(|n| n == Var::Alpha.name()),
     ) {
         (false, _) => a.alpha,
         (true, true) => vec![tune::start_gains(&cfg)[0]],

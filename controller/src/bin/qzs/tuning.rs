@@ -5,10 +5,11 @@ use super::Common;
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use qzs_controller::config::Config;
-use qzs_controller::fmu::{self};
+use qzs_controller::fmu;
 use qzs_controller::progress::Progress;
 use qzs_controller::table::{Format, Table};
 use qzs_controller::tune;
+use qzs_controller::tune::samples::FmuNames;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -68,19 +69,19 @@ pub(crate) struct TuneArgs {
     #[arg(long)]
     fmu: Option<PathBuf>,
     /// FMU sampler: the gain parameters `alpha,delta`.
-    #[arg(long, value_delimiter = ',', default_values = ["controller.alpha", "controller.delta"])]
+    #[arg(long, value_delimiter = ',', default_values_t = FmuNames::default().gains)]
     fmu_gains: Vec<String>,
     /// FMU sampler: road amplitude and frequency parameters `z0,omega`.
-    #[arg(long, value_delimiter = ',', default_values = ["road.z0", "road.omega"])]
+    #[arg(long, value_delimiter = ',', default_values_t = { let n = FmuNames::default(); [n.road_z0, n.road_omega] })]
     fmu_road: Vec<String>,
     /// FMU sampler: the actuator force input.
-    #[arg(long, default_value = "actuator.f_ext")]
+    #[arg(long, default_value_t = FmuNames::default().force_input)]
     fmu_force_input: String,
     /// FMU sampler: the measured output y (a leading `-` negates it).
-    #[arg(long, default_value = "-sensor.u", allow_hyphen_values = true)]
+    #[arg(long, default_value_t = measured_default(), allow_hyphen_values = true)]
     fmu_measured: String,
     /// FMU sampler: body displacement, body acceleration, suspension travel, tyre deflection.
-    #[arg(long, value_delimiter = ',', default_values = ["body.x", "body.a", "suspension.travel", "tyre.deflection"])]
+    #[arg(long, value_delimiter = ',', default_values_t = FmuNames::default().perf)]
     fmu_outputs: Vec<String>,
     /// FMU sampler: settling time per run [s].
     #[arg(long, default_value_t = 40.0)]
@@ -444,4 +445,14 @@ pub(crate) fn cmd_tune(a: TuneArgs) -> Result<()> {
         bail!("the result is not valid:\n  {}", report.errors.join("\n  "));
     }
     Ok(())
+}
+
+/// `--fmu-measured`'s default: the sampler's default measured output with its sign.
+fn measured_default() -> String {
+    let (name, sign) = FmuNames::default().measured;
+    if sign < 0.0 {
+        format!("-{name}")
+    } else {
+        name
+    }
 }
