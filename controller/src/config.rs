@@ -5,11 +5,122 @@
 
 use crate::plants::PlantSystem;
 use crate::settings::NumericalSettings;
-use anyhow::{anyhow, bail, Context, Result};
+use qzs_hb::SettingError;
 use qzs_model::excitation::HarmonicRoad;
-use qzs_model::variables::{self, Causality, Kind, Values, Var};
+use qzs_model::variables::{self, Causality, Kind, ParamError, Values, Var};
 use qzs_model::Parameters;
 use std::path::Path;
+
+/// What is wrong with a parameter set, a config file or a `--set`; the message names the
+/// place (file, option) and the parameter.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("reading config {path}: {error}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// Not TOML.
+    #[error("{origin}: not valid TOML: {message}")]
+    Toml {
+        /// The file.
+        origin: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// The `[numerics]` table does not fit the settings.
+    #[error("{origin}: [numerics]: {message}")]
+    Numerics {
+        /// The file.
+        origin: String,
+        /// The deserialiser's message.
+        message: String,
+    },
+    /// A numerical setting out of its range.
+    #[error("{origin}: {error}")]
+    Setting {
+        /// The file.
+        origin: String,
+        /// The setting and its range.
+        error: SettingError,
+    },
+    /// A field that is not a number.
+    #[error("{origin}: field {name} must be a number, got {value}")]
+    NotANumber {
+        /// The file.
+        origin: String,
+        /// The field.
+        name: String,
+        /// What it holds.
+        value: String,
+    },
+    /// An error of one entry, with where the entry came from (`in FILE`, `in --set A=B`).
+    #[error("in {place}: {error}")]
+    In {
+        /// Where.
+        place: String,
+        /// The entry's error.
+        error: Box<ConfigError>,
+    },
+    /// `--set` without `=`.
+    #[error("--set {0:?}: expected name=value, e.g. sensor.lambda0=0.28")]
+    Assignment(String),
+    /// A value that is neither a number nor an item of the parameter's enumeration.
+    #[error("--set {name}: {message}")]
+    Item {
+        /// The parameter.
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// No FMU parameter of that name.
+    #[error("unknown parameter {name:?}{}", if .close.is_empty() { String::new() } else { format!(" (did you mean {}?)", .close.join(", ")) })]
+    Unknown {
+        /// The name given.
+        name: String,
+        /// Parameters of similar names.
+        close: Vec<&'static str>,
+    },
+    /// A variable that is not a parameter.
+    #[error("{name} is not a parameter (it is {} {what}) and cannot be configured", if .what.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" })]
+    NotAParameter {
+        /// The variable.
+        name: String,
+        /// Its causality.
+        what: &'static str,
+    },
+    /// A fraction for an Integer parameter.
+    #[error("{name} is an integer parameter, got {value}")]
+    NotAnInteger {
+        /// The parameter.
+        name: String,
+        /// The value given.
+        value: f64,
+    },
+    /// A value out of the parameter's range.
+    #[error("{0}")]
+    Range(ParamError),
+    /// Parameters that do not fit together.
+    #[error("invalid parameter set: {0}")]
+    Invalid(ParamError),
+    /// A forced response without a road.
+    #[error("road.z0 = {0} m: a frequency response needs a road amplitude > 0 m (under a road of zero amplitude every steady state is rest)")]
+    NoRoad(f64),
+    /// A scenario file that is not an array of tables of numbers.
+    #[error("{origin}: {message}")]
+    Scenario {
+        /// The file.
+        origin: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A result with a [`ConfigError`].
+pub type Result<T> = std::result::Result<T, ConfigError>;
 
 /// Explicitly set values split by type: Reals and Integers, by FMU name.
 pub type Assignments = (Vec<(&'static str, f64)>, Vec<(&'static str, i32)>);
@@ -42,24 +153,31 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
 impl Config {
     /// Reads a TOML file on top of the current values.
     pub fn load_file(&mut self, path: &Path) -> Result<()> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading config {}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
+            path: path.display().to_string(),
+            error,
+        })?;
         self.load_toml(&text, &path.display().to_string())
     }
 
     /// Reads TOML text on top of the current values; `origin` names it in errors.
     pub fn load_toml(&mut self, text: &str, origin: &str) -> Result<()> {
-        let path = std::path::Path::new(origin);
-        let mut table: toml::Table = text
-            .parse()
-            .map_err(|e| anyhow!("{}: not valid TOML: {e}", path.display()))?;
+        let origin = std::path::Path::new(origin).display().to_string();
+        let mut table: toml::Table = text.parse().map_err(|e| ConfigError::Toml {
+            origin: origin.clone(),
+            message: format!("{e}"),
+        })?;
         if let Some(numerics) = table.remove("numerics") {
-            self.numerics = numerics
-                .try_into()
-                .map_err(|e| anyhow!("{}: [numerics]: {e}", path.display()))?;
+            self.numerics = numerics.try_into().map_err(|e| ConfigError::Numerics {
+                origin: origin.clone(),
+                message: format!("{e}"),
+            })?;
             self.numerics
                 .validate()
-                .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+                .map_err(|error| ConfigError::Setting {
+                    origin: origin.clone(),
+                    error,
+                })?;
         }
         let mut entries = Vec::new();
         flatten("", &table, &mut entries);
@@ -67,29 +185,36 @@ impl Config {
             let v = match &value {
                 toml::Value::Integer(i) => *i as f64,
                 toml::Value::Float(f) => *f,
-                other => bail!(
-                    "{}: field {name} must be a number, got {other}",
-                    path.display()
-                ),
+                other => {
+                    return Err(ConfigError::NotANumber {
+                        origin,
+                        name,
+                        value: other.to_string(),
+                    })
+                }
             };
-            self.set_value(&name, v)
-                .with_context(|| format!("in {}", path.display()))?;
+            self.set_value(&name, v).map_err(|e| ConfigError::In {
+                place: origin.clone(),
+                error: Box::new(e),
+            })?;
         }
         Ok(())
     }
 
     /// Applies `name=value`.
     pub fn apply_assignment(&mut self, assignment: &str) -> Result<()> {
-        let (name, value) = assignment.split_once('=').ok_or_else(|| {
-            anyhow!("--set {assignment:?}: expected name=value, e.g. sensor.lambda0=0.28")
-        })?;
+        let (name, value) = assignment
+            .split_once('=')
+            .ok_or_else(|| ConfigError::Assignment(assignment.into()))?;
         let (name, value) = (name.trim(), value.trim());
         let v = match value.parse::<f64>() {
             Ok(v) => v,
             Err(_) => enumeration_value(name, value)?,
         };
-        self.set_value(name, v)
-            .with_context(|| format!("in --set {assignment}"))
+        self.set_value(name, v).map_err(|e| ConfigError::In {
+            place: format!("--set {assignment}"),
+            error: Box::new(e),
+        })
     }
 
     /// Sets one parameter by its FMU name, checking name, type and range (an Integer parameter
@@ -103,35 +228,30 @@ impl Config {
                 .filter(|(d, _)| *d <= 3)
                 .collect();
             close.sort();
-            let names: Vec<&str> = close.iter().take(3).map(|(_, n)| *n).collect();
-            anyhow!(
-                "unknown parameter {name:?}{}",
-                if names.is_empty() {
-                    String::new()
-                } else {
-                    format!(" (did you mean {}?)", names.join(", "))
-                }
-            )
+            ConfigError::Unknown {
+                name: name.into(),
+                close: close.iter().take(3).map(|(_, n)| *n).collect(),
+            }
         })?;
         if var.causality != Causality::Parameter {
-            let what = var.causality.as_str();
-            let article = if what.starts_with(['a', 'e', 'i', 'o', 'u']) {
-                "an"
-            } else {
-                "a"
-            };
-            bail!("{name} is not a parameter (it is {article} {what}) and cannot be configured");
+            return Err(ConfigError::NotAParameter {
+                name: name.into(),
+                what: var.causality.as_str(),
+            });
         }
         match var.kind {
             Kind::Real { .. } => {
-                var.check_real(v).map_err(|e| anyhow!("{e}"))?;
+                var.check_real(v).map_err(ConfigError::Range)?;
                 self.values.real[var.vr() as usize] = v;
             }
             Kind::Integer { .. } => {
                 if v.fract() != 0.0 || v.abs() > i32::MAX as f64 {
-                    bail!("{name} is an integer parameter, got {v}");
+                    return Err(ConfigError::NotAnInteger {
+                        name: name.into(),
+                        value: v,
+                    });
                 }
-                var.check_integer(v as i32).map_err(|e| anyhow!("{e}"))?;
+                var.check_integer(v as i32).map_err(ConfigError::Range)?;
                 self.values.int[var.vr() as usize] = v as i32;
             }
         }
@@ -155,7 +275,7 @@ impl Config {
 
     /// The model parameters, with every cross-parameter check of the FMU.
     pub fn parameters(&self) -> Result<Parameters> {
-        variables::parameters(&self.values).map_err(|e| anyhow!("invalid parameter set: {e}"))
+        variables::parameters(&self.values).map_err(ConfigError::Invalid)
     }
 
     /// The harmonic road `road.z0·cos(road.omega·t)` of the configuration.
@@ -171,7 +291,7 @@ impl Config {
     pub fn system(&self) -> Result<PlantSystem> {
         let z0 = self.harmonic_road().z0;
         if z0 <= 0.0 {
-            bail!("road.z0 = {z0} m: a frequency response needs a road amplitude > 0 m (under a road of zero amplitude every steady state is rest)");
+            return Err(ConfigError::NoRoad(z0));
         }
         self.plant_at_rest()
     }
@@ -203,20 +323,25 @@ impl Config {
 /// The scenarios of a TOML file: an array of tables `[[scenario]]`, each of FMU parameter
 /// values (dotted names or nested tables), in file order; `origin` names it in errors.
 pub fn scenario_file(text: &str, origin: &str) -> Result<Vec<Vec<(String, f64)>>> {
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e| anyhow!("{origin}: not valid TOML: {e}"))?;
+    let fail = |message: String| ConfigError::Scenario {
+        origin: origin.into(),
+        message,
+    };
+    let table: toml::Table = text.parse().map_err(|e| ConfigError::Toml {
+        origin: origin.into(),
+        message: format!("{e}"),
+    })?;
     let Some(toml::Value::Array(list)) = table.get("scenario") else {
-        bail!("{origin}: expected an array of tables [[scenario]]");
+        return Err(fail("expected an array of tables [[scenario]]".into()));
     };
     if list.is_empty() {
-        bail!("{origin}: no [[scenario]] in it");
+        return Err(fail("no [[scenario]] in it".into()));
     }
     list.iter()
         .enumerate()
         .map(|(k, s)| {
             let toml::Value::Table(t) = s else {
-                bail!("{origin}: scenario {} is not a table", k + 1);
+                return Err(fail(format!("scenario {} is not a table", k + 1)));
             };
             let mut entries = Vec::new();
             flatten("", t, &mut entries);
@@ -225,10 +350,10 @@ pub fn scenario_file(text: &str, origin: &str) -> Result<Vec<Vec<(String, f64)>>
                 .map(|(name, v)| match v {
                     toml::Value::Integer(i) => Ok((name, i as f64)),
                     toml::Value::Float(f) => Ok((name, f)),
-                    other => bail!(
-                        "{origin}: scenario {}: {name} must be a number, got {other}",
+                    other => Err(fail(format!(
+                        "scenario {}: {name} must be a number, got {other}",
                         k + 1
-                    ),
+                    ))),
                 })
                 .collect()
         })
@@ -246,8 +371,12 @@ fn enumeration_value(name: &str, item: &str) -> Result<f64> {
         } => Some((min, e.items)),
         _ => None,
     });
+    let fail = |message: String| ConfigError::Item {
+        name: name.into(),
+        message,
+    };
     let Some((min, items)) = items else {
-        bail!("--set {name}: {item:?} is not a number");
+        return Err(fail(format!("{item:?} is not a number")));
     };
     match items.iter().position(|(n, _)| n.eq_ignore_ascii_case(item)) {
         Some(k) => Ok((min + k as i32) as f64),
@@ -257,10 +386,10 @@ fn enumeration_value(name: &str, item: &str) -> Result<f64> {
                 .enumerate()
                 .map(|(k, (n, _))| format!("{n} ({})", min + k as i32))
                 .collect();
-            bail!(
-                "--set {name}: {item:?} is not one of its items: {}",
+            Err(fail(format!(
+                "{item:?} is not one of its items: {}",
                 list.join(", ")
-            )
+            )))
         }
     }
 }

@@ -52,7 +52,7 @@ struct Common {
 
 impl Common {
     fn config(&self) -> Result<Config> {
-        Config::from_sources(self.config.as_deref(), &self.set)
+        Ok(Config::from_sources(self.config.as_deref(), &self.set)?)
     }
 
     fn emit(&self, table: &Table) {
