@@ -8,7 +8,7 @@ Association's Reference FMUs): a call that the table forbids in the instance's s
 belongs to the other interface, must not be answered fmi2OK or fmi2Warning. The model follows the standard's transitions when a call succeeds; a call answered
 fmi2Error leaves the model where it was (the FMU leaves the instance as it was); fmi2SetFMUstate
 restores the state the FMU state was taken in. One documented deviation: a discarded
-fmi2DoStep leaves the instance in stepComplete (README, "Reliability"), so that a shorter step
+fmi2DoStep leaves the instance in stepComplete (docs/reliability.md), so that a shorter step
 can go on.
 
 It prints one JSON line of counts; a crash or a hang is seen by the parent as the process dying

@@ -1,7 +1,7 @@
 """Independent reference: the paper's equations written again in NumPy and solved with SciPy's
 DOP853 at tight tolerances. Shares no code with the FMU.
 
-Conventions (shared/design/model.md): u = x_sensor - x_host, the springs push the sensor with
+Conventions (docs/model.md): u = x_sensor - x_host, the springs push the sensor with
 -f(u) and the host with +f(u); actuator g = alpha*(x_body - x_sensor) + f_ext, +g on the wheel
 (or base), -g on the body.
 """

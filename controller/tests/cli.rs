@@ -237,7 +237,7 @@ fn negative_values_reach_the_range_checks_and_the_readme_spelling_parses() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(field), "{args:?}: {}", stderr(&o));
     }
-    // `--fmu-measured -sensor.u` as the README writes it: parsed, so the next check speaks.
+    // `--fmu-measured -sensor.u` as docs/tuning.md writes it: parsed, so the next check speaks.
     let o = qzs(&[
         "tune",
         "--samples",

@@ -18,8 +18,9 @@ use anyhow::{anyhow, Context, Result};
 use nalgebra::Complex;
 use qzs_hb::HarmonicBalance;
 use qzs_model::excitation::HarmonicRoad;
+use qzs_model::plant::Plant;
 use qzs_model::sensor::Feedback;
-use qzs_model::variables::Var;
+use qzs_model::variables::{self, Var};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -525,16 +526,11 @@ fn fmu_rows(
     s.set_integers(&ints)?;
     s.set_reals(&reals)?;
     if let Some((x0, v0)) = initial {
-        let dofs: &[&str] = if x0.len() == 3 {
-            &["wheel", "body", "sensor"]
-        } else {
-            &["body", "sensor"]
-        };
-        for (d, dof) in dofs.iter().enumerate() {
-            s.set_reals(&[
-                (format!("{dof}.x0").as_str(), x0[d]),
-                (format!("{dof}.v0").as_str(), v0[d]),
-            ])?;
+        // The start state is in the plant's dof order (harmonic balance's).
+        let params = cfg.parameters()?;
+        for (d, dof) in params.host().dofs().iter().enumerate() {
+            let (xv, vv) = variables::initial_condition(dof.role);
+            s.set_reals(&[(xv.name(), x0[d]), (vv.name(), v0[d])])?;
         }
     }
     let z0 = cfg.harmonic_road().z0;

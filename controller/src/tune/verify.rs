@@ -50,8 +50,8 @@ pub struct RunStart {
     pub measures: &'static str,
     /// Road frequency [rad/s].
     pub omega: f64,
-    /// Start values of `wheel.x0`, `body.x0`, `sensor.x0` (quarter car; platform: body,
-    /// sensor) [m]; empty: from rest.
+    /// Start displacements of the plant's degrees of freedom, in its dof order (set as their
+    /// `*.x0` parameters) [m]; empty: from rest.
     pub x0: Vec<f64>,
     /// Start velocities, in the same order [m/s].
     pub v0: Vec<f64>,

@@ -1,6 +1,6 @@
 //! The plants there are: [`Host`] lists each plant of its own file once, and [`with_plant!`]
 //! dispatches a [`Plant`] call to the one a parameter set names. A new plant is one variant
-//! here and one arm of the macro.
+//! here, one arm of the macro and one of [`Host::kind`].
 
 use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant};
 use super::platform::Platform;

@@ -7,7 +7,8 @@
 //!
 //! Each plant's physics is in one file: [`platform`] (paper §III–IV) and [`quarter_car`]
 //! (paper §VI), each implementing [`plant::Plant`]; [`host`] is the one place that lists the
-//! plants and [`Parameters::host`] picks the one a parameter set names. The sensor is in
+//! plants; [`Parameters::plant`] holds the one a parameter set names (built by
+//! [`variables::parameters`]). The sensor is in
 //! [`sensor`], its spring law in [`spring`]. All quantities are SI.
 
 #![forbid(unsafe_code)]

@@ -1,5 +1,5 @@
 //! Plant 1, "platform": the paper's 2-DOF system of §III–IV (eqs 1–5, with eq 4's duplicated
-//! `k2` term removed; `shared/design/model.md` §2).
+//! `k2` term removed; `docs/model.md`).
 //!
 //! ```text
 //! M1·ẍ1 = −k_lin·(x1−z) − k_cubic·(x1−z)³ − c·(ẋ1−ż) + f(u) + c_rel·u̇ − g

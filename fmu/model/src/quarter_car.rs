@@ -1,5 +1,5 @@
 //! Plant 2, "quarter car": wheel, body and QZS sensor with sensor feedback (paper §VI,
-//! eqs 17–19; `shared/design/model.md` §3).
+//! eqs 17–19; `docs/model.md`).
 //!
 //! ```text
 //! m1·ẍ1 = −K1(x1−z) − C1(ẋ1−ż) − K2(x1−x2) − C2(ẋ1−ẋ2) + g

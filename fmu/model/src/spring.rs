@@ -1,5 +1,5 @@
 //! The QZS element: one vertical spring `k2` and two pre-compressed horizontal springs `k3`
-//! (paper §II–III, eqs 11–12; `shared/design/model.md` §1).
+//! (paper §II–III, eqs 11–12; `docs/model.md`).
 //!
 //! Convention: `u` is the displacement of the sensor mass relative to its frame [m]. The springs
 //! push the sensor mass with `−f(u)` and the frame with `+f(u)`; `f` is odd in `u`.
@@ -214,8 +214,9 @@ mod tests {
     }
 
     #[test]
-    fn taylor_overestimates_exact_as_in_the_design_notes() {
-        // model.md §1: 0.2 % at 1 cm, 4.7 % at 5 cm, 18 % at 10 cm, 41 % at 15 cm.
+    fn taylor_overestimates_the_exact_force_by_the_known_margins() {
+        // At λ0 = 0.3 m the Taylor law overestimates the exact force by 0.2 % at 1 cm, 4.7 % at
+        // 5 cm, 18 % at 10 cm and 41 % at 15 cm.
         let exact = paper(ForceLaw::Exact, 0.3);
         let taylor = paper(ForceLaw::Taylor, 0.3);
         for (u, pct) in [(0.01f64, 0.2f64), (0.05, 4.7), (0.1, 18.0), (0.15, 41.0)] {

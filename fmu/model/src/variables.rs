@@ -16,6 +16,7 @@
 use crate::excitation::CosineSum;
 use crate::host::Host;
 use crate::integrator::Tolerances;
+use crate::plant::DofRole;
 use crate::platform::Platform;
 use crate::quarter_car::QuarterCar;
 use crate::road_grid::GriddedSum;
@@ -39,6 +40,15 @@ pub const LOG_CATEGORIES: [(&str, &str); 4] = [
     ("logStatusFatal", "Internal errors"),
     ("logCalls", "Trace of the FMI calls made on the instance"),
 ];
+
+/// The initial-condition parameters `(x0, v0)` of the degree of freedom with role `role`.
+pub fn initial_condition(role: DofRole) -> (Var, Var) {
+    match role {
+        DofRole::Wheel => (Var::WheelX0, Var::WheelV0),
+        DofRole::Body => (Var::BodyX0, Var::BodyV0),
+        DofRole::Sensor => (Var::SensorX0, Var::SensorV0),
+    }
+}
 
 /// FMI causality.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
