@@ -162,7 +162,7 @@ impl Config {
 
     /// Reads TOML text on top of the current values; `origin` names it in errors.
     pub fn load_toml(&mut self, text: &str, origin: &str) -> Result<()> {
-        let origin = std::path::Path::new(origin).display().to_string();
+        let origin = origin.to_string();
         let mut table: toml::Table = text.parse().map_err(|e| ConfigError::Toml {
             origin: origin.clone(),
             message: format!("{e}"),

@@ -154,14 +154,6 @@ impl Fmu {
             .value_reference)
     }
 
-    /// The variable `name`, resolved.
-    pub fn handle(&self, name: &str) -> Result<Handle> {
-        Ok(Handle {
-            name: name.into(),
-            vr: self.vr(name)?,
-        })
-    }
-
     /// The variable `name` if an importer may set it (a parameter or an input), resolved.
     pub fn input(&self, name: &str) -> Result<Handle> {
         Ok(Handle {
@@ -246,11 +238,8 @@ impl<'a> Session<'a> {
     /// Sets Real variables by name (each looked up once, for assignments from a config).
     pub fn set_reals(&mut self, values: &[(&str, f64)]) -> Result<()> {
         for (name, v) in values {
-            let vr = self.fmu.settable_vr(name)?;
-            status(
-                &format!("fmi2SetReal({name} = {v})"),
-                self.instance.set_real(&[vr], &[*v]),
-            )?;
+            let h = self.fmu.input(name)?;
+            self.set_real(&h, *v)?;
         }
         Ok(())
     }

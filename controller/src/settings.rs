@@ -158,7 +158,6 @@ impl NumericalSettings {
     fn check_fields(&self) -> Result<(), SettingError> {
         self.newton.validate()?;
         self.continuation.validate()?;
-        let whole = |lo: usize, hi: usize| Range::Closed(lo as f64, hi as f64);
         let (c, m) = (&self.convergence, &self.matching);
         let checks = [
             (
@@ -169,7 +168,7 @@ impl NumericalSettings {
             (
                 "settle.max_periods",
                 self.settle.max_periods as f64,
-                whole(10, 100_000),
+                Range::whole(10, 100_000),
             ),
             ("matching.same_end", m.same_end, Range::Open(0.0, 1.0)),
             (
@@ -196,13 +195,13 @@ impl NumericalSettings {
             (
                 "convergence.extra_harmonics",
                 c.extra_harmonics as f64,
-                whole(1, 20),
+                Range::whole(1, 20),
             ),
             ("convergence.tolerance", c.tolerance, Range::Open(0.0, 1.0)),
             (
                 "convergence.max_harmonics",
                 c.max_harmonics as f64,
-                whole(1, 50),
+                Range::whole(1, 50),
             ),
             (
                 "stability.screen",

@@ -83,28 +83,34 @@ impl Default for StepControl {
 impl StepControl {
     /// Checks every field; the error names it and its range.
     pub fn validate(&self) -> Result<(), SettingError> {
-        let check = |field, v, range| {
-            SettingError::check(field, v, range).map_err(|e| e.within("continuation"))
-        };
-        let whole = |lo: usize, hi: usize| Range::Closed(lo as f64, hi as f64);
-        check("max_step", self.max_step, Range::Open(0.0, 1.0))?;
-        check("min_step", self.min_step, Range::Open(0.0, self.max_step))?;
-        check(
-            "step",
-            self.step,
-            Range::Closed(self.min_step, self.max_step),
-        )?;
-        check("max_points", self.max_points as f64, whole(10, 100_000))?;
-        check(
-            "corrector_tolerance",
-            self.corrector_tolerance,
-            Range::Open(0.0, 1e-3),
-        )?;
-        check(
-            "corrector_iterations",
-            self.corrector_iterations as f64,
-            whole(2, 100),
-        )
+        let checks = [
+            ("max_step", self.max_step, Range::Open(0.0, 1.0)),
+            ("min_step", self.min_step, Range::Open(0.0, self.max_step)),
+            (
+                "step",
+                self.step,
+                Range::Closed(self.min_step, self.max_step),
+            ),
+            (
+                "max_points",
+                self.max_points as f64,
+                Range::whole(10, 100_000),
+            ),
+            (
+                "corrector_tolerance",
+                self.corrector_tolerance,
+                Range::Open(0.0, 1e-3),
+            ),
+            (
+                "corrector_iterations",
+                self.corrector_iterations as f64,
+                Range::whole(2, 100),
+            ),
+        ];
+        for (field, v, range) in checks {
+            SettingError::check(field, v, range).map_err(|e| e.within("continuation"))?;
+        }
+        Ok(())
     }
 
     /// The settings of one run from `start` to `end`.

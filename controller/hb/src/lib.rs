@@ -84,6 +84,11 @@ pub enum Range {
 }
 
 impl Range {
+    /// The whole numbers `lo..=hi` (a count setting's range).
+    pub fn whole(lo: usize, hi: usize) -> Range {
+        Range::Closed(lo as f64, hi as f64)
+    }
+
     /// Whether `v` lies in the interval.
     pub fn contains(self, v: f64) -> bool {
         match self {
@@ -162,13 +167,11 @@ impl Default for NewtonSettings {
 impl NewtonSettings {
     /// Checks the values; the error names the field.
     pub fn validate(&self) -> Result<(), SettingError> {
-        let check =
-            |field, v, range| SettingError::check(field, v, range).map_err(|e| e.within("newton"));
-        check("tolerance", self.tolerance, Range::Open(0.0, 1e-2))?;
-        check(
-            "max_iterations",
+        SettingError::check("newton.tolerance", self.tolerance, Range::Open(0.0, 1e-2))?;
+        SettingError::check(
+            "newton.max_iterations",
             self.max_iterations as f64,
-            Range::Closed(1.0, 1000.0),
+            Range::whole(1, 1000),
         )
     }
 }

@@ -30,15 +30,32 @@ use serde::Serialize;
 use std::sync::Arc;
 
 /// A feedback gain (`--gains` takes the short names or the FMU names).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Gain {
     /// α [N/m] on y.
-    #[value(alias = "controller.alpha")]
     Alpha,
     /// δ [N·s/m] on ẏ.
-    #[value(alias = "controller.delta")]
     Delta,
+}
+
+/// `--gains`: the short names, with the FMU names as aliases.
+impl clap::ValueEnum for Gain {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Gain::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        let help = match self {
+            Gain::Alpha => "α [N/m] on y",
+            Gain::Delta => "δ [N·s/m] on ẏ",
+        };
+        Some(
+            clap::builder::PossibleValue::new(self.name())
+                .alias(self.fmu_name())
+                .help(help),
+        )
+    }
 }
 
 impl Gain {

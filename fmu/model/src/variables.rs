@@ -1000,7 +1000,6 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
             k_cubic: v.r(PlatformKCubic),
             c: v.r(PlatformC),
         }),
-        // The range check above admits only the codes 1 and 2.
         _ => Host::QuarterCar(QuarterCar {
             wheel_mass: v.r(WheelM),
             body_mass: v.r(BodyM),
