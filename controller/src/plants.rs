@@ -318,7 +318,7 @@ impl PlantSystem {
         c
     }
 
-    /// Integrates the model (the FMU's integrator, tolerances 1e-10) from `x0, v0` at `t = 0`
+    /// Integrates the model (the FMU's integrator, rtol 1e-7) from `x0, v0` at `t = 0`
     /// under the road for up to `max_periods` periods and, if the motion settles on a periodic
     /// orbit of the excitation period (two successive periods agree to `settle_tol` relative,
     /// or to [`EARLY_POLISH`] with a stable polished orbit close by),
@@ -337,9 +337,10 @@ impl PlantSystem {
         let mut p = self.params.clone();
         p.road = RoadSource::Cosines(self.road.cosines());
         // The settled period is polished by Newton, so the simulation only has to find the
-        // attractor: at rtol 1e-8 the landings of `qzs tune` end after the same number of periods
-        // as at 1e-10, with 2.5× fewer steps.
-        p.tolerances = Tolerances::new(1e-8, 1e-11);
+        // attractor: at rtol 1e-7 the 319 landings of `qzs tune --gains alpha --max-force 1500`
+        // end the same way as at 1e-8 (91 settled, 128 polished early, 100 not periodic) and
+        // its output is the same, with 1.6× fewer steps; at 1e-6 some landings end otherwise.
+        p.tolerances = Tolerances::new(1e-7, 1e-10);
         p.initial_state = self.state(x0, v0);
         let mut sim = Simulation::new(p, 0.0);
         let period = self.road.period();

@@ -125,9 +125,10 @@ pub struct StabilitySettings {
     pub screen: f64,
 }
 
-/// The screening margin `qzs tune` uses (where the configuration leaves it at 0): a hundred
-/// times the largest difference between screened and full moduli found on the quarter car.
-pub const TUNER_SCREEN: f64 = 1e-4;
+/// The screening margin `qzs tune` uses (where the configuration leaves it at 0): where the
+/// screened modulus lies further than this from 1, its error on the quarter car is at most
+/// 3.2 % of that distance (see [`qzs_hb::stability::screened_multiplier`]).
+pub const TUNER_SCREEN: f64 = 1e-3;
 
 /// Every numerical setting of the harmonic-balance analyses.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]

@@ -1,6 +1,7 @@
 //! What happens along a branch once its stability is known: folds told apart from
 //! bifurcations by the Floquet multiplier that leaves the unit circle and by the parameter's
-//! tangent component, each event located by bisection on the branch.
+//! tangent component, each event located on the branch (regula falsi, see
+//! [`locate_between`]).
 //!
 //! - The tangent's parameter component changes sign: a **fold** (saddle-node; a real
 //!   multiplier passes through +1 there). A stability change within two points of a fold, by a
@@ -9,7 +10,7 @@
 //!   (in these symmetric plants a symmetry-breaking pitchfork), through −1 a **period
 //!   doubling**, a complex pair a **Neimark–Sacker** (torus) bifurcation.
 
-use super::continuation::{bisect_between, Branch, Family};
+use super::continuation::{locate_between, Branch, Family};
 use super::stability::MARGIN;
 use super::{HarmonicBalance, HbSolution};
 use nalgebra::Complex;
@@ -177,8 +178,9 @@ fn stability_events<F: Family>(
         if through_plus_one(mu) && near_fold(i) {
             continue;
         }
-        let stable = |s: &HbSolution, _: f64| multiplier(s).norm() < 1.0 + MARGIN;
-        let located = bisect_between(hb, family, (&a.solution, &b.solution), stable, 1e-6);
+        // Positive where stable (a NaN multiplier counts as unstable).
+        let margin = |s: &HbSolution, _: f64| 1.0 + MARGIN - multiplier(s).norm();
+        let located = locate_between(hb, family, (&a.solution, &b.solution), margin, 1e-8);
         // The multiplier at the located crossing (|μ| ≈ 1) names it; the neighbour's otherwise.
         let (solution, mu) = match located {
             Some(s) => {

@@ -170,7 +170,7 @@ impl BranchPoint {
 pub struct Fold {
     /// Index of the branch point nearest to the fold.
     pub index: usize,
-    /// Parameter value at the fold, located by bisection on the branch (where the parameter
+    /// Parameter value at the fold, located on the branch (where the parameter
     /// component of the tangent vanishes).
     pub param: f64,
     /// The solution at the fold.
@@ -544,7 +544,7 @@ fn land_on_boundary<F: Family>(
 }
 
 /// Folds: where the parameter component of the tangent changes sign between neighbouring
-/// points; each located by bisection on the branch. The stored tangents are the corrector's
+/// points; each located on the branch (see [`locate_between`]). The stored tangents are the corrector's
 /// approximations, so the segments either side are tried too (with exact tangents).
 fn locate_folds<F: Family>(hb: &HarmonicBalance, family: &F, points: &[BranchPoint]) -> Vec<Fold> {
     let mut folds: Vec<Fold> = vec![];
@@ -557,8 +557,7 @@ fn locate_folds<F: Family>(hb: &HarmonicBalance, family: &F, points: &[BranchPoi
             .filter(|&j| j >= 1 && j < points.len() && folds.last().is_none_or(|f| f.after != j))
             .find_map(|j| {
                 let (a, b) = (&points[j - 1].solution, &points[j].solution);
-                bisect_between(hb, family, (a, b), |_, tangent| tangent > 0.0, 1e-10)
-                    .map(|s| (j, s))
+                locate_between(hb, family, (a, b), |_, tangent| tangent, 1e-10).map(|s| (j, s))
             });
         let (after, solution) = located.unwrap_or_else(|| (i, points[i].solution.clone()));
         let (a, b) = (&points[after - 1].solution, &points[after].solution);
@@ -577,50 +576,144 @@ fn locate_folds<F: Family>(hb: &HarmonicBalance, family: &F, points: &[BranchPoi
     folds
 }
 
-/// The point of the branch between neighbouring solutions `a` and `b` where `side` changes,
-/// by bisection along their chord: each trial point is the solution on the plane normal to
-/// the chord (scaled unknowns). `side(solution, tangent)` gets the parameter component of the
-/// unit tangent oriented from `a` to `b`. Bisects until the bracket is below `resolution`
-/// (scaled arclength, about relative). Returns the point just on `b`'s side; `None` where
-/// a corrector fails or `side` does not change between `a` and `b`.
-pub fn bisect_between<F: Family>(
+/// The point of the branch between neighbouring solutions `a` and `b` where the test value
+/// `value(solution, tangent)` changes sign (the side of a point is `value > 0`; NaN counts as
+/// not positive), along their chord: each trial point is the solution on the plane normal to
+/// the chord (scaled unknowns). `value` gets the parameter component of the unit tangent
+/// oriented from `a` to `b`. The bracket is narrowed by regula falsi (Illinois variant: an end
+/// kept twice has its value halved), each trial kept a quarter of the resolution inside the
+/// bracket so that a trial beside the root closes it, and by bisection where the values say
+/// nothing (not finite) or the bracket did not halve in three trials; until the bracket is
+/// below `resolution` (scaled arclength, about relative). Returns the point just on `b`'s side;
+/// `None` where a corrector fails or the side does not change between `a` and `b`.
+pub fn locate_between<F: Family>(
     hb: &HarmonicBalance,
     family: &F,
     (a, b): (&HbSolution, &HbSolution),
-    side: impl Fn(&HbSolution, f64) -> bool,
+    value: impl Fn(&HbSolution, f64) -> f64,
     resolution: f64,
 ) -> Option<HbSolution> {
-    let n = a.coeffs.len();
-    let p = Scaled {
-        hb,
-        family,
-        n,
-        x_ref: a.coeffs.amax().max(b.coeffs.amax()).max(1e-12),
-        l_ref: a.param.abs().max(b.param.abs()).max(1e-12),
-        dir: 1.0,
+    let chord = ChordPoints::new(hb, family, a, b);
+    let (sa, ta) = chord.at(0.0)?;
+    let (sb, tb) = chord.at(1.0)?;
+    let (va, vb) = (value(&sa, ta), value(&sb, tb));
+    let side_a = va > 0.0;
+    if (vb > 0.0) == side_a {
+        return None;
+    }
+    let tol = resolution / chord.length;
+    let mut lo = End {
+        s: 0.0,
+        value: va,
+        kept: 0,
     };
-    let scaled = |s: &HbSolution| {
-        let mut y = DVector::zeros(n + 1);
-        y.rows_mut(0, n).copy_from(&(&s.coeffs / p.x_ref));
-        y[n] = s.param / p.l_ref;
-        y
+    let mut hi = End {
+        s: 1.0,
+        value: vb,
+        kept: 0,
     };
-    let (ya, yb) = (scaled(a), scaled(b));
-    let chord_dir = (&yb - &ya).normalize();
-    let c = StepControl::default();
-    let at = |s: f64| -> Option<(HbSolution, f64)> {
-        let predicted = &ya + (&yb - &ya) * s;
+    let mut best = sb;
+    let mut width_before = [f64::INFINITY; 3];
+    while hi.s - lo.s > tol {
+        let width = hi.s - lo.s;
+        let stalled = width > 0.5 * width_before[0];
+        width_before = [width_before[1], width_before[2], width];
+        let s = match (lo.value.is_finite() && hi.value.is_finite(), stalled) {
+            (true, false) => {
+                let f = lo.value / (lo.value - hi.value);
+                (lo.s + f * width).clamp(lo.s + 0.25 * tol, hi.s - 0.25 * tol)
+            }
+            _ => 0.5 * (lo.s + hi.s),
+        };
+        let (sm, tm) = chord.at(s)?;
+        let v = value(&sm, tm);
+        if (v > 0.0) == side_a {
+            lo.moved_to(s, v, &mut hi);
+        } else {
+            hi.moved_to(s, v, &mut lo);
+            best = sm;
+        }
+    }
+    Some(best)
+}
+
+/// One end of [`locate_between`]'s bracket: its chord position, test value and how many trials
+/// in a row it has been kept.
+struct End {
+    s: f64,
+    value: f64,
+    kept: usize,
+}
+
+impl End {
+    /// This end moves to `s` with value `v`; the other is kept (Illinois: halved from its
+    /// second time kept on).
+    fn moved_to(&mut self, s: f64, v: f64, other: &mut End) {
+        (self.s, self.value, self.kept) = (s, v, 0);
+        other.kept += 1;
+        if other.kept >= 2 {
+            other.value *= 0.5;
+        }
+    }
+}
+
+/// The solutions on the planes normal to the chord from `a` to `b` (scaled unknowns), for
+/// [`locate_between`].
+struct ChordPoints<'a, F: Family> {
+    p: Scaled<'a, F>,
+    ya: DVector<f64>,
+    yb: DVector<f64>,
+    dir: DVector<f64>,
+    /// The chord's length (scaled).
+    length: f64,
+}
+
+impl<'a, F: Family> ChordPoints<'a, F> {
+    fn new(hb: &'a HarmonicBalance, family: &'a F, a: &HbSolution, b: &HbSolution) -> Self {
+        let n = a.coeffs.len();
+        let p = Scaled {
+            hb,
+            family,
+            n,
+            x_ref: a.coeffs.amax().max(b.coeffs.amax()).max(1e-12),
+            l_ref: a.param.abs().max(b.param.abs()).max(1e-12),
+            dir: 1.0,
+        };
+        let scaled = |s: &HbSolution| {
+            let mut y = DVector::zeros(n + 1);
+            y.rows_mut(0, n).copy_from(&(&s.coeffs / p.x_ref));
+            y[n] = s.param / p.l_ref;
+            y
+        };
+        let (ya, yb) = (scaled(a), scaled(b));
+        let length = (&yb - &ya).norm();
+        let dir = (&yb - &ya) / length;
+        ChordPoints {
+            p,
+            ya,
+            yb,
+            dir,
+            length,
+        }
+    }
+
+    /// The solution on the plane through the chord's point at `s` (0 at `a`, 1 at `b`) and the
+    /// parameter component of its unit tangent oriented from `a` to `b`.
+    fn at(&self, s: f64) -> Option<(HbSolution, f64)> {
+        let (n, p, dir) = (self.p.n, &self.p, &self.dir);
+        let predicted = &self.ya + (&self.yb - &self.ya) * s;
+        let c = StepControl::default();
         let (z, _, _) = chord(
             |z: &DVector<f64>| {
                 let mut r = DVector::zeros(n + 1);
                 r.rows_mut(0, n).copy_from(&p.residual(z));
-                r[n] = chord_dir.dot(&(z - &predicted));
+                r[n] = dir.dot(&(z - &predicted));
                 r
             },
             |z: &DVector<f64>| {
                 let mut m = DMatrix::zeros(n + 1, n + 1);
                 m.view_mut((0, 0), (n, n + 1)).copy_from(&p.jacobian(z));
-                m.set_row(n, &chord_dir.transpose());
+                m.set_row(n, &dir.transpose());
                 m
             },
             &predicted,
@@ -628,27 +721,9 @@ pub fn bisect_between<F: Family>(
             4 * c.corrector_iterations,
         )?;
         // The exact tangent at the corrected point (the chord's Jacobian may be older).
-        let t = p.tangent(&p.jacobian(&z), &chord_dir)?;
+        let t = p.tangent(&p.jacobian(&z), dir)?;
         Some((p.point(&z, &t).solution, t[n]))
-    };
-    let (sa, ta) = at(0.0)?;
-    let (sb, tb) = at(1.0)?;
-    let side_a = side(&sa, ta);
-    if side(&sb, tb) == side_a {
-        return None;
     }
-    let (mut lo, mut hi, mut best) = (0.0, 1.0, sb);
-    let length = (&yb - &ya).norm();
-    while (hi - lo) * length > resolution {
-        let mid = 0.5 * (lo + hi);
-        let (sm, tm) = at(mid)?;
-        if side(&sm, tm) == side_a {
-            lo = mid;
-        } else {
-            (hi, best) = (mid, sm);
-        }
-    }
-    Some(best)
 }
 
 /// Chord-Newton corrector: the Jacobian is refreshed only when convergence slows (a step not

@@ -189,17 +189,19 @@ pub fn critical_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> Complex<
 }
 
 /// The critical multiplier of [`critical_multiplier`], screened: first from a quarter of its
-/// RK4 steps (at least 100, and still h·rate ≤ 0.5 for the fastest mode); where that one's
-/// modulus lies more than `screen` from 1 it stands (stability and the kind of crossing are
-/// then clear: on the quarter car over 1–40 rad/s and α from −10 to 40 kN/m the screened
-/// modulus is within 2e-6 of the full one), else the full computation decides. `screen = 0`:
-/// always the full computation.
+/// RK4 steps (at least 100) and h·rate ≤ 1 for the fastest mode (inside RK4's stability
+/// region, which ends at 2.8); where that one's modulus lies more than `screen` from 1 it
+/// stands (stability and the kind of crossing are then clear), else the full computation
+/// decides. `screen = 0`: always the full computation. Measured on the 11 627 states of
+/// `qzs tune --gains alpha --max-force 1500` (quarter car, 1–40 rad/s, α from −10 to 50 kN/m):
+/// the screened modulus is within 1.2e-4 of the full one, and within 3.2 % of its distance
+/// from 1 wherever that distance exceeds 1e-3.
 pub fn screened_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution, screen: f64) -> Complex<f64> {
     if screen > 0.0 {
         let period = 2.0 * PI / sol.omega;
         let steps = (16 * sol.harmonics)
             .max(100)
-            .max((2.0 * period * fastest_rate(sys, sol)).ceil() as usize);
+            .max((period * fastest_rate(sys, sol)).ceil() as usize);
         let mu = floquet_eigenvalues(sys, sol, steps)[0];
         if (mu.norm() - 1.0).abs() > screen {
             return mu;

@@ -393,3 +393,38 @@ fn linear_limit_matches_the_closed_form_response_and_floquet_multipliers() {
     }
     assert!((critical_multiplier(&sys, &sol).norm() - expected).abs() < 1e-9);
 }
+
+/// `locate_between` brackets a sign change of its test value to the resolution asked: a
+/// chosen frequency on a segment of the Duffing curve, by regula falsi and where the value is
+/// NaN on one side (bisection); the point returned lies on the far side.
+#[test]
+fn locating_a_sign_change_reaches_the_resolution_on_the_far_side() {
+    use qzs_hb::continuation::locate_between;
+    let d = DUFFING;
+    let hb = HarmonicBalance::new(1);
+    let family = OmegaFamily(d.clone());
+    let guess = DVector::from_vec(vec![0.0, d.f / (d.k - 0.25), 0.0]);
+    let branch = continue_branch(&hb, &family, &guess, Settings::new(0.5, 0.9)).unwrap();
+    let (a, b) = (&branch.points[3].solution, &branch.points[4].solution);
+    let target = a.param + 0.3 * (b.param - a.param);
+    let straight = |s: &HbSolution, _: f64| s.param - target;
+    let nan_below = |s: &HbSolution, _: f64| {
+        if s.param < target {
+            f64::NAN
+        } else {
+            s.param - target
+        }
+    };
+    for value in [&straight as &dyn Fn(&HbSolution, f64) -> f64, &nan_below] {
+        let found = locate_between(&hb, &family, (a, b), value, 1e-10).expect("located");
+        assert!(found.param >= target, "{} is not on b's side", found.param);
+        assert!(
+            found.param - target < 1e-9 * target,
+            "{} is {} past {target}",
+            found.param,
+            found.param - target
+        );
+    }
+    // No sign change: nothing located.
+    assert!(locate_between(&hb, &family, (a, b), |s, _| s.param, 1e-10).is_none());
+}
