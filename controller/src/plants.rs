@@ -145,8 +145,10 @@ pub fn output_named(name: &str) -> Result<Var, UnknownOutput> {
 /// without simulating the rest of the transient. Otherwise the simulation goes on.
 const EARLY_POLISH: f64 = 1e-4;
 
-/// Periods per window of [`not_converging`].
-const PLATEAU_WINDOW: usize = 50;
+/// Periods per window of [`not_converging`]. With 20 instead of 50, a motion that does not
+/// settle is recognised after 60 periods instead of 150; `qzs tune` (α, and α+δ, at 1500 N)
+/// and nine `qzs freq` cases (gains, harmonics, z0 and α continuation) print the same output.
+const PLATEAU_WINDOW: usize = 20;
 
 /// Whether the drifts between successive periods (relative, one per period so far) show a
 /// motion that cannot settle within `max_periods` at the settle tolerance `settle_tol`:
