@@ -14,6 +14,7 @@ use super::continuation::{locate_between, Branch, Family};
 use super::stability::MARGIN;
 use super::{HarmonicBalance, HbSolution};
 use nalgebra::Complex;
+use rayon::prelude::*;
 
 /// The kind of an event on a branch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -71,7 +72,7 @@ impl Kind {
 pub struct Bifurcation {
     /// What it is.
     pub kind: Kind,
-    /// Parameter value (located by bisection).
+    /// Parameter value (located on the branch, see [`locate_between`]).
     pub param: f64,
     /// The linked branch points on either side, in branch order.
     pub between: (usize, usize),
@@ -104,7 +105,7 @@ pub fn classify<F: Family>(
     hb: &HarmonicBalance,
     family: &F,
     branch: &Branch,
-    multiplier: impl Fn(&HbSolution) -> Complex<f64>,
+    multiplier: impl Fn(&HbSolution) -> Complex<f64> + Sync,
     scope: Scope,
 ) -> Vec<Bifurcation> {
     let mut events = fold_events(branch, scope.from);
@@ -148,12 +149,12 @@ fn fold_events(branch: &Branch, from: usize) -> Vec<Bifurcation> {
 }
 
 /// Changes of stability from point `from` on that are not a fold seen a step early or late,
-/// each located by bisection and named by the multiplier at the crossing.
+/// each located on the branch (in parallel) and named by the multiplier at the crossing.
 fn stability_events<F: Family>(
     hb: &HarmonicBalance,
     family: &F,
     branch: &Branch,
-    multiplier: impl Fn(&HbSolution) -> Complex<f64>,
+    multiplier: impl Fn(&HbSolution) -> Complex<f64> + Sync,
     from: usize,
 ) -> Vec<Bifurcation> {
     let pts = &branch.points;
@@ -165,37 +166,42 @@ fn stability_events<F: Family>(
             hi - lo <= 2 && (lo + 1..=hi).all(linked)
         })
     };
-    let mut events = vec![];
-    for i in (from.max(1)..pts.len()).filter(|&i| linked(i)) {
-        let (a, b) = (&pts[i - 1], &pts[i]);
-        let (Some(sa), Some(sb)) = (a.stable(), b.stable()) else {
-            continue;
-        };
-        if sa == sb {
-            continue;
-        }
-        let mu = if sa { b.multiplier } else { a.multiplier }.expect("stability was computed");
-        if through_plus_one(mu) && near_fold(i) {
-            continue;
-        }
-        // Positive where stable (a NaN multiplier counts as unstable).
-        let margin = |s: &HbSolution, _: f64| 1.0 + MARGIN - multiplier(s).norm();
-        let located = locate_between(hb, family, (&a.solution, &b.solution), margin, 1e-8);
-        // The multiplier at the located crossing (|μ| ≈ 1) names it; the neighbour's otherwise.
-        let (solution, mu) = match located {
-            Some(s) => {
-                let m = multiplier(&s);
-                (s, if m.norm().is_finite() { m } else { mu })
+    // The segments where stability changes, with the multiplier of their unstable end.
+    let changes: Vec<(usize, Complex<f64>)> = (from.max(1)..pts.len())
+        .filter(|&i| linked(i))
+        .filter_map(|i| {
+            let (sa, sb) = (pts[i - 1].stable()?, pts[i].stable()?);
+            if sa == sb {
+                return None;
             }
-            None => (b.solution.clone(), mu),
-        };
-        events.push(Bifurcation {
-            kind: Kind::of_crossing(mu),
-            param: solution.param,
-            between: (i - 1, i),
-            solution,
-            multiplier: Some(mu),
-        });
-    }
-    events
+            let unstable = if sa { &pts[i] } else { &pts[i - 1] };
+            let mu = unstable.multiplier.expect("stability was computed");
+            (!(through_plus_one(mu) && near_fold(i))).then_some((i, mu))
+        })
+        .collect();
+    changes
+        .into_par_iter()
+        .map(|(i, mu)| {
+            let (a, b) = (&pts[i - 1].solution, &pts[i].solution);
+            // Positive where stable (a NaN multiplier counts as unstable).
+            let margin = |s: &HbSolution, _: f64| 1.0 + MARGIN - multiplier(s).norm();
+            let located = locate_between(hb, family, (a, b), margin, 1e-8);
+            // The multiplier at the located crossing (|μ| ≈ 1) names it; the neighbour's
+            // otherwise.
+            let (solution, mu) = match located {
+                Some(s) => {
+                    let m = multiplier(&s);
+                    (s, if m.norm().is_finite() { m } else { mu })
+                }
+                None => (b.clone(), mu),
+            };
+            Bifurcation {
+                kind: Kind::of_crossing(mu),
+                param: solution.param,
+                between: (i - 1, i),
+                solution,
+                multiplier: Some(mu),
+            }
+        })
+        .collect()
 }

@@ -466,7 +466,8 @@ impl Curve {
                 land,
             )
         };
-        (one(true), one(false))
+        // The two sweeps are independent (each lands by its own simulations).
+        rayon::join(|| one(true), || one(false))
     }
 
     /// The events derived from the branch and the sweeps (bifurcations, jumps, sweep ends,
