@@ -127,7 +127,7 @@ pub struct StabilitySettings {
 
 /// The screening margin `qzs tune` uses (where the configuration leaves it at 0): where the
 /// screened modulus lies further than this from 1, its error on the quarter car is at most
-/// 3.2 % of that distance (see [`qzs_hb::stability::screened_multiplier`]).
+/// 5.3 % of that distance (see [`qzs_hb::stability::screened_multiplier`]).
 pub const TUNER_SCREEN: f64 = 1e-3;
 
 /// Every numerical setting of the harmonic-balance analyses.

@@ -192,10 +192,11 @@ pub fn critical_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution) -> Complex<
 /// RK4 steps (at least 100) and h·rate ≤ 1 for the fastest mode (inside RK4's stability
 /// region, which ends at 2.8); where that one's modulus lies more than `screen` from 1 it
 /// stands (stability and the kind of crossing are then clear), else the full computation
-/// decides. `screen = 0`: always the full computation. Measured on the 11 627 states of
-/// `qzs tune --gains alpha --max-force 1500` (quarter car, 1–40 rad/s, α from −10 to 50 kN/m):
-/// the screened modulus is within 1.2e-4 of the full one, and within 3.2 % of its distance
-/// from 1 wherever that distance exceeds 1e-3.
+/// decides. `screen = 0`: always the full computation. Measured on the quarter car (1–40
+/// rad/s) over the 67 314 states of `qzs tune --max-force 1500` with `--gains alpha`, with
+/// `--gains alpha,delta` and with `--gains alpha --vary road.z0=0.005,0.015,0.035`: wherever
+/// the screened modulus lies more than 1e-3 from 1, its error is at most 5.3 % of that
+/// distance (so no state is classified otherwise than by the full computation).
 pub fn screened_multiplier<O: Oscillator>(sys: &O, sol: &HbSolution, screen: f64) -> Complex<f64> {
     if screen > 0.0 {
         let period = 2.0 * PI / sol.omega;
