@@ -1,6 +1,7 @@
 //! The search over the gains, every decision taken on the verified objective
-//! ([`super::evaluate`]): a global scan of the bounded box; trust-region refinement by convex
-//! (SOCP) steps from the best few scanned points; then a descent on the verified objective
+//! ([`super::evaluate`]): a global scan of the bounded box; from each of the best few
+//! scanned points, with one gain, a search toward the limit beside a better scanned neighbour
+//! that breaks it, then trust-region refinement by convex (SOCP) steps; then a descent on the verified objective
 //! (optimality probes, line searches along a better probe, and a linear program on the
 //! probes' slopes that moves along an active limit), which restarts the refinement from each
 //! better point.
@@ -40,6 +41,9 @@ struct Log {
     model_failures: usize,
     /// Line-search moves that improved on the verified objective.
     descents: usize,
+    /// Searches from a start toward the limit beside a better scanned point that improved on
+    /// it ([`toward_better_neighbour`]).
+    boundary_moves: usize,
 }
 
 /// Tunes the gains of `spec` on `cfg`: scan, refine, probe (see the module documentation).
@@ -73,6 +77,7 @@ pub fn tune_with(
         warnings: vec![],
         model_failures: 0,
         descents: 0,
+        boundary_moves: 0,
     };
     let scanned = scan(spec, ev, &start, progress)?;
     let mut best = start.clone();
@@ -82,7 +87,10 @@ pub fn tune_with(
         }
     }
     let mut test = StopTest::SmallStep;
-    let mut from = starts(spec, &scanned, &start);
+    let mut from = starts(spec, &scanned, &start)
+        .into_iter()
+        .map(|s| toward_better_neighbour(spec, ev, &scanned, s, &mut log))
+        .collect::<Result<Vec<_>>>()?;
     for e in ev.evaluate_all(seeds)? {
         if e.feasible(spec) {
             from.push(e);
@@ -133,11 +141,23 @@ pub fn tune_with(
     })
 }
 
+/// The moves on the verified objective that found the result, in words.
+fn moves(log: &Log) -> String {
+    let lines = format!("{} line-search move(s)", log.descents);
+    match (log.descents, log.boundary_moves) {
+        (_, 0) => lines,
+        (0, b) => format!("{b} search(es) toward a limit beside a better scanned point"),
+        (_, b) => {
+            format!("{lines} and {b} search(es) toward a limit beside a better scanned point")
+        }
+    }
+}
+
 /// What the user must know about how the search went: a convex model that failed, a result
 /// equal to the start.
 fn search_warnings(spec: &TuneSpec, best: &Evaluation, start: &Evaluation, log: &mut Log) {
-    if log.model_failures > 0 && log.descents > 0 {
-        log.warnings.push(format!("the convex model's step was rejected in {} local search(es) (it predicted a decrease the verified objective did not show: the open loop identified at the nonlinear states is a small-signal model), and {} line-search move(s) on the verified objective found the result{}", log.model_failures, log.descents, if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { "; with --samples fmu also check the sign of --fmu-measured and the order of --fmu-gains" } else { "" }));
+    if log.model_failures > 0 && log.descents + log.boundary_moves > 0 {
+        log.warnings.push(format!("the convex model's step was rejected in {} local search(es) (it predicted a decrease the verified objective did not show: the open loop identified at the nonlinear states is a small-signal model), and {} on the verified objective found the result{}", log.model_failures, moves(log), if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { "; with --samples fmu also check the sign of --fmu-measured and the order of --fmu-gains" } else { "" }));
     }
     if best.gains == start.gains {
         log.warnings.push(format!("no improving direction was found: the result is the start gains{}", if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { " (with --samples fmu check the sign of --fmu-measured, the order of --fmu-gains and that --fmu-force-input adds to the feedback force)" } else { "" }));
@@ -259,6 +279,60 @@ fn starts(
         out.push(least.unwrap_or(start).clone());
     }
     out
+}
+
+/// Whether `a` and `b` are neighbours on the scan's grid: one free gain a grid spacing apart,
+/// the others equal.
+fn grid_neighbours(spec: &TuneSpec, a: &Gains, b: &Gains) -> bool {
+    let mut apart = 0;
+    for &gain in &spec.free {
+        let i = gain.index();
+        let (lo, hi) = spec.bounds[i];
+        let spacing = (hi - lo) / (spec.scan.max(2) - 1) as f64;
+        let d = (a[i] - b[i]).abs();
+        if (d - spacing).abs() <= 1e-9 * spacing {
+            apart += 1;
+        } else if d > 1e-9 * spacing {
+            return false;
+        }
+    }
+    apart == 1
+}
+
+/// With one tuned gain, a feasible start `s` of the refinement beside a scanned neighbour with
+/// a better objective that breaks a limit: the optimum lies toward that limit's boundary,
+/// which [`to_boundary`] reaches between the two (regula falsi on the limit) in fewer
+/// evaluations than a descent from `s` would take to get there (α at 1500 N: 21 gain points
+/// instead of 26, and 7.7149 instead of 7.7176). Returns the better of `s` and the boundary
+/// point.
+fn toward_better_neighbour(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    scanned: &[Arc<Evaluation>],
+    s: Arc<Evaluation>,
+    log: &mut Log,
+) -> Result<Arc<Evaluation>> {
+    // With two gains the limit beside a grid neighbour need not be where the optimum lies (on
+    // α+δ at 1500 N this pass ends 0.05 % worse, with more evaluations).
+    if !s.feasible(spec) || spec.scan < 2 || spec.free.len() != 1 {
+        return Ok(s);
+    }
+    let limit_ratio = |e: &Evaluation| e.limit_ratio(spec).0;
+    let beside = scanned
+        .iter()
+        .filter(|y| y.stable && !y.feasible(spec) && limit_ratio(y).is_finite())
+        .filter(|y| y.objective < s.objective && grid_neighbours(spec, &s.gains, &y.gains))
+        .min_by(|a, b| a.objective.total_cmp(&b.objective));
+    let Some(y) = beside else {
+        return Ok(s);
+    };
+    let d: Gains = [y.gains[0] - s.gains[0], y.gains[1] - s.gains[1]];
+    let e = to_boundary(spec, ev, &s, d, (0.0, s.clone()), (1.0, y.clone()), log)?;
+    if e.feasible(spec) && better(e.merit(spec), s.merit(spec)) {
+        log.boundary_moves += 1;
+        return Ok(e);
+    }
+    Ok(s)
 }
 
 /// The merit the convex model predicts at `g` on `x`'s samples.
