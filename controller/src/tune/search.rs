@@ -87,10 +87,15 @@ pub fn tune_with(
         }
     }
     let mut test = StopTest::SmallStep;
-    let mut from = starts(spec, &scanned, &start)
-        .into_iter()
-        .map(|s| toward_better_neighbour(spec, ev, &scanned, s, &mut log))
-        .collect::<Result<Vec<_>>>()?;
+    let mut from = starts(spec, &scanned, &start);
+    // A front's seeds (the previous limit's optimum, on a limit's boundary already) make the
+    // search toward a limit from the scanned starts redundant: there it only adds evaluations.
+    if seeds.is_empty() {
+        from = from
+            .into_iter()
+            .map(|s| toward_better_neighbour(spec, ev, &scanned, s, &mut log))
+            .collect::<Result<Vec<_>>>()?;
+    }
     for e in ev.evaluate_all(seeds)? {
         if e.feasible(spec) {
             from.push(e);
