@@ -170,8 +170,8 @@ impl BranchPoint {
 pub struct Fold {
     /// Index of the branch point nearest to the fold.
     pub index: usize,
-    /// Parameter value at the fold, located on the branch (where the parameter
-    /// component of the tangent vanishes).
+    /// Parameter value at the fold, located on the branch (where the parameter component of
+    /// the tangent vanishes).
     pub param: f64,
     /// The solution at the fold.
     pub solution: HbSolution,
@@ -544,8 +544,9 @@ fn land_on_boundary<F: Family>(
 }
 
 /// Folds: where the parameter component of the tangent changes sign between neighbouring
-/// points; each located on the branch (see [`locate_between`]). The stored tangents are the corrector's
-/// approximations, so the segments either side are tried too (with exact tangents).
+/// points; each located on the branch (see [`locate_between`]). The stored tangents are the
+/// corrector's approximations, so the segments either side are tried too (with exact
+/// tangents).
 fn locate_folds<F: Family>(hb: &HarmonicBalance, family: &F, points: &[BranchPoint]) -> Vec<Fold> {
     let mut folds: Vec<Fold> = vec![];
     for i in 1..points.len() {

@@ -1,10 +1,10 @@
 //! The search over the gains, every decision taken on the verified objective
 //! ([`super::evaluate`]): a global scan of the bounded box; from each of the best few
 //! scanned points, with one gain, a search toward the limit beside a better scanned neighbour
-//! that breaks it, then trust-region refinement by convex (SOCP) steps; then a descent on the verified objective
-//! (optimality probes, line searches along a better probe, and a linear program on the
-//! probes' slopes that moves along an active limit), which restarts the refinement from each
-//! better point.
+//! that breaks it, then trust-region refinement by convex (SOCP) steps; then a descent on the
+//! verified objective (optimality probes, line searches along a better probe, and a linear
+//! program on the probes' slopes that moves along an active limit), which restarts the
+//! refinement from each better point.
 //!
 //! Trust region (radius relative to each gain's interval): a step is accepted when its
 //! verified merit is better (limits first, then the objective); the ratio of the actual to the
@@ -87,20 +87,7 @@ pub fn tune_with(
         }
     }
     let mut test = StopTest::SmallStep;
-    let mut from = starts(spec, &scanned, &start);
-    // A front's seeds (the previous limit's optimum, on a limit's boundary already) make the
-    // search toward a limit from the scanned starts redundant: there it only adds evaluations.
-    if seeds.is_empty() {
-        from = from
-            .into_iter()
-            .map(|s| toward_better_neighbour(spec, ev, &scanned, s, &mut log))
-            .collect::<Result<Vec<_>>>()?;
-    }
-    for e in ev.evaluate_all(seeds)? {
-        if e.feasible(spec) {
-            from.push(e);
-        }
-    }
+    let from = refinement_starts(spec, ev, &scanned, &start, seeds, &mut log)?;
     for (k, s) in from.into_iter().enumerate() {
         let (e, t) = refine(spec, ev, s, k, &mut log)?;
         if better(e.merit(spec), best.merit(spec)) || Arc::ptr_eq(&e, &best) {
@@ -144,6 +131,34 @@ pub fn tune_with(
         },
         warnings: log.warnings,
     })
+}
+
+/// The points the refinement starts from: the scan's [`starts`], each first moved toward a
+/// limit beside a better scanned neighbour ([`toward_better_neighbour`]) unless `seeds` are
+/// given, then every feasible seed.
+fn refinement_starts(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    scanned: &[Arc<Evaluation>],
+    start: &Arc<Evaluation>,
+    seeds: &[Gains],
+    log: &mut Log,
+) -> Result<Vec<Arc<Evaluation>>> {
+    let mut from = starts(spec, scanned, start);
+    // A front's seeds (the previous limit's optimum, on a limit's boundary already) make the
+    // search toward a limit from the scanned starts redundant: there it only adds evaluations.
+    if seeds.is_empty() {
+        from = from
+            .into_iter()
+            .map(|s| toward_better_neighbour(spec, ev, scanned, s, log))
+            .collect::<Result<Vec<_>>>()?;
+    }
+    for e in ev.evaluate_all(seeds)? {
+        if e.feasible(spec) {
+            from.push(e);
+        }
+    }
+    Ok(from)
 }
 
 /// The moves on the verified objective that found the result, in words.
@@ -248,26 +263,10 @@ fn starts(
         return vec![start.clone()];
     }
     let grid = &scanned[1..];
-    let n = spec.scan;
-    let neighbours = |i: usize| -> Vec<usize> {
-        let mut out = vec![];
-        let mut stride = 1;
-        for _ in &spec.free {
-            let pos = (i / stride) % n;
-            if pos > 0 {
-                out.push(i - stride);
-            }
-            if pos + 1 < n {
-                out.push(i + stride);
-            }
-            stride *= n;
-        }
-        out
-    };
     let mut minima: Vec<&Arc<Evaluation>> = (0..grid.len())
         .filter(|&i| grid[i].feasible(spec))
         .filter(|&i| {
-            neighbours(i)
+            grid_neighbours(spec, i)
                 .into_iter()
                 .all(|j| !better(grid[j].merit(spec), grid[i].merit(spec)))
         })
@@ -286,22 +285,23 @@ fn starts(
     out
 }
 
-/// Whether `a` and `b` are neighbours on the scan's grid: one free gain a grid spacing apart,
-/// the others equal.
-fn grid_neighbours(spec: &TuneSpec, a: &Gains, b: &Gains) -> bool {
-    let mut apart = 0;
-    for &gain in &spec.free {
-        let i = gain.index();
-        let (lo, hi) = spec.bounds[i];
-        let spacing = (hi - lo) / (spec.scan.max(2) - 1) as f64;
-        let d = (a[i] - b[i]).abs();
-        if (d - spacing).abs() <= 1e-9 * spacing {
-            apart += 1;
-        } else if d > 1e-9 * spacing {
-            return false;
+/// The indices of grid point `i`'s neighbours on the scan's grid (the scanned points after
+/// the start, in [`scan_gains`] order): one step along one free gain.
+fn grid_neighbours(spec: &TuneSpec, i: usize) -> Vec<usize> {
+    let n = spec.scan;
+    let mut out = vec![];
+    let mut stride = 1;
+    for _ in &spec.free {
+        let pos = (i / stride) % n;
+        if pos > 0 {
+            out.push(i - stride);
         }
+        if pos + 1 < n {
+            out.push(i + stride);
+        }
+        stride *= n;
     }
-    apart == 1
+    out
 }
 
 /// With one tuned gain, a feasible start `s` of the refinement beside a scanned neighbour with
@@ -319,14 +319,18 @@ fn toward_better_neighbour(
 ) -> Result<Arc<Evaluation>> {
     // With two gains the limit beside a grid neighbour need not be where the optimum lies (on
     // α+δ at 1500 N this pass ends 0.05 % worse, with more evaluations).
-    if !s.feasible(spec) || spec.scan < 2 || spec.free.len() != 1 {
+    if !s.feasible(spec) || spec.free.len() != 1 {
         return Ok(s);
     }
-    let limit_ratio = |e: &Evaluation| e.limit_ratio(spec).0;
-    let beside = scanned
-        .iter()
-        .filter(|y| y.stable && !y.feasible(spec) && limit_ratio(y).is_finite())
-        .filter(|y| y.objective < s.objective && grid_neighbours(spec, &s.gains, &y.gains))
+    let grid = &scanned[1..];
+    let Some(i) = grid.iter().position(|g| Arc::ptr_eq(g, &s)) else {
+        return Ok(s);
+    };
+    let beside = grid_neighbours(spec, i)
+        .into_iter()
+        .map(|j| &grid[j])
+        .filter(|y| y.stable && !y.feasible(spec) && y.limit_ratio(spec).0.is_finite())
+        .filter(|y| y.objective < s.objective)
         .min_by(|a, b| a.objective.total_cmp(&b.objective));
     let Some(y) = beside else {
         return Ok(s);
