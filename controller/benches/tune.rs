@@ -54,9 +54,11 @@ fn grid(s: &TuneSpec, cfg: &Config, n: usize) -> (f64, f64) {
 }
 
 /// The verification `qzs tune` runs on a result: harmonic balance, then the FMU; seconds.
-fn verification(s: &TuneSpec, cfg: &Config, g: &Gains) -> f64 {
+fn verification(s: &TuneSpec, cfg: &Config, t: &tune::Tuned) -> f64 {
     let start = Instant::now();
-    let (_, e) = verify::hb_check(s, cfg, g).expect("the harmonic-balance check runs");
+    let g = &t.gains();
+    let (_, e) =
+        verify::hb_check(s, cfg, g, Some(&t.best)).expect("the harmonic-balance check runs");
     let target = FmuSampler {
         path: qzs_controller::fmu::locate(Some(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
@@ -75,7 +77,7 @@ fn timed(s: &TuneSpec, cfg: &Config) -> (f64, f64, usize, f64, Gains) {
     let start = Instant::now();
     let t = tune::tune(s, cfg, Progress::Hidden).expect("tuning runs");
     let search = start.elapsed().as_secs_f64();
-    let check = verification(s, cfg, &t.gains());
+    let check = verification(s, cfg, &t);
     (search, check, t.evaluations, t.best.objective, t.gains())
 }
 

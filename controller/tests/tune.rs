@@ -373,7 +373,32 @@ fn check_nonlinear(
         "tuned {got} at {g:?} vs the grid's {best} near it (at {a}, {d}) and {wide} at α = {wa}, δ = {wd}"
     );
     assert_probes_back_the_stop(&t);
+    assert_cut_points_are_infeasible(&t, &cfg, band, limit);
     t
+}
+
+/// Every scan point the search measured only until a limit broke is infeasible when measured
+/// in full here, and its objective there is at least the lower bound the scan reported.
+fn assert_cut_points_are_infeasible(t: &tune::Tuned, cfg: &Config, band: (f64, f64), limit: f64) {
+    for p in t.scan.iter().filter(|p| p.windows_skipped) {
+        assert!(
+            !p.feasible,
+            "a cut-short scan point reported feasible: {p:?}"
+        );
+        let Some((peak, force)) = verified_truth(cfg, band, p.gains[0], p.gains[1]) else {
+            continue;
+        };
+        assert!(
+            force > limit * (1.0 + tune::LIMIT_SLACK),
+            "the scan cut {p:?} short, but in full its force is {force} N against {limit} N"
+        );
+        assert!(
+            peak >= p.objective * (1.0 - 1e-6),
+            "the scan's lower bound {} exceeds the full objective {peak} at {:?}",
+            p.objective,
+            p.gains
+        );
+    }
 }
 
 #[test]

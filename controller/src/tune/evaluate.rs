@@ -18,12 +18,16 @@
 //!   grid refined around the highest local maxima of the response (the linearisation at rest,
 //!   runs from rest for the FMU), the objective and limits from those samples.
 //!
-//! Every evaluation is cached by its gains, so a probe or a restart never pays twice.
+//! Every evaluation is cached by its gains, so a probe or a restart never pays twice. What
+//! breaks a limit is measured only as far as that takes ([`Evaluation::cut`]): the search
+//! skips the windows of a point whose periodic states break one, and the global scan also the
+//! sweeps where the continued branches' stable states do, and the remaining windows once the
+//! first ones do.
 
 use super::road::{self, RoadRun};
 use super::samples::{self, LoopSample, Perf, Sampler};
 use super::{step, Gains, Limit, Objective, TuneSpec};
-use crate::analysis::freq::{compute_curve, Curve, FreqSpec};
+use crate::analysis::freq::{complete_curve, compute_curve_from, periodic_curve, Curve, FreqSpec};
 use crate::config::Config;
 use crate::plants::{Param, PlantSystem};
 use crate::progress::Progress;
@@ -51,6 +55,53 @@ pub struct NonPeriodic {
     /// Where the simulation started: dof positions and velocities at t = 0.
     #[serde(skip)]
     pub start: (Vec<f64>, Vec<f64>),
+}
+
+/// How much of a gain point's motion without a periodic state an evaluation measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum WindowPolicy {
+    /// Every window (for reporting a point).
+    All,
+    /// None where the periodic states alone break a limit, else every window (the search).
+    UnlessPeriodicBreaks,
+    /// The global scan, where an infeasible point only has to be known as infeasible: no
+    /// sweep where the continued branches' stable states already break a limit, and once
+    /// the windows measured so far break one, no more windows. Windows are measured in
+    /// batches of [`WINDOW_BATCH`] runs in a fixed order, so the measured set does not depend
+    /// on the thread count.
+    UntilOneBreaks,
+}
+
+/// What an evaluation measured before a limit broke and it stopped (see [`Evaluation::cut`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shortcut {
+    /// The stable periodic states: the windows without one were not measured.
+    PeriodicStates,
+    /// Global scan only: the stable states of the continued branches, before the sweeps
+    /// (so neither the states that branch switching adds nor the windows were measured).
+    BranchStates,
+    /// Global scan only: every periodic state and the windows measured first.
+    FirstWindows,
+}
+
+impl Shortcut {
+    /// Whether only the global scan may use an evaluation cut this way (the search
+    /// measures the point again when it needs it: the cut changes more than lower bounds on
+    /// the motion without a periodic state).
+    pub fn scan_only(self) -> bool {
+        !matches!(self, Shortcut::PeriodicStates)
+    }
+}
+
+/// Which H a curve-based evaluation uses.
+#[derive(Clone, Copy, Debug)]
+enum Harmonics<'c> {
+    /// The tuner's H, without the convergence check (the search).
+    Search,
+    /// H raised until the convergence check passes (the verification), starting from the
+    /// search's curve at the tuner's H where it is known.
+    Checked(Option<&'c Curve>),
 }
 
 /// The closed loop at one set of gains, as the user sees it.
@@ -86,10 +137,10 @@ pub struct Evaluation {
     /// RMS objective: measured over modelled value at these gains, of the objective and of
     /// each limit (the convex model's samples are taken at the road's equivalent level).
     pub calibration: Option<Calibration>,
-    /// The windows without a periodic state were not measured: the periodic states alone
-    /// break a limit, so the point is infeasible whatever that motion adds (it can only raise
-    /// the objective and the limits, which are then lower bounds).
-    pub windows_skipped: bool,
+    /// Not all of the motion was measured, because what was measured first already breaks a
+    /// limit: the point is infeasible whatever the rest adds (it can only raise the objective
+    /// and the limits, which are then lower bounds). `None`: everything measured.
+    pub cut: Option<Shortcut>,
 }
 
 /// Measured over modelled values at one gain point: the factors that make the convex model
@@ -176,7 +227,7 @@ impl Evaluation {
             scenarios: vec![],
             road: None,
             calibration: None,
-            windows_skipped: false,
+            cut: None,
         }
     }
 
@@ -213,7 +264,7 @@ impl Evaluation {
                 .collect(),
             curve: None,
             reason: parts.iter().find_map(|p| p.reason.clone()),
-            windows_skipped: parts.iter().any(|p| p.windows_skipped),
+            cut: parts.iter().find_map(|p| p.cut),
             scenarios: parts.into_iter().map(Arc::new).collect(),
         }
     }
@@ -234,7 +285,7 @@ pub struct Evaluator<'a> {
     responses: AtomicUsize,
     warm: Vec<samples::Warm>,
     /// Above these limits a point's windows are not measured (see
-    /// [`Evaluation::windows_skipped`]): the spec's own, or the loosest of a front's.
+    /// [`Evaluation::cut`]): the spec's own, or the loosest of a front's.
     skip_above: Vec<(Limit, f64)>,
 }
 
@@ -282,13 +333,26 @@ impl<'a> Evaluator<'a> {
         self.responses.load(Ordering::Relaxed)
     }
 
-    /// The loop at gains `g` (cached).
+    /// The loop at gains `g` (cached; a point the global scan cut short is measured again).
     pub fn evaluate(&self, g: &Gains) -> Result<Arc<Evaluation>> {
-        if let Some(e) = self.cached(g) {
-            return Ok(e);
+        match self.cached(g) {
+            Some(e) if !e.cut.is_some_and(Shortcut::scan_only) => Ok(e),
+            _ => self.evaluate_with(g, WindowPolicy::UnlessPeriodicBreaks),
         }
+    }
+
+    /// A point of the global scan (cached like [`Self::evaluate`]): an infeasible point is
+    /// measured only until a limit breaks (see [`WindowPolicy::UntilOneBreaks`]).
+    pub fn evaluate_scanned(&self, g: &Gains) -> Result<Arc<Evaluation>> {
+        match self.cached(g) {
+            Some(e) => Ok(e),
+            None => self.evaluate_with(g, WindowPolicy::UntilOneBreaks),
+        }
+    }
+
+    fn evaluate_with(&self, g: &Gains, windows: WindowPolicy) -> Result<Arc<Evaluation>> {
         let started = std::time::Instant::now();
-        let e = Arc::new(self.compute(g, true)?);
+        let e = Arc::new(self.compute(g, windows)?);
         if std::env::var_os("QZS_DEBUG_TUNE").is_some() {
             eprintln!(
                 "evaluate α = {:.3}, δ = {:.3}: objective {:.6}, force {:.1}, {} windows, {:.2} s",
@@ -300,10 +364,10 @@ impl<'a> Evaluator<'a> {
                 started.elapsed().as_secs_f64()
             );
         }
-        self.cache
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .push(e.clone());
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        // A point measured again replaces the scan's cut-short evaluation.
+        cache.retain(|c| c.gains != *g);
+        cache.push(e.clone());
         Ok(e)
     }
 
@@ -321,14 +385,14 @@ impl<'a> Evaluator<'a> {
     /// skipped them (for reporting a point that breaks a limit).
     pub fn complete(&self, g: &Gains) -> Result<Arc<Evaluation>> {
         let e = self.evaluate(g)?;
-        if !e.windows_skipped {
+        if e.cut.is_none() {
             return Ok(e);
         }
-        Ok(Arc::new(self.compute(g, false)?))
+        Ok(Arc::new(self.compute(g, WindowPolicy::All)?))
     }
 
-    fn compute(&self, g: &Gains, may_skip: bool) -> Result<Evaluation> {
-        self.each_scenario(g, |cfg, warm| {
+    fn compute(&self, g: &Gains, windows: WindowPolicy) -> Result<Evaluation> {
+        self.each_scenario(g, |_, cfg, warm| {
             // This project's model is checked at rest (a foreign FMU cannot be).
             let ours = match &self.spec.sampler {
                 Sampler::Fmu(f) => f.names == samples::FmuNames::default(),
@@ -340,7 +404,7 @@ impl<'a> Evaluator<'a> {
                 }
             }
             match (&self.spec.sampler, self.spec.objective) {
-                (Sampler::Hb, Objective::Peak) => self.on_curve(cfg, g, false, may_skip),
+                (Sampler::Hb, Objective::Peak) => self.on_curve(cfg, g, Harmonics::Search, windows),
                 (Sampler::Linear, _) | (_, Objective::Peak) => self.on_grid(cfg, warm, g),
                 (_, Objective::Rms { output, .. }) => self.on_road(cfg, warm, g, output),
             }
@@ -351,13 +415,14 @@ impl<'a> Evaluator<'a> {
     fn each_scenario(
         &self,
         g: &Gains,
-        f: impl Fn(&Config, &samples::Warm) -> Result<Evaluation> + Sync,
+        f: impl Fn(usize, &Config, &samples::Warm) -> Result<Evaluation> + Sync,
     ) -> Result<Evaluation> {
         let mut parts: Vec<Evaluation> = self
             .cfgs
             .par_iter()
             .zip(&self.warm)
-            .map(|(c, w)| f(c, w))
+            .enumerate()
+            .map(|(k, (c, w))| f(k, c, w))
             .collect::<Result<_>>()?;
         if parts.len() == 1 {
             return Ok(parts.remove(0));
@@ -368,10 +433,25 @@ impl<'a> Evaluator<'a> {
 
     /// The verification's evaluation at `g` (not cached): the curve-based one (whatever the
     /// sampler) with H raised until the convergence check passes, in every scenario; for the
-    /// RMS objective the road run of the nonlinear model (whatever the sampler).
-    pub fn verify(&self, g: &Gains) -> Result<Evaluation> {
-        self.each_scenario(g, |cfg, warm| match self.spec.objective {
-            Objective::Peak => self.on_curve(cfg, g, true, false),
+    /// RMS objective the road run of the nonlinear model (whatever the sampler). `searched`,
+    /// the search's own evaluation at `g` if there is one: its curves at the tuner's H are
+    /// checked rather than computed again.
+    pub fn verify(&self, g: &Gains, searched: Option<&Evaluation>) -> Result<Evaluation> {
+        let searched =
+            searched.filter(|e| e.gains == *g && !e.cut.is_some_and(Shortcut::scan_only));
+        let known = |k: usize| -> Option<&Curve> {
+            let e = searched?;
+            let part = if e.scenarios.is_empty() {
+                e
+            } else {
+                e.scenarios.get(k)?
+            };
+            part.curve.as_deref()
+        };
+        self.each_scenario(g, |k, cfg, warm| match self.spec.objective {
+            Objective::Peak => {
+                self.on_curve(cfg, g, Harmonics::Checked(known(k)), WindowPolicy::All)
+            }
             Objective::Rms { output, .. } => self.on_road(cfg, warm, g, output),
         })
     }
@@ -499,20 +579,21 @@ impl<'a> Evaluator<'a> {
             scenarios: vec![],
             road: None,
             calibration: None,
-            windows_skipped: false,
+            cut: None,
         }
     }
 
-    /// The curve-based evaluation (see the module documentation); with `may_skip`, without
-    /// the windows where the periodic states alone break a limit.
+    /// The curve-based evaluation (see the module documentation), with the windows `windows`
+    /// asks for.
     fn on_curve(
         &self,
         cfg: &Config,
         g: &Gains,
-        auto_harmonics: bool,
-        may_skip: bool,
+        harmonics: Harmonics<'_>,
+        windows: WindowPolicy,
     ) -> Result<Evaluation> {
         let spec = self.spec;
+        let auto_harmonics = matches!(harmonics, Harmonics::Checked(_));
         let sys = with_gains(cfg.system()?, g);
         let fs = FreqSpec {
             param: Param::Omega,
@@ -533,7 +614,20 @@ impl<'a> Evaluator<'a> {
                 crate::format::short(g[1])
             )
         };
-        let curve = compute_curve(label, sys, &fs).with_context(context)?;
+        let curve = if windows == WindowPolicy::UntilOneBreaks {
+            let first = periodic_curve(label, sys, &fs).with_context(context)?;
+            if let Some(e) = self.breaks_on_branches(cfg, g, &first)? {
+                self.count_responses(&first);
+                return Ok(e);
+            }
+            complete_curve(first, &fs)
+        } else {
+            let known = match harmonics {
+                Harmonics::Checked(known) => known.cloned(),
+                Harmonics::Search => None,
+            };
+            compute_curve_from(label, sys, &fs, known).with_context(context)?
+        };
         self.count_responses(&curve);
         let periodic = self.periodic_evaluation(cfg, g, curve)?;
         if !periodic.stable {
@@ -544,15 +638,43 @@ impl<'a> Evaluator<'a> {
             ));
         }
         // The search needs no window of a point its periodic states already rule out.
-        if may_skip && self.beyond_skip_limits(&periodic) {
+        if windows != WindowPolicy::All && self.beyond_skip_limits(&periodic) {
             return Ok(Evaluation {
-                windows_skipped: true,
+                cut: Some(Shortcut::PeriodicStates),
                 ..periodic
             });
         }
         let curve = periodic.curve.clone().expect("a curve-based evaluation");
-        let non_periodic = measure_windows(&curve, cfg, spec.band);
-        Ok(self.summarise(g, periodic.samples, non_periodic, Some(curve)))
+        let breaks = |measured: &[NonPeriodic]| {
+            let e = self.summarise(g, periodic.samples.clone(), measured.to_vec(), None);
+            self.beyond_skip_limits(&e)
+        };
+        let stop: Option<&WindowStop<'_>> =
+            (windows == WindowPolicy::UntilOneBreaks).then_some(&breaks);
+        let (non_periodic, cut) = measure_windows(&curve, cfg, spec.band, stop);
+        Ok(Evaluation {
+            cut: cut.then_some(Shortcut::FirstWindows),
+            ..self.summarise(g, periodic.samples, non_periodic, Some(curve))
+        })
+    }
+
+    /// The evaluation on the stable states of `first` (a curve's first stage, see
+    /// [`periodic_curve`]) where they already break a limit: a lower bound of the complete
+    /// curve's, cut short as [`Shortcut::BranchStates`].
+    fn breaks_on_branches(
+        &self,
+        cfg: &Config,
+        g: &Gains,
+        first: &Curve,
+    ) -> Result<Option<Evaluation>> {
+        let points = self.counted_points(first);
+        let e = self.summarise(g, identify(first, &points, g, cfg)?, vec![], None);
+        Ok(
+            (e.stable && self.beyond_skip_limits(&e)).then_some(Evaluation {
+                cut: Some(Shortcut::BranchStates),
+                ..e
+            }),
+        )
     }
 
     /// Counts the steady-state responses of `curve` (one per point).
@@ -561,12 +683,18 @@ impl<'a> Evaluator<'a> {
             .fetch_add(curve.branch.points.len(), Ordering::Relaxed);
     }
 
-    /// The evaluation on the stable states of `curve` alone (no window measured).
-    fn periodic_evaluation(&self, cfg: &Config, g: &Gains, curve: Curve) -> Result<Evaluation> {
-        let points: Vec<usize> = (0..curve.branch.points.len())
+    /// The points of `curve` whose states count: stable, and within the validity limit
+    /// where the spec asks.
+    fn counted_points(&self, curve: &Curve) -> Vec<usize> {
+        (0..curve.branch.points.len())
             .filter(|&i| curve.branch.points[i].stable() == Some(true))
             .filter(|&i| !self.spec.within_validity || curve.valid.get(i).copied().unwrap_or(true))
-            .collect();
+            .collect()
+    }
+
+    /// The evaluation on the stable states of `curve` alone (no window measured).
+    fn periodic_evaluation(&self, cfg: &Config, g: &Gains, curve: Curve) -> Result<Evaluation> {
+        let points = self.counted_points(&curve);
         let samples = identify(&curve, &points, g, cfg)?;
         Ok(self.summarise(g, samples, vec![], Some(Arc::new(curve))))
     }
@@ -678,7 +806,14 @@ fn window_omegas((from, to): (f64, f64), band: (f64, f64)) -> Vec<f64> {
 /// frequencies of [`window_omegas`], then once more beside the largest body motion, force and
 /// travel of each window (see [`refinements`]); each run started from the state the sweep left
 /// (nudged off symmetry as the sweep's own simulations are). In frequency order per window.
-fn measure_windows(curve: &Curve, cfg: &Config, band: (f64, f64)) -> Vec<NonPeriodic> {
+/// With `stop`, the runs go in batches of [`WINDOW_BATCH`] and end once `stop` holds for
+/// those measured so far (then `true` is returned beside them).
+fn measure_windows(
+    curve: &Curve,
+    cfg: &Config,
+    band: (f64, f64),
+    stop: Option<&WindowStop<'_>>,
+) -> (Vec<NonPeriodic>, bool) {
     // (window, the sweep point its runs start from)
     let mut found: Vec<((f64, f64), usize)> = vec![];
     for (s, up) in [(&curve.up, true), (&curve.down, false)] {
@@ -696,24 +831,58 @@ fn measure_windows(curve: &Curve, cfg: &Config, band: (f64, f64)) -> Vec<NonPeri
                 .map(move |w| (w, k))
         })
         .collect();
-    let mut measured = run_windows(curve, cfg, &found, &jobs);
-    let extra: Vec<(f64, usize)> = (0..found.len())
-        .flat_map(|k| {
-            let own: Vec<&(usize, NonPeriodic)> =
-                measured.iter().filter(|(j, _)| *j == k).collect();
-            refinements(found[k].0, &own.iter().map(|(_, n)| n).collect::<Vec<_>>())
-                .into_iter()
-                .map(move |w| (w, k))
-        })
-        .collect();
-    measured.extend(run_windows(curve, cfg, &found, &extra));
+    let (mut measured, mut cut) = run_windows(curve, cfg, &found, &jobs, stop);
+    if !cut {
+        let extra: Vec<(f64, usize)> = (0..found.len())
+            .flat_map(|k| {
+                let own: Vec<&(usize, NonPeriodic)> =
+                    measured.iter().filter(|(j, _)| *j == k).collect();
+                refinements(found[k].0, &own.iter().map(|(_, n)| n).collect::<Vec<_>>())
+                    .into_iter()
+                    .map(move |w| (w, k))
+            })
+            .collect();
+        let (more, stopped) = run_windows(curve, cfg, &found, &extra, stop);
+        measured.extend(more);
+        cut = stopped;
+    }
     measured.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.omega.total_cmp(&b.1.omega)));
-    measured.into_iter().map(|(_, n)| n).collect()
+    (measured.into_iter().map(|(_, n)| n).collect(), cut)
 }
 
+/// Whether the windows measured so far break a limit (the measurement then stops).
+type WindowStop<'s> = dyn Fn(&[NonPeriodic]) -> bool + Sync + 's;
+
+/// Window runs per batch where an evaluation stops measuring once a limit breaks: two rounds
+/// of a 2-core machine.
+const WINDOW_BATCH: usize = 4;
+
 /// The runs of `jobs` (frequency, window index into `found`), in parallel: each measured
-/// window sample with its window.
+/// window sample with its window; with `stop`, in batches until it holds for all measured
+/// so far, `true` beside them when it did.
 fn run_windows(
+    curve: &Curve,
+    cfg: &Config,
+    found: &[((f64, f64), usize)],
+    jobs: &[(f64, usize)],
+    stop: Option<&WindowStop<'_>>,
+) -> (Vec<(usize, NonPeriodic)>, bool) {
+    let Some(stop) = stop else {
+        return (run_window_jobs(curve, cfg, found, jobs), false);
+    };
+    let mut measured: Vec<(usize, NonPeriodic)> = vec![];
+    for batch in jobs.chunks(WINDOW_BATCH) {
+        measured.extend(run_window_jobs(curve, cfg, found, batch));
+        let values: Vec<NonPeriodic> = measured.iter().map(|(_, n)| n.clone()).collect();
+        if stop(&values) {
+            return (measured, true);
+        }
+    }
+    (measured, false)
+}
+
+/// [`run_windows`] without a stop: every job, in parallel.
+fn run_window_jobs(
     curve: &Curve,
     cfg: &Config,
     found: &[((f64, f64), usize)],

@@ -53,7 +53,9 @@ fn front_of(
             match search::tune_with(&s, cfg, &ev, &seeds, Progress::Hidden) {
                 Ok(t) => {
                     let after = if verified {
-                        verify::hb_check(&s, cfg, &t.gains())?.0.objective
+                        verify::hb_check(&s, cfg, &t.gains(), Some(&t.best))?
+                            .0
+                            .objective
                     } else {
                         f64::NAN
                     };

@@ -589,9 +589,12 @@ pub struct ScanPoint {
     pub objective: f64,
     /// Whether every limit holds there.
     pub feasible: bool,
-    /// The periodic states alone break a limit, so the motion without a periodic state was
-    /// not measured: objective and limits are lower bounds.
+    /// Not all of the motion was measured (a limit broke first): objective and limits are
+    /// lower bounds.
     pub windows_skipped: bool,
+    /// What was measured before the limit broke (`periodic_states`, `branch_states`: the
+    /// continued branches before the sweeps, `first_windows`), null where everything was.
+    pub cut: Option<evaluate::Shortcut>,
 }
 
 /// An optimality probe: the result with one gain moved.
@@ -609,7 +612,8 @@ pub struct Probe {
     pub feasible: bool,
     /// Whether it is feasible and better than the result.
     pub better: bool,
-    /// As [`ScanPoint::windows_skipped`].
+    /// The periodic states alone break a limit, so the motion without a periodic state was
+    /// not measured: objective and limits are lower bounds.
     pub windows_skipped: bool,
 }
 

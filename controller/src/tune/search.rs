@@ -112,7 +112,8 @@ pub fn tune_with(
                 gains: e.gains,
                 objective: e.objective,
                 feasible: e.feasible(spec),
-                windows_skipped: e.windows_skipped,
+                windows_skipped: e.cut.is_some(),
+                cut: e.cut,
             })
             .collect(),
         iterations: log.iterations,
@@ -144,7 +145,15 @@ fn refinement_starts(
     seeds: &[Gains],
     log: &mut Log,
 ) -> Result<Vec<Arc<Evaluation>>> {
-    let mut from = starts(spec, scanned, start);
+    // A start the scan cut short (the least violating point where none is feasible) is
+    // measured in full: the refinement's model needs all its states.
+    let mut from = starts(spec, scanned, start)
+        .into_iter()
+        .map(|s| match s.cut {
+            Some(c) if c.scan_only() => ev.evaluate(&s.gains),
+            _ => Ok(s),
+        })
+        .collect::<Result<Vec<_>>>()?;
     // A front's seeds (the previous limit's optimum, on a limit's boundary already) make the
     // search toward a limit from the scanned starts redundant: there it only adds evaluations.
     if seeds.is_empty() {
@@ -241,7 +250,7 @@ fn scan(
         gains
             .par_iter()
             .map(|g| {
-                let e = ev.evaluate(g);
+                let e = ev.evaluate_scanned(g);
                 bar.inc(1);
                 e
             })
@@ -486,10 +495,14 @@ fn refine(
     Ok((x, result))
 }
 
-/// Descent on the verified objective from `best`: probes around it; while one is feasible
-/// and better, a line search along its direction (doubling the step while it improves,
-/// then to the boundary of a limit it runs into, see [`to_boundary`]) and a new round of probes.
-/// Returns the result, the test that ended the last search, and the final probes.
+/// Descent on the verified objective from `best`: the near probes around it; while one is
+/// feasible and better, or else a step of their linear models is, a line search along its
+/// direction (doubling the step while it improves, then to the boundary of a limit it runs
+/// into, see [`to_boundary`]), a refinement and a new round. Only where neither is better are
+/// the far probes evaluated too (the model step needs only the near ones' slopes, and a
+/// better point found without them saves their evaluations); a better far probe goes on in
+/// the same way. Returns the result, the test that ended the last search, and the final
+/// probes (all of them).
 fn descend(
     spec: &TuneSpec,
     ev: &Evaluator<'_>,
@@ -497,28 +510,31 @@ fn descend(
     mut test: StopTest,
     log: &mut Log,
 ) -> Result<(Arc<Evaluation>, StopTest, Vec<Probe>)> {
-    let mut optimality = probes(spec, ev, &best)?;
     for _ in 0..PROBE_ROUNDS {
         if log.budget == 0 {
             test = StopTest::IterationLimit;
             break;
         }
-        let p = match best_probe(&optimality, ev)? {
-            Some(p) => p,
+        let near = probes(spec, ev, &best, ProbeReach::Near)?;
+        let better = match best_probe(&near, ev)? {
+            Some(p) => Some(p),
             // No probe alone is better: a step of the linear models the probes define (it
             // can move along an active limit, which no single-gain probe does).
-            None => match model_step(spec, ev, &best, &optimality, log)? {
-                Some(p) => p,
-                None => break,
+            None => match model_step(spec, ev, &best, &near, log)? {
+                Some(p) => Some(p),
+                None => best_probe(&probes(spec, ev, &best, ProbeReach::All)?, ev)?,
             },
+        };
+        let Some(p) = better else {
+            break;
         };
         let moved = line_search(spec, ev, &best, p, log)?;
         log.descents += 1;
         let k = log.iterations.last().map_or(0, |i| i.search + 1);
-        let (e, t) = refine(spec, ev, moved, k, log)?;
-        (best, test) = (e, t);
-        optimality = probes(spec, ev, &best)?;
+        (best, test) = refine(spec, ev, moved, k, log)?;
     }
+    // Every probe at the result (cached where the last round evaluated it).
+    let optimality = probes(spec, ev, &best, ProbeReach::All)?;
     Ok((best, test, optimality))
 }
 
@@ -799,19 +815,34 @@ fn to_boundary(
     Ok(best)
 }
 
+/// Which optimality probes to evaluate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ProbeReach {
+    /// ±1 % of each gain (±0.1 % of the interval near 0): the slopes of the model step.
+    Near,
+    /// Those and ±10 % (±1 % of the interval near 0).
+    All,
+}
+
 /// The moves of the probes for a gain at `x` in `[lo, hi]`: ±1 % and ±10 % of it, or ±0.1 %
-/// and ±1 % of the interval for a gain within 1 % of the interval from 0.
-fn probe_moves(x: f64, lo: f64, hi: f64) -> Vec<(f64, String)> {
+/// and ±1 % of the interval for a gain within 1 % of the interval from 0; with
+/// [`ProbeReach::Near`] only the smaller ones.
+fn probe_moves(x: f64, lo: f64, hi: f64, reach: ProbeReach) -> Vec<(f64, String)> {
     let span = hi - lo;
+    let keep = |i: usize| reach == ProbeReach::All || i == 1 || i == 2;
     let moves: Vec<(f64, String)> = if x.abs() < 0.01 * span {
         [-0.01, -0.001, 0.001, 0.01]
             .into_iter()
-            .map(|f| (x + f * span, format!("{:+} of the interval", f)))
+            .enumerate()
+            .filter(|&(i, _)| keep(i))
+            .map(|(_, f)| (x + f * span, format!("{:+} of the interval", f)))
             .collect()
     } else {
         [-0.1, -0.01, 0.01, 0.1]
             .into_iter()
-            .map(|f| (x * (1.0 + f), format!("{:+}%", f * 100.0)))
+            .enumerate()
+            .filter(|&(i, _)| keep(i))
+            .map(|(_, f)| (x * (1.0 + f), format!("{:+}%", f * 100.0)))
             .collect()
     };
     moves
@@ -820,12 +851,18 @@ fn probe_moves(x: f64, lo: f64, hi: f64) -> Vec<(f64, String)> {
         .collect()
 }
 
-/// The optimality probes around `best`: each tuned gain moved alone (see [`probe_moves`]).
-fn probes(spec: &TuneSpec, ev: &Evaluator<'_>, best: &Evaluation) -> Result<Vec<Probe>> {
+/// The optimality probes around `best` that `reach` asks for: each tuned gain moved alone
+/// (see [`probe_moves`]).
+fn probes(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    best: &Evaluation,
+    reach: ProbeReach,
+) -> Result<Vec<Probe>> {
     let mut points: Vec<(Gains, String)> = vec![];
     for &gain in &spec.free {
         let (lo, hi) = spec.bounds[gain.index()];
-        for (v, what) in probe_moves(best.gains[gain.index()], lo, hi) {
+        for (v, what) in probe_moves(best.gains[gain.index()], lo, hi, reach) {
             let mut g = best.gains;
             g[gain.index()] = v;
             points.push((g, format!("{} {what}", gain.name())));
@@ -843,7 +880,7 @@ fn probes(spec: &TuneSpec, ev: &Evaluator<'_>, best: &Evaluation) -> Result<Vec<
             limits: spec.limits.iter().map(|&(l, _)| e.limit_value(l)).collect(),
             feasible: e.feasible(spec),
             better: e.feasible(spec) && e.objective < threshold,
-            windows_skipped: e.windows_skipped,
+            windows_skipped: e.cut.is_some(),
         })
         .collect())
 }

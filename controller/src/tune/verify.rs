@@ -87,10 +87,16 @@ impl Check {
 }
 
 /// The harmonic-balance verification at `g`: the evaluation with H chosen by the convergence
-/// check, its notes, and the evaluation (whose curve the FMU check starts from).
-pub fn hb_check(spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<(Check, Evaluation)> {
+/// check, its notes, and the evaluation (whose curve the FMU check starts from). `searched`:
+/// the search's evaluation at `g`, if any (its curves are checked, not computed again).
+pub fn hb_check(
+    spec: &TuneSpec,
+    cfg: &Config,
+    g: &Gains,
+    searched: Option<&Evaluation>,
+) -> Result<(Check, Evaluation)> {
     let ev = Evaluator::new(spec, cfg, crate::progress::Progress::Hidden)?;
-    let e = ev.verify(g)?;
+    let e = ev.verify(g, searched)?;
     let mut notes = vec![];
     if let Some(curve) = &e.curve {
         notes.extend(curve_notes(curve, cfg));

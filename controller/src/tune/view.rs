@@ -2,7 +2,7 @@
 //! before/after table with a short summary, the long notes, the SVG plot and the config file
 //! with the tuned gains.
 
-use super::evaluate::Evaluation;
+use super::evaluate::{Evaluation, Shortcut};
 use super::samples::{Perf, Sampler};
 use super::verify::{Check, Verification};
 use super::{
@@ -514,11 +514,13 @@ fn at_least(v: f64, lower_bound: bool) -> String {
 }
 
 /// The scan's mark of an infeasible point, and why its values are lower bounds.
-fn infeasibility(feasible: bool, windows_skipped: bool) -> &'static str {
-    match (feasible, windows_skipped) {
+fn infeasibility(feasible: bool, cut: Option<Shortcut>) -> &'static str {
+    match (feasible, cut) {
         (true, _) => "",
-        (false, false) => " (infeasible)",
-        (false, true) => " (infeasible on its periodic states alone; lower bound: windows without a periodic state not measured)",
+        (false, None) => " (infeasible)",
+        (false, Some(Shortcut::PeriodicStates)) => " (infeasible on its periodic states alone; lower bound: windows without a periodic state not measured)",
+        (false, Some(Shortcut::BranchStates)) => " (infeasible on the stable states of its continued branches alone; lower bound: sweeps and windows without a periodic state not measured)",
+        (false, Some(Shortcut::FirstWindows)) => " (infeasible on its periodic states and the first windows without a periodic state; lower bound: the other windows not measured)",
     }
 }
 
@@ -531,7 +533,7 @@ pub fn long_notes(r: &TuneReport) -> Vec<String> {
             s.gains[0],
             s.gains[1],
             at_least(s.objective, s.windows_skipped),
-            infeasibility(s.feasible, s.windows_skipped)
+            infeasibility(s.feasible, s.cut)
         ));
     }
     for it in &r.iterations {

@@ -108,9 +108,28 @@ pub(super) fn add_stability(branch: &mut Branch, family: &PlantFamily, screen: f
 /// with `auto_harmonics`, at the smallest H from `spec.harmonics` up that passes the
 /// convergence check.
 pub fn compute_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Result<Curve> {
+    compute_curve_from(label, base, spec, None)
+}
+
+/// [`compute_curve`], where `known` (if any) is the curve at `spec.harmonics` already
+/// computed with the same settings but without the convergence check: it is checked and,
+/// where it passes, returned instead of computed again.
+pub fn compute_curve_from(
+    label: String,
+    base: PlantSystem,
+    spec: &FreqSpec,
+    known: Option<Curve>,
+) -> Result<Curve> {
     let mut spec = spec.clone();
+    let mut known = known.filter(|k| k.branch.harmonics == spec.harmonics);
     loop {
-        let curve = compute_curve_at(label.clone(), base.clone(), &spec)?;
+        let curve = match known.take() {
+            Some(mut k) if spec.convergence_check || spec.auto_harmonics => {
+                k.events.push(Event::Convergence(convergence(&k, &spec)));
+                k
+            }
+            _ => compute_curve_at(label.clone(), base.clone(), &spec)?,
+        };
         let c = spec.numerics.convergence;
         let next = spec.harmonics + c.extra_harmonics;
         let unrepresented = curve

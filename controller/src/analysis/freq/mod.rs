@@ -13,7 +13,8 @@ mod seed;
 mod words;
 
 pub use compute::{
-    complete_curve, compute_curve, compute_curves, linear_amplitude, periodic_curve,
+    complete_curve, compute_curve, compute_curve_from, compute_curves, linear_amplitude,
+    periodic_curve,
 };
 pub use curve::{
     peak_value, stable_peak, stable_states_at, stable_valid_peak, sweep_at, sweep_state,
