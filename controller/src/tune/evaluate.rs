@@ -712,7 +712,8 @@ pub fn with_gains(mut sys: PlantSystem, g: &Gains) -> PlantSystem {
 /// The open loop at each branch point of `points` (stable states at gains `g`): the road
 /// response is the point itself, the force response one solve with the probe force from it.
 fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<Vec<LoopSample>> {
-    let f0 = samples::probe_force(cfg);
+    let base = &curve.family.base;
+    let (f0, scale) = (samples::probe_force(base), samples::Scale::of(base));
     let mut hb = HarmonicBalance::new(curve.branch.harmonics);
     hb.newton = cfg.numerics.newton;
     points
@@ -738,13 +739,7 @@ fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<
             };
             let t_y = pair(Var::SensorU, -1.0);
             let t_o = Perf::ALL.map(|o| pair(o.var(), 1.0));
-            Some(Ok(LoopSample::from_closed(
-                road.omega,
-                g,
-                t_y,
-                t_o,
-                samples::Scale::of(cfg),
-            )))
+            Some(Ok(LoopSample::from_closed(road.omega, g, t_y, t_o, scale)))
         })
         .collect()
 }

@@ -190,6 +190,7 @@ fn sampling(road: &IsoRoad) -> (f64, usize) {
 pub fn road_run(road: &IsoRoad, cfg: &Config, g: &Gains, output: Perf) -> Result<RoadRun> {
     let tau = time_constant(super::linear_stability(cfg, g)?);
     let rc = road.config(cfg)?;
+    let scale = Scale::of_config(&rc)?;
     let mut p = rc.parameters()?;
     p.feedback = qzs_model::sensor::Feedback {
         alpha: g[0],
@@ -216,7 +217,7 @@ pub fn road_run(road: &IsoRoad, cfg: &Config, g: &Gains, output: Perf) -> Result
             o.tyre_deflection,
         ]);
     }
-    Ok(RoadRun::of_samples(&rows, h, output, &Scale::of(cfg), tau))
+    Ok(RoadRun::of_samples(&rows, h, output, &scale, tau))
 }
 
 /// The same run through the FMU `fmu` (instance `name`): the road's parameters and the gains
@@ -251,5 +252,11 @@ pub fn fmu_road_run(
         .iter()
         .map(|r| std::array::from_fn(|k| r[k + 1]))
         .collect();
-    Ok(RoadRun::of_samples(&rows, h, output, &Scale::of(cfg), tau))
+    Ok(RoadRun::of_samples(
+        &rows,
+        h,
+        output,
+        &Scale::of_config(cfg)?,
+        tau,
+    ))
 }

@@ -92,14 +92,20 @@ pub struct Scale {
 }
 
 impl Scale {
-    /// The scale of configuration `cfg` (standard gravity 9.80665 m/s²).
-    pub fn of(cfg: &Config) -> Scale {
-        let v = &cfg.values;
+    /// The scale of the plant `sys` under its road: the plant's road contact (its tyre)
+    /// carrying the plant and the sensor (standard gravity 9.80665 m/s²).
+    pub fn of(sys: &PlantSystem) -> Scale {
+        let contact = sys.params.host().road_contact();
         Scale {
-            z0: cfg.harmonic_road().z0,
-            wheel_load: (v.r(Var::WheelM) + v.r(Var::BodyM) + v.r(Var::SensorM)) * 9.80665,
-            tyre: (v.r(Var::TyreK), v.r(Var::TyreC)),
+            z0: sys.road.z0,
+            wheel_load: (contact.carried_mass + sys.params.sensor.mass) * 9.80665,
+            tyre: (contact.stiffness, contact.damping),
         }
+    }
+
+    /// The scale of configuration `cfg` (see [`Scale::of`]).
+    pub fn of_config(cfg: &Config) -> Result<Scale> {
+        Ok(Scale::of(&cfg.plant_at_rest()?))
     }
 
     /// The dynamic tyre load `|K1 + jωC1|·|deflection|` over the static wheel load for a tyre
@@ -269,9 +275,10 @@ impl Sampler {
     }
 }
 
-/// The size of the identifying actuator force: 1e-4 of the tyre force under the road [N].
-pub fn probe_force(cfg: &Config) -> f64 {
-    1e-4 * cfg.values.r(Var::TyreK) * cfg.harmonic_road().z0
+/// The size of the identifying actuator force on the plant `sys`: 1e-4 of the force its road
+/// contact (the tyre) takes under the road amplitude [N].
+pub fn probe_force(sys: &PlantSystem) -> f64 {
+    1e-4 * sys.params.host().road_contact().stiffness * sys.road.z0
 }
 
 /// Harmonic-balance solutions of the last sampling, by frequency: the starting guesses of the
@@ -318,6 +325,7 @@ fn linear(cfg: &Config, omegas: &[f64]) -> Result<Vec<LoopSample>> {
     let mut sys = cfg.system()?;
     sys.params.feedback = Feedback::default();
     let lin = sys.linearise();
+    let scale = Scale::of(&sys);
     omegas
         .iter()
         .map(|&w| {
@@ -331,7 +339,7 @@ fn linear(cfg: &Config, omegas: &[f64]) -> Result<Vec<LoopSample>> {
             let (yz, yf) = pair(Var::SensorU);
             Ok(LoopSample {
                 omega: w,
-                scale: Scale::of(cfg),
+                scale,
                 y: (-yz, -yf),
                 perf: Perf::ALL.map(|o| pair(o.var())),
             })
@@ -408,19 +416,12 @@ fn hb(
     let base = cfg.system()?;
     let mut hb = HarmonicBalance::new(harmonics);
     hb.newton = cfg.numerics.newton;
-    let f0 = probe_force(cfg);
+    let (f0, scale) = (probe_force(&base), Scale::of(&base));
     let bar = progress.bar("harmonic balance samples", omegas.len(), "frequencies");
     let out: Result<Vec<(LoopSample, nalgebra::DVector<f64>)>> = omegas
         .par_iter()
         .map(|&w| {
-            let s = hb_point(
-                &base,
-                &hb,
-                g,
-                (w, f0),
-                warm.and_then(|c| c.near(w)),
-                Scale::of(cfg),
-            );
+            let s = hb_point(&base, &hb, g, (w, f0), warm.and_then(|c| c.near(w)), scale);
             bar.inc(1);
             s
         })
@@ -581,7 +582,8 @@ fn fmu(
 ) -> Result<Vec<LoopSample>> {
     let fmu = Fmu::load(&f.path)?;
     let n = &f.names;
-    let (z0, f0) = (cfg.harmonic_road().z0, probe_force(cfg));
+    let sys = cfg.plant_at_rest()?;
+    let (z0, f0, scale) = (sys.road.z0, probe_force(&sys), Scale::of(&sys));
     let bar = progress.bar("FMU samples", omegas.len(), "frequencies");
     let out = omegas
         .par_iter()
@@ -594,7 +596,7 @@ fn fmu(
             let t_y = pair(0, n.measured.1);
             let t_o = [pair(1, 1.0), pair(2, 1.0), pair(3, 1.0), pair(4, 1.0)];
             bar.inc(1);
-            Ok(LoopSample::from_closed(w, g, t_y, t_o, Scale::of(cfg)))
+            Ok(LoopSample::from_closed(w, g, t_y, t_o, scale))
         })
         .collect();
     bar.finish_and_clear();

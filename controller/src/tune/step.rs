@@ -166,12 +166,6 @@ impl Program {
     }
 }
 
-/// The dynamic tyre load `|K1 + jωC1|·|deflection|` over the static wheel load of `cfg`, for
-/// a tyre deflection of complex amplitude `deflection` [m] at `omega` [rad/s].
-pub fn tyre_load(cfg: &crate::config::Config, omega: f64, deflection: C) -> f64 {
-    super::samples::Scale::of(cfg).tyre_load(omega, deflection)
-}
-
 /// The numerator a limit bounds, per unit road, its factor to the limit's unit, and the
 /// limit in the same unit (the sample's own scale: road amplitude, tyre, wheel load).
 fn limit_form(s: &LoopSample, l: Limit, value: f64) -> (Affine, C, f64) {

@@ -345,6 +345,7 @@ fn fmu_check_one(
 ) -> Result<Check> {
     let fmu = Fmu::load(&f.path)?;
     let z0 = cfg.harmonic_road().z0;
+    let scale = super::samples::Scale::of_config(cfg)?;
     let ours = f.names == FmuNames::default();
     let omegas = match hb {
         Some(e) => check_omegas(spec, e),
@@ -367,7 +368,7 @@ fn fmu_check_one(
                 init.as_ref(),
             )?;
             let force = (Complex::new(g[0], w * g[1]) * ph[0]).norm();
-            let tyre = super::step::tyre_load(cfg, *w, ph[4]);
+            let tyre = scale.tyre_load(*w, ph[4]);
             Ok((
                 *w,
                 ph[1].norm() / z0,

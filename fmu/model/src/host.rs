@@ -2,7 +2,7 @@
 //! dispatches a [`Plant`] call to the one a parameter set names. A new plant is one variant
 //! here, one arm of the macro and one of [`Host::kind`].
 
-use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant};
+use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::platform::Platform;
 use super::quarter_car::QuarterCar;
 use super::sensor::{Feedback, Sensor};
@@ -87,5 +87,9 @@ impl Plant for Host {
 
     fn closed_forms(&self, sensor: &Sensor) -> Vec<ClosedForm> {
         with_plant!(self, p => p.closed_forms(sensor))
+    }
+
+    fn road_contact(&self) -> RoadContact {
+        with_plant!(self, p => p.road_contact())
     }
 }

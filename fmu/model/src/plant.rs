@@ -91,6 +91,21 @@ pub trait Plant {
     /// The plant's closed-form design quantities with sensor `sensor` (the paper's formulas),
     /// which `qzs design` lists beside the natural frequencies of the linearised model.
     fn closed_forms(&self, sensor: &Sensor) -> Vec<ClosedForm>;
+
+    /// The element that carries the plant on the road (see [`RoadContact`]).
+    fn road_contact(&self) -> RoadContact;
+}
+
+/// The element between the road and the plant — the quarter car's tyre, the platform's
+/// support — as the tuner's tyre-load limit and the size of its identifying force read it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoadContact {
+    /// Its linear stiffness [N/m].
+    pub stiffness: f64,
+    /// Its damping [N·s/m].
+    pub damping: f64,
+    /// The plant's mass it carries statically, the sensor's not included [kg].
+    pub carried_mass: f64,
 }
 
 /// Roots `λ_lo ≤ λ_hi` of `λ² − sum·λ + p1·p2 = 0` with real roots (a symmetric stiffness

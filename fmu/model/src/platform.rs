@@ -11,7 +11,7 @@
 //! quarter car's; with the defaults α = 0 and f_ext = 0 it vanishes and the paper's model is
 //! recovered. The paper (§IV) damps the sensor to the inertial frame (`c_abs`).
 
-use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant};
+use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
@@ -93,6 +93,16 @@ impl Plant for Platform {
         0.5 * self.mass * x[BODY_V].powi(2)
             + 0.5 * self.k_lin * r * r
             + 0.25 * self.k_cubic * r.powi(4)
+    }
+
+    /// The support (its linear stiffness), carrying the platform. Its deflection is not a
+    /// tyre's: the frame outputs report no tyre deflection, so no tyre load.
+    fn road_contact(&self) -> RoadContact {
+        RoadContact {
+            stiffness: self.k_lin,
+            damping: self.c,
+            carried_mass: self.mass,
+        }
     }
 
     fn closed_forms(&self, sensor: &Sensor) -> Vec<ClosedForm> {

@@ -11,7 +11,7 @@
 //! (the paper's eqs 20–22 print the opposite sign): positive α pushes the body back toward its
 //! inertial position. The spring law `f` is exact or Taylor (the paper prints Taylor, eq 18–19).
 
-use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant};
+use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
 use num_dual::DualNum;
@@ -108,6 +108,15 @@ impl Plant for QuarterCar {
             + 0.5 * self.body_mass * x[BODY_V].powi(2)
             + 0.5 * self.tyre_k * tyre * tyre
             + 0.5 * self.suspension_k * susp * susp
+    }
+
+    /// The tyre, carrying the wheel and the body.
+    fn road_contact(&self) -> RoadContact {
+        RoadContact {
+            stiffness: self.tyre_k,
+            damping: self.tyre_c,
+            carried_mass: self.wheel_mass + self.body_mass,
+        }
     }
 
     fn closed_forms(&self, _sensor: &Sensor) -> Vec<ClosedForm> {

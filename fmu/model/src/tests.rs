@@ -338,3 +338,48 @@ fn an_unstable_linearised_loop_is_reported_with_the_growth_the_motion_shows() {
         "growth {simulated} 1/s simulated, {growth} 1/s from the eigenvalue"
     );
 }
+
+#[test]
+fn the_road_contact_is_what_the_road_pushes_through_and_what_it_carries() {
+    use crate::plant::Plant;
+    use num_dual::Dual64;
+    for kind in [PlantKind::Platform, PlantKind::QuarterCar] {
+        let p = with_plant(paper_quarter_car(ForceLaw::Exact), kind);
+        let rest = [Dual64::from(0.0); 6];
+        let dofs = p.plant.dofs();
+        // The force the road exerts on the plant's masses per unit road displacement and rate
+        // at rest: Σ m·∂a/∂z and Σ m·∂a/∂ż over the plant's own dofs (the sensor's is not
+        // driven by the road directly).
+        let pushed = |dz: f64, dzdot: f64| {
+            let f = state::Forcing {
+                z: Dual64::new(0.0, dz),
+                zdot: Dual64::new(0.0, dzdot),
+                f_ext: Dual64::from(0.0),
+            };
+            let d = p.derivatives(&rest, &f);
+            dofs.iter()
+                .filter(|dof| dof.role != plant::DofRole::Sensor)
+                .map(|dof| d[dof.v].eps * mass_of(&p.plant, dof.role))
+                .sum::<f64>()
+        };
+        let contact = p.plant.road_contact();
+        assert!((pushed(1.0, 0.0) - contact.stiffness).abs() <= 1e-9 * contact.stiffness);
+        assert!((pushed(0.0, 1.0) - contact.damping).abs() <= 1e-9 * contact.damping);
+        let own: f64 = dofs
+            .iter()
+            .filter(|dof| dof.role != plant::DofRole::Sensor)
+            .map(|dof| mass_of(&p.plant, dof.role))
+            .sum();
+        assert_eq!(contact.carried_mass, own, "{kind:?}");
+    }
+}
+
+/// The mass of the plant's dof with role `role` (the paper's values, written here).
+fn mass_of(host: &Host, role: plant::DofRole) -> f64 {
+    match (host, role) {
+        (Host::Platform(q), plant::DofRole::Body) => q.mass,
+        (Host::QuarterCar(q), plant::DofRole::Wheel) => q.wheel_mass,
+        (Host::QuarterCar(q), plant::DofRole::Body) => q.body_mass,
+        _ => panic!("no such dof"),
+    }
+}
