@@ -6,8 +6,9 @@
 //! 1. **the system**: an [`Oscillator`] (its accelerations, generic over dual numbers);
 //! 2. **the method**: [`HarmonicBalance`] (AFT with analytic Jacobians, Newton);
 //! 3. **branches and curves**: [`continuation`] (pseudo-arclength over a [`continuation::Family`]
-//!    of systems) and [`sweep`] (up and down sweeps that jump where a branch ends, landing by
-//!    time simulation);
+//!    of systems), [`branches`] (the set of branches over a range: from both ends and from
+//!    further states, each cut where it meets a known one) and [`sweep`] (up and down sweeps
+//!    that jump where a branch ends, landing by time simulation);
 //! 4. **classification**: [`stability`] (Floquet multipliers) and [`bifurcation`] (fold,
 //!    period doubling, Neimark–Sacker; located by bisection).
 //!
@@ -23,6 +24,7 @@
 //! Coefficient layout: dof-major, each dof `[c0, a1, b1, a2, b2, …]` (length `2H + 1`).
 
 pub mod bifurcation;
+pub mod branches;
 pub mod continuation;
 pub mod stability;
 pub mod sweep;

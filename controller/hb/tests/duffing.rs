@@ -428,3 +428,107 @@ fn locating_a_sign_change_reaches_the_resolution_on_the_far_side() {
     // No sign change: nothing located.
     assert!(locate_between(&hb, &family, (a, b), |s, _| s.param, 1e-10).is_none());
 }
+
+/// A first-harmonic solution of the Duffing oscillator at `omega`, by Newton from the linear
+/// response (the lower branch above the resonance, the only one below it).
+fn solved(hb: &HarmonicBalance, d: &Duffing, omega: f64) -> HbSolution {
+    let sys = Duffing { omega, ..d.clone() };
+    let guess = DVector::from_vec(vec![0.0, d.f / (d.k - omega * omega), 0.0]);
+    let (coeffs, _) = hb.solve(&sys, &guess).unwrap();
+    HbSolution {
+        omega,
+        param: omega,
+        coeffs,
+        harmonics: 1,
+    }
+}
+
+#[test]
+fn branches_from_both_ends_and_from_a_seed_are_joined_once() {
+    use qzs_hb::branches::{continue_both_ends, continue_seed, on_branch, Assembly};
+    let d = DUFFING;
+    let hb = HarmonicBalance::new(1);
+    let family = OmegaFamily(d.clone());
+    let folds = analytic_folds(&d);
+    let (lo_fold, hi_fold) = (folds[0].min(folds[1]), folds[0].max(folds[1]));
+    // Ending inside the fold region on the lower branch: the forward branch from 0.5 runs
+    // over the upper branch and stops once past the end, so the end's own (lower) state is
+    // on another branch, continued back from there and joined to the first.
+    let end = 0.5 * (lo_fold + hi_fold);
+    let a = Assembly {
+        from: 0.5,
+        to: end,
+        control: Default::default(),
+        // Points between two continuation steps lie this close to the chord (the
+        // application's default).
+        known_branch: 2e-2,
+    };
+    let first = solved(&hb, &d, 0.5);
+    let last = solved(&hb, &d, end);
+    let both = continue_both_ends(&hb, &family, &a, &first, Some(&last)).unwrap();
+    let forward = qzs_hb::continuation::continue_branch(
+        &hb,
+        &family,
+        &first.coeffs,
+        a.control.run(a.from, a.to),
+    )
+    .unwrap();
+    assert!(!on_branch(&forward, &last, a.known_branch));
+    assert_eq!(
+        both.breaks.len(),
+        1,
+        "two branches joined: {:?}",
+        both.breaks
+    );
+    assert!(on_branch(&both, &last, a.known_branch));
+    // Every point of the joined set satisfies the first-order relation (no stray points).
+    for p in &both.points {
+        let (amp, w) = (
+            p.solution.coeffs[1].hypot(p.solution.coeffs[2]),
+            p.solution.omega,
+        );
+        let lhs =
+            ((d.k + 0.75 * d.gamma * amp * amp - w * w).powi(2) + (d.c * w).powi(2)) * amp * amp;
+        assert!((lhs - d.f * d.f).abs() < 1e-9 * d.f * d.f, "ω = {w}");
+    }
+    // The end's state is known now: as a seed it is a duplicate.
+    assert!(continue_seed(&hb, &family, &a, &last, &both).is_none());
+    // Continued down from the end, that branch turns at the lower fold onto the middle one,
+    // which leaves the range at its end.
+    let back = continue_seed(&hb, &family, &a, &last, &forward).expect("a new branch");
+    assert_eq!(back.folds.len(), 1, "{:?}", back.folds);
+    assert!((back.folds[0].param - lo_fold).abs() < 1e-4 * lo_fold);
+    let amp = |s: &HbSolution| s.coeffs[1].hypot(s.coeffs[2]);
+    let exit = &back.points.last().unwrap().solution;
+    let upper = &forward.points.last().unwrap().solution;
+    assert!((exit.param - end).abs() < 1e-9 * end);
+    assert!(
+        amp(&last) < amp(exit) && amp(exit) < amp(upper),
+        "the middle branch"
+    );
+    // Over the whole S-curve: a seed on the middle branch, with only the upper branch known,
+    // gives the middle and lower branches, cut just past the upper fold where it meets it.
+    let wide = Assembly { to: 2.0, ..a };
+    let full = continue_branch(&hb, &family, &first.coeffs, wide.control.run(0.5, 2.0)).unwrap();
+    let (f_up, f_lo) = (full.folds[0].index, full.folds[1].index);
+    assert!(
+        (full.folds[0].param - hi_fold).abs() < 1e-4 * hi_fold,
+        "the upper fold first"
+    );
+    let known = full.clone().truncated(f_up);
+    let seed = &full.points[(f_up + f_lo) / 2].solution;
+    let seeded = continue_seed(&hb, &family, &wide, seed, &known).expect("a new branch");
+    let junction = &seeded.points.last().unwrap().solution;
+    assert!(on_branch(&known, junction, wide.known_branch));
+    assert!(
+        (junction.param - hi_fold).abs() < 0.01 * hi_fold,
+        "{}",
+        junction.param
+    );
+    assert!(!on_branch(
+        &known,
+        &seeded.points[0].solution,
+        wide.known_branch
+    ));
+    assert_eq!(seeded.folds.len(), 2, "both folds: {:?}", seeded.folds);
+}

@@ -8,7 +8,8 @@ use super::{Direction, FreqSpec};
 use crate::plants::{Param, PlantFamily, PlantSystem};
 use anyhow::{Context, Result};
 use qzs_hb::bifurcation::{classify, Bifurcation, Scope};
-use qzs_hb::continuation::{continue_branch, Branch, Family};
+use qzs_hb::branches::{self, continue_seed, Assembly};
+use qzs_hb::continuation::{Branch, Family};
 use qzs_hb::stability::screened_multiplier;
 use qzs_hb::sweep::{sweep, Landing, Sweep, SweepEnd, SweepSettings};
 use qzs_hb::{HarmonicBalance, HbSolution, Oscillator};
@@ -16,52 +17,13 @@ use qzs_model::spring::{StrokeLimits, StrokeProblem};
 use qzs_model::variables::Var;
 use rayon::prelude::*;
 
-/// Whether `sol` lies on `branch`: on a linked segment whose parameter values bracket its own,
-/// within `tol` (relative to its largest coefficient) of the interpolated point.
-pub(super) fn on_branch(branch: &Branch, sol: &HbSolution, tol: f64) -> bool {
-    (1..branch.points.len()).any(|i| branch.segment_distance(i, sol).is_some_and(|d| d < tol))
-}
-
-/// `new` up to (and including) its first point on `known`: a branch that runs onto a known
-/// one is cut there (its last point is the junction). `None` when it starts on it (a
-/// duplicate).
-pub(super) fn trim_known(new: Branch, known: &Branch, tol: f64) -> Option<Branch> {
-    let first = new
-        .points
-        .iter()
-        .position(|p| on_branch(known, &p.solution, tol));
-    match first {
-        Some(0) => None,
-        Some(k) => Some(new.truncated(k + 1)),
-        None => Some(new),
-    }
-}
-
-/// Continues the state `seed` both ways to the ends of the range as one branch, cut where it
-/// runs onto `known`. `None` where it is already known or continuation fails.
-pub(super) fn continue_seed(
-    hb: &HarmonicBalance,
-    family: &PlantFamily,
-    spec: &FreqSpec,
-    seed: &HbSolution,
-    known: &Branch,
-) -> Option<Branch> {
-    let tol = spec.numerics.matching.known_branch;
-    let cont = &spec.numerics.continuation;
-    let (lo, hi) = (spec.from.min(spec.to), spec.from.max(spec.to));
-    let run = |end: f64| {
-        if (end - seed.param).abs() <= 1e-9 * (hi - lo) {
-            return None;
-        }
-        continue_branch(hb, family, &seed.coeffs, cont.run(seed.param, end))
-            .ok()
-            .and_then(|b| trim_known(b, known, tol))
-    };
-    let (down, up) = (run(lo), run(hi));
-    match (down, up) {
-        (Some(d), Some(u)) => Some(d.reversed().extended(u)),
-        (Some(b), None) | (None, Some(b)) => Some(b),
-        (None, None) => None,
+/// The numerical settings of the branch assembly of `spec` (see [`qzs_hb::branches`]).
+pub(super) fn assembly(spec: &FreqSpec) -> Assembly {
+    Assembly {
+        from: spec.from,
+        to: spec.to,
+        control: spec.numerics.continuation,
+        known_branch: spec.numerics.matching.known_branch,
     }
 }
 
@@ -70,37 +32,25 @@ pub(super) fn continue_seed(
 pub(super) fn continue_both_ends(
     hb: &HarmonicBalance,
     family: &PlantFamily,
-    spec: &FreqSpec,
+    a: &Assembly,
     label: &str,
 ) -> Result<Branch> {
-    let cont = &spec.numerics.continuation;
-    let first = family.system(spec.from).solve(hb).with_context(|| {
+    let first = family.system(a.from).solve(hb).with_context(|| {
         format!(
             "{label}: no harmonic-balance solution at the start value {}",
-            spec.from
+            a.from
         )
     })?;
-    let forward = continue_branch(hb, family, &first.coeffs, cont.run(spec.from, spec.to))
-        .with_context(|| format!("{label}: continuation failed"))?;
-    let Ok(last) = family.system(spec.to).solve(hb) else {
-        return Ok(forward);
-    };
-    let tol = spec.numerics.matching.known_branch;
-    if on_branch(&forward, &last, tol) {
-        return Ok(forward);
-    }
-    let back = continue_branch(hb, family, &last.coeffs, cont.run(spec.to, spec.from))
-        .ok()
-        .and_then(|b| trim_known(b, &forward, tol));
-    Ok(Branch::join(std::iter::once(forward).chain(back).collect()))
+    let last = family.system(a.to).solve(hb).ok();
+    branches::continue_both_ends(hb, family, a, &first, last.as_ref())
+        .with_context(|| format!("{label}: continuation failed"))
 }
 
 /// The critical Floquet multiplier of every point of `branch`, in parallel, screened by
 /// `screen` (see [`screened_multiplier`]).
 pub(super) fn add_stability(branch: &mut Branch, family: &PlantFamily, screen: f64) {
-    branch.points.par_iter_mut().for_each(|p| {
-        let sys = family.system(p.solution.param);
-        p.multiplier = Some(screened_multiplier(&sys, &p.solution, screen));
+    branches::add_stability(branch, family, |sys, sol| {
+        screened_multiplier(sys, sol, screen)
     });
 }
 
@@ -161,13 +111,14 @@ pub fn periodic_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Resu
         base,
         param: spec.param,
     };
-    let mut branch = continue_both_ends(&hb, &family, spec, &label)?;
+    let a = assembly(spec);
+    let mut branch = continue_both_ends(&hb, &family, &a, &label)?;
     let mut events = vec![];
     // The sensor is bistable at an end of the range (λ0 may be the parameter).
     let beta = |v: f64| family.system(v).params.sensor.spring.beta();
     if let Some(end) = [spec.from, spec.to].into_iter().find(|&v| beta(v) < -1e-9) {
         let well = in_well_seed(&hb, &family, end).and_then(|(well, seed)| {
-            continue_seed(&hb, &family, spec, &seed, &branch).map(|b| (well, b))
+            continue_seed(&hb, &family, &a, &seed, &branch).map(|b| (well, b))
         });
         events.push(Event::Bistable {
             beta: beta(end),
@@ -262,7 +213,8 @@ pub(super) fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &Freq
         let Some((state, after)) = new else {
             return;
         };
-        let Some(mut b) = continue_seed(hb, &curve.family, spec, &state, &curve.branch) else {
+        let a = assembly(spec);
+        let Some(mut b) = continue_seed(hb, &curve.family, &a, &state, &curve.branch) else {
             return;
         };
         add_stability(&mut b, &curve.family, spec.numerics.stability.screen);

@@ -1,0 +1,114 @@
+//! The set of branches of a curve over a parameter range, assembled from continuation runs:
+//! the branch from the start value, the one from the end value where that is another branch,
+//! and a branch through any further state (a sweep's landing, a seed), each cut where it runs
+//! onto a branch already known; then every point's critical Floquet multiplier.
+//!
+//! Which states to start from is the caller's (its plant knows how to solve at an end value,
+//! and where a bistable sensor's other well lies); what is assembled from them is generic.
+
+use super::continuation::{continue_branch, Branch, Family, StepControl};
+use super::{HarmonicBalance, HbError, HbSolution};
+use nalgebra::Complex;
+use rayon::prelude::*;
+
+/// The numerical settings of an assembly: the range, the continuation's step control and when
+/// a state counts as lying on a known branch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Assembly {
+    /// Start value of the parameter.
+    pub from: f64,
+    /// End value of the parameter (may be below `from`).
+    pub to: f64,
+    /// Step control of every continuation run.
+    pub control: StepControl,
+    /// A state lies on a known branch within this distance, relative to its largest
+    /// coefficient (see [`on_branch`]).
+    pub known_branch: f64,
+}
+
+impl Assembly {
+    /// The range as `(low, high)`.
+    pub fn bounds(&self) -> (f64, f64) {
+        (self.from.min(self.to), self.from.max(self.to))
+    }
+}
+
+/// Whether `sol` lies on `branch`: on a linked segment whose parameter values bracket its own,
+/// within `tol` (relative to its largest coefficient) of the interpolated point.
+pub fn on_branch(branch: &Branch, sol: &HbSolution, tol: f64) -> bool {
+    (1..branch.points.len()).any(|i| branch.segment_distance(i, sol).is_some_and(|d| d < tol))
+}
+
+/// `new` up to (and including) its first point on `known`: a branch that runs onto a known
+/// one is cut there (its last point is the junction). `None` when it starts on it (a
+/// duplicate).
+pub fn trim_known(new: Branch, known: &Branch, tol: f64) -> Option<Branch> {
+    let first = new
+        .points
+        .iter()
+        .position(|p| on_branch(known, &p.solution, tol));
+    match first {
+        Some(0) => None,
+        Some(k) => Some(new.truncated(k + 1)),
+        None => Some(new),
+    }
+}
+
+/// Continues the state `seed` both ways to the ends of the range as one branch, cut where it
+/// runs onto `known`. `None` where it is already known or continuation fails.
+pub fn continue_seed<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    a: &Assembly,
+    seed: &HbSolution,
+    known: &Branch,
+) -> Option<Branch> {
+    let (lo, hi) = a.bounds();
+    let run = |end: f64| {
+        if (end - seed.param).abs() <= 1e-9 * (hi - lo) {
+            return None;
+        }
+        continue_branch(hb, family, &seed.coeffs, a.control.run(seed.param, end))
+            .ok()
+            .and_then(|b| trim_known(b, known, a.known_branch))
+    };
+    let (down, up) = (run(lo), run(hi));
+    match (down, up) {
+        (Some(d), Some(u)) => Some(d.reversed().extended(u)),
+        (Some(b), None) | (None, Some(b)) => Some(b),
+        (None, None) => None,
+    }
+}
+
+/// The branch continued from `first` (a solution at `a.from`) to `a.to`, joined by the branch
+/// continued back from `last` (a solution at `a.to`, if there is one) where `last` is not on
+/// the forward branch, cut where it runs onto it. An error only when the forward run fails.
+pub fn continue_both_ends<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    a: &Assembly,
+    first: &HbSolution,
+    last: Option<&HbSolution>,
+) -> Result<Branch, HbError> {
+    let forward = continue_branch(hb, family, &first.coeffs, a.control.run(a.from, a.to))?;
+    let Some(last) = last.filter(|l| !on_branch(&forward, l, a.known_branch)) else {
+        return Ok(forward);
+    };
+    let back = continue_branch(hb, family, &last.coeffs, a.control.run(a.to, a.from))
+        .ok()
+        .and_then(|b| trim_known(b, &forward, a.known_branch));
+    Ok(Branch::join(std::iter::once(forward).chain(back).collect()))
+}
+
+/// The critical Floquet multiplier `multiplier(system, solution)` of every point of `branch`,
+/// in parallel.
+pub fn add_stability<F: Family>(
+    branch: &mut Branch,
+    family: &F,
+    multiplier: impl Fn(&F::Sys, &HbSolution) -> Complex<f64> + Sync,
+) {
+    branch.points.par_iter_mut().for_each(|p| {
+        let sys = family.system(p.solution.param);
+        p.multiplier = Some(multiplier(&sys, &p.solution));
+    });
+}
