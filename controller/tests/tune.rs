@@ -272,17 +272,10 @@ fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Opt
     sys.params.feedback.alpha = alpha;
     sys.params.feedback.delta = delta;
     let z0 = sys.road.z0;
-    let fs = FreqSpec {
-        param: Param::Omega,
-        from: band.0,
-        to: band.1,
-        harmonics: 5,
-        auto_harmonics: false,
-        convergence_check: false,
-        outputs: vec![Var::BodyX, Var::SensorU],
-        stability: true,
-        numerics: tune::evaluate::tuner_numerics(cfg.numerics),
-    };
+    let fs = FreqSpec::over(Param::Omega, band.0, band.1)
+        .with_harmonics(Some(5))
+        .unchecked()
+        .with_numerics(tune::evaluate::tuner_numerics(cfg.numerics));
     let c = compute_curve("truth".into(), sys, &fs).ok()?;
     let (mut peak, mut force) = (0.0f64, 0.0f64);
     for i in 0..c.branch.points.len() {

@@ -35,17 +35,7 @@ fn config(sets: &[&str]) -> Config {
 }
 
 fn spec(from: f64, to: f64, harmonics: Option<usize>) -> FreqSpec {
-    FreqSpec {
-        param: Param::Omega,
-        from,
-        to,
-        harmonics: harmonics.unwrap_or(5),
-        auto_harmonics: harmonics.is_none(),
-        convergence_check: true,
-        outputs: vec![Var::BodyX, Var::SensorU],
-        stability: true,
-        numerics: Default::default(),
-    }
+    FreqSpec::over(Param::Omega, from, to).with_harmonics(harmonics)
 }
 
 fn curve(sets: &[&str], from: f64, to: f64, harmonics: Option<usize>) -> Curve {

@@ -111,17 +111,7 @@ fn branch_switching_finds_the_symmetry_broken_state_the_fmu_settles_on() {
     use qzs_model::variables::Var;
     let mut base = Config::default().system().unwrap();
     assert_eq!(base.road.z0, 0.035);
-    let spec = FreqSpec {
-        param: Param::Omega,
-        from: 4.5,
-        to: 6.5,
-        harmonics: 7,
-        auto_harmonics: false,
-        convergence_check: true,
-        outputs: vec![Var::BodyX, Var::SensorU],
-        stability: true,
-        numerics: Default::default(),
-    };
+    let spec = FreqSpec::over(Param::Omega, 4.5, 6.5).with_harmonics(Some(7));
     let curve = compute_curve("switch".into(), base.clone(), &spec).unwrap();
     let w = 5.4;
     // The stable, offset states the branches hold near ω = 5.4.

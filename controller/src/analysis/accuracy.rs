@@ -225,15 +225,11 @@ pub fn accuracy(
     let bar = progress.bar("accuracy", combos.len(), "(z0, λ0) pairs");
     let (lo, hi) = (spec.omegas[0], *spec.omegas.last().expect("validated"));
     let freq = FreqSpec {
-        param: Param::Omega,
-        from: lo,
-        to: hi,
         harmonics: spec.harmonics,
         auto_harmonics: spec.auto_harmonics,
-        convergence_check: true,
-        outputs: vec![Var::SensorU, Var::BodyX],
-        stability: true,
-        numerics: spec.numerics,
+        ..FreqSpec::over(Param::Omega, lo, hi)
+            .with_outputs(vec![Var::SensorU, Var::BodyX])
+            .with_numerics(spec.numerics)
     };
     let curves: Vec<Result<Curve>> = combos
         .par_iter()

@@ -86,17 +86,9 @@ pub fn with(mut cfg: Config, settings: &[(Var, f64)]) -> Result<Config> {
 
 /// A frequency sweep over `[from, to]` rad/s with stability, reporting body and sensor.
 pub fn omega_spec(ctx: &Context, from: f64, to: f64) -> FreqSpec {
-    FreqSpec {
-        param: Param::Omega,
-        from,
-        to,
-        harmonics: ctx.harmonics.unwrap_or(5),
-        auto_harmonics: ctx.harmonics.is_none(),
-        convergence_check: true,
-        outputs: vec![Var::BodyX, Var::SensorU],
-        stability: true,
-        numerics: ctx.numerics,
-    }
+    FreqSpec::over(Param::Omega, from, to)
+        .with_harmonics(ctx.harmonics)
+        .with_numerics(ctx.numerics)
 }
 
 /// Writes `t` as CSV to `name` in the output folder; returns the name.

@@ -593,18 +593,12 @@ impl<'a> Evaluator<'a> {
         windows: WindowPolicy,
     ) -> Result<Evaluation> {
         let spec = self.spec;
-        let auto_harmonics = matches!(harmonics, Harmonics::Checked(_));
         let sys = with_gains(cfg.system()?, g);
-        let fs = FreqSpec {
-            param: Param::Omega,
-            from: spec.band.0,
-            to: spec.band.1,
-            harmonics: spec.harmonics,
-            auto_harmonics,
-            convergence_check: auto_harmonics,
-            outputs: vec![Var::BodyX, Var::SensorU],
-            stability: true,
-            numerics: tuner_numerics(cfg.numerics),
+        let fs = FreqSpec::over(Param::Omega, spec.band.0, spec.band.1)
+            .with_numerics(tuner_numerics(cfg.numerics));
+        let fs = match harmonics {
+            Harmonics::Checked(_) => fs.automatic_from(spec.harmonics),
+            Harmonics::Search => fs.with_harmonics(Some(spec.harmonics)).unchecked(),
         };
         let label = format!("α = {:.1}, δ = {:.1}", g[0], g[1]);
         let context = || {

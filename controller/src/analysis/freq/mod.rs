@@ -63,6 +63,72 @@ pub fn check_harmonics(h: usize) -> Result<()> {
     Ok(())
 }
 
+/// H where none is asked for: the first tried by the automatic choice.
+pub const DEFAULT_HARMONICS: usize = 5;
+
+/// Spec builders: the defaults of `qzs freq`, changed one setting at a time.
+impl FreqSpec {
+    /// `param` from `from` to `to` as `qzs freq` computes it by default: H chosen by the
+    /// convergence check from [`DEFAULT_HARMONICS`] up, the outputs `body.x` and `sensor.u`,
+    /// Floquet stability (and so the sweeps), the default numerical settings.
+    pub fn over(param: Param, from: f64, to: f64) -> FreqSpec {
+        FreqSpec {
+            param,
+            from,
+            to,
+            harmonics: DEFAULT_HARMONICS,
+            auto_harmonics: true,
+            convergence_check: true,
+            outputs: vec![Var::BodyX, Var::SensorU],
+            stability: true,
+            numerics: NumericalSettings::default(),
+        }
+    }
+
+    /// At `h` harmonics, still checked (`None`: chosen automatically, as by default).
+    pub fn with_harmonics(self, h: Option<usize>) -> FreqSpec {
+        FreqSpec {
+            harmonics: h.unwrap_or(DEFAULT_HARMONICS),
+            auto_harmonics: h.is_none(),
+            ..self
+        }
+    }
+
+    /// H chosen by the convergence check from `h` up.
+    pub fn automatic_from(self, h: usize) -> FreqSpec {
+        FreqSpec {
+            harmonics: h,
+            auto_harmonics: true,
+            convergence_check: true,
+            ..self
+        }
+    }
+
+    /// At its H as set, without the convergence check.
+    pub fn unchecked(self) -> FreqSpec {
+        FreqSpec {
+            auto_harmonics: false,
+            convergence_check: false,
+            ..self
+        }
+    }
+
+    /// Reporting `outputs` (the first measures the sweeps).
+    pub fn with_outputs(self, outputs: Vec<Var>) -> FreqSpec {
+        FreqSpec { outputs, ..self }
+    }
+
+    /// With or without Floquet stability (and so the sweeps).
+    pub fn with_stability(self, stability: bool) -> FreqSpec {
+        FreqSpec { stability, ..self }
+    }
+
+    /// With the numerical settings `numerics`.
+    pub fn with_numerics(self, numerics: NumericalSettings) -> FreqSpec {
+        FreqSpec { numerics, ..self }
+    }
+}
+
 impl FreqSpec {
     /// Checks the outputs, the harmonics and the range against the parameter's own limits on
     /// `base`; errors name the option.

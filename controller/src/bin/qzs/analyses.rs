@@ -280,17 +280,11 @@ pub(crate) fn freq_spec(a: &FreqArgs, cfg: &Config, base: &PlantSystem) -> Resul
         .iter()
         .map(|o| output_named(o).map_err(|e| anyhow!("--outputs: {e}")))
         .collect::<Result<Vec<_>>>()?;
-    let spec = freq::FreqSpec {
-        param,
-        from,
-        to,
-        harmonics: a.harmonics.unwrap_or(5),
-        auto_harmonics: a.harmonics.is_none(),
-        convergence_check: true,
-        outputs,
-        stability: !a.no_stability,
-        numerics: cfg.numerics,
-    };
+    let spec = freq::FreqSpec::over(param, from, to)
+        .with_harmonics(a.harmonics)
+        .with_outputs(outputs)
+        .with_stability(!a.no_stability)
+        .with_numerics(cfg.numerics);
     spec.validate(base)?;
     Ok(spec)
 }
