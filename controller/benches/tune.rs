@@ -11,27 +11,12 @@
 use qzs_controller::config::Config;
 use qzs_controller::progress::Progress;
 use qzs_controller::tune::evaluate::Evaluator;
-use qzs_controller::tune::samples::{FmuNames, FmuSampler, Sampler};
-use qzs_controller::tune::{self, verify, Gain, Gains, Limit, Objective, TuneSpec};
+use qzs_controller::tune::samples::{FmuNames, FmuSampler};
+use qzs_controller::tune::{self, verify, Gain, Gains, Limit, TuneSpec};
 use std::time::Instant;
 
 fn spec(free: Vec<Gain>) -> TuneSpec {
-    let scan = tune::DEFAULT_SCAN[free.len() - 1];
-    TuneSpec {
-        free,
-        bounds: [Gain::Alpha.default_bounds(), Gain::Delta.default_bounds()],
-        band: (1.0, 40.0),
-        samples: 200,
-        objective: Objective::Peak,
-        limits: vec![(Limit::MaxForce, 1500.0)],
-        sampler: Sampler::Hb,
-        harmonics: 5,
-        tolerance: 1e-4,
-        max_iterations: 100,
-        scan,
-        within_validity: false,
-        scenarios: vec![],
-    }
+    TuneSpec::new(free).with_limit(Limit::MaxForce, 1500.0)
 }
 
 /// The best feasible α on a grid of `n` points over the bounds: (objective, α), each point

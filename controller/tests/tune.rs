@@ -146,19 +146,12 @@ fn grid_optimum(
 
 fn spec(free: Vec<Gain>, sampler: Sampler, limits: Vec<(Limit, f64)>) -> TuneSpec {
     TuneSpec {
-        free,
         bounds: [(0.0, 60_000.0), (0.0, 10_000.0)],
-        band: (1.0, 40.0),
-        samples: 200,
-        objective: Objective::Peak,
         limits,
         sampler,
-        harmonics: 5,
-        tolerance: 1e-4,
         max_iterations: 60,
         scan: 11,
-        within_validity: false,
-        scenarios: vec![],
+        ..TuneSpec::new(free)
     }
 }
 

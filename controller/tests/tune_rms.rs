@@ -4,7 +4,7 @@
 
 use qzs_controller::config::Config;
 use qzs_controller::progress::Progress;
-use qzs_controller::tune::samples::{Perf, Sampler};
+use qzs_controller::tune::samples::Perf;
 use qzs_controller::tune::{self, Gain, Limit, Objective, TuneSpec};
 use qzs_model::sensor::Feedback;
 use qzs_model::Simulation;
@@ -54,23 +54,16 @@ fn road_truth(alpha: f64, delta: f64) -> Option<(f64, f64)> {
 
 fn rms_spec(free: Vec<Gain>, limit: f64) -> TuneSpec {
     TuneSpec {
-        free,
         bounds: [(-10_000.0, 50_000.0), (-10_000.0, 10_000.0)],
         band: BAND,
-        samples: 200,
         objective: Objective::Rms {
             output: Perf::Accel,
             class: CLASS,
             speed: SPEED,
         },
-        limits: vec![(Limit::MaxForce, limit)],
-        sampler: Sampler::Hb,
-        harmonics: 5,
-        tolerance: 1e-4,
         max_iterations: 60,
         scan: 11,
-        within_validity: false,
-        scenarios: vec![],
+        ..TuneSpec::new(free).with_limit(Limit::MaxForce, limit)
     }
 }
 

@@ -206,6 +206,48 @@ pub struct TuneSpec {
     pub scenarios: Vec<Vec<(String, f64)>>,
 }
 
+/// The band of `qzs tune` by default [rad/s].
+pub const DEFAULT_BAND: (f64, f64) = (1.0, 40.0);
+
+/// The relative tolerance of `qzs tune` by default.
+pub const DEFAULT_TOLERANCE: f64 = 1e-4;
+
+/// The iteration limit of `qzs tune` by default.
+pub const DEFAULT_MAX_ITERATIONS: usize = 100;
+
+/// Spec builders: the defaults of `qzs tune`, changed one setting at a time.
+impl TuneSpec {
+    /// Tuning `free` as `qzs tune` does by default: each gain over its default bounds, the
+    /// peak objective over [`DEFAULT_BAND`] from [`MIN_SAMPLES`] frequencies, no limit, the
+    /// harmonic-balance sampler at [`crate::analysis::freq::DEFAULT_HARMONICS`], the default
+    /// scan for that many gains, [`DEFAULT_TOLERANCE`], [`DEFAULT_MAX_ITERATIONS`], every
+    /// state counted, no scenarios.
+    pub fn new(free: Vec<Gain>) -> TuneSpec {
+        let scan = DEFAULT_SCAN[(free.len().max(1) - 1).min(1)];
+        TuneSpec {
+            free,
+            bounds: [Gain::Alpha.default_bounds(), Gain::Delta.default_bounds()],
+            band: DEFAULT_BAND,
+            samples: MIN_SAMPLES,
+            objective: Objective::Peak,
+            limits: vec![],
+            sampler: Sampler::Hb,
+            harmonics: crate::analysis::freq::DEFAULT_HARMONICS,
+            tolerance: DEFAULT_TOLERANCE,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
+            scan,
+            within_validity: false,
+            scenarios: vec![],
+        }
+    }
+
+    /// With the limit `limit` at `value` too.
+    pub fn with_limit(mut self, limit: Limit, value: f64) -> TuneSpec {
+        self.limits.push((limit, value));
+        self
+    }
+}
+
 impl TuneSpec {
     /// The ISO 8608 road of the RMS objective over the band (`None`: the peak objective).
     pub fn iso_road(&self) -> Option<road::IsoRoad> {

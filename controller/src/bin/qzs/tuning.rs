@@ -25,7 +25,7 @@ pub(crate) struct TuneArgs {
     #[arg(long, value_name = "NAME=LO:HI")]
     bounds: Vec<String>,
     /// Band of the objective `ω_min,ω_max` [rad/s, or with a unit].
-    #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values = ["1", "40"])]
+    #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values_t = [tune::DEFAULT_BAND.0, tune::DEFAULT_BAND.1])]
     band: Vec<f64>,
     /// Objective: `peak` (largest body transmissibility) or `rms` (measured on an ISO 8608
     /// road over the band, in time: docs/tuning.md).
@@ -54,16 +54,16 @@ pub(crate) struct TuneArgs {
     #[arg(long, value_enum, default_value = "hb")]
     samples: tune::samples::SamplerKind,
     /// Number of sample frequencies (200 to 5000).
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = tune::MIN_SAMPLES)]
     points: usize,
     /// Number of harmonics (harmonic-balance sampler and verification).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = qzs_controller::analysis::freq::DEFAULT_HARMONICS)]
     harmonics: usize,
     /// Stop when the objective changes by less than this, relative.
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = tune::DEFAULT_TOLERANCE)]
     tolerance: f64,
     /// Largest number of iterations.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = tune::DEFAULT_MAX_ITERATIONS)]
     max_iterations: usize,
     /// The .fmu (sampled with `--samples fmu`, and always used for the verification).
     #[arg(long)]
