@@ -2,12 +2,53 @@
 //! set parameters by name, step, read outputs. Messages the FMU logs arrive through the `log`
 //! crate; [`MessageLog`] collects them.
 
-use anyhow::{anyhow, bail, Context, Result};
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::traits::FmiImport;
 use std::path::Path;
 use std::sync::{Mutex, OnceLock};
+
+/// Why a call of an FMU session failed.
+#[derive(Debug, thiserror::Error)]
+pub enum FmuError {
+    /// The archive could not be loaded.
+    #[error("loading FMU {path}")]
+    Load {
+        /// The archive.
+        path: String,
+        /// Why.
+        #[source]
+        source: fmi::Error,
+    },
+    /// No variable of that name.
+    #[error("the FMU has no variable named {0:?}")]
+    NoVariable(String),
+    /// A variable an importer may not set.
+    #[error("{name} is {what} of the FMU, not an input or a parameter: it cannot be set")]
+    NotSettable {
+        /// The variable.
+        name: String,
+        /// What it is (`an output`, …).
+        what: &'static str,
+    },
+    /// An FMI call returned an error status.
+    #[error("{call} failed: {reason}")]
+    Call {
+        /// The call, with its arguments where they help.
+        call: String,
+        /// The status or the FMU's messages.
+        reason: String,
+    },
+    /// A step the FMU did not complete.
+    #[error(transparent)]
+    Step(#[from] StepFailure),
+    /// No FMU where the commands look for it.
+    #[error("{0}")]
+    NotFound(String),
+}
+
+/// Result of an FMU session call.
+pub type Result<T, E = FmuError> = std::result::Result<T, E>;
 
 /// One message the FMU sent to the importer's logger.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -139,8 +180,10 @@ impl Fmu {
     /// Loads the `.fmu` at `path`.
     pub fn load(path: &Path) -> Result<Fmu> {
         MessageLog::global();
-        let import: Fmi2Import = fmi::import::from_path(path)
-            .with_context(|| format!("loading FMU {}", path.display()))?;
+        let import: Fmi2Import = fmi::import::from_path(path).map_err(|source| FmuError::Load {
+            path: path.display().to_string(),
+            source,
+        })?;
         Ok(Fmu { import })
     }
 
@@ -150,7 +193,7 @@ impl Fmu {
             .import
             .model_description()
             .model_variable_by_name(name)
-            .map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?
+            .map_err(|_| FmuError::NoVariable(name.into()))?
             .value_reference)
     }
 
@@ -170,7 +213,7 @@ impl Fmu {
             .import
             .model_description()
             .model_variable_by_name(name)
-            .map_err(|_| anyhow!("the FMU has no variable named {name:?}"))?;
+            .map_err(|_| FmuError::NoVariable(name.into()))?;
         let what = match var.causality {
             Causality::Parameter | Causality::Input => return Ok(var.value_reference),
             Causality::Output => "an output",
@@ -178,7 +221,10 @@ impl Fmu {
             Causality::Local => "a local variable",
             Causality::Independent => "the independent variable (time)",
         };
-        bail!("{name} is {what} of the FMU, not an input or a parameter: it cannot be set")
+        Err(FmuError::NotSettable {
+            name: name.into(),
+            what,
+        })
     }
 
     /// A new Co-Simulation instance named `name`.
@@ -186,7 +232,10 @@ impl Fmu {
         let instance = self
             .import
             .instantiate_cs(name, false, false)
-            .map_err(|e| anyhow!("fmi2Instantiate of {name:?} failed: {e}"))?;
+            .map_err(|e| FmuError::Call {
+                call: format!("fmi2Instantiate of {name:?}"),
+                reason: e.to_string(),
+            })?;
         Ok(Session {
             fmu: self,
             instance,
@@ -212,7 +261,10 @@ pub struct Session<'a> {
 }
 
 fn status<T>(what: &str, r: std::result::Result<T, fmi::fmi2::Fmi2Error>) -> Result<T> {
-    r.map_err(|e| anyhow!("{what} failed: {e}"))
+    r.map_err(|e| FmuError::Call {
+        call: what.into(),
+        reason: e.to_string(),
+    })
 }
 
 impl<'a> Session<'a> {
@@ -275,7 +327,10 @@ impl<'a> Session<'a> {
                 .filter(|m| m.level == log::Level::Error)
                 .map(|m| m.text)
                 .collect();
-            bail!("fmi2ExitInitializationMode failed: {}", why.join("; "));
+            return Err(FmuError::Call {
+                call: "fmi2ExitInitializationMode".into(),
+                reason: why.join("; "),
+            });
         }
         self.time = start_time;
         Ok(())
@@ -385,7 +440,7 @@ pub fn locate(explicit: Option<&Path>) -> Result<std::path::PathBuf> {
     candidates.push(Path::new("target").join("fmu").join(&file));
     let found = candidates.iter().find(|c| c.is_file());
     found.map(|c| std::fs::canonicalize(c).unwrap_or_else(|_| c.clone())).ok_or_else(|| {
-        anyhow!("no {file} found (looked in {}); build it with `cargo run --release -p qzs-model-description`, or give it with --fmu PATH or {FMU_ENV}=PATH", candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", "))
+        FmuError::NotFound(format!("no {file} found (looked in {}); build it with `cargo run --release -p qzs-model-description`, or give it with --fmu PATH or {FMU_ENV}=PATH", candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", ")))
     })
 }
 
@@ -393,6 +448,9 @@ fn existing(p: std::path::PathBuf, from: &str) -> Result<std::path::PathBuf> {
     if p.is_file() {
         Ok(std::fs::canonicalize(&p).unwrap_or(p))
     } else {
-        bail!("{from}: no file at {}", p.display())
+        Err(FmuError::NotFound(format!(
+            "{from}: no file at {}",
+            p.display()
+        )))
     }
 }

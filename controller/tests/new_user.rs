@@ -863,6 +863,27 @@ fn the_fmus_reason_for_a_refused_step_is_shown() {
     );
 }
 
+/// A run the FMU stops (a diverging loop, asked for with `--transient`) is a row "stopped by
+/// the FMU" with the FMU's own reason, not a failed command: the other frequencies still run.
+#[test]
+fn a_run_the_fmu_stops_is_reported_with_its_reason() {
+    let text = ok(&[
+        "run",
+        "--fmu",
+        &fmu(),
+        "--set",
+        "controller.alpha=-1e6",
+        "--omega",
+        "5",
+        "--transient",
+    ]);
+    assert!(text.contains("stopped by the FMU"), "{text}");
+    assert!(
+        text.contains("status Discard") && text.contains("the state left its bound"),
+        "{text}"
+    );
+}
+
 /// An extreme but accepted parameter set gives numbers, not NaN: a body of 1e308 kg leaves the
 /// wheel hop at √((k1 + k2)/m1) and the body mode at √(k1·k2/((k1 + k2)·m2)) (the limit of
 /// the two-mass formula for m2 ≫ m1), and the refusal of an absurd one prints its value short.

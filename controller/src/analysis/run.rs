@@ -3,7 +3,7 @@
 
 use crate::analysis::accuracy::Errors;
 use crate::config::Config;
-use crate::fmu::{Fmu, Session, StepFailure};
+use crate::fmu::{Fmu, FmuError, Session, StepFailure};
 use crate::progress::Progress;
 use anyhow::{bail, Result};
 use qzs_model::linear::{growing_mode, growth_text};
@@ -219,7 +219,7 @@ pub fn harmonic_point(
     omega: f64,
     settle: f64,
     periods: usize,
-) -> Result<Measured> {
+) -> Result<Measured, FmuError> {
     const PER_PERIOD: usize = 64;
     let mut s: Session = fmu.instantiate(name)?;
     s.set_integers(integers)?;
@@ -309,7 +309,8 @@ pub fn run(
             bar.inc(1);
             let outcome = match measured {
                 Ok(m) => Outcome::Measured(m),
-                Err(e) => Outcome::Stopped(e.downcast::<StepFailure>()?),
+                Err(FmuError::Step(failure)) => Outcome::Stopped(failure),
+                Err(e) => return Err(e.into()),
             };
             Ok(HarmonicPoint {
                 alpha,

@@ -111,5 +111,5 @@ fn main() -> std::process::ExitCode {
 fn load_fmu(path: Option<PathBuf>) -> Result<Fmu> {
     let path = fmu::locate(path.as_deref())?;
     eprintln!("FMU: {}", path.display());
-    Fmu::load(&path)
+    Ok(Fmu::load(&path)?)
 }
