@@ -1,11 +1,12 @@
 //! Harmonic balance on the quarter car against the closed-form linear response and in the
 //! number of harmonics (the Duffing checks are the `qzs-hb` crate's own tests).
 
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::Complex;
 use qzs_controller::plants::PlantSystem;
 use qzs_hb::{amplitude_phase, HarmonicBalance};
 use qzs_model::excitation::HarmonicRoad;
 use qzs_model::variables::Var;
+use qzs_reference::LinearCar;
 
 fn paper_quarter_car(lambda0: f64, alpha: f64, z0: f64) -> PlantSystem {
     // The FMU's defaults are the paper's §VI car.
@@ -23,8 +24,8 @@ fn paper_quarter_car(lambda0: f64, alpha: f64, z0: f64) -> PlantSystem {
 
 #[test]
 fn small_amplitude_limit_equals_the_closed_form_linear_response() {
-    // Independent matrices of the linearised quarter car (as in the paper's eqs 17–19, β for
-    // the spring), against harmonic balance at z0 = 1 µm.
+    // The independent matrices of the linearised quarter car (the shared reference, β for the
+    // spring), against harmonic balance at z0 = 1 µm.
     let (lambda0, alpha, z0) = (0.25, 400.0, 1e-6);
     let beta: f64 = 300.0 + 200.0 - 200.0 * 0.5 / (0.5 - lambda0);
     let base = paper_quarter_car(lambda0, alpha, z0);
@@ -34,36 +35,7 @@ fn small_amplitude_limit_equals_the_closed_form_linear_response() {
             road: HarmonicRoad { z0, omega: w },
             ..base.clone()
         };
-        let m = DMatrix::from_row_slice(3, 3, &[100.0, 0.0, 0.0, 0.0, 1000.0, 0.0, 0.0, 0.0, 1.0]);
-        let c = DMatrix::from_row_slice(
-            3,
-            3,
-            &[1115.0, -1095.0, 0.0, -1095.0, 1097.0, -2.0, 0.0, -2.0, 2.0],
-        );
-        let k = DMatrix::from_row_slice(
-            3,
-            3,
-            &[
-                143.8e3,
-                -42.7e3 - alpha,
-                alpha,
-                -42.7e3,
-                42.7e3 + beta + alpha,
-                -beta - alpha,
-                0.0,
-                -beta,
-                beta,
-            ],
-        );
-        let a = DMatrix::from_fn(3, 3, |i, j| {
-            Complex::new(k[(i, j)] - w * w * m[(i, j)], w * c[(i, j)])
-        });
-        let f = DVector::from_vec(vec![
-            Complex::new(101.1e3, 20.0 * w) * z0,
-            Complex::new(0.0, 0.0),
-            Complex::new(0.0, 0.0),
-        ]);
-        let x = a.lu().solve(&f).unwrap();
+        let x = LinearCar::paper(beta, alpha, 0.0).response(w, z0);
         let sol = sys.solve(&hb).unwrap();
         let lin = sys.linear_response(w);
         for d in 0..3 {

@@ -8,6 +8,7 @@ use qzs_controller::config::Config;
 use qzs_controller::progress::Progress;
 use qzs_controller::tune::samples::{Perf, Sampler};
 use qzs_controller::tune::{self, Gain, Limit, Objective, TuneSpec};
+use qzs_reference::LinearCar;
 use std::process::Command;
 
 /// The packed FMU, built once for every test of this file (parallel builds of the same
@@ -18,66 +19,20 @@ fn packed_fmu() -> std::path::PathBuf {
         .clone()
 }
 
-/// The paper's §VI car (m1, m2, m3, K1, C1, K2, C2) and sensor (β = 0 at λ0 = 0.3, C3).
-const CAR: [f64; 7] = [100.0, 1000.0, 1.0, 101.1e3, 20.0, 42.7e3, 1095.0];
-const C3: f64 = 2.0;
-
-/// Closed-form linear quarter car with g = α·y + δ·ẏ, y = x2 − x3 (β = 0): the complex
-/// amplitudes [wheel, body, sensor] per metre of road at ω.
-fn car(alpha: f64, delta: f64, w: f64) -> DVector<Complex<f64>> {
-    let [_, _, _, k1, c1, ..] = CAR;
-    let (m, c, k) = car_matrices(alpha, delta);
-    let a = DMatrix::from_fn(3, 3, |i, j| {
-        Complex::new(k[(i, j)] - w * w * m[(i, j)], w * c[(i, j)])
-    });
-    let f = DVector::from_vec(vec![
-        Complex::new(k1, w * c1),
-        Complex::new(0.0, 0.0),
-        Complex::new(0.0, 0.0),
-    ]);
-    a.lu().solve(&f).expect("regular")
+/// The paper's §VI car with the sensor at β = 0 (λ0 = 0.3): the shared closed-form reference.
+fn linear_car(alpha: f64, delta: f64) -> LinearCar {
+    LinearCar::paper(0.0, alpha, delta)
 }
 
-/// Mass, damping and stiffness matrices of the linear car with the controller (β = 0).
-fn car_matrices(alpha: f64, delta: f64) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
-    let [m1, m2, m3, k1, c1, k2, c2] = CAR;
-    let m = DMatrix::from_row_slice(3, 3, &[m1, 0.0, 0.0, 0.0, m2, 0.0, 0.0, 0.0, m3]);
-    let c = DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            c1 + c2,
-            -c2 - delta,
-            delta,
-            -c2,
-            c2 + C3 + delta,
-            -C3 - delta,
-            0.0,
-            -C3,
-            C3,
-        ],
-    );
-    let k = DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            k1 + k2,
-            -k2 - alpha,
-            alpha,
-            -k2,
-            k2 + alpha,
-            -alpha,
-            0.0,
-            0.0,
-            0.0,
-        ],
-    );
-    (m, c, k)
+/// Complex amplitudes [wheel, body, sensor] per metre of road at ω of the linear car with
+/// g = α·y + δ·ẏ, y = x2 − x3 (β = 0).
+fn car(alpha: f64, delta: f64, w: f64) -> DVector<Complex<f64>> {
+    linear_car(alpha, delta).response(w, 1.0)
 }
 
 /// Whether the hand-built linear car is stable at (α, δ) (the structural zero at β = 0 aside).
 fn linear_stable(alpha: f64, delta: f64) -> bool {
-    let (m, c, k) = car_matrices(alpha, delta);
+    let (m, c, k) = linear_car(alpha, delta).matrices();
     let mi = m.try_inverse().unwrap();
     let mut a = DMatrix::zeros(6, 6);
     a.view_mut((0, 3), (3, 3)).fill_with_identity();

@@ -5,7 +5,6 @@
 use fmi::fmi2::binding::{fmi2Component, fmi2Status, Fmi2Binding};
 use fmi::fmi2::CallbackFunctions;
 use fmi::traits::FmiImport;
-use nalgebra::{Complex, DMatrix, DVector};
 use qzs_controller::fmu::Fmu;
 use std::ffi::CString;
 use std::path::PathBuf;
@@ -135,21 +134,8 @@ impl Drop for Raw {
     }
 }
 
-/// Closed-form steady-state response of a linear system `M·ẍ + C·ẋ + K·x = f·e^{iωt}`:
-/// the complex amplitudes `X = (K − ω²M + iωC)⁻¹·f`.
-pub fn linear_response(
-    m: &DMatrix<f64>,
-    c: &DMatrix<f64>,
-    k: &DMatrix<f64>,
-    f: &DVector<Complex<f64>>,
-    omega: f64,
-) -> DVector<Complex<f64>> {
-    let n = m.nrows();
-    let a = DMatrix::from_fn(n, n, |i, j| {
-        Complex::new(k[(i, j)] - omega * omega * m[(i, j)], omega * c[(i, j)])
-    });
-    a.lu().solve(f).expect("non-singular dynamic stiffness")
-}
+/// The closed-form linear steady state (the shared reference crate's).
+pub use qzs_reference::linear_response;
 
 /// Sets the FMU's initial positions and velocities (`<dof>.x0`, `<dof>.v0`) of a plant with
 /// `x0.len()` degrees of freedom (3: wheel, body, sensor; 2: body, sensor).

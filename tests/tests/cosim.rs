@@ -40,43 +40,14 @@ fn quarter_car_small_amplitude_follows_the_closed_form_linear_response() {
     let beta: f64 = kk2 + 2.0 * k3 - 2.0 * k3 * l0 / (l0 - lambda0);
     // g = α·y + δ·ẏ with y = x2 − x3: +g on the wheel, −g on the body.
     let (alpha, delta, z0, w) = (300.0, 150.0, 5e-6, 6.0);
-    let m = DMatrix::from_row_slice(3, 3, &[m1, 0.0, 0.0, 0.0, m2, 0.0, 0.0, 0.0, m3]);
-    let c = DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            c1 + c2,
-            -c2 - delta,
-            delta,
-            -c2,
-            c2 + c3 + delta,
-            -c3 - delta,
-            0.0,
-            -c3,
-            c3,
-        ],
-    );
-    let k = DMatrix::from_row_slice(
-        3,
-        3,
-        &[
-            k1 + k2,
-            -k2 - alpha,
-            alpha,
-            -k2,
-            k2 + beta + alpha,
-            -beta - alpha,
-            0.0,
-            -beta,
-            beta,
-        ],
-    );
-    let f = DVector::from_vec(vec![
-        Complex::new(k1, w * c1) * z0,
-        Complex::new(0.0, 0.0),
-        Complex::new(0.0, 0.0),
-    ]);
-    let x = linear_response(&m, &c, &k, &f, w);
+    let car = qzs_reference::LinearCar {
+        masses: [m1, m2, m3],
+        tyre: (k1, c1),
+        suspension: (k2, c2),
+        sensor: (beta, c3),
+        gains: (alpha, delta),
+    };
+    let x = car.response(w, z0);
     for law in [1, 2] {
         let fmu = load();
         let mut s = fmu.instantiate(&format!("linear-qc-{law}")).unwrap();
