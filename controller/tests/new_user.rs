@@ -1,50 +1,9 @@
 //! The wrong or silent answers a new user met, each pinned by a test through the `qzs`
 //! binary and named after the behaviour it pins.
 
-use num_complex_free::*;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::sync::OnceLock;
-
-/// Complex arithmetic for the independent linear references, without a dependency.
-mod num_complex_free {
-    /// `re + i·im`.
-    #[derive(Clone, Copy, Debug)]
-    pub struct C(pub f64, pub f64);
-    impl std::ops::Add for C {
-        type Output = C;
-        fn add(self, o: C) -> C {
-            C(self.0 + o.0, self.1 + o.1)
-        }
-    }
-    impl std::ops::Sub for C {
-        type Output = C;
-        fn sub(self, o: C) -> C {
-            C(self.0 - o.0, self.1 - o.1)
-        }
-    }
-    impl std::ops::Mul for C {
-        type Output = C;
-        fn mul(self, o: C) -> C {
-            C(self.0 * o.0 - self.1 * o.1, self.0 * o.1 + self.1 * o.0)
-        }
-    }
-    impl std::ops::Div for C {
-        type Output = C;
-        fn div(self, o: C) -> C {
-            let d = o.0 * o.0 + o.1 * o.1;
-            C(
-                (self.0 * o.0 + self.1 * o.1) / d,
-                (self.1 * o.0 - self.0 * o.1) / d,
-            )
-        }
-    }
-    impl C {
-        pub fn abs(self) -> f64 {
-            self.0.hypot(self.1)
-        }
-    }
-}
 
 fn qzs(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_qzs"))
@@ -407,16 +366,8 @@ fn index_statements_match_fmu_runs(index: &str) {
 /// sensor 1.44 kg with β(λ0), c_abs = 1 N·s/m): amplitudes (|U|, |X1|) [m].
 fn linear_platform(lambda0: f64, w: f64, z0: f64) -> (f64, f64) {
     let beta = 300.0 + 200.0 - 200.0 * 0.5 / (0.5 - lambda0);
-    let (m1, m2, k, c, ca) = (15.0, 1.44, 5000.0, 2.0, 1.0);
-    // [k + β − m1ω² + icω, −β; −β, β − m2ω² + i·ca·ω]·[X1; X2] = [(k + icω)·z0; 0]
-    let a11 = C(k + beta - m1 * w * w, c * w);
-    let a12 = C(-beta, 0.0);
-    let a22 = C(beta - m2 * w * w, ca * w);
-    let f1 = C(k * z0, c * w * z0);
-    let det = a11 * a22 - a12 * a12;
-    let x1 = f1 * a22 / det;
-    let x2 = C(0.0, 0.0) - a12 * f1 / det;
-    ((x2 - x1).abs(), x1.abs())
+    let x = qzs_reference::LinearPlatform::paper(beta, 0.0).response(w, z0);
+    ((x[1] - x[0]).norm(), x[0].norm())
 }
 
 #[test]

@@ -1,6 +1,6 @@
-//! Helpers for the integration tests: the packed FMU (built once per test process), a raw
-//! instance for calls the `fmi` crate does not wrap, and the closed-form linear frequency
-//! response used as an independent reference.
+//! Helpers for the integration tests: the packed FMU (built once per test process) and a raw
+//! instance for calls the `fmi` crate does not wrap (the closed-form linear references are the
+//! `qzs-reference` crate's).
 
 use fmi::fmi2::binding::{fmi2Component, fmi2Status, Fmi2Binding};
 use fmi::fmi2::CallbackFunctions;
@@ -133,9 +133,6 @@ impl Drop for Raw {
         unsafe { self.b.fmi2FreeInstance(self.c) }
     }
 }
-
-/// The closed-form linear steady state (the shared reference crate's).
-pub use qzs_reference::linear_response;
 
 /// Sets the FMU's initial positions and velocities (`<dof>.x0`, `<dof>.v0`) of a plant with
 /// `x0.len()` degrees of freedom (3: wheel, body, sensor; 2: body, sensor).

@@ -2,9 +2,9 @@
 //! references and against themselves under different communication schedules.
 
 use fmi::traits::FmiStatus;
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::Complex;
 use qzs_controller::fmu::Session;
-use qzs_integration_tests::{linear_response, load};
+use qzs_integration_tests::load;
 
 const OUT: [&str; 4] = ["body.x", "wheel.x", "sensor.x", "sensor.u"];
 
@@ -83,11 +83,13 @@ fn platform_small_amplitude_follows_the_closed_form_linear_response() {
     let (mm1, mm2, kl, c1, c2) = (15.0, 1.44, 5000.0, 2.0, 1.0);
     let beta = 100.0;
     let (alpha, z0, w) = (150.0, 1e-5, 20.0);
-    let m = DMatrix::from_row_slice(2, 2, &[mm1, 0.0, 0.0, mm2]);
-    let c = DMatrix::from_row_slice(2, 2, &[c1, 0.0, 0.0, c2]);
-    let k = DMatrix::from_row_slice(2, 2, &[kl + beta + alpha, -beta - alpha, -beta, beta]);
-    let f = DVector::from_vec(vec![Complex::new(kl, w * c1) * z0, Complex::new(0.0, 0.0)]);
-    let x = linear_response(&m, &c, &k, &f, w);
+    let x = qzs_reference::LinearPlatform {
+        masses: [mm1, mm2],
+        support: (kl, c1),
+        sensor: (beta, c2),
+        alpha,
+    }
+    .response(w, z0);
     let fmu = load();
     let mut s = fmu.instantiate("linear-platform").unwrap();
     s.set_integers(&[("plant", 1)]).unwrap();

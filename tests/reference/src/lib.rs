@@ -1,7 +1,7 @@
-//! Independent references for the tests, written here from the paper's equations (§VI,
-//! docs/model.md) and not from the model's code: the linear quarter car with the QZS sensor and
-//! the sensor-feedback force, as mass, damping and stiffness matrices, and its closed-form
-//! steady state under a harmonic road.
+//! Independent references for the tests, written here from the paper's equations (§IV, §VI,
+//! docs/model.md) and not from the model's code: the linear quarter car and the linear
+//! platform with the QZS sensor and the sensor-feedback force, as mass, damping and stiffness
+//! matrices, and their closed-form steady states under a harmonic road.
 //!
 //! Conventions: dofs `[wheel x1, body x2, sensor x3]` [m]; the sensor spring acts on
 //! `u = x3 − x2` with stiffness β (the linearised QZS spring, `β = k2 + 2k3 − 2k3·l0/(l0 − λ0)`);
@@ -94,6 +94,57 @@ impl LinearCar {
     pub fn response(&self, omega: f64, z0: f64) -> DVector<Complex<f64>> {
         let (m, c, k) = self.matrices();
         linear_response(&m, &c, &k, &self.road_force(omega, z0), omega)
+    }
+}
+
+/// The §IV platform with the sensor damped to the inertial frame, linear support:
+/// dofs `[platform x1, sensor x2]` [m]; the sensor spring β acts on `x2 − x1`, the controller
+/// `g = α·(x1 − x2)` pushes +g on the base and −g on the platform (so it adds α to the
+/// coupling), the road `z0·cos ωt` enters through the support (k, c).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearPlatform {
+    /// Platform and sensor masses [kg].
+    pub masses: [f64; 2],
+    /// Support stiffness [N/m] and damping [N·s/m].
+    pub support: (f64, f64),
+    /// Sensor spring stiffness β [N/m] and its damping to the inertial frame [N·s/m].
+    pub sensor: (f64, f64),
+    /// Feedback gain α [N/m].
+    pub alpha: f64,
+}
+
+impl LinearPlatform {
+    /// The paper's §IV platform (M1 = 15 kg, k = 5000 N/m, c = 2 N·s/m, sensor 1.44 kg damped
+    /// by 1 N·s/m to the frame) with sensor stiffness `beta` and gain `alpha`.
+    pub fn paper(beta: f64, alpha: f64) -> LinearPlatform {
+        LinearPlatform {
+            masses: [15.0, 1.44],
+            support: (5000.0, 2.0),
+            sensor: (beta, 1.0),
+            alpha,
+        }
+    }
+
+    /// Mass, damping and stiffness matrices `(M, C, K)`.
+    pub fn matrices(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let ([m1, m2], (k, c), (beta, ca), alpha) =
+            (self.masses, self.support, self.sensor, self.alpha);
+        let m = DMatrix::from_row_slice(2, 2, &[m1, 0.0, 0.0, m2]);
+        let damping = DMatrix::from_row_slice(2, 2, &[c, 0.0, 0.0, ca]);
+        let stiffness =
+            DMatrix::from_row_slice(2, 2, &[k + beta + alpha, -beta - alpha, -beta, beta]);
+        (m, damping, stiffness)
+    }
+
+    /// Complex amplitudes `[platform, sensor]` [m] of the steady state under `z0·cos ωt`.
+    pub fn response(&self, omega: f64, z0: f64) -> DVector<Complex<f64>> {
+        let (m, c, k) = self.matrices();
+        let (ks, cs) = self.support;
+        let f = DVector::from_vec(vec![
+            Complex::new(ks, omega * cs) * z0,
+            Complex::new(0.0, 0.0),
+        ]);
+        linear_response(&m, &c, &k, &f, omega)
     }
 }
 
