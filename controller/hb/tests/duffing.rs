@@ -506,9 +506,25 @@ fn branches_from_both_ends_and_from_a_seed_are_joined_once() {
         amp(&last) < amp(exit) && amp(exit) < amp(upper),
         "the middle branch"
     );
+}
+
+#[test]
+fn a_seeded_branch_is_cut_where_it_meets_a_known_one() {
+    use qzs_hb::branches::{continue_seed, on_branch, Assembly};
+    let d = DUFFING;
+    let hb = HarmonicBalance::new(1);
+    let family = OmegaFamily(d.clone());
+    let folds = analytic_folds(&d);
+    let hi_fold = folds[0].max(folds[1]);
+    let first = solved(&hb, &d, 0.5);
     // Over the whole S-curve: a seed on the middle branch, with only the upper branch known,
     // gives the middle and lower branches, cut just past the upper fold where it meets it.
-    let wide = Assembly { to: 2.0, ..a };
+    let wide = Assembly {
+        from: 0.5,
+        to: 2.0,
+        control: Default::default(),
+        known_branch: 2e-2,
+    };
     let full = continue_branch(&hb, &family, &first.coeffs, wide.control.run(0.5, 2.0)).unwrap();
     let (f_up, f_lo) = (full.folds[0].index, full.folds[1].index);
     assert!(
