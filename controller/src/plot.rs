@@ -1,7 +1,40 @@
 //! SVG line plots with plotters: branches with stable parts solid and unstable parts dashed,
 //! time series, and marked points.
 
-use anyhow::{anyhow, Result};
+/// Why a plot could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// No finite point to draw.
+    #[error("nothing to plot in {0}")]
+    Empty(String),
+    /// The drawing backend failed (for instance, the file cannot be written).
+    #[error("drawing {what}: {reason}")]
+    Drawing {
+        /// The file, or the part being drawn.
+        what: String,
+        /// The backend's message.
+        reason: String,
+    },
+    /// One panel of a stacked plot failed.
+    #[error("panel {panel}: {inner}")]
+    Panel {
+        /// The panel, from 1.
+        panel: usize,
+        /// Why.
+        inner: Box<PlotError>,
+    },
+}
+
+/// Result of a plot.
+pub type Result<T> = std::result::Result<T, PlotError>;
+
+/// A backend failure while drawing `what`.
+fn drawing(what: impl std::fmt::Display) -> impl Fn(&dyn std::fmt::Display) -> PlotError {
+    move |e| PlotError::Drawing {
+        what: what.to_string(),
+        reason: e.to_string(),
+    }
+}
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -150,7 +183,7 @@ fn bounds(spec: &PlotSpec, series: &[Series]) -> Option<(f64, f64, f64, f64)> {
 /// Draws the legend in its own area right of the chart, so that it never covers a curve; each
 /// entry shows the series' own style (solid, dashed, dots).
 fn legend(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, series: &[Series]) -> Result<()> {
-    let err = |e: &dyn std::fmt::Display| anyhow!("drawing the legend: {e}");
+    let err = drawing("the legend");
     let named = series.iter().filter(|s| !s.name.is_empty());
     for (k, s) in named.enumerate() {
         let color = PALETTE[s.color % PALETTE.len()];
@@ -249,9 +282,9 @@ pub fn plot(path: &Path, spec: &PlotSpec, series: &[Series]) -> Result<()> {
 /// legend to its right.
 pub fn plot_panels(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result<()> {
     if panels.is_empty() {
-        return Err(anyhow!("nothing to plot in {}", path.display()));
+        return Err(PlotError::Empty(path.display().to_string()));
     }
-    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+    let err = drawing(path.display());
     let has_legend = panels
         .iter()
         .any(|p| p.series.iter().any(|s| !s.name.is_empty()));
@@ -280,7 +313,10 @@ pub fn plot_panels(path: &Path, title: &str, x_label: &str, panels: &[Panel]) ->
             log_y: panel.log_y,
         };
         let series = distinct_colours(&panel.series);
-        draw_panel(area, &spec, &series, path).map_err(|e| anyhow!("panel {}: {e}", k + 1))?;
+        draw_panel(area, &spec, &series, path).map_err(|e| PlotError::Panel {
+            panel: k + 1,
+            inner: Box::new(e),
+        })?;
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())
@@ -294,9 +330,9 @@ fn draw_panel(
     path: &Path,
 ) -> Result<()> {
     let Some((x0, x1, y0, y1)) = bounds(spec, series) else {
-        return Err(anyhow!("nothing to plot in {}", path.display()));
+        return Err(PlotError::Empty(path.display().to_string()));
     };
-    let err = |e: &dyn std::fmt::Display| anyhow!("drawing {}: {e}", path.display());
+    let err = drawing(path.display());
     let (plot_area, legend_area) = area.split_horizontally(900);
     let mut builder = ChartBuilder::on(&plot_area);
     if !spec.title.is_empty() {

@@ -14,7 +14,45 @@
 //!   parameters from their numbers, not their item names.
 
 use crate::config::Config;
-use anyhow::{Context, Result};
+/// Why an SSP package could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum SspError {
+    /// A path without the file name the package needs.
+    #[error("{0}: no file name")]
+    NoFileName(String),
+    /// No parameter set given.
+    #[error("an SSP needs at least one parameter set")]
+    NoParameterSet,
+    /// A parameter set that is not a valid configuration.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// A file could not be read or written.
+    #[error("{what} {path}")]
+    Io {
+        /// `reading` or `writing`.
+        what: &'static str,
+        /// The file.
+        path: String,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The archive could not be assembled.
+    #[error("writing the SSP archive")]
+    Zip(#[from] zip::result::ZipError),
+}
+
+/// Result of the SSP writer.
+pub type Result<T> = std::result::Result<T, SspError>;
+
+/// An I/O failure `what` (`reading`, `writing`) on `path`.
+fn io<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> SspError + 'a {
+    move |source| SspError::Io {
+        what,
+        path: path.display().to_string(),
+        source,
+    }
+}
 use quick_xml::events::{BytesDecl, Event};
 use quick_xml::Writer;
 use qzs_model::variables::{Causality, Kind, VARIABLES};
@@ -48,10 +86,9 @@ impl ParameterSet {
         let name = path
             .file_stem()
             .and_then(|s| s.to_str())
-            .with_context(|| format!("{}: no file name", path.display()))?
+            .ok_or_else(|| SspError::NoFileName(path.display().to_string()))?
             .to_string();
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(io("reading", path))?;
         let description = text
             .lines()
             .take_while(|l| l.starts_with('#'))
@@ -244,34 +281,35 @@ fn write_connectors(w: &mut Writer<Vec<u8>>) -> std::io::Result<()> {
 /// Writes the package `out` from the FMU at `fmu` and the parameter sets (the first is the
 /// system's default binding). Written to a temporary file and renamed.
 pub fn write(fmu: &Path, sets: &[ParameterSet], out: &Path) -> Result<()> {
-    let default = sets
-        .first()
-        .context("an SSP needs at least one parameter set")?;
-    let fmu_bytes = std::fs::read(fmu).with_context(|| format!("reading {}", fmu.display()))?;
+    let default = sets.first().ok_or(SspError::NoParameterSet)?;
+    let fmu_bytes = std::fs::read(fmu).map_err(io("reading", fmu))?;
     let fmu_name = fmu
         .file_name()
         .and_then(|s| s.to_str())
-        .context("the FMU path has no file name")?;
+        .ok_or_else(|| SspError::NoFileName(fmu.display().to_string()))?;
     if let Some(dir) = out.parent() {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir).map_err(io("writing", dir))?;
     }
     let tmp = out.with_extension(format!("ssp.tmp{}", std::process::id()));
     {
-        let mut zip = zip::ZipWriter::new(std::fs::File::create(&tmp)?);
+        let file = std::fs::File::create(&tmp).map_err(io("writing", &tmp))?;
+        let mut zip = zip::ZipWriter::new(file);
         let opts =
             SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
         zip.start_file("SystemStructure.ssd", opts)?;
-        zip.write_all(ssd(default, fmu_name).as_bytes())?;
+        zip.write_all(ssd(default, fmu_name).as_bytes())
+            .map_err(io("writing", &tmp))?;
         zip.add_directory("resources/", opts)?;
         zip.start_file(format!("resources/{fmu_name}"), opts)?;
-        zip.write_all(&fmu_bytes)?;
+        zip.write_all(&fmu_bytes).map_err(io("writing", &tmp))?;
         for set in sets {
             zip.start_file(format!("resources/{}.ssv", set.name), opts)?;
-            zip.write_all(set.ssv().as_bytes())?;
+            zip.write_all(set.ssv().as_bytes())
+                .map_err(io("writing", &tmp))?;
         }
         zip.finish()?;
     }
-    std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))
+    std::fs::rename(&tmp, out).map_err(io("writing", out))
 }
 
 #[cfg(test)]

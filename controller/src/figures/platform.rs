@@ -384,7 +384,7 @@ fn plot_fig09(ctx: &Context, lambdas: &[f64], grid: &[(f64, f64, Option<f64>)]) 
         "amplitude ratio error [-]",
     )
     .log_y_if_wide(&series);
-    plot(&ctx.out.join("fig09.svg"), &spec, &series)
+    Ok(plot(&ctx.out.join("fig09.svg"), &spec, &series)?)
 }
 
 /// Fig 9: accuracy against z0 and λ0 on the small-amplitude branch.

@@ -639,12 +639,12 @@ pub fn plot_result(
     if !spec.limits.is_empty() {
         panels.push(limit_panel(spec, after));
     }
-    plot_panels(
+    Ok(plot_panels(
         path,
         "qzs tune: body transmissibility before and after, and the limits' use after",
         "ω [rad/s]",
         &panels,
-    )
+    )?)
 }
 
 /// The transmissibility of `e` (its curve, or its samples where it has none) and its
@@ -998,5 +998,5 @@ pub fn plot_front(path: &Path, r: &FrontReport) -> Result<()> {
         format!("{} [{}]", r.limit, r.unit),
         format!("objective [{}]", r.objective_unit),
     );
-    plot(path, &ps, &series)
+    Ok(plot(path, &ps, &series)?)
 }

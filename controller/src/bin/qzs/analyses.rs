@@ -430,7 +430,7 @@ pub(crate) fn cmd_ssp(a: SspArgs) -> Result<()> {
         .configs
         .iter()
         .map(|c| qzs_controller::ssp::ParameterSet::from_file(c))
-        .collect::<Result<Vec<_>>>()?;
+        .collect::<Result<Vec<_>, _>>()?;
     qzs_controller::ssp::write(&fmu, &sets, &a.out)?;
     println!("{}", a.out.display());
     Ok(())
