@@ -9,10 +9,10 @@
 //!   motion: the measure `qzs run` reports as `|err|/|x2|`. It combines both others.
 
 use super::freq::{compute_curve, sweep_state, Curve, Direction, FreqSpec};
+use crate::analysis::error::{refuse, Result};
 use crate::plants::{Param, PlantSystem};
 use crate::progress::Progress;
 use crate::settings::NumericalSettings;
-use anyhow::{bail, Result};
 use qzs_hb::HbSolution;
 use qzs_model::spring::StrokeLimits;
 use qzs_model::variables::Var;
@@ -46,23 +46,23 @@ impl AccuracySpec {
     pub fn validate(&self, base: &PlantSystem) -> Result<()> {
         let l0 = base.params.sensor.spring.l0;
         if self.omegas.len() < 2 || !self.omegas.windows(2).all(|w| w[0] > 0.0 && w[1] > w[0]) {
-            bail!("--omega: need at least two increasing frequencies > 0 rad/s");
+            refuse!("--omega: need at least two increasing frequencies > 0 rad/s");
         }
         if let Some(l) = self.lambdas.iter().find(|&&l| !(l > 0.0 && l < l0)) {
-            bail!("--lambda0: every value must be in (0, sensor.l0 = {l0} m), got {l}");
+            refuse!("--lambda0: every value must be in (0, sensor.l0 = {l0} m), got {l}");
         }
         if let Some(z) = self.z0s.iter().find(|&&z| !(z > 0.0 && z.is_finite())) {
-            bail!("--z0: every amplitude must be a finite number > 0 m, got {z}");
+            refuse!("--z0: every amplitude must be a finite number > 0 m, got {z}");
         }
         if self.z0s.is_empty() || self.lambdas.is_empty() {
-            bail!("--z0/--lambda0: name at least one value");
+            refuse!("--z0/--lambda0: name at least one value");
         }
         let size = self.omegas.len() * self.z0s.len() * self.lambdas.len();
         if size > MAX_GRID {
-            bail!("the grid has {size} points (ω × z0 × λ0); the limit is {MAX_GRID}");
+            refuse!("the grid has {size} points (ω × z0 × λ0); the limit is {MAX_GRID}");
         }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            bail!(
+            refuse!(
                 "--tolerance must be a finite number > 0, got {}",
                 self.tolerance
             );

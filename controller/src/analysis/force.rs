@@ -1,7 +1,7 @@
 //! Exact (eq 11) and cubic Taylor (eq 12) sensor force and stiffness over the stroke u
 //! (the paper's Figs 4–5).
 
-use anyhow::{bail, Result};
+use crate::analysis::error::{refuse, Result};
 use qzs_model::spring::{ForceLaw, QzsSpring, StrokeLimits};
 
 /// Largest number of points per curve accepted.
@@ -38,16 +38,16 @@ impl ForcePoint {
 /// Checks the grid of a force table; errors name the option.
 pub fn check_grid(spring: &QzsSpring, lambdas: &[f64], u_max: f64, n: usize) -> Result<()> {
     if let Some(l) = lambdas.iter().find(|&&l| !(l > 0.0 && l < spring.l0)) {
-        bail!(
+        refuse!(
             "--lambda0: every value must be in (0, sensor.l0 = {} m), got {l}",
             spring.l0
         );
     }
     if !(u_max.is_finite() && u_max > 0.0) {
-        bail!("--u-max must be a finite stroke > 0 m, got {u_max}");
+        refuse!("--u-max must be a finite stroke > 0 m, got {u_max}");
     }
     if !(2..=MAX_POINTS).contains(&n) {
-        bail!("--points must be in [2, {MAX_POINTS}], got {n}");
+        refuse!("--points must be in [2, {MAX_POINTS}], got {n}");
     }
     Ok(())
 }

@@ -3,6 +3,7 @@
 
 pub mod accuracy;
 pub mod design;
+pub mod error;
 pub mod force;
 pub mod freq;
 pub mod run;

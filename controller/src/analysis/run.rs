@@ -2,10 +2,10 @@
 //! frequencies and gains, with steady-state first harmonics measured from the time series.
 
 use crate::analysis::accuracy::Errors;
+use crate::analysis::error::{refuse, Result};
 use crate::config::Config;
 use crate::fmu::{Fmu, FmuError, Session, StepFailure};
 use crate::progress::Progress;
-use anyhow::{bail, Result};
 use qzs_model::linear::{growing_mode, growth_text};
 use qzs_model::variables::Var;
 use rayon::prelude::*;
@@ -57,25 +57,25 @@ impl RunSpec {
             .iter()
             .find(|w| !(w.is_finite() && **w > 0.0 && **w <= MAX_OMEGA))
         {
-            bail!("--omega: every frequency must be in (0, {MAX_OMEGA}] rad/s, got {w}");
+            refuse!("--omega: every frequency must be in (0, {MAX_OMEGA}] rad/s, got {w}");
         }
         if !(self.z0.is_finite() && self.z0 > 0.0) {
-            bail!(
+            refuse!(
                 "--z0: the road amplitude must be a finite number > 0 m, got {}",
                 self.z0
             );
         }
         if let Some(a) = self.alphas.iter().find(|a| !a.is_finite()) {
-            bail!("--alpha: every gain must be a finite number, got {a}");
+            refuse!("--alpha: every gain must be a finite number, got {a}");
         }
         if self.omegas.is_empty() || self.alphas.is_empty() {
-            bail!("--omega/--alpha: name at least one value");
+            refuse!("--omega/--alpha: name at least one value");
         }
         if !(self.settle >= 1.0 && self.settle <= 3600.0) {
-            bail!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", self.settle);
+            refuse!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", self.settle);
         }
         if let Some(w) = self.omegas.iter().find(|w| 2.0 * PI / **w > self.settle) {
-            bail!(
+            refuse!(
                 "--omega {w} rad/s: one period ({:.4e} s) is longer than the settling time --settle {} s, so the run could not settle before it is measured; the lowest frequency at this settling time is {:.4} rad/s (2π/settle)",
                 2.0 * PI / w,
                 self.settle,
@@ -83,11 +83,11 @@ impl RunSpec {
             );
         }
         if !(1..=1000).contains(&self.periods) {
-            bail!("--periods: must be in [1, 1000], got {}", self.periods);
+            refuse!("--periods: must be in [1, 1000], got {}", self.periods);
         }
         let runs = self.omegas.len() * self.alphas.len();
         if runs > MAX_RUNS {
-            bail!("--omega × --alpha: {runs} runs requested; the limit is {MAX_RUNS}");
+            refuse!("--omega × --alpha: {runs} runs requested; the limit is {MAX_RUNS}");
         }
         Ok(())
     }
@@ -265,7 +265,7 @@ fn refuse_unstable(cfg: &Config, spec: &RunSpec) -> Result<()> {
     for &alpha in &spec.alphas {
         p.feedback.alpha = alpha;
         if let (Some(l), false) = (growing_mode(&p), spec.transient) {
-            bail!(
+            refuse!(
                 "--alpha {alpha}: the closed loop linearised at rest is unstable ({}), so there is no steady state near rest to measure; check the sign and size of the gain (g = α·y + δ·ẏ, y = x_body − x_sensor, controller.delta = {} N·s/m), or pass --transient to run and report the motion anyway",
                 growth_text(l),
                 p.feedback.delta

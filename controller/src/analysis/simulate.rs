@@ -1,9 +1,9 @@
 //! Time series through the FMU (the `fmi` crate) for any excitation the FMU offers, or a road
 //! read from a CSV file into the input `road.z_in` (the paper's Figs 8, 10–12).
 
+use crate::analysis::error::{refuse, AnalysisError, Result};
 use crate::config::Config;
 use crate::fmu::Fmu;
-use anyhow::{anyhow, bail, Context, Result};
 use qzs_model::variables::Var;
 use std::path::Path;
 
@@ -23,8 +23,11 @@ impl RoadProfile {
     /// Reads a CSV file with two numeric columns, time [s] and z [m] (a header line is
     /// skipped; `#` lines are comments).
     pub fn read(path: &Path) -> Result<RoadProfile> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading road profile {}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Read {
+            what: "road profile",
+            path: path.display().to_string(),
+            source,
+        })?;
         let (mut time, mut z) = (vec![], vec![]);
         for (n, line) in text.lines().enumerate() {
             let line = line.trim();
@@ -39,7 +42,7 @@ impl RoadProfile {
                     z.push(v[1]);
                 }
                 _ if time.is_empty() && n == 0 => continue,
-                _ => bail!(
+                _ => refuse!(
                     "{}:{}: expected two numbers `time, z`, got {line:?}",
                     path.display(),
                     n + 1
@@ -47,7 +50,7 @@ impl RoadProfile {
             }
         }
         if time.len() < 2 || !time.windows(2).all(|w| w[1] > w[0]) {
-            bail!(
+            refuse!(
                 "{}: need at least two rows with strictly increasing times",
                 path.display()
             );
@@ -87,21 +90,21 @@ impl SimulateSpec {
     /// Checks times and the road source; errors name the option.
     pub fn validate(&self, cfg: &Config) -> Result<()> {
         if !(self.stop.is_finite() && self.stop > 0.0) {
-            bail!("--stop: must be a finite time > 0 s, got {}", self.stop);
+            refuse!("--stop: must be a finite time > 0 s, got {}", self.stop);
         }
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= self.stop) {
-            bail!("--step: must be > 0 s and ≤ --stop, got {}", self.step);
+            refuse!("--step: must be > 0 s and ≤ --stop, got {}", self.step);
         }
         if self.stop / self.step > MAX_STEPS as f64 {
-            bail!(
+            refuse!(
                 "--stop/--step: {} steps requested; the limit is {MAX_STEPS}",
                 (self.stop / self.step).ceil()
             );
         }
         let from_input = cfg.values.i(qzs_model::variables::Var::RoadSourceCode) == 0;
         match (&self.road, from_input) {
-            (None, true) => bail!("road.source = 0 takes the road from the FMU input road.z_in: give it with --road-csv FILE (columns time [s], z [m])"),
-            (Some(_), false) => bail!("--road-csv feeds the input road.z_in, which the FMU only uses with road.source = 0: add --set road.source=0"),
+            (None, true) => refuse!("road.source = 0 takes the road from the FMU input road.z_in: give it with --road-csv FILE (columns time [s], z [m])"),
+            (Some(_), false) => refuse!("--road-csv feeds the input road.z_in, which the FMU only uses with road.source = 0: add --set road.source=0"),
             _ => Ok(()),
         }
     }
@@ -127,7 +130,7 @@ impl TimeSeries {
             .names
             .iter()
             .position(|n| n == name)
-            .ok_or_else(|| anyhow!("{name} was not recorded"))?;
+            .ok_or_else(|| AnalysisError::Refused(format!("{name} was not recorded")))?;
         Ok(&self.values[k])
     }
 }

@@ -165,7 +165,11 @@ fn platform_curves(
         .iter()
         .map(|&l| {
             let sys = with(platform(l)?, &[(Var::RoadZ0, z0)])?.system()?;
-            compute_curve(format!("λ0 = {l}"), sys, &omega_spec(ctx, from, to))
+            Ok(compute_curve(
+                format!("λ0 = {l}"),
+                sys,
+                &omega_spec(ctx, from, to),
+            )?)
         })
         .collect()
 }
@@ -294,7 +298,7 @@ fn run(ctx: &Context, cfg: &Config, stop: f64, name: &str) -> Result<TimeSeries>
         step: 0.002,
         road: None,
     };
-    simulate(ctx.fmu, cfg, &spec, name)
+    Ok(simulate(ctx.fmu, cfg, &spec, name)?)
 }
 
 /// Fig 8: time series at 20 rad/s for three λ0.

@@ -67,11 +67,11 @@ fn trend(a: f64, b: f64) -> String {
 
 /// The Fig 15 curves (also used by the tests to compare with `freq`).
 pub fn fig15_curves(ctx: &Context) -> Result<Vec<Curve>> {
-    compute_curves(
+    Ok(compute_curves(
         &Config::default().system()?,
         &ALPHAS,
         &omega_spec(ctx, 1.0, 40.0),
-    )
+    )?)
 }
 
 /// Fig 15: body amplitude of the quarter car for four gains.

@@ -5,8 +5,8 @@
 use super::curve::{Convergence, Curve, Event};
 use super::seed::in_well_seed;
 use super::{Direction, FreqSpec};
+use crate::analysis::error::{AnalysisError, Result};
 use crate::plants::{Param, PlantFamily, PlantSystem};
-use anyhow::{Context, Result};
 use qzs_hb::bifurcation::{classify, Bifurcation, Scope};
 use qzs_hb::branches::{self, continue_seed, Assembly};
 use qzs_hb::continuation::{Branch, Family};
@@ -35,15 +35,20 @@ pub(super) fn continue_both_ends(
     a: &Assembly,
     label: &str,
 ) -> Result<Branch> {
-    let first = family.system(a.from).solve(hb).with_context(|| {
-        format!(
-            "{label}: no harmonic-balance solution at the start value {}",
-            a.from
-        )
-    })?;
+    let failed = |what: String| {
+        move |source| AnalysisError::Hb {
+            curve: label.to_string(),
+            what,
+            source,
+        }
+    };
+    let first = family.system(a.from).solve(hb).map_err(failed(format!(
+        "no harmonic-balance solution at the start value {}",
+        a.from
+    )))?;
     let last = family.system(a.to).solve(hb).ok();
     branches::continue_both_ends(hb, family, a, &first, last.as_ref())
-        .with_context(|| format!("{label}: continuation failed"))
+        .map_err(failed("continuation failed".into()))
 }
 
 /// The critical Floquet multiplier of every point of `branch`, in parallel, screened by

@@ -22,9 +22,9 @@ pub use curve::{
 };
 pub use words::{describe, output_name};
 
+use crate::analysis::error::{refuse, Result};
 use crate::plants::{Param, PlantSystem};
 use crate::settings::NumericalSettings;
-use anyhow::{bail, Result};
 use qzs_model::variables::Var;
 
 /// Largest number of harmonics accepted.
@@ -58,7 +58,7 @@ pub struct FreqSpec {
 /// Checks a number of harmonics; the error names the option.
 pub fn check_harmonics(h: usize) -> Result<()> {
     if !(1..=MAX_HARMONICS).contains(&h) {
-        bail!("--harmonics: must be in [1, {MAX_HARMONICS}], got {h}");
+        refuse!("--harmonics: must be in [1, {MAX_HARMONICS}], got {h}");
     }
     Ok(())
 }
@@ -134,13 +134,13 @@ impl FreqSpec {
     /// `base`; errors name the option.
     pub fn validate(&self, base: &PlantSystem) -> Result<()> {
         if self.outputs.is_empty() {
-            bail!("--outputs: name at least one output");
+            refuse!("--outputs: name at least one output");
         }
         check_harmonics(self.harmonics)?;
         self.numerics.validate()?;
         let (name, unit) = (self.param.name(), self.param.unit());
         if !(self.from.is_finite() && self.to.is_finite()) || self.from == self.to {
-            bail!(
+            refuse!(
                 "--from/--to: need two different finite values of {name}, got {} and {}",
                 self.from,
                 self.to
@@ -155,7 +155,9 @@ impl FreqSpec {
         };
         for v in [self.from, self.to] {
             if !(v > lim.lo && v < lim.hi) {
-                bail!("--from/--to: {name} = {v} {unit} is outside the range it may take, {range}");
+                refuse!(
+                    "--from/--to: {name} = {v} {unit} is outside the range it may take, {range}"
+                );
             }
         }
         Ok(())
