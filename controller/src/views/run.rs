@@ -3,9 +3,9 @@
 
 use crate::analysis::run::{HarmonicPoint, Measured, Outcome, RunSpec};
 use crate::config::Config;
+use crate::config::ConfigError;
 use crate::format::short;
 use crate::table::{Cell, Table};
-use anyhow::Result;
 use qzs_model::spring::{QzsSpring, StrokeLimits};
 
 /// One row of the run table: the amplitudes and errors of a periodic motion, blanks otherwise.
@@ -99,7 +99,11 @@ fn alpha_notes(
 
 /// The points as a table: body transmissibility, amplitudes, the sensor's errors, travel and
 /// force; the peak per gain and stroke warnings as notes.
-pub fn run_table(points: &[HarmonicPoint], cfg: &Config, spec: &RunSpec) -> Result<Table> {
+pub fn run_table(
+    points: &[HarmonicPoint],
+    cfg: &Config,
+    spec: &RunSpec,
+) -> Result<Table, ConfigError> {
     let p = cfg.parameters()?;
     let s = p.sensor.spring;
     let title = format!(

@@ -1,9 +1,9 @@
 //! Views of an FMU time series: the table and the plot series.
 
+use crate::analysis::error::Result;
 use crate::analysis::simulate::TimeSeries;
 use crate::plot::{Series, Style};
 use crate::table::{Cell, Table};
-use anyhow::Result;
 
 /// The series as a table (time first).
 pub fn series_table(ts: &TimeSeries, step: f64) -> Table {
