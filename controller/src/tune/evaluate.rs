@@ -24,6 +24,7 @@
 //! sweeps where the continued branches' stable states do, and the remaining windows once the
 //! first ones do.
 
+use super::error::{Result, While};
 use super::road::{self, RoadRun};
 use super::samples::{self, LoopSample, Perf, Sampler};
 use super::{step, Gains, Limit, Objective, TuneSpec};
@@ -31,7 +32,6 @@ use crate::analysis::freq::{complete_curve, compute_curve_from, periodic_curve, 
 use crate::config::Config;
 use crate::plants::{Param, PlantSystem};
 use crate::progress::Progress;
-use anyhow::{Context, Result};
 use nalgebra::Complex;
 use qzs_hb::continuation::Family;
 use qzs_hb::{HarmonicBalance, Oscillator};
@@ -469,7 +469,7 @@ impl<'a> Evaluator<'a> {
         let road = spec.iso_road_in(cfg).expect("the RMS objective has a road");
         let run = match road::road_run(&road, cfg, g, output) {
             Ok(run) => run,
-            Err(e) => return Ok(Evaluation::unacceptable(g, format!("{e:#}"))),
+            Err(e) => return Ok(Evaluation::unacceptable(g, e.chain())),
         };
         let mut level = cfg.clone();
         level.set_value(Var::RoadZ0.name(), road.equivalent_amplitude(cfg)?)?;
@@ -609,7 +609,7 @@ impl<'a> Evaluator<'a> {
             )
         };
         let curve = if windows == WindowPolicy::UntilOneBreaks {
-            let first = periodic_curve(label, sys, &fs).with_context(context)?;
+            let first = periodic_curve(label, sys, &fs).doing(context)?;
             if let Some(e) = self.breaks_on_branches(cfg, g, &first)? {
                 self.count_responses(&first);
                 return Ok(e);
@@ -620,7 +620,7 @@ impl<'a> Evaluator<'a> {
                 Harmonics::Checked(known) => known.cloned(),
                 Harmonics::Search => None,
             };
-            compute_curve_from(label, sys, &fs, known).with_context(context)?
+            compute_curve_from(label, sys, &fs, known).doing(context)?
         };
         self.count_responses(&curve);
         let periodic = self.periodic_evaluation(cfg, g, curve)?;

@@ -3,13 +3,13 @@
 //! and the model buy — α alone when α and δ are tuned, and the linear model's prediction for
 //! each gain set (its own tuned optimum on the linearised loop).
 
+use super::error::Result;
 use super::evaluate::Evaluator;
 use super::samples::Sampler;
 use super::view::{gain_name, FrontCurve, FrontObjective, FrontPoint};
 use super::{search, verify, Gain, Limit, TuneSpec};
 use crate::config::Config;
 use crate::progress::Progress;
-use anyhow::Result;
 
 /// `spec` with limit `limit` at `value` (any other value of it replaced).
 fn with_limit(spec: &TuneSpec, limit: Limit, value: f64) -> TuneSpec {
@@ -77,7 +77,7 @@ fn front_of(
                         error: None,
                     }
                 }
-                Err(e) => FrontPoint::failed(v, format!("{e:#}")),
+                Err(e) => FrontPoint::failed(v, e.chain()),
             },
         );
         bar.inc(1);

@@ -11,6 +11,7 @@
 //! With `K(jω) = α + jωδ`, every closed-loop response is `N(ρ)/D(ρ)` with `D = 1 − K·P_yf` and
 //! `N` affine in the gains (see [`samples::LoopSample`]).
 
+pub mod error;
 pub mod evaluate;
 pub mod front;
 pub mod road;
@@ -21,7 +22,7 @@ pub mod verify;
 pub mod view;
 
 use crate::config::Config;
-use anyhow::{anyhow, bail, Context, Result};
+use error::{refuse, Result, While};
 pub use evaluate::Evaluation;
 use qzs_model::variables::Var;
 use samples::{LoopSample, Perf, Sampler};
@@ -293,16 +294,16 @@ impl TuneSpec {
             .iter()
             .find(|n| road_vars.iter().any(|v| v.name() == *n))
         {
-            bail!("--objective rms: {n} is set by --road-class, --speed and --band (the road over the tuner's band); set those instead");
+            refuse!("--objective rms: {n} is set by --road-class, --speed and --band (the road over the tuner's band); set those instead");
         }
         let varied = |n: &str| n == Var::IsoClass.name() || n == Var::IsoSpeed.name();
         for sc in &self.scenarios {
             for (n, _) in sc {
                 if road_vars.iter().any(|v| v.name() == n) && !varied(n) {
-                    bail!("--objective rms: a scenario may vary road.iso.class and road.iso.speed, not {n} (the road covers the tuner's band)");
+                    refuse!("--objective rms: a scenario may vary road.iso.class and road.iso.speed, not {n} (the road covers the tuner's band)");
                 }
                 if varied(n) && matches!(self.sampler, Sampler::Linear) {
-                    bail!("--objective rms with --samples linear: the linear design weighs the --road-class and --speed road; a scenario cannot vary {n} (use --samples hb)");
+                    refuse!("--objective rms with --samples linear: the linear design weighs the --road-class and --speed road; a scenario cannot vary {n} (use --samples hb)");
                 }
             }
         }
@@ -326,13 +327,13 @@ pub fn scenario_configs(spec: &TuneSpec, cfg: &Config) -> Result<Vec<Config>> {
             let mut c = cfg.clone();
             for (name, v) in values {
                 if Gain::parse(name).is_some() {
-                    bail!(
+                    refuse!(
                         "scenario {}: {name} is a tuned gain, not an operating point",
                         k + 1
                     );
                 }
                 c.set_value(name, *v)
-                    .map_err(|e| anyhow::anyhow!("scenario {}: {e:#}", k + 1))?;
+                    .doing(|| format!("scenario {}", k + 1))?;
             }
             Ok(c)
         })
@@ -360,34 +361,34 @@ impl TuneSpec {
     /// Checks the spec against the configuration; errors name the option.
     pub fn validate(&self, cfg: &Config) -> Result<()> {
         if self.free.is_empty() {
-            bail!("--gains: name at least one gain (alpha, delta)");
+            refuse!("--gains: name at least one gain (alpha, delta)");
         }
         for g in Gain::ALL {
             let (lo, hi) = self.bounds[g.index()];
             if !(lo.is_finite() && hi.is_finite() && lo < hi && lo.abs().max(hi.abs()) <= 1e9) {
-                bail!(
+                refuse!(
                     "--bounds {}: need lo < hi with |lo|, |hi| ≤ 1e9, got {lo}:{hi}",
                     g.name()
                 );
             }
             let start = start_gains(cfg)[g.index()];
             if self.free.contains(&g) && !(lo..=hi).contains(&start) {
-                bail!("--bounds {}: the start value {start} {} (the configured {}) lies outside {lo}:{hi}", g.name(), g.unit(), g.fmu_name());
+                refuse!("--bounds {}: the start value {start} {} (the configured {}) lies outside {lo}:{hi}", g.name(), g.unit(), g.fmu_name());
             }
         }
         let (a, b) = self.band;
         if !(a > 0.0 && b > a && b.is_finite()) {
-            bail!("--band: need 0 < ω_min < ω_max, got {a}:{b} rad/s");
+            refuse!("--band: need 0 < ω_min < ω_max, got {a}:{b} rad/s");
         }
         if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&self.samples) {
-            bail!(
+            refuse!(
                 "--points (sample frequencies) must be in [{MIN_SAMPLES}, {MAX_SAMPLES}], got {}",
                 self.samples
             );
         }
         for (l, v) in &self.limits {
             if !(v.is_finite() && *v > 0.0) {
-                bail!(
+                refuse!(
                     "--{}: must be a finite number > 0 {}, got {v}",
                     l.name().replace('_', "-"),
                     l.unit()
@@ -396,14 +397,14 @@ impl TuneSpec {
         }
         if let Objective::Rms { class, speed, .. } = self.objective {
             if !(1..=8).contains(&class) {
-                bail!("--road-class must be in [1, 8], got {class}");
+                refuse!("--road-class must be in [1, 8], got {class}");
             }
             if !(speed > 0.0 && speed <= 200.0) {
-                bail!("--speed must be in (0, 200] m/s, got {speed}");
+                refuse!("--speed must be in (0, 200] m/s, got {speed}");
             }
             if let Sampler::Fmu(f) = &self.sampler {
                 if f.names != samples::FmuNames::default() {
-                    bail!("--objective rms runs the ISO 8608 road of this project's FMU (road.source = 4); an FMU driven by other variable names has no such road: use --objective peak");
+                    refuse!("--objective rms runs the ISO 8608 road of this project's FMU (road.source = 4); an FMU driven by other variable names has no such road: use --objective peak");
                 }
             }
             self.validate_road(cfg)?;
@@ -411,12 +412,12 @@ impl TuneSpec {
                 self.iso_road_in(&c)
                     .expect("rms")
                     .config(&c)
-                    .context("--objective rms")?;
+                    .doing(|| "--objective rms".into())?;
             }
         }
         if let Sampler::Fmu(f) = &self.sampler {
             if !(f.settle >= 1.0 && f.settle <= 3600.0) {
-                bail!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", f.settle);
+                refuse!("--settle: must be in [1, 3600] s (the runs must settle before they are measured), got {}", f.settle);
             }
         }
         cfg.system()?;
@@ -427,19 +428,19 @@ impl TuneSpec {
     /// The search's own settings: scan, scenarios, tolerance and iterations.
     fn validate_search(&self, cfg: &Config) -> Result<()> {
         if self.scan != 0 && !(3..=41).contains(&self.scan) {
-            bail!(
+            refuse!(
                 "--scan: points per gain must be 0 (no scan) or in [3, 41], got {}",
                 self.scan
             );
         }
         if self.scenarios.len() > MAX_SCENARIOS {
-            bail!("--vary/--scenarios: {} scenarios; at most {MAX_SCENARIOS} (each costs a full evaluation at every gain point)", self.scenarios.len());
+            refuse!("--vary/--scenarios: {} scenarios; at most {MAX_SCENARIOS} (each costs a full evaluation at every gain point)", self.scenarios.len());
         }
         for c in scenario_configs(self, cfg)? {
-            c.system().map_err(|e| anyhow!("in a scenario: {e}"))?;
+            c.system().doing(|| "in a scenario".into())?;
         }
         if self.scan.pow(self.free.len() as u32) > 400 {
-            bail!(
+            refuse!(
                 "--scan: {} points per gain over {} gains is {} verified evaluations; at most 400",
                 self.scan,
                 self.free.len(),
@@ -447,10 +448,10 @@ impl TuneSpec {
             );
         }
         if !(self.tolerance > 0.0 && self.tolerance < 0.1) {
-            bail!("--tolerance: must be in (0, 0.1), got {}", self.tolerance);
+            refuse!("--tolerance: must be in (0, 0.1), got {}", self.tolerance);
         }
         if !(1..=200).contains(&self.max_iterations) {
-            bail!(
+            refuse!(
                 "--max-iterations: must be in [1, 200], got {}",
                 self.max_iterations
             );
@@ -527,7 +528,7 @@ pub fn linear_stability(cfg: &Config, g: &Gains) -> Result<f64> {
         .map(|l| l.re)
         .fold(f64::NEG_INFINITY, f64::max);
     if worst > 1e-9 * scale {
-        bail!("the closed loop linearised at rest is unstable at α = {} N/m, δ = {} N·s/m (an eigenvalue with real part {worst:.4e} 1/s)", crate::format::short(g[0]), crate::format::short(g[1]));
+        refuse!("the closed loop linearised at rest is unstable at α = {} N/m, δ = {} N·s/m (an eigenvalue with real part {worst:.4e} 1/s)", crate::format::short(g[0]), crate::format::short(g[1]));
     }
     Ok(worst)
 }

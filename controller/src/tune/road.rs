@@ -16,11 +16,11 @@
 //! The same numbers come from the FMU ([`fmu_road_run`]) and from the model in process
 //! ([`road_run`]), from the same samples through [`RoadRun::of_samples`].
 
+use super::error::{Result, TuneError, While};
 use super::samples::{Perf, Scale};
 use super::{Gains, Limit};
 use crate::config::Config;
 use crate::fmu::Fmu;
-use anyhow::{anyhow, Context, Result};
 use qzs_model::variables::Var;
 use qzs_model::Simulation;
 use serde::Serialize;
@@ -64,7 +64,7 @@ impl IsoRoad {
         c.set_value(Var::IsoNMin.name(), n_min)?;
         c.set_value(Var::IsoNMax.name(), n_max)?;
         c.parameters()
-            .context("the ISO 8608 road of the RMS objective")?;
+            .doing(|| "the ISO 8608 road of the RMS objective".into())?;
         Ok(c)
     }
 
@@ -74,7 +74,7 @@ impl IsoRoad {
         let sum = p
             .road
             .cosines()
-            .ok_or_else(|| anyhow!("the ISO road has no cosine sum"))?;
+            .ok_or_else(|| TuneError::Refused("the ISO road has no cosine sum".into()))?;
         Ok(sum.mean_square().sqrt())
     }
 
@@ -201,12 +201,10 @@ pub fn road_run(road: &IsoRoad, cfg: &Config, g: &Gains, output: Perf) -> Result
     let mut rows = Vec::with_capacity(n);
     for k in 0..n {
         sim.advance_to(SETTLE + k as f64 * h).map_err(|e| {
-            anyhow!(
+            TuneError::Refused(format!(
                 "the road run at α = {}, δ = {} failed at t = {:.3} s: {e}",
-                g[0],
-                g[1],
-                sim.time
-            )
+                g[0], g[1], sim.time
+            ))
         })?;
         let o = sim.outputs();
         rows.push([
@@ -243,11 +241,11 @@ pub fn fmu_road_run(
     let stop = SETTLE + (n - 1) as f64 * h;
     s.initialize(0.0, Some(stop + 1.0))?;
     s.record(&[], SETTLE, h)
-        .context("the FMU's road run, settling")?;
+        .doing(|| "the FMU's road run, settling".into())?;
     let names: Vec<&str> = RECORDED.iter().map(|v| v.name()).collect();
     let rows = s
         .record(&names, stop, h)
-        .context("the FMU's road run, measuring")?;
+        .doing(|| "the FMU's road run, measuring".into())?;
     let rows: Vec<[f64; 5]> = rows
         .iter()
         .map(|r| std::array::from_fn(|k| r[k + 1]))

@@ -9,12 +9,12 @@
 //! ```
 //! Complex amplitudes follow `x(t) = Re(X·e^{jωt})`; `y = x_body − x_sensor = −sensor.u`.
 
+use super::error::{Result, TuneError, While};
 use super::Gains;
 use crate::config::Config;
 use crate::fmu::Fmu;
 use crate::plants::PlantSystem;
 use crate::progress::Progress;
-use anyhow::{anyhow, Context, Result};
 use nalgebra::Complex;
 use qzs_hb::HarmonicBalance;
 use qzs_model::excitation::HarmonicRoad;
@@ -330,7 +330,11 @@ fn linear(cfg: &Config, omegas: &[f64]) -> Result<Vec<LoopSample>> {
         .iter()
         .map(|&w| {
             // One solve per experiment (road, actuator force) gives every output.
-            let singular = || anyhow!("the linearised open loop is singular at ω = {w} rad/s");
+            let singular = || {
+                TuneError::Refused(format!(
+                    "the linearised open loop is singular at ω = {w} rad/s"
+                ))
+            };
             let road = lin.output_responses(w, 1.0, 0.0).ok_or_else(singular)?;
             let force = lin.output_responses(w, 0.0, 1.0).ok_or_else(singular)?;
             let pick =
@@ -380,7 +384,7 @@ fn hb_point(
         },
         None => sys
             .solve(hb)
-            .with_context(|| format!("harmonic balance at ω = {w} rad/s"))?,
+            .doing(|| format!("harmonic balance at ω = {w} rad/s"))?,
     };
     let probed = PlantSystem {
         actuator: f0,
@@ -388,7 +392,7 @@ fn hb_point(
     };
     let (c, _) = hb
         .solve(&probed, &road.coeffs)
-        .with_context(|| format!("harmonic balance with the probe force at ω = {w} rad/s"))?;
+        .doing(|| format!("harmonic balance with the probe force at ω = {w} rad/s"))?;
     let both = qzs_hb::HbSolution {
         coeffs: c,
         ..road.clone()

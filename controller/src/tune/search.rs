@@ -16,6 +16,7 @@
 //! model is unreliable there); the tuning as a whole is `converged` only when no ±1 % probe
 //! is feasible and better.
 
+use super::error::{refuse, Result, TuneError};
 use super::evaluate::{better, Evaluation, Evaluator};
 use super::{
     start_gains, step, Gains, Iteration, Probe, ScanPoint, StepKind, StopReason, StopTest,
@@ -23,7 +24,6 @@ use super::{
 };
 use crate::config::Config;
 use crate::progress::Progress;
-use anyhow::{bail, Result};
 use std::sync::Arc;
 
 /// Most rounds of probes that each find a better point and restart the descent.
@@ -66,7 +66,7 @@ pub fn tune_with(
     spec.validate(cfg)?;
     let start = ev.evaluate(&start_gains(cfg))?;
     if !start.stable {
-        bail!(
+        refuse!(
             "the start gains must give a stable loop: {}",
             start.reason.clone().unwrap_or_default()
         );
@@ -98,7 +98,10 @@ pub fn tune_with(
     search_warnings(spec, &best, &start, &mut log);
     let exhausted = log.budget == 0 || test == StopTest::IterationLimit;
     if !best.feasible(spec) {
-        bail!(infeasible(spec, &*ev.complete(&best.gains)?));
+        return Err(TuneError::Refused(infeasible(
+            spec,
+            &*ev.complete(&best.gains)?,
+        )));
     }
     if optimality.iter().any(|p| p.better) && !exhausted {
         log.warnings.push(format!("after {PROBE_ROUNDS} rounds an optimality probe is still better: the result is not a local optimum at the probes' resolution"));

@@ -9,9 +9,9 @@
 //! rotated cones `|N_i|² ≤ s_i·L_i`. Limits are cones `|N_lim,i| ≤ limit·L_i`; a violated limit
 //! is first reduced (the same bisection on the limits' common scale).
 
+use super::error::Result;
 use super::samples::{Affine, LoopSample, Perf, C};
 use super::{Gain, Gains, Limit, Objective, TuneSpec};
-use anyhow::Result;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,

@@ -5,6 +5,7 @@
 //! confirms both that the state is an attractor and its amplitudes), with the objective and
 //! every limit recomputed from those runs.
 
+use super::error::{refuse, Result};
 use super::evaluate::{Evaluation, Evaluator};
 use super::road::{self, IsoRoad, RoadRun};
 use super::samples::{fmu_run, FmuNames, FmuSampler};
@@ -13,7 +14,6 @@ use crate::analysis::freq::{describe, stable_states_at, stable_valid_peak, Curve
 use crate::config::Config;
 use crate::fmu::Fmu;
 use crate::plants::Param;
-use anyhow::Result;
 use nalgebra::Complex;
 use qzs_hb::continuation::Family;
 use qzs_hb::Oscillator;
@@ -185,7 +185,7 @@ fn road_notes(
 /// case), measured from the same samples as the tuner's road runs.
 fn fmu_road_check(f: &FmuSampler, spec: &TuneSpec, cfg: &Config, g: &Gains) -> Result<Check> {
     let Objective::Rms { output, .. } = spec.objective else {
-        anyhow::bail!("the road check needs the RMS objective");
+        refuse!("the road check needs the RMS objective");
     };
     let fmu = Fmu::load(&f.path)?;
     let cfgs = super::scenario_configs(spec, cfg)?;

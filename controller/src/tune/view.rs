@@ -2,6 +2,7 @@
 //! before/after table with a short summary, the long notes, the SVG plot and the config file
 //! with the tuned gains.
 
+use super::error::{refuse, Result, TuneError, While};
 use super::evaluate::{Evaluation, Shortcut};
 use super::samples::{Perf, Sampler};
 use super::verify::{Check, Verification};
@@ -11,7 +12,6 @@ use super::{
 use crate::config::Config;
 use crate::plot::{plot, plot_panels, Panel, PlotSpec, Series, Style};
 use crate::table::{Cell, Table};
-use anyhow::{Context, Result};
 use qzs_model::variables::Var;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -730,14 +730,14 @@ pub fn check_writable(path: &Path, option: &str) -> Result<()> {
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     if !dir.is_dir() {
-        anyhow::bail!(
+        refuse!(
             "{option} {}: the folder {} does not exist",
             path.display(),
             dir.display()
         );
     }
     if path.is_dir() {
-        anyhow::bail!("{option} {}: is a folder", path.display());
+        refuse!("{option} {}: is a folder", path.display());
     }
     Ok(())
 }
@@ -776,13 +776,16 @@ pub fn write_config(path: &Path, cfg: &Config, g: &Gains) -> Result<()> {
     let mut numerics = toml::Table::new();
     numerics.insert(
         "numerics".into(),
-        toml::Value::try_from(cfg.numerics).context("the numerical settings as TOML")?,
+        toml::Value::try_from(cfg.numerics).doing(|| "the numerical settings as TOML".into())?,
     );
     text += &format!(
         "\n{}",
-        toml::to_string(&numerics).context("the numerical settings as TOML")?
+        toml::to_string(&numerics).doing(|| "the numerical settings as TOML".into())?
     );
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+    std::fs::write(path, text).map_err(|source| TuneError::Write {
+        path: path.display().to_string(),
+        source,
+    })
 }
 
 /// One point of a trade-off front.
