@@ -15,7 +15,9 @@ use crate::plants::Param;
 use crate::progress::Progress;
 use crate::settings::NumericalSettings;
 use crate::table::Table;
-use anyhow::{Context as _, Result};
+pub mod error;
+
+use error::{FigureError, Result};
 use quick_xml::escape::escape;
 use qzs_model::spring::ForceLaw;
 use qzs_model::variables::{lookup, Var};
@@ -93,7 +95,11 @@ pub fn omega_spec(ctx: &Context, from: f64, to: f64) -> FreqSpec {
 
 /// Writes `t` as CSV to `name` in the output folder; returns the name.
 pub fn write_csv(ctx: &Context, name: &str, t: &Table) -> Result<String> {
-    std::fs::write(ctx.out.join(name), t.csv()).with_context(|| format!("writing {name}"))?;
+    std::fs::write(ctx.out.join(name), t.csv()).map_err(|source| FigureError::Io {
+        what: "writing",
+        path: name.to_string(),
+        source,
+    })?;
     Ok(name.to_string())
 }
 
@@ -178,7 +184,11 @@ pub fn all(
         check_harmonics(h)?;
     }
     numerics.validate()?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|source| FigureError::Io {
+        what: "creating",
+        path: out.display().to_string(),
+        source,
+    })?;
     let ctx = Context {
         fmu,
         out,
@@ -189,12 +199,21 @@ pub fn all(
     let mut figures = vec![];
     for (label, make) in REGISTRY {
         bar.set_message(label);
-        figures.extend(make(&ctx).with_context(|| format!("{label} failed"))?);
+        figures.extend(make(&ctx).map_err(|e| FigureError::Figure {
+            figure: label.to_string(),
+            source: Box::new(e),
+        })?);
         bar.inc(1);
     }
     bar.finish_and_clear();
     let index = out.join("index.html");
-    std::fs::write(&index, index_html(&figures, harmonics, &numerics))?;
+    std::fs::write(&index, index_html(&figures, harmonics, &numerics)).map_err(|source| {
+        FigureError::Io {
+            what: "writing",
+            path: index.display().to_string(),
+            source,
+        }
+    })?;
     Ok(index)
 }
 

@@ -2,6 +2,7 @@
 //! series). Each function computes its figures' data, writes CSV and SVG, and returns the
 //! findings written from the computed numbers.
 
+use super::error::Result;
 use super::{
     fmu_method, method, omega_spec, paper_platform, tracking_error, warnings, with, write_csv,
     Context, Figure,
@@ -17,7 +18,6 @@ use crate::table::{Cell, Table};
 use crate::views::force::{force_series, force_table, ForceCurves};
 use crate::views::freq::{curve_series, curves_table};
 use crate::views::simulate::{series_table, time_series};
-use anyhow::Result;
 use qzs_model::spring::{ForceLaw, QzsSpring, StrokeProblem};
 use qzs_model::variables::Var;
 

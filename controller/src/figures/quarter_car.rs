@@ -1,6 +1,7 @@
 //! Fig 15: the paper's §VI quarter car under sensor feedback, by the same computation as
 //! `qzs freq --alpha 0,2000,5000,10000` on the default configuration.
 
+use super::error::Result;
 use super::{method, omega_spec, warnings, write_csv, Context, Figure};
 use crate::analysis::freq::{
     compute_curves, stable_peak, stable_states_at, stable_valid_peak, Curve,
@@ -8,7 +9,6 @@ use crate::analysis::freq::{
 use crate::config::Config;
 use crate::plot::{plot, PlotSpec};
 use crate::views::freq::{curve_series, curves_table};
-use anyhow::Result;
 use qzs_model::host::Host;
 use qzs_model::variables::Var;
 
@@ -113,7 +113,9 @@ pub fn fig15(ctx: &Context) -> Result<Vec<Figure>> {
     }
     let (first, last) = (n[0], n[n.len() - 1]);
     let Host::QuarterCar(car) = curves[0].family.base.params.host() else {
-        anyhow::bail!("Fig 15 needs the quarter car (plant = 2)");
+        return Err(super::error::FigureError::Refused(
+            "Fig 15 needs the quarter car (plant = 2)".into(),
+        ));
     };
     let m2 = car.body_mass;
     notes.push(format!(
