@@ -835,6 +835,24 @@ fn a_run_the_fmu_stops_is_reported_with_its_reason() {
     );
 }
 
+/// The RMS objective with an FMU driven by other variable names is refused before any work
+/// (its verification would run this FMU's own road): no NaN comparison after the tuning.
+#[test]
+fn the_rms_objective_refuses_other_fmu_names_up_front() {
+    refused(
+        &[
+            "tune",
+            "--fmu",
+            &fmu(),
+            "--objective",
+            "rms",
+            "--fmu-gains",
+            "a,b",
+        ],
+        "an FMU driven by other variable names",
+    );
+}
+
 /// An extreme but accepted parameter set gives numbers, not NaN: a body of 1e308 kg leaves the
 /// wheel hop at √((k1 + k2)/m1) and the body mode at √(k1·k2/((k1 + k2)·m2)) (the limit of
 /// the two-mass formula for m2 ≫ m1), and the refusal of an absurd one prints its value short.

@@ -298,10 +298,11 @@ fn errors(
     };
     let verified_sampler = !matches!(spec.sampler, Sampler::Linear)
         && (matches!(spec.sampler, Sampler::Hb) || spec.iso_road().is_some());
-    if verified_sampler && differ(tuned, v.hb.objective) {
+    // Skipped: a foreign FMU's variables, which harmonic balance of this model cannot verify.
+    let skipped = v.hb.points == 0 && !v.hb.objective.is_finite();
+    if verified_sampler && !skipped && differ(tuned, v.hb.objective) {
         out.push(format!("the tuned objective {tuned:.4} and the verification by {} {:.4} differ by more than {:.1} %", names[0], v.hb.objective, AGREEMENT * 100.0));
     }
-    let skipped = v.hb.points == 0 && !v.hb.objective.is_finite();
     if !skipped && differ(v.hb.objective, v.fmu.objective) {
         out.push(format!(
             "the verifications disagree: {} = {:.4} by {}, {:.4} by {} (more than {:.1} %)",
