@@ -4,7 +4,8 @@
 use quick_xml::escape::escape;
 use qzs_model::variables::{Kind, Variable, VARIABLES};
 
-const EQUATIONS: &str = r#"
+/// The documentation before the plants' sections (which come from the plants' own files).
+const BEFORE_PLANTS: &str = r#"
 <h2>Using it</h2>
 <p>From Python with <a href="https://github.com/CATIA-Systems/FMPy">fmpy</a>:</p>
 <pre>
@@ -65,20 +66,10 @@ of the host's absolute displacement is −u.</p>
 <p>Damping: <code>sensor.c_rel</code> acts on the velocity relative to the frame (a real device;
 the paper's §VI), <code>sensor.c_abs</code> on the absolute velocity (the paper's §IV, eq 3).</p>
 
-<h2>Plant 1: platform (paper §III–IV)</h2>
-<pre>
-M1·ẍ1 = −k_lin·(x1−z) − k_cubic·(x1−z)³ − c·(ẋ1−ż) + f(u) + c_rel·u̇ − g
-M2·ẍ2 = −f(u) − c_rel·u̇ − c_abs·ẋ2          u = x2 − x1
-</pre>
-<p>The paper's eq 4 prints the term −k2(x2−x1) twice; it appears once.</p>
+"#;
 
-<h2>Plant 2: quarter car with sensor feedback (paper §VI)</h2>
-<pre>
-m1·ẍ1 = −K1(x1−z) − C1(ẋ1−ż) − K2(x1−x2) − C2(ẋ1−ẋ2) + g
-m2·ẍ2 = −K2(x2−x1) − C2(ẋ2−ẋ1) + f(u) + c_rel·u̇ − g
-m3·ẍ3 = −f(u) − c_rel·u̇ − c_abs·ẋ3          u = x3 − x2
-</pre>
-<p>Actuator: g = α·(x_body − x_sensor) + f_ext, +g on the wheel (plant 1: the base), −g on the
+/// The documentation after the plants' sections.
+const AFTER_PLANTS: &str = r#"<p>Actuator: g = α·(x_body − x_sensor) + f_ext, +g on the wheel (plant 1: the base), −g on the
 body. With x_sensor ≈ 0 a positive α acts as a sky-hook spring. The paper's eqs 20–22 print the
 opposite sign of the α terms; eqs 17–19 are followed here.</p>
 
@@ -190,6 +181,11 @@ pub fn markdown_row(
 
 /// The documentation page; `carries` names the platforms of the packed binary.
 pub fn index_html(carries: &str) -> String {
+    let plants: String = qzs_model::PlantKind::ALL
+        .iter()
+        .map(|k| k.doc_html())
+        .collect();
+    let equations = format!("{BEFORE_PLANTS}{plants}{AFTER_PLANTS}");
     let mut rows = String::new();
     for v in &VARIABLES {
         let (ty, unit, start) = type_unit_start(v);
@@ -209,6 +205,6 @@ pub fn index_html(carries: &str) -> String {
         ));
     }
     format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>QzsSensor FMU</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:auto}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 6px;font-size:90%}}</style></head><body>\n<h1>QzsSensor: a quasi-zero-stiffness vibration sensor and its host plants</h1>\n<p>FMI 2.0 FMU (Model Exchange and Co-Simulation) of the QZS sensor of Zhao, Jing et al., “A Quasi-Zero-Stiffness-Based Sensor System in Vibration Measurement”, IEEE Trans. Ind. Electron. 61(10), 2014, on the paper's 2-DOF platform (plant 1) or on its quarter car with sensor feedback (plant 2). All quantities are SI.</p>\n{EQUATIONS}\n<h2>Platforms</h2>\n<p>This archive carries {carries}. For another platform (macOS, Windows, aarch64 Linux) build the FMU from the sources on that platform: <code>cargo run --release -p qzs-model-description</code> writes <code>target/fmu/QzsSensor.fmu</code> with that platform's binary folder.</p>\n<h2>Variables</h2>\n<table><tr><th>VR</th><th>name</th><th>type</th><th>causality</th><th>variability</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n"
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>QzsSensor FMU</title>\n<style>body{{font-family:sans-serif;max-width:70em;margin:auto}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 6px;font-size:90%}}</style></head><body>\n<h1>QzsSensor: a quasi-zero-stiffness vibration sensor and its host plants</h1>\n<p>FMI 2.0 FMU (Model Exchange and Co-Simulation) of the QZS sensor of Zhao, Jing et al., “A Quasi-Zero-Stiffness-Based Sensor System in Vibration Measurement”, IEEE Trans. Ind. Electron. 61(10), 2014, on the paper's 2-DOF platform (plant 1) or on its quarter car with sensor feedback (plant 2). All quantities are SI.</p>\n{equations}\n<h2>Platforms</h2>\n<p>This archive carries {carries}. For another platform (macOS, Windows, aarch64 Linux) build the FMU from the sources on that platform: <code>cargo run --release -p qzs-model-description</code> writes <code>target/fmu/QzsSensor.fmu</code> with that platform's binary folder.</p>\n<h2>Variables</h2>\n<table><tr><th>VR</th><th>name</th><th>type</th><th>causality</th><th>variability</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n"
     )
 }

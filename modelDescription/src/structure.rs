@@ -104,17 +104,19 @@ enum Variation {
 /// The codes of plant, force law and road source (input, harmonic) of a probe.
 type Structure = (i32, i32, i32);
 
-/// Every structure probed.
-const STRUCTURES: [Structure; 8] = [
-    (1, 1, 0),
-    (1, 2, 0),
-    (2, 1, 0),
-    (2, 2, 0),
-    (1, 1, 1),
-    (1, 2, 1),
-    (2, 1, 1),
-    (2, 2, 1),
-];
+/// Every structure probed: each plant with each force law (1 exact, 2 Taylor), with the road
+/// from the input (0) and built in (harmonic, 1).
+fn structures() -> Vec<Structure> {
+    let mut out = vec![];
+    for source in [0, 1] {
+        for plant in qzs_model::PlantKind::ALL {
+            for law in [1, 2] {
+                out.push((plant.code(), law, source));
+            }
+        }
+    }
+    out
+}
 
 /// A probe point: state, `road.z_in`, `actuator.f_ext`, time.
 type Probe = (State<f64>, f64, f64, f64);
@@ -172,9 +174,9 @@ fn samples() -> &'static [(Jacobian, Jacobian, Jacobian, Jacobian)] {
                 .map(|(u, k, v)| ((u, k), v))
                 .collect()
         };
-        STRUCTURES
-            .iter()
-            .map(|&structure| {
+        structures()
+            .into_iter()
+            .map(|structure| {
                 let base = probe_values(structure, Variation::Base);
                 (
                     table(&base, 0),
@@ -216,7 +218,7 @@ pub fn dependencies(unknown: Var) -> Vec<(Var, DependencyKind)> {
         // A constant coefficient that differs between structures depends on a fixed parameter
         // (`plant`, `sensor.force_law`, `road.source`), or vanishes in one of them.
         let varies = seen.windows(2).any(|w| differ(w[0], w[1]))
-            || (seen.len() < STRUCTURES.len() && !seen.is_empty());
+            || (seen.len() < samples().len() && !seen.is_empty());
         if let Some(mut k) = kind {
             if varies && k == DependencyKind::Constant {
                 k = DependencyKind::Fixed;

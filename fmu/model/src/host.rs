@@ -1,14 +1,49 @@
-//! The plants there are: [`Host`] lists each plant of its own file once, and [`with_plant!`]
-//! dispatches a [`Plant`] call to the one a parameter set names. A new plant is one variant
-//! here, one arm of the macro and one of [`Host::kind`].
+//! The plants there are: [`Host`] lists each plant of its own file once, [`PlantKind`] names it
+//! by its FMU code, and [`with_plant!`] dispatches a [`Plant`] call to the one a parameter set
+//! names. A new plant is one variant of each enum here, one arm of the macro, of
+//! [`Host::kind`] and of [`PlantKind::code`] and [`PlantKind::doc_html`].
 
 use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::platform::Platform;
 use super::quarter_car::QuarterCar;
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State};
-use super::PlantKind;
 use num_dual::DualNum;
+
+/// Which host plant carries the sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlantKind {
+    /// The 2-DOF platform of §III–IV.
+    Platform,
+    /// The quarter car with sensor feedback of §VI.
+    QuarterCar,
+}
+
+impl PlantKind {
+    /// Every plant, in the order of their codes.
+    pub const ALL: [PlantKind; 2] = [PlantKind::Platform, PlantKind::QuarterCar];
+
+    /// The FMU's `plant` code (1 platform, 2 quarter car).
+    pub fn code(self) -> i32 {
+        match self {
+            PlantKind::Platform => 1,
+            PlantKind::QuarterCar => 2,
+        }
+    }
+
+    /// The plant selected by the FMU's `plant` code.
+    pub fn from_code(code: i32) -> Option<Self> {
+        PlantKind::ALL.into_iter().find(|k| k.code() == code)
+    }
+
+    /// The plant's section of the FMU's documentation page (its equations), from its file.
+    pub fn doc_html(self) -> &'static str {
+        match self {
+            PlantKind::Platform => super::platform::DOC_HTML,
+            PlantKind::QuarterCar => super::quarter_car::DOC_HTML,
+        }
+    }
+}
 
 /// The plant a parameter set names, with its own parameters (and only its own).
 #[derive(Clone, Debug, PartialEq)]

@@ -43,25 +43,7 @@ use road_grid::GriddedSum;
 use sensor::{Feedback, Sensor};
 use state::{Forcing, State, BODY_V, BODY_X, N_STATES, SENSOR_X};
 
-/// Which host plant carries the sensor.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PlantKind {
-    /// The 2-DOF platform of §III–IV.
-    Platform,
-    /// The quarter car with sensor feedback of §VI.
-    QuarterCar,
-}
-
-impl PlantKind {
-    /// The plant selected by the FMU's `plant` code (1 platform, 2 quarter car).
-    pub fn from_code(code: i32) -> Option<Self> {
-        match code {
-            1 => Some(PlantKind::Platform),
-            2 => Some(PlantKind::QuarterCar),
-            _ => None,
-        }
-    }
-}
+pub use host::PlantKind;
 
 /// Where the road displacement comes from.
 #[derive(Clone, Debug, PartialEq)]

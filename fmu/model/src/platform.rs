@@ -16,6 +16,16 @@ use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
 
+/// This plant's section of the FMU's documentation page: its equations (HTML).
+pub const DOC_HTML: &str = r#"<h2>Plant 1: platform (paper §III–IV)</h2>
+<pre>
+M1·ẍ1 = −k_lin·(x1−z) − k_cubic·(x1−z)³ − c·(ẋ1−ż) + f(u) + c_rel·u̇ − g
+M2·ẍ2 = −f(u) − c_rel·u̇ − c_abs·ẋ2          u = x2 − x1
+</pre>
+<p>The paper's eq 4 prints the term −k2(x2−x1) twice; it appears once.</p>
+
+"#;
+
 /// The platform's degrees of freedom: the platform (the FMU's `body.*`) and the sensor mass.
 const DOFS: [Dof; 2] = [
     Dof {

@@ -16,6 +16,15 @@ use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
 use num_dual::DualNum;
 
+/// This plant's section of the FMU's documentation page: its equations (HTML).
+pub const DOC_HTML: &str = r#"<h2>Plant 2: quarter car with sensor feedback (paper §VI)</h2>
+<pre>
+m1·ẍ1 = −K1(x1−z) − C1(ẋ1−ż) − K2(x1−x2) − C2(ẋ1−ẋ2) + g
+m2·ẍ2 = −K2(x2−x1) − C2(ẋ2−ẋ1) + f(u) + c_rel·u̇ − g
+m3·ẍ3 = −f(u) − c_rel·u̇ − c_abs·ẋ3          u = x3 − x2
+</pre>
+"#;
+
 /// The quarter car's degrees of freedom: wheel, body and sensor mass.
 const DOFS: [Dof; 3] = [
     Dof {
