@@ -6,7 +6,7 @@ use crate::analysis::error::{refuse, Result};
 use crate::config::Config;
 use crate::fmu::{Fmu, FmuError, Session, StepFailure};
 use crate::progress::Progress;
-use qzs_model::linear::{growing_mode, growth_text};
+use qzs_model::linear::growth_text;
 use qzs_model::variables::Var;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -264,7 +264,7 @@ fn refuse_unstable(cfg: &Config, spec: &RunSpec) -> Result<()> {
     let mut p = cfg.parameters()?;
     for &alpha in &spec.alphas {
         p.feedback.alpha = alpha;
-        if let (Some(l), false) = (growing_mode(&p), spec.transient) {
+        if let (Some(l), false) = (p.growing_mode(), spec.transient) {
             refuse!(
                 "--alpha {alpha}: the closed loop linearised at rest is unstable ({}), so there is no steady state near rest to measure; check the sign and size of the gain (g = α·y + δ·ẏ, y = x_body − x_sensor, controller.delta = {} N·s/m), or pass --transient to run and report the motion anyway",
                 growth_text(l),

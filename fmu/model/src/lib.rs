@@ -37,6 +37,7 @@ pub const MAX_STATE: f64 = 1e6;
 use excitation::{Cosine, CosineSum};
 use host::Host;
 use integrator::{Dopri5, IntegrationError, Tolerances};
+use nalgebra::{Complex, DMatrix};
 use num_dual::{Dual64, DualNum};
 use plant::Plant;
 use road_grid::GriddedSum;
@@ -144,7 +145,7 @@ impl Parameters {
                 s.lambda0_star(),
                 beta
             )));
-        } else if let Some(l) = linear::growing_mode(self) {
+        } else if let Some(l) = self.growing_mode() {
             warnings.push(Warning(format!(
                 "the closed loop linearised at rest is unstable: {} until the nonlinearity or the state bound stops them; check the signs and sizes of controller.alpha = {} N/m and controller.delta = {} N·s/m (g = α·y + δ·ẏ with y = x_body − x_sensor)",
                 linear::growth_text(l),
@@ -153,6 +154,35 @@ impl Parameters {
             )));
         }
         warnings
+    }
+
+    /// The Jacobian of the state derivative at rest (`x = 0`, road and external force at zero;
+    /// exact, by dual numbers) over the plant's own states (host first, sensor last)
+    /// [1/s, 1/s²].
+    pub fn jacobian_at_rest(&self) -> DMatrix<f64> {
+        let active: Vec<usize> = self.host().dofs().iter().flat_map(|d| [d.x, d.v]).collect();
+        let zero = Forcing {
+            z: Dual64::from(0.0),
+            zdot: Dual64::from(0.0),
+            f_ext: Dual64::from(0.0),
+        };
+        let n = active.len();
+        let mut jacobian = DMatrix::<f64>::zeros(n, n);
+        for (col, &j) in active.iter().enumerate() {
+            let mut x = [Dual64::from(0.0); N_STATES];
+            x[j] = Dual64::new(0.0, 1.0);
+            let d = self.derivatives(&x, &zero);
+            for (row, &i) in active.iter().enumerate() {
+                jacobian[(row, col)] = d[i].eps;
+            }
+        }
+        jacobian
+    }
+
+    /// The growing mode of the loop linearised at rest, if there is one (see
+    /// [`linear::growing`]).
+    pub fn growing_mode(&self) -> Option<Complex<f64>> {
+        linear::growing(linear::eigenvalues(self.jacobian_at_rest()))
     }
 }
 

@@ -1,18 +1,13 @@
-//! The closed loop linearised at rest: the Jacobian of the state derivative at `x = 0` with the
-//! road and the external force at zero (exact, by dual numbers), and its eigenvalues. Used to
-//! warn at initialisation when the loop is unstable there.
+//! The closed loop linearised at rest (its Jacobian, [`crate::Parameters::jacobian_at_rest`]):
+//! its eigenvalues, the mode that grows, and how to say so. Used to warn at initialisation when
+//! the loop is unstable there.
 
-use super::plant::Plant;
-use super::state::{Forcing, N_STATES};
-use super::Parameters;
 use nalgebra::{Complex, DMatrix, Schur};
-use num_dual::Dual64;
 
-/// The eigenvalue of the linearised loop with the largest real part [1/s], if it grows:
-/// real part above `1e-9·max |λ|` (so that an undamped plant, whose eigenvalues sit on the
-/// imaginary axis up to round-off, is not called unstable).
-pub fn growing_mode(p: &Parameters) -> Option<Complex<f64>> {
-    let eigen = eigenvalues_at_rest(p);
+/// The eigenvalue with the largest real part [1/s] among `eigen`, if it grows: real part
+/// above `1e-9·max |λ|` (so that an undamped plant, whose eigenvalues sit on the imaginary axis
+/// up to round-off, is not called unstable).
+pub fn growing(eigen: Vec<Complex<f64>>) -> Option<Complex<f64>> {
     let scale = eigen.iter().map(|l| l.norm()).fold(0.0, f64::max);
     eigen
         .into_iter()
@@ -32,34 +27,9 @@ pub fn growth_text(l: Complex<f64>) -> String {
     )
 }
 
-/// The Jacobian of the state derivative at rest over the plant's own states (host first,
-/// sensor last) [1/s, 1/s²].
-pub fn jacobian_at_rest(p: &Parameters) -> DMatrix<f64> {
-    let host = p.host();
-    let active: Vec<usize> = host.dofs().iter().flat_map(|d| [d.x, d.v]).collect();
-    let zero = Forcing {
-        z: Dual64::from(0.0),
-        zdot: Dual64::from(0.0),
-        f_ext: Dual64::from(0.0),
-    };
-    let n = active.len();
-    let mut jacobian = DMatrix::<f64>::zeros(n, n);
-    for (col, &j) in active.iter().enumerate() {
-        let mut x = [Dual64::from(0.0); N_STATES];
-        x[j] = Dual64::new(0.0, 1.0);
-        let d = p.derivatives(&x, &zero);
-        for (row, &i) in active.iter().enumerate() {
-            jacobian[(row, col)] = d[i].eps;
-        }
-    }
-    jacobian
-}
-
-/// Eigenvalues [1/s] of [`jacobian_at_rest`]; empty when the Jacobian is not finite or the
-/// Schur iteration does not converge in [`MAX_SCHUR_ITERATIONS`] (it would otherwise loop for
-/// ever).
-pub fn eigenvalues_at_rest(p: &Parameters) -> Vec<Complex<f64>> {
-    let jacobian = jacobian_at_rest(p);
+/// Eigenvalues [1/s] of `jacobian`; empty when it is not finite or the Schur iteration does
+/// not converge in [`MAX_SCHUR_ITERATIONS`] (it would otherwise loop for ever).
+pub fn eigenvalues(jacobian: DMatrix<f64>) -> Vec<Complex<f64>> {
     if jacobian.iter().any(|v| !v.is_finite()) {
         return Vec::new();
     }

@@ -307,7 +307,8 @@ fn an_unstable_linearised_loop_is_reported_with_the_growth_the_motion_shows() {
         assert_eq!(p.warnings(), vec![], "α = {alpha}");
     }
     p.feedback.alpha = -3e4;
-    let growth = linear::growing_mode(&p)
+    let growth = p
+        .growing_mode()
         .expect("α = −3e4 N/m destabilises the loop")
         .re;
     let w = p.warnings();

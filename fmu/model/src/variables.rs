@@ -1108,7 +1108,7 @@ fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
         ));
     }
     // The linearisation at rest (the unstable-loop warning reads its eigenvalues).
-    let jacobian = crate::linear::jacobian_at_rest(p);
+    let jacobian = p.jacobian_at_rest();
     if let Some(&j) = jacobian.iter().find(|j| !j.is_finite()) {
         let slope = spring.force(num_dual::Dual64::new(0.0, 1.0)).eps;
         let var = if slope.is_finite() {
