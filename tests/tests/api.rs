@@ -1,6 +1,7 @@
 //! The FMI 2.0 C API of the packed FMU, called directly: state machine, argument checks, error
 //! messages, logging, input and output derivatives.
 
+use fmi::fmi2::binding::{fmi2Component, Fmi2Binding};
 use fmi::fmi2::CallbackFunctions;
 use fmi::traits::FmiImport;
 use qzs_controller::fmu::MessageLog;
@@ -769,6 +770,46 @@ fn a_stiff_model_is_detected_early_and_discarded_with_the_reason() {
     );
 }
 
+/// An empty event info.
+fn event_info() -> fmi::fmi2::binding::fmi2EventInfo {
+    fmi::fmi2::binding::fmi2EventInfo {
+        newDiscreteStatesNeeded: 0,
+        terminateSimulation: 0,
+        nominalsOfContinuousStatesChanged: 0,
+        valuesOfContinuousStatesChanged: 0,
+        nextEventTimeDefined: 0,
+        nextEventTime: 0.0,
+    }
+}
+
+/// A Model Exchange instance `name` through initialisation and event mode into continuous-time
+/// mode (each call checked), with `state` set at t = 0.25 s.
+///
+/// # Safety
+/// `b` is the loaded library's binding.
+unsafe fn me_in_continuous_time(
+    b: &Fmi2Binding,
+    name: &str,
+    guid: &CString,
+    callbacks: &CallbackFunctions,
+    state: &[f64; 6],
+) -> fmi2Component {
+    let me = Raw::instantiate_with(b, name, 0, guid, callbacks);
+    assert!(!me.is_null(), "Model Exchange is instantiated");
+    let mut info = event_info();
+    // SAFETY: `me` is a live instance of `b`'s library; the pointers outlive the calls.
+    unsafe {
+        assert_eq!(b.fmi2SetupExperiment(me, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(b.fmi2EnterInitializationMode(me), OK);
+        assert_eq!(b.fmi2ExitInitializationMode(me), OK);
+        assert_eq!(b.fmi2NewDiscreteStates(me, &mut info), OK);
+        assert_eq!(b.fmi2EnterContinuousTimeMode(me), OK);
+        assert_eq!(b.fmi2SetTime(me, 0.25), OK);
+        assert_eq!(b.fmi2SetContinuousStates(me, state.as_ptr(), 6), OK);
+    }
+    me
+}
+
 #[test]
 fn model_exchange_follows_its_state_machine_and_refuses_the_other_interface() {
     let fmu = load();
@@ -778,14 +819,7 @@ fn model_exchange_follows_its_state_machine_and_refuses_the_other_interface() {
     let me = Raw::instantiate_with(&b, "me-machine", 0, &guid, &callbacks);
     assert!(!me.is_null(), "Model Exchange is instantiated");
     let mut x = [0.0; 6];
-    let mut info = fmi::fmi2::binding::fmi2EventInfo {
-        newDiscreteStatesNeeded: 0,
-        terminateSimulation: 0,
-        nominalsOfContinuousStatesChanged: 0,
-        valuesOfContinuousStatesChanged: 0,
-        nextEventTimeDefined: 0,
-        nextEventTime: 0.0,
-    };
+    let mut info = event_info();
     let (mut enter, mut terminate) = (1, 1);
     unsafe {
         // Not yet in a mode: the ME calls of the modes are refused, a CS call always is.
@@ -846,10 +880,25 @@ fn model_exchange_follows_its_state_machine_and_refuses_the_other_interface() {
             OK
         );
         assert_eq!((enter, terminate), (0, 0));
+        b.fmi2FreeInstance(me);
+    }
+}
+
+#[test]
+fn a_model_exchange_state_beyond_the_bound_is_discarded_and_its_fmu_state_stays_out_of_cs() {
+    let fmu = load();
+    let b = fmu.import().binding("QzsSensor").unwrap();
+    let callbacks = CallbackFunctions::default();
+    let guid = CString::new(fmu.import().model_description().guid.as_str()).unwrap();
+    let state = [1e-3, 0.0, 2e-3, 0.0, -1e-3, 0.0];
+    let (mut enter, mut terminate) = (1, 1);
+    unsafe {
+        let me = me_in_continuous_time(&b, "me-bound", &guid, &callbacks, &state);
         let mut st: *mut std::ffi::c_void = std::ptr::null_mut();
         assert_eq!(b.fmi2GetFMUstate(me, &mut st), OK);
         // A state far beyond the bound: derivatives are discarded, termination is asked.
         let far = [0.0, 0.0, 1e7, 0.0, 0.0, 0.0];
+        let mut dx = [0.0; 6];
         assert_eq!(b.fmi2SetContinuousStates(me, far.as_ptr(), 6), OK);
         assert_eq!(b.fmi2GetDerivatives(me, dx.as_mut_ptr(), 6), DISCARD);
         assert_eq!(

@@ -155,23 +155,41 @@ fn duffing_single_harmonic_matches_the_analytic_first_order_curve_folds_and_back
     );
 }
 
-#[test]
-fn duffing_stability_and_sweeps_jump_at_the_folds() {
+/// The Duffing curve over 0.5–2 (H = 3) with every point's critical multiplier.
+fn stable_branch(hb: &HarmonicBalance) -> qzs_hb::continuation::Branch {
     let d = DUFFING;
-    let hb = HarmonicBalance::new(3);
     let guess = DVector::from_vec(vec![0.0, d.f / (d.k - 0.25), 0.0, 0.0, 0.0, 0.0, 0.0]);
-    let mut branch = continue_branch(
-        &hb,
-        &OmegaFamily(d.clone()),
-        &guess,
-        Settings::new(0.5, 2.0),
-    )
-    .unwrap();
     let family = OmegaFamily(d.clone());
+    let mut branch = continue_branch(hb, &family, &guess, Settings::new(0.5, 2.0)).unwrap();
     for p in branch.points.iter_mut() {
         let sys = family.system(p.solution.param);
         p.multiplier = Some(critical_multiplier(&sys, &p.solution));
     }
+    branch
+}
+
+/// The located events of `branch` (see [`classify`]).
+fn events_of(
+    hb: &HarmonicBalance,
+    branch: &qzs_hb::continuation::Branch,
+) -> Vec<qzs_hb::bifurcation::Bifurcation> {
+    let family = OmegaFamily(DUFFING);
+    classify(
+        hb,
+        &family,
+        branch,
+        |s| critical_multiplier(&family.system(s.param), s),
+        Scope {
+            from: 0,
+            join_tolerance: 2e-2,
+        },
+    )
+}
+
+#[test]
+fn duffing_stability_changes_at_the_folds() {
+    let hb = HarmonicBalance::new(3);
+    let branch = stable_branch(&hb);
     assert_eq!(branch.folds.len(), 2);
     let (f1, f2) = (branch.folds[0].index, branch.folds[1].index);
     let (w1, w2) = (branch.folds[0].param, branch.folds[1].param);
@@ -190,23 +208,24 @@ fn duffing_stability_and_sweeps_jump_at_the_folds() {
             p.max_multiplier()
         );
     }
-    let amp =
-        |i: usize| branch.points[i].solution.coeffs[1].hypot(branch.points[i].solution.coeffs[2]);
-    let events = classify(
-        &hb,
-        &family,
-        &branch,
-        |s| critical_multiplier(&family.system(s.param), s),
-        Scope {
-            from: 0,
-            join_tolerance: 2e-2,
-        },
-    );
     assert_eq!(
-        events.iter().map(|e| e.kind).collect::<Vec<_>>(),
+        events_of(&hb, &branch)
+            .iter()
+            .map(|e| e.kind)
+            .collect::<Vec<_>>(),
         vec![Kind::Fold, Kind::Fold],
         "the stability changes at the folds are the folds"
     );
+}
+
+#[test]
+fn duffing_sweeps_jump_at_the_folds() {
+    let hb = HarmonicBalance::new(3);
+    let branch = stable_branch(&hb);
+    let events = events_of(&hb, &branch);
+    let family = OmegaFamily(DUFFING);
+    let amp =
+        |i: usize| branch.points[i].solution.coeffs[1].hypot(branch.points[i].solution.coeffs[2]);
     let land = |start: &HbSolution, beyond: f64| settle_duffing(&hb, &family.system(beyond), start);
     let settings = |up: bool| SweepSettings {
         up,

@@ -348,6 +348,12 @@ pub(crate) fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune
     let scan = a
         .scan
         .unwrap_or(tune::DEFAULT_SCAN[(free.len().max(1) - 1).min(1)]);
+    // The RMS objective is verified on this FMU's own ISO road (the model and the FMU alike).
+    if matches!(objective, tune::Objective::Rms { .. })
+        && fmu_names(a)? != tune::samples::FmuNames::default()
+    {
+        bail!("--objective rms runs and verifies on the ISO 8608 road of this project's FMU (road.source = 4); an FMU driven by other variable names (--fmu-gains, --fmu-road, --fmu-outputs, --fmu-measured, --fmu-force-input) has no such road: use --objective peak");
+    }
     Ok(tune::TuneSpec {
         free,
         bounds,
@@ -373,10 +379,6 @@ pub(crate) fn cmd_tune(a: TuneArgs) -> Result<()> {
     let path = fmu::locate(a.fmu.as_deref())?;
     let spec = tune_spec(&a, &path)?;
     spec.validate(&cfg)?;
-    // The RMS objective is verified on this FMU's own ISO road (the model and the FMU alike).
-    if spec.iso_road().is_some() && fmu_names(&a)? != tune::samples::FmuNames::default() {
-        bail!("--objective rms runs and verifies on the ISO 8608 road of this project's FMU (road.source = 4); an FMU driven by other variable names (--fmu-gains, --fmu-road, --fmu-outputs, --fmu-measured, --fmu-force-input) has no such road: use --objective peak");
-    }
     for (p, option) in [
         (&a.plot, "--plot"),
         (&a.write_config, "--write-config"),
