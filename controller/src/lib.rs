@@ -9,6 +9,7 @@
 pub mod analysis;
 pub mod config;
 pub mod figures;
+pub mod file;
 pub mod fmu;
 pub mod format;
 pub mod plants;

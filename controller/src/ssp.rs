@@ -27,16 +27,8 @@ pub enum SspError {
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
     /// A file could not be read or written.
-    #[error("{what} {path}")]
-    Io {
-        /// `reading` or `writing`.
-        what: &'static str,
-        /// The file.
-        path: String,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::file::FileError),
     /// The archive could not be assembled.
     #[error("writing the SSP archive")]
     Zip(#[from] zip::result::ZipError),
@@ -47,11 +39,8 @@ pub type Result<T> = std::result::Result<T, SspError>;
 
 /// An I/O failure `what` (`reading`, `writing`) on `path`.
 fn io<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> SspError + 'a {
-    move |source| SspError::Io {
-        what,
-        path: path.display().to_string(),
-        source,
-    }
+    let file = crate::file::FileError::of(what, path);
+    move |source| SspError::File(file(source))
 }
 use quick_xml::events::{BytesDecl, Event};
 use quick_xml::Writer;

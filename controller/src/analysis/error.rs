@@ -32,16 +32,8 @@ pub enum AnalysisError {
         source: HbError,
     },
     /// A file could not be read.
-    #[error("reading {what} {path}")]
-    Read {
-        /// What the file holds.
-        what: &'static str,
-        /// The file.
-        path: String,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::file::FileError),
 }
 
 /// Result of an analysis.

@@ -23,11 +23,8 @@ impl RoadProfile {
     /// Reads a CSV file with two numeric columns, time [s] and z [m] (a header line is
     /// skipped; `#` lines are comments).
     pub fn read(path: &Path) -> Result<RoadProfile> {
-        let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Read {
-            what: "road profile",
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(crate::file::FileError::of("reading road profile", path))?;
         let (mut time, mut z) = (vec![], vec![]);
         for (n, line) in text.lines().enumerate() {
             let line = line.trim();

@@ -29,16 +29,8 @@ pub enum FigureError {
     #[error(transparent)]
     Plot(#[from] PlotError),
     /// A file or folder could not be written.
-    #[error("{what} {path}")]
-    Io {
-        /// `writing` or `creating`.
-        what: &'static str,
-        /// The file or folder.
-        path: String,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::file::FileError),
     /// One figure failed.
     #[error("{figure} failed")]
     Figure {

@@ -17,6 +17,7 @@ use crate::settings::NumericalSettings;
 use crate::table::Table;
 pub mod error;
 
+use crate::file::FileError;
 use error::{FigureError, Result};
 use quick_xml::escape::escape;
 use qzs_model::spring::ForceLaw;
@@ -95,11 +96,8 @@ pub fn omega_spec(ctx: &Context, from: f64, to: f64) -> FreqSpec {
 
 /// Writes `t` as CSV to `name` in the output folder; returns the name.
 pub fn write_csv(ctx: &Context, name: &str, t: &Table) -> Result<String> {
-    std::fs::write(ctx.out.join(name), t.csv()).map_err(|source| FigureError::Io {
-        what: "writing",
-        path: name.to_string(),
-        source,
-    })?;
+    std::fs::write(ctx.out.join(name), t.csv())
+        .map_err(FileError::of("writing", Path::new(name)))?;
     Ok(name.to_string())
 }
 
@@ -184,11 +182,7 @@ pub fn all(
         check_harmonics(h)?;
     }
     numerics.validate()?;
-    std::fs::create_dir_all(out).map_err(|source| FigureError::Io {
-        what: "creating",
-        path: out.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(out).map_err(FileError::of("creating", out))?;
     let ctx = Context {
         fmu,
         out,
@@ -207,13 +201,8 @@ pub fn all(
     }
     bar.finish_and_clear();
     let index = out.join("index.html");
-    std::fs::write(&index, index_html(&figures, harmonics, &numerics)).map_err(|source| {
-        FigureError::Io {
-            what: "writing",
-            path: index.display().to_string(),
-            source,
-        }
-    })?;
+    std::fs::write(&index, index_html(&figures, harmonics, &numerics))
+        .map_err(FileError::of("writing", &index))?;
     Ok(index)
 }
 

@@ -2,7 +2,7 @@
 //! before/after table with a short summary, the long notes, the SVG plot and the config file
 //! with the tuned gains.
 
-use super::error::{refuse, Result, TuneError, While};
+use super::error::{refuse, Result, While};
 use super::evaluate::{Evaluation, Shortcut};
 use super::samples::{Perf, Sampler};
 use super::verify::{Check, Verification};
@@ -783,10 +783,7 @@ pub fn write_config(path: &Path, cfg: &Config, g: &Gains) -> Result<()> {
         "\n{}",
         toml::to_string(&numerics).doing(|| "the numerical settings as TOML".into())?
     );
-    std::fs::write(path, text).map_err(|source| TuneError::Write {
-        path: path.display().to_string(),
-        source,
-    })
+    Ok(std::fs::write(path, text).map_err(crate::file::FileError::of("writing", path))?)
 }
 
 /// One point of a trade-off front.
