@@ -10,7 +10,7 @@
 //!    further states, each cut where it meets a known one) and [`sweep`] (up and down sweeps
 //!    that jump where a branch ends, landing by time simulation);
 //! 4. **classification**: [`stability`] (Floquet multipliers) and [`bifurcation`] (fold,
-//!    period doubling, Neimark–Sacker; located by bisection).
+//!    period doubling, Neimark–Sacker; located by regula falsi).
 //!
 //! The crate knows nothing of the QZS sensor: the plants are adapted in `qzs-controller`.
 //!
