@@ -438,10 +438,29 @@ fn hb(
     Ok(out.into_iter().map(|(s, _)| s).collect())
 }
 
-/// First harmonics of `names` in one FMU run: the road at `w`, the gains `g`, the added
-/// force `f0·cos ωt` (held over each of 256 steps per period at its mid-step value, its
-/// first harmonic corrected for the hold), from rest or from `initial` (dof positions and
-/// velocities at t = 0, this project's FMU).
+/// The first harmonics (complex amplitudes) one FMU run measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct RunHarmonics {
+    /// The measured signal y, as the FMU reports it (before the sign of `--fmu-measured`).
+    pub measured: C,
+    /// Each performance output, in [`Perf::ALL`] order (see [`RunHarmonics::perf`]).
+    perf: [C; 4],
+}
+
+impl RunHarmonics {
+    /// The first harmonic of performance output `p`.
+    pub fn perf(&self, p: Perf) -> C {
+        self.perf[Perf::ALL
+            .iter()
+            .position(|&q| q == p)
+            .expect("every output")]
+    }
+}
+
+/// First harmonics of the measured signal and the performance outputs in one FMU run: the
+/// road at `w`, the gains `g`, the added force `f0·cos ωt` (held over each of 256 steps per
+/// period at its mid-step value, its first harmonic corrected for the hold), from rest or from
+/// `initial` (dof positions and velocities at t = 0, this project's FMU).
 pub(crate) fn fmu_run(
     fmu: &Fmu,
     f: &FmuSampler,
@@ -450,7 +469,7 @@ pub(crate) fn fmu_run(
     (w, f0): (f64, f64),
     name: &str,
     initial: Option<&(Vec<f64>, Vec<f64>)>,
-) -> Result<Vec<C>> {
+) -> Result<RunHarmonics> {
     let n = &f.names;
     let outs: Vec<&str> = std::iter::once(n.measured.0.as_str())
         .chain(n.perf.iter().map(String::as_str))
@@ -462,13 +481,14 @@ pub(crate) fn fmu_run(
         initial,
     };
     let (t, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, 8.0)?;
-    Ok(columns
-        .iter()
-        .map(|y| {
-            let (a, b) = crate::analysis::run::first_harmonic(&t, y, w);
-            C::new(a, -b)
-        })
-        .collect())
+    let harmonic = |k: usize| {
+        let (a, b) = crate::analysis::run::first_harmonic(&t, &columns[k], w);
+        C::new(a, -b)
+    };
+    Ok(RunHarmonics {
+        measured: harmonic(0),
+        perf: [1, 2, 3, 4].map(harmonic),
+    })
 }
 
 /// Half the peak-to-peak of `body.x`, `actuator.g` and `suspension.travel` (this project's
@@ -482,7 +502,7 @@ pub(crate) fn fmu_extremes(
     (w, name): (f64, &str),
     initial: &(Vec<f64>, Vec<f64>),
     periods: usize,
-) -> Result<[f64; 3]> {
+) -> Result<crate::plants::Extremes> {
     let run = FmuRun {
         w,
         f0: 0.0,
@@ -491,14 +511,19 @@ pub(crate) fn fmu_extremes(
     };
     let outs = [Var::BodyX, Var::ActuatorG, Var::SuspensionTravel].map(|v| v.name());
     let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, periods as f64)?;
-    Ok([0, 1, 2].map(|k| {
+    let half = |k: usize| {
         let (lo, hi) = columns[k]
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
                 (a.min(v), b.max(v))
             });
         0.5 * (hi - lo)
-    }))
+    };
+    Ok(crate::plants::Extremes {
+        body: half(0),
+        force: half(1),
+        travel: half(2),
+    })
 }
 
 /// One FMU run's set-up: road frequency, added force amplitude, instance name, start state.
@@ -595,10 +620,9 @@ fn fmu(
         .map(|(i, &w)| {
             let road = fmu_run(&fmu, f, cfg, g, (w, 0.0), &format!("tune-{i}-road"), None)?;
             let probed = fmu_run(&fmu, f, cfg, g, (w, f0), &format!("tune-{i}-probe"), None)?;
-            let pair =
-                |k: usize, sign: f64| (road[k] * sign / z0, (probed[k] - road[k]) * sign / f0);
-            let t_y = pair(0, n.measured.1);
-            let t_o = [pair(1, 1.0), pair(2, 1.0), pair(3, 1.0), pair(4, 1.0)];
+            let pair = |a: C, b: C, sign: f64| (a * sign / z0, (b - a) * sign / f0);
+            let t_y = pair(road.measured, probed.measured, n.measured.1);
+            let t_o = Perf::ALL.map(|p| pair(road.perf(p), probed.perf(p), 1.0));
             bar.inc(1);
             Ok(LoopSample::from_closed(w, g, t_y, t_o, scale))
         })

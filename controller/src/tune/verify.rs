@@ -8,7 +8,7 @@
 use super::error::{refuse, Result};
 use super::evaluate::{Evaluation, Evaluator};
 use super::road::{self, IsoRoad, RoadRun};
-use super::samples::{fmu_run, FmuNames, FmuSampler};
+use super::samples::{fmu_run, FmuNames, FmuSampler, Perf};
 use super::{Gains, Objective, TuneSpec};
 use crate::analysis::freq::{describe, stable_states_at, stable_valid_peak, Curve, Event};
 use crate::config::Config;
@@ -357,8 +357,7 @@ fn fmu_check_one(
         .par_iter()
         .enumerate()
         .map(|(i, (w, init))| {
-            // [y, body, accel, travel, tyre] first harmonics.
-            let ph = fmu_run(
+            let h = fmu_run(
                 &fmu,
                 f,
                 cfg,
@@ -367,13 +366,13 @@ fn fmu_check_one(
                 &format!("verify-{i}"),
                 init.as_ref(),
             )?;
-            let force = (Complex::new(g[0], w * g[1]) * ph[0]).norm();
-            let tyre = scale.tyre_load(*w, ph[4]);
+            let force = (Complex::new(g[0], w * g[1]) * h.measured).norm();
+            let tyre = scale.tyre_load(*w, h.perf(Perf::Tyre));
             Ok((
                 *w,
-                ph[1].norm() / z0,
+                h.perf(Perf::Body).norm() / z0,
                 force,
-                ph[3].norm(),
+                h.perf(Perf::Travel).norm(),
                 tyre,
                 (init.clone(), true, f.settle),
             ))
@@ -421,7 +420,7 @@ fn window_runs(
                 settle,
                 ..f.clone()
             };
-            let [body, force, travel] = super::samples::fmu_extremes(
+            let e = super::samples::fmu_extremes(
                 fmu,
                 &same,
                 cfg,
@@ -432,9 +431,9 @@ fn window_runs(
             )?;
             Ok((
                 n.omega,
-                body / z0,
-                force,
-                travel,
+                e.body / z0,
+                e.force,
+                e.travel,
                 0.0,
                 (Some(n.start.clone()), false, settle),
             ))
