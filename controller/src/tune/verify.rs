@@ -274,11 +274,27 @@ fn check_omegas(spec: &TuneSpec, e: &Evaluation) -> Vec<f64> {
 /// Dof positions and velocities at t = 0.
 type StartState = (Vec<f64>, Vec<f64>);
 
-/// One FMU run's numbers: frequency, |X2|/z0, force, travel, tyre load, and how it started.
-type Run = (f64, f64, f64, f64, f64, Start);
-
-/// A run's start state (none: from rest), whether it measured first harmonics, its settling.
-type Start = (Option<StartState>, bool, f64);
+/// One FMU run of the check: what it measured and how it started.
+#[derive(Clone, Debug)]
+struct Run {
+    /// Road frequency [rad/s].
+    omega: f64,
+    /// Body motion over the road amplitude |X2|/z0 [-].
+    body: f64,
+    /// Actuator force amplitude [N].
+    force: f64,
+    /// Suspension travel amplitude [m].
+    travel: f64,
+    /// Dynamic tyre load over the static load [-] (0 where not measured).
+    tyre: f64,
+    /// The start state (none: from rest).
+    start: Option<StartState>,
+    /// Whether the values are first harmonics (else half the peak-to-peak of a motion without
+    /// a periodic state).
+    first_harmonic: bool,
+    /// Settling time [s].
+    settle: f64,
+}
 
 /// FMU steady states over the band with gains `g`: at each frequency of [`check_omegas`], one
 /// run from each stable state of the harmonic-balance verification there (this project's FMU;
@@ -368,14 +384,16 @@ fn fmu_check_one(
             )?;
             let force = (Complex::new(g[0], w * g[1]) * h.measured).norm();
             let tyre = scale.tyre_load(*w, h.perf(Perf::Tyre));
-            Ok((
-                *w,
-                h.perf(Perf::Body).norm() / z0,
+            Ok(Run {
+                omega: *w,
+                body: h.perf(Perf::Body).norm() / z0,
                 force,
-                h.perf(Perf::Travel).norm(),
+                travel: h.perf(Perf::Travel).norm(),
                 tyre,
-                (init.clone(), true, f.settle),
-            ))
+                start: init.clone(),
+                first_harmonic: true,
+                settle: f.settle,
+            })
         })
         .collect();
     let mut runs = runs?;
@@ -429,14 +447,16 @@ fn window_runs(
                 &n.start,
                 super::evaluate::WINDOW_MEASURE_PERIODS,
             )?;
-            Ok((
-                n.omega,
-                e.body / z0,
-                e.force,
-                e.travel,
-                0.0,
-                (Some(n.start.clone()), false, settle),
-            ))
+            Ok(Run {
+                omega: n.omega,
+                body: e.body / z0,
+                force: e.force,
+                travel: e.travel,
+                tyre: 0.0,
+                start: Some(n.start.clone()),
+                first_harmonic: false,
+                settle,
+            })
         })
         .collect()
 }
@@ -466,34 +486,34 @@ fn check_of_runs(runs: &[Run], notes: Vec<String>) -> Check {
     let top = |k: fn(&Run) -> f64| runs.iter().map(k).fold(0.0, f64::max);
     let peak = runs
         .iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or((f64::NAN, f64::NAN), |r| (r.1, r.0));
+        .max_by(|a, b| a.body.total_cmp(&b.body))
+        .map_or((f64::NAN, f64::NAN), |r| (r.body, r.omega));
     let start = |measures: &'static str, k: fn(&Run) -> f64| {
         runs.iter().max_by(|a, b| k(a).total_cmp(&k(b))).map(|r| {
-            let (x0, v0) = r.5 .0.clone().unwrap_or_default();
+            let (x0, v0) = r.start.clone().unwrap_or_default();
             RunStart {
                 measures,
-                omega: r.0,
+                omega: r.omega,
                 x0,
                 v0,
-                first_harmonic: r.5 .1,
-                periods: if r.5 .1 {
+                first_harmonic: r.first_harmonic,
+                periods: if r.first_harmonic {
                     8
                 } else {
                     super::evaluate::WINDOW_MEASURE_PERIODS
                 },
-                settle: r.5 .2,
+                settle: r.settle,
                 value: k(r),
             }
         })
     };
-    let starts = [start("peak", |r| r.1), start("max_force", |r| r.2)];
+    let starts = [start("peak", |r| r.body), start("max_force", |r| r.force)];
     Check {
         objective: peak.0,
         peak_omega: peak.1,
-        max_force: top(|r| r.2),
-        max_travel: top(|r| r.3),
-        max_tyre_load: top(|r| r.4),
+        max_force: top(|r| r.force),
+        max_travel: top(|r| r.travel),
+        max_tyre_load: top(|r| r.tyre),
         points: runs.len(),
         runs: starts.into_iter().flatten().collect(),
         notes,
