@@ -114,11 +114,7 @@ fn spec(free: Vec<Gain>, sampler: Sampler, limits: Vec<(Limit, f64)>) -> TuneSpe
 fn assert_probes_back_the_stop(t: &tune::Tuned) {
     assert!(!t.optimality.is_empty(), "no optimality probes");
     if t.stop == tune::StopReason::Converged {
-        for p in t
-            .optimality
-            .iter()
-            .filter(|p| p.step.contains("1%") || p.step.contains("0.001"))
-        {
+        for p in t.optimality.iter().filter(|p| p.near) {
             assert!(
                 !(p.feasible && p.objective < t.best.objective * (1.0 - 1e-4)),
                 "converged, yet the probe {} at {:?} is better: {} < {}",

@@ -109,7 +109,7 @@ fn rms_alpha_with_a_force_limit_reaches_the_dense_grid_of_road_runs() {
     );
     // Converged only when no ±1 % probe is feasible and better.
     if t.stop == tune::StopReason::Converged {
-        for p in t.optimality.iter().filter(|p| p.step.contains("1%")) {
+        for p in t.optimality.iter().filter(|p| p.near) {
             assert!(!(p.feasible && p.objective < t.best.objective * (1.0 - 1e-4)));
         }
     }

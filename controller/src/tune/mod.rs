@@ -647,6 +647,11 @@ pub struct Probe {
     pub gains: Gains,
     /// The move, relative to the gain (`0.01`, `-0.1`, …) or absolute for a gain near 0.
     pub step: String,
+    /// The gain moved.
+    pub gain: Gain,
+    /// A near probe: ±1 % of the gain (±0.1 % of its interval near 0), whose slopes the
+    /// probes' model step uses and which decides `converged`; else a far one (±10 %, ±1 %).
+    pub near: bool,
     /// Verified objective there.
     pub objective: f64,
     /// Each limit's verified value there, in the spec's order.

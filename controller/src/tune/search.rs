@@ -19,7 +19,7 @@
 use super::error::{refuse, Result, TuneError};
 use super::evaluate::{better, Evaluation, Evaluator};
 use super::{
-    start_gains, step, Gains, Iteration, Probe, ScanPoint, StepKind, StopReason, StopTest,
+    start_gains, step, Gain, Gains, Iteration, Probe, ScanPoint, StepKind, StopReason, StopTest,
     TuneSpec, Tuned,
 };
 use crate::config::Config;
@@ -562,10 +562,7 @@ fn probe_slopes(
             let i = gain.index();
             let near: Vec<&Probe> = probes
                 .iter()
-                .filter(|p| {
-                    p.step.starts_with(gain.name())
-                        && (p.step.contains("1%") || p.step.contains("0.001"))
-                })
+                .filter(|p| p.gain == gain && p.near)
                 .filter(|p| p.objective.is_finite() && p.limits.iter().all(|v| v.is_finite()))
                 .collect();
             let slope = |a: (f64, f64), b: (f64, f64)| (b.1 - a.1) / (b.0 - a.0);
@@ -830,27 +827,25 @@ enum ProbeReach {
 /// The moves of the probes for a gain at `x` in `[lo, hi]`: ±1 % and ±10 % of it, or ±0.1 %
 /// and ±1 % of the interval for a gain within 1 % of the interval from 0; with
 /// [`ProbeReach::Near`] only the smaller ones.
-fn probe_moves(x: f64, lo: f64, hi: f64, reach: ProbeReach) -> Vec<(f64, String)> {
+fn probe_moves(x: f64, lo: f64, hi: f64, reach: ProbeReach) -> Vec<(f64, String, bool)> {
     let span = hi - lo;
-    let keep = |i: usize| reach == ProbeReach::All || i == 1 || i == 2;
-    let moves: Vec<(f64, String)> = if x.abs() < 0.01 * span {
+    let near = |i: usize| i == 1 || i == 2;
+    let moves: Vec<(f64, String, bool)> = if x.abs() < 0.01 * span {
         [-0.01, -0.001, 0.001, 0.01]
             .into_iter()
             .enumerate()
-            .filter(|&(i, _)| keep(i))
-            .map(|(_, f)| (x + f * span, format!("{:+} of the interval", f)))
+            .map(|(i, f)| (x + f * span, format!("{:+} of the interval", f), near(i)))
             .collect()
     } else {
         [-0.1, -0.01, 0.01, 0.1]
             .into_iter()
             .enumerate()
-            .filter(|&(i, _)| keep(i))
-            .map(|(_, f)| (x * (1.0 + f), format!("{:+}%", f * 100.0)))
+            .map(|(i, f)| (x * (1.0 + f), format!("{:+}%", f * 100.0), near(i)))
             .collect()
     };
     moves
         .into_iter()
-        .filter(|(v, _)| *v >= lo && *v <= hi)
+        .filter(|(v, _, near)| *v >= lo && *v <= hi && (*near || reach == ProbeReach::All))
         .collect()
 }
 
@@ -862,13 +857,13 @@ fn probes(
     best: &Evaluation,
     reach: ProbeReach,
 ) -> Result<Vec<Probe>> {
-    let mut points: Vec<(Gains, String)> = vec![];
+    let mut points: Vec<(Gains, String, Gain, bool)> = vec![];
     for &gain in &spec.free {
         let (lo, hi) = spec.bounds[gain.index()];
-        for (v, what) in probe_moves(best.gains[gain.index()], lo, hi, reach) {
+        for (v, what, near) in probe_moves(best.gains[gain.index()], lo, hi, reach) {
             let mut g = best.gains;
             g[gain.index()] = v;
-            points.push((g, format!("{} {what}", gain.name())));
+            points.push((g, format!("{} {what}", gain.name()), gain, near));
         }
     }
     let evals = ev.evaluate_all(&points.iter().map(|p| p.0).collect::<Vec<_>>())?;
@@ -876,9 +871,11 @@ fn probes(
     Ok(points
         .into_iter()
         .zip(evals)
-        .map(|((gains, step), e)| Probe {
+        .map(|((gains, step, gain, near), e)| Probe {
             gains,
             step,
+            gain,
+            near,
             objective: e.objective,
             limits: spec.limits.iter().map(|&(l, _)| e.limit_value(l)).collect(),
             feasible: e.feasible(spec),
