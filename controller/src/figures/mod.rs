@@ -4,20 +4,19 @@
 //! platform, [`quarter_car`]: Fig 15); [`REGISTRY`] lists them and drives the progress bar;
 //! the index page is rendered from their typed [`Figure`] results.
 
+pub mod error;
 pub mod platform;
 pub mod quarter_car;
 
 use crate::analysis::freq::{check_harmonics, Curve, FreqSpec};
 use crate::analysis::simulate::TimeSeries;
 use crate::config::Config;
+use crate::file::FileError;
 use crate::fmu::Fmu;
 use crate::plants::Param;
 use crate::progress::Progress;
 use crate::settings::NumericalSettings;
 use crate::table::Table;
-pub mod error;
-
-use crate::file::FileError;
 use error::{FigureError, Result};
 use quick_xml::escape::escape;
 use qzs_model::spring::ForceLaw;

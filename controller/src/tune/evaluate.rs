@@ -57,6 +57,17 @@ pub struct NonPeriodic {
     pub start: (Vec<f64>, Vec<f64>),
 }
 
+impl NonPeriodic {
+    /// Its value of limit `l` (the tyre load is not measured in a window: 0).
+    pub fn limit_value(&self, l: Limit) -> f64 {
+        match l {
+            Limit::MaxForce => self.force,
+            Limit::MaxTravel => self.travel,
+            Limit::MaxTyreLoad => 0.0,
+        }
+    }
+}
+
 /// How much of a gain point's motion without a periodic state an evaluation measures.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum WindowPolicy {
@@ -313,9 +324,14 @@ impl<'a> Evaluator<'a> {
 
     /// Whether the periodic states of `e` alone break a limit of [`Self::skipping_above`].
     fn beyond_skip_limits(&self, e: &Evaluation) -> bool {
+        self.breaks_skip_limit(|l| e.limit_value(l))
+    }
+
+    /// Whether the values `value(limit)` break a limit of [`Self::skipping_above`].
+    fn breaks_skip_limit(&self, value: impl Fn(Limit) -> f64) -> bool {
         self.skip_above
             .iter()
-            .any(|&(l, v)| e.limit_value(l) > v * (1.0 + super::LIMIT_SLACK))
+            .any(|&(l, v)| value(l) > v * (1.0 + super::LIMIT_SLACK))
     }
 
     /// The scenarios' configurations.
@@ -553,7 +569,12 @@ impl<'a> Evaluator<'a> {
         let finite =
             !samples.is_empty() && samples.iter().all(|s| s.den().at(g).norm().is_finite());
         let (peak, peak_omega) = step::peak(&samples, g);
-        let np_max = |f: fn(&NonPeriodic) -> f64| non_periodic.iter().map(f).fold(0.0, f64::max);
+        let np_max = |l: Limit| {
+            non_periodic
+                .iter()
+                .map(|n| n.limit_value(l))
+                .fold(0.0, f64::max)
+        };
         let (peak, peak_omega) = match non_periodic.iter().max_by(|a, b| a.body.total_cmp(&b.body))
         {
             Some(n) if n.body > peak => (n.body, n.omega),
@@ -569,8 +590,8 @@ impl<'a> Evaluator<'a> {
             stable: finite,
             objective,
             peak_omega,
-            max_force: lim(Limit::MaxForce).max(np_max(|n| n.force)),
-            max_travel: lim(Limit::MaxTravel).max(np_max(|n| n.travel)),
+            max_force: lim(Limit::MaxForce).max(np_max(Limit::MaxForce)),
+            max_travel: lim(Limit::MaxTravel).max(np_max(Limit::MaxTravel)),
             max_tyre_load: lim(Limit::MaxTyreLoad),
             samples,
             non_periodic,
@@ -639,10 +660,8 @@ impl<'a> Evaluator<'a> {
             });
         }
         let curve = periodic.curve.clone().expect("a curve-based evaluation");
-        let breaks = |measured: &[NonPeriodic]| {
-            let e = self.summarise(g, periodic.samples.clone(), measured.to_vec(), None);
-            self.beyond_skip_limits(&e)
-        };
+        // The periodic states break no limit here, so the point breaks one once a window does.
+        let breaks = |n: &NonPeriodic| self.breaks_skip_limit(|l| n.limit_value(l));
         let stop: Option<&WindowStop<'_>> =
             (windows == WindowPolicy::UntilOneBreaks).then_some(&breaks);
         let (non_periodic, cut) = measure_windows(&curve, cfg, spec.band, stop);
@@ -795,8 +814,8 @@ fn window_omegas((from, to): (f64, f64), band: (f64, f64)) -> Vec<f64> {
 /// frequencies of [`window_omegas`], then once more beside the largest body motion, force and
 /// travel of each window (see [`refinements`]); each run started from the state the sweep left
 /// (nudged off symmetry as the sweep's own simulations are). In frequency order per window.
-/// With `stop`, the runs go in batches of [`WINDOW_BATCH`] and end once `stop` holds for
-/// those measured so far (then `true` is returned beside them).
+/// With `stop`, the runs go in batches of [`WINDOW_BATCH`] and end after the batch where
+/// `stop` holds for a window (then `true` is returned beside them).
 fn measure_windows(
     curve: &Curve,
     cfg: &Config,
@@ -839,16 +858,16 @@ fn measure_windows(
     (measured.into_iter().map(|(_, n)| n).collect(), cut)
 }
 
-/// Whether the windows measured so far break a limit (the measurement then stops).
-type WindowStop<'s> = dyn Fn(&[NonPeriodic]) -> bool + Sync + 's;
+/// Whether a measured window breaks a limit (the measurement then stops).
+type WindowStop<'s> = dyn Fn(&NonPeriodic) -> bool + Sync + 's;
 
 /// Window runs per batch where an evaluation stops measuring once a limit breaks: two rounds
 /// of a 2-core machine.
 const WINDOW_BATCH: usize = 4;
 
 /// The runs of `jobs` (frequency, window index into `found`), in parallel: each measured
-/// window sample with its window; with `stop`, in batches until it holds for all measured
-/// so far, `true` beside them when it did.
+/// window sample with its window; with `stop`, in batches until it holds for a window of one,
+/// `true` beside them when it did.
 fn run_windows(
     curve: &Curve,
     cfg: &Config,
@@ -861,9 +880,10 @@ fn run_windows(
     };
     let mut measured: Vec<(usize, NonPeriodic)> = vec![];
     for batch in jobs.chunks(WINDOW_BATCH) {
-        measured.extend(run_window_jobs(curve, cfg, found, batch));
-        let values: Vec<NonPeriodic> = measured.iter().map(|(_, n)| n.clone()).collect();
-        if stop(&values) {
+        let runs = run_window_jobs(curve, cfg, found, batch);
+        let broke = runs.iter().any(|(_, n)| stop(n));
+        measured.extend(runs);
+        if broke {
             return (measured, true);
         }
     }

@@ -190,8 +190,8 @@ fn sampling(road: &IsoRoad) -> (f64, usize) {
 pub fn road_run(road: &IsoRoad, cfg: &Config, g: &Gains, output: Perf) -> Result<RoadRun> {
     let tau = time_constant(super::linear_stability(cfg, g)?);
     let rc = road.config(cfg)?;
-    let scale = Scale::of_config(&rc)?;
     let mut p = rc.parameters()?;
+    let scale = Scale::of_parameters(&p, rc.harmonic_road().z0);
     p.feedback = qzs_model::sensor::Feedback {
         alpha: g[0],
         delta: g[1],

@@ -95,10 +95,15 @@ impl Scale {
     /// The scale of the plant `sys` under its road: the plant's road contact (its tyre)
     /// carrying the plant and the sensor (standard gravity 9.80665 m/s²).
     pub fn of(sys: &PlantSystem) -> Scale {
-        let contact = sys.params.host().road_contact();
+        Scale::of_parameters(&sys.params, sys.road.z0)
+    }
+
+    /// The scale of the model `p` under the road amplitude `z0` (see [`Scale::of`]).
+    pub fn of_parameters(p: &qzs_model::Parameters, z0: f64) -> Scale {
+        let contact = p.host().road_contact();
         Scale {
-            z0: sys.road.z0,
-            wheel_load: (contact.carried_mass + sys.params.sensor.mass) * 9.80665,
+            z0,
+            wheel_load: (contact.carried_mass + p.sensor.mass) * 9.80665,
             tyre: (contact.stiffness, contact.damping),
         }
     }

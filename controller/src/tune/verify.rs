@@ -360,8 +360,8 @@ fn fmu_check_one(
     hb: Option<&Evaluation>,
 ) -> Result<Check> {
     let fmu = Fmu::load(&f.path)?;
-    let z0 = cfg.harmonic_road().z0;
     let scale = super::samples::Scale::of_config(cfg)?;
+    let z0 = scale.z0;
     let ours = f.names == FmuNames::default();
     let omegas = match hb {
         Some(e) => check_omegas(spec, e),

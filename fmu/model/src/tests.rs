@@ -344,7 +344,7 @@ fn an_unstable_linearised_loop_is_reported_with_the_growth_the_motion_shows() {
 fn the_road_contact_is_what_the_road_pushes_through_and_what_it_carries() {
     use crate::plant::Plant;
     use num_dual::Dual64;
-    for kind in [PlantKind::Platform, PlantKind::QuarterCar] {
+    for kind in PlantKind::ALL {
         let p = with_plant(paper_quarter_car(ForceLaw::Exact), kind);
         let rest = [Dual64::from(0.0); 6];
         let dofs = p.plant.dofs();
@@ -375,7 +375,7 @@ fn the_road_contact_is_what_the_road_pushes_through_and_what_it_carries() {
     }
 }
 
-/// The mass of the plant's dof with role `role` (the paper's values, written here).
+/// The mass of the plant's dof with role `role`, read from its own parameter struct.
 fn mass_of(host: &Host, role: plant::DofRole) -> f64 {
     match (host, role) {
         (Host::Platform(q), plant::DofRole::Body) => q.mass,

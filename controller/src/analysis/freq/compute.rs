@@ -79,10 +79,8 @@ pub fn compute_curve_from(
     let mut known = known.filter(|k| k.branch.harmonics == spec.harmonics);
     loop {
         let curve = match known.take() {
-            Some(mut k) if spec.convergence_check || spec.auto_harmonics => {
-                k.events.push(Event::Convergence(convergence(&k, &spec)));
-                k
-            }
+            // The known curve is this one up to the check: only the check is left to do.
+            Some(k) if spec.convergence_check || spec.auto_harmonics => with_convergence(k, &spec),
             _ => compute_curve_at(label.clone(), base.clone(), &spec)?,
         };
         let c = spec.numerics.convergence;
@@ -175,10 +173,15 @@ pub fn complete_curve(mut curve: Curve, spec: &FreqSpec) -> Curve {
     let stroke = curve.mark_validity(&limits);
     curve.events.extend(stroke);
     if spec.convergence_check || spec.auto_harmonics {
-        curve
-            .events
-            .push(Event::Convergence(convergence(&curve, spec)));
+        curve = with_convergence(curve, spec);
     }
+    curve
+}
+
+/// `curve` with the convergence check in H as its last event (see [`convergence`]).
+fn with_convergence(mut curve: Curve, spec: &FreqSpec) -> Curve {
+    let check = convergence(&curve, spec);
+    curve.events.push(Event::Convergence(check));
     curve
 }
 
