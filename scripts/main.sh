@@ -11,9 +11,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 cargo run --quiet --release -p qzs-model-description >/dev/null
-cargo build --quiet --release -p qzs-controller --bin qzs
+cargo build --quiet --profile dist -p qzs-controller --bin qzs
 mkdir -p target/tune
-qzs=target/release/qzs
+qzs=target/dist/qzs
 echo "== tuning α and δ under 1500 N, robust over z0 = 15 and 35 mm"
 "$qzs" tune --gains alpha,delta --max-force 1500 --vary road.z0=0.015,0.035 --scan 5 \
     --report target/tune/result.json --write-config target/tune/tuned.toml \
