@@ -755,8 +755,16 @@ fn run_shows_no_unsettled_or_unstable_motion_as_a_steady_state() {
             );
         }
     }
-    // The §IV platform at z0 = 1 mm settles slowly (the sensor's light damping): not yet after
-    // 100 s; after 300 s its sensor error is the one a longer settling gives.
+    refused(
+        &["run", "--fmu", &fmu(), "--omega", "1e-9"],
+        "is longer than the settling time --settle 100 s",
+    );
+}
+
+/// The §IV platform at z0 = 1 mm settles slowly (the sensor's light damping): `run` says it
+/// has not settled after 100 s; after 300 s its sensor error is the one a longer settling gives.
+#[test]
+fn run_reports_a_slowly_settling_platform_as_not_settled_until_it_is() {
     let at = |settle: &str| {
         let args = [
             "run",
@@ -789,10 +797,6 @@ fn run_shows_no_unsettled_or_unstable_motion_as_a_steady_state() {
         "{} {}",
         e(&settled),
         e(&long)
-    );
-    refused(
-        &["run", "--fmu", &fmu(), "--omega", "1e-9"],
-        "is longer than the settling time --settle 100 s",
     );
 }
 
@@ -941,8 +945,8 @@ fn frequency_limit_and_zero_amplitude_are_refused_alike_everywhere() {
 }
 
 /// The small ones: enumeration items by name, one option named per range error, limits with
-/// units, a stroke range beyond the geometry warned about, an output refused as an input,
-/// wheel lift-off warned about, and rounded numbers in the accuracy summary.
+/// units, a stroke range beyond the geometry warned about, an output refused as an input, and
+/// rounded numbers in the accuracy summary.
 #[test]
 fn items_by_name_units_on_limits_and_precise_refusals() {
     let platform = json(&["design", "--set", "plant=platform"]);
@@ -1003,7 +1007,20 @@ fn items_by_name_units_on_limits_and_precise_refusals() {
             .into_iter()
             .any(|w| w.split_once('.').is_some_and(|(_, f)| f.len() > 9))
     };
-    // Under a 50 N limit the tyre load stays above the static wheel load: lift-off is warned.
+    let summary: Vec<String> = notes(&accuracy)
+        .into_iter()
+        .filter(|n| n.contains("between"))
+        .collect();
+    assert!(
+        !summary.is_empty() && !summary.iter().any(long),
+        "{summary:?}"
+    );
+}
+
+/// Under a 50 N limit the tyre load stays above the static wheel load: the wheel's lift-off
+/// is warned about, at the start and at the result.
+#[test]
+fn wheel_lift_off_is_warned_at_the_start_and_at_the_result() {
     let lifted = json(&linear_tune(&fmu(), "50"));
     let warnings = lifted["warnings"].as_array().unwrap();
     assert!(lifted["after"]["max_tyre_load"].as_f64().unwrap() > 1.0);
@@ -1016,14 +1033,6 @@ fn items_by_name_units_on_limits_and_precise_refusals() {
             "{which}: {warnings:?}"
         );
     }
-    let summary: Vec<String> = notes(&accuracy)
-        .into_iter()
-        .filter(|n| n.contains("between"))
-        .collect();
-    assert!(
-        !summary.is_empty() && !summary.iter().any(long),
-        "{summary:?}"
-    );
 }
 
 /// The solid legend entries of an SVG written by `qzs`: (y, stroke colour) of each.

@@ -504,6 +504,36 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
     );
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let alpha = j["gains"]["controller.alpha"].as_f64().unwrap();
+    assert_converged_report(&j);
+    // The limit holds when checked by FMU time simulation around the force peak (1 %).
+    let cfg = Config::from_sources(Some(&toml), &[]).unwrap();
+    assert_eq!(cfg.values.r(qzs_model::variables::Var::Alpha), alpha);
+    let fmu = qzs_controller::fmu::Fmu::load(&path).unwrap();
+    let (reals, ints) = cfg.assignments();
+    let mut worst: f64 = 0.0;
+    for (i, w) in (0..40).map(|i| 40f64.powf(i as f64 / 39.0)).enumerate() {
+        let amp = qzs_controller::analysis::run::harmonic_point(
+            &fmu,
+            &format!("check-{i}"),
+            &reals,
+            &ints,
+            w,
+            60.0,
+            8,
+        )
+        .unwrap()
+        .force
+        .amplitude;
+        worst = worst.max(amp);
+    }
+    assert!(worst <= 300.0 * 1.01, "FMU force {worst} N over the limit");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The JSON report of a converged α tuning under a force limit: δ untouched, the objective
+/// improved, the limit named, no errors, the scan, the probes (none better) and both
+/// verifications present.
+fn assert_converged_report(j: &serde_json::Value) {
     assert!(j["gains"]["controller.delta"].as_f64().unwrap() == 0.0);
     assert!(j["objective"]["after"].as_f64().unwrap() < j["objective"]["before"].as_f64().unwrap());
     assert_eq!(j["constraints"][0]["name"], "max_force");
@@ -531,29 +561,6 @@ fn the_cli_contract_and_limits_checked_by_fmu_time_simulation() {
             );
         }
     }
-    // The limit holds when checked by FMU time simulation around the force peak (1 %).
-    let cfg = Config::from_sources(Some(&toml), &[]).unwrap();
-    assert_eq!(cfg.values.r(qzs_model::variables::Var::Alpha), alpha);
-    let fmu = qzs_controller::fmu::Fmu::load(&path).unwrap();
-    let (reals, ints) = cfg.assignments();
-    let mut worst: f64 = 0.0;
-    for (i, w) in (0..40).map(|i| 40f64.powf(i as f64 / 39.0)).enumerate() {
-        let amp = qzs_controller::analysis::run::harmonic_point(
-            &fmu,
-            &format!("check-{i}"),
-            &reals,
-            &ints,
-            w,
-            60.0,
-            8,
-        )
-        .unwrap()
-        .force
-        .amplitude;
-        worst = worst.max(amp);
-    }
-    assert!(worst <= 300.0 * 1.01, "FMU force {worst} N over the limit");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// RMS body acceleration [m/s²] of the linear car under the ISO 8608 class-C road at 20 m/s

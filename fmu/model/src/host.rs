@@ -1,78 +1,100 @@
-//! The plants there are: [`Host`] lists each plant of its own file once, [`PlantKind`] names it
-//! by its FMU code, and [`with_plant!`] dispatches a [`Plant`] call to the one a parameter set
-//! names. A new plant is one variant of each enum here, one arm of the macro, of
-//! [`Host::kind`] and of [`PlantKind::code`] and [`PlantKind::doc_html`].
+//! The plants there are, generated from the one list in the crate root (`plants!`):
+//! [`Host`] holds the plant a parameter set names with its own parameters, [`PlantKind`] names
+//! it by its FMU code, and `with_plant!` dispatches a [`Plant`] call to it. Nothing here
+//! changes when a plant is added.
 
 use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
-use super::platform::Platform;
-use super::quarter_car::QuarterCar;
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State};
 use num_dual::DualNum;
 
-/// Which host plant carries the sensor.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PlantKind {
-    /// The 2-DOF platform of §III–IV.
-    Platform,
-    /// The quarter car with sensor feedback of §VI.
-    QuarterCar,
+/// [`PlantKind`] and [`Host`] from the list of plants.
+macro_rules! host_types {
+    ([$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
+        /// Which host plant carries the sensor.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub enum PlantKind {
+            $(#[doc = $description] $plant,)*
+        }
+
+        impl PlantKind {
+            /// Every plant, in the order of their codes.
+            pub const ALL: [PlantKind; [$($code),*].len()] = [$(PlantKind::$plant),*];
+
+            /// The items of the FMU's `plant` enumeration: name and description, by code.
+            pub const ITEMS: [(&'static str, &'static str); [$($code),*].len()] =
+                [$(($item, $description)),*];
+
+            /// The FMU's `plant` code.
+            pub fn code(self) -> i32 {
+                match self {
+                    $(PlantKind::$plant => $code,)*
+                }
+            }
+
+            /// The plant's section of the FMU's documentation page (its equations), from its
+            /// file.
+            pub fn doc_html(self) -> &'static str {
+                match self {
+                    $(PlantKind::$plant => super::$module::DOC_HTML,)*
+                }
+            }
+        }
+
+        /// The plant a parameter set names, with its own parameters (and only its own).
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum Host {
+            $(#[doc = $description] $plant(super::$module::$plant),)*
+        }
+
+        impl Host {
+            /// Which plant this is.
+            pub fn kind(&self) -> PlantKind {
+                match self {
+                    $(Host::$plant(_) => PlantKind::$plant,)*
+                }
+            }
+        }
+    };
+}
+
+plants!(host_types);
+
+/// The description of the FMU's `plant` parameter: each plant's code and description.
+macro_rules! plant_description {
+    ([$first_module:ident::$first:ident = $first_code:literal, $first_item:literal, $first_description:literal, $first_rows:ident;
+      $($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
+        concat!("Host plant: ", $first_code, " = ", $first_description $(, ", ", $code, " = ", $description)*)
+    };
 }
 
 impl PlantKind {
-    /// Every plant, in the order of their codes.
-    pub const ALL: [PlantKind; 2] = [PlantKind::Platform, PlantKind::QuarterCar];
-
-    /// The FMU's `plant` code (1 platform, 2 quarter car).
-    pub fn code(self) -> i32 {
-        match self {
-            PlantKind::Platform => 1,
-            PlantKind::QuarterCar => 2,
-        }
-    }
+    /// The description of the FMU's `plant` parameter, e.g. `Host plant: 1 = …, 2 = …`.
+    pub const DESCRIPTION: &'static str = plants!(plant_description);
 
     /// The plant selected by the FMU's `plant` code.
     pub fn from_code(code: i32) -> Option<Self> {
         PlantKind::ALL.into_iter().find(|k| k.code() == code)
     }
-
-    /// The plant's section of the FMU's documentation page (its equations), from its file.
-    pub fn doc_html(self) -> &'static str {
-        match self {
-            PlantKind::Platform => super::platform::DOC_HTML,
-            PlantKind::QuarterCar => super::quarter_car::DOC_HTML,
-        }
-    }
 }
 
-/// The plant a parameter set names, with its own parameters (and only its own).
-#[derive(Clone, Debug, PartialEq)]
-pub enum Host {
-    /// The 2-DOF platform of §III–IV.
-    Platform(Platform),
-    /// The quarter car of §VI.
-    QuarterCar(QuarterCar),
-}
-
-/// Calls `$body` with `$p` bound to the plant inside `$host`.
+/// Calls `$body` with `$p` bound to the plant inside `$host` (a [`Host`]).
 macro_rules! with_plant {
     ($host:expr, $p:ident => $body:expr) => {
+        plants!(plant_match, ($host), $p, ($body))
+    };
+}
+
+/// The `match` of `with_plant!` over the list of plants.
+macro_rules! plant_match {
+    (($host:expr), $p:ident, ($body:expr), [$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
         match $host {
-            Host::Platform($p) => $body,
-            Host::QuarterCar($p) => $body,
+            $(Host::$plant($p) => $body,)*
         }
     };
 }
 
 impl Host {
-    /// Which plant this is.
-    pub fn kind(&self) -> PlantKind {
-        match self {
-            Host::Platform(_) => PlantKind::Platform,
-            Host::QuarterCar(_) => PlantKind::QuarterCar,
-        }
-    }
-
     /// The degree of freedom with role `role`, if the plant has one.
     pub fn dof(&self, role: DofRole) -> Option<Dof> {
         self.dofs().iter().copied().find(|d| d.role == role)

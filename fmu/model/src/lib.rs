@@ -5,21 +5,46 @@
 //! excitations, the integrator and the outputs the FMU reports, and [`variables`], the variable
 //! table that the FMI layer (the `qzs-fmu` crate) and the XML generator both read.
 //!
-//! Each plant's physics is in one file: [`platform`] (paper §III–IV) and [`quarter_car`]
-//! (paper §VI), each implementing [`plant::Plant`]; [`host`] is the one place that lists the
-//! plants; [`Parameters::plant`] holds the one a parameter set names (built by
-//! [`variables::parameters`]). The sensor is in
-//! [`sensor`], its spring law in [`spring`]. All quantities are SI.
+//! Each plant is one file: [`platform`] (paper §III–IV) and [`quarter_car`] (paper §VI), each
+//! declaring its parameters (struct fields and FMU variables at once) and implementing
+//! [`plant::Plant`]; `plants!` below is the one place that lists the plants, and [`host`],
+//! the `plant` enumeration and the variable table are generated from that list;
+//! [`Parameters::plant`] holds the one a parameter set names (built by
+//! [`variables::parameters`]). The sensor is in [`sensor`], its spring law in [`spring`]. All
+//! quantities are SI.
 
 #![forbid(unsafe_code)]
+
+/// The host plants, each registered once, in the order of their codes:
+/// `module::Type = FMU code, enumeration item, description, rows;`. The module is the plant's
+/// file; its modules, [`host::PlantKind`], [`host::Host`], the `plant` enumeration and the
+/// variable table's plant parameters are generated from this list: `plants!(then, args…)`
+/// calls the macro `then!` with `args…` and then the list in brackets. `rows` places the
+/// plant's parameter rows in the variable table: `inserted` where the first two plants' have
+/// always been, `appended` at its end for any plant added since (value references are only
+/// ever appended).
+macro_rules! plants {
+    ($then:ident $(, $arg:tt)*) => {
+        $then! { $($arg,)* [
+            platform::Platform = 1, "platform", "2-DOF platform (paper §III–IV)", inserted;
+            quarter_car::QuarterCar = 2, "quarterCar", "quarter car with sensor feedback (paper §VI)", inserted;
+        ] }
+    };
+}
+
+/// Declares the registered plants' modules.
+macro_rules! plant_modules {
+    ([$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
+        $(pub mod $module;)*
+    };
+}
 
 pub mod excitation;
 pub mod host;
 pub mod integrator;
 pub mod linear;
 pub mod plant;
-pub mod platform;
-pub mod quarter_car;
+plants!(plant_modules);
 pub mod road_grid;
 pub mod sensor;
 pub mod spring;

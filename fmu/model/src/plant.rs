@@ -1,12 +1,43 @@
 //! What a host plant is: its degrees of freedom (with names and roles), its equations of
 //! motion, the outputs that depend on its frame (wheel, suspension travel, tyre deflection) and
 //! the energy of its own masses and springs. Each plant implements [`Plant`] once, in its own
-//! file ([`crate::platform`], [`crate::quarter_car`]); [`crate::host::Host`] is the one place
-//! that lists them.
+//! file ([`crate::platform`], [`crate::quarter_car`]), and declares its parameters there: a
+//! `parameters!` macro whose rows are at once the plant struct's fields (made by
+//! `parameter_struct!`) and the variable table's rows (spliced in by [`crate::variables`]).
+//! The crate root's `plants!` is the one place that lists the plants.
 
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State};
 use num_dual::DualNum;
+
+/// The plant struct of a plant's `parameters!` rows: one `f64` field per row, with the row's
+/// documentation. A row reads
+/// `/// doc` `field: VarId = constructor("fmu.name", unit, start, description) as Suspect;`,
+/// where the constructor is one of the variable table's (`positive`, `non_negative`, …) and
+/// `as Mass` / `as Stiffness` (optional) marks the parameters an absurd acceleration most
+/// likely comes from ([`Suspect`]).
+macro_rules! parameter_struct {
+    ({ $(#[$attr:meta])* $name:ident } [$(
+        $(#[$doc:meta])* $field:ident: $id:ident = $ctor:ident($($arg:tt)*) $(as $role:ident)?;
+    )*]) => {
+        $(#[$attr])*
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct $name {
+            $($(#[$doc])* pub $field: f64,)*
+        }
+    };
+}
+pub(crate) use parameter_struct;
+
+/// What a plant parameter is to the check of an absurd acceleration, which names the smallest
+/// mass or the largest stiffness relative to its default.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Suspect {
+    /// A mass.
+    Mass,
+    /// A stiffness.
+    Stiffness,
+}
 
 /// What a degree of freedom is in the host/sensor system.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

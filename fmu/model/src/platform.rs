@@ -11,7 +11,7 @@
 //! quarter car's; with the defaults α = 0 and f_ext = 0 it vanishes and the paper's model is
 //! recovered. The paper (§IV) damps the sensor to the inertial frame (`c_abs`).
 
-use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
+use super::plant::{parameter_struct, ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
@@ -42,18 +42,28 @@ const DOFS: [Dof; 2] = [
     },
 ];
 
-/// Platform parameters (SI units), defaults from the paper's §IV.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Platform {
-    /// Platform mass M1 [kg].
-    pub mass: f64,
-    /// Linear support stiffness k1l [N/m].
-    pub k_lin: f64,
-    /// Cubic support stiffness k1n [N/m³].
-    pub k_cubic: f64,
-    /// Support damping c1 [N·s/m].
-    pub c: f64,
+/// The platform's parameters, each declared once: a field of [`Platform`] and its FMU
+/// variable, a row of the variable table (see `parameter_struct!` in [`super::plant`]).
+macro_rules! parameters {
+    ($then:ident $(, $arg:tt)*) => {
+        $then! { $($arg,)* {
+            /// Platform parameters (SI units), defaults from the paper's §IV.
+            Platform
+        } [
+            /// Platform mass M1 [kg].
+            mass: PlatformM = positive("platform.M", "kg", 15.0, "Platform mass M1 (plant 1)") as Mass;
+            /// Linear support stiffness k1l [N/m].
+            k_lin: PlatformKLin = non_negative("platform.k_lin", "N/m", 5000.0, "Linear support stiffness k1l of the platform (plant 1)") as Stiffness;
+            /// Cubic support stiffness k1n [N/m³].
+            k_cubic: PlatformKCubic = non_negative("platform.k_cubic", "N/m3", 1e5, "Cubic support stiffness k1n of the platform (plant 1)") as Stiffness;
+            /// Support damping c1 [N·s/m].
+            c: PlatformC = non_negative("platform.c", "N.s/m", 2.0, "Support damping c1 of the platform (plant 1)");
+        ] }
+    };
 }
+pub(crate) use parameters;
+
+parameters!(parameter_struct);
 
 impl Plant for Platform {
     fn name(&self) -> &'static str {

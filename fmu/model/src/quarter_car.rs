@@ -11,7 +11,7 @@
 //! (the paper's eqs 20–22 print the opposite sign): positive α pushes the body back toward its
 //! inertial position. The spring law `f` is exact or Taylor (the paper prints Taylor, eq 18–19).
 
-use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
+use super::plant::{parameter_struct, ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
 use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
 use num_dual::DualNum;
@@ -47,22 +47,32 @@ const DOFS: [Dof; 3] = [
     },
 ];
 
-/// Quarter-car parameters (SI units), defaults from the paper's §VI.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct QuarterCar {
-    /// Wheel (unsprung) mass m1 [kg].
-    pub wheel_mass: f64,
-    /// Body (sprung) mass m2 [kg].
-    pub body_mass: f64,
-    /// Tyre stiffness K1 [N/m].
-    pub tyre_k: f64,
-    /// Tyre damping C1 [N·s/m].
-    pub tyre_c: f64,
-    /// Suspension stiffness K2 [N/m].
-    pub suspension_k: f64,
-    /// Suspension damping C2 [N·s/m].
-    pub suspension_c: f64,
+/// The quarter car's parameters, each declared once: a field of [`QuarterCar`] and its FMU
+/// variable, a row of the variable table (see `parameter_struct!` in [`super::plant`]).
+macro_rules! parameters {
+    ($then:ident $(, $arg:tt)*) => {
+        $then! { $($arg,)* {
+            /// Quarter-car parameters (SI units), defaults from the paper's §VI.
+            QuarterCar
+        } [
+            /// Wheel (unsprung) mass m1 [kg].
+            wheel_mass: WheelM = positive("wheel.m", "kg", 100.0, "Wheel (unsprung) mass m1 (plant 2)") as Mass;
+            /// Body (sprung) mass m2 [kg].
+            body_mass: BodyM = positive("body.m", "kg", 1000.0, "Body (sprung) mass m2 (plant 2)") as Mass;
+            /// Tyre stiffness K1 [N/m].
+            tyre_k: TyreK = positive("tyre.k", "N/m", 101.1e3, "Tyre stiffness K1 (plant 2)") as Stiffness;
+            /// Tyre damping C1 [N·s/m].
+            tyre_c: TyreC = non_negative("tyre.c", "N.s/m", 20.0, "Tyre damping C1 (plant 2)");
+            /// Suspension stiffness K2 [N/m].
+            suspension_k: SuspensionK = positive("suspension.k", "N/m", 42.7e3, "Suspension stiffness K2 (plant 2)") as Stiffness;
+            /// Suspension damping C2 [N·s/m].
+            suspension_c: SuspensionC = non_negative("suspension.c", "N.s/m", 1095.0, "Suspension damping C2 (plant 2)");
+        ] }
+    };
 }
+pub(crate) use parameters;
+
+parameters!(parameter_struct);
 
 impl Plant for QuarterCar {
     fn name(&self) -> &'static str {

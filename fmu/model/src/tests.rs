@@ -41,32 +41,23 @@ fn paper_quarter_car(law: ForceLaw) -> Parameters {
     }
 }
 
-/// The paper's §IV platform (Fig 6's support) in place of the plant of `p`.
-fn with_platform(mut p: Parameters) -> Parameters {
-    p.plant = Host::Platform(Platform {
-        mass: 15.0,
-        k_lin: 5000.0,
-        k_cubic: 1e5,
-        c: 2.0,
-    });
+/// `p` with the plant of `kind` at the variable table's defaults (the paper's quarter car and
+/// platform).
+fn with_plant(mut p: Parameters, kind: PlantKind) -> Parameters {
+    let mut v = crate::variables::Values::default();
+    v.int[crate::variables::Var::Plant as usize] = kind.code();
+    p.plant = crate::variables::parameters(&v).unwrap().plant;
     p
 }
 
-/// `p` with the plant of `kind`: the paper's quarter car or platform.
-fn with_plant(p: Parameters, kind: PlantKind) -> Parameters {
-    match kind {
-        PlantKind::Platform => with_platform(p),
-        PlantKind::QuarterCar => p,
-    }
-}
-
+/// `p` without the dampers of its plant and sensor, and without road excitation.
 fn undamped(mut p: Parameters) -> Parameters {
-    match &mut p.plant {
-        Host::Platform(q) => q.c = 0.0,
-        Host::QuarterCar(q) => {
-            q.tyre_c = 0.0;
-            q.suspension_c = 0.0;
-        }
+    if let Host::Platform(q) = &mut p.plant {
+        q.c = 0.0;
+    }
+    if let Host::QuarterCar(q) = &mut p.plant {
+        q.tyre_c = 0.0;
+        q.suspension_c = 0.0;
     }
     p.sensor.c_rel = 0.0;
     p.sensor.c_abs = 0.0;
@@ -375,12 +366,12 @@ fn the_road_contact_is_what_the_road_pushes_through_and_what_it_carries() {
     }
 }
 
-/// The mass of the plant's dof with role `role`, read from its own parameter struct.
+/// The mass of the plant's dof with role `role`, from its kinetic energy: twice the energy at
+/// unit velocity of that dof alone, at rest otherwise (no spring loaded).
 fn mass_of(host: &Host, role: plant::DofRole) -> f64 {
-    match (host, role) {
-        (Host::Platform(q), plant::DofRole::Body) => q.mass,
-        (Host::QuarterCar(q), plant::DofRole::Wheel) => q.wheel_mass,
-        (Host::QuarterCar(q), plant::DofRole::Body) => q.body_mass,
-        _ => panic!("no such dof"),
-    }
+    use crate::plant::Plant;
+    let dof = host.dof(role).expect("the plant has the dof");
+    let mut x = [0.0; 6];
+    x[dof.v] = 1.0;
+    2.0 * host.energy(&x, 0.0)
 }

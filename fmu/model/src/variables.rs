@@ -9,16 +9,18 @@
 //! One row of the `variables!` invocation declares a variable completely: identifier, name,
 //! causality, variability, type, unit, start, range, description and, for an output, how it is
 //! read from the model's [`Outputs`] and which inputs it depends on directly; [`Var`],
-//! [`VARIABLES`], [`output_value`] and [`output_dependencies`] are generated from it. A new
-//! parameter also needs its line in [`parameters`], which builds the model's nested
+//! [`VARIABLES`], [`output_value`] and [`output_dependencies`] are generated from it. A plant's
+//! parameters are not rows here: each plant declares them in its own file (its `parameters!`,
+//! whose rows are at once the plant struct's fields and the table's rows), and the table splices
+//! them in from the list of plants (`plants!` in the crate root), which also builds the plant
+//! from the stored values. A new parameter of the sensor, the road, the controller or the
+//! solver is a row here and its line in [`parameters`], which builds the model's nested
 //! [`Parameters`] (the road source and the initial state combine several variables).
 
 use crate::excitation::CosineSum;
 use crate::host::Host;
 use crate::integrator::Tolerances;
-use crate::plant::DofRole;
-use crate::platform::Platform;
-use crate::quarter_car::QuarterCar;
+use crate::plant::{DofRole, Suspect};
 use crate::road_grid::GriddedSum;
 use crate::sensor::{Feedback, Sensor};
 use crate::spring::{ForceLaw, QzsSpring};
@@ -433,6 +435,79 @@ macro_rules! variables {
     };
 }
 
+/// The variable table with every registered plant's parameter rows: those `inserted` between
+/// `pre` and `post`, those `appended` after `post` (in the order of the plants' codes, so the
+/// value references stay where they are).
+macro_rules! table_with_plant_rows {
+    ({ $($pre:tt)* }, { $($post:tt)* },
+     [$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
+        splice_plant_rows! { { $($pre)* } { $($post)* } [$($module $rows)*] }
+    };
+}
+
+/// One step of [`table_with_plant_rows`]: the next plant's rows (from its `parameters!`), or
+/// the table once none is left.
+macro_rules! splice_plant_rows {
+    ({ $($rows:tt)* } { $($post:tt)* } []) => {
+        variables! { $($rows)* $($post)* }
+    };
+    ({ $($rows:tt)* } { $($post:tt)* } [$module:ident $place:ident $($more:ident $more_place:ident)*]) => {
+        crate::$module::parameters!(append_plant_rows, $place, $module, { $($rows)* }, { $($post)* }, [$($more $more_place)*]);
+    };
+}
+
+/// Adds a plant's parameter rows to the table's rows (`inserted`) or after them (`appended`),
+/// and builds the plant's struct from the stored values ([`PlantFromValues`]) with its
+/// suspects of an absurd acceleration.
+macro_rules! append_plant_rows {
+    ($place:ident, $module:ident, { $($rows:tt)* }, { $($post:tt)* }, [$($more:tt)*],
+     { $(#[$attr:meta])* $name:ident }
+     [$($(#[$doc:meta])* $field:ident: $id:ident = $ctor:ident($($arg:tt)*) $(as $role:ident)?;)*]) => {
+        impl PlantFromValues for crate::$module::$name {
+            fn from_values(v: &Values) -> Self {
+                crate::$module::$name {
+                    $($field: v.r(Var::$id),)*
+                }
+            }
+
+            const SUSPECTS: &'static [(Var, Suspect)] = &[$($((Var::$id, Suspect::$role),)?)*];
+        }
+
+        place_plant_rows! { $place { $($rows)* } { $($post)* } [$($more)*] { $($id = $ctor($($arg)*);)* } }
+    };
+}
+
+/// Places a plant's rows (see [`append_plant_rows`]) and goes on with the next plant.
+macro_rules! place_plant_rows {
+    (inserted { $($rows:tt)* } { $($post:tt)* } [$($more:tt)*] { $($plant_rows:tt)* }) => {
+        splice_plant_rows! { { $($rows)* $($plant_rows)* } { $($post)* } [$($more)*] }
+    };
+    (appended { $($rows:tt)* } { $($post:tt)* } [$($more:tt)*] { $($plant_rows:tt)* }) => {
+        splice_plant_rows! { { $($rows)* } { $($post)* $($plant_rows)* } [$($more)*] }
+    };
+}
+
+/// A plant struct built from the variable table (generated from the plant's `parameters!`).
+trait PlantFromValues {
+    /// The plant's parameters from stored values (already range-checked).
+    fn from_values(v: &Values) -> Self;
+
+    /// The plant's masses and stiffnesses, which an absurd acceleration most likely comes from.
+    const SUSPECTS: &'static [(Var, Suspect)];
+}
+
+/// The plant of kind `kind` from stored values, and its suspects (see [`PlantFromValues`]).
+macro_rules! plant_from_values {
+    (($kind:expr), ($v:expr), [$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
+        match $kind {
+            $(PlantKind::$plant => (
+                Host::$plant(crate::$module::$plant::from_values($v)),
+                <crate::$module::$plant as PlantFromValues>::SUSPECTS,
+            ),)*
+        }
+    };
+}
+
 impl Var {
     /// The variable's FMU name.
     pub fn name(self) -> &'static str {
@@ -494,10 +569,7 @@ const fn enumerated(
 /// The host plant (`plant`).
 pub static PLANT_TYPE: Enumeration = Enumeration {
     type_name: "Plant",
-    items: &[
-        ("platform", "2-DOF platform (paper §III–IV)"),
-        ("quarterCar", "quarter car with sensor feedback (paper §VI)"),
-    ],
+    items: &PlantKind::ITEMS,
 };
 
 /// The sensor's spring law (`sensor.force_law`).
@@ -773,94 +845,89 @@ const fn derivative(
     local(id, name, unit, Local::Derivative(index), description)
 }
 
-variables! {
-    Time = independent("time", "s", "Simulation time");
-    Plant = enumerated("plant", 2, 1, &PLANT_TYPE, "Host plant: 1 = 2-DOF platform (paper §III–IV), 2 = quarter car with sensor feedback (paper §VI)");
-    SensorForceLaw = enumerated("sensor.force_law", 1, 1, &FORCE_LAW_TYPE, "Sensor spring law: 1 = exact geometric (eq 11), 2 = cubic Taylor (eq 12)");
-    RoadSourceCode = enumerated("road.source", 1, 0, &ROAD_SOURCE_TYPE, "Road excitation: 0 = input road.z_in, 1 = harmonic z0·cos(ωt), 2 = multi-sine, 3 = band-limited random, 4 = ISO 8608 road");
-    RoadSeed = int("road.seed", 1, 0, i32::MAX, "Seed of the random and ISO 8608 road signals (same seed, same signal)");
-    RandomComponents = int("road.random.components", 256, 1, 20000, "Number of cosine components of the random and ISO 8608 road signals");
-    IsoClass = enumerated("road.iso.class", 3, 1, &ISO_CLASS_TYPE, "ISO 8608 road class: 1 = A (best) … 8 = H (worst)");
-    PlatformM = positive("platform.M", "kg", 15.0, "Platform mass M1 (plant 1)");
-    PlatformKLin = non_negative("platform.k_lin", "N/m", 5000.0, "Linear support stiffness k1l of the platform (plant 1)");
-    PlatformKCubic = non_negative("platform.k_cubic", "N/m3", 1e5, "Cubic support stiffness k1n of the platform (plant 1)");
-    PlatformC = non_negative("platform.c", "N.s/m", 2.0, "Support damping c1 of the platform (plant 1)");
-    WheelM = positive("wheel.m", "kg", 100.0, "Wheel (unsprung) mass m1 (plant 2)");
-    BodyM = positive("body.m", "kg", 1000.0, "Body (sprung) mass m2 (plant 2)");
-    TyreK = positive("tyre.k", "N/m", 101.1e3, "Tyre stiffness K1 (plant 2)");
-    TyreC = non_negative("tyre.c", "N.s/m", 20.0, "Tyre damping C1 (plant 2)");
-    SuspensionK = positive("suspension.k", "N/m", 42.7e3, "Suspension stiffness K2 (plant 2)");
-    SuspensionC = non_negative("suspension.c", "N.s/m", 1095.0, "Suspension damping C2 (plant 2)");
-    SensorM = positive("sensor.m", "kg", 1.0, "Sensor mass (m3 in §VI; the paper's §IV uses M2 = 1.44)");
-    SensorK2 = positive("sensor.k2", "N/m", 300.0, "Vertical spring stiffness k2");
-    SensorK3 = positive("sensor.k3", "N/m", 100.0, "Stiffness k3 of each horizontal spring");
-    SensorL0 = positive("sensor.l0", "m", 0.5, "Free length l0 of the horizontal springs");
-    SensorLambda0 = positive("sensor.lambda0", "m", 0.3, "Pre-compression λ0 of the horizontal springs, 0 < λ0 < l0; λ0 > λ0* makes the sensor bistable");
-    SensorCRel = non_negative("sensor.c_rel", "N.s/m", 2.0, "Sensor damping relative to its frame (C3 of §VI; a real device)");
-    SensorCAbs = non_negative("sensor.c_abs", "N.s/m", 0.0, "Sensor damping to the inertial frame (c2 of §IV, eq 3; the paper's §IV uses 1)");
-    Alpha = tunable("controller.alpha", "N/m", 0.0, "Feedback gain α of g = α·(x_body − x_sensor), +g on wheel, −g on body; α > 0 pushes the body toward its inertial position. Tunable between steps");
-    RoadZ0 = non_negative("road.z0", "m", 0.035, "Amplitude z0 of the harmonic road z0·cos(ωt)");
-    RoadOmega = non_negative("road.omega", "rad/s", 6.0, "Angular frequency ω of the harmonic road");
-    MsAmp1 = non_negative("road.multisine.amplitude[1]", "m", 0.004, "Amplitude of multi-sine component 1");
-    MsAmp2 = non_negative("road.multisine.amplitude[2]", "m", 0.003, "Amplitude of multi-sine component 2");
-    MsAmp3 = non_negative("road.multisine.amplitude[3]", "m", 0.0, "Amplitude of multi-sine component 3");
-    MsAmp4 = non_negative("road.multisine.amplitude[4]", "m", 0.0, "Amplitude of multi-sine component 4");
-    MsOmega1 = non_negative("road.multisine.omega[1]", "rad/s", 15.0, "Angular frequency of multi-sine component 1");
-    MsOmega2 = non_negative("road.multisine.omega[2]", "rad/s", 38.0, "Angular frequency of multi-sine component 2");
-    MsOmega3 = non_negative("road.multisine.omega[3]", "rad/s", 0.0, "Angular frequency of multi-sine component 3");
-    MsOmega4 = non_negative("road.multisine.omega[4]", "rad/s", 0.0, "Angular frequency of multi-sine component 4");
-    MsPhase1 = any("road.multisine.phase[1]", "rad", 0.0, "Phase of multi-sine component 1");
-    MsPhase2 = any("road.multisine.phase[2]", "rad", 0.0, "Phase of multi-sine component 2");
-    MsPhase3 = any("road.multisine.phase[3]", "rad", 0.0, "Phase of multi-sine component 3");
-    MsPhase4 = any("road.multisine.phase[4]", "rad", 0.0, "Phase of multi-sine component 4");
-    RandomRms = non_negative("road.random.rms", "m", 0.003, "RMS of the band-limited random road");
-    RandomOmegaMin = positive("road.random.omega_min", "rad/s", 15.0, "Lower band edge of the random road");
-    RandomOmegaMax = positive("road.random.omega_max", "rad/s", 65.0, "Upper band edge of the random road");
-    IsoSpeed = positive("road.iso.speed", "m/s", 20.0, "Vehicle speed over the ISO 8608 road");
-    IsoNMin = positive("road.iso.n_min", "1/m", 0.011, "Lowest spatial frequency of the ISO 8608 road [cycles/m]");
-    IsoNMax = positive("road.iso.n_max", "1/m", 2.83, "Highest spatial frequency of the ISO 8608 road [cycles/m]");
-    WheelX0 = any("wheel.x0", "m", 0.0, "Initial wheel displacement (plant 2)");
-    WheelV0 = any("wheel.v0", "m/s", 0.0, "Initial wheel velocity (plant 2)");
-    BodyX0 = any("body.x0", "m", 0.0, "Initial body (platform) displacement");
-    BodyV0 = any("body.v0", "m/s", 0.0, "Initial body (platform) velocity");
-    SensorX0 = any("sensor.x0", "m", 0.0, "Initial sensor-mass displacement (absolute)");
-    SensorV0 = any("sensor.v0", "m/s", 0.0, "Initial sensor-mass velocity (absolute)");
-    SolverRtol = unitless("solver.rtol", 1e-9, 1e-14, 0.1, "Relative tolerance of the error-controlled Dormand–Prince 5(4) integrator");
-    SolverAtol = bounded("solver.atol", "m", 1e-12, (0.0, 1e-3), "Absolute tolerance of the integrator (applies to displacements [m] and velocities [m/s]); at most 1 mm, so that error control stays on");
-    SensorBeta = calculated("sensor.beta", "N/m", "Linear sensor stiffness β = k2 + 2k3 − 2k3·l0/(l0 − λ0) (eq 12); β < 0 means bistable"), value = |s| s.beta();
-    SensorGamma = calculated("sensor.gamma", "N/m3", "Cubic sensor stiffness γ = k3·l0/(l0 − λ0)³ (eq 12)"), value = |s| s.gamma();
-    SensorLambda0Star = calculated("sensor.lambda0_star", "m", "Pre-compression for zero linear stiffness, λ0* = k2·l0/(k2 + 2k3)"), value = |s| s.lambda0_star();
-    RoadZIn = input("road.z_in", "m", "Road displacement input, used when road.source = 0 (interpolated with its first derivative)");
-    ActuatorFExt = input("actuator.f_ext", "N", "External actuator force added to g (+ on wheel or base, − on body)");
-    BodyX = out("body.x", "m", "Absolute displacement of the body (plant 2) or platform M1 (plant 1)"), output = |o| o.body_x;
-    BodyV = out("body.v", "m/s", "Absolute velocity of the body or platform"), output = |o| o.body_v;
-    BodyA = out("body.a", "m/s2", "Absolute acceleration of the body or platform"), output = |o| o.body_a, feedthrough = [RoadZIn, ActuatorFExt];
-    WheelX = out("wheel.x", "m", "Wheel displacement (plant 2); the base displacement z (plant 1)"), output = |o| o.wheel_x, feedthrough = [RoadZIn];
-    SensorX = out("sensor.x", "m", "Absolute displacement of the sensor mass"), output = |o| o.sensor_x;
-    SensorU = out("sensor.u", "m", "Sensor displacement relative to its frame, u = x_sensor − x_body"), output = |o| o.sensor_u;
-    SensorF = out("sensor.F", "N", "Measured force in the vertical spring, F = k2·u (eq 6)"), output = |o| o.sensor_f;
-    SensorXEst = out("sensor.x_est", "m", "Sensor's estimate of the body displacement, −F/k2 = −u"), output = |o| o.sensor_x_est;
-    SensorError = out("sensor.error", "m", "Estimation error sensor.x_est − body.x"), output = |o| o.sensor_error;
-    ActuatorG = out("actuator.g", "N", "Total actuator force α·y + δ·ẏ + f_ext, y = x_body − x_sensor (+ on wheel or base, − on body)"), output = |o| o.actuator_g, feedthrough = [ActuatorFExt];
-    SuspensionTravel = out("suspension.travel", "m", "x_body − x_wheel (plant 2); x_platform − z (plant 1)"), output = |o| o.suspension_travel, feedthrough = [RoadZIn];
-    TyreDeflection = out("tyre.deflection", "m", "x_wheel − z (plant 2); 0 (plant 1)"), output = |o| o.tyre_deflection, feedthrough = [RoadZIn];
-    RoadZ = out("road.z", "m", "Road (base) displacement z"), output = |o| o.road_z, feedthrough = [RoadZIn];
-    Delta = tunable("controller.delta", "N.s/m", 0.0, "Feedback gain δ on the rate ẏ of the sensor signal y = x_body − x_sensor: g = α·y + δ·ẏ + f_ext; δ > 0 is a sky-hook damper, δ = 0 the paper's controller. Tunable between steps");
-    SolverMaxSteps = int("solver.max_steps", 1_000_000, 1, 100_000_000, "Work budget of one fmi2DoStep: the largest number of internal integrator steps (six right-hand-side evaluations each); beyond it the step returns fmi2Discard and the FMU stays at the step's start");
-    RoadZInRate = int("road.z_in_rate", 0, 0, 1, "Rate of road.z_in within a step when the importer gives no derivative (fmi2SetRealInputDerivatives): 0 = none, the road is held and its velocity is 0; 1 = estimated from the last two communication points (z and ż extrapolated linearly)");
-    StateXWheel = state("state.x_wheel", "m", 0, "Continuous state: wheel displacement (plant 2; 0 in plant 1)");
-    StateVWheel = state("state.v_wheel", "m/s", 1, "Continuous state: wheel velocity (plant 2; 0 in plant 1)");
-    StateXBody = state("state.x_body", "m", 2, "Continuous state: body (platform) displacement");
-    StateVBody = state("state.v_body", "m/s", 3, "Continuous state: body (platform) velocity");
-    StateXSensor = state("state.x_sensor", "m", 4, "Continuous state: sensor-mass displacement (absolute)");
-    StateVSensor = state("state.v_sensor", "m/s", 5, "Continuous state: sensor-mass velocity (absolute)");
-    DerXWheel = derivative("der(state.x_wheel)", "m/s", 0, "Time derivative of state.x_wheel");
-    DerVWheel = derivative("der(state.v_wheel)", "m/s2", 1, "Time derivative of state.v_wheel");
-    DerXBody = derivative("der(state.x_body)", "m/s", 2, "Time derivative of state.x_body");
-    DerVBody = derivative("der(state.v_body)", "m/s2", 3, "Time derivative of state.v_body");
-    DerXSensor = derivative("der(state.x_sensor)", "m/s", 4, "Time derivative of state.x_sensor");
-    DerVSensor = derivative("der(state.v_sensor)", "m/s2", 5, "Time derivative of state.v_sensor");
-}
+plants!(
+    table_with_plant_rows,
+    {
+        Time = independent("time", "s", "Simulation time");
+        Plant = enumerated("plant", 2, 1, &PLANT_TYPE, PlantKind::DESCRIPTION);
+        SensorForceLaw = enumerated("sensor.force_law", 1, 1, &FORCE_LAW_TYPE, "Sensor spring law: 1 = exact geometric (eq 11), 2 = cubic Taylor (eq 12)");
+        RoadSourceCode = enumerated("road.source", 1, 0, &ROAD_SOURCE_TYPE, "Road excitation: 0 = input road.z_in, 1 = harmonic z0·cos(ωt), 2 = multi-sine, 3 = band-limited random, 4 = ISO 8608 road");
+        RoadSeed = int("road.seed", 1, 0, i32::MAX, "Seed of the random and ISO 8608 road signals (same seed, same signal)");
+        RandomComponents = int("road.random.components", 256, 1, 20000, "Number of cosine components of the random and ISO 8608 road signals");
+        IsoClass = enumerated("road.iso.class", 3, 1, &ISO_CLASS_TYPE, "ISO 8608 road class: 1 = A (best) … 8 = H (worst)");
+    },
+    {
+        SensorM = positive("sensor.m", "kg", 1.0, "Sensor mass (m3 in §VI; the paper's §IV uses M2 = 1.44)");
+        SensorK2 = positive("sensor.k2", "N/m", 300.0, "Vertical spring stiffness k2");
+        SensorK3 = positive("sensor.k3", "N/m", 100.0, "Stiffness k3 of each horizontal spring");
+        SensorL0 = positive("sensor.l0", "m", 0.5, "Free length l0 of the horizontal springs");
+        SensorLambda0 = positive("sensor.lambda0", "m", 0.3, "Pre-compression λ0 of the horizontal springs, 0 < λ0 < l0; λ0 > λ0* makes the sensor bistable");
+        SensorCRel = non_negative("sensor.c_rel", "N.s/m", 2.0, "Sensor damping relative to its frame (C3 of §VI; a real device)");
+        SensorCAbs = non_negative("sensor.c_abs", "N.s/m", 0.0, "Sensor damping to the inertial frame (c2 of §IV, eq 3; the paper's §IV uses 1)");
+        Alpha = tunable("controller.alpha", "N/m", 0.0, "Feedback gain α of g = α·(x_body − x_sensor), +g on wheel, −g on body; α > 0 pushes the body toward its inertial position. Tunable between steps");
+        RoadZ0 = non_negative("road.z0", "m", 0.035, "Amplitude z0 of the harmonic road z0·cos(ωt)");
+        RoadOmega = non_negative("road.omega", "rad/s", 6.0, "Angular frequency ω of the harmonic road");
+        MsAmp1 = non_negative("road.multisine.amplitude[1]", "m", 0.004, "Amplitude of multi-sine component 1");
+        MsAmp2 = non_negative("road.multisine.amplitude[2]", "m", 0.003, "Amplitude of multi-sine component 2");
+        MsAmp3 = non_negative("road.multisine.amplitude[3]", "m", 0.0, "Amplitude of multi-sine component 3");
+        MsAmp4 = non_negative("road.multisine.amplitude[4]", "m", 0.0, "Amplitude of multi-sine component 4");
+        MsOmega1 = non_negative("road.multisine.omega[1]", "rad/s", 15.0, "Angular frequency of multi-sine component 1");
+        MsOmega2 = non_negative("road.multisine.omega[2]", "rad/s", 38.0, "Angular frequency of multi-sine component 2");
+        MsOmega3 = non_negative("road.multisine.omega[3]", "rad/s", 0.0, "Angular frequency of multi-sine component 3");
+        MsOmega4 = non_negative("road.multisine.omega[4]", "rad/s", 0.0, "Angular frequency of multi-sine component 4");
+        MsPhase1 = any("road.multisine.phase[1]", "rad", 0.0, "Phase of multi-sine component 1");
+        MsPhase2 = any("road.multisine.phase[2]", "rad", 0.0, "Phase of multi-sine component 2");
+        MsPhase3 = any("road.multisine.phase[3]", "rad", 0.0, "Phase of multi-sine component 3");
+        MsPhase4 = any("road.multisine.phase[4]", "rad", 0.0, "Phase of multi-sine component 4");
+        RandomRms = non_negative("road.random.rms", "m", 0.003, "RMS of the band-limited random road");
+        RandomOmegaMin = positive("road.random.omega_min", "rad/s", 15.0, "Lower band edge of the random road");
+        RandomOmegaMax = positive("road.random.omega_max", "rad/s", 65.0, "Upper band edge of the random road");
+        IsoSpeed = positive("road.iso.speed", "m/s", 20.0, "Vehicle speed over the ISO 8608 road");
+        IsoNMin = positive("road.iso.n_min", "1/m", 0.011, "Lowest spatial frequency of the ISO 8608 road [cycles/m]");
+        IsoNMax = positive("road.iso.n_max", "1/m", 2.83, "Highest spatial frequency of the ISO 8608 road [cycles/m]");
+        WheelX0 = any("wheel.x0", "m", 0.0, "Initial wheel displacement (plant 2)");
+        WheelV0 = any("wheel.v0", "m/s", 0.0, "Initial wheel velocity (plant 2)");
+        BodyX0 = any("body.x0", "m", 0.0, "Initial body (platform) displacement");
+        BodyV0 = any("body.v0", "m/s", 0.0, "Initial body (platform) velocity");
+        SensorX0 = any("sensor.x0", "m", 0.0, "Initial sensor-mass displacement (absolute)");
+        SensorV0 = any("sensor.v0", "m/s", 0.0, "Initial sensor-mass velocity (absolute)");
+        SolverRtol = unitless("solver.rtol", 1e-9, 1e-14, 0.1, "Relative tolerance of the error-controlled Dormand–Prince 5(4) integrator");
+        SolverAtol = bounded("solver.atol", "m", 1e-12, (0.0, 1e-3), "Absolute tolerance of the integrator (applies to displacements [m] and velocities [m/s]); at most 1 mm, so that error control stays on");
+        SensorBeta = calculated("sensor.beta", "N/m", "Linear sensor stiffness β = k2 + 2k3 − 2k3·l0/(l0 − λ0) (eq 12); β < 0 means bistable"), value = |s| s.beta();
+        SensorGamma = calculated("sensor.gamma", "N/m3", "Cubic sensor stiffness γ = k3·l0/(l0 − λ0)³ (eq 12)"), value = |s| s.gamma();
+        SensorLambda0Star = calculated("sensor.lambda0_star", "m", "Pre-compression for zero linear stiffness, λ0* = k2·l0/(k2 + 2k3)"), value = |s| s.lambda0_star();
+        RoadZIn = input("road.z_in", "m", "Road displacement input, used when road.source = 0 (interpolated with its first derivative)");
+        ActuatorFExt = input("actuator.f_ext", "N", "External actuator force added to g (+ on wheel or base, − on body)");
+        BodyX = out("body.x", "m", "Absolute displacement of the body (plant 2) or platform M1 (plant 1)"), output = |o| o.body_x;
+        BodyV = out("body.v", "m/s", "Absolute velocity of the body or platform"), output = |o| o.body_v;
+        BodyA = out("body.a", "m/s2", "Absolute acceleration of the body or platform"), output = |o| o.body_a, feedthrough = [RoadZIn, ActuatorFExt];
+        WheelX = out("wheel.x", "m", "Wheel displacement (plant 2); the base displacement z (plant 1)"), output = |o| o.wheel_x, feedthrough = [RoadZIn];
+        SensorX = out("sensor.x", "m", "Absolute displacement of the sensor mass"), output = |o| o.sensor_x;
+        SensorU = out("sensor.u", "m", "Sensor displacement relative to its frame, u = x_sensor − x_body"), output = |o| o.sensor_u;
+        SensorF = out("sensor.F", "N", "Measured force in the vertical spring, F = k2·u (eq 6)"), output = |o| o.sensor_f;
+        SensorXEst = out("sensor.x_est", "m", "Sensor's estimate of the body displacement, −F/k2 = −u"), output = |o| o.sensor_x_est;
+        SensorError = out("sensor.error", "m", "Estimation error sensor.x_est − body.x"), output = |o| o.sensor_error;
+        ActuatorG = out("actuator.g", "N", "Total actuator force α·y + δ·ẏ + f_ext, y = x_body − x_sensor (+ on wheel or base, − on body)"), output = |o| o.actuator_g, feedthrough = [ActuatorFExt];
+        SuspensionTravel = out("suspension.travel", "m", "x_body − x_wheel (plant 2); x_platform − z (plant 1)"), output = |o| o.suspension_travel, feedthrough = [RoadZIn];
+        TyreDeflection = out("tyre.deflection", "m", "x_wheel − z (plant 2); 0 (plant 1)"), output = |o| o.tyre_deflection, feedthrough = [RoadZIn];
+        RoadZ = out("road.z", "m", "Road (base) displacement z"), output = |o| o.road_z, feedthrough = [RoadZIn];
+        Delta = tunable("controller.delta", "N.s/m", 0.0, "Feedback gain δ on the rate ẏ of the sensor signal y = x_body − x_sensor: g = α·y + δ·ẏ + f_ext; δ > 0 is a sky-hook damper, δ = 0 the paper's controller. Tunable between steps");
+        SolverMaxSteps = int("solver.max_steps", 1_000_000, 1, 100_000_000, "Work budget of one fmi2DoStep: the largest number of internal integrator steps (six right-hand-side evaluations each); beyond it the step returns fmi2Discard and the FMU stays at the step's start");
+        RoadZInRate = int("road.z_in_rate", 0, 0, 1, "Rate of road.z_in within a step when the importer gives no derivative (fmi2SetRealInputDerivatives): 0 = none, the road is held and its velocity is 0; 1 = estimated from the last two communication points (z and ż extrapolated linearly)");
+        StateXWheel = state("state.x_wheel", "m", 0, "Continuous state: wheel displacement (plant 2; 0 in plant 1)");
+        StateVWheel = state("state.v_wheel", "m/s", 1, "Continuous state: wheel velocity (plant 2; 0 in plant 1)");
+        StateXBody = state("state.x_body", "m", 2, "Continuous state: body (platform) displacement");
+        StateVBody = state("state.v_body", "m/s", 3, "Continuous state: body (platform) velocity");
+        StateXSensor = state("state.x_sensor", "m", 4, "Continuous state: sensor-mass displacement (absolute)");
+        StateVSensor = state("state.v_sensor", "m/s", 5, "Continuous state: sensor-mass velocity (absolute)");
+        DerXWheel = derivative("der(state.x_wheel)", "m/s", 0, "Time derivative of state.x_wheel");
+        DerVWheel = derivative("der(state.v_wheel)", "m/s2", 1, "Time derivative of state.v_wheel");
+        DerXBody = derivative("der(state.x_body)", "m/s", 2, "Time derivative of state.x_body");
+        DerVBody = derivative("der(state.v_body)", "m/s2", 3, "Time derivative of state.v_body");
+        DerXSensor = derivative("der(state.x_sensor)", "m/s", 4, "Time derivative of state.x_sensor");
+        DerVSensor = derivative("der(state.v_sensor)", "m/s2", 5, "Time derivative of state.v_sensor");
+    }
+);
 
 use Var::*;
 
@@ -980,6 +1047,11 @@ fn road(v: &Values) -> Result<RoadSource, ParamError> {
     Ok(RoadSource::Cosines(cosines))
 }
 
+/// The plant `kind` from stored values, with its suspects of an absurd acceleration.
+fn plant_of(kind: PlantKind, v: &Values) -> (Host, &'static [(Var, Suspect)]) {
+    plants!(plant_from_values, (kind), (v))
+}
+
 /// Builds the model's parameters from stored values, checking every range and the
 /// cross-parameter conditions. The error names the variable.
 pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
@@ -992,23 +1064,18 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
             Kind::Integer { .. } => var.check_integer(v.i(var.id))?,
         }
     }
-    // The range check above admits only the codes 1 and 2.
-    let plant = match PlantKind::from_code(v.i(Plant)) {
-        Some(PlantKind::Platform) => Host::Platform(Platform {
-            mass: v.r(PlatformM),
-            k_lin: v.r(PlatformKLin),
-            k_cubic: v.r(PlatformKCubic),
-            c: v.r(PlatformC),
-        }),
-        _ => Host::QuarterCar(QuarterCar {
-            wheel_mass: v.r(WheelM),
-            body_mass: v.r(BodyM),
-            tyre_k: v.r(TyreK),
-            tyre_c: v.r(TyreC),
-            suspension_k: v.r(SuspensionK),
-            suspension_c: v.r(SuspensionC),
-        }),
+    let Some(kind) = PlantKind::from_code(v.i(Plant)) else {
+        // The range check above admits only the codes of the plants.
+        return Err(ParamError {
+            var: Plant,
+            problem: Problem::IntegerOutOfRange {
+                value: v.i(Plant),
+                min: 1,
+                max: PlantKind::ALL.len() as i32,
+            },
+        });
     };
+    let (plant, _) = plant_of(kind, v);
     let road = road(v)?;
     smaller(
         v,
@@ -1128,20 +1195,12 @@ fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
 /// The mass or stiffness most likely behind an absurd acceleration: the smallest mass or the
 /// largest stiffness relative to its default.
 fn heaviest_suspect(v: &Values, p: &Parameters) -> Var {
-    let masses: &[Var] = match p.plant.kind() {
-        PlantKind::Platform => &[PlatformM, SensorM],
-        PlantKind::QuarterCar => &[WheelM, BodyM, SensorM],
-    };
-    let stiff: &[Var] = &[
-        TyreK,
-        SuspensionK,
-        PlatformKLin,
-        PlatformKCubic,
-        SensorK2,
-        SensorK3,
-        Alpha,
-        Delta,
-    ];
+    let (_, suspects) = plant_of(p.plant.kind(), v);
+    let of = |role: Suspect| suspects.iter().filter(move |s| s.1 == role).map(|s| s.0);
+    let masses: Vec<Var> = of(Suspect::Mass).chain([SensorM]).collect();
+    let stiff: Vec<Var> = of(Suspect::Stiffness)
+        .chain([SensorK2, SensorK3, Alpha, Delta])
+        .collect();
     let ratio = |var: Var| {
         let d = VARIABLES[var as usize]
             .start_real()
