@@ -26,7 +26,7 @@ macro_rules! host_types {
                 [$(($item, $description)),*];
 
             /// The FMU's `plant` code.
-            pub fn code(self) -> i32 {
+            pub const fn code(self) -> i32 {
                 match self {
                     $(PlantKind::$plant => $code,)*
                 }
@@ -59,6 +59,19 @@ macro_rules! host_types {
 }
 
 plants!(host_types);
+
+// The `plant` enumeration is positional (its items are numbered from 1 in list order): the
+// codes in `plants!` must be 1, 2, 3, … in that order.
+const _: () = {
+    let mut i = 0;
+    while i < PlantKind::ALL.len() {
+        assert!(
+            PlantKind::ALL[i].code() == i as i32 + 1,
+            "the plant codes in plants! must be 1, 2, 3, … in list order"
+        );
+        i += 1;
+    }
+};
 
 /// The description of the FMU's `plant` parameter: each plant's code and description.
 macro_rules! plant_description {

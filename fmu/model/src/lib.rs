@@ -1,7 +1,7 @@
 //! # qzs-model
 //!
 //! The quasi-zero-stiffness (QZS) vibration sensor of Zhao et al. (IEEE TIE 2014) and its host
-//! plants: the physics, pure safe Rust, no FFI. Parameters, the two plants, the road
+//! plants: the physics, pure safe Rust, no FFI. Parameters, the plants, the road
 //! excitations, the integrator and the outputs the FMU reports, and [`variables`], the variable
 //! table that the FMI layer (the `qzs-fmu` crate) and the XML generator both read.
 //!
@@ -15,8 +15,10 @@
 
 #![forbid(unsafe_code)]
 
-/// The host plants, each registered once, in the order of their codes:
-/// `module::Type = FMU code, enumeration item, description, rows;`. The module is the plant's
+/// The host plants, each registered once, with the codes 1, 2, 3, … in list order (checked at
+/// compile time): `module::Type = FMU code, enumeration item, description, rows;`, `Type` being
+/// the name in the plant's `parameters!` header. It stays above the modules below, which use it
+/// by textual scope. The module is the plant's
 /// file; its modules, [`host::PlantKind`], [`host::Host`], the `plant` enumeration and the
 /// variable table's plant parameters are generated from this list: `plants!(then, args…)`
 /// calls the macro `then!` with `args…` and then the list in brackets. `rows` places the

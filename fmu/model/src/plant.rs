@@ -13,9 +13,11 @@ use num_dual::DualNum;
 /// The plant struct of a plant's `parameters!` rows: one `f64` field per row, with the row's
 /// documentation. A row reads
 /// `/// doc` `field: VarId = constructor("fmu.name", unit, start, description) as Suspect;`,
-/// where the constructor is one of the variable table's (`positive`, `non_negative`, …) and
-/// `as Mass` / `as Stiffness` (optional) marks the parameters an absurd acceleration most
-/// likely comes from ([`Suspect`]).
+/// where the constructor is one of the variable table's fixed Real parameters (`positive`,
+/// `non_negative`, `any`, `bounded`, `unitless`, with their own arguments after the id) and
+/// `as Mass` / `as Stiffness` marks the parameters an absurd acceleration most likely comes from
+/// ([`Suspect`]; mark every mass and stiffness, an unmarked one is never named). The struct
+/// derives `Clone, Copy, Debug, PartialEq` and has no other fields.
 macro_rules! parameter_struct {
     ({ $(#[$attr:meta])* $name:ident } [$(
         $(#[$doc:meta])* $field:ident: $id:ident = $ctor:ident($($arg:tt)*) $(as $role:ident)?;

@@ -6,7 +6,15 @@
 //! UnitDefinitions from it. Value references are the discriminants of [`Var`]: stable, and only
 //! ever appended to.
 //!
-//! One row of the `variables!` invocation declares a variable completely: identifier, name,
+//! The table is the `plants!(table_with_plant_rows, {…}, {…}, {…})` invocation below: its rows,
+//! then the `inserted` plants' rows (the platform's and the quarter car's) in the middle, then
+//! the second block, then every `appended` plant's rows, then the third block. Value references
+//! are positions in that order, so a row is only ever added at the end of the last block, and
+//! a plant added later is `appended` (its rows then come after every row of the first two
+//! blocks); a new parameter of an existing plant would move every later reference, so it is a
+//! row of the last block, read by the plant from the table, and not a row of its `parameters!`.
+//!
+//! One row declares a variable completely: identifier, name,
 //! causality, variability, type, unit, start, range, description and, for an output, how it is
 //! read from the model's [`Outputs`] and which inputs it depends on directly; [`Var`],
 //! [`VARIABLES`], [`output_value`] and [`output_dependencies`] are generated from it. A plant's
@@ -14,7 +22,7 @@
 //! whose rows are at once the plant struct's fields and the table's rows), and the table splices
 //! them in from the list of plants (`plants!` in the crate root), which also builds the plant
 //! from the stored values. A new parameter of the sensor, the road, the controller or the
-//! solver is a row here and its line in [`parameters`], which builds the model's nested
+//! solver is a row at the end of the last block and its line in [`parameters`], which builds the model's nested
 //! [`Parameters`] (the road source and the initial state combine several variables).
 
 use crate::excitation::CosineSum;
@@ -439,20 +447,20 @@ macro_rules! variables {
 /// `pre` and `post`, those `appended` after `post` (in the order of the plants' codes, so the
 /// value references stay where they are).
 macro_rules! table_with_plant_rows {
-    ({ $($pre:tt)* }, { $($post:tt)* },
+    ({ $($pre:tt)* }, { $($post:tt)* }, { $($later:tt)* },
      [$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
-        splice_plant_rows! { { $($pre)* } { $($post)* } [$($module $rows)*] }
+        splice_plant_rows! { { $($pre)* } { $($post)* } { $($later)* } [$($module $rows)*] }
     };
 }
 
 /// One step of [`table_with_plant_rows`]: the next plant's rows (from its `parameters!`), or
 /// the table once none is left.
 macro_rules! splice_plant_rows {
-    ({ $($rows:tt)* } { $($post:tt)* } []) => {
-        variables! { $($rows)* $($post)* }
+    ({ $($rows:tt)* } { $($post:tt)* } { $($later:tt)* } []) => {
+        variables! { $($rows)* $($post)* $($later)* }
     };
-    ({ $($rows:tt)* } { $($post:tt)* } [$module:ident $place:ident $($more:ident $more_place:ident)*]) => {
-        crate::$module::parameters!(append_plant_rows, $place, $module, { $($rows)* }, { $($post)* }, [$($more $more_place)*]);
+    ({ $($rows:tt)* } { $($post:tt)* } $later:tt [$module:ident $place:ident $($more:ident $more_place:ident)*]) => {
+        crate::$module::parameters!(append_plant_rows, $place, $module, { $($rows)* }, { $($post)* }, $later, [$($more $more_place)*]);
     };
 }
 
@@ -460,10 +468,11 @@ macro_rules! splice_plant_rows {
 /// and builds the plant's struct from the stored values ([`PlantFromValues`]) with its
 /// suspects of an absurd acceleration.
 macro_rules! append_plant_rows {
-    ($place:ident, $module:ident, { $($rows:tt)* }, { $($post:tt)* }, [$($more:tt)*],
+    ($place:ident, $module:ident, { $($rows:tt)* }, { $($post:tt)* }, $later:tt, [$($more:tt)*],
      { $(#[$attr:meta])* $name:ident }
      [$($(#[$doc:meta])* $field:ident: $id:ident = $ctor:ident($($arg:tt)*) $(as $role:ident)?;)*]) => {
         impl PlantFromValues for crate::$module::$name {
+            #[allow(unused_variables)]
             fn from_values(v: &Values) -> Self {
                 crate::$module::$name {
                     $($field: v.r(Var::$id),)*
@@ -471,19 +480,21 @@ macro_rules! append_plant_rows {
             }
 
             const SUSPECTS: &'static [(Var, Suspect)] = &[$($((Var::$id, Suspect::$role),)?)*];
+
+            const PARAMETERS: &'static [Var] = &[$(Var::$id),*];
         }
 
-        place_plant_rows! { $place { $($rows)* } { $($post)* } [$($more)*] { $($id = $ctor($($arg)*);)* } }
+        place_plant_rows! { $place { $($rows)* } { $($post)* } $later [$($more)*] { $($id = $ctor($($arg)*);)* } }
     };
 }
 
 /// Places a plant's rows (see [`append_plant_rows`]) and goes on with the next plant.
 macro_rules! place_plant_rows {
-    (inserted { $($rows:tt)* } { $($post:tt)* } [$($more:tt)*] { $($plant_rows:tt)* }) => {
-        splice_plant_rows! { { $($rows)* $($plant_rows)* } { $($post)* } [$($more)*] }
+    (inserted { $($rows:tt)* } { $($post:tt)* } $later:tt [$($more:tt)*] { $($plant_rows:tt)* }) => {
+        splice_plant_rows! { { $($rows)* $($plant_rows)* } { $($post)* } $later [$($more)*] }
     };
-    (appended { $($rows:tt)* } { $($post:tt)* } [$($more:tt)*] { $($plant_rows:tt)* }) => {
-        splice_plant_rows! { { $($rows)* } { $($post)* $($plant_rows)* } [$($more)*] }
+    (appended { $($rows:tt)* } { $($post:tt)* } $later:tt [$($more:tt)*] { $($plant_rows:tt)* }) => {
+        splice_plant_rows! { { $($rows)* } { $($post)* $($plant_rows)* } $later [$($more)*] }
     };
 }
 
@@ -494,6 +505,9 @@ trait PlantFromValues {
 
     /// The plant's masses and stiffnesses, which an absurd acceleration most likely comes from.
     const SUSPECTS: &'static [(Var, Suspect)];
+
+    /// The plant's parameters, in row order.
+    const PARAMETERS: &'static [Var];
 }
 
 /// The plant of kind `kind` from stored values, and its suspects (see [`PlantFromValues`]).
@@ -926,7 +940,9 @@ plants!(
         DerVBody = derivative("der(state.v_body)", "m/s2", 3, "Time derivative of state.v_body");
         DerXSensor = derivative("der(state.x_sensor)", "m/s", 4, "Time derivative of state.x_sensor");
         DerVSensor = derivative("der(state.v_sensor)", "m/s2", 5, "Time derivative of state.v_sensor");
-    }
+    },
+    // Variables added after the first `appended` plant: after its rows, so that none moves.
+    {}
 );
 
 use Var::*;
@@ -1045,6 +1061,18 @@ fn road(v: &Values) -> Result<RoadSource, ParamError> {
         }
     };
     Ok(RoadSource::Cosines(cosines))
+}
+
+/// Every registered plant's parameters (see [`PlantFromValues::PARAMETERS`]).
+macro_rules! plant_parameter_lists {
+    ([$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
+        [$(<crate::$module::$plant as PlantFromValues>::PARAMETERS),*]
+    };
+}
+
+/// Every plant's parameters, by plant (in the order of their codes).
+pub fn plant_parameters() -> Vec<&'static [Var]> {
+    plants!(plant_parameter_lists).to_vec()
 }
 
 /// The plant `kind` from stored values, with its suspects of an absurd acceleration.
@@ -1263,6 +1291,24 @@ mod tests {
                 v.name
             );
             assert!(!v.description.is_empty());
+        }
+    }
+
+    #[test]
+    fn plant_parameters_are_fixed_real_parameters_with_a_start() {
+        // A plant struct reads its rows as Reals (`Values::r`) once, when it is built: an
+        // Integer, tunable, calculated or input row would silently read 0 or ignore changes.
+        let lists = plant_parameters();
+        assert_eq!(lists.len(), PlantKind::ALL.len());
+        for var in lists.into_iter().flatten() {
+            let v = &VARIABLES[*var as usize];
+            assert_eq!(v.causality, Causality::Parameter, "{}", v.name);
+            assert_eq!(v.variability, Variability::Fixed, "{}", v.name);
+            assert!(
+                v.start_real().is_some(),
+                "{} is not a Real with a start",
+                v.name
+            );
         }
     }
 
