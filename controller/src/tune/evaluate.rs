@@ -350,10 +350,16 @@ impl<'a> Evaluator<'a> {
     }
 
     /// The loop at gains `g` (cached; a point the global scan cut short is measured again).
+    /// The harmonic-balance sampler starts from the last such evaluation's solutions.
     pub fn evaluate(&self, g: &Gains) -> Result<Arc<Evaluation>> {
+        self.evaluate_from(g, Start::Warm)
+    }
+
+    /// [`Self::evaluate`] with the sampler's start `start`.
+    fn evaluate_from(&self, g: &Gains, start: Start) -> Result<Arc<Evaluation>> {
         match self.cached(g) {
             Some(e) if !e.cut.is_some_and(Shortcut::scan_only) => Ok(e),
-            _ => self.evaluate_with(g, WindowPolicy::UnlessPeriodicBreaks),
+            _ => self.evaluate_with(g, WindowPolicy::UnlessPeriodicBreaks, start),
         }
     }
 
@@ -362,13 +368,18 @@ impl<'a> Evaluator<'a> {
     pub fn evaluate_scanned(&self, g: &Gains) -> Result<Arc<Evaluation>> {
         match self.cached(g) {
             Some(e) => Ok(e),
-            None => self.evaluate_with(g, WindowPolicy::UntilOneBreaks),
+            None => self.evaluate_with(g, WindowPolicy::UntilOneBreaks, Start::Frozen),
         }
     }
 
-    fn evaluate_with(&self, g: &Gains, windows: WindowPolicy) -> Result<Arc<Evaluation>> {
+    fn evaluate_with(
+        &self,
+        g: &Gains,
+        windows: WindowPolicy,
+        start: Start,
+    ) -> Result<Arc<Evaluation>> {
         let started = std::time::Instant::now();
-        let e = Arc::new(self.compute(g, windows)?);
+        let e = Arc::new(self.compute(g, windows, start)?);
         if std::env::var_os("QZS_DEBUG_TUNE").is_some() {
             eprintln!(
                 "evaluate α = {:.3}, δ = {:.3}: objective {:.6}, force {:.1}, {} windows, {:.2} s",
@@ -387,9 +398,12 @@ impl<'a> Evaluator<'a> {
         Ok(e)
     }
 
-    /// Several points in parallel, in order.
+    /// Several points in parallel, in order (each from the same start, so that no result
+    /// depends on which of them finished first).
     pub fn evaluate_all(&self, gs: &[Gains]) -> Result<Vec<Arc<Evaluation>>> {
-        gs.par_iter().map(|g| self.evaluate(g)).collect()
+        gs.par_iter()
+            .map(|g| self.evaluate_from(g, Start::Frozen))
+            .collect()
     }
 
     fn cached(&self, g: &Gains) -> Option<Arc<Evaluation>> {
@@ -404,11 +418,19 @@ impl<'a> Evaluator<'a> {
         if e.cut.is_none() {
             return Ok(e);
         }
-        Ok(Arc::new(self.compute(g, WindowPolicy::All)?))
+        Ok(Arc::new(self.compute(g, WindowPolicy::All, Start::Warm)?))
     }
 
-    fn compute(&self, g: &Gains, windows: WindowPolicy) -> Result<Evaluation> {
-        self.each_scenario(g, |_, cfg, warm| {
+    fn compute(&self, g: &Gains, windows: WindowPolicy, start: Start) -> Result<Evaluation> {
+        self.each_scenario(g, |_, cfg, last| {
+            let frozen;
+            let warm = match start {
+                Start::Warm => last,
+                Start::Frozen => {
+                    frozen = last.snapshot();
+                    &frozen
+                }
+            };
             // This project's model is checked at rest (a foreign FMU cannot be).
             let ours = match &self.spec.sampler {
                 Sampler::Fmu(f) => f.names == samples::FmuNames::default(),
@@ -856,6 +878,18 @@ fn measure_windows(
     }
     measured.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.omega.total_cmp(&b.1.omega)));
     (measured.into_iter().map(|(_, n)| n).collect(), cut)
+}
+
+/// Where the harmonic-balance sampler's Newton iterations start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Start {
+    /// From the solutions of the last evaluation made one at a time (and kept for the next).
+    Warm,
+    /// From those same solutions, without keeping its own: for evaluations made in parallel,
+    /// so that none starts from another's (the order in which they finish would then decide
+    /// each one's start, and the results would differ at the solver's tolerance from run to
+    /// run).
+    Frozen,
 }
 
 /// Whether a measured window breaks a limit (the measurement then stops).

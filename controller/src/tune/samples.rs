@@ -301,6 +301,13 @@ impl Warm {
             .map(|(_, c)| c.clone())
     }
 
+    /// A copy of the stored solutions, to start from without changing these.
+    pub fn snapshot(&self) -> Warm {
+        Warm(std::sync::Mutex::new(
+            self.0.lock().unwrap_or_else(|e| e.into_inner()).clone(),
+        ))
+    }
+
     fn replace(&self, solutions: Vec<(f64, nalgebra::DVector<f64>)>) {
         *self.0.lock().unwrap_or_else(|e| e.into_inner()) = solutions;
     }
