@@ -12,11 +12,12 @@ use num_dual::DualNum;
 
 /// The plant struct of a plant's `parameters!` rows: one `f64` field per row, with the row's
 /// documentation. A row reads
-/// `/// doc` `field: VarId = constructor("fmu.name", unit, start, description) as Suspect;`,
+/// `/// doc` `field: VarId = constructor("fmu.name", unit, start, description) as Role;`,
 /// where the constructor is one of the variable table's fixed Real parameters (`positive`,
 /// `non_negative`, `any`, `bounded`, `unitless`, with their own arguments after the id) and
-/// `as Mass` / `as Stiffness` marks the parameters an absurd acceleration most likely comes from
-/// ([`Suspect`]; mark every mass and stiffness, an unmarked one is never named). The struct
+/// `as Mass` / `as Stiffness` / `as Damping` says what the parameter is ([`ParameterRole`]:
+/// mark every one: an absurd acceleration names the smallest mass or the largest stiffness, and
+/// the model's energy test removes the dampers). The struct
 /// derives `Clone, Copy, Debug, PartialEq` and has no other fields.
 macro_rules! parameter_struct {
     ({ $(#[$attr:meta])* $name:ident } [$(
@@ -31,14 +32,16 @@ macro_rules! parameter_struct {
 }
 pub(crate) use parameter_struct;
 
-/// What a plant parameter is to the check of an absurd acceleration, which names the smallest
-/// mass or the largest stiffness relative to its default.
+/// What a plant parameter is: the check of an absurd acceleration names the smallest mass or
+/// the largest stiffness relative to its default, and the model's tests remove the dampers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Suspect {
+pub enum ParameterRole {
     /// A mass.
     Mass,
     /// A stiffness.
     Stiffness,
+    /// A damping coefficient.
+    Damping,
 }
 
 /// What a degree of freedom is in the host/sensor system.

@@ -57,7 +57,7 @@ macro_rules! parameters {
             /// Cubic support stiffness k1n [N/m³].
             k_cubic: PlatformKCubic = non_negative("platform.k_cubic", "N/m3", 1e5, "Cubic support stiffness k1n of the platform (plant 1)") as Stiffness;
             /// Support damping c1 [N·s/m].
-            c: PlatformC = non_negative("platform.c", "N.s/m", 2.0, "Support damping c1 of the platform (plant 1)");
+            c: PlatformC = non_negative("platform.c", "N.s/m", 2.0, "Support damping c1 of the platform (plant 1)") as Damping;
         ] }
     };
 }

@@ -62,11 +62,11 @@ macro_rules! parameters {
             /// Tyre stiffness K1 [N/m].
             tyre_k: TyreK = positive("tyre.k", "N/m", 101.1e3, "Tyre stiffness K1 (plant 2)") as Stiffness;
             /// Tyre damping C1 [N·s/m].
-            tyre_c: TyreC = non_negative("tyre.c", "N.s/m", 20.0, "Tyre damping C1 (plant 2)");
+            tyre_c: TyreC = non_negative("tyre.c", "N.s/m", 20.0, "Tyre damping C1 (plant 2)") as Damping;
             /// Suspension stiffness K2 [N/m].
             suspension_k: SuspensionK = positive("suspension.k", "N/m", 42.7e3, "Suspension stiffness K2 (plant 2)") as Stiffness;
             /// Suspension damping C2 [N·s/m].
-            suspension_c: SuspensionC = non_negative("suspension.c", "N.s/m", 1095.0, "Suspension damping C2 (plant 2)");
+            suspension_c: SuspensionC = non_negative("suspension.c", "N.s/m", 1095.0, "Suspension damping C2 (plant 2)") as Damping;
         ] }
     };
 }

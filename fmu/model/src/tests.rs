@@ -50,15 +50,19 @@ fn with_plant(mut p: Parameters, kind: PlantKind) -> Parameters {
     p
 }
 
-/// `p` without the dampers of its plant and sensor, and without road excitation.
+/// `p` without the dampers of its plant (every row its `parameters!` marks `as Damping`, at
+/// the table's defaults otherwise) and sensor, and without road excitation.
 fn undamped(mut p: Parameters) -> Parameters {
-    if let Host::Platform(q) = &mut p.plant {
-        q.c = 0.0;
+    use crate::variables::{self, Values};
+    let kind = p.plant.kind();
+    let mut v = Values::default();
+    v.int[variables::Var::Plant as usize] = kind.code();
+    for &(var, role) in variables::plant_roles(kind) {
+        if role == crate::plant::ParameterRole::Damping {
+            v.real[var as usize] = 0.0;
+        }
     }
-    if let Host::QuarterCar(q) = &mut p.plant {
-        q.tyre_c = 0.0;
-        q.suspension_c = 0.0;
-    }
+    p.plant = variables::parameters(&v).unwrap().plant;
     p.sensor.c_rel = 0.0;
     p.sensor.c_abs = 0.0;
     p.road = RoadSource::Cosines(CosineSum::default());
@@ -177,13 +181,11 @@ fn quarter_car_natural_frequencies_make_the_determinant_vanish() {
 
 #[test]
 fn energy_is_conserved_without_damping_excitation_and_feedback() {
-    for plant in [PlantKind::Platform, PlantKind::QuarterCar] {
+    for plant in PlantKind::ALL {
         for law in [ForceLaw::Exact, ForceLaw::Taylor] {
             let mut p = undamped(with_plant(paper_quarter_car(law), plant));
+            // The entries outside the plant's dofs are dropped by the simulation.
             p.initial_state = [0.02, 0.0, -0.03, 0.1, 0.05, 0.0];
-            if plant == PlantKind::Platform {
-                p.initial_state[0] = 0.0;
-            }
             let mut sim = Simulation::new(p, 0.0);
             let e0 = sim.energy();
             for k in 1..=100 {

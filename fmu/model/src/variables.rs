@@ -28,7 +28,7 @@
 use crate::excitation::CosineSum;
 use crate::host::Host;
 use crate::integrator::Tolerances;
-use crate::plant::{DofRole, Suspect};
+use crate::plant::{DofRole, ParameterRole};
 use crate::road_grid::GriddedSum;
 use crate::sensor::{Feedback, Sensor};
 use crate::spring::{ForceLaw, QzsSpring};
@@ -466,7 +466,7 @@ macro_rules! splice_plant_rows {
 
 /// Adds a plant's parameter rows to the table's rows (`inserted`) or after them (`appended`),
 /// and builds the plant's struct from the stored values ([`PlantFromValues`]) with its
-/// suspects of an absurd acceleration.
+/// parameters' roles.
 macro_rules! append_plant_rows {
     ($place:ident, $module:ident, { $($rows:tt)* }, { $($post:tt)* }, $later:tt, [$($more:tt)*],
      { $(#[$attr:meta])* $name:ident }
@@ -479,7 +479,7 @@ macro_rules! append_plant_rows {
                 }
             }
 
-            const SUSPECTS: &'static [(Var, Suspect)] = &[$($((Var::$id, Suspect::$role),)?)*];
+            const ROLES: &'static [(Var, ParameterRole)] = &[$($((Var::$id, ParameterRole::$role),)?)*];
 
             const PARAMETERS: &'static [Var] = &[$(Var::$id),*];
         }
@@ -503,20 +503,20 @@ trait PlantFromValues {
     /// The plant's parameters from stored values (already range-checked).
     fn from_values(v: &Values) -> Self;
 
-    /// The plant's masses and stiffnesses, which an absurd acceleration most likely comes from.
-    const SUSPECTS: &'static [(Var, Suspect)];
+    /// What the plant's parameters are (those its rows mark).
+    const ROLES: &'static [(Var, ParameterRole)];
 
     /// The plant's parameters, in row order.
     const PARAMETERS: &'static [Var];
 }
 
-/// The plant of kind `kind` from stored values, and its suspects (see [`PlantFromValues`]).
+/// The plant of kind `kind` from stored values, and its parameters' roles (see [`PlantFromValues`]).
 macro_rules! plant_from_values {
     (($kind:expr), ($v:expr), [$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
         match $kind {
             $(PlantKind::$plant => (
                 Host::$plant(crate::$module::$plant::from_values($v)),
-                <crate::$module::$plant as PlantFromValues>::SUSPECTS,
+                <crate::$module::$plant as PlantFromValues>::ROLES,
             ),)*
         }
     };
@@ -1075,8 +1075,13 @@ pub fn plant_parameters() -> Vec<&'static [Var]> {
     plants!(plant_parameter_lists).to_vec()
 }
 
-/// The plant `kind` from stored values, with its suspects of an absurd acceleration.
-fn plant_of(kind: PlantKind, v: &Values) -> (Host, &'static [(Var, Suspect)]) {
+/// What the parameters of plant `kind` are (see [`PlantFromValues::ROLES`]).
+pub fn plant_roles(kind: PlantKind) -> &'static [(Var, ParameterRole)] {
+    plant_of(kind, &Values::default()).1
+}
+
+/// The plant `kind` from stored values, with what its parameters are.
+fn plant_of(kind: PlantKind, v: &Values) -> (Host, &'static [(Var, ParameterRole)]) {
     plants!(plant_from_values, (kind), (v))
 }
 
@@ -1223,10 +1228,10 @@ fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
 /// The mass or stiffness most likely behind an absurd acceleration: the smallest mass or the
 /// largest stiffness relative to its default.
 fn heaviest_suspect(v: &Values, p: &Parameters) -> Var {
-    let (_, suspects) = plant_of(p.plant.kind(), v);
-    let of = |role: Suspect| suspects.iter().filter(move |s| s.1 == role).map(|s| s.0);
-    let masses: Vec<Var> = of(Suspect::Mass).chain([SensorM]).collect();
-    let stiff: Vec<Var> = of(Suspect::Stiffness)
+    let (_, roles) = plant_of(p.plant.kind(), v);
+    let of = |role: ParameterRole| roles.iter().filter(move |s| s.1 == role).map(|s| s.0);
+    let masses: Vec<Var> = of(ParameterRole::Mass).chain([SensorM]).collect();
+    let stiff: Vec<Var> = of(ParameterRole::Stiffness)
         .chain([SensorK2, SensorK3, Alpha, Delta])
         .collect();
     let ratio = |var: Var| {
