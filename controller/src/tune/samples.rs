@@ -47,7 +47,8 @@ pub enum Perf {
 }
 
 impl Perf {
-    /// Every performance output, in sample order.
+    /// Every performance output, in sample order (the declaration order: `p as usize` is its
+    /// position here).
     pub const ALL: [Perf; 4] = [Perf::Body, Perf::Accel, Perf::Travel, Perf::Tyre];
 
     /// The FMU output of this FMU.
@@ -462,10 +463,7 @@ pub(crate) struct RunHarmonics {
 impl RunHarmonics {
     /// The first harmonic of performance output `p`.
     pub fn perf(&self, p: Perf) -> C {
-        self.perf[Perf::ALL
-            .iter()
-            .position(|&q| q == p)
-            .expect("every output")]
+        self.perf[p as usize]
     }
 }
 

@@ -41,28 +41,30 @@ fn paper_quarter_car(law: ForceLaw) -> Parameters {
     }
 }
 
-/// `p` with the plant of `kind` at the variable table's defaults (the paper's quarter car and
-/// platform).
+/// The plant of `kind` at the variable table's defaults (the paper's quarter car and
+/// platform), with the parameters of role `zeroed` (if any) set to 0.
+fn default_plant(kind: PlantKind, zeroed: Option<crate::plant::ParameterRole>) -> Host {
+    use crate::variables::{self, Values};
+    let mut v = Values::default();
+    v.int[variables::Var::Plant as usize] = kind.code();
+    for &(var, role) in variables::plant_roles(kind) {
+        if Some(role) == zeroed {
+            v.real[var as usize] = 0.0;
+        }
+    }
+    variables::parameters(&v).unwrap().plant
+}
+
+/// `p` with the plant of `kind` at the variable table's defaults.
 fn with_plant(mut p: Parameters, kind: PlantKind) -> Parameters {
-    let mut v = crate::variables::Values::default();
-    v.int[crate::variables::Var::Plant as usize] = kind.code();
-    p.plant = crate::variables::parameters(&v).unwrap().plant;
+    p.plant = default_plant(kind, None);
     p
 }
 
 /// `p` without the dampers of its plant (every row its `parameters!` marks `as Damping`, at
 /// the table's defaults otherwise) and sensor, and without road excitation.
 fn undamped(mut p: Parameters) -> Parameters {
-    use crate::variables::{self, Values};
-    let kind = p.plant.kind();
-    let mut v = Values::default();
-    v.int[variables::Var::Plant as usize] = kind.code();
-    for &(var, role) in variables::plant_roles(kind) {
-        if role == crate::plant::ParameterRole::Damping {
-            v.real[var as usize] = 0.0;
-        }
-    }
-    p.plant = variables::parameters(&v).unwrap().plant;
+    p.plant = default_plant(p.plant.kind(), Some(crate::plant::ParameterRole::Damping));
     p.sensor.c_rel = 0.0;
     p.sensor.c_abs = 0.0;
     p.road = RoadSource::Cosines(CosineSum::default());

@@ -510,14 +510,20 @@ trait PlantFromValues {
     const PARAMETERS: &'static [Var];
 }
 
-/// The plant of kind `kind` from stored values, and its parameters' roles (see [`PlantFromValues`]).
+/// The plant of kind `kind` from stored values (see [`PlantFromValues`]).
 macro_rules! plant_from_values {
     (($kind:expr), ($v:expr), [$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
         match $kind {
-            $(PlantKind::$plant => (
-                Host::$plant(crate::$module::$plant::from_values($v)),
-                <crate::$module::$plant as PlantFromValues>::ROLES,
-            ),)*
+            $(PlantKind::$plant => Host::$plant(crate::$module::$plant::from_values($v)),)*
+        }
+    };
+}
+
+/// The list `$list` (`ROLES` or `PARAMETERS`, see [`PlantFromValues`]) of plant `kind`.
+macro_rules! plant_list {
+    (($kind:expr), $list:ident, [$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
+        match $kind {
+            $(PlantKind::$plant => <crate::$module::$plant as PlantFromValues>::$list,)*
         }
     };
 }
@@ -1063,26 +1069,17 @@ fn road(v: &Values) -> Result<RoadSource, ParamError> {
     Ok(RoadSource::Cosines(cosines))
 }
 
-/// Every registered plant's parameters (see [`PlantFromValues::PARAMETERS`]).
-macro_rules! plant_parameter_lists {
-    ([$($module:ident::$plant:ident = $code:literal, $item:literal, $description:literal, $rows:ident;)*]) => {
-        [$(<crate::$module::$plant as PlantFromValues>::PARAMETERS),*]
-    };
-}
-
 /// Every plant's parameters, by plant (in the order of their codes).
 pub fn plant_parameters() -> Vec<&'static [Var]> {
-    plants!(plant_parameter_lists).to_vec()
+    PlantKind::ALL
+        .iter()
+        .map(|&kind| plants!(plant_list, (kind), PARAMETERS))
+        .collect()
 }
 
 /// What the parameters of plant `kind` are (see [`PlantFromValues::ROLES`]).
 pub fn plant_roles(kind: PlantKind) -> &'static [(Var, ParameterRole)] {
-    plant_of(kind, &Values::default()).1
-}
-
-/// The plant `kind` from stored values, with what its parameters are.
-fn plant_of(kind: PlantKind, v: &Values) -> (Host, &'static [(Var, ParameterRole)]) {
-    plants!(plant_from_values, (kind), (v))
+    plants!(plant_list, (kind), ROLES)
 }
 
 /// Builds the model's parameters from stored values, checking every range and the
@@ -1108,7 +1105,7 @@ pub fn parameters(v: &Values) -> Result<Parameters, ParamError> {
             },
         });
     };
-    let (plant, _) = plant_of(kind, v);
+    let plant = plants!(plant_from_values, (kind), (v));
     let road = road(v)?;
     smaller(
         v,
@@ -1228,7 +1225,7 @@ fn check_derived(v: &Values, p: &Parameters) -> Result<(), ParamError> {
 /// The mass or stiffness most likely behind an absurd acceleration: the smallest mass or the
 /// largest stiffness relative to its default.
 fn heaviest_suspect(v: &Values, p: &Parameters) -> Var {
-    let (_, roles) = plant_of(p.plant.kind(), v);
+    let roles = plant_roles(p.plant.kind());
     let of = |role: ParameterRole| roles.iter().filter(move |s| s.1 == role).map(|s| s.0);
     let masses: Vec<Var> = of(ParameterRole::Mass).chain([SensorM]).collect();
     let stiff: Vec<Var> = of(ParameterRole::Stiffness)
