@@ -1,8 +1,9 @@
 //! Benchmark (not a test): simulated seconds per wall-clock second of the paper's quarter car at
 //! a 1 ms communication step through the `fmi` crate, and the time per `fmi2DoStep`.
 //! The last column is each case's throughput over the first case's (the harmonic road), measured
-//! in the same run: the random and ISO roads are sampled on a grid, so their cost should not
-//! grow with the number of components (target: 256 components within 2× of the harmonic road).
+//! in the same run: the random and ISO roads are sampled on a grid made by a non-uniform FFT,
+//! so their cost should not grow with the number of components (target: within 2× of the
+//! harmonic road, at 256 and at 20 000 components).
 //! Run with `cargo bench -p qzs-integration-tests`.
 
 use qzs_integration_tests::load;
@@ -17,7 +18,7 @@ type Case = (
 
 fn main() {
     let fmu = load();
-    let cases: [Case; 6] = [
+    let cases: [Case; 7] = [
         ("quarter car, harmonic road, α = 0", &[], &[]),
         (
             "quarter car, harmonic road, α = 2000 N/m",
@@ -33,6 +34,11 @@ fn main() {
             "quarter car, random road (20 000 components)",
             &[("road.source", 3), ("road.random.components", 20000)],
             &[("road.random.rms", 0.01)],
+        ),
+        (
+            "quarter car, ISO 8608 class C (256 comp.)",
+            &[("road.source", 4)],
+            &[],
         ),
         (
             "quarter car, ISO 8608 class C (20 000 comp.)",

@@ -81,7 +81,7 @@ pub enum RoadSource {
     /// A short sum of cosines (harmonic, multi-sine), summed at every evaluation.
     Cosines(CosineSum),
     /// A long sum of cosines (random, ISO 8608), sampled on a grid and interpolated.
-    Gridded(GriddedSum),
+    Gridded(Box<GriddedSum>),
 }
 
 impl RoadSource {

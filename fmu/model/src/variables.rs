@@ -1089,13 +1089,13 @@ fn road(v: &Values) -> Result<RoadSource, ParamError> {
             smaller(v, RandomOmegaMin, RandomOmegaMax, None)?;
             let (lo, hi) = (v.r(RandomOmegaMin), v.r(RandomOmegaMax));
             let sum = CosineSum::band_limited_random(v.r(RandomRms), lo, hi, components, seed);
-            return Ok(RoadSource::Gridded(GriddedSum::new(sum)));
+            return Ok(RoadSource::Gridded(Box::new(GriddedSum::new(sum))));
         }
         _ => {
             smaller(v, IsoNMin, IsoNMax, None)?;
             let (lo, hi) = (v.r(IsoNMin), v.r(IsoNMax));
             let sum = CosineSum::iso8608(v.i(IsoClass), v.r(IsoSpeed), lo, hi, components, seed);
-            return Ok(RoadSource::Gridded(GriddedSum::new(sum)));
+            return Ok(RoadSource::Gridded(Box::new(GriddedSum::new(sum))));
         }
     };
     Ok(RoadSource::Cosines(cosines))
