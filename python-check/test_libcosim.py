@@ -3,7 +3,9 @@ mode switch: the quarter car with a gain, the platform, the Taylor law and every
 
 libcosim (libcosimpy 0.0.6) does not list Enumeration variables; the four coded switches (plant,
 sensor.force_law, road.source, road.iso.class) are therefore Integer parameters, and each case
-also checks that its switch changes the motion (so that a run that kept the default would fail)."""
+also checks that its switch changes the motion (so that a run that kept the default would fail).
+Both importers also run the valid but suspect parameter sets that initialise with fmi2Warning to
+the end, with the warning logged."""
 
 import json
 import pathlib
@@ -32,7 +34,7 @@ CASES = {
 }
 
 
-def _libcosim(fmu_path, reals, integers):
+def _libcosim_run(fmu_path, reals, integers):
     proc = subprocess.run([sys.executable, str(HERE / "cosim_run.py"), fmu_path, "3.0", "0.001", json.dumps(reals),
                            json.dumps(integers), ",".join(NAMES)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f"libcosim run failed (exit {proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
@@ -40,11 +42,16 @@ def _libcosim(fmu_path, reals, integers):
     assert lines, f"no result from libcosim:\n{proc.stdout}\n{proc.stderr}"
     got = json.loads(lines[-1][len("RESULT "):])
     assert got["ok"], proc.stderr
-    return got["values"]
+    return got["values"], proc.stdout + proc.stderr
 
 
-def _fmpy(fmu_path, start_values):
-    return simulate_fmu(fmu_path, stop_time=3.0, output_interval=1e-3, start_values=start_values, output=NAMES)
+def _libcosim(fmu_path, reals, integers):
+    return _libcosim_run(fmu_path, reals, integers)[0]
+
+
+def _fmpy(fmu_path, start_values, logger=None):
+    return simulate_fmu(fmu_path, stop_time=3.0, output_interval=1e-3, start_values=start_values, output=NAMES,
+                        logger=logger)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -62,3 +69,27 @@ def test_libcosim_agrees_with_fmpy(fmu_path, case):
         differs = any(abs(default[n][-1] - ref[n][-1]) > 1e-6 * max(np.max(np.abs(default[n])), 1e-12)
                       for n in NAMES)
         assert differs, f"{case}: the switch does not change the motion, so this case checks nothing"
+
+
+# Valid but suspect parameter sets: fmi2ExitInitializationMode answers fmi2Warning with the reason.
+SUSPECT = {
+    "bistable sensor": ({"sensor.lambda0": 0.32}, "is negative, the centre u = 0 is unstable and the sensor is bistable"),
+    "loop unstable at rest": ({"controller.alpha": -30000.0}, "the closed loop linearised at rest is unstable"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SUSPECT))
+def test_importers_log_the_initialisation_warning_and_run_on(fmu_path, case):
+    """fmpy and libcosim show the warning (logStatusWarning) and simulate to the end, and agree
+    (fmusim v0.0.39 ends its run at any status but fmi2OK: docs/fmu.md)."""
+    reals, reason = SUSPECT[case]
+    got, log = _libcosim_run(fmu_path, reals, {})
+    assert "logStatusWarning" in log and reason in log, log
+    messages = []
+    ref = _fmpy(fmu_path, reals, logger=lambda *args: messages.append(args))
+    warned = [m for m in messages if m[2] == 1 and reason.encode() in m[4]]
+    assert warned and all(m[3] == b"logStatusWarning" for m in warned), messages
+    assert ref["time"][-1] == pytest.approx(3.0)
+    for n in NAMES:
+        scale = max(np.max(np.abs(ref[n])), 1e-12)
+        assert abs(got[n] - ref[n][-1]) <= 1e-9 * scale, f"{case}: {n}: libcosim {got[n]} vs fmpy {ref[n][-1]}"

@@ -342,18 +342,19 @@ impl Dopri5 {
     fn accept(&mut self, err: f64, h: f64, last: bool) {
         const ALPHA: f64 = 0.2 - 0.04 * 0.75;
         const BETA: f64 = 0.04;
-        let fac = if err == 0.0 {
-            5.0
-        } else {
-            // err^−α · err_prev^β by one exp of logarithms: half the cost of two powf.
-            (SAFETY * (BETA * self.err_prev.ln() - ALPHA * err.ln()).exp()).clamp(0.2, 5.0)
-        };
-        self.err_prev = err.max(1e-4);
         self.stats.accepted += 1;
-        // A last step clipped to the end keeps the controller's proposal, not the clipped size.
+        // A last step clipped to the end keeps the controller's proposal, not the clipped size
+        // (so the proposal's exp and logarithm are not taken: most 1 ms FMU steps end so).
         if !(last && h < self.h) {
+            let fac = if err == 0.0 {
+                5.0
+            } else {
+                // err^−α · err_prev^β by one exp of logarithms: half the cost of two powf.
+                (SAFETY * (BETA * self.err_prev.ln() - ALPHA * err.ln()).exp()).clamp(0.2, 5.0)
+            };
             self.h = h * fac;
         }
+        self.err_prev = err.max(1e-4);
     }
 }
 
