@@ -5,6 +5,7 @@
   20 and 10 µs agrees with CVode to 1e-6 of the amplitude;
 - Model Exchange and Co-Simulation runs agree to 1e-6 of the amplitude (both are also checked
   against SciPy in test_reference.py);
+- in Initialization Mode, directional derivatives by parameters agree with central differences;
 - exact directional derivatives (dual numbers) agree with central differences of
   fmi2GetDerivatives and fmi2GetReal, for states and inputs as knowns, in both interfaces."""
 
@@ -163,6 +164,43 @@ def test_co_simulation_directional_derivatives_of_outputs_by_inputs(unzipped):
     fmu.freeInstance()
     print(f"directional derivatives vs central differences (CS, by inputs): worst {worst:.1e}")
     assert worst < 1e-7
+
+
+def test_initialization_mode_directional_derivatives_by_parameters(unzipped):
+    """Issue 19, item 2: in Initialization Mode the initial unknowns (states, derivatives,
+    outputs, calculated parameters) have directional derivatives with respect to the Real
+    parameters (FMI 2.0.5 §2.2.8); against this test's own central differences through
+    fmi2SetReal and fmi2GetReal in Initialization Mode, along random seeds."""
+    md, d = unzipped
+    by, states, ders, outputs, inputs = _refs(md)
+    unknowns = states + ders + outputs + [by["sensor.beta"]]
+    names = ["body.x0", "wheel.v0", "suspension.k", "body.m", "sensor.k3", "road.omega", "controller.alpha"]
+    knowns = [by[n] for n in names]
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="dd-init")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    k0 = np.array([0.01, 0.05, 42.7e3, 1000.0, 100.0, 6.0, 2000.0])
+    fmu.setReal(knowns, list(k0))
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for trial in range(6):
+        seed = rng.normal(size=len(knowns)) * k0 * 1e-2
+        exact = np.array(fmu.getDirectionalDerivative(unknowns, knowns, list(seed)))
+        eps = 1e-4
+        values = []
+        for sign in (1, -1):
+            fmu.setReal(knowns, list(k0 + sign * eps * seed))
+            values.append(np.array(fmu.getReal(unknowns)))
+        fmu.setReal(knowns, list(k0))
+        fd = (values[0] - values[1]) / (2 * eps)
+        scale = np.maximum(np.abs(fd), 1e-6 * np.max(np.abs(fd)))
+        worst = max(worst, np.max(np.abs(exact - fd) / scale))
+    fmu.exitInitializationMode()
+    fmu.terminate()
+    fmu.freeInstance()
+    print(f"initialization-mode directional derivatives vs central differences: worst relative difference {worst:.1e}")
+    assert worst < 1e-5
 
 
 @pytest.mark.parametrize("plant", sorted(PLANTS))

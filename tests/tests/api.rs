@@ -837,6 +837,56 @@ unsafe fn me_in_continuous_time(
     me
 }
 
+/// In Initialization Mode, directional derivatives of the initial unknowns with respect to
+/// parameters (FMI 2.0.5 §2.2.8), against the analytic ones: ∂x_body/∂body.x0 = 1 and, off
+/// rest, ∂a_body/∂body.m = −a_body/m (the forces on the body do not depend on its mass).
+///
+/// # Safety
+/// `me` is a live instance of `b`'s library in Initialization Mode.
+unsafe fn initial_directional_derivatives(
+    fmu: &qzs_controller::fmu::Fmu,
+    b: &Fmi2Binding,
+    me: fmi2Component,
+) {
+    // SAFETY: `me` is live (the caller's contract); the pointers outlive the calls.
+    unsafe {
+        let vr = |n: &str| fmu.vr(n).unwrap();
+        let (x0, mass) = (vr("body.x0"), vr("body.m"));
+        assert_eq!(b.fmi2SetReal(me, &x0, 1, &0.01), OK);
+        let (mut d, mut a, mut m) = (0.0, 0.0, 0.0);
+        let x_body = vr("state.x_body");
+        assert_eq!(
+            b.fmi2GetDirectionalDerivative(me, &x_body, 1, &x0, 1, &1.0, &mut d),
+            OK
+        );
+        assert!((d - 1.0).abs() < 1e-8, "∂x_body/∂body.x0 = {d}");
+        let acc = vr("der(state.v_body)");
+        assert_eq!(b.fmi2GetReal(me, &acc, 1, &mut a), OK);
+        assert_eq!(b.fmi2GetReal(me, &mass, 1, &mut m), OK);
+        assert_eq!(
+            b.fmi2GetDirectionalDerivative(me, &acc, 1, &mass, 1, &1.0, &mut d),
+            OK
+        );
+        assert!(
+            a.abs() > 0.1 && (d + a / m).abs() < 1e-8 * (a / m).abs(),
+            "{d} vs {}",
+            -a / m
+        );
+        // A state is not a known here, a parameter not an unknown.
+        assert_eq!(
+            b.fmi2GetDirectionalDerivative(me, &x_body, 1, &x_body, 1, &1.0, &mut d),
+            ERROR
+        );
+        assert!(last_error("me-machine").contains("not a known in initialization mode"));
+        assert_eq!(
+            b.fmi2GetDirectionalDerivative(me, &mass, 1, &x0, 1, &1.0, &mut d),
+            ERROR
+        );
+        assert!(last_error("me-machine").contains("not an initial unknown"));
+        assert_eq!(b.fmi2SetReal(me, &x0, 1, &0.0), OK);
+    }
+}
+
 #[test]
 fn model_exchange_follows_its_state_machine_and_refuses_the_other_interface() {
     let fmu = load();
@@ -858,15 +908,7 @@ fn model_exchange_follows_its_state_machine_and_refuses_the_other_interface() {
         assert_eq!(x, qzs_model::state::NOMINALS);
         assert_eq!(b.fmi2SetupExperiment(me, 0, 0.0, 0.0, 0, 0.0), OK);
         assert_eq!(b.fmi2EnterInitializationMode(me), OK);
-        // Directional derivatives are not provided with respect to parameters: refused here.
-        let (vr_x, vr_z) = (
-            fmu.vr("state.x_body").unwrap(),
-            fmu.vr("road.z_in").unwrap(),
-        );
-        let (seed, mut out) = (1.0, 0.0);
-        let refused = b.fmi2GetDirectionalDerivative(me, &vr_x, 1, &vr_z, 1, &seed, &mut out);
-        assert_eq!(refused, ERROR);
-        assert!(last_error("me-machine").contains("initialization mode"));
+        initial_directional_derivatives(&fmu, &b, me);
         assert_eq!(b.fmi2ExitInitializationMode(me), OK);
         // Event mode.
         assert_eq!(b.fmi2SetContinuousStates(me, x.as_ptr(), 6), ERROR);

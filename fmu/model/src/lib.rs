@@ -43,6 +43,7 @@ macro_rules! plant_modules {
 
 pub mod excitation;
 pub mod host;
+pub mod initial;
 pub mod integrator;
 pub mod linear;
 pub mod plant;

@@ -289,15 +289,8 @@ impl Instance {
     /// A simulation at the start time built from the stored values, and the warnings about
     /// its parameters.
     pub(super) fn build_simulation(&self) -> Result<(Simulation, Vec<String>), ParamError> {
-        let params = variables::parameters(&self.values)?;
-        let warnings = params.warnings().into_iter().map(|w| w.0).collect();
-        let mut sim = Simulation::new(params, self.start_time);
-        sim.inputs = Inputs {
-            z_in: self.values.r(Var::RoadZIn),
-            f_ext: self.values.r(Var::ActuatorFExt),
-            t_ref: self.start_time,
-            ..sim.inputs
-        };
+        let sim = qzs_model::initial::simulation(&self.values, self.start_time)?;
+        let warnings = sim.params.warnings().into_iter().map(|w| w.0).collect();
         Ok((sim, warnings))
     }
 
@@ -383,11 +376,7 @@ impl Instance {
     fn computed(&self, var: &Variable, pending: &mut Option<Simulation>) -> Result<f64, Status> {
         let what = format!("cannot compute {}: ", var.name);
         let sim = self.running(F::GetReal, &what, pending)?;
-        Ok(match var.causality {
-            Causality::Local(Local::State(i)) => sim.state[i],
-            Causality::Local(Local::Derivative(i)) => sim.rhs(sim.time, &sim.state)[i],
-            _ => variables::output_value(&sim.outputs(), var.id).unwrap_or(f64::NAN),
-        })
+        Ok(qzs_model::initial::unknown_value(sim, &self.values, var).unwrap_or(f64::NAN))
     }
 
     /// The `fmi2Discard` of `func` for a value `v` of `name` that is not finite: never such a

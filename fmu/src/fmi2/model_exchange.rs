@@ -6,6 +6,7 @@
 use super::instance::{road_time_message, Instance, Status};
 use super::states::Fmi2Function;
 use super::types::*;
+use qzs_model::initial;
 use qzs_model::state::N_STATES;
 use qzs_model::variables::{self, Causality, Local, Var};
 use qzs_model::Seeds;
@@ -152,8 +153,8 @@ impl Instance {
     }
 
     /// `fmi2GetDirectionalDerivative`: knowns are continuous states, inputs and time, unknowns
-    /// are state derivatives, outputs and states. Not in initialisation mode, where the unknowns
-    /// would be the initial unknowns and the knowns every parameter.
+    /// are state derivatives, outputs and states (exact, dual numbers). In Initialization Mode
+    /// see [`Self::initial_directional`].
     pub fn get_directional_derivative(
         &self,
         unknowns: &[u32],
@@ -163,7 +164,7 @@ impl Instance {
     ) -> Status {
         let func = F::GetDirectionalDerivative;
         if self.phase == super::states::Phase::InitializationMode {
-            return self.fail(func, "not provided in initialization mode (derivatives with respect to parameters are not computed); call it after fmi2ExitInitializationMode");
+            return self.initial_directional(unknowns, knowns, dv_known, out);
         }
         let mut seeds = Seeds::default();
         for (&vr, &dv) in knowns.iter().zip(dv_known) {
@@ -206,6 +207,56 @@ impl Instance {
             if !out[k].is_finite() {
                 return self.not_finite(func, &format!("the derivative of {}", var.name), out[k]);
             }
+        }
+        Status::Ok
+    }
+
+    /// `fmi2GetDirectionalDerivative` in Initialization Mode (FMI 2.0.5 §2.2.8): the initial
+    /// unknowns (states, state derivatives, outputs, calculated parameters) with respect to the
+    /// initial knowns (Real parameters, inputs, time), by the model's central difference of the
+    /// initialisation ([`qzs_model::initial::directional`]).
+    fn initial_directional(
+        &self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        out: &mut [f64],
+    ) -> Status {
+        let func = F::GetDirectionalDerivative;
+        let mut seed = initial::Seed::default();
+        for (&vr, &dv) in knowns.iter().zip(dv_known) {
+            let var = tri!(self.lookup(func, vr));
+            if !initial::is_known(var) {
+                return self.fail(func, format_args!("{} is not a known in initialization mode (knowns are the Real parameters, the inputs and time)", var.name));
+            }
+            match var.causality {
+                Causality::Independent => seed.time += dv,
+                _ => seed.values.push((var.id, dv)),
+            }
+        }
+        let mut vars = Vec::with_capacity(unknowns.len());
+        for &vr in unknowns {
+            let var = tri!(self.lookup(func, vr));
+            let unknown = matches!(
+                var.causality,
+                Causality::Local(_) | Causality::Output | Causality::CalculatedParameter
+            );
+            if !unknown {
+                return self.fail(func, format_args!("{} is not an initial unknown (those are the states, state derivatives, outputs and calculated parameters)", var.name));
+            }
+            vars.push(var);
+        }
+        let d = match initial::directional(&self.values, self.start_time, &seed, &vars) {
+            Ok(d) => d,
+            Err(e) => {
+                return self.fail(func, format_args!("invalid parameters along the seed: {e}"))
+            }
+        };
+        for (k, (&v, var)) in d.iter().zip(&vars).enumerate() {
+            if !v.is_finite() {
+                return self.not_finite(func, &format!("the derivative of {}", var.name), v);
+            }
+            out[k] = v;
         }
         Status::Ok
     }
