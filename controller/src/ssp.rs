@@ -4,13 +4,20 @@
 //!
 //! Layout of the archive:
 //! - `SystemStructure.ssd`: system `QzsPaper` with component `qzs` (`resources/QzsSensor.fmu`),
-//!   a connector per FMU input and output, system inputs connected to the FMU's (so that
-//!   `road.z_in` and `actuator.f_ext` can be driven), and a parameter binding to the default
-//!   set (the first one given);
+//!   a connector per FMU output, and on the component a parameter binding to the default set
+//!   (the first one given);
+//! - `<config name>.ssd`: the same system bound to each set (`SystemStructure.ssd` is the
+//!   default one's);
 //! - `resources/QzsSensor.fmu`;
-//! - `resources/<config name>.ssv`: each parameter set, its names relative to the system
-//!   (`qzs.sensor.m`), every value the config sets explicitly. The coded switches (`plant`,
+//! - `resources/<config name>.ssv`: each parameter set, its names relative to the component
+//!   (`sensor.m`), every value the config sets explicitly. The coded switches (`plant`,
 //!   `road.source`, …) are written as `ssv:Integer`, as the FMU declares them.
+//!
+//! What the importers need (docs/fmu.md): libcosim applies only bindings on a component and
+//! ignores a binding's `prefix`, and it requires `startElement` on every connection, which a
+//! connection from a system input cannot have; fmpy's `simulate_ssp` fails on a component input
+//! that no connection feeds. So the system has no inputs and the component lists its outputs
+//! only: to drive `road.z_in` or `actuator.f_ext`, use the FMU itself.
 
 use crate::config::Config;
 /// Why an SSP package could not be written.
@@ -118,9 +125,8 @@ impl ParameterSet {
             .map(|&(n, v)| (n, "ssv:Real", format!("{v:?}")))
             .chain(ints.iter().map(|&(n, v)| (n, "ssv:Integer", v.to_string())));
         for (name, element, value) in entries {
-            let full = format!("{COMPONENT}.{name}");
             w.create_element("ssv:Parameter")
-                .with_attribute(("name", full.as_str()))
+                .with_attribute(("name", name))
                 .write_inner_content(|w| {
                     w.create_element(element)
                         .with_attribute(("value", value.as_str()))
@@ -141,10 +147,11 @@ fn document(body: impl FnOnce(&mut Writer<Vec<u8>>) -> std::io::Result<()>) -> S
     String::from_utf8(w.into_inner()).expect("UTF-8")
 }
 
-/// `SystemStructure.ssd`, bound to the parameter set `default`.
-pub fn ssd(default: &ParameterSet, fmu_name: &str) -> String {
+/// An SSD of the system bound to the parameter set `set` (`SystemStructure.ssd` for the
+/// default set).
+pub fn ssd(set: &ParameterSet, fmu_name: &str) -> String {
     let source = format!("resources/{fmu_name}");
-    let binding = format!("resources/{}.ssv", default.name);
+    let binding = format!("resources/{}.ssv", set.name);
     document(|w| {
         w.create_element("ssd:SystemStructureDescription")
             .with_attributes([
@@ -163,7 +170,7 @@ pub fn ssd(default: &ParameterSet, fmu_name: &str) -> String {
                             "The QZS sensor FMU with the paper's parameter sets",
                         ),
                     ])
-                    .write_inner_content(|w| write_system(w, &binding, &source))?;
+                    .write_inner_content(|w| write_component(w, &binding, &source))?;
                 w.create_element("ssd:DefaultExperiment")
                     .with_attributes([("startTime", "0.0"), ("stopTime", "10.0")])
                     .write_empty()?;
@@ -173,17 +180,9 @@ pub fn ssd(default: &ParameterSet, fmu_name: &str) -> String {
     })
 }
 
-/// The system's content: its inputs, the binding to the SSV `binding`, the component with the
-/// FMU at `source`, and the connections.
-fn write_system(w: &mut Writer<Vec<u8>>, binding: &str, source: &str) -> std::io::Result<()> {
-    write_system_inputs(w)?;
-    w.create_element("ssd:ParameterBindings")
-        .write_inner_content(|w| {
-            w.create_element("ssd:ParameterBinding")
-                .with_attribute(("source", binding))
-                .write_empty()?;
-            Ok(())
-        })?;
+/// The system's one element: the component with the FMU at `source`, its output connectors
+/// and its binding to the SSV `binding`.
+fn write_component(w: &mut Writer<Vec<u8>>, binding: &str, source: &str) -> std::io::Result<()> {
     w.create_element("ssd:Elements").write_inner_content(|w| {
         w.create_element("ssd:Component")
             .with_attributes([
@@ -191,65 +190,31 @@ fn write_system(w: &mut Writer<Vec<u8>>, binding: &str, source: &str) -> std::io
                 ("type", "application/x-fmu-sharedlibrary"),
                 ("source", source),
             ])
-            .write_inner_content(write_connectors)?;
-        Ok(())
-    })?;
-    write_connections(w)
-}
-
-/// The FMU's inputs of the current table (`road.z_in`, `actuator.f_ext`).
-fn inputs() -> impl Iterator<Item = &'static str> {
-    VARIABLES
-        .iter()
-        .filter(|v| v.causality == Causality::Input)
-        .map(|v| v.name)
-}
-
-/// The system's own input connectors, one per FMU input, so that the system can be driven.
-fn write_system_inputs(w: &mut Writer<Vec<u8>>) -> std::io::Result<()> {
-    w.create_element("ssd:Connectors")
-        .write_inner_content(|w| {
-            for name in inputs() {
-                w.create_element("ssd:Connector")
-                    .with_attributes([("name", name), ("kind", "input")])
+            .write_inner_content(|w| {
+                write_connectors(w)?;
+                w.create_element("ssd:ParameterBindings")
                     .write_inner_content(|w| {
-                        w.create_element("ssc:Real").write_empty()?;
+                        w.create_element("ssd:ParameterBinding")
+                            .with_attribute(("source", binding))
+                            .write_empty()?;
                         Ok(())
                     })?;
-            }
-            Ok(())
-        })?;
+                Ok(())
+            })?;
+        Ok(())
+    })?;
     Ok(())
 }
 
-/// Each system input to the FMU's input of the same name.
-fn write_connections(w: &mut Writer<Vec<u8>>) -> std::io::Result<()> {
-    w.create_element("ssd:Connections")
-        .write_inner_content(|w| {
-            for name in inputs() {
-                w.create_element("ssd:Connection")
-                    .with_attributes([
-                        ("startConnector", name),
-                        ("endElement", COMPONENT),
-                        ("endConnector", name),
-                    ])
-                    .write_empty()?;
-            }
-            Ok(())
-        })?;
-    Ok(())
-}
-
-/// A connector for every input and output of the FMU.
+/// A connector for every output of the FMU.
 fn write_connectors(w: &mut Writer<Vec<u8>>) -> std::io::Result<()> {
     w.create_element("ssd:Connectors")
         .write_inner_content(|w| {
             for v in &VARIABLES {
-                let kind = match v.causality {
-                    Causality::Input => "input",
-                    Causality::Output => "output",
-                    _ => continue,
-                };
+                if v.causality != Causality::Output {
+                    continue;
+                }
+                let kind = "output";
                 let element = match v.kind {
                     Kind::Real { .. } => "ssc:Real",
                     Kind::Integer { .. } => "ssc:Integer",
@@ -266,8 +231,9 @@ fn write_connectors(w: &mut Writer<Vec<u8>>) -> std::io::Result<()> {
     Ok(())
 }
 
-/// Writes the package `out` from the FMU at `fmu` and the parameter sets (the first is the
-/// system's default binding). Written to a temporary file and renamed.
+/// Writes the package `out` from the FMU at `fmu` and the parameter sets (the first is
+/// `SystemStructure.ssd`'s binding; each also has its own SSD). Written to a temporary file and
+/// renamed.
 pub fn write(fmu: &Path, sets: &[ParameterSet], out: &Path) -> Result<()> {
     let default = sets.first().ok_or(SspError::NoParameterSet)?;
     let fmu_bytes = std::fs::read(fmu).map_err(io("reading", fmu))?;
@@ -291,6 +257,9 @@ pub fn write(fmu: &Path, sets: &[ParameterSet], out: &Path) -> Result<()> {
         zip.start_file(format!("resources/{fmu_name}"), opts)?;
         zip.write_all(&fmu_bytes).map_err(io("writing", &tmp))?;
         for set in sets {
+            zip.start_file(format!("{}.ssd", set.name), opts)?;
+            zip.write_all(ssd(set, fmu_name).as_bytes())
+                .map_err(io("writing", &tmp))?;
             zip.start_file(format!("resources/{}.ssv", set.name), opts)?;
             zip.write_all(set.ssv().as_bytes())
                 .map_err(io("writing", &tmp))?;
@@ -305,7 +274,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn an_ssv_holds_every_value_the_config_sets_under_the_component_path() {
+    fn an_ssv_holds_every_value_the_config_sets_relative_to_the_component() {
         let mut config = Config::default();
         config.apply_assignment("sensor.m=1.44").unwrap();
         config.apply_assignment("plant=1").unwrap();
@@ -315,15 +284,14 @@ mod tests {
             config,
         };
         let ssv = set.ssv();
-        assert!(
-            ssv.contains(r#"<ssv:Parameter name="qzs.sensor.m">"#),
-            "{ssv}"
-        );
+        assert!(ssv.contains(r#"<ssv:Parameter name="sensor.m">"#), "{ssv}");
         assert!(ssv.contains(r#"<ssv:Real value="1.44"/>"#), "{ssv}");
         assert!(ssv.contains(r#"<ssv:Integer value="1"/>"#), "{ssv}");
         let ssd = ssd(&set, "QzsSensor.fmu");
         assert!(ssd.contains(r#"source="resources/test.ssv""#));
         assert!(ssd.contains(r#"<ssd:Connector name="body.x" kind="output">"#));
-        assert!(ssd.contains(r#"<ssd:Connector name="road.z_in" kind="input">"#));
+        assert!(!ssd.contains("road.z_in") && !ssd.contains("ssd:Connection"));
+        let component = &ssd[ssd.find("<ssd:Component").unwrap()..];
+        assert!(component.contains("<ssd:ParameterBinding "), "{ssd}");
     }
 }

@@ -180,7 +180,7 @@ pub(crate) struct SspArgs {
     /// The .fmu to put in it (default: `$QZS_FMU`, beside the executable, or target/fmu/).
     #[arg(long)]
     fmu: Option<PathBuf>,
-    /// Parameter sets (TOML configs); the first is the system's default binding.
+    /// Parameter sets (TOML configs); each gets its own SSD, and the first is `SystemStructure.ssd`'s binding.
     #[arg(long = "config", default_values = ["configs/paper-sec6-quarter-car.toml", "configs/paper-sec4-platform.toml"])]
     configs: Vec<PathBuf>,
 }
