@@ -6,6 +6,7 @@
 - Model Exchange and Co-Simulation runs agree to 1e-6 of the amplitude (both are also checked
   against SciPy in test_reference.py);
 - in Initialization Mode, directional derivatives by parameters agree with central differences;
+- road.z_in behaves as its description says in both interfaces;
 - exact directional derivatives (dual numbers) agree with central differences of
   fmi2GetDerivatives and fmi2GetReal, for states and inputs as knowns, in both interfaces."""
 
@@ -164,6 +165,44 @@ def test_co_simulation_directional_derivatives_of_outputs_by_inputs(unzipped):
     fmu.freeInstance()
     print(f"directional derivatives vs central differences (CS, by inputs): worst {worst:.1e}")
     assert worst < 1e-7
+
+
+def test_the_road_input_behaves_as_its_description_says(unzipped):
+    """Issue 19, item 9: road.z_in's description, "Co-Simulation: within a step z_in + ż·(t −
+    t_step), ż from fmi2SetRealInputDerivatives …; Model Exchange: the value set, the road velocity
+    0", holds in both interfaces (road.source = 0)."""
+    md, d = unzipped
+    by, states, ders, outputs, inputs = _refs(md)
+    description = next(v.description for v in md.modelVariables if v.name == "road.z_in")
+    assert "Co-Simulation: within a step z_in + ż·(t − t_step)" in description
+    assert "Model Exchange: the value set, the road velocity 0" in description
+    # Model Exchange: z_in set at two times (a history an estimate could use); the wheel's
+    # acceleration at rest sees z and no road velocity: K1·z/m1, with the tyre damping C1 > 0.
+    fmu = _model_at(md, d, np.zeros(6), "z-in-me")
+    k1, c1, m1 = fmu.getReal([by["tyre.k"], by["tyre.c"], by["wheel.m"]])
+    assert c1 > 0
+    fmu.setReal([by["road.z_in"]], [0.002])
+    fmu.setTime(0.4)
+    fmu.setReal([by["road.z_in"]], [0.01])
+    dx = (ctypes.c_double * 6)()
+    fmu.getDerivatives(dx, 6)
+    assert dx[1] == pytest.approx(k1 * 0.01 / m1, rel=1e-12)
+    assert fmu.getReal([by["road.z"]]) == [0.01]
+    fmu.terminate()
+    fmu.freeInstance()
+    # Co-Simulation: with ż given for the step, the road at its end is z_in + ż·h.
+    cs = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="z-in-cs")
+    cs.instantiate()
+    cs.setInteger([by["road.source"]], [0])
+    cs.setupExperiment(startTime=0.0)
+    cs.enterInitializationMode()
+    cs.exitInitializationMode()
+    cs.setReal([by["road.z_in"]], [0.01])
+    cs.setRealInputDerivatives([by["road.z_in"]], [1], [0.5])
+    cs.doStep(0.0, 0.02)
+    assert cs.getReal([by["road.z"]])[0] == pytest.approx(0.01 + 0.5 * 0.02, rel=1e-12)
+    cs.terminate()
+    cs.freeInstance()
 
 
 def test_initialization_mode_directional_derivatives_by_parameters(unzipped):
