@@ -49,9 +49,8 @@ def _libcosim(fmu_path, reals, integers):
     return _libcosim_run(fmu_path, reals, integers)[0]
 
 
-def _fmpy(fmu_path, start_values, logger=None):
-    return simulate_fmu(fmu_path, stop_time=3.0, output_interval=1e-3, start_values=start_values, output=NAMES,
-                        logger=logger)
+def _fmpy(fmu_path, start_values):
+    return simulate_fmu(fmu_path, stop_time=3.0, output_interval=1e-3, start_values=start_values, output=NAMES)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -79,16 +78,18 @@ SUSPECT = {
 
 
 @pytest.mark.parametrize("case", sorted(SUSPECT))
-def test_importers_log_the_initialisation_warning_and_run_on(fmu_path, case):
+def test_importers_log_the_initialisation_warning_and_run_on(fmu_path, case, capsys):
     """fmpy and libcosim show the warning (logStatusWarning) and simulate to the end, and agree
-    (fmusim v0.0.39 ends its run at any status but fmi2OK: docs/fmu.md)."""
+    (fmusim v0.0.39 ends its run at any status but fmi2OK: docs/fmu.md). fmpy's default logger
+    prints it; its `logger=` argument is not used: fmpy keeps that callback in a global of its
+    logging proxy, which later instances of the process then call after it was freed."""
     reals, reason = SUSPECT[case]
     got, log = _libcosim_run(fmu_path, reals, {})
     assert "logStatusWarning" in log and reason in log, log
-    messages = []
-    ref = _fmpy(fmu_path, reals, logger=lambda *args: messages.append(args))
-    warned = [m for m in messages if m[2] == 1 and reason.encode() in m[4]]
-    assert warned and all(m[3] == b"logStatusWarning" for m in warned), messages
+    capsys.readouterr()
+    ref = _fmpy(fmu_path, reals)
+    printed = capsys.readouterr().out
+    assert "[WARNING]" in printed and reason in printed, printed
     assert ref["time"][-1] == pytest.approx(3.0)
     for n in NAMES:
         scale = max(np.max(np.abs(ref[n])), 1e-12)
