@@ -4,6 +4,9 @@
 //! in the same run: the random and ISO roads are sampled on a grid made by a non-uniform FFT,
 //! so their cost should not grow with the number of components (target: within 2× of the
 //! harmonic road, at 256 and at 20 000 components).
+//! The last line sets the harmonic road's step against an in-process classical RK4 (4 fixed
+//! 1 ms stages per step, no error control) of the same right-hand side, `Simulation::rhs`: a
+//! floor for what the FFI, the error control and the bookkeeping cost.
 //! Run with `cargo bench -p qzs-integration-tests`.
 
 use qzs_integration_tests::load;
@@ -95,4 +98,41 @@ fn main() {
             harmonic / throughput
         );
     }
+    let floor = rk4_floor(h, sim_seconds);
+    let harmonic_step = reference.map_or(f64::NAN, |r| h / r * 1e6);
+    println!(
+        "in-process RK4 of the same right-hand side: {:.3} µs per 1 ms step; the FMU's harmonic-road DoStep is {:.2}× that",
+        floor * 1e6,
+        harmonic_step / (floor * 1e6)
+    );
+}
+
+/// Seconds per step of a classical RK4 at step `h` over `seconds` of the default quarter car's
+/// right-hand side (harmonic road), in process: best of three.
+fn rk4_floor(h: f64, seconds: f64) -> f64 {
+    let sim = qzs_model::initial::simulation(&qzs_model::variables::Values::default(), 0.0)
+        .expect("the defaults are valid");
+    let n = (seconds / h) as usize;
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let mut x = sim.state;
+        let start = Instant::now();
+        for k in 0..n {
+            let t = k as f64 * h;
+            let k1 = sim.rhs(t, &x);
+            let k2 = sim.rhs(
+                t + 0.5 * h,
+                &std::array::from_fn(|i| x[i] + 0.5 * h * k1[i]),
+            );
+            let k3 = sim.rhs(
+                t + 0.5 * h,
+                &std::array::from_fn(|i| x[i] + 0.5 * h * k2[i]),
+            );
+            let k4 = sim.rhs(t + h, &std::array::from_fn(|i| x[i] + h * k3[i]));
+            x = std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
+        }
+        best = best.min(start.elapsed().as_secs_f64());
+        std::hint::black_box(x);
+    }
+    best / n as f64
 }
