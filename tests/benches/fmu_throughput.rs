@@ -19,9 +19,10 @@ type Case = (
     &'static [(&'static str, f64)],
 );
 
-fn main() {
-    let fmu = load();
-    let cases: [Case; 7] = [
+/// The benchmark's cases: the harmonic road (first: the reference), the random and ISO roads at
+/// 256 and 20 000 components, and the platform.
+fn cases() -> [Case; 7] {
+    [
         ("quarter car, harmonic road, α = 0", &[], &[]),
         (
             "quarter car, harmonic road, α = 2000 N/m",
@@ -59,7 +60,12 @@ fn main() {
                 ("road.omega", 20.0),
             ],
         ),
-    ];
+    ]
+}
+
+fn main() {
+    let fmu = load();
+    let cases = cases();
     let (h, sim_seconds) = (1e-3, 60.0);
     println!(
         "{:<46} {:>14} {:>14} {:>12} {:>11}",
