@@ -4,7 +4,7 @@
 //! FMU's own output function evaluated at the time samples of a solution.
 
 use nalgebra::{Complex, DMatrix, DVector};
-use num_dual::{Dual64, DualNum, DualSVec64};
+use num_dual::{Dual64, DualNum};
 use qzs_hb::continuation::Family;
 use qzs_hb::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use qzs_model::excitation::HarmonicRoad;
@@ -533,26 +533,22 @@ impl Oscillator for PlantSystem {
         }
     }
 
-    /// One pass of vector dual numbers (one derivative slot per state) instead of `2n` passes.
+    /// The accelerations and the model's written-out Jacobian (`Parameters::jacobian`, held
+    /// to its dual numbers by a test): on the quarter car's Floquet steps a fraction of the cost
+    /// of one pass of vector dual numbers.
     fn linearised(&self, x: &[f64], v: &[f64], t: f64, a: &mut [f64], jac: &mut [f64]) {
         let dofs = self.dof_list();
         let n = dofs.len();
-        let seeded = |re: f64, slot: usize| DualSVec64::<N_STATES>::from_re(re).derivative(slot);
-        // Stack buffers (this runs at every stage of every Floquet step): n ≤ N_STATES / 2.
-        let zero = DualSVec64::<N_STATES>::from_re(0.0);
-        let (mut xd, mut vd) = ([zero; N_STATES], [zero; N_STATES]);
-        for d in 0..n {
-            (xd[d], vd[d]) = (seeded(x[d], d), seeded(v[d], n + d));
-        }
-        let state = self.state(&xd[..n], &vd[..n]);
-        let rates = self.params.derivatives(&state, &self.forcing(t));
+        let state = self.state(x, v);
+        let f: Forcing<f64> = self.forcing(t);
+        let rates = self.params.derivatives(&state, &f);
+        let full = self.params.jacobian(&state, &f);
         for (d, dof) in dofs.iter().enumerate() {
-            let rate = &rates[dof.v];
-            a[d] = rate.re;
+            a[d] = rates[dof.v];
             let row = &mut jac[d * 2 * n..(d + 1) * 2 * n];
-            match &rate.eps.0 {
-                Some(g) => row.copy_from_slice(&g.as_slice()[..2 * n]),
-                None => row.fill(0.0),
+            for (e, other) in dofs.iter().enumerate() {
+                row[e] = full[dof.v][other.x];
+                row[n + e] = full[dof.v][other.v];
             }
         }
     }

@@ -28,6 +28,22 @@ fn columns(spec: &FreqSpec) -> Vec<String> {
     cols
 }
 
+/// Below this fraction of the largest harmonic coefficient, a mean is rounding: the solver's
+/// residual reaches about 1e-14 of the coefficients.
+const MEAN_RESOLUTION: f64 = 1e-12;
+
+/// The mean (constant term) of harmonic coefficients `c` (`[c₀, a₁, b₁, …]`), 0 where it lies
+/// below [`MEAN_RESOLUTION`] of the largest coefficient: a symmetric state's mean is 0, and
+/// its digits at 1e-17 m were rounding, which changed with the order of the arithmetic.
+fn resolved_mean(c: &[f64]) -> f64 {
+    let scale = c.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+    if c[0].abs() <= MEAN_RESOLUTION * scale {
+        0.0
+    } else {
+        c[0]
+    }
+}
+
 /// One table row per branch point of `c`.
 fn curve_rows(c: &Curve, spec: &FreqSpec) -> Vec<Vec<Cell>> {
     let linear = (spec.param == Param::Omega).then(|| c.family.base.linearise());
@@ -58,7 +74,7 @@ fn curve_rows(c: &Curve, spec: &FreqSpec) -> Vec<Vec<Cell>> {
                     spec.outputs[0],
                 )));
             }
-            row.push(Cell::Num(coeffs[spec.outputs.len()][0]));
+            row.push(Cell::Num(resolved_mean(&coeffs[spec.outputs.len()])));
             row.push(p.stable().map_or(Cell::from("?"), Cell::from));
             row.push(p.max_multiplier().map_or(Cell::Empty, Cell::Num));
             row.push(Cell::from(c.valid.get(i).copied().unwrap_or(true)));

@@ -5,7 +5,7 @@
 
 use super::plant::{ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
-use super::state::{Forcing, State};
+use super::state::{Forcing, Jacobian, State};
 use num_dual::DualNum;
 
 /// [`PlantKind`] and [`Host`] from the list of plants.
@@ -141,6 +141,16 @@ impl Plant for Host {
         f: &Forcing<T>,
     ) -> State<T> {
         with_plant!(self, p => p.derivatives(sensor, feedback, x, f))
+    }
+
+    fn jacobian(
+        &self,
+        sensor: &Sensor,
+        feedback: &Feedback,
+        x: &State<f64>,
+        f: &Forcing<f64>,
+    ) -> Jacobian {
+        with_plant!(self, p => p.jacobian(sensor, feedback, x, f))
     }
 
     fn frame<T: DualNum<Primitive = f64> + Copy>(

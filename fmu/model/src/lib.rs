@@ -154,6 +154,12 @@ impl Parameters {
         self.host().derivatives(&self.sensor, &self.feedback, x, f)
     }
 
+    /// The Jacobian `∂ẋ/∂x` of [`Self::derivatives`] at state `x` under forcing `f`, written
+    /// out by the plant ([`Plant::jacobian`]).
+    pub fn jacobian(&self, x: &State<f64>, f: &Forcing<f64>) -> state::Jacobian {
+        self.host().jacobian(&self.sensor, &self.feedback, x, f)
+    }
+
     /// Every output the FMU reports, at state `x` under forcing `f` (the FMU's output function;
     /// harmonic balance evaluates the same function at its time samples).
     pub fn outputs<T: DualNum<Primitive = f64> + Copy>(

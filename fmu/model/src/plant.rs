@@ -7,7 +7,7 @@
 //! The crate root's `plants!` is the one place that lists the plants.
 
 use super::sensor::{Feedback, Sensor};
-use super::state::{Forcing, State};
+use super::state::{Forcing, Jacobian, State};
 use num_dual::DualNum;
 
 /// The plant struct of a plant's `parameters!` rows: one `f64` field per row, with the row's
@@ -112,6 +112,17 @@ pub trait Plant {
         x: &State<T>,
         f: &Forcing<T>,
     ) -> State<T>;
+
+    /// The Jacobian `∂ẋ/∂x` of [`Plant::derivatives`] at `x` under `f`, written out (the
+    /// Floquet multipliers evaluate it at every stage of every step; a test holds it to the
+    /// dual numbers of `derivatives`).
+    fn jacobian(
+        &self,
+        sensor: &Sensor,
+        feedback: &Feedback,
+        x: &State<f64>,
+        f: &Forcing<f64>,
+    ) -> Jacobian;
 
     /// Wheel displacement, suspension travel and tyre deflection at state `x` under `f`.
     fn frame<T: DualNum<Primitive = f64> + Copy>(

@@ -13,7 +13,7 @@
 
 use super::plant::{parameter_struct, ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
-use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
+use super::state::{Forcing, Jacobian, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
 
 /// This plant's section of the FMU's documentation page: its equations (HTML).
@@ -94,6 +94,35 @@ impl Plant for Platform {
         d[SENSOR_X] = x[SENSOR_V];
         d[SENSOR_V] = a_sensor;
         d
+    }
+
+    fn jacobian(
+        &self,
+        sensor: &Sensor,
+        feedback: &Feedback,
+        x: &State<f64>,
+        f: &Forcing<f64>,
+    ) -> Jacobian {
+        let s = sensor.gradient(x[SENSOR_X] - x[BODY_X]);
+        let (alpha, delta) = (feedback.alpha, feedback.delta);
+        let rel = x[BODY_X] - f.z;
+        let support = self.k_lin + 3.0 * self.k_cubic * rel * rel;
+        let mut j = [[0.0; 6]; 6];
+        j[BODY_X][BODY_V] = 1.0;
+        j[SENSOR_X][SENSOR_V] = 1.0;
+        // a_body = (f(u) + c_rel·u̇ − support − g)/M, u = x_s − x_b, g = α(x_b − x_s) + δ(v_b − v_s).
+        let m = self.mass;
+        j[BODY_V][BODY_X] = (-s.stiffness - support - alpha) / m;
+        j[BODY_V][BODY_V] = (-s.c_rel - self.c - delta) / m;
+        j[BODY_V][SENSOR_X] = (s.stiffness + alpha) / m;
+        j[BODY_V][SENSOR_V] = (s.c_rel + delta) / m;
+        // a_sensor = (−c_abs·v_s − f(u) − c_rel·u̇)/m_s.
+        let ms = sensor.mass;
+        j[SENSOR_V][BODY_X] = s.stiffness / ms;
+        j[SENSOR_V][BODY_V] = s.c_rel / ms;
+        j[SENSOR_V][SENSOR_X] = -s.stiffness / ms;
+        j[SENSOR_V][SENSOR_V] = (-s.c_abs - s.c_rel) / ms;
+        j
     }
 
     fn frame<T: DualNum<Primitive = f64> + Copy>(

@@ -13,7 +13,7 @@
 
 use super::plant::{parameter_struct, ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
-use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
+use super::state::{Forcing, Jacobian, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
 use num_dual::DualNum;
 
 /// This plant's section of the FMU's documentation page: its equations (HTML).
@@ -106,6 +106,45 @@ impl Plant for QuarterCar {
             x[SENSOR_V],
             a_sensor,
         ]
+    }
+
+    fn jacobian(
+        &self,
+        sensor: &Sensor,
+        feedback: &Feedback,
+        x: &State<f64>,
+        _f: &Forcing<f64>,
+    ) -> Jacobian {
+        let s = sensor.gradient(x[SENSOR_X] - x[BODY_X]);
+        let (alpha, delta) = (feedback.alpha, feedback.delta);
+        let (k1, c1, k2, c2) = (self.tyre_k, self.tyre_c, self.suspension_k, self.suspension_c);
+        let mut j = [[0.0; 6]; 6];
+        for (pos, vel) in [(WHEEL_X, WHEEL_V), (BODY_X, BODY_V), (SENSOR_X, SENSOR_V)] {
+            j[pos][vel] = 1.0;
+        }
+        // a_wheel = (g − tyre − suspension)/m1, g = α(x2 − x3) + δ(v2 − v3) + f_ext.
+        let m1 = self.wheel_mass;
+        j[WHEEL_V][WHEEL_X] = -(k1 + k2) / m1;
+        j[WHEEL_V][WHEEL_V] = -(c1 + c2) / m1;
+        j[WHEEL_V][BODY_X] = (k2 + alpha) / m1;
+        j[WHEEL_V][BODY_V] = (c2 + delta) / m1;
+        j[WHEEL_V][SENSOR_X] = -alpha / m1;
+        j[WHEEL_V][SENSOR_V] = -delta / m1;
+        // a_body = (suspension + f(u) + c_rel·u̇ − g)/m2, u = x3 − x2.
+        let m2 = self.body_mass;
+        j[BODY_V][WHEEL_X] = k2 / m2;
+        j[BODY_V][WHEEL_V] = c2 / m2;
+        j[BODY_V][BODY_X] = (-k2 - s.stiffness - alpha) / m2;
+        j[BODY_V][BODY_V] = (-c2 - s.c_rel - delta) / m2;
+        j[BODY_V][SENSOR_X] = (s.stiffness + alpha) / m2;
+        j[BODY_V][SENSOR_V] = (s.c_rel + delta) / m2;
+        // a_sensor = (−c_abs·v3 − f(u) − c_rel·u̇)/m3.
+        let m3 = sensor.mass;
+        j[SENSOR_V][BODY_X] = s.stiffness / m3;
+        j[SENSOR_V][BODY_V] = s.c_rel / m3;
+        j[SENSOR_V][SENSOR_X] = -s.stiffness / m3;
+        j[SENSOR_V][SENSOR_V] = (-s.c_abs - s.c_rel) / m3;
+        j
     }
 
     fn frame<T: DualNum<Primitive = f64> + Copy>(

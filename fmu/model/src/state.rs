@@ -22,6 +22,9 @@ pub const SENSOR_V: usize = 5;
 /// A state vector.
 pub type State<T> = [T; N_STATES];
 
+/// `∂ẋᵢ/∂xⱼ` of the state derivative at one state, row `i`, column `j` [1/s, 1/s²].
+pub type Jacobian = [[f64; N_STATES]; N_STATES];
+
 /// Nominal magnitude of each state entry (`modelDescription.xml`'s `nominal`, and
 /// `fmi2GetNominalsOfContinuousStates`): 1 mm for the displacements, 1 cm/s for the velocities,
 /// at or below the motion of either plant's operating points (road amplitudes 3–35 mm). A

@@ -437,3 +437,56 @@ fn the_cached_rate_is_not_used_after_a_gain_or_input_change() {
     let key = RateCache::key(sim.time, &sim.state, &sim.params, &sim.inputs);
     assert!(sim.last_rate.get(&key).is_none(), "not for another input");
 }
+
+#[test]
+fn the_written_out_jacobian_is_the_dual_numbers_one() {
+    let mut rng_state = 0x2545_f491_4f6c_dd1d_u64;
+    let mut uniform = |scale: f64| {
+        rng_state ^= rng_state << 13;
+        rng_state ^= rng_state >> 7;
+        rng_state ^= rng_state << 17;
+        scale * ((rng_state >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+    };
+    for law in [ForceLaw::Exact, ForceLaw::Taylor] {
+        for kind in [PlantKind::Platform, PlantKind::QuarterCar] {
+            let mut p = with_plant(paper_quarter_car(law), kind);
+            p.sensor.c_abs = 0.7;
+            p.feedback = sensor::Feedback {
+                alpha: 2500.0,
+                delta: -150.0,
+            };
+            for _ in 0..50 {
+                let x: State<f64> =
+                    std::array::from_fn(|i| uniform(if i % 2 == 0 { 0.2 } else { 2.0 }));
+                let f = state::Forcing {
+                    z: uniform(0.05),
+                    zdot: uniform(0.5),
+                    f_ext: uniform(100.0),
+                };
+                let written = p.jacobian(&x, &f);
+                let lift = |v: f64| num_dual::Dual64::from(v);
+                let fd = state::Forcing {
+                    z: lift(f.z),
+                    zdot: lift(f.zdot),
+                    f_ext: lift(f.f_ext),
+                };
+                // Column j by forward-mode dual numbers seeded on x_j.
+                for (j, _) in x.iter().enumerate() {
+                    let xd: State<num_dual::Dual64> = std::array::from_fn(|i| {
+                        num_dual::Dual64::new(x[i], if i == j { 1.0 } else { 0.0 })
+                    });
+                    let rates = p.derivatives(&xd, &fd);
+                    let scale = rates.iter().fold(1.0, |m: f64, r| m.max(r.eps.abs()));
+                    for (i, rate) in rates.iter().enumerate() {
+                        assert!(
+                            (written[i][j] - rate.eps).abs() <= 1e-13 * scale,
+                            "{kind:?} {law:?}: ∂ẋ{i}/∂x{j} {} vs {} at {x:?}",
+                            written[i][j],
+                            rate.eps
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
