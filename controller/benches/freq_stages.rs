@@ -11,10 +11,10 @@ use qzs_controller::config::Config;
 use qzs_controller::plants::Param;
 use std::time::Instant;
 
-/// Best of three wall times [s] of `f`, with its last result's point count.
-fn best_of_three(f: impl Fn() -> usize) -> (f64, usize) {
+/// Best of three wall times [s] of `f`, with its last result (the curve's point count and H).
+fn best_of_three(f: impl Fn() -> (usize, usize)) -> (f64, (usize, usize)) {
     let mut best = f64::INFINITY;
-    let mut points = 0;
+    let mut points = (0, 0);
     for _ in 0..3 {
         let start = Instant::now();
         points = f();
@@ -31,7 +31,8 @@ fn main() {
     let at_h5 = full.clone().unchecked();
     let bare = at_h5.clone().with_stability(false);
     let label = || "bench".to_string();
-    let points = |c: qzs_controller::analysis::freq::Curve| c.branch.points.len();
+    let points =
+        |c: qzs_controller::analysis::freq::Curve| (c.branch.points.len(), c.branch.harmonics);
     let runs = [
         (
             "continuation (H = 5, no stability)",
@@ -53,13 +54,13 @@ fn main() {
             best_of_three(|| points(compute_curve(label(), base.clone(), &full).unwrap())),
         ),
     ];
-    let (total, bare_secs) = (runs[3].1 .0, runs[0].1 .0);
+    let (total, bare_secs, chosen) = (runs[3].1 .0, runs[0].1 .0, runs[3].1 .1 .1);
     println!(
         "{:<42} {:>10} {:>10} {:>8} {:>7}",
         "qzs freq, 1–40 rad/s, stage", "total ms", "stage ms", "share", "points"
     );
     let mut before = 0.0;
-    for (name, (secs, n)) in runs {
+    for (name, (secs, (n, _))) in runs {
         println!(
             "{name:<42} {:>10.1} {:>10.1} {:>7.0}% {n:>7}",
             secs * 1e3,
@@ -71,9 +72,6 @@ fn main() {
     println!(
         "with every check against the continuation alone: ×{:.1}; H chosen by the check: {}",
         total / bare_secs,
-        compute_curve(label(), base.clone(), &full)
-            .unwrap()
-            .branch
-            .harmonics
+        chosen
     );
 }

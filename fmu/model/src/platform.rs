@@ -103,7 +103,9 @@ impl Plant for Platform {
         x: &State<f64>,
         f: &Forcing<f64>,
     ) -> Jacobian {
-        let s = sensor.gradient(x[SENSOR_X] - x[BODY_X]);
+        // The sensor's f′(u) at u = x_s − x_f; c_rel on u̇, c_abs on ẋ_s.
+        let k = sensor.spring.stiffness(x[SENSOR_X] - x[BODY_X]);
+        let (c_rel, c_abs) = (sensor.c_rel, sensor.c_abs);
         let (alpha, delta) = (feedback.alpha, feedback.delta);
         let rel = x[BODY_X] - f.z;
         let support = self.k_lin + 3.0 * self.k_cubic * rel * rel;
@@ -112,16 +114,16 @@ impl Plant for Platform {
         j[SENSOR_X][SENSOR_V] = 1.0;
         // a_body = (f(u) + c_rel·u̇ − support − g)/M, u = x_s − x_b, g = α(x_b − x_s) + δ(v_b − v_s).
         let m = self.mass;
-        j[BODY_V][BODY_X] = (-s.stiffness - support - alpha) / m;
-        j[BODY_V][BODY_V] = (-s.c_rel - self.c - delta) / m;
-        j[BODY_V][SENSOR_X] = (s.stiffness + alpha) / m;
-        j[BODY_V][SENSOR_V] = (s.c_rel + delta) / m;
+        j[BODY_V][BODY_X] = (-k - support - alpha) / m;
+        j[BODY_V][BODY_V] = (-c_rel - self.c - delta) / m;
+        j[BODY_V][SENSOR_X] = (k + alpha) / m;
+        j[BODY_V][SENSOR_V] = (c_rel + delta) / m;
         // a_sensor = (−c_abs·v_s − f(u) − c_rel·u̇)/m_s.
         let ms = sensor.mass;
-        j[SENSOR_V][BODY_X] = s.stiffness / ms;
-        j[SENSOR_V][BODY_V] = s.c_rel / ms;
-        j[SENSOR_V][SENSOR_X] = -s.stiffness / ms;
-        j[SENSOR_V][SENSOR_V] = (-s.c_abs - s.c_rel) / ms;
+        j[SENSOR_V][BODY_X] = k / ms;
+        j[SENSOR_V][BODY_V] = c_rel / ms;
+        j[SENSOR_V][SENSOR_X] = -k / ms;
+        j[SENSOR_V][SENSOR_V] = (-c_abs - c_rel) / ms;
         j
     }
 

@@ -115,7 +115,9 @@ impl Plant for QuarterCar {
         x: &State<f64>,
         _f: &Forcing<f64>,
     ) -> Jacobian {
-        let s = sensor.gradient(x[SENSOR_X] - x[BODY_X]);
+        // The sensor's f′(u) at u = x_s − x_f; c_rel on u̇, c_abs on ẋ_s.
+        let k = sensor.spring.stiffness(x[SENSOR_X] - x[BODY_X]);
+        let (c_rel, c_abs) = (sensor.c_rel, sensor.c_abs);
         let (alpha, delta) = (feedback.alpha, feedback.delta);
         let (k1, c1, k2, c2) = (self.tyre_k, self.tyre_c, self.suspension_k, self.suspension_c);
         let mut j = [[0.0; 6]; 6];
@@ -134,16 +136,16 @@ impl Plant for QuarterCar {
         let m2 = self.body_mass;
         j[BODY_V][WHEEL_X] = k2 / m2;
         j[BODY_V][WHEEL_V] = c2 / m2;
-        j[BODY_V][BODY_X] = (-k2 - s.stiffness - alpha) / m2;
-        j[BODY_V][BODY_V] = (-c2 - s.c_rel - delta) / m2;
-        j[BODY_V][SENSOR_X] = (s.stiffness + alpha) / m2;
-        j[BODY_V][SENSOR_V] = (s.c_rel + delta) / m2;
+        j[BODY_V][BODY_X] = (-k2 - k - alpha) / m2;
+        j[BODY_V][BODY_V] = (-c2 - c_rel - delta) / m2;
+        j[BODY_V][SENSOR_X] = (k + alpha) / m2;
+        j[BODY_V][SENSOR_V] = (c_rel + delta) / m2;
         // a_sensor = (−c_abs·v3 − f(u) − c_rel·u̇)/m3.
         let m3 = sensor.mass;
-        j[SENSOR_V][BODY_X] = s.stiffness / m3;
-        j[SENSOR_V][BODY_V] = s.c_rel / m3;
-        j[SENSOR_V][SENSOR_X] = -s.stiffness / m3;
-        j[SENSOR_V][SENSOR_V] = (-s.c_abs - s.c_rel) / m3;
+        j[SENSOR_V][BODY_X] = k / m3;
+        j[SENSOR_V][BODY_V] = c_rel / m3;
+        j[SENSOR_V][SENSOR_X] = -k / m3;
+        j[SENSOR_V][SENSOR_V] = (-c_abs - c_rel) / m3;
         j
     }
 

@@ -46,29 +46,7 @@ impl Sensor {
     }
 }
 
-/// The derivatives of [`SensorForces`] at one state: the force on the frame `f(u) + c_rel·u̇`
-/// changes by `stiffness` per metre of `u` and by `c_rel` per m/s of `u̇`, the inertial damping
-/// `−c_abs·ẋ_s` by `−c_abs` per m/s of `ẋ_s`.
-#[derive(Clone, Copy, Debug)]
-pub struct SensorGradient {
-    /// `f′(u)` [N/m].
-    pub stiffness: f64,
-    /// `c_rel` [N·s/m].
-    pub c_rel: f64,
-    /// `c_abs` [N·s/m].
-    pub c_abs: f64,
-}
-
 impl Sensor {
-    /// The derivatives of [`Sensor::forces`] at relative displacement `u = x_s − x_f` [m].
-    pub fn gradient(&self, u: f64) -> SensorGradient {
-        SensorGradient {
-            stiffness: self.spring.stiffness(u),
-            c_rel: self.c_rel,
-            c_abs: self.c_abs,
-        }
-    }
-
     /// Kinetic energy of the sensor mass and potential energy of its springs [J].
     pub fn energy(&self, x: &State<f64>) -> f64 {
         0.5 * self.mass * x[SENSOR_V].powi(2) + self.spring.energy(x[SENSOR_X] - x[BODY_X])
