@@ -6,7 +6,9 @@
 //! harmonic road, at 256 and at 20 000 components).
 //! The last line sets the harmonic road's step against an in-process classical RK4 (4 fixed
 //! 1 ms stages per step, no error control) of the same right-hand side, `Simulation::rhs`: a
-//! floor for what the FFI, the error control and the bookkeeping cost.
+//! floor for what the FFI, the error control and the bookkeeping cost. The line before it times
+//! 0.1 s communication steps, where the integrator takes many error-controlled steps inside
+//! each (the speed issue's goal: ≤ 12 µs on the 2-core machine).
 //! Run with `cargo bench -p qzs-integration-tests`.
 
 use qzs_integration_tests::load;
@@ -104,6 +106,12 @@ fn main() {
             harmonic / throughput
         );
     }
+    let long = long_steps(&fmu, 0.1, 600.0);
+    println!(
+        "quarter car, harmonic road, 0.1 s communication steps (error control, rtol 1e-9), 600 s: {:.2} µs per DoStep, {:.2}× the 1 ms steps' cost per simulated second",
+        long * 1e6,
+        long / 0.1 / reference.map_or(f64::NAN, |r| 1.0 / r)
+    );
     let floor = rk4_floor(h, sim_seconds);
     let harmonic_step = reference.map_or(f64::NAN, |r| h / r * 1e6);
     println!(
@@ -111,6 +119,25 @@ fn main() {
         floor * 1e6,
         harmonic_step / (floor * 1e6)
     );
+}
+
+/// Seconds per `fmi2DoStep` of `h` over `seconds` of the default quarter car (harmonic road,
+/// the integrator's own error control within each step): best of three.
+fn long_steps(fmu: &qzs_controller::fmu::Fmu, h: f64, seconds: f64) -> f64 {
+    let n = (seconds / h).round() as usize;
+    let mut best = f64::INFINITY;
+    for rep in 0..3 {
+        let mut s = fmu.instantiate(&format!("long-{rep}")).unwrap();
+        s.initialize(0.0, None).unwrap();
+        let start = Instant::now();
+        for k in 0..n {
+            let t = k as f64 * h;
+            s.time = t;
+            s.step(((k + 1) as f64 * h) - t).unwrap();
+        }
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    best / n as f64
 }
 
 /// Seconds per step of a classical RK4 at step `h` over `seconds` of the default quarter car's
