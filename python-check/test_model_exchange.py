@@ -81,6 +81,18 @@ def _refs(md):
     return by, states, ders, outputs, inputs
 
 
+def _slave_on_road_input(md, d, name):
+    """A Co-Simulation instance of the car driven by the road input (road.source = 0), past
+    initialisation at t = 0."""
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    fmu.instantiate()
+    fmu.setInteger([_refs(md)[0]["road.source"]], [0])
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu
+
+
 def _model_at(md, d, x, name, source=0):
     """An ME instance of the car with a road input and feedback, in continuous-time mode at x."""
     fmu = FMU2Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
@@ -138,12 +150,7 @@ def test_directional_derivatives_agree_with_central_differences(unzipped):
 def test_co_simulation_directional_derivatives_of_outputs_by_inputs(unzipped):
     md, d = unzipped
     by, states, ders, outputs, inputs = _refs(md)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="dd-cs")
-    fmu.instantiate()
-    fmu.setInteger([by["road.source"]], [0])
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu = _slave_on_road_input(md, d, "dd-cs")
     for k in range(50):
         fmu.setReal(inputs, [1e-3 * np.sin(k / 7), 5.0 * np.cos(k / 5)])
         fmu.doStep(k * 1e-2, 1e-2)
@@ -191,12 +198,7 @@ def test_the_road_input_behaves_as_its_description_says(unzipped):
     fmu.terminate()
     fmu.freeInstance()
     # Co-Simulation: with ż given for the step, the road at its end is z_in + ż·h.
-    cs = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="z-in-cs")
-    cs.instantiate()
-    cs.setInteger([by["road.source"]], [0])
-    cs.setupExperiment(startTime=0.0)
-    cs.enterInitializationMode()
-    cs.exitInitializationMode()
+    cs = _slave_on_road_input(md, d, "z-in-cs")
     cs.setReal([by["road.z_in"]], [0.01])
     cs.setRealInputDerivatives([by["road.z_in"]], [1], [0.5])
     cs.doStep(0.0, 0.02)

@@ -210,17 +210,16 @@ fn write_component(w: &mut Writer<Vec<u8>>, binding: &str, source: &str) -> std:
 fn write_connectors(w: &mut Writer<Vec<u8>>) -> std::io::Result<()> {
     w.create_element("ssd:Connectors")
         .write_inner_content(|w| {
-            for v in &VARIABLES {
-                if v.causality != Causality::Output {
-                    continue;
-                }
-                let kind = "output";
+            for v in VARIABLES
+                .iter()
+                .filter(|v| v.causality == Causality::Output)
+            {
                 let element = match v.kind {
                     Kind::Real { .. } => "ssc:Real",
                     Kind::Integer { .. } => "ssc:Integer",
                 };
                 w.create_element("ssd:Connector")
-                    .with_attributes([("name", v.name), ("kind", kind)])
+                    .with_attributes([("name", v.name), ("kind", "output")])
                     .write_inner_content(|w| {
                         w.create_element(element).write_empty()?;
                         Ok(())

@@ -78,39 +78,26 @@ fn main() {
         "÷ harmonic"
     );
     let mut reference = None;
-    for (name, ints, reals) in cases {
-        // Best of three runs.
-        let mut best = f64::INFINITY;
+    for case in &cases {
         let n = (sim_seconds / h) as usize;
-        for rep in 0..3 {
-            let mut s = fmu.instantiate(&format!("bench-{rep}")).unwrap();
-            s.set_integers(ints).unwrap();
-            s.set_reals(reals).unwrap();
-            s.initialize(0.0, None).unwrap();
-            let start = Instant::now();
-            for k in 0..n {
-                let t = k as f64 * h;
-                s.time = t;
-                s.step(((k + 1) as f64 * h) - t).unwrap();
-            }
-            best = best.min(start.elapsed().as_secs_f64());
-        }
-        let throughput = sim_seconds / best;
+        let best = seconds_per_step(&fmu, case, h, n);
+        let throughput = h / best;
         let harmonic = *reference.get_or_insert(throughput);
         println!(
             "{:<46} {:>14.0} {:>14.2} {:>12} {:>11.2}",
-            name,
+            case.0,
             throughput,
-            best / n as f64 * 1e6,
+            best * 1e6,
             n,
             harmonic / throughput
         );
     }
-    let long = long_steps(&fmu, 0.1, 600.0);
+    // The harmonic road (the first case) at 0.1 s steps over 600 s.
+    let long = seconds_per_step(&fmu, &cases[0], 0.1, 6000);
     println!(
         "quarter car, harmonic road, 0.1 s communication steps (error control, rtol 1e-9), 600 s: {:.2} µs per DoStep, {:.2}× the 1 ms steps' cost per simulated second",
         long * 1e6,
-        long / 0.1 / reference.map_or(f64::NAN, |r| 1.0 / r)
+        long / 0.1 * reference.unwrap_or(f64::NAN)
     );
     let floor = rk4_floor(h, sim_seconds);
     let harmonic_step = reference.map_or(f64::NAN, |r| h / r * 1e6);
@@ -121,13 +108,15 @@ fn main() {
     );
 }
 
-/// Seconds per `fmi2DoStep` of `h` over `seconds` of the default quarter car (harmonic road,
-/// the integrator's own error control within each step): best of three.
-fn long_steps(fmu: &qzs_controller::fmu::Fmu, h: f64, seconds: f64) -> f64 {
-    let n = (seconds / h).round() as usize;
+/// Seconds per `fmi2DoStep` of `h` for `case`, over `n` steps from t = 0 (the integrator's own
+/// error control within each step): best of three runs.
+fn seconds_per_step(fmu: &qzs_controller::fmu::Fmu, case: &Case, h: f64, n: usize) -> f64 {
+    let (_, ints, reals) = case;
     let mut best = f64::INFINITY;
     for rep in 0..3 {
-        let mut s = fmu.instantiate(&format!("long-{rep}")).unwrap();
+        let mut s = fmu.instantiate(&format!("bench-{rep}")).unwrap();
+        s.set_integers(ints).unwrap();
+        s.set_reals(reals).unwrap();
         s.initialize(0.0, None).unwrap();
         let start = Instant::now();
         for k in 0..n {

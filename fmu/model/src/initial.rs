@@ -12,8 +12,9 @@
 //! error is the rounding, about `2e-10·|u|` over the seeded known's size, and for the central
 //! difference a truncation of order `(1e-6)²` relative.
 
+use super::state::State;
 use super::variables::{self, Causality, Kind, Local, ParamError, Values, Var, Variable};
-use super::{Inputs, Simulation};
+use super::{Inputs, Outputs, Simulation};
 
 /// Largest move of a seeded known in a difference, relative to its size.
 pub const RELATIVE_STEP: f64 = 1e-6;
@@ -41,15 +42,32 @@ pub fn is_known(var: &Variable) -> bool {
     )
 }
 
-/// The value of initial unknown `var` (a state, a state derivative, an output or a calculated
-/// parameter) for `sim`, built from `values`; `None` for a variable that is not one.
-pub fn unknown_value(sim: &Simulation, values: &Values, var: &Variable) -> Option<f64> {
-    match var.causality {
-        Causality::Local(Local::State(i)) => Some(sim.state[i]),
-        Causality::Local(Local::Derivative(i)) => Some(sim.rhs(sim.time, &sim.state)[i]),
-        Causality::Output => variables::output_value(&sim.outputs(), var.id),
-        Causality::CalculatedParameter => values.calculated(var.id),
-        _ => None,
+/// The computed values of one simulation at its current time and state: the state
+/// derivatives and the outputs, each computed once, when first asked for (a call that reads
+/// several of them evaluates the model once).
+#[derive(Default)]
+pub struct Computed {
+    rates: Option<State<f64>>,
+    outputs: Option<Outputs<f64>>,
+}
+
+impl Computed {
+    /// The value of initial unknown `var` (a state, a state derivative, an output or a
+    /// calculated parameter) for `sim`, built from `values`; `None` for a variable that is not
+    /// one. Every call on one `Computed` must pass the same `sim`, unchanged.
+    pub fn value(&mut self, sim: &Simulation, values: &Values, var: &Variable) -> Option<f64> {
+        match var.causality {
+            Causality::Local(Local::State(i)) => Some(sim.state[i]),
+            Causality::Local(Local::Derivative(i)) => Some(
+                self.rates
+                    .get_or_insert_with(|| sim.rhs(sim.time, &sim.state))[i],
+            ),
+            Causality::Output => {
+                variables::output_value(self.outputs.get_or_insert_with(|| sim.outputs()), var.id)
+            }
+            Causality::CalculatedParameter => values.calculated(var.id),
+            _ => None,
+        }
     }
 }
 
@@ -102,9 +120,10 @@ fn unknowns_at(
 ) -> Result<Vec<f64>, ParamError> {
     let (v, t) = seed.moved(values, start_time, h);
     let sim = simulation(&v, t)?;
+    let mut computed = Computed::default();
     Ok(unknowns
         .iter()
-        .map(|u| unknown_value(&sim, &v, u).unwrap_or(f64::NAN))
+        .map(|u| computed.value(&sim, &v, u).unwrap_or(f64::NAN))
         .collect())
 }
 

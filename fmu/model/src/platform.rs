@@ -13,7 +13,7 @@
 
 use super::plant::{parameter_struct, ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
-use super::state::{Forcing, Jacobian, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
+use super::state::{Forcing, Jacobian, State, BODY_V, BODY_X, N_STATES, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
 
 /// This plant's section of the FMU's documentation page: its equations (HTML).
@@ -103,27 +103,20 @@ impl Plant for Platform {
         x: &State<f64>,
         f: &Forcing<f64>,
     ) -> Jacobian {
-        // The sensor's f′(u) at u = x_s − x_f; c_rel on u̇, c_abs on ẋ_s.
-        let k = sensor.spring.stiffness(x[SENSOR_X] - x[BODY_X]);
-        let (c_rel, c_abs) = (sensor.c_rel, sensor.c_abs);
-        let (alpha, delta) = (feedback.alpha, feedback.delta);
+        // The gradients of the forces `derivatives` combines, combined the same way.
         let rel = x[BODY_X] - f.z;
-        let support = self.k_lin + 3.0 * self.k_cubic * rel * rel;
-        let mut j = [[0.0; 6]; 6];
+        let mut support = [0.0; N_STATES];
+        support[BODY_X] = self.k_lin + 3.0 * self.k_cubic * rel * rel;
+        support[BODY_V] = self.c;
+        let sf = sensor.gradients(x);
+        let g = feedback.gradient();
+        let mut j = [[0.0; N_STATES]; N_STATES];
         j[BODY_X][BODY_V] = 1.0;
         j[SENSOR_X][SENSOR_V] = 1.0;
-        // a_body = (f(u) + c_rel·u̇ − support − g)/M, u = x_s − x_b, g = α(x_b − x_s) + δ(v_b − v_s).
-        let m = self.mass;
-        j[BODY_V][BODY_X] = (-k - support - alpha) / m;
-        j[BODY_V][BODY_V] = (-c_rel - self.c - delta) / m;
-        j[BODY_V][SENSOR_X] = (k + alpha) / m;
-        j[BODY_V][SENSOR_V] = (c_rel + delta) / m;
-        // a_sensor = (−c_abs·v_s − f(u) − c_rel·u̇)/m_s.
-        let ms = sensor.mass;
-        j[SENSOR_V][BODY_X] = k / ms;
-        j[SENSOR_V][BODY_V] = c_rel / ms;
-        j[SENSOR_V][SENSOR_X] = -k / ms;
-        j[SENSOR_V][SENSOR_V] = (-c_abs - c_rel) / ms;
+        for c in 0..N_STATES {
+            j[BODY_V][c] = (sf.on_frame[c] - support[c] - g[c]) / self.mass;
+            j[SENSOR_V][c] = (sf.inertial_damping[c] - sf.on_frame[c]) / sensor.mass;
+        }
         j
     }
 

@@ -13,7 +13,9 @@
 
 use super::plant::{parameter_struct, ClosedForm, Dof, DofRole, FrameOutputs, Plant, RoadContact};
 use super::sensor::{Feedback, Sensor};
-use super::state::{Forcing, Jacobian, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X};
+use super::state::{
+    Forcing, Jacobian, State, BODY_V, BODY_X, N_STATES, SENSOR_V, SENSOR_X, WHEEL_V, WHEEL_X,
+};
 use num_dual::DualNum;
 
 /// This plant's section of the FMU's documentation page: its equations (HTML).
@@ -115,37 +117,23 @@ impl Plant for QuarterCar {
         x: &State<f64>,
         _f: &Forcing<f64>,
     ) -> Jacobian {
-        // The sensor's f′(u) at u = x_s − x_f; c_rel on u̇, c_abs on ẋ_s.
-        let k = sensor.spring.stiffness(x[SENSOR_X] - x[BODY_X]);
-        let (c_rel, c_abs) = (sensor.c_rel, sensor.c_abs);
-        let (alpha, delta) = (feedback.alpha, feedback.delta);
-        let (k1, c1, k2, c2) = (self.tyre_k, self.tyre_c, self.suspension_k, self.suspension_c);
-        let mut j = [[0.0; 6]; 6];
+        // The gradients of the forces `derivatives` combines, combined the same way.
+        let mut tyre = [0.0; N_STATES];
+        (tyre[WHEEL_X], tyre[WHEEL_V]) = (self.tyre_k, self.tyre_c);
+        let mut suspension = [0.0; N_STATES];
+        (suspension[WHEEL_X], suspension[WHEEL_V]) = (self.suspension_k, self.suspension_c);
+        (suspension[BODY_X], suspension[BODY_V]) = (-self.suspension_k, -self.suspension_c);
+        let sf = sensor.gradients(x);
+        let g = feedback.gradient();
+        let mut j = [[0.0; N_STATES]; N_STATES];
         for (pos, vel) in [(WHEEL_X, WHEEL_V), (BODY_X, BODY_V), (SENSOR_X, SENSOR_V)] {
             j[pos][vel] = 1.0;
         }
-        // a_wheel = (g − tyre − suspension)/m1, g = α(x2 − x3) + δ(v2 − v3) + f_ext.
-        let m1 = self.wheel_mass;
-        j[WHEEL_V][WHEEL_X] = -(k1 + k2) / m1;
-        j[WHEEL_V][WHEEL_V] = -(c1 + c2) / m1;
-        j[WHEEL_V][BODY_X] = (k2 + alpha) / m1;
-        j[WHEEL_V][BODY_V] = (c2 + delta) / m1;
-        j[WHEEL_V][SENSOR_X] = -alpha / m1;
-        j[WHEEL_V][SENSOR_V] = -delta / m1;
-        // a_body = (suspension + f(u) + c_rel·u̇ − g)/m2, u = x3 − x2.
-        let m2 = self.body_mass;
-        j[BODY_V][WHEEL_X] = k2 / m2;
-        j[BODY_V][WHEEL_V] = c2 / m2;
-        j[BODY_V][BODY_X] = (-k2 - k - alpha) / m2;
-        j[BODY_V][BODY_V] = (-c2 - c_rel - delta) / m2;
-        j[BODY_V][SENSOR_X] = (k + alpha) / m2;
-        j[BODY_V][SENSOR_V] = (c_rel + delta) / m2;
-        // a_sensor = (−c_abs·v3 − f(u) − c_rel·u̇)/m3.
-        let m3 = sensor.mass;
-        j[SENSOR_V][BODY_X] = k / m3;
-        j[SENSOR_V][BODY_V] = c_rel / m3;
-        j[SENSOR_V][SENSOR_X] = -k / m3;
-        j[SENSOR_V][SENSOR_V] = (-c_abs - c_rel) / m3;
+        for c in 0..N_STATES {
+            j[WHEEL_V][c] = (g[c] - tyre[c] - suspension[c]) / self.wheel_mass;
+            j[BODY_V][c] = (suspension[c] + sf.on_frame[c] - g[c]) / self.body_mass;
+            j[SENSOR_V][c] = (sf.inertial_damping[c] - sf.on_frame[c]) / sensor.mass;
+        }
         j
     }
 

@@ -2,7 +2,7 @@
 //! frame it sits on (the platform or the car body).
 
 use super::spring::QzsSpring;
-use super::state::{Forcing, State, BODY_V, BODY_X, SENSOR_V, SENSOR_X};
+use super::state::{Forcing, State, BODY_V, BODY_X, N_STATES, SENSOR_V, SENSOR_X};
 use num_dual::DualNum;
 
 /// QZS sensor parameters (SI units).
@@ -27,6 +27,19 @@ pub struct SensorForces<T> {
     pub inertial_damping: T,
 }
 
+/// A force's partial derivatives with respect to the six states (the plants' written-out
+/// Jacobians combine them as their accelerations combine the forces).
+pub type Gradient = [f64; N_STATES];
+
+/// The partial derivatives of [`SensorForces`] with respect to the state.
+#[derive(Clone, Copy, Debug)]
+pub struct SensorGradients {
+    /// Of the force on the frame: `f′(u)` and `c_rel` on `u = x_s − x_f`, `u̇`.
+    pub on_frame: Gradient,
+    /// Of the inertial damping force: `−c_abs` on `ẋ_s`.
+    pub inertial_damping: Gradient,
+}
+
 impl Sensor {
     /// Forces for sensor displacement/velocity `x_s, v_s` and frame displacement/velocity
     /// `x_f, v_f` (absolute, [m] and [m/s]); `u = x_s − x_f`.
@@ -42,6 +55,23 @@ impl Sensor {
         SensorForces {
             on_frame: self.spring.force(u) + udot * self.c_rel,
             inertial_damping: -(v_s * self.c_abs),
+        }
+    }
+
+    /// The partial derivatives of [`Sensor::forces`] at state `x`, the sensor sitting on the
+    /// body (`x_f = x[BODY_X]`), as both plants place it.
+    pub fn gradients(&self, x: &State<f64>) -> SensorGradients {
+        let k = self.spring.stiffness(x[SENSOR_X] - x[BODY_X]);
+        let mut on_frame = [0.0; N_STATES];
+        on_frame[SENSOR_X] = k;
+        on_frame[BODY_X] = -k;
+        on_frame[SENSOR_V] = self.c_rel;
+        on_frame[BODY_V] = -self.c_rel;
+        let mut inertial_damping = [0.0; N_STATES];
+        inertial_damping[SENSOR_V] = -self.c_abs;
+        SensorGradients {
+            on_frame,
+            inertial_damping,
         }
     }
 }
@@ -69,5 +99,15 @@ impl Feedback {
     /// Total actuator force `g = α·y + δ·ẏ + f_ext` [N] at state `x` under forcing `f`.
     pub fn force<T: DualNum<Primitive = f64> + Copy>(&self, x: &State<T>, f: &Forcing<T>) -> T {
         (x[BODY_X] - x[SENSOR_X]) * self.alpha + (x[BODY_V] - x[SENSOR_V]) * self.delta + f.f_ext
+    }
+
+    /// The partial derivatives of [`Feedback::force`] with respect to the state.
+    pub fn gradient(&self) -> Gradient {
+        let mut g = [0.0; N_STATES];
+        g[BODY_X] = self.alpha;
+        g[SENSOR_X] = -self.alpha;
+        g[BODY_V] = self.delta;
+        g[SENSOR_V] = -self.delta;
+        g
     }
 }

@@ -440,13 +440,9 @@ fn the_cached_rate_is_not_used_after_a_gain_or_input_change() {
 
 #[test]
 fn the_written_out_jacobian_is_the_dual_numbers_one() {
-    let mut rng_state = 0x2545_f491_4f6c_dd1d_u64;
-    let mut uniform = |scale: f64| {
-        rng_state ^= rng_state << 13;
-        rng_state ^= rng_state >> 7;
-        rng_state ^= rng_state << 17;
-        scale * ((rng_state >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
-    };
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+    let mut uniform = |scale: f64| scale * (rng.random::<f64>() - 0.5);
     for law in [ForceLaw::Exact, ForceLaw::Taylor] {
         for kind in [PlantKind::Platform, PlantKind::QuarterCar] {
             let mut p = with_plant(paper_quarter_car(law), kind);

@@ -6,6 +6,7 @@
 use super::snapshot::Snapshot;
 use super::states::{Fmi2Function, Interface, Phase};
 use super::types::*;
+use qzs_model::initial::Computed;
 use qzs_model::integrator::IntegrationError;
 use qzs_model::variables::{
     self, Causality, Kind, Local, ParamError, Values, Var, Variability, Variable, LOG_CATEGORIES,
@@ -372,11 +373,21 @@ impl Instance {
 
     /// The value of output or local variable `var`, from the running simulation or, during
     /// initialisation, from one built from the current values (kept in `pending` for the rest
-    /// of the call).
-    fn computed(&self, var: &Variable, pending: &mut Option<Simulation>) -> Result<f64, Status> {
-        let what = format!("cannot compute {}: ", var.name);
-        let sim = self.running(F::GetReal, &what, pending)?;
-        Ok(qzs_model::initial::unknown_value(sim, &self.values, var).unwrap_or(f64::NAN))
+    /// of the call); `computed` keeps the model's evaluation for the call's other variables.
+    fn computed(
+        &self,
+        var: &Variable,
+        pending: &mut Option<Simulation>,
+        computed: &mut Computed,
+    ) -> Result<f64, Status> {
+        let sim = match &self.sim {
+            Some(s) => s,
+            None => {
+                let what = format!("cannot compute {}: ", var.name);
+                self.running(F::GetReal, &what, pending)?
+            }
+        };
+        Ok(computed.value(sim, &self.values, var).unwrap_or(f64::NAN))
     }
 
     /// The `fmi2Discard` of `func` for a value `v` of `name` that is not finite: never such a
@@ -396,6 +407,7 @@ impl Instance {
     pub fn get_real(&self, vrs: &[u32], out: &mut [f64]) -> Status {
         let func = F::GetReal;
         let mut pending: Option<Simulation> = None;
+        let mut computed = Computed::default();
         for (k, &vr) in vrs.iter().enumerate() {
             let var = match self.lookup(func, vr) {
                 Ok(v) => v,
@@ -413,10 +425,12 @@ impl Instance {
                     self.values.calculated(var.id).unwrap_or(f64::NAN)
                 }
                 Causality::Independent => self.time(),
-                Causality::Output | Causality::Local(_) => match self.computed(var, &mut pending) {
-                    Ok(v) => v,
-                    Err(s) => return s,
-                },
+                Causality::Output | Causality::Local(_) => {
+                    match self.computed(var, &mut pending, &mut computed) {
+                        Ok(v) => v,
+                        Err(s) => return s,
+                    }
+                }
             };
             if !out[k].is_finite() {
                 return self.not_finite(func, var.name, out[k]);
