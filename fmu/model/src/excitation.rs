@@ -17,10 +17,32 @@
 //! evaluates them through [`super::road_grid`] (sampled and interpolated, O(1) per call).
 //! The external-input source is handled by the simulation (it interpolates the FMU input).
 
-use num_dual::DualNum;
+use num_dual::{Dual64, DualNum};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 use std::f64::consts::PI;
+
+/// A time at which a road is evaluated: `f64` (every right-hand side of a simulation) through
+/// the table of [`crate::trig`], dual numbers (exact derivatives) by their own trigonometric
+/// functions.
+pub trait RoadTime: DualNum<Primitive = f64> + Copy {
+    /// `(cos self, sin self)`.
+    fn cos_sin(self) -> (Self, Self);
+}
+
+impl RoadTime for f64 {
+    #[inline]
+    fn cos_sin(self) -> (f64, f64) {
+        crate::trig::cos_sin(self)
+    }
+}
+
+impl RoadTime for Dual64 {
+    fn cos_sin(self) -> (Dual64, Dual64) {
+        let (s, c) = self.sin_cos();
+        (c, s)
+    }
+}
 
 /// One cosine term `amplitude·cos(omega·t + phase)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -53,9 +75,9 @@ pub struct HarmonicRoad {
 
 impl HarmonicRoad {
     /// Road displacement and velocity `(z, ż)` [m, m/s] at time `t` [s].
-    pub fn eval<T: DualNum<Primitive = f64> + Copy>(&self, t: T) -> (T, T) {
-        let phase = t * self.omega;
-        (phase.cos() * self.z0, -phase.sin() * (self.z0 * self.omega))
+    pub fn eval<T: RoadTime>(&self, t: T) -> (T, T) {
+        let (cos, sin) = (t * self.omega).cos_sin();
+        (cos * self.z0, -sin * (self.z0 * self.omega))
     }
 
     /// The same road as a one-term [`CosineSum`] (the FMU's form).
@@ -156,13 +178,13 @@ impl CosineSum {
     }
 
     /// `(z(t), ż(t))`. Generic so that dual numbers give `z̈` as well.
-    pub fn eval<T: DualNum<Primitive = f64> + Copy>(&self, t: T) -> (T, T) {
+    pub fn eval<T: RoadTime>(&self, t: T) -> (T, T) {
         let mut z = T::from(0.0);
         let mut zdot = T::from(0.0);
         for c in &self.terms {
-            let arg = t * c.omega + c.phase;
-            z += arg.cos() * c.amplitude;
-            zdot -= arg.sin() * (c.amplitude * c.omega);
+            let (cos, sin) = (t * c.omega + c.phase).cos_sin();
+            z += cos * c.amplitude;
+            zdot -= sin * (c.amplitude * c.omega);
         }
         (z, zdot)
     }
@@ -191,7 +213,7 @@ mod tests {
         let h = CosineSum::harmonic(0.035, 6.0);
         let t = 0.37;
         let (z, zd) = h.eval(t);
-        assert!((z - 0.035 * (6.0f64 * t).cos()).abs() < 1e-16);
+        assert!((z - 0.035 * (6.0f64 * t).cos()).abs() < 2e-17);
         assert!((zd + 0.035 * 6.0 * (6.0f64 * t).sin()).abs() < 1e-16);
         let (_, zd_dual) = h.eval(Dual64::new(t, 1.0));
         assert!((zd_dual.eps + 0.035 * 36.0 * (6.0f64 * t).cos()).abs() < 1e-14);

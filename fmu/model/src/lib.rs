@@ -52,6 +52,7 @@ pub mod road_grid;
 pub mod sensor;
 pub mod spring;
 pub mod state;
+pub mod trig;
 pub mod variables;
 
 /// The FMU's model identifier: the shared library is `binaries/<platform>/QzsSensor.so`.
@@ -62,7 +63,7 @@ pub const MODEL_IDENTIFIER: &str = "QzsSensor";
 /// model share this one bound.
 pub const MAX_STATE: f64 = 1e6;
 
-use excitation::{Cosine, CosineSum};
+use excitation::{Cosine, CosineSum, RoadTime};
 use host::Host;
 use integrator::{Dopri5, IntegrationError, Tolerances};
 use nalgebra::{Complex, DMatrix};
@@ -435,11 +436,7 @@ impl Simulation {
         }
     }
 
-    fn forcing<T: DualNum<Primitive = f64> + Copy>(
-        params: &Parameters,
-        inputs: &Inputs,
-        t: T,
-    ) -> Forcing<T> {
+    fn forcing<T: RoadTime>(params: &Parameters, inputs: &Inputs, t: T) -> Forcing<T> {
         let dt = t - inputs.t_ref;
         let f_ext = dt * inputs.f_ext_rate + inputs.f_ext;
         match &params.road {
@@ -505,11 +502,7 @@ impl Simulation {
         ]
     }
 
-    fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(
-        &self,
-        t: T,
-        x: &State<T>,
-    ) -> Outputs<T> {
+    fn outputs_generic<T: RoadTime>(&self, t: T, x: &State<T>) -> Outputs<T> {
         let f = Self::forcing(&self.params, &self.inputs, t);
         self.params.outputs(x, &f)
     }
