@@ -26,7 +26,7 @@
 
 use super::error::{Result, While};
 use super::road::{self, RoadRun};
-use super::samples::{self, LoopSample, Perf, Sampler};
+use super::samples::{self, LoopSample, Perf, Response, Sampler};
 use super::{step, Gains, Limit, Objective, TuneSpec};
 use crate::analysis::freq::{complete_curve, compute_curve_from, periodic_curve, Curve, FreqSpec};
 use crate::config::Config;
@@ -38,7 +38,7 @@ use qzs_model::sensor::Feedback;
 use qzs_model::variables::Var;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Motion without a periodic state, measured by time simulation inside a sweep's window.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -131,8 +131,11 @@ pub struct Evaluation {
     pub max_travel: f64,
     /// Largest dynamic tyre load over the static wheel load [-] (periodic states only).
     pub max_tyre_load: f64,
-    /// The local model: the open loop identified at each state that counts.
-    pub samples: Vec<LoopSample>,
+    /// The closed loop at each state that counts (the objective and the limits).
+    pub responses: Vec<Response>,
+    /// The local model: the open loop identified at each state that counts (see
+    /// [`Evaluation::samples`]).
+    model: Model,
     /// Measured windows without a periodic state.
     pub non_periodic: Vec<NonPeriodic>,
     /// The harmonic-balance curve behind it (peak objective, harmonic-balance sampler).
@@ -213,7 +216,14 @@ impl Evaluation {
     /// The convex model's objective at `g` on these samples, calibrated (RMS objective).
     pub fn model_objective(&self, spec: &TuneSpec, g: &Gains) -> f64 {
         let k = self.calibration.as_ref().map_or(1.0, |c| c.objective);
-        k * super::objective_value(spec, &self.samples, g)
+        k * super::objective_value(spec, self.samples(), g)
+    }
+
+    /// The convex model's samples: the open loop identified at each state that counts
+    /// (identified here on first use where the evaluation is curve-based: most points are
+    /// never stepped from).
+    pub fn samples(&self) -> &[LoopSample] {
+        self.model.samples()
     }
 
     /// Whether every limit holds (within the slack) on an acceptable loop.
@@ -230,7 +240,8 @@ impl Evaluation {
             max_force: f64::INFINITY,
             max_travel: f64::INFINITY,
             max_tyre_load: f64::INFINITY,
-            samples: vec![],
+            responses: vec![],
+            model: Model::default(),
             non_periodic: vec![],
             curve: None,
             reason: Some(reason),
@@ -258,13 +269,15 @@ impl Evaluation {
             max_travel: top(|p| p.max_travel),
             max_tyre_load: top(|p| p.max_tyre_load),
             // The RMS model is a sum over one scenario's band: the worst scenario's model.
-            samples: if rms {
-                worst.samples.clone()
+            responses: if rms {
+                worst.responses.clone()
             } else {
-                parts
-                    .iter()
-                    .flat_map(|p| p.samples.iter().copied())
-                    .collect()
+                parts.iter().flat_map(|p| p.responses.clone()).collect()
+            },
+            model: if rms {
+                worst.model.clone()
+            } else {
+                Model::of_scenarios(parts.iter().map(|p| p.model.clone()).collect())
             },
             road: worst.road,
             calibration: worst.calibration.clone(),
@@ -515,20 +528,21 @@ impl<'a> Evaluator<'a> {
         let mut e = match self.on_grid(&level, warm, g) {
             Ok(e) if e.stable => e,
             _ => Evaluation {
-                samples: vec![],
+                responses: vec![],
+                model: Model::default(),
                 reason: None,
                 stable: true,
                 peak_omega: f64::NAN,
                 ..Evaluation::unacceptable(g, String::new())
             },
         };
-        let model = super::objective_value(spec, &e.samples, g);
-        e.calibration = (!e.samples.is_empty()).then(|| Calibration {
+        let model = super::objective_value(spec, e.samples(), g);
+        e.calibration = (!e.samples().is_empty()).then(|| Calibration {
             objective: run.rms / model,
             limits: spec
                 .limits
                 .iter()
-                .map(|&(l, _)| run.limit_value(l) / step::limit_value(&e.samples, l, g))
+                .map(|&(l, _)| run.limit_value(l) / step::limit_value(e.samples(), l, g))
                 .collect(),
         });
         (e.objective, e.max_force, e.max_travel, e.max_tyre_load) =
@@ -575,21 +589,23 @@ impl<'a> Evaluator<'a> {
             }
             Objective::Rms { .. } => take(&super::sample_grid(spec.band, spec.samples, None))?,
         };
-        Ok(self.summarise(g, samples, vec![], None))
+        let responses = samples.iter().map(|s| Response::of_sample(s, g)).collect();
+        Ok(self.summarise(g, responses, Model::ready(samples), vec![], None))
     }
 
-    /// Objective and limits from `samples` (and measured non-periodic windows) at `g`.
+    /// Objective and limits from `responses` (and measured non-periodic windows) at `g`, with
+    /// the local model `model`.
     fn summarise(
         &self,
         g: &Gains,
-        samples: Vec<LoopSample>,
+        responses: Vec<Response>,
+        model: Model,
         non_periodic: Vec<NonPeriodic>,
         curve: Option<Arc<Curve>>,
     ) -> Evaluation {
         let spec = self.spec;
-        let finite =
-            !samples.is_empty() && samples.iter().all(|s| s.den().at(g).norm().is_finite());
-        let (peak, peak_omega) = step::peak(&samples, g);
+        let finite = !responses.is_empty() && responses.iter().all(Response::is_finite);
+        let (peak, peak_omega) = samples::peak(&responses);
         let np_max = |l: Limit| {
             non_periodic
                 .iter()
@@ -603,9 +619,9 @@ impl<'a> Evaluator<'a> {
         };
         let objective = match spec.objective {
             Objective::Peak => peak,
-            _ => super::objective_value(spec, &samples, g),
+            _ => super::objective_value(spec, model.samples(), g),
         };
-        let lim = |l: Limit| step::limit_value(&samples, l, g);
+        let lim = |l: Limit| samples::limit_peak(&responses, l);
         Evaluation {
             gains: *g,
             stable: finite,
@@ -614,7 +630,8 @@ impl<'a> Evaluator<'a> {
             max_force: lim(Limit::MaxForce).max(np_max(Limit::MaxForce)),
             max_travel: lim(Limit::MaxTravel).max(np_max(Limit::MaxTravel)),
             max_tyre_load: lim(Limit::MaxTyreLoad),
-            samples,
+            responses,
+            model,
             non_periodic,
             curve,
             reason: (!finite).then(|| "no stable periodic state to sample on the band".into()),
@@ -652,7 +669,7 @@ impl<'a> Evaluator<'a> {
         };
         let curve = if windows == WindowPolicy::UntilOneBreaks {
             let first = periodic_curve(label, sys, &fs).doing(context)?;
-            if let Some(e) = self.breaks_on_branches(cfg, g, &first)? {
+            if let Some(e) = self.breaks_on_branches(cfg, g, &first) {
                 self.count_responses(&first);
                 return Ok(e);
             }
@@ -665,7 +682,7 @@ impl<'a> Evaluator<'a> {
             compute_curve_from(label, sys, &fs, known).doing(context)?
         };
         self.count_responses(&curve);
-        let periodic = self.periodic_evaluation(cfg, g, curve)?;
+        let periodic = self.periodic_evaluation(cfg, g, curve);
         if !periodic.stable {
             return Ok(Evaluation::unacceptable(
                 g,
@@ -688,27 +705,32 @@ impl<'a> Evaluator<'a> {
         let (non_periodic, cut) = measure_windows(&curve, cfg, spec.band, stop);
         Ok(Evaluation {
             cut: cut.then_some(Shortcut::FirstWindows),
-            ..self.summarise(g, periodic.samples, non_periodic, Some(curve))
+            ..self.summarise(
+                g,
+                periodic.responses,
+                periodic.model,
+                non_periodic,
+                Some(curve),
+            )
         })
     }
 
     /// The evaluation on the stable states of `first` (a curve's first stage, see
     /// [`periodic_curve`]) where they already break a limit: a lower bound of the complete
     /// curve's, cut short as [`Shortcut::BranchStates`].
-    fn breaks_on_branches(
-        &self,
-        cfg: &Config,
-        g: &Gains,
-        first: &Curve,
-    ) -> Result<Option<Evaluation>> {
+    fn breaks_on_branches(&self, cfg: &Config, g: &Gains, first: &Curve) -> Option<Evaluation> {
         let points = self.counted_points(first);
-        let e = self.summarise(g, identify(first, &points, g, cfg)?, vec![], None);
-        Ok(
-            (e.stable && self.beyond_skip_limits(&e)).then_some(Evaluation {
-                cut: Some(Shortcut::BranchStates),
-                ..e
-            }),
-        )
+        let responses = curve_responses(first, &points, g);
+        let e = self.summarise(g, responses, Model::default(), vec![], None);
+        if !(e.stable && self.beyond_skip_limits(&e)) {
+            return None;
+        }
+        let model = Model::identified(Arc::new(first.clone()), points, *g, cfg);
+        Some(Evaluation {
+            cut: Some(Shortcut::BranchStates),
+            model,
+            ..e
+        })
     }
 
     /// Counts the steady-state responses of `curve` (one per point).
@@ -727,10 +749,12 @@ impl<'a> Evaluator<'a> {
     }
 
     /// The evaluation on the stable states of `curve` alone (no window measured).
-    fn periodic_evaluation(&self, cfg: &Config, g: &Gains, curve: Curve) -> Result<Evaluation> {
+    fn periodic_evaluation(&self, cfg: &Config, g: &Gains, curve: Curve) -> Evaluation {
         let points = self.counted_points(&curve);
-        let samples = identify(&curve, &points, g, cfg)?;
-        Ok(self.summarise(g, samples, vec![], Some(Arc::new(curve))))
+        let responses = curve_responses(&curve, &points, g);
+        let curve = Arc::new(curve);
+        let model = Model::identified(curve.clone(), points, *g, cfg);
+        self.summarise(g, responses, model, vec![], Some(curve))
     }
 }
 
@@ -743,13 +767,101 @@ pub fn with_gains(mut sys: PlantSystem, g: &Gains) -> PlantSystem {
     sys
 }
 
+/// The closed loop at the states `points` of `curve` (at gains `g`), per unit road.
+fn curve_responses(curve: &Curve, points: &[usize], g: &Gains) -> Vec<Response> {
+    let scale = samples::Scale::of(&curve.family.base);
+    points
+        .iter()
+        .map(|&i| {
+            let state = &curve.branch.points[i].solution;
+            samples::road_response(&curve.system(i), state, g, scale)
+        })
+        .collect()
+}
+
+/// An evaluation's local model (see [`Evaluation::samples`]): its samples, and where they
+/// come from when they are identified on first use. Clones share the samples.
+#[derive(Clone, Debug, Default)]
+struct Model {
+    samples: Arc<OnceLock<Vec<LoopSample>>>,
+    source: Option<Arc<ModelSource>>,
+}
+
+/// Where a [`Model`]'s samples come from.
+#[derive(Debug)]
+enum ModelSource {
+    /// Identified at the stable states `points` of `curve` at `gains` (see [`identify`]).
+    States {
+        curve: Arc<Curve>,
+        points: Vec<usize>,
+        gains: Gains,
+        newton: qzs_hb::NewtonSettings,
+    },
+    /// Every scenario's samples, in the scenarios' order (robust tuning).
+    Scenarios(Vec<Model>),
+}
+
+impl Model {
+    /// Samples measured already (the grid samplers).
+    fn ready(samples: Vec<LoopSample>) -> Model {
+        Model {
+            samples: Arc::new(OnceLock::from(samples)),
+            source: None,
+        }
+    }
+
+    /// Samples to identify at the states `points` of `curve` at gains `g`.
+    fn identified(curve: Arc<Curve>, points: Vec<usize>, g: Gains, cfg: &Config) -> Model {
+        let source = ModelSource::States {
+            curve,
+            points,
+            gains: g,
+            newton: cfg.numerics.newton,
+        };
+        Model {
+            samples: Arc::default(),
+            source: Some(Arc::new(source)),
+        }
+    }
+
+    /// The samples of every scenario's model.
+    fn of_scenarios(parts: Vec<Model>) -> Model {
+        Model {
+            samples: Arc::default(),
+            source: Some(Arc::new(ModelSource::Scenarios(parts))),
+        }
+    }
+
+    /// The samples, identified now if they are not yet.
+    fn samples(&self) -> &[LoopSample] {
+        self.samples.get_or_init(|| match self.source.as_deref() {
+            None => vec![],
+            Some(ModelSource::States {
+                curve,
+                points,
+                gains,
+                newton,
+            }) => identify(curve, points, gains, *newton),
+            Some(ModelSource::Scenarios(parts)) => {
+                parts.iter().flat_map(|p| p.samples().to_vec()).collect()
+            }
+        })
+    }
+}
+
 /// The open loop at each branch point of `points` (stable states at gains `g`): the road
-/// response is the point itself, the force response one solve with the probe force from it.
-fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<Vec<LoopSample>> {
+/// response is the point itself, the force response one solve with the probe force from it
+/// (a state Newton cannot follow under the probe, at a fold, is left out).
+fn identify(
+    curve: &Curve,
+    points: &[usize],
+    g: &Gains,
+    newton: qzs_hb::NewtonSettings,
+) -> Vec<LoopSample> {
     let base = &curve.family.base;
     let (f0, scale) = (samples::probe_force(base), samples::Scale::of(base));
     let mut hb = HarmonicBalance::new(curve.branch.harmonics);
-    hb.newton = cfg.numerics.newton;
+    hb.newton = newton;
     points
         .par_iter()
         .filter_map(|&i| {
@@ -759,14 +871,13 @@ fn identify(curve: &Curve, points: &[usize], g: &Gains, cfg: &Config) -> Result<
                 actuator: f0,
                 ..sys.clone()
             };
-            // A state Newton cannot follow under the probe (at a fold) is left out.
             let (c, _) = hb.solve(&probed, &road.coeffs).ok()?;
             let both = qzs_hb::HbSolution {
                 coeffs: c,
                 ..road.clone()
             };
             let (t_y, t_o) = samples::responses(&sys, road, &probed, &both, f0);
-            Some(Ok(LoopSample::from_closed(road.omega, g, t_y, t_o, scale)))
+            Some(LoopSample::from_closed(road.omega, g, t_y, t_o, scale))
         })
         .collect()
 }

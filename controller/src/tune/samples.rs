@@ -200,6 +200,77 @@ impl LoopSample {
     }
 }
 
+/// The closed loop's response at one frequency, per unit road, at the gains it was measured
+/// at: what an evaluation's objective and limits are read from (a [`LoopSample`] is the model
+/// around it, for other gains).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Response {
+    /// Frequency ω [rad/s].
+    pub omega: f64,
+    /// The operating point's scale.
+    pub scale: Scale,
+    /// The measured signal y [per m of road].
+    pub y: C,
+    /// Each [`Perf`] output [its unit per m of road], in [`Perf::ALL`] order.
+    pub perf: [C; 4],
+    /// The actuator force [N per m of road].
+    pub force: C,
+}
+
+impl Response {
+    /// The closed loop of sample `s` at gains `g`.
+    pub fn of_sample(s: &LoopSample, g: &Gains) -> Response {
+        Response {
+            omega: s.omega,
+            scale: s.scale,
+            y: s.y_num().at(g) / s.den().at(g),
+            perf: Perf::ALL.map(|o| s.closed(o, g)),
+            force: s.force(g),
+        }
+    }
+
+    /// |X2|/z0, the body's response per unit road.
+    pub fn body(&self) -> f64 {
+        self.perf[Perf::Body as usize].norm()
+    }
+
+    /// The amplitude of limit `l`'s quantity at the road amplitude (force [N], travel [m],
+    /// dynamic tyre load [× static wheel load]).
+    pub fn limit_value(&self, l: super::Limit) -> f64 {
+        let sc = self.scale;
+        match l {
+            super::Limit::MaxForce => (self.force * sc.z0).norm(),
+            super::Limit::MaxTravel => (self.perf[Perf::Travel as usize] * sc.z0).norm(),
+            super::Limit::MaxTyreLoad => {
+                sc.tyre_load(self.omega, self.perf[Perf::Tyre as usize] * sc.z0)
+            }
+        }
+    }
+
+    /// Whether every value is finite.
+    pub fn is_finite(&self) -> bool {
+        let all = [self.y, self.force].into_iter().chain(self.perf);
+        all.into_iter()
+            .all(|c| c.re.is_finite() && c.im.is_finite())
+    }
+}
+
+/// The largest body response of `responses` and its frequency (0 and NaN for none).
+pub fn peak(responses: &[Response]) -> (f64, f64) {
+    responses
+        .iter()
+        .map(|r| (r.body(), r.omega))
+        .fold((0.0, f64::NAN), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+/// The largest value of limit `l`'s quantity over `responses` (0 for none).
+pub fn limit_peak(responses: &[Response], l: super::Limit) -> f64 {
+    responses
+        .iter()
+        .map(|r| r.limit_value(l))
+        .fold(0.0, f64::max)
+}
+
 /// The names a black-box FMU is driven by (defaults: this project's FMU).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FmuNames {
@@ -388,6 +459,27 @@ pub(crate) fn responses(
         (a / z0, (b - a) / f0)
     };
     (pair(0, -1.0), std::array::from_fn(|k| pair(k + 1, 1.0)))
+}
+
+/// The closed loop's response at the state `road` of `sys` (at gains `g`), per unit road: the
+/// road parts of [`responses`], without the probed state.
+pub(crate) fn road_response(
+    sys: &PlantSystem,
+    road: &HbSolution,
+    g: &Gains,
+    scale: Scale,
+) -> Response {
+    let vars = [Var::SensorU].into_iter().chain(Perf::ALL.map(Perf::var));
+    let ra = sys.output_coeffs_of(road, &vars.collect::<Vec<Var>>());
+    let z0 = sys.road.z0;
+    let y = -phasor(&ra[0]) / z0;
+    Response {
+        omega: road.omega,
+        scale,
+        y,
+        perf: std::array::from_fn(|k| phasor(&ra[k + 1]) / z0),
+        force: C::new(g[0], road.omega * g[1]) * y,
+    }
 }
 
 /// First harmonic `a·cos + b·sin` as the complex amplitude `a − jb`.

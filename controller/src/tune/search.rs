@@ -358,7 +358,7 @@ fn toward_better_neighbour(
 
 /// The merit the convex model predicts at `g` on `x`'s samples.
 fn predicted(spec: &TuneSpec, x: &Evaluation, g: &Gains) -> (f64, f64) {
-    let (ratio, _) = step::limit_ratio(&x.model_spec(spec), &x.samples, g);
+    let (ratio, _) = step::limit_ratio(&x.model_spec(spec), x.samples(), g);
     let j = x.model_objective(spec, g);
     let v = if ratio > 1.0 + super::LIMIT_SLACK {
         ratio
@@ -431,12 +431,12 @@ fn refine(
         if log.budget == 0 {
             break StopTest::IterationLimit;
         }
-        if x.samples.is_empty() {
+        if x.samples().is_empty() {
             // No convex model here (the sampler failed): the descent on the measured
             // objective takes over.
             break StopTest::ModelUnreliable;
         }
-        let cand = step::step(&x.model_spec(spec), &x.samples, &x.gains, radius)?;
+        let cand = step::step(&x.model_spec(spec), x.samples(), &x.gains, radius)?;
         if cand == x.gains {
             if radius >= 1.0 {
                 break StopTest::NoDecreaseAtFullRadius;

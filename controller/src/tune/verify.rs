@@ -128,7 +128,7 @@ pub fn hb_check(
         max_tyre_load: e.max_tyre_load,
         points: match spec.iso_road() {
             Some(_) => ev.configs().len(),
-            None => e.samples.len(),
+            None => e.responses.len(),
         },
         runs: vec![],
         notes,
@@ -254,14 +254,9 @@ fn check_omegas(spec: &TuneSpec, e: &Evaluation) -> Vec<f64> {
         super::Limit::MaxTyreLoad,
     ] {
         let top = e
-            .samples
+            .responses
             .iter()
-            .map(|s| {
-                (
-                    super::step::limit_value(std::slice::from_ref(s), l, &e.gains),
-                    s.omega,
-                )
-            })
+            .map(|r| (r.limit_value(l), r.omega))
             .max_by(|a, b| a.0.total_cmp(&b.0));
         w.extend(top.map(|t| t.1));
     }

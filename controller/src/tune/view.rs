@@ -221,16 +221,16 @@ pub fn objective_label(spec: &TuneSpec) -> String {
 /// The summary of an evaluation.
 pub fn summary(spec: &TuneSpec, e: &Evaluation) -> Summary {
     let g = &e.gains;
-    let at = e.samples.iter().min_by(|a, b| {
+    let at = e.responses.iter().min_by(|a, b| {
         (a.omega - e.peak_omega)
             .abs()
             .total_cmp(&(b.omega - e.peak_omega).abs())
     });
-    let err = at.map_or(f64::NAN, |s| {
-        (s.y_num().at(g) / s.den().at(g) - s.closed(Perf::Body, g)).norm()
-            / s.closed(Perf::Body, g).norm()
+    let body = Perf::Body as usize;
+    let err = at.map_or(f64::NAN, |r| {
+        (r.y - r.perf[body]).norm() / r.perf[body].norm()
     });
-    let peak = super::step::peak(&e.samples, g).0;
+    let peak = super::samples::peak(&e.responses).0;
     let harmonic = matches!(spec.objective, Objective::Peak);
     Summary {
         gains: named(spec, g),
@@ -670,11 +670,8 @@ fn transmissibility_series(e: &Evaluation, label: &str, k: usize, z0: f64) -> Ve
             }
         }
         None => {
-            let mut pts: Vec<(f64, f64)> = e
-                .samples
-                .iter()
-                .map(|x| (x.omega, x.closed(Perf::Body, &e.gains).norm()))
-                .collect();
+            let mut pts: Vec<(f64, f64)> =
+                e.responses.iter().map(|r| (r.omega, r.body())).collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             series.push(Series::line(format!("|X2|/z0 {label}"), pts, k));
         }
@@ -696,12 +693,9 @@ fn limit_panel(spec: &TuneSpec, after: &Evaluation) -> Panel {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (k, &(l, v)) in spec.limits.iter().enumerate() {
         let mut pts: Vec<(f64, f64)> = after
-            .samples
+            .responses
             .iter()
-            .map(|s| {
-                let used = super::step::limit_value(std::slice::from_ref(s), l, &after.gains);
-                (s.omega, used / v)
-            })
+            .map(|r| (r.omega, r.limit_value(l) / v))
             .collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         if let (Some(first), Some(last)) = (pts.first(), pts.last()) {
