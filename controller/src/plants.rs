@@ -537,12 +537,44 @@ impl Oscillator for PlantSystem {
     /// to its dual numbers by a test): on the quarter car's Floquet steps a fraction of the cost
     /// of one pass of vector dual numbers.
     fn linearised(&self, x: &[f64], v: &[f64], t: f64, a: &mut [f64], jac: &mut [f64]) {
+        self.linearised_under(x, v, &self.forcing(t), a, jac);
+    }
+
+    /// The road is `z0·cos ωt` and the probe force `actuator·cos ωt`: both read the phase.
+    fn linearised_at_phase(
+        &self,
+        x: &[f64],
+        v: &[f64],
+        _t: f64,
+        (cos, sin): (f64, f64),
+        a: &mut [f64],
+        jac: &mut [f64],
+    ) {
+        let (z, zdot) = self.road.at_phase(cos, sin);
+        let f = Forcing {
+            z,
+            zdot,
+            f_ext: self.actuator * cos,
+        };
+        self.linearised_under(x, v, &f, a, jac);
+    }
+}
+
+impl PlantSystem {
+    /// [`Oscillator::linearised`] under the forcing `f`.
+    fn linearised_under(
+        &self,
+        x: &[f64],
+        v: &[f64],
+        f: &Forcing<f64>,
+        a: &mut [f64],
+        jac: &mut [f64],
+    ) {
         let dofs = self.dof_list();
         let n = dofs.len();
         let state = self.state(x, v);
-        let f: Forcing<f64> = self.forcing(t);
-        let rates = self.params.derivatives(&state, &f);
-        let full = self.params.jacobian(&state, &f);
+        let rates = self.params.derivatives(&state, f);
+        let full = self.params.jacobian(&state, f);
         for (d, dof) in dofs.iter().enumerate() {
             a[d] = rates[dof.v];
             let row = &mut jac[d * 2 * n..(d + 1) * 2 * n];

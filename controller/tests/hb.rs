@@ -84,3 +84,72 @@ fn harmonic_balance_converges_in_the_number_of_harmonics() {
     }
     assert!(diffs[3] < 1e-6, "H = 9 is converged to 1e-6: {diffs:?}");
 }
+
+#[test]
+fn the_floquet_steps_phase_is_the_road_and_probe_at_that_time() {
+    // `linearised_at_phase`, which the Floquet steps call with (cos ωt, sin ωt) from a grid,
+    // against `linearised`, which evaluates the road and the probe force at t itself.
+    use qzs_hb::Oscillator;
+    let sys = PlantSystem {
+        road: HarmonicRoad {
+            z0: 0.035,
+            omega: 6.3,
+        },
+        actuator: 120.0,
+        ..paper_quarter_car(0.3, 8000.0, 0.035)
+    };
+    let n = sys.dofs();
+    let (x, v) = (vec![0.02, -0.05, 0.01], vec![0.3, -0.2, 0.7]);
+    for t in [0.0, 0.37, 1.9, 12.5] {
+        let (mut a, mut jac) = (vec![0.0; n], vec![0.0; 2 * n * n]);
+        let (mut a2, mut jac2) = (a.clone(), jac.clone());
+        sys.linearised(&x, &v, t, &mut a, &mut jac);
+        let (sin, cos) = (6.3 * t).sin_cos();
+        sys.linearised_at_phase(&x, &v, t, (cos, sin), &mut a2, &mut jac2);
+        for (p, q) in a.iter().chain(&jac).zip(a2.iter().chain(&jac2)) {
+            assert!(
+                (p - q).abs() <= 1e-12 * (1.0 + p.abs()),
+                "{p} vs {q} at t = {t}"
+            );
+        }
+        // The probe force reaches the accelerations: a different phase gives others.
+        let mut a3 = vec![0.0; n];
+        sys.linearised_at_phase(&x, &v, t, (-cos, -sin), &mut a3, &mut jac2);
+        assert!(a.iter().zip(&a3).any(|(p, q)| (p - q).abs() > 1e-3));
+    }
+}
+
+#[test]
+fn the_automatic_choice_of_h_is_that_of_full_checks_at_each_h() {
+    // The automatic choice stops a failing check at its first point beyond the tolerance; the
+    // full check of each H, made separately, must lead to the same H, and the chosen curve's
+    // check is the full one.
+    use qzs_controller::analysis::freq::{compute_curve, Curve, FreqSpec};
+    use qzs_controller::plants::Param;
+    let base = paper_quarter_car(0.3, 0.0, 0.035);
+    let auto = FreqSpec::over(Param::Omega, 1.0, 40.0);
+    let full_check = |h: usize| -> Curve {
+        let spec = FreqSpec {
+            harmonics: h,
+            auto_harmonics: false,
+            ..auto.clone()
+        };
+        compute_curve("full".into(), base.clone(), &spec).unwrap()
+    };
+    let chosen = compute_curve("auto".into(), base.clone(), &auto).unwrap();
+    let h = chosen.branch.harmonics;
+    let step = auto.numerics.convergence.extra_harmonics;
+    assert!(
+        h > auto.harmonics,
+        "the default car needs more than H = {}",
+        auto.harmonics
+    );
+    for below in (auto.harmonics..h).step_by(step) {
+        let k = full_check(below).convergence().unwrap();
+        assert!(!k.converged, "H = {below} passes its full check: {k:?}");
+    }
+    let at_h = full_check(h).convergence().unwrap();
+    let mine = chosen.convergence().unwrap();
+    assert!(at_h.converged);
+    assert_eq!((mine.change, mine.param), (at_h.change, at_h.param));
+}

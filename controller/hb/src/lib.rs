@@ -72,6 +72,23 @@ pub trait Oscillator: Sync {
             }
         }
     }
+
+    /// [`Oscillator::linearised`] at time `t`, where the caller also gives the excitation's
+    /// phase there, `phase = (cos ωt, sin ωt)` (to rounding: from a grid of one period, say).
+    /// The default ignores it; a system whose excitation is a function of `ωt` alone may read
+    /// it instead of evaluating trigonometric functions.
+    fn linearised_at_phase(
+        &self,
+        x: &[f64],
+        v: &[f64],
+        t: f64,
+        phase: (f64, f64),
+        a: &mut [f64],
+        jac: &mut [f64],
+    ) {
+        let _ = phase;
+        self.linearised(x, v, t, a, jac)
+    }
 }
 
 /// The interval a numerical setting may take.

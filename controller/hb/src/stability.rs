@@ -30,10 +30,11 @@ impl Variational {
         }
     }
 
-    /// `f = [v, a]` at `(y, t)`, keeping the Jacobian for [`Variational::apply`].
-    fn rhs<O: Oscillator>(&mut self, sys: &O, y: &[f64], t: f64, f: &mut [f64]) {
+    /// `f = [v, a]` at `(y, t)` with the excitation's phase `(cos ωt, sin ωt)` there,
+    /// keeping the Jacobian for [`Variational::apply`].
+    fn rhs<O: Oscillator>(&mut self, sys: &O, y: &[f64], t: f64, phase: (f64, f64), f: &mut [f64]) {
         let n = self.n;
-        sys.linearised(&y[..n], &y[n..], t, &mut self.acc, &mut self.lin);
+        sys.linearised_at_phase(&y[..n], &y[n..], t, phase, &mut self.acc, &mut self.lin);
         f[..n].copy_from_slice(&y[n..]);
         f[n..].copy_from_slice(&self.acc);
     }
@@ -58,13 +59,11 @@ impl Variational {
             *row = [0.0; M];
             for e in 0..M {
                 let g = self.lin[d * M + e];
-                if g != 0.0 {
-                    let col: &[f64; M] = mat[e * M..(e + 1) * M]
-                        .try_into()
-                        .expect("a row of M states");
-                    for (r, v) in row.iter_mut().zip(col) {
-                        *r += g * v;
-                    }
+                let col: &[f64; M] = mat[e * M..(e + 1) * M]
+                    .try_into()
+                    .expect("a row of M states");
+                for (r, v) in row.iter_mut().zip(col) {
+                    *r += g * v;
                 }
             }
         }
@@ -160,8 +159,11 @@ fn monodromy<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: usize) -> Opt
     let (mut yt, mut mt) = (vec![0.0; m], vec![0.0; m * m]);
     let mut k = [vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]];
     let mut p = [(); 4].map(|_| vec![0.0; m * m]);
-    // Stage s starts from the previous stage's slope scaled by `c[s]`, at time offset `c[s]·h`.
+    // Stage s starts from the previous stage's slope scaled by `c[s]`, at time offset `c[s]·h`,
+    // where the excitation's phase is entry `2·step + 2·c[s]` of the half-step grid.
     let c = [0.0, 0.5, 0.5, 1.0];
+    let grid = [0, 1, 1, 2];
+    let phases = half_step_phases(steps_per_period);
     for step in 0..steps_per_period {
         let t = step as f64 * h;
         for s in 0..4 {
@@ -174,7 +176,8 @@ fn monodromy<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: usize) -> Opt
                 add_scaled(&y, &done[s - 1], c[s] * h, &mut yt);
                 add_scaled(&phi, &pd[s - 1], c[s] * h, &mut mt);
             }
-            var.rhs(sys, &yt, t + c[s] * h, &mut rest[0]);
+            let phase = phases[2 * step + grid[s]];
+            var.rhs(sys, &yt, t + c[s] * h, phase, &mut rest[0]);
             var.apply(&mt, &mut pr[0]);
         }
         for i in 0..m {
@@ -189,6 +192,18 @@ fn monodromy<O: Oscillator>(sys: &O, y0: &[f64], steps_per_period: usize) -> Opt
     phi.iter().all(|v| v.is_finite()).then_some(phi)
 }
 
+/// `(cos θ, sin θ)` at the phases `θ = π·j/steps`, `j = 0 … 2·steps`, of the RK4 stages'
+/// times over one period of `steps` steps (exact angles: the phase of a stage time `t` is
+/// `ω·t` to rounding).
+fn half_step_phases(steps: usize) -> Vec<(f64, f64)> {
+    (0..=2 * steps)
+        .map(|j| {
+            let (sin, cos) = (PI * j as f64 / steps as f64).sin_cos();
+            (cos, sin)
+        })
+        .collect()
+}
+
 /// Estimate of the fastest rate [1/s] of the linearised dynamics at `sol`'s initial state:
 /// `√(max row sum |∂a/∂x|) + max row sum |∂a/∂v|` (a Gershgorin-type bound).
 fn fastest_rate<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
@@ -197,7 +212,7 @@ fn fastest_rate<O: Oscillator>(sys: &O, sol: &HbSolution) -> f64 {
     let y: Vec<f64> = x0.into_iter().chain(v0).collect();
     let mut var = Variational::new(n);
     let mut f = vec![0.0; 2 * n];
-    var.rhs(sys, &y, 0.0, &mut f);
+    var.rhs(sys, &y, 0.0, (1.0, 0.0), &mut f);
     let row = |d: usize, off: usize| {
         (0..n)
             .map(|e| var.lin[d * 2 * n + off + e].abs())

@@ -77,6 +77,12 @@ impl HarmonicRoad {
     /// Road displacement and velocity `(z, ż)` [m, m/s] at time `t` [s].
     pub fn eval<T: RoadTime>(&self, t: T) -> (T, T) {
         let (cos, sin) = (t * self.omega).cos_sin();
+        self.at_phase(cos, sin)
+    }
+
+    /// Road displacement and velocity `(z, ż)` [m, m/s] where the phase `ω·t` has cosine
+    /// `cos` and sine `sin` (for a caller that holds them, e.g. on a grid of one period).
+    pub fn at_phase<T: RoadTime>(&self, cos: T, sin: T) -> (T, T) {
         (cos * self.z0, -sin * (self.z0 * self.omega))
     }
 

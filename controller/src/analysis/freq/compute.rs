@@ -289,48 +289,41 @@ pub(super) fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &Freq
 
 /// Re-solves every point with more harmonics and compares the first-harmonic amplitude of
 /// every output the model has (not only the requested ones, so that H does not depend on
-/// them), relative to its largest on the curve.
+/// them), relative to its largest on the curve. Where H is chosen automatically and a failed
+/// check moves on to more harmonics (the curve is then discarded), the check stops at the first
+/// point found beyond the tolerance: its `change` and `param` are that point's, not the
+/// largest.
 pub(super) fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
     let c = spec.numerics.convergence;
-    let outputs: Vec<Var> = crate::plants::hb_outputs().map(|v| v.id).collect();
     let (h, check) = (
         curve.branch.harmonics,
         curve.branch.harmonics + c.extra_harmonics,
     );
     let mut hb = HarmonicBalance::new(check);
     hb.newton = spec.numerics.newton;
-    // The first-harmonic amplitudes at H, per output and point, and their largest.
-    let by_point: Vec<Vec<f64>> = (0..curve.branch.points.len())
-        .into_par_iter()
-        .map(|i| amplitudes(curve, &curve.branch.points[i].solution, &outputs))
-        .collect();
-    let coarse: Vec<Vec<f64>> = (0..outputs.len())
-        .map(|k| by_point.iter().map(|a| a[k]).collect())
-        .collect();
-    let peaks: Vec<f64> = coarse
-        .iter()
-        .map(|a| a.iter().copied().fold(1e-300, f64::max))
-        .collect();
-    let changes: Vec<(f64, f64)> = (0..curve.branch.points.len())
+    let changes = AmplitudeChanges::of(curve);
+    let stop_at_failure = spec.auto_harmonics && check <= c.max_harmonics;
+    let failed = std::sync::Mutex::new(None);
+    let all: Option<Vec<(f64, f64)>> = (0..curve.branch.points.len())
         .into_par_iter()
         .map(|i| {
-            let sol = &curve.branch.points[i].solution;
-            // Where Newton with more harmonics fails (at a fold, where the Jacobian at fixed
-            // parameter is singular) the point is left out.
-            let Some(fine) = refine_harmonics(&hb, &curve.family, sol) else {
-                return (0.0, sol.param);
-            };
-            let change = amplitudes(curve, &fine, &outputs)
-                .into_iter()
-                .enumerate()
-                .map(|(k, a)| (coarse[k][i] - a).abs() / peaks[k])
-                .fold(0.0, f64::max);
-            (change, sol.param)
+            let r = changes.at(&hb, curve, i);
+            if stop_at_failure && r.0 > c.tolerance {
+                *failed.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+                return None;
+            }
+            Some(r)
         })
         .collect();
-    let (change, param) = changes
-        .into_iter()
-        .fold((0.0, f64::NAN), |a, b| if b.0 > a.0 { b } else { a });
+    let (change, param) = match all {
+        Some(all) => all
+            .into_iter()
+            .fold((0.0, f64::NAN), |a, b| if b.0 > a.0 { b } else { a }),
+        None => failed
+            .into_inner()
+            .unwrap_or_else(|e| e.into_inner())
+            .expect("a failing point was recorded"),
+    };
     Convergence {
         harmonics: h,
         check,
@@ -338,6 +331,52 @@ pub(super) fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
         param,
         converged: change <= c.tolerance,
         automatic: spec.auto_harmonics,
+    }
+}
+
+/// A curve's first-harmonic amplitudes at its H, per output and point, and each output's
+/// largest: what [`convergence`] compares the re-solved points with.
+struct AmplitudeChanges {
+    outputs: Vec<Var>,
+    coarse: Vec<Vec<f64>>,
+    peaks: Vec<f64>,
+}
+
+impl AmplitudeChanges {
+    fn of(curve: &Curve) -> AmplitudeChanges {
+        let outputs: Vec<Var> = crate::plants::hb_outputs().map(|v| v.id).collect();
+        let by_point: Vec<Vec<f64>> = (0..curve.branch.points.len())
+            .into_par_iter()
+            .map(|i| amplitudes(curve, &curve.branch.points[i].solution, &outputs))
+            .collect();
+        let coarse: Vec<Vec<f64>> = (0..outputs.len())
+            .map(|k| by_point.iter().map(|a| a[k]).collect())
+            .collect();
+        let peaks = coarse
+            .iter()
+            .map(|a| a.iter().copied().fold(1e-300, f64::max))
+            .collect();
+        AmplitudeChanges {
+            outputs,
+            coarse,
+            peaks,
+        }
+    }
+
+    /// Point `i` re-solved with `hb`'s harmonics: its largest relative change and its
+    /// parameter value. Where Newton with more harmonics fails (at a fold, where the Jacobian
+    /// at fixed parameter is singular) the point is left out (change 0).
+    fn at(&self, hb: &HarmonicBalance, curve: &Curve, i: usize) -> (f64, f64) {
+        let sol = &curve.branch.points[i].solution;
+        let Some(fine) = refine_harmonics(hb, &curve.family, sol) else {
+            return (0.0, sol.param);
+        };
+        let change = amplitudes(curve, &fine, &self.outputs)
+            .into_iter()
+            .enumerate()
+            .map(|(k, a)| (self.coarse[k][i] - a).abs() / self.peaks[k])
+            .fold(0.0, f64::max);
+        (change, sol.param)
     }
 }
 
