@@ -3,7 +3,7 @@
 
 use nalgebra::Complex;
 use qzs_controller::plants::PlantSystem;
-use qzs_hb::{amplitude_phase, HarmonicBalance};
+use qzs_hb::{amplitude_phase, HarmonicBalance, Oscillator};
 use qzs_model::excitation::HarmonicRoad;
 use qzs_model::variables::Var;
 use qzs_reference::LinearCar;
@@ -89,7 +89,6 @@ fn harmonic_balance_converges_in_the_number_of_harmonics() {
 fn the_floquet_steps_phase_is_the_road_and_probe_at_that_time() {
     // `linearised_at_phase`, which the Floquet steps call with (cos ωt, sin ωt) from a grid,
     // against `linearised`, which evaluates the road and the probe force at t itself.
-    use qzs_hb::Oscillator;
     let sys = PlantSystem {
         road: HarmonicRoad {
             z0: 0.035,
@@ -112,10 +111,77 @@ fn the_floquet_steps_phase_is_the_road_and_probe_at_that_time() {
                 "{p} vs {q} at t = {t}"
             );
         }
-        // The probe force reaches the accelerations: a different phase gives others.
-        let mut a3 = vec![0.0; n];
-        sys.linearised_at_phase(&x, &v, t, (-cos, -sin), &mut a3, &mut jac2);
-        assert!(a.iter().zip(&a3).any(|(p, q)| (p - q).abs() > 1e-3));
+        // The probe force `actuator·cos ωt` acts as the feedback force does: +g on the wheel
+        // (100 kg), −g on the body (1000 kg), nothing on the sensor.
+        let without = PlantSystem {
+            actuator: 0.0,
+            ..sys.clone()
+        };
+        let mut a0 = vec![0.0; n];
+        without.linearised_at_phase(&x, &v, t, (cos, sin), &mut a0, &mut jac2);
+        let probe = 120.0 * cos;
+        let expected = [probe / 100.0, -probe / 1000.0, 0.0];
+        for d in 0..n {
+            let got = a2[d] - a0[d];
+            assert!(
+                (got - expected[d]).abs() <= 1e-9,
+                "dof {d}: {got} vs {}",
+                expected[d]
+            );
+        }
+    }
+}
+
+/// `sys` with the trait's default `linearised_at_phase`: the road evaluated at each stage's
+/// time, not read from the phase grid.
+struct AtTime(PlantSystem);
+
+impl Oscillator for AtTime {
+    fn dofs(&self) -> usize {
+        self.0.dofs()
+    }
+    fn omega(&self) -> f64 {
+        self.0.omega()
+    }
+    fn accelerations<T: num_dual::DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &[T],
+        v: &[T],
+        t: f64,
+        out: &mut [T],
+    ) {
+        self.0.accelerations(x, v, t, out)
+    }
+    fn linearised(&self, x: &[f64], v: &[f64], t: f64, a: &mut [f64], jac: &mut [f64]) {
+        self.0.linearised(x, v, t, a, jac)
+    }
+}
+
+#[test]
+fn floquet_multipliers_from_the_phase_grid_equal_those_evaluated_at_each_stage_time() {
+    // The monodromy integration takes the road's phase at stage k of step j from its grid;
+    // with the road evaluated at the stage's own time instead, the multipliers agree to
+    // rounding (a wrong grid entry would move the orbit, and them, by far more).
+    use qzs_hb::stability::floquet_multipliers;
+    let base = paper_quarter_car(0.3, 6000.0, 0.035);
+    let hb = HarmonicBalance::new(5);
+    for w in [3.0, 5.5, 9.0, 30.0] {
+        let sys = PlantSystem {
+            road: HarmonicRoad {
+                z0: 0.035,
+                omega: w,
+            },
+            ..base.clone()
+        };
+        let sol = sys.solve(&hb).unwrap();
+        let grid = floquet_multipliers(&sys, &sol, 400);
+        let timed = floquet_multipliers(&AtTime(sys.clone()), &sol, 400);
+        for (p, q) in grid.iter().zip(&timed) {
+            assert!(
+                (p - q).abs() <= 1e-10 * p.max(1e-3),
+                "ω = {w}: {grid:?} vs {timed:?}"
+            );
+        }
     }
 }
 

@@ -78,10 +78,8 @@ impl Variational {
             row.fill(0.0);
             for e in 0..m {
                 let g = self.lin[d * m + e];
-                if g != 0.0 {
-                    for (r, v) in row.iter_mut().zip(&mat[e * m..(e + 1) * m]) {
-                        *r += g * v;
-                    }
+                for (r, v) in row.iter_mut().zip(&mat[e * m..(e + 1) * m]) {
+                    *r += g * v;
                 }
             }
         }

@@ -290,9 +290,9 @@ pub(super) fn follow_sweeps(curve: &mut Curve, hb: &HarmonicBalance, spec: &Freq
 /// Re-solves every point with more harmonics and compares the first-harmonic amplitude of
 /// every output the model has (not only the requested ones, so that H does not depend on
 /// them), relative to its largest on the curve. Where H is chosen automatically and a failed
-/// check moves on to more harmonics (the curve is then discarded), the check stops at the first
-/// point found beyond the tolerance: its `change` and `param` are that point's, not the
-/// largest.
+/// check moves on to more harmonics (the curve is then discarded), the check stops once a
+/// point beyond the tolerance is found (whichever the parallel workers reach first): its
+/// `change` and `param` are that point's, not the largest.
 pub(super) fn convergence(curve: &Curve, spec: &FreqSpec) -> Convergence {
     let c = spec.numerics.convergence;
     let (h, check) = (
