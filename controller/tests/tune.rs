@@ -203,6 +203,16 @@ fn linear_alpha_and_delta_reach_the_dense_grid_optimum() {
 /// sweep's window without a periodic state measured by time simulation (half the
 /// peak-to-peak after 400 periods). `None` when the loop is unstable at rest.
 fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Option<(f64, f64)> {
+    verified_truth_with_travel(cfg, band, alpha, delta).map(|(p, f, _)| (p, f))
+}
+
+/// [`verified_truth`] with the highest stable suspension travel amplitude [m] as well.
+fn verified_truth_with_travel(
+    cfg: &Config,
+    band: (f64, f64),
+    alpha: f64,
+    delta: f64,
+) -> Option<(f64, f64, f64)> {
     use qzs_controller::analysis::freq::{compute_curve, FreqSpec};
     use qzs_controller::plants::Param;
     use qzs_hb::continuation::Family;
@@ -221,11 +231,12 @@ fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Opt
         .unchecked()
         .with_numerics(tune::evaluate::tuner_numerics(cfg.numerics));
     let c = compute_curve("truth".into(), sys, &fs).ok()?;
-    let (mut peak, mut force) = (0.0f64, 0.0f64);
+    let (mut peak, mut force, mut travel) = (0.0f64, 0.0f64, 0.0f64);
     for i in 0..c.branch.points.len() {
         if c.branch.points[i].stable() == Some(true) {
             peak = peak.max(c.first_harmonic(Var::BodyX, i).0 / z0);
             force = force.max(c.first_harmonic(Var::ActuatorG, i).0);
+            travel = travel.max(c.first_harmonic(Var::SuspensionTravel, i).0);
         }
     }
     for (s, up) in [(&c.up, true), (&c.down, false)] {
@@ -247,10 +258,11 @@ fn verified_truth(cfg: &Config, band: (f64, f64), alpha: f64, delta: f64) -> Opt
                 let e = sys.extremes(&x0, &v0, 400, 40)?;
                 peak = peak.max(e.body / z0);
                 force = force.max(e.force);
+                travel = travel.max(e.travel);
             }
         }
     }
-    (peak > 0.0).then_some((peak, force))
+    (peak > 0.0).then_some((peak, force, travel))
 }
 
 /// Tunes `free` on the nonlinear car under a force limit and compares with a dense grid of
@@ -351,6 +363,40 @@ fn nonlinear_alpha_and_delta_with_a_force_limit_reach_the_dense_verified_grid_op
         1500.0,
         (3.0, 12.0),
         (7, 1500.0),
+    );
+}
+
+#[test]
+fn a_limit_no_scanned_point_meets_is_reached_when_the_box_holds_feasible_gains() {
+    // With a travel limit of 0.15 m beside the 1500 N force limit no point of the 5 × 5 scan is
+    // feasible, yet the force-limited optimum (travel about 0.14 m) meets both: the search
+    // walks from the scan's least violating points into the feasible region and ends where
+    // the force limit alone ends (the travel limit does not bind there), within 0.5 %.
+    let cfg = Config::default();
+    let band = (3.0, 12.0);
+    let tuned = |limits: Vec<(Limit, f64)>| {
+        let mut s = spec(vec![Gain::Alpha, Gain::Delta], Sampler::Hb, limits);
+        s.band = band;
+        s.bounds = [(0.0, 30_000.0), (-1_000.0, 4_000.0)];
+        s.scan = 5;
+        s.max_iterations = 100;
+        tune::tune(&s, &cfg, Progress::Hidden).unwrap()
+    };
+    let both = tuned(vec![(Limit::MaxForce, 1500.0), (Limit::MaxTravel, 0.15)]);
+    assert!(
+        both.scan.iter().all(|p| !p.feasible),
+        "a scanned point is feasible: the case no longer tests a search from infeasible starts"
+    );
+    let alone = tuned(vec![(Limit::MaxForce, 1500.0)]);
+    let g = both.gains();
+    let (peak, force, travel) = verified_truth_with_travel(&cfg, band, g[0], g[1]).unwrap();
+    assert!(force <= 1500.0 * 1.005, "force {force} N at {g:?}");
+    assert!(travel <= 0.15 * 1.005, "travel {travel} m at {g:?}");
+    assert!(
+        (peak - alone.best.objective).abs() <= 5e-3 * alone.best.objective,
+        "with the travel limit {peak} at {g:?}, without it {} at {:?}",
+        alone.best.objective,
+        alone.gains()
     );
 }
 

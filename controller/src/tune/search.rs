@@ -265,7 +265,9 @@ fn scan(
 
 /// Where the refinement starts: the scan's feasible local minima (better than every
 /// neighbour on the grid), best first, up to two for one gain and three for two; with none
-/// feasible, the least violating point; without a scan, the start.
+/// feasible, as many of the local minima of the limits' violation (least violating first:
+/// one corner of the box can hold a minimum of the violation that is not the way to the
+/// feasible region); without a scan, the start.
 fn starts(
     spec: &TuneSpec,
     scanned: &[Arc<Evaluation>],
@@ -275,18 +277,28 @@ fn starts(
         return vec![start.clone()];
     }
     let grid = &scanned[1..];
-    let mut minima: Vec<&Arc<Evaluation>> = (0..grid.len())
-        .filter(|&i| grid[i].feasible(spec))
-        .filter(|&i| {
-            grid_neighbours(spec, i)
-                .into_iter()
-                .all(|j| !better(grid[j].merit(spec), grid[i].merit(spec)))
-        })
-        .map(|i| &grid[i])
-        .collect();
-    minima.sort_by(|a, b| a.objective.total_cmp(&b.objective));
-    let keep = if spec.free.len() == 1 { 2 } else { 3 };
-    let mut out: Vec<Arc<Evaluation>> = minima.into_iter().take(keep).cloned().collect();
+    let local_minima = |feasible: bool| -> Vec<Arc<Evaluation>> {
+        let mut m: Vec<&Arc<Evaluation>> = (0..grid.len())
+            .filter(|&i| grid[i].stable && grid[i].feasible(spec) == feasible)
+            .filter(|&i| {
+                grid_neighbours(spec, i)
+                    .into_iter()
+                    .all(|j| !better(grid[j].merit(spec), grid[i].merit(spec)))
+            })
+            .map(|i| &grid[i])
+            .collect();
+        m.sort_by(|a, b| {
+            a.merit(spec)
+                .partial_cmp(&b.merit(spec))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        let keep = if spec.free.len() == 1 { 2 } else { 3 };
+        m.into_iter().take(keep).cloned().collect()
+    };
+    let mut out = local_minima(true);
+    if out.is_empty() {
+        out = local_minima(false);
+    }
     if out.is_empty() {
         let least = scanned
             .iter()
@@ -519,13 +531,13 @@ fn descend(
             break;
         }
         let near = probes(spec, ev, &best, ProbeReach::Near)?;
-        let better = match best_probe(&near, ev)? {
+        let better = match best_probe(spec, &near, ev)? {
             Some(p) => Some(p),
             // No probe alone is better: a step of the linear models the probes define (it
             // can move along an active limit, which no single-gain probe does).
             None => match model_step(spec, ev, &best, &near, log)? {
                 Some(p) => Some(p),
-                None => best_probe(&probes(spec, ev, &best, ProbeReach::All)?, ev)?,
+                None => best_probe(spec, &probes(spec, ev, &best, ProbeReach::All)?, ev)?,
             },
         };
         let Some(p) = better else {
@@ -621,7 +633,7 @@ fn model_step(
         tried.push(g);
         let e = ev.evaluate(&g)?;
         log.budget -= 1;
-        let better = e.feasible(spec) && e.objective < x.objective * (1.0 - spec.tolerance);
+        let better = improves(spec, x, &e);
         log.iterations.push(Iteration {
             iteration: log.iterations.len() + 1,
             search: log.iterations.last().map_or(0, |i| i.search),
@@ -735,6 +747,8 @@ fn line_search(
     };
     let clamp =
         |g: Gains| -> Gains { [0, 1].map(|i| g[i].clamp(spec.bounds[i].0, spec.bounds[i].1)) };
+    // From a point that breaks a limit toward a smaller violation: on until feasible.
+    let toward_feasible = !p.feasible(spec);
     let (mut best, mut t) = (p, 1.0);
     let mut infeasible: Option<(f64, Arc<Evaluation>)> = None;
     while log.budget > 0 {
@@ -745,7 +759,7 @@ fn line_search(
         }
         let e = ev.evaluate(&clamp(g))?;
         log.budget -= 1;
-        if !e.feasible(spec) {
+        if !e.feasible(spec) && !toward_feasible {
             infeasible = Some((t_next, e));
             break;
         }
@@ -753,6 +767,9 @@ fn line_search(
             break;
         }
         (best, t) = (e, t_next);
+        if toward_feasible && best.feasible(spec) {
+            break;
+        }
     }
     match infeasible {
         Some((hi, e)) => to_boundary(spec, ev, x, d, (t, best), (hi, e), log),
@@ -867,7 +884,6 @@ fn probes(
         }
     }
     let evals = ev.evaluate_all(&points.iter().map(|p| p.0).collect::<Vec<_>>())?;
-    let threshold = best.objective * (1.0 - spec.tolerance);
     Ok(points
         .into_iter()
         .zip(evals)
@@ -879,18 +895,38 @@ fn probes(
             objective: e.objective,
             limits: spec.limits.iter().map(|&(l, _)| e.limit_value(l)).collect(),
             feasible: e.feasible(spec),
-            better: e.feasible(spec) && e.objective < threshold,
+            better: improves(spec, best, &e),
             windows_skipped: e.cut.is_some(),
         })
         .collect())
 }
 
-/// The best better probe's evaluation, if any.
-fn best_probe(probes: &[Probe], ev: &Evaluator<'_>) -> Result<Option<Arc<Evaluation>>> {
-    probes
-        .iter()
-        .filter(|p| p.better)
-        .min_by(|a, b| a.objective.total_cmp(&b.objective))
-        .map(|p| ev.evaluate(&p.gains))
-        .transpose()
+/// The better probe of best merit (the lowest objective among feasible ones), its
+/// evaluation; `None` without a better probe.
+fn best_probe(
+    spec: &TuneSpec,
+    probes: &[Probe],
+    ev: &Evaluator<'_>,
+) -> Result<Option<Arc<Evaluation>>> {
+    let mut found: Option<Arc<Evaluation>> = None;
+    for p in probes.iter().filter(|p| p.better) {
+        let e = ev.evaluate(&p.gains)?;
+        if found
+            .as_ref()
+            .is_none_or(|f| better(e.merit(spec), f.merit(spec)))
+        {
+            found = Some(e);
+        }
+    }
+    Ok(found)
+}
+
+/// Whether `e` improves on `x` by the tuner's tolerance: from a feasible `x`, feasible with
+/// a lower objective; from one that breaks a limit, feasible or with a smaller violation (the
+/// limits' largest ratio), so that the descent also walks toward the feasible region.
+fn improves(spec: &TuneSpec, x: &Evaluation, e: &Evaluation) -> bool {
+    if x.feasible(spec) {
+        return e.feasible(spec) && e.objective < x.objective * (1.0 - spec.tolerance);
+    }
+    e.feasible(spec) || e.merit(spec).0 < x.merit(spec).0 * (1.0 - spec.tolerance)
 }
