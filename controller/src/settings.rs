@@ -1,10 +1,12 @@
 //! Numerical settings of the harmonic-balance analyses, with defaults and validation: Newton,
 //! continuation (steps, corrector, point limit), the time simulation that settles branch
 //! switching and lands sweeps, the tolerances that match solutions to known branches, the
-//! sensor stroke's validity limit and the check of the number of harmonics. A config file sets
+//! sensor stroke's validity limit, the search for detached branches and the check of the
+//! number of harmonics. A config file sets
 //! them in its `[numerics]` table (`[numerics.continuation] max_points = 2000`); the JSON
 //! output of every harmonic-balance command reports them.
 
+use qzs_hb::branches::DetachedSearch;
 use qzs_hb::continuation::StepControl;
 use qzs_hb::{NewtonSettings, Range, SettingError};
 use qzs_model::spring::StrokeLimits;
@@ -91,6 +93,37 @@ impl ValiditySettings {
     }
 }
 
+/// The search for detached branches (isolas): Newton from known states with their
+/// oscillating harmonics amplified, at probe values over the range (see
+/// [`qzs_hb::branches::detached_states`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetachedSettings {
+    /// Parameter values probed (0: no search).
+    pub probes: usize,
+    /// Amplification factors of the starting guesses.
+    pub scales: [f64; 2],
+}
+
+impl Default for DetachedSettings {
+    fn default() -> Self {
+        DetachedSettings {
+            probes: 16,
+            scales: [5.0, 20.0],
+        }
+    }
+}
+
+impl DetachedSettings {
+    /// The search in the harmonic-balance crate's terms.
+    pub fn search(&self) -> DetachedSearch {
+        DetachedSearch {
+            probes: self.probes,
+            scales: self.scales,
+        }
+    }
+}
+
 /// The check that the number of harmonics H is enough: points re-solved with more harmonics.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -148,6 +181,8 @@ pub struct NumericalSettings {
     pub convergence: ConvergenceSettings,
     /// The Floquet multipliers.
     pub stability: StabilitySettings,
+    /// The search for detached branches.
+    pub detached: DetachedSettings,
 }
 
 impl NumericalSettings {
@@ -209,6 +244,21 @@ impl NumericalSettings {
                 self.stability.screen,
                 Range::ClosedOpen(0.0, 0.5),
             ),
+            (
+                "detached.probes",
+                self.detached.probes as f64,
+                Range::whole(0, 1000),
+            ),
+            (
+                "detached.scales[0]",
+                self.detached.scales[0],
+                Range::Open(1.0, 1000.0),
+            ),
+            (
+                "detached.scales[1]",
+                self.detached.scales[1],
+                Range::Open(1.0, 1000.0),
+            ),
         ];
         for (field, v, range) in checks {
             SettingError::check(field, v, range)?;
@@ -238,6 +288,12 @@ mod tests {
         let mut s = NumericalSettings::default();
         s.settle.tolerance = 0.5;
         assert_eq!(s.validate().unwrap_err().field, "numerics.settle.tolerance");
+        let mut s = NumericalSettings::default();
+        s.detached.scales[1] = 1.0;
+        assert_eq!(
+            s.validate().unwrap_err().field,
+            "numerics.detached.scales[1]"
+        );
         let mut s = NumericalSettings::default();
         s.stability.screen = 0.5;
         assert_eq!(

@@ -219,3 +219,135 @@ fn the_automatic_choice_of_h_is_that_of_full_checks_at_each_h() {
     assert!(at_h.converged);
     assert_eq!((mine.change, mine.param), (at_h.change, at_h.param));
 }
+
+/// Positions and velocities at t = 0 of harmonic-balance solution `sol` (`[c0, a1, b1, …]`,
+/// x = c0 + Σ a_k cos kωt + b_k sin kωt).
+fn state_at_zero(sol: &qzs_hb::HbSolution, dofs: usize) -> (Vec<f64>, Vec<f64>) {
+    let h = sol.harmonics;
+    let x = (0..dofs)
+        .map(|d| sol.dof(d)[0] + (1..=h).map(|k| sol.dof(d)[2 * k - 1]).sum::<f64>())
+        .collect();
+    let v = (0..dofs)
+        .map(|d| {
+            (1..=h)
+                .map(|k| k as f64 * sol.omega * sol.dof(d)[2 * k])
+                .sum()
+        })
+        .collect();
+    (x, v)
+}
+
+/// Classical RK4 of `sys` from `(x, v)` at t = 0 over `periods` road periods, 400 steps each;
+/// returns the state at the end and the body's half peak-to-peak over the last 20 periods.
+fn rk4_periods(
+    sys: &PlantSystem,
+    mut x: Vec<f64>,
+    mut v: Vec<f64>,
+    periods: usize,
+) -> (Vec<f64>, f64) {
+    let n = x.len();
+    let steps = 400;
+    let dt = 2.0 * std::f64::consts::PI / sys.road.omega / steps as f64;
+    let acc = |x: &[f64], v: &[f64], t: f64| {
+        let mut a = vec![0.0; n];
+        sys.accelerations(x, v, t, &mut a);
+        a
+    };
+    let axpy = |y: &[f64], k: &[f64], h: f64| -> Vec<f64> {
+        y.iter().zip(k).map(|(y, k)| y + h * k).collect()
+    };
+    let body = sys.body();
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in 0..periods * steps {
+        let t = s as f64 * dt;
+        let a1 = acc(&x, &v, t);
+        let (x2, v2) = (axpy(&x, &v, dt / 2.0), axpy(&v, &a1, dt / 2.0));
+        let a2 = acc(&x2, &v2, t + dt / 2.0);
+        let (x3, v3) = (axpy(&x, &v2, dt / 2.0), axpy(&v, &a2, dt / 2.0));
+        let a3 = acc(&x3, &v3, t + dt / 2.0);
+        let (x4, v4) = (axpy(&x, &v3, dt), axpy(&v, &a3, dt));
+        let a4 = acc(&x4, &v4, t + dt);
+        for i in 0..n {
+            x[i] += dt / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+            v[i] += dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
+        }
+        if s >= (periods - 20) * steps {
+            lo = lo.min(x[body]);
+            hi = hi.max(x[body]);
+        }
+    }
+    (x.into_iter().chain(v).collect(), 0.5 * (hi - lo))
+}
+
+#[test]
+fn a_detached_branch_no_end_reaches_is_found_and_is_a_stable_orbit() {
+    // At α = 50 kN/m, δ = 4.3 kN·s/m the car has a large stable orbit near 2.5 rad/s on a
+    // branch the continuation from the range's ends does not reach (found in a tuner run that
+    // reported 1.02 z0 there). The search must find it; an RK4 run written here from a
+    // perturbed state of it must return to it, and a run from rest must not reach it.
+    use qzs_controller::analysis::freq::{compute_curve, Event, FreqSpec};
+    use qzs_controller::plants::Param;
+    let sets = [
+        "controller.alpha=50000".to_string(),
+        "controller.delta=4300".to_string(),
+    ];
+    let cfg = qzs_controller::config::Config::from_sources(None, &sets).unwrap();
+    let base = cfg.system().unwrap();
+    let spec = FreqSpec::over(Param::Omega, 1.0, 40.0);
+    let curve = compute_curve("detached".into(), base.clone(), &spec).unwrap();
+    assert!(
+        curve
+            .events
+            .iter()
+            .any(|e| matches!(e, Event::Detached { .. })),
+        "no detached branch reported: {:?}",
+        curve.events
+    );
+    let on_detached = |i: usize| {
+        curve.branch_of(i) > 0
+            && curve.branch.points[i]
+                .multiplier
+                .is_some_and(|m| m.norm() < 1.0)
+    };
+    let i = (0..curve.branch.points.len())
+        .filter(|&i| on_detached(i))
+        .min_by(|&a, &b| {
+            let d = |i: usize| (curve.branch.points[i].solution.param - 2.5).abs();
+            d(a).total_cmp(&d(b))
+        })
+        .expect("a stable state on the detached branch");
+    let sol = &curve.branch.points[i].solution;
+    let sys = curve.system(i);
+    let (x, v) = state_at_zero(sol, sys.dofs());
+    let (amp_hb, _) = curve.first_harmonic(Var::BodyX, i);
+    assert!(
+        amp_hb > 2.0 * base.road.z0,
+        "the detached state is small: {amp_hb} m"
+    );
+    // Perturbed by 2 %, the orbit returns to the state at t = 0 after whole periods (to the
+    // truncation of H harmonics, about 1e-3 here).
+    let perturbed: Vec<f64> = x.iter().map(|c| c * 1.02).collect();
+    let (end, amp_rk4) = rk4_periods(&sys, perturbed, v.clone(), 300);
+    let start: Vec<f64> = x.iter().chain(&v).copied().collect();
+    let scale = start.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+    let gap = end
+        .iter()
+        .zip(&start)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(
+        gap < 5e-3 * scale,
+        "RK4 ends {gap} from the HB state (scale {scale}) at ω = {}",
+        sol.omega
+    );
+    assert!(
+        (amp_rk4 - amp_hb).abs() < 0.05 * amp_hb,
+        "RK4 half p-p {amp_rk4} vs HB first harmonic {amp_hb}"
+    );
+    // From rest the car settles far below it: the branch is detached.
+    let zeros = vec![0.0; sys.dofs()];
+    let (_, amp_rest) = rk4_periods(&sys, zeros.clone(), zeros, 300);
+    assert!(
+        amp_rest < 0.3 * amp_hb,
+        "from rest {amp_rest} m, detached state {amp_hb} m"
+    );
+}

@@ -6,8 +6,8 @@
 //! Which states to start from is the caller's (its plant knows how to solve at an end value,
 //! and where a bistable sensor's other well lies); what is assembled from them is generic.
 
-use super::continuation::{continue_branch, Branch, Family, StepControl};
-use super::{HarmonicBalance, HbError, HbSolution};
+use super::continuation::{continue_branch, Branch, Family, StepControl, StopReason};
+use super::{HarmonicBalance, HbError, HbSolution, Oscillator};
 use nalgebra::Complex;
 use rayon::prelude::*;
 
@@ -112,4 +112,150 @@ pub fn add_stability<F: Family>(
         let sys = family.system(p.solution.param);
         p.multiplier = Some(multiplier(&sys, &p.solution));
     });
+}
+
+/// Where and how hard to look for detached branches (isolas): states on none of the branches
+/// continued from the range's ends, which a sweep from rest never reaches but a disturbance
+/// can.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DetachedSearch {
+    /// Parameter values probed (0: no search); log-spaced over a positive range wider than a
+    /// factor 4, else evenly spaced.
+    pub probes: usize,
+    /// Factors by which the oscillating harmonics of the known state at a probe are scaled to
+    /// make Newton's starting guesses (the constant terms are kept).
+    pub scales: [f64; 2],
+}
+
+impl DetachedSearch {
+    /// The probed parameter values over `a`'s range.
+    pub fn values(&self, a: &Assembly) -> Vec<f64> {
+        let (lo, hi) = a.bounds();
+        let n = self.probes;
+        if n == 0 || hi <= lo {
+            return vec![];
+        }
+        let frac = |k: usize| (k as f64 + 0.5) / n as f64;
+        if lo > 0.0 && hi > 4.0 * lo {
+            (0..n).map(|k| lo * (hi / lo).powf(frac(k))).collect()
+        } else {
+            (0..n).map(|k| lo + (hi - lo) * frac(k)).collect()
+        }
+    }
+}
+
+/// The states off `known` that Newton reaches from amplified known states: at each probe
+/// value of `search`, the point of `known` nearest in the parameter with its oscillating
+/// harmonics scaled by each factor, solved at that point's parameter. In probe order; one
+/// state may appear more than once.
+pub fn detached_states<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    a: &Assembly,
+    known: &Branch,
+    search: &DetachedSearch,
+) -> Vec<HbSolution> {
+    let m = hb.per_dof();
+    let starts: Vec<(&HbSolution, f64)> = search
+        .values(a)
+        .into_iter()
+        .filter_map(|v| {
+            known
+                .points
+                .iter()
+                .map(|p| &p.solution)
+                .min_by(|x, y| (x.param - v).abs().total_cmp(&(y.param - v).abs()))
+        })
+        .flat_map(|s| search.scales.iter().map(move |&k| (s, k)))
+        .collect();
+    let solved: Vec<Option<HbSolution>> = starts
+        .par_iter()
+        .map(|&(s, scale)| {
+            let mut guess = s.coeffs.clone();
+            for (j, c) in guess.iter_mut().enumerate() {
+                if j % m != 0 {
+                    *c *= scale;
+                }
+            }
+            let sys = family.system(s.param);
+            let (coeffs, _) = hb.solve(&sys, &guess).ok()?;
+            let sol = HbSolution {
+                omega: sys.omega(),
+                param: s.param,
+                coeffs,
+                harmonics: hb.harmonics,
+            };
+            let finite = sol.coeffs.iter().all(|c| c.is_finite());
+            (finite && !on_branch(known, &sol, a.known_branch)).then_some(sol)
+        })
+        .collect();
+    solved.into_iter().flatten().collect()
+}
+
+/// A branch found by [`continue_detached`].
+#[derive(Clone, Debug)]
+pub struct Detached {
+    /// The branch.
+    pub branch: Branch,
+    /// Whether it closes on itself (an isola).
+    pub closed: bool,
+}
+
+/// The detached branches through `seeds` (from [`detached_states`]), each continued until it
+/// closes on itself (an isola: the other way is not run) or both ways to the range's ends, and
+/// cut where it runs onto `known` or an earlier one. A seed on a branch already found is
+/// skipped.
+pub fn continue_detached<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    a: &Assembly,
+    seeds: &[HbSolution],
+    known: &Branch,
+) -> Vec<Detached> {
+    let (lo, hi) = a.bounds();
+    let mut found: Vec<Detached> = vec![];
+    for seed in seeds {
+        let known_all = |sol: &HbSolution| {
+            on_branch(known, sol, a.known_branch)
+                || found
+                    .iter()
+                    .any(|d| on_branch(&d.branch, sol, a.known_branch))
+        };
+        if known_all(seed) {
+            continue;
+        }
+        let run = |end: f64| {
+            if (end - seed.param).abs() <= 1e-9 * (hi - lo) {
+                return None;
+            }
+            continue_branch(hb, family, &seed.coeffs, a.control.run(seed.param, end)).ok()
+        };
+        let closes = |b: &Branch| {
+            b.stopped
+                .iter()
+                .any(|s| matches!(s, StopReason::ClosedLoop { .. }))
+        };
+        let branch = match run(lo) {
+            Some(d) if closes(&d) => Some(d),
+            down => match (down, run(hi)) {
+                (Some(d), Some(u)) => Some(d.reversed().extended(u)),
+                (Some(b), None) | (None, Some(b)) => Some(b),
+                (None, None) => None,
+            },
+        };
+        let trimmed = branch
+            .and_then(|b| trim_known(b, known, a.known_branch))
+            .and_then(|b| {
+                found
+                    .iter()
+                    .try_fold(b, |b, f| trim_known(b, &f.branch, a.known_branch))
+            });
+        if let Some(mut b) = trimmed {
+            let closed = closes(&b);
+            b.stopped
+                .retain(|s| !matches!(s, StopReason::ClosedLoop { .. }));
+            found.push(Detached { branch: b, closed });
+        }
+    }
+    found
 }

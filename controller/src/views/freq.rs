@@ -108,7 +108,7 @@ pub fn curves_table(curves: &[Curve], spec: &FreqSpec) -> Table {
             t.notes.push(describe(c, e, spec.param, &spec.outputs));
         }
         if c.branch_count() > 1 {
-            t.notes.push(format!("{}: {} coexisting branches (continued from both ends of the range and from the states found by branch switching)", c.label, c.branch_count()));
+            t.notes.push(format!("{}: {} coexisting branches (continued from both ends of the range, from the states found by branch switching and from the search for detached branches)", c.label, c.branch_count()));
         }
     }
     t.settings = serde_json::to_value(spec.numerics).ok();

@@ -132,6 +132,9 @@ pub fn periodic_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Resu
             branch = Branch::join(vec![branch, w]);
         }
     }
+    let (detached, found) = detached_branches(&hb, &family, &a, branch, spec);
+    branch = detached;
+    events.extend(found);
     let mut curve = Curve {
         label,
         family,
@@ -152,6 +155,36 @@ pub fn periodic_curve(label: String, base: PlantSystem, spec: &FreqSpec) -> Resu
     }
     curve.mark_validity(&spec.numerics.validity.limits());
     Ok(curve)
+}
+
+/// `branch` joined by the detached branches the search of `spec.numerics.detached` finds
+/// from it, with an event for each.
+fn detached_branches(
+    hb: &HarmonicBalance,
+    family: &PlantFamily,
+    a: &Assembly,
+    branch: Branch,
+    spec: &FreqSpec,
+) -> (Branch, Vec<Event>) {
+    let search = spec.numerics.detached.search();
+    let seeds = branches::detached_states(hb, family, a, &branch, &search);
+    let found = branches::continue_detached(hb, family, a, &seeds, &branch);
+    if found.is_empty() {
+        return (branch, vec![]);
+    }
+    let events = found
+        .iter()
+        .map(|d| {
+            let params = d.branch.points.iter().map(|p| p.solution.param);
+            Event::Detached {
+                from: params.clone().fold(f64::INFINITY, f64::min),
+                to: params.fold(f64::NEG_INFINITY, f64::max),
+                isola: d.closed,
+            }
+        })
+        .collect();
+    let all = std::iter::once(branch).chain(found.into_iter().map(|d| d.branch));
+    (Branch::join(all.collect()), events)
 }
 
 /// A curve's second stage (on a [`periodic_curve`] of the same `spec`): with stability, the

@@ -89,6 +89,17 @@ pub enum Event {
     },
     /// The convergence check in the number of harmonics.
     Convergence(Convergence),
+    /// A detached branch (an isola, or a branch reaching the range's ends that neither end
+    /// continues into): found from amplified states, not from the range's ends, so no sweep
+    /// from rest reaches it.
+    Detached {
+        /// Lowest parameter value on it.
+        from: f64,
+        /// Highest.
+        to: f64,
+        /// Whether it closes on itself.
+        isola: bool,
+    },
 }
 
 /// The check of the number of harmonics: points re-solved with more harmonics.
@@ -276,6 +287,7 @@ impl Event {
         match self {
             Event::Stroke { .. }
             | Event::Bistable { .. }
+            | Event::Detached { .. }
             | Event::Stopped(_)
             | Event::NotPeriodic { .. }
             | Event::NotRepresented { .. }

@@ -87,6 +87,10 @@ pub fn describe(curve: &Curve, event: &Event, param: Param, outputs: &[Var]) -> 
             let place = if param == Param::Lambda0 { format!("at {p} = {at} ") } else { String::new() };
             format!("{label}: warning: {place}λ0 > λ0*: the linear sensor stiffness β = {beta:.4} N/m is negative, the centre is unstable and the sensor is bistable; it cannot measure absolute motion; {wells}")
         }
+        Event::Detached { from, to, isola } => {
+            let kind = if *isola { "an isola (a detached branch that closes on itself)" } else { "a detached branch" };
+            format!("{label}: warning: {kind} from {p} = {from:.6} to {to:.6}, found by Newton from amplified states: the branches continued from the range's ends do not reach it, so no sweep from rest does, but a disturbance can put the system on it; its stable states count in the highest stable peak")
+        }
         Event::Convergence(c) if c.converged => format!("{label}: H = {}{} is converged: with H = {} the first-harmonic amplitudes change by at most {:.1e} of their largest value", c.harmonics, if c.automatic { " (chosen automatically)" } else { "" }, c.check, c.change),
         Event::Convergence(c) => format!("{label}: warning: H = {} is not converged: with H = {} a first-harmonic amplitude changes by {:.2e} of its largest value (at {p} = {:.6}); raise --harmonics", c.harmonics, c.check, c.change, c.param),
     }
