@@ -83,17 +83,19 @@ impl Logger {
         }
         let Some(cb) = self.callback else { return };
         let cat = CString::new(LOG_CATEGORIES[category].0).unwrap_or_default();
-        let msg = CString::new(message.replace('\0', " ")).unwrap_or_default();
+        // The message is the format string itself with every '%' doubled, as the Reference
+        // FMUs pass it: an importer that formats it (printf) and one that shows it as it is
+        // (fmpy's ctypes logger cannot read variadic arguments) both get the text.
+        let msg = CString::new(message.replace('\0', " ").replace('%', "%%")).unwrap_or_default();
         // SAFETY: the importer gave us this callback for this purpose; every string is a valid
-        // NUL-terminated buffer that outlives the call, and the message goes through "%s" so
-        // that '%' in it is not interpreted.
+        // NUL-terminated buffer that outlives the call, and the format has no conversion
+        // (every '%' is doubled), so no variadic argument is read.
         unsafe {
             cb(
                 self.environment,
                 self.instance_name.as_ptr(),
                 status,
                 cat.as_ptr(),
-                c"%s".as_ptr(),
                 msg.as_ptr(),
             )
         };
