@@ -2,7 +2,8 @@
 # Installs what the project needs on a fresh Debian machine with Rust and Python 3.11:
 # libclang (bindgen, for the `fmi` crate's FMI headers), valgrind (the memory checks of
 # python-check/test_memcheck.py) and a Python venv in .venv with the packages in
-# python-check/requirements.txt. Safe to run again: it skips what is there.
+# python-check/requirements.txt and the qzs-dask package (the Dask back-end's client).
+# Safe to run again: it skips what is there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -17,10 +18,13 @@ if [ -n "$MISSING" ]; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $MISSING >/dev/null
 fi
 
-if [ ! -x .venv/bin/python ] || ! cmp -s python-check/requirements.txt .venv/.requirements 2>/dev/null; then
-    echo "setup: creating .venv with python-check/requirements.txt"
+# The venv is (re)made when the requirements or the qzs-dask package's metadata change.
+WANTED="$(cat python-check/requirements.txt qzs-dask/pyproject.toml)"
+if [ ! -x .venv/bin/python ] || [ "$WANTED" != "$(cat .venv/.requirements 2>/dev/null)" ]; then
+    echo "setup: creating .venv with python-check/requirements.txt and the qzs-dask package"
     python3 -m venv .venv
     .venv/bin/pip install -q --upgrade pip
     .venv/bin/pip install -q -r python-check/requirements.txt
-    cp python-check/requirements.txt .venv/.requirements
+    .venv/bin/pip install -q -e qzs-dask
+    printf '%s' "$WANTED" > .venv/.requirements
 fi

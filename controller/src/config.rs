@@ -261,6 +261,16 @@ impl Config {
         Ok(())
     }
 
+    /// The value of the parameter `name` (an Integer one as a number); `None` for a name that
+    /// is not a parameter.
+    pub fn value(&self, name: &str) -> Option<f64> {
+        let var = variables::by_name(name).filter(|v| v.causality == Causality::Parameter)?;
+        Some(match var.kind {
+            Kind::Real { .. } => self.values.real[var.vr() as usize],
+            Kind::Integer { .. } => self.values.int[var.vr() as usize] as f64,
+        })
+    }
+
     /// A config from an optional file and `--set` assignments.
     pub fn from_sources(file: Option<&Path>, sets: &[String]) -> Result<Config> {
         let mut c = Config::default();

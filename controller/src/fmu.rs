@@ -102,6 +102,18 @@ impl MessageLog {
     }
 }
 
+impl MessageLog {
+    /// Removes and returns the messages of instance `instance` (bulk runs drain each
+    /// instance's messages so that the log does not grow with the number of runs).
+    pub fn take_instance(&self, instance: &str) -> Vec<Message> {
+        let mut all = self.messages.lock().unwrap_or_else(|e| e.into_inner());
+        let (mine, rest): (Vec<Message>, Vec<Message>) =
+            all.drain(..).partition(|m| m.instance == instance);
+        *all = rest;
+        mine
+    }
+}
+
 impl log::Log for MessageLog {
     fn enabled(&self, _: &log::Metadata) -> bool {
         true

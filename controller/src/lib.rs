@@ -8,6 +8,7 @@
 
 pub mod analysis;
 pub mod config;
+pub mod experiments;
 pub mod figures;
 pub mod file;
 pub mod fmu;

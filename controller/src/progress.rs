@@ -38,6 +38,16 @@ impl Progress {
         bar
     }
 
+    /// [`Progress::bar`] that also shows the throughput and the time left.
+    pub fn rate_bar(self, what: &str, len: usize, unit: &str) -> ProgressBar {
+        let bar = self.bar(what, len, unit);
+        let template = format!(
+            "{what} {{bar:30}} {{pos}}/{{len}} {unit}, {{per_sec}}, {{eta}} left {{msg}} {{elapsed}}"
+        );
+        bar.set_style(ProgressStyle::with_template(&template).expect("valid template"));
+        bar
+    }
+
     /// A spinner for work that is not counted, showing `what` and the elapsed time.
     pub fn spinner(self, what: &str) -> ProgressBar {
         let bar = ProgressBar::with_draw_target(None, self.target());

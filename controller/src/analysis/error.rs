@@ -34,6 +34,9 @@ pub enum AnalysisError {
     /// A file could not be read.
     #[error(transparent)]
     File(#[from] crate::file::FileError),
+    /// A batch of FMU experiments could not run (its back-end failed).
+    #[error(transparent)]
+    Experiments(#[from] crate::experiments::ExperimentError),
 }
 
 /// Result of an analysis.

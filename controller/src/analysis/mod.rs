@@ -6,5 +6,6 @@ pub mod design;
 pub mod error;
 pub mod force;
 pub mod freq;
+pub mod montecarlo;
 pub mod run;
 pub mod simulate;

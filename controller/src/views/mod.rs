@@ -5,5 +5,6 @@ pub mod accuracy;
 pub mod design;
 pub mod force;
 pub mod freq;
+pub mod montecarlo;
 pub mod run;
 pub mod simulate;

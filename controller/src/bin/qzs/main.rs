@@ -9,6 +9,7 @@
 #![forbid(unsafe_code)]
 
 mod analyses;
+mod montecarlo;
 mod tuning;
 mod units;
 
@@ -18,6 +19,7 @@ use analyses::{
 };
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
+use montecarlo::{cmd_montecarlo, MonteCarloArgs};
 use qzs_controller::config::Config;
 use qzs_controller::fmu::{self, Fmu, MessageLog};
 use qzs_controller::table::{Format, Table};
@@ -83,6 +85,9 @@ enum Command {
     Figures(FiguresArgs),
     /// Write an SSP 1.0 package: the FMU with the parameter sets of configs/ as SSV files.
     Ssp(SspArgs),
+    /// Robustness of a design (gains from `tune --write-config`) against the passive car over
+    /// parameter spread: steady-state FMU runs over a band per draw, on threads or Dask.
+    Montecarlo(Box<MonteCarloArgs>),
 }
 
 fn main() -> std::process::ExitCode {
@@ -98,6 +103,7 @@ fn main() -> std::process::ExitCode {
         Command::Simulate(a) => cmd_simulate(a),
         Command::Figures(a) => cmd_figures(a),
         Command::Ssp(a) => cmd_ssp(a),
+        Command::Montecarlo(a) => cmd_montecarlo(*a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,399 @@
+//! `qzs montecarlo`: the robustness of one design over parameter spread. Each draw sets the
+//! spread parameters (see [`spread`]) and runs the car with the design's gains and passive
+//! (α = δ = 0) at the band's sample frequencies through the FMU (steady-state runs, as
+//! `qzs run`); per draw and variant the largest |X2|/z0 (first harmonic of body.x over the
+//! road amplitude), actuator force, suspension travel and dynamic tyre load over those
+//! frequencies. Experiments run on the threads or the Dask back-end
+//! ([`crate::experiments`]); draws are written to the draws file as they complete, and a
+//! resumed run skips the draws the file holds.
+
+pub mod draws;
+pub mod spread;
+
+use crate::analysis::error::{refuse, Result};
+use crate::analysis::run::Measured;
+use crate::config::Config;
+use crate::experiments::{run_all, Backend, Experiment, Outcome};
+use crate::progress::Progress;
+use crate::tune::samples::Scale;
+use crate::tune::Limit;
+use nalgebra::Complex;
+pub use spread::{Dist, Spread};
+use std::path::PathBuf;
+
+/// Largest number of draws accepted.
+pub const MAX_DRAWS: usize = 1_000_000;
+/// Largest number of band frequencies.
+pub const MAX_POINTS: usize = 200;
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct MonteCarloSpec {
+    /// The parameters' distributions.
+    pub spread: Spread,
+    /// Number of draws.
+    pub draws: usize,
+    /// Seed of the draws.
+    pub seed: u64,
+    /// Road frequencies of the steady-state runs [rad/s].
+    pub omegas: Vec<f64>,
+    /// Settling time of each run [s].
+    pub settle: f64,
+    /// Periods measured.
+    pub periods: usize,
+    /// Limits whose probability of being broken is reported.
+    pub limits: Vec<(Limit, f64)>,
+    /// Where the experiments run.
+    pub backend: Backend,
+    /// The FMU.
+    pub fmu: PathBuf,
+}
+
+impl MonteCarloSpec {
+    /// Refuses nonsense before anything runs.
+    pub fn validate(&self) -> Result<()> {
+        if self.draws == 0 || self.draws > MAX_DRAWS {
+            refuse!("--draws {}: give 1 to {MAX_DRAWS}", self.draws);
+        }
+        if self.omegas.is_empty() || self.omegas.len() > MAX_POINTS {
+            refuse!(
+                "--points {}: give 1 to {MAX_POINTS} band frequencies",
+                self.omegas.len()
+            );
+        }
+        if let Some(w) = self
+            .omegas
+            .iter()
+            .find(|w| !(w.is_finite() && **w > 0.0 && **w <= crate::analysis::run::MAX_OMEGA))
+        {
+            refuse!(
+                "--band: frequency {w} rad/s is outside (0, {}]",
+                crate::analysis::run::MAX_OMEGA
+            );
+        }
+        if !(self.settle.is_finite() && (1.0..=3600.0).contains(&self.settle)) {
+            refuse!("--settle {}: give 1 to 3600 s", self.settle);
+        }
+        if !(1..=1000).contains(&self.periods) {
+            refuse!("--periods {}: give 1 to 1000", self.periods);
+        }
+        if let Some((l, v)) = self
+            .limits
+            .iter()
+            .find(|(_, v)| !(v.is_finite() && *v > 0.0))
+        {
+            refuse!(
+                "--{}: {v} must be a positive number",
+                l.name().replace('_', "-")
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The largest values of one variant over the band, in one draw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quantities {
+    /// Largest |X2|/z0 [-].
+    pub peak: f64,
+    /// Largest actuator force amplitude [N].
+    pub force: f64,
+    /// Largest suspension travel amplitude [m].
+    pub travel: f64,
+    /// Largest dynamic tyre load over the static wheel load [-].
+    pub tyre_load: f64,
+}
+
+/// A reported quantity: name, unit, and how to read it.
+pub type Quantity = (&'static str, &'static str, fn(&Quantities) -> f64);
+
+/// The quantities in report order.
+pub const QUANTITIES: [Quantity; 4] = [
+    ("peak", "|X2|/z0", |q| q.peak),
+    ("force", "N", |q| q.force),
+    ("travel", "m", |q| q.travel),
+    ("tyre_load", "× static", |q| q.tyre_load),
+];
+
+impl Quantities {
+    /// Its value of limit `l`.
+    pub fn limit_value(&self, l: Limit) -> f64 {
+        match l {
+            Limit::MaxForce => self.force,
+            Limit::MaxTravel => self.travel,
+            Limit::MaxTyreLoad => self.tyre_load,
+        }
+    }
+}
+
+/// One draw's result.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Draw {
+    /// Its index.
+    pub index: usize,
+    /// The spread parameters' values, in [`Spread::entries`] order.
+    pub values: Vec<f64>,
+    /// Design and passive, or the first failure's message.
+    pub outcome: std::result::Result<(Quantities, Quantities), String>,
+    /// The first warning the FMU logged in the draw's runs (in run order), if any.
+    pub warning: Option<String>,
+}
+
+/// Everything a run gave.
+#[derive(Clone, Debug)]
+pub struct MonteCarlo {
+    /// Every draw, by index.
+    pub draws: Vec<Draw>,
+    /// Draws taken from the draws file of an earlier run (`--resume`).
+    pub resumed: usize,
+    /// The back-end's name.
+    pub backend: String,
+}
+
+/// The experiments of draw `values` (spread parameters in order): design then passive, each
+/// at every band frequency.
+fn experiments_of(spec: &MonteCarloSpec, cfg: &Config, values: &[f64]) -> Vec<Experiment> {
+    let (reals, ints) = cfg.assignments();
+    let mut base: Vec<(String, f64)> = reals.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+    base.extend(
+        spec.spread
+            .entries
+            .iter()
+            .zip(values)
+            .map(|((n, _), v)| (n.clone(), *v)),
+    );
+    let integers: Vec<(String, i32)> = ints.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+    let passive = [
+        ("controller.alpha".to_string(), 0.0),
+        ("controller.delta".to_string(), 0.0),
+    ];
+    [vec![], passive.to_vec()]
+        .into_iter()
+        .flat_map(|gains| {
+            let reals: Vec<(String, f64)> = base.iter().cloned().chain(gains).collect();
+            let integers = integers.clone();
+            spec.omegas.iter().map(move |&omega| Experiment {
+                reals: reals.clone(),
+                integers: integers.clone(),
+                omega,
+                settle: spec.settle,
+                periods: spec.periods,
+            })
+        })
+        .collect()
+}
+
+/// The scale (road amplitude, static wheel load, tyre) of draw `values`, `None` where the
+/// model refuses a value (the FMU's refusal is then the draw's result).
+fn scale_of(spec: &MonteCarloSpec, cfg: &Config, values: &[f64]) -> Option<Scale> {
+    let mut c = cfg.clone();
+    for ((name, _), v) in spec.spread.entries.iter().zip(values) {
+        c.set_value(name, *v).ok()?;
+    }
+    Scale::of_config(&c).ok()
+}
+
+/// The largest quantities over the band of one variant's measurements.
+fn quantities(scale: &Scale, omegas: &[f64], m: &[Measured]) -> Quantities {
+    let max = |f: &dyn Fn(&Measured, f64) -> f64| {
+        m.iter()
+            .zip(omegas)
+            .map(|(m, &w)| f(m, w))
+            .fold(0.0, f64::max)
+    };
+    Quantities {
+        peak: max(&|m, _| m.body.amplitude / scale.z0),
+        force: max(&|m, _| m.force.amplitude),
+        travel: max(&|m, _| m.travel.amplitude),
+        tyre_load: max(&|m, w| scale.tyre_load(w, Complex::new(m.tyre.amplitude, 0.0))),
+    }
+}
+
+/// A draw from its experiments' outcomes (design then passive, each over the band).
+fn draw_of(
+    spec: &MonteCarloSpec,
+    cfg: &Config,
+    index: usize,
+    values: Vec<f64>,
+    outcomes: Vec<Outcome>,
+) -> Draw {
+    let mut measured = vec![];
+    let (mut failure, mut warning) = (None, None);
+    for o in outcomes {
+        match o {
+            Outcome::Measured(m, warnings) => {
+                measured.push(m);
+                if warning.is_none() {
+                    warning = warnings.into_iter().next();
+                }
+            }
+            Outcome::Failed(why) => {
+                failure.get_or_insert(why);
+            }
+        }
+    }
+    let outcome = match (failure, scale_of(spec, cfg, &values)) {
+        (Some(why), _) => Err(why),
+        (None, None) => Err("the model refuses a drawn value".to_string()),
+        (None, Some(scale)) => {
+            let n = spec.omegas.len();
+            Ok((
+                quantities(&scale, &spec.omegas, &measured[..n]),
+                quantities(&scale, &spec.omegas, &measured[n..]),
+            ))
+        }
+    };
+    Draw {
+        index,
+        values,
+        outcome,
+        warning,
+    }
+}
+
+/// Runs the draws not in `done` (from an earlier run's draws file), calling `on_draw` with each
+/// draw as it completes; returns every draw by index.
+pub fn run(
+    spec: &MonteCarloSpec,
+    cfg: &Config,
+    done: Vec<Draw>,
+    progress: Progress,
+    mut on_draw: impl FnMut(&Draw) -> Result<()>,
+) -> Result<MonteCarlo> {
+    spec.validate()?;
+    let base = |name: &str| cfg.value(name).unwrap_or(f64::NAN);
+    let resumed = done.len();
+    let mut have: Vec<Option<Draw>> = vec![None; spec.draws];
+    for d in done.into_iter().filter(|d| d.index < spec.draws) {
+        let index = d.index;
+        have[index] = Some(d);
+    }
+    let todo: Vec<usize> = (0..spec.draws).filter(|&k| have[k].is_none()).collect();
+    let per_draw = 2 * spec.omegas.len();
+    let values: Vec<Vec<f64>> = todo
+        .iter()
+        .map(|&k| spec.spread.draw(spec.seed, k, base))
+        .collect();
+    let experiments: Vec<Experiment> = values
+        .iter()
+        .flat_map(|v| experiments_of(spec, cfg, v))
+        .collect();
+    let bar = progress.rate_bar("montecarlo", todo.len(), "draws");
+    let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; per_draw]; todo.len()];
+    let mut remaining = vec![per_draw; todo.len()];
+    let mut write_error = None;
+    run_all(&spec.fmu, &experiments, &spec.backend, |i, outcome| {
+        let (slot, j) = (i / per_draw, i % per_draw);
+        outcomes[slot][j] = Some(outcome);
+        remaining[slot] -= 1;
+        if remaining[slot] == 0 {
+            let got = std::mem::take(&mut outcomes[slot])
+                .into_iter()
+                .flatten()
+                .collect();
+            let d = draw_of(spec, cfg, todo[slot], values[slot].clone(), got);
+            if write_error.is_none() {
+                write_error = on_draw(&d).err();
+            }
+            have[todo[slot]] = Some(d);
+            bar.inc(1);
+        }
+    })?;
+    bar.finish_and_clear();
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    Ok(MonteCarlo {
+        draws: have.into_iter().flatten().collect(),
+        resumed,
+        backend: spec.backend.name(),
+    })
+}
+
+/// Percentiles and mean of one quantity over the successful draws.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Stats {
+    /// 5th percentile.
+    pub p5: f64,
+    /// Median.
+    pub p50: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl Stats {
+    /// Of `values` (not empty): percentiles by linear interpolation between order statistics.
+    pub fn of(mut values: Vec<f64>) -> Stats {
+        values.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            let x = p * (values.len() - 1) as f64;
+            let (i, f) = (x.floor() as usize, x - x.floor());
+            let next = values[(i + 1).min(values.len() - 1)];
+            values[i] + f * (next - values[i])
+        };
+        Stats {
+            p5: q(0.05),
+            p50: q(0.5),
+            p95: q(0.95),
+            p99: q(0.99),
+            mean: values.iter().sum::<f64>() / values.len() as f64,
+        }
+    }
+}
+
+impl MonteCarlo {
+    /// The successful draws' quantities: design and passive.
+    pub fn successful(&self) -> Vec<(Quantities, Quantities)> {
+        self.draws
+            .iter()
+            .filter_map(|d| d.outcome.clone().ok())
+            .collect()
+    }
+
+    /// Number of draws whose runs logged an FMU warning, and the first such draw.
+    pub fn warned(&self) -> (usize, Option<&Draw>) {
+        let w = self.draws.iter().filter(|d| d.warning.is_some());
+        (w.clone().count(), w.clone().next())
+    }
+
+    /// Number of failed draws.
+    pub fn failed(&self) -> usize {
+        self.draws.iter().filter(|d| d.outcome.is_err()).count()
+    }
+
+    /// Stats of each quantity for design (`design = true`) or passive; `None` without a
+    /// successful draw.
+    pub fn stats(&self, design: bool) -> Option<Vec<Stats>> {
+        let ok = self.successful();
+        if ok.is_empty() {
+            return None;
+        }
+        let pick = |q: &(Quantities, Quantities)| if design { q.0 } else { q.1 };
+        Some(
+            QUANTITIES
+                .iter()
+                .map(|(_, _, f)| Stats::of(ok.iter().map(|q| f(&pick(q))).collect()))
+                .collect(),
+        )
+    }
+
+    /// The fraction of successful draws in which `l` above `limit` is broken: (design, passive).
+    pub fn broken(&self, l: Limit, limit: f64) -> Option<(f64, f64)> {
+        let ok = self.successful();
+        if ok.is_empty() {
+            return None;
+        }
+        let n = ok.len() as f64;
+        let count = |f: &dyn Fn(&(Quantities, Quantities)) -> f64| {
+            ok.iter().filter(|q| f(q) > limit).count() as f64 / n
+        };
+        Some((
+            count(&|q| q.0.limit_value(l)),
+            count(&|q| q.1.limit_value(l)),
+        ))
+    }
+}

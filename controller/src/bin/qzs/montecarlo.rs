@@ -1,0 +1,184 @@
+//! `qzs montecarlo`: the robustness of a tuned design over parameter spread, on the threads
+//! or the Dask back-end (options, spec, run, output).
+
+use super::units::{force, frequency, length};
+use super::Common;
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use qzs_controller::analysis::montecarlo::{self, draws, MonteCarloSpec, Spread};
+use qzs_controller::experiments::dask::{DaskTarget, DASK_ENV};
+use qzs_controller::experiments::Backend;
+use qzs_controller::fmu;
+use qzs_controller::progress::Progress;
+use qzs_controller::table::Format;
+use qzs_controller::tune::Limit;
+use qzs_controller::views;
+use std::path::PathBuf;
+
+/// Options of `qzs montecarlo`.
+#[derive(Args)]
+pub(crate) struct MonteCarloArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The spread: TOML with a `[spread."NAME"]` table per FMU parameter (`dist = "normal"`
+    /// with mean, sd; `"uniform"` with lo, hi; `"relative"` with fraction).
+    #[arg(long, value_name = "FILE")]
+    spread: PathBuf,
+    /// Number of draws.
+    #[arg(long)]
+    draws: usize,
+    /// Seed of the draws (draw k is the same for any back-end, worker count or resume).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Band `ω_min,ω_max` of the steady-state runs [rad/s, or with a unit].
+    #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values_t = [1.0, 40.0])]
+    band: Vec<f64>,
+    /// Number of band frequencies (log-spaced, both ends included).
+    #[arg(long, default_value_t = 16)]
+    points: usize,
+    /// Settling time of each run before measuring [s].
+    #[arg(long, default_value_t = 100.0)]
+    settle: f64,
+    /// Periods measured in each run.
+    #[arg(long, default_value_t = 8)]
+    periods: usize,
+    /// Actuator force limit whose probability of being broken is reported [N].
+    #[arg(long, value_parser = force)]
+    max_force: Option<f64>,
+    /// Suspension travel limit [m].
+    #[arg(long, value_parser = length)]
+    max_travel: Option<f64>,
+    /// Dynamic tyre load limit [× static wheel load].
+    #[arg(long)]
+    max_tyre_load: Option<f64>,
+    /// Run on Dask: `local` (a LocalCluster, a worker process per core), `local:N`, or a
+    /// scheduler address `tcp://HOST:8786`; without a value `$QZS_DASK`, else `local`.
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    dask: Option<String>,
+    /// The draws file (CSV), written as draws complete.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Continue the run of `--out`: draws already there are not run again.
+    #[arg(long)]
+    resume: bool,
+    /// Write the distribution (ECDF) of the peak |X2|/z0, design against passive, as SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<PathBuf>,
+    /// The FMU (default: found as the other commands find it).
+    #[arg(long)]
+    fmu: Option<PathBuf>,
+}
+
+/// The back-end `--dask` asks for.
+fn backend(dask: &Option<String>) -> Result<Backend> {
+    let Some(v) = dask else {
+        return Ok(Backend::Threads);
+    };
+    let v = if v.is_empty() {
+        std::env::var(DASK_ENV).unwrap_or_else(|_| "local".into())
+    } else {
+        v.clone()
+    };
+    Ok(Backend::Dask(
+        DaskTarget::parse(&v).map_err(anyhow::Error::msg)?,
+    ))
+}
+
+/// `points` log-spaced frequencies from `lo` to `hi`.
+fn log_band(lo: f64, hi: f64, points: usize) -> Vec<f64> {
+    match points {
+        0 => vec![],
+        1 => vec![(lo * hi).sqrt()],
+        n => (0..n)
+            .map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64))
+            .collect(),
+    }
+}
+
+fn spec_of(a: &MonteCarloArgs) -> Result<MonteCarloSpec> {
+    let text = std::fs::read_to_string(&a.spread)
+        .with_context(|| format!("--spread {}", a.spread.display()))?;
+    let spread = Spread::parse(&text, &a.spread.display().to_string())?;
+    let &[lo, hi] = a.band.as_slice() else {
+        bail!("--band: expected ω_min,ω_max");
+    };
+    if !(lo > 0.0 && hi > lo) {
+        bail!("--band {lo},{hi}: give 0 < ω_min < ω_max");
+    }
+    if a.resume && a.out.is_none() {
+        bail!("--resume continues the draws file of --out: give --out FILE");
+    }
+    let limits = [
+        (Limit::MaxForce, a.max_force),
+        (Limit::MaxTravel, a.max_travel),
+        (Limit::MaxTyreLoad, a.max_tyre_load),
+    ];
+    let spec = MonteCarloSpec {
+        spread,
+        draws: a.draws,
+        seed: a.seed,
+        omegas: log_band(lo, hi, a.points),
+        settle: a.settle,
+        periods: a.periods,
+        limits: limits
+            .into_iter()
+            .filter_map(|(l, v)| v.map(|v| (l, v)))
+            .collect(),
+        backend: backend(&a.dask)?,
+        fmu: fmu::locate(a.fmu.as_deref())?,
+    };
+    spec.validate()?;
+    Ok(spec)
+}
+
+pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
+    // The FMU's warnings (thousands of runs) are not echoed; a run it refuses or does not
+    // complete carries its messages in the draw's result.
+    fmu::MessageLog::global().set_echo(false);
+    let cfg = a.common.config()?;
+    let spec = spec_of(&a)?;
+    if let Some(p) = &a.plot {
+        qzs_controller::tune::view::check_writable(p, "--plot")?;
+    }
+    let config_name = a
+        .common
+        .config
+        .as_ref()
+        .map_or("defaults".into(), |p| p.display().to_string());
+    let settings = draws::settings_line(&spec, &format!("{config_name} {:?}", cfg.assignments()));
+    let header = draws::header(&spec);
+    let n_values = spec.spread.entries.len();
+    let done = match (&a.out, a.resume) {
+        (Some(path), true) => draws::read(path, &settings, &header, n_values)?,
+        _ => vec![],
+    };
+    let mut appender = match &a.out {
+        Some(path) => Some(draws::Appender::start(path, &settings, &header, &done)?),
+        None => None,
+    };
+    let mc = montecarlo::run(&spec, &cfg, done, Progress::Shown, |d| {
+        match appender.as_mut() {
+            Some(w) => w.push(d),
+            None => Ok(()),
+        }
+    })?;
+    if let Some(path) = &a.out {
+        draws::write_all(path, &settings, &header, &mc.draws)?;
+    }
+    if let Some(p) = &a.plot {
+        let title = format!(
+            "peak |X2|/z0 over {} draws: design and passive",
+            mc.successful().len()
+        );
+        let spec = qzs_controller::plot::PlotSpec::new(title, "peak |X2|/z0", "fraction of draws");
+        qzs_controller::plot::plot(p, &spec, &views::montecarlo::peak_ecdf(&mc))?;
+    }
+    match a.common.format {
+        Format::Json => println!(
+            "{}",
+            serde_json::to_string_pretty(&views::montecarlo::summary_json(&mc, &spec))?
+        ),
+        _ => a.common.emit(&views::montecarlo::summary_table(&mc, &spec)),
+    }
+    Ok(())
+}

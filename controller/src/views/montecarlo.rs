@@ -1,0 +1,126 @@
+//! `qzs montecarlo`'s result as a summary table (percentiles of each quantity for the design
+//! and passive, the probability that each limit is broken) and as the JSON contract.
+
+use crate::analysis::montecarlo::{MonteCarlo, MonteCarloSpec, QUANTITIES};
+use crate::table::{Cell, Table};
+use serde_json::{json, Map, Value};
+
+/// The summary table.
+pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
+    let ok = mc.successful().len();
+    let mut t = Table::new(
+        format!(
+            "qzs montecarlo: {} draws ({} failed, {} from the draws file), {} band frequencies, back-end {}",
+            mc.draws.len(),
+            mc.failed(),
+            mc.resumed,
+            spec.omegas.len(),
+            mc.backend
+        ),
+        &["quantity", "unit", "variant", "P5", "P50", "P95", "P99", "mean"],
+    );
+    for (design, variant) in [(true, "design"), (false, "passive")] {
+        let Some(stats) = mc.stats(design) else {
+            continue;
+        };
+        for ((name, unit, _), s) in QUANTITIES.iter().zip(stats) {
+            t.push(vec![
+                Cell::Text(name.to_string()),
+                Cell::Text(unit.to_string()),
+                Cell::Text(variant.into()),
+                Cell::Num(s.p5),
+                Cell::Num(s.p50),
+                Cell::Num(s.p95),
+                Cell::Num(s.p99),
+                Cell::Num(s.mean),
+            ]);
+        }
+    }
+    for &(l, limit) in &spec.limits {
+        if let Some((d, p)) = mc.broken(l, limit) {
+            t.notes.push(format!(
+                "{} = {limit} {}: broken in {:.2} % of the draws with the design, {:.2} % passive",
+                l.name(),
+                l.unit(),
+                100.0 * d,
+                100.0 * p
+            ));
+        }
+    }
+    if let (n, Some(d)) = mc.warned() {
+        t.notes.push(format!(
+            "warning: in {n} of {} draws the FMU logged a warning (the results stand; check whether the draws describe the device); the first, in draw {}: {}",
+            mc.draws.len(),
+            d.index,
+            d.warning.as_deref().unwrap_or_default()
+        ));
+    }
+    if ok == 0 {
+        t.notes
+            .push("warning: no draw succeeded, so there is nothing to summarise".into());
+    }
+    for d in mc.draws.iter().filter(|d| d.outcome.is_err()).take(5) {
+        if let Err(why) = &d.outcome {
+            t.notes.push(format!("draw {} failed: {why}", d.index));
+        }
+    }
+    t
+}
+
+/// The JSON contract: `draws`, `failed`, `summary` (design and passive: quantity → p5, p50,
+/// p95, p99, mean), `limits` (limit → design and passive probability broken), `backend`.
+pub fn summary_json(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Value {
+    let mut summary = Map::new();
+    for (design, variant) in [(true, "design"), (false, "passive")] {
+        let mut q = Map::new();
+        if let Some(stats) = mc.stats(design) {
+            for ((name, _, _), s) in QUANTITIES.iter().zip(stats) {
+                q.insert(name.to_string(), json!(s));
+            }
+        }
+        summary.insert(variant.into(), Value::Object(q));
+    }
+    let mut limits = Map::new();
+    for &(l, limit) in &spec.limits {
+        if let Some((d, p)) = mc.broken(l, limit) {
+            limits.insert(
+                l.name().into(),
+                json!({"limit": limit, "design": d, "passive": p}),
+            );
+        }
+    }
+    json!({
+        "draws": mc.draws.len(),
+        "failed": mc.failed(),
+        "warned": mc.warned().0,
+        "resumed": mc.resumed,
+        "summary": summary,
+        "limits": limits,
+        "backend": mc.backend,
+        "omegas": spec.omegas,
+    })
+}
+
+/// The empirical distribution functions of each variant's peak |X2|/z0 (fraction of the
+/// successful draws at or below a value), design and passive.
+pub fn peak_ecdf(mc: &MonteCarlo) -> Vec<crate::plot::Series> {
+    let ok = mc.successful();
+    let ecdf = |pick: fn(
+        &(
+            crate::analysis::montecarlo::Quantities,
+            crate::analysis::montecarlo::Quantities,
+        ),
+    ) -> f64| {
+        let mut v: Vec<f64> = ok.iter().map(pick).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len() as f64;
+        v.iter()
+            .enumerate()
+            .map(|(k, &x)| (x, (k + 1) as f64 / n))
+            .collect::<Vec<_>>()
+    };
+    vec![
+        crate::plot::Series::line("design", ecdf(|q| q.0.peak), 0),
+        crate::plot::Series::line("passive (α = δ = 0)", ecdf(|q| q.1.peak), 1),
+    ]
+}

@@ -1,0 +1,212 @@
+"""`qzs montecarlo` on its two back-ends: the Dask back-end (a LocalCluster whose workers run
+the FMU in fmpy) must give the threads back-end's numbers (the `fmi` crate in process) to
+1e-9, survive a worker killed mid-run with every draw present once, refuse nothing that one
+draw's FMU refusal should only record, and a resumed run must end with the file of an
+uninterrupted one."""
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import ROOT
+
+QZS = ROOT / "target" / "release" / "qzs"
+SPREAD = """
+[spread."body.m"]
+dist = "normal"
+mean = 1000.0
+sd = 100.0
+[spread."tyre.k"]
+dist = "uniform"
+lo = 180000.0
+hi = 220000.0
+[spread."sensor.lambda0"]
+dist = "relative"
+fraction = 0.01
+"""
+# A short run per experiment: two band frequencies, 10 s settling, 4 periods.
+RUN = ["--points", "2", "--band", "4,6", "--settle", "10", "--periods", "4", "--max-force", "1200"]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("mc")
+    (d / "spread.toml").write_text(SPREAD)
+    (d / "tuned.toml").write_text("[controller]\nalpha = 5491.24443\ndelta = -846.314034\n")
+    return d
+
+
+def montecarlo(files, out, *extra, draws=200, spread="spread.toml", check=True, **popen):
+    args = [str(QZS), "montecarlo", "--spread", str(files / spread), "--draws", str(draws),
+            "--config", str(files / "tuned.toml"), "--out", str(out), "--format", "json", *RUN, *extra]
+    if popen:
+        return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    r = subprocess.run(args, capture_output=True, text=True, timeout=900)
+    if check:
+        assert r.returncode == 0, r.stderr[-3000:]
+    return r
+
+
+def rows(path):
+    with open(path) as f:
+        lines = [l for l in f if not l.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def assert_same_draws(a, b, rel=1e-9):
+    assert [r["draw"] for r in a] == [r["draw"] for r in b]
+    for ra, rb in zip(a, b):
+        # The importers word a refused call differently around the FMU's own message.
+        assert ra["failed"] == rb["failed"] or (ra["failed"] and rb["failed"])
+        assert ra["warning"] == rb["warning"], (ra["draw"], ra["warning"], rb["warning"])
+        for k in ra:
+            if k in ("draw", "failed", "warning") or not ra[k]:
+                assert ra[k] == rb[k] or k == "failed", (k, ra, rb)
+                continue
+            x, y = float(ra[k]), float(rb[k])
+            assert math.isclose(x, y, rel_tol=rel, abs_tol=1e-300), (ra["draw"], k, x, y)
+
+
+@pytest.fixture(scope="module")
+def threads_run(files):
+    out = files / "threads.csv"
+    r = montecarlo(files, out)
+    return out, json.loads(r.stdout)
+
+
+def test_dask_local_two_workers_gives_the_threads_results(files, threads_run):
+    out = files / "dask.csv"
+    r = montecarlo(files, out, "--dask", "local:2")
+    summary = json.loads(r.stdout)
+    t_out, t_summary = threads_run
+    assert summary["backend"] == "dask-local:2" and t_summary["backend"] == "threads"
+    assert summary["draws"] == t_summary["draws"] == 200
+    a, b = rows(t_out), rows(out)
+    assert len(a) == 200
+    assert_same_draws(a, b)
+    for variant in ("design", "passive"):
+        for q, s in t_summary["summary"][variant].items():
+            for k, v in s.items():
+                assert math.isclose(v, summary["summary"][variant][q][k], rel_tol=1e-9, abs_tol=1e-12)
+    # The design is better than passive on every draw here.
+    assert all(float(r["design_peak"]) < float(r["passive_peak"]) for r in a)
+
+
+def worker_pids(root_pid):
+    """Dask worker processes (multiprocessing spawn children) below root_pid."""
+    children = {}
+    for p in os.listdir("/proc"):
+        if p.isdigit():
+            try:
+                with open(f"/proc/{p}/stat") as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+                with open(f"/proc/{p}/cmdline", "rb") as f:
+                    cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            children.setdefault(ppid, []).append((int(p), cmd))
+    out, todo = [], [root_pid]
+    while todo:
+        for pid, cmd in children.get(todo.pop(), []):
+            todo.append(pid)
+            if "spawn_main" in cmd:
+                out.append(pid)
+    return out
+
+
+def wait_rows(path, n, proc, limit=300):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < limit and proc.poll() is None:
+        if path.exists() and sum(1 for _ in open(path)) >= n + 2:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_a_worker_killed_mid_run_loses_no_draw_and_repeats_none(files, threads_run):
+    out = files / "killed.csv"
+    proc = montecarlo(files, out, "--dask", "local:2", popen=True)
+    assert wait_rows(out, 12, proc), "the run ended or stalled before a worker could be killed"
+    workers = worker_pids(proc.pid)
+    assert len(workers) >= 2, workers
+    os.kill(workers[0], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=900)
+    assert proc.returncode == 0, stderr[-3000:]
+    got = rows(out)
+    assert sorted(int(r["draw"]) for r in got) == list(range(200))
+    assert_same_draws(rows(threads_run[0]), got)
+    assert json.loads(stdout)["failed"] == 0
+
+
+def test_a_resumed_run_ends_with_the_file_of_an_uninterrupted_one(files, threads_run):
+    out = files / "resumed.csv"
+    proc = montecarlo(files, out, popen=True)
+    assert wait_rows(out, 30, proc), "the run ended before it could be interrupted"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = rows(out)
+    assert 0 < len(partial) < 200
+    r = montecarlo(files, out, "--resume")
+    assert json.loads(r.stdout)["resumed"] >= len(partial) - 1
+    assert out.read_bytes() == threads_run[0].read_bytes()
+
+
+@pytest.mark.parametrize("backend", [[], ["--dask", "local:2"]])
+def test_a_draw_the_fmu_refuses_is_recorded_and_the_run_goes_on(files, backend):
+    (files / "wide.toml").write_text('[spread."body.m"]\ndist = "normal"\nmean = 300.0\nsd = 400.0\n')
+    out = files / f"wide{len(backend)}.csv"
+    r = montecarlo(files, out, *backend, draws=40, spread="wide.toml")
+    summary = json.loads(r.stdout)
+    got = rows(out)
+    failed = [g for g in got if g["failed"]]
+    negative = [g for g in got if float(g["body.m"]) < 1e-6]
+    assert summary["draws"] == 40 and len(got) == 40 and summary["failed"] == len(failed)
+    # A negative mass is refused with the FMU's message; a light one can make the design's loop
+    # unstable, and the step the FMU does not complete is recorded too.
+    assert len(negative) > 0 and all(g in failed for g in negative)
+    assert all("body.m" in g["failed"] and "out of range" in g["failed"] for g in negative), negative[0]
+    assert all(g["design_peak"] == "" for g in failed)
+    assert len(failed) < 40
+
+
+def test_an_unreachable_scheduler_is_an_error_in_bounded_time(files):
+    t0 = time.monotonic()
+    r = montecarlo(files, files / "none.csv", "--dask", "tcp://127.0.0.1:9", draws=2, check=False)
+    assert r.returncode != 0
+    assert "cannot reach the Dask scheduler tcp://127.0.0.1:9" in r.stderr, r.stderr[-2000:]
+    assert time.monotonic() - t0 < 90
+
+
+def test_a_lost_scheduler_ends_the_run_with_an_error_and_resume_finishes_it(files, threads_run, tmp_path):
+    dask = ROOT / ".venv" / "bin" / "dask"
+    port = 8700 + os.getpid() % 200
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = subprocess.Popen([str(dask), "scheduler", "--port", str(port), "--dashboard-address", ":0"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--nworkers", "2"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        out = tmp_path / "lost.csv"
+        proc = montecarlo(files, out, "--dask", address, popen=True)
+        assert wait_rows(out, 12, proc), "the run ended or stalled before the scheduler could be stopped"
+        t0 = time.monotonic()
+        scheduler.kill()
+        stdout, stderr = proc.communicate(timeout=300)
+        assert proc.returncode != 0 and "Dask back-end" in stderr, stderr[-2000:]
+        assert time.monotonic() - t0 < 120
+        kept = rows(out)
+        assert 0 < len(kept) < 200
+    finally:
+        scheduler.kill()
+        worker.kill()
+        worker.wait()
+    # The finished draws are kept; the threads back-end finishes the run.
+    r = montecarlo(files, out, "--resume")
+    assert json.loads(r.stdout)["resumed"] == len(kept)
+    assert_same_draws(rows(threads_run[0]), rows(out))
