@@ -210,3 +210,26 @@ def test_a_lost_scheduler_ends_the_run_with_an_error_and_resume_finishes_it(file
     r = montecarlo(files, out, "--resume")
     assert json.loads(r.stdout)["resumed"] == len(kept)
     assert_same_draws(rows(threads_run[0]), rows(out))
+
+
+def qzs_run(*args):
+    r = subprocess.run([str(QZS), "run", "--format", "csv", *args], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return list(csv.reader(r.stdout.splitlines()))
+
+
+def test_qzs_run_on_dask_gives_the_threads_table():
+    # Two gains over three frequencies (one run does not settle), and a light body on which the
+    # design's loop diverges and the FMU stops the step: the same rows, the same reason.
+    for args in (["--alpha", "0,10000", "--omega", "3,5,7.5"],
+                 ["--alpha", "5491", "--set", "controller.delta=-846", "--set", "body.m=48", "--omega", "5", "--transient"]):
+        threads, dask = qzs_run(*args), qzs_run(*args, "--dask", "local:2")
+        assert len(threads) == len(dask) > 1
+        for a, b in zip(threads, dask):
+            assert len(a) == len(b)
+            for x, y in zip(a, b):
+                try:
+                    assert math.isclose(float(x), float(y), rel_tol=1e-9, abs_tol=1e-15), (x, y)
+                except ValueError:
+                    assert x == y
+    assert any("stopped by the FMU" in c for row in threads for c in row)

@@ -75,7 +75,10 @@ def run(client, header, experiments):
     written, timeout = 0, float(header.get("timeout", 30))
     lost_since = None
     while pending:
-        done, _ = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED")
+        try:
+            done, _ = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # nothing finished within the poll
+            done = set()
         if not done:
             # The client reconnects on its own for a while; past the timeout it is lost.
             if client.status == "running":

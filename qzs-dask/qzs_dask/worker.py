@@ -24,6 +24,14 @@ class Refused(Exception):
     """The FMU refused a call; the message carries what it logged."""
 
 
+class Stopped(Exception):
+    """The FMU did not complete a step: where, with which status and why."""
+
+    def __init__(self, time, h, status, reason):
+        super().__init__(f"step from t = {time} s (h = {h} s) ended with {status}")
+        self.fields = {"time": time, "h": h, "status": status, "reason": reason}
+
+
 def _unpacked(fmu_bytes):
     """The FMU's archive unpacked once per worker process and archive content."""
     key = hashlib.sha256(fmu_bytes).hexdigest()
@@ -52,11 +60,24 @@ def _record(fmu, t0, t_end, h, vrs):
         rows.append([t] + fmu.getReal(vrs))
     for k in range(1, n + 1):
         target = min(t0 + k * h, t_end)
-        fmu.doStep(t, target - t)
+        try:
+            fmu.doStep(t, target - t)
+        except Exception as e:
+            raise Stopped(t, target - t, _status_name(e), None) from None
         t = target
         if vrs:
             rows.append([t] + fmu.getReal(vrs))
     return rows, t
+
+
+def _status_name(e):
+    """The fmi2Status of a failed call (fmpy names it in the message) as the threads back-end
+    names it."""
+    text = str(e)
+    for label, name in (("(discard)", "Discard"), ("(error)", "Error"), ("(fatal)", "Fatal")):
+        if label in text:
+            return name
+    return text
 
 
 def _first_harmonic(t, y, omega):
@@ -145,6 +166,10 @@ def run_one(unpacked, exp):
         fmu.exitInitializationMode()
         out = _measure(fmu, vrs, exp)
         return out, [m for status, m in messages if status == 1 and m]
+    except Stopped as e:
+        said = [m for status, m in messages if m and status >= 1]
+        e.fields["reason"] = said[-1] if said else None
+        raise
     except Exception as e:
         said = "; ".join(m for status, m in messages if m and status >= 1)
         raise Refused(f"{e}: {said}" if said else str(e)) from None
@@ -168,6 +193,8 @@ def run_batch(fmu_bytes, batch):
             out.append({"id": exp["id"], "ok": True, "measured": measured, "warnings": warnings})
         except Refused as e:
             out.append({"id": exp["id"], "ok": False, "message": str(e)})
+        except Stopped as e:
+            out.append({"id": exp["id"], "ok": False, "stopped": e.fields})
     return out
 
 

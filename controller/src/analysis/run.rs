@@ -4,12 +4,13 @@
 use crate::analysis::accuracy::Errors;
 use crate::analysis::error::{refuse, Result};
 use crate::config::Config;
+use crate::experiments::{self, run_all, Backend, Experiment};
 use crate::fmu::{Fmu, FmuError, Session, StepFailure};
 use crate::progress::Progress;
 use qzs_model::linear::growth_text;
 use qzs_model::variables::Var;
-use rayon::prelude::*;
 use std::f64::consts::PI;
+use std::path::Path;
 
 /// Outputs whose first harmonic a run measures, in the order of [`Measured`]'s fields.
 pub const MEASURED: [Var; 6] = [
@@ -275,11 +276,13 @@ fn refuse_unstable(cfg: &Config, spec: &RunSpec) -> Result<()> {
     Ok(())
 }
 
-/// Runs every (α, ω) of `spec` on the configuration `cfg` through `fmu`, in parallel.
+/// Runs every (α, ω) of `spec` on the configuration `cfg` through the FMU at `fmu`, on
+/// `backend` (threads: in parallel in this process; Dask: on the cluster), in (α, ω) order.
 pub fn run(
-    fmu: &Fmu,
+    fmu: &Path,
     cfg: &Config,
     spec: &RunSpec,
+    backend: &Backend,
     progress: Progress,
 ) -> Result<Vec<HarmonicPoint>> {
     spec.validate()?;
@@ -290,27 +293,38 @@ pub fn run(
         .iter()
         .flat_map(|&a| spec.omegas.iter().map(move |&w| (a, w)))
         .collect();
-    let bar = progress.bar("run", jobs.len(), "FMU runs");
-    let points = jobs
-        .par_iter()
-        .enumerate()
-        .map(|(i, &(alpha, omega))| {
-            let mut reals = cfg_reals.clone();
-            reals.extend([(Var::Alpha.name(), alpha), (Var::RoadZ0.name(), spec.z0)]);
-            let measured = harmonic_point(
-                fmu,
-                &format!("run-{i}"),
-                &reals,
-                &ints,
+    let experiments: Vec<Experiment> = jobs
+        .iter()
+        .map(|&(alpha, omega)| {
+            let mut reals: Vec<(String, f64)> =
+                cfg_reals.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+            reals.push((Var::Alpha.name().into(), alpha));
+            reals.push((Var::RoadZ0.name().into(), spec.z0));
+            Experiment {
+                reals,
+                integers: ints.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
                 omega,
-                spec.settle,
-                spec.periods,
-            );
-            bar.inc(1);
-            let outcome = match measured {
-                Ok(m) => Outcome::Measured(m),
-                Err(FmuError::Step(failure)) => Outcome::Stopped(failure),
-                Err(e) => return Err(e.into()),
+                settle: spec.settle,
+                periods: spec.periods,
+            }
+        })
+        .collect();
+    let bar = progress.bar("run", jobs.len(), "FMU runs");
+    let mut outcomes = vec![None; jobs.len()];
+    run_all(fmu, &experiments, backend, |i, o| {
+        outcomes[i] = Some(o);
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    jobs.iter()
+        .zip(outcomes)
+        .map(|(&(alpha, omega), o)| {
+            let outcome = match o.expect("run_all gives every result") {
+                experiments::Outcome::Measured(m, _) => Outcome::Measured(m),
+                experiments::Outcome::Stopped(f) => Outcome::Stopped(f),
+                experiments::Outcome::Failed(why) => {
+                    refuse!("α = {alpha} N/m, ω = {omega} rad/s: {why}")
+                }
             };
             Ok(HarmonicPoint {
                 alpha,
@@ -318,7 +332,5 @@ pub fn run(
                 outcome,
             })
         })
-        .collect();
-    bar.finish_and_clear();
-    points
+        .collect()
 }

@@ -4,6 +4,7 @@
 
 use super::{python, Experiment, ExperimentError, Outcome};
 use crate::analysis::run::{Harmonic, Measured};
+use crate::fmu::StepFailure;
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
@@ -156,6 +157,15 @@ fn read_results(
 fn parse_result(v: &Value) -> Option<(usize, Outcome)> {
     let i = v.get("id")?.as_u64()? as usize;
     if !v.get("ok")?.as_bool()? {
+        if let Some(s) = v.get("stopped") {
+            let failure = StepFailure {
+                time: s.get("time")?.as_f64()?,
+                h: s.get("h")?.as_f64()?,
+                status: s.get("status")?.as_str()?.to_string(),
+                reason: s.get("reason").and_then(Value::as_str).map(String::from),
+            };
+            return Some((i, Outcome::Stopped(failure)));
+        }
         let m = v.get("message").and_then(Value::as_str).unwrap_or("failed");
         return Some((i, Outcome::Failed(m.to_string())));
     }

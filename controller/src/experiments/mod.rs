@@ -11,7 +11,7 @@
 pub mod dask;
 
 use crate::analysis::run::{harmonic_point, Measured};
-use crate::fmu::{Fmu, FmuError, MessageLog};
+use crate::fmu::{Fmu, FmuError, MessageLog, StepFailure};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -35,9 +35,21 @@ pub struct Experiment {
 pub enum Outcome {
     /// The steady-state measurement, and the warnings the FMU logged in the run.
     Measured(Measured, Vec<String>),
-    /// The FMU refused the experiment or did not complete a step (its message), or the
-    /// back-end could not run it.
+    /// The FMU did not complete a step (a motion that grew to a bound, a budget, stiffness).
+    Stopped(StepFailure),
+    /// The FMU refused the experiment (its message), or the back-end could not run it.
     Failed(String),
+}
+
+impl Outcome {
+    /// Why the experiment gave no measurement, in one line (`None` for a measurement).
+    pub fn failure(&self) -> Option<String> {
+        match self {
+            Outcome::Measured(..) => None,
+            Outcome::Stopped(f) => Some(f.to_string()),
+            Outcome::Failed(why) => Some(why.clone()),
+        }
+    }
 }
 
 /// Where experiments run.
@@ -127,6 +139,7 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
                 .collect();
             Outcome::Measured(m, warnings)
         }
+        Err(FmuError::Step(f)) => Outcome::Stopped(f),
         Err(err) => {
             let mut text = error_text(&err);
             // A refused call's reason is what the FMU logged (a failed step carries it already).

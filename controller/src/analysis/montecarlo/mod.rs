@@ -227,8 +227,8 @@ fn draw_of(
                     warning = warnings.into_iter().next();
                 }
             }
-            Outcome::Failed(why) => {
-                failure.get_or_insert(why);
+            other => {
+                failure = failure.or(other.failure());
             }
         }
     }

@@ -44,6 +44,10 @@ pub(crate) struct RunArgs {
     /// reported as not settled unless it settles on a periodic state.
     #[arg(long)]
     transient: bool,
+    /// Run on Dask: `local` (a LocalCluster), `local:N`, or a scheduler address
+    /// `tcp://HOST:8786`; without a value `$QZS_DASK`, else `local` (docs/dask.md).
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    dask: Option<String>,
 }
 
 #[derive(Args)]
@@ -204,8 +208,10 @@ pub(crate) fn cmd_run(a: RunArgs) -> Result<()> {
         transient: a.transient,
     };
     spec.validate()?;
-    let fmu = load_fmu(a.fmu)?;
-    let points = run::run(&fmu, &cfg, &spec, Progress::Shown)?;
+    let backend = super::montecarlo::backend(&a.dask)?;
+    let fmu = fmu::locate(a.fmu.as_deref())?;
+    eprintln!("FMU: {}", fmu.display());
+    let points = run::run(&fmu, &cfg, &spec, &backend, Progress::Shown)?;
     a.common.emit(&views::run::run_table(&points, &cfg, &spec)?);
     Ok(())
 }

@@ -70,7 +70,7 @@ pub(crate) struct MonteCarloArgs {
 }
 
 /// The back-end `--dask` asks for.
-fn backend(dask: &Option<String>) -> Result<Backend> {
+pub(crate) fn backend(dask: &Option<String>) -> Result<Backend> {
     let Some(v) = dask else {
         return Ok(Backend::Threads);
     };
