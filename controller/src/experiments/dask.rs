@@ -81,13 +81,15 @@ pub fn run(
     let _ = writer.join();
     let status = child.wait().map_err(|e| fail(e.to_string()))?;
     let stderr = errors.join().unwrap_or_default();
+    // The client's own errors (exit status 3) say everything; otherwise its stderr tells why.
+    let said = |m: String| match tail(&stderr) {
+        t if t.is_empty() || status.code() == Some(3) => fail(m),
+        t => fail(format!("{m} ({status}: {t})")),
+    };
     match read {
-        Err(m) => Err(fail(m)),
+        Err(m) => Err(said(m)),
         Ok(()) if status.success() => Ok(()),
-        Ok(()) => Err(fail(format!(
-            "the client exited with {status}: {}",
-            tail(&stderr)
-        ))),
+        Ok(()) => Err(said("the client did not end cleanly".into())),
     }
 }
 

@@ -261,7 +261,6 @@ pub fn run(
     mut on_draw: impl FnMut(&Draw) -> Result<()>,
 ) -> Result<MonteCarlo> {
     spec.validate()?;
-    let base = |name: &str| cfg.value(name).unwrap_or(f64::NAN);
     let resumed = done.len();
     let mut have: Vec<Option<Draw>> = vec![None; spec.draws];
     for d in done.into_iter().filter(|d| d.index < spec.draws) {
@@ -269,36 +268,19 @@ pub fn run(
         have[index] = Some(d);
     }
     let todo: Vec<usize> = (0..spec.draws).filter(|&k| have[k].is_none()).collect();
-    let per_draw = 2 * spec.omegas.len();
-    let values: Vec<Vec<f64>> = todo
-        .iter()
-        .map(|&k| spec.spread.draw(spec.seed, k, base))
-        .collect();
-    let experiments: Vec<Experiment> = values
-        .iter()
-        .flat_map(|v| experiments_of(spec, cfg, v))
-        .collect();
     let bar = progress.rate_bar("montecarlo", todo.len(), "draws");
-    let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; per_draw]; todo.len()];
-    let mut remaining = vec![per_draw; todo.len()];
     let mut write_error = None;
-    run_all(&spec.fmu, &experiments, &spec.backend, |i, outcome| {
-        let (slot, j) = (i / per_draw, i % per_draw);
-        outcomes[slot][j] = Some(outcome);
-        remaining[slot] -= 1;
-        if remaining[slot] == 0 {
-            let got = std::mem::take(&mut outcomes[slot])
-                .into_iter()
-                .flatten()
-                .collect();
-            let d = draw_of(spec, cfg, todo[slot], values[slot].clone(), got);
+    // In chunks, so that memory does not grow with the number of draws.
+    for chunk in todo.chunks(CHUNK) {
+        run_chunk(spec, cfg, chunk, &mut |d| {
             if write_error.is_none() {
                 write_error = on_draw(&d).err();
             }
-            have[todo[slot]] = Some(d);
+            let index = d.index;
+            have[index] = Some(d);
             bar.inc(1);
-        }
-    })?;
+        })?;
+    }
     bar.finish_and_clear();
     if let Some(e) = write_error {
         return Err(e);
@@ -308,6 +290,44 @@ pub fn run(
         resumed,
         backend: spec.backend.name(),
     })
+}
+
+/// Draws run in one call of the experiment runner (at most 32 000 experiments at 16 band
+/// frequencies).
+const CHUNK: usize = 1000;
+
+/// Runs the draws `indices`, passing each draw to `done` as its last experiment arrives.
+fn run_chunk(
+    spec: &MonteCarloSpec,
+    cfg: &Config,
+    indices: &[usize],
+    done: &mut dyn FnMut(Draw),
+) -> Result<()> {
+    let base = |name: &str| cfg.value(name).unwrap_or(f64::NAN);
+    let per_draw = 2 * spec.omegas.len();
+    let values: Vec<Vec<f64>> = indices
+        .iter()
+        .map(|&k| spec.spread.draw(spec.seed, k, base))
+        .collect();
+    let experiments: Vec<Experiment> = values
+        .iter()
+        .flat_map(|v| experiments_of(spec, cfg, v))
+        .collect();
+    let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; per_draw]; indices.len()];
+    let mut remaining = vec![per_draw; indices.len()];
+    run_all(&spec.fmu, &experiments, &spec.backend, |i, outcome| {
+        let (slot, j) = (i / per_draw, i % per_draw);
+        outcomes[slot][j] = Some(outcome);
+        remaining[slot] -= 1;
+        if remaining[slot] == 0 {
+            let got = std::mem::take(&mut outcomes[slot])
+                .into_iter()
+                .flatten()
+                .collect();
+            done(draw_of(spec, cfg, indices[slot], values[slot].clone(), got));
+        }
+    })?;
+    Ok(())
 }
 
 /// Percentiles and mean of one quantity over the successful draws.
