@@ -155,6 +155,11 @@ def test_a_resumed_run_ends_with_the_file_of_an_uninterrupted_one(files, threads
     r = montecarlo(files, out, "--resume")
     assert json.loads(r.stdout)["resumed"] >= len(partial) - 1
     assert out.read_bytes() == threads_run[0].read_bytes()
+    # Nothing is lost: an existing file is not overwritten, nor cut by a smaller --draws.
+    for extra, says in (([], "the file exists"), (["--resume"], "beyond --draws 100")):
+        r = montecarlo(files, out, *extra, draws=100, check=False)
+        assert r.returncode != 0 and says in r.stderr, r.stderr[-1000:]
+    assert out.read_bytes() == threads_run[0].read_bytes()
 
 
 @pytest.mark.parametrize("backend", [[], ["--dask", "local:2"]])

@@ -38,8 +38,12 @@ pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
     }
     for &(l, limit) in &spec.limits {
         if let Some((d, p)) = mc.broken(l, limit) {
+            let failed = match mc.failed() {
+                0 => String::new(),
+                n => format!(" ({n} failed draws are not counted)"),
+            };
             t.notes.push(format!(
-                "{} = {limit} {}: broken in {:.2} % of the draws with the design, {:.2} % passive",
+                "{} = {limit} {}: broken in {:.2} % of the {ok} successful draws with the design, {:.2} % passive{failed}",
                 l.name(),
                 l.unit(),
                 100.0 * d,

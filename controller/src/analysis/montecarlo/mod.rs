@@ -23,6 +23,9 @@ use std::path::PathBuf;
 
 /// Largest number of draws accepted.
 pub const MAX_DRAWS: usize = 1_000_000;
+/// Parameters each run sets itself, which a spread must not draw.
+pub const SET_BY_RUN: [&str; 3] = ["road.omega", "controller.alpha", "controller.delta"];
+
 /// Largest number of band frequencies.
 pub const MAX_POINTS: usize = 200;
 
@@ -55,11 +58,19 @@ impl MonteCarloSpec {
         if self.draws == 0 || self.draws > MAX_DRAWS {
             refuse!("--draws {}: give 1 to {MAX_DRAWS}", self.draws);
         }
-        if self.omegas.is_empty() || self.omegas.len() > MAX_POINTS {
+        if self.omegas.len() < 2 || self.omegas.len() > MAX_POINTS {
             refuse!(
-                "--points {}: give 1 to {MAX_POINTS} band frequencies",
+                "--points {}: give 2 to {MAX_POINTS} band frequencies (both ends of --band are sampled)",
                 self.omegas.len()
             );
+        }
+        if let Some((name, _)) = self
+            .spread
+            .entries
+            .iter()
+            .find(|(n, _)| SET_BY_RUN.contains(&n.as_str()))
+        {
+            refuse!("the spread draws {name}, which every run sets itself (road.omega is the band frequency; controller.alpha and controller.delta are the design's gains from --config or --set, and 0 for passive): leave it out of the spread");
         }
         if let Some(w) = self
             .omegas
@@ -262,8 +273,20 @@ pub fn run(
 ) -> Result<MonteCarlo> {
     spec.validate()?;
     let resumed = done.len();
+    if let Some(d) = done
+        .iter()
+        .max_by_key(|d| d.index)
+        .filter(|d| d.index >= spec.draws)
+    {
+        refuse!(
+            "--resume: the draws file holds draw {}, beyond --draws {}: give --draws {} or more (nothing is dropped from the file)",
+            d.index,
+            spec.draws,
+            d.index + 1
+        );
+    }
     let mut have: Vec<Option<Draw>> = vec![None; spec.draws];
-    for d in done.into_iter().filter(|d| d.index < spec.draws) {
+    for d in done {
         let index = d.index;
         have[index] = Some(d);
     }

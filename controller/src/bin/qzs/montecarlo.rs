@@ -31,25 +31,25 @@ pub(crate) struct MonteCarloArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Band `ω_min,ω_max` of the steady-state runs [rad/s, or with a unit].
-    #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values_t = [1.0, 40.0])]
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_parser = frequency, default_values_t = [1.0, 40.0])]
     band: Vec<f64>,
     /// Number of band frequencies (log-spaced, both ends included).
     #[arg(long, default_value_t = 16)]
     points: usize,
     /// Settling time of each run before measuring [s].
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     settle: f64,
     /// Periods measured in each run.
     #[arg(long, default_value_t = 8)]
     periods: usize,
     /// Actuator force limit whose probability of being broken is reported [N].
-    #[arg(long, value_parser = force)]
+    #[arg(long, value_parser = force, allow_negative_numbers = true)]
     max_force: Option<f64>,
     /// Suspension travel limit [m].
-    #[arg(long, value_parser = length)]
+    #[arg(long, value_parser = length, allow_negative_numbers = true)]
     max_travel: Option<f64>,
     /// Dynamic tyre load limit [× static wheel load].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     max_tyre_load: Option<f64>,
     /// Run on Dask: `local` (a LocalCluster, a worker process per core), `local:N`, or a
     /// scheduler address `tcp://HOST:8786`; without a value `$QZS_DASK`, else `local`.
@@ -74,14 +74,17 @@ pub(crate) fn backend(dask: &Option<String>) -> Result<Backend> {
     let Some(v) = dask else {
         return Ok(Backend::Threads);
     };
-    let v = if v.is_empty() {
-        std::env::var(DASK_ENV).unwrap_or_else(|_| "local".into())
-    } else {
-        v.clone()
-    };
-    Ok(Backend::Dask(
-        DaskTarget::parse(&v).map_err(anyhow::Error::msg)?,
-    ))
+    if !v.is_empty() {
+        return Ok(Backend::Dask(
+            DaskTarget::parse(v).map_err(anyhow::Error::msg)?,
+        ));
+    }
+    match std::env::var(DASK_ENV) {
+        Ok(env) => DaskTarget::parse(&env)
+            .map(Backend::Dask)
+            .map_err(|e| anyhow::anyhow!("${DASK_ENV}: {e}")),
+        Err(_) => Ok(Backend::Dask(DaskTarget::Local(None))),
+    }
 }
 
 /// `points` log-spaced frequencies from `lo` to `hi`.
@@ -107,6 +110,15 @@ fn spec_of(a: &MonteCarloArgs) -> Result<MonteCarloSpec> {
     }
     if a.resume && a.out.is_none() {
         bail!("--resume continues the draws file of --out: give --out FILE");
+    }
+    if let Some(out) = a.out.as_ref().filter(|o| o.exists() && !a.resume) {
+        bail!(
+            "--out {}: the file exists; give --resume to continue its run, or remove it",
+            out.display()
+        );
+    }
+    if a.out.is_some() && a.out == a.plot {
+        bail!("--out and --plot name the same file");
     }
     let limits = [
         (Limit::MaxForce, a.max_force),
@@ -164,6 +176,10 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
     })?;
     if let Some(path) = &a.out {
         draws::write_all(path, &settings, &header, &mc.draws)?;
+    }
+    if mc.successful().is_empty() {
+        a.common.emit(&views::montecarlo::summary_table(&mc, &spec));
+        bail!("no draw succeeded, so there is nothing to summarise (the draws' failures are above and in --out)");
     }
     if let Some(p) = &a.plot {
         let title = format!(
