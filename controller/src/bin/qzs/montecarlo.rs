@@ -149,6 +149,10 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
     fmu::MessageLog::global().set_echo(false);
     let cfg = a.common.config()?;
     let spec = spec_of(&a)?;
+    let gain = |n: &str| cfg.value(n).unwrap_or(0.0);
+    if gain("controller.alpha") == 0.0 && gain("controller.delta") == 0.0 {
+        qzs_controller::progress::warn("warning: the design's gains are α = δ = 0, the passive car itself: give the tuned gains with --config tuned.toml (from qzs tune --write-config) or --set controller.alpha=…");
+    }
     if let Some(p) = &a.plot {
         qzs_controller::tune::view::check_writable(p, "--plot")?;
     }
