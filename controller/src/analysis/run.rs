@@ -287,7 +287,7 @@ pub fn run(
 ) -> Result<Vec<HarmonicPoint>> {
     spec.validate()?;
     refuse_unstable(cfg, spec)?;
-    let (cfg_reals, ints) = cfg.assignments();
+    let (cfg_reals, integers) = Experiment::assignments_of(cfg);
     let jobs: Vec<(f64, f64)> = spec
         .alphas
         .iter()
@@ -296,13 +296,12 @@ pub fn run(
     let experiments: Vec<Experiment> = jobs
         .iter()
         .map(|&(alpha, omega)| {
-            let mut reals: Vec<(String, f64)> =
-                cfg_reals.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+            let mut reals = cfg_reals.clone();
             reals.push((Var::Alpha.name().into(), alpha));
             reals.push((Var::RoadZ0.name().into(), spec.z0));
             Experiment {
                 reals,
-                integers: ints.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
+                integers: integers.clone(),
                 omega,
                 settle: spec.settle,
                 periods: spec.periods,

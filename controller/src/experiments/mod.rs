@@ -11,6 +11,7 @@
 pub mod dask;
 
 use crate::analysis::run::{harmonic_point, Measured};
+use crate::config::Config;
 use crate::fmu::{Fmu, FmuError, MessageLog, StepFailure};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -28,6 +29,21 @@ pub struct Experiment {
     pub settle: f64,
     /// Periods measured.
     pub periods: usize,
+}
+
+/// Owned parameter assignments of an experiment: (reals, integers).
+pub type Assignments = (Vec<(String, f64)>, Vec<(String, i32)>);
+
+impl Experiment {
+    /// The explicitly set values of `cfg` as an experiment's owned (reals, integers), to be
+    /// extended per experiment.
+    pub fn assignments_of(cfg: &Config) -> Assignments {
+        let (reals, ints) = cfg.assignments();
+        (
+            reals.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
+            ints.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
+        )
+    }
 }
 
 /// What one experiment gave.
@@ -62,6 +78,21 @@ pub enum Backend {
 }
 
 impl Backend {
+    /// The back-end of a `--dask` option: absent, threads; without a value, `$QZS_DASK`, else
+    /// a LocalCluster; else the value (see [`dask::DaskTarget::parse`]).
+    pub fn from_option(dask: Option<&str>) -> Result<Backend, String> {
+        match dask {
+            None => Ok(Backend::Threads),
+            Some("") => match std::env::var(dask::DASK_ENV) {
+                Ok(env) => dask::DaskTarget::parse(&env)
+                    .map(Backend::Dask)
+                    .map_err(|e| format!("${}: {e}", dask::DASK_ENV)),
+                Err(_) => Ok(Backend::Dask(dask::DaskTarget::Local(None))),
+            },
+            Some(v) => dask::DaskTarget::parse(v).map(Backend::Dask),
+        }
+    }
+
     /// Its name in reports: `threads`, `dask-local` or `dask tcp://…`.
     pub fn name(&self) -> String {
         match self {

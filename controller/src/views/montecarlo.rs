@@ -1,7 +1,8 @@
 //! `qzs montecarlo`'s result as a summary table (percentiles of each quantity for the design
 //! and passive, the probability that each limit is broken) and as the JSON contract.
 
-use crate::analysis::montecarlo::{MonteCarlo, MonteCarloSpec, QUANTITIES};
+use crate::analysis::montecarlo::{MonteCarlo, MonteCarloSpec, Quantities, QUANTITIES};
+use crate::plot::Series;
 use crate::table::{Cell, Table};
 use serde_json::{json, Map, Value};
 
@@ -107,14 +108,9 @@ pub fn summary_json(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Value {
 
 /// The empirical distribution functions of each variant's peak |X2|/z0 (fraction of the
 /// successful draws at or below a value), design and passive.
-pub fn peak_ecdf(mc: &MonteCarlo) -> Vec<crate::plot::Series> {
+pub fn peak_ecdf(mc: &MonteCarlo) -> Vec<Series> {
     let ok = mc.successful();
-    let ecdf = |pick: fn(
-        &(
-            crate::analysis::montecarlo::Quantities,
-            crate::analysis::montecarlo::Quantities,
-        ),
-    ) -> f64| {
+    let ecdf = |pick: fn(&(Quantities, Quantities)) -> f64| {
         let mut v: Vec<f64> = ok.iter().map(pick).collect();
         v.sort_by(f64::total_cmp);
         let n = v.len() as f64;
@@ -124,7 +120,7 @@ pub fn peak_ecdf(mc: &MonteCarlo) -> Vec<crate::plot::Series> {
             .collect::<Vec<_>>()
     };
     vec![
-        crate::plot::Series::line("design", ecdf(|q| q.0.peak), 0),
-        crate::plot::Series::line("passive (α = δ = 0)", ecdf(|q| q.1.peak), 1),
+        Series::line("design", ecdf(|q| q.0.peak), 0),
+        Series::line("passive (α = δ = 0)", ecdf(|q| q.1.peak), 1),
     ]
 }

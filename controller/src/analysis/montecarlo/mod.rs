@@ -13,18 +13,19 @@ pub mod spread;
 use crate::analysis::error::{refuse, Result};
 use crate::analysis::run::Measured;
 use crate::config::Config;
-use crate::experiments::{run_all, Backend, Experiment, Outcome};
+use crate::experiments::{run_all, Assignments, Backend, Experiment, Outcome};
 use crate::progress::Progress;
 use crate::tune::samples::Scale;
 use crate::tune::Limit;
 use nalgebra::Complex;
+use qzs_model::variables::Var;
 pub use spread::{Dist, Spread};
 use std::path::PathBuf;
 
 /// Largest number of draws accepted.
 pub const MAX_DRAWS: usize = 1_000_000;
 /// Parameters each run sets itself, which a spread must not draw.
-pub const SET_BY_RUN: [&str; 3] = ["road.omega", "controller.alpha", "controller.delta"];
+pub const SET_BY_RUN: [Var; 3] = [Var::RoadOmega, Var::Alpha, Var::Delta];
 
 /// Largest number of band frequencies.
 pub const MAX_POINTS: usize = 200;
@@ -68,7 +69,7 @@ impl MonteCarloSpec {
             .spread
             .entries
             .iter()
-            .find(|(n, _)| SET_BY_RUN.contains(&n.as_str()))
+            .find(|(n, _)| SET_BY_RUN.iter().any(|v| v.name() == n))
         {
             refuse!("the spread draws {name}, which every run sets itself (road.omega is the band frequency; controller.alpha and controller.delta are the design's gains from --config or --set, and 0 for passive): leave it out of the spread");
         }
@@ -163,9 +164,12 @@ pub struct MonteCarlo {
 
 /// The experiments of draw `values` (spread parameters in order): design then passive, each
 /// at every band frequency.
-fn experiments_of(spec: &MonteCarloSpec, cfg: &Config, values: &[f64]) -> Vec<Experiment> {
-    let (reals, ints) = cfg.assignments();
-    let mut base: Vec<(String, f64)> = reals.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+fn experiments_of(
+    spec: &MonteCarloSpec,
+    (reals, integers): &Assignments,
+    values: &[f64],
+) -> Vec<Experiment> {
+    let mut base = reals.clone();
     base.extend(
         spec.spread
             .entries
@@ -173,16 +177,14 @@ fn experiments_of(spec: &MonteCarloSpec, cfg: &Config, values: &[f64]) -> Vec<Ex
             .zip(values)
             .map(|((n, _), v)| (n.clone(), *v)),
     );
-    let integers: Vec<(String, i32)> = ints.iter().map(|(n, v)| (n.to_string(), *v)).collect();
     let passive = [
-        ("controller.alpha".to_string(), 0.0),
-        ("controller.delta".to_string(), 0.0),
+        (Var::Alpha.name().to_string(), 0.0),
+        (Var::Delta.name().to_string(), 0.0),
     ];
     [vec![], passive.to_vec()]
         .into_iter()
         .flat_map(|gains| {
             let reals: Vec<(String, f64)> = base.iter().cloned().chain(gains).collect();
-            let integers = integers.clone();
             spec.omegas.iter().map(move |&omega| Experiment {
                 reals: reals.clone(),
                 integers: integers.clone(),
@@ -328,13 +330,14 @@ fn run_chunk(
 ) -> Result<()> {
     let base = |name: &str| cfg.value(name).unwrap_or(f64::NAN);
     let per_draw = 2 * spec.omegas.len();
+    let assignments = Experiment::assignments_of(cfg);
     let values: Vec<Vec<f64>> = indices
         .iter()
         .map(|&k| spec.spread.draw(spec.seed, k, base))
         .collect();
     let experiments: Vec<Experiment> = values
         .iter()
-        .flat_map(|v| experiments_of(spec, cfg, v))
+        .flat_map(|v| experiments_of(spec, &assignments, v))
         .collect();
     let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; per_draw]; indices.len()];
     let mut remaining = vec![per_draw; indices.len()];

@@ -208,7 +208,8 @@ pub(crate) fn cmd_run(a: RunArgs) -> Result<()> {
         transient: a.transient,
     };
     spec.validate()?;
-    let backend = super::montecarlo::backend(&a.dask)?;
+    let backend = qzs_controller::experiments::Backend::from_option(a.dask.as_deref())
+        .map_err(anyhow::Error::msg)?;
     let fmu = fmu::locate(a.fmu.as_deref())?;
     eprintln!("FMU: {}", fmu.display());
     let points = run::run(&fmu, &cfg, &spec, &backend, Progress::Shown)?;

@@ -6,7 +6,6 @@ use super::Common;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use qzs_controller::analysis::montecarlo::{self, draws, MonteCarloSpec, Spread};
-use qzs_controller::experiments::dask::{DaskTarget, DASK_ENV};
 use qzs_controller::experiments::Backend;
 use qzs_controller::fmu;
 use qzs_controller::progress::Progress;
@@ -69,24 +68,6 @@ pub(crate) struct MonteCarloArgs {
     fmu: Option<PathBuf>,
 }
 
-/// The back-end `--dask` asks for.
-pub(crate) fn backend(dask: &Option<String>) -> Result<Backend> {
-    let Some(v) = dask else {
-        return Ok(Backend::Threads);
-    };
-    if !v.is_empty() {
-        return Ok(Backend::Dask(
-            DaskTarget::parse(v).map_err(anyhow::Error::msg)?,
-        ));
-    }
-    match std::env::var(DASK_ENV) {
-        Ok(env) => DaskTarget::parse(&env)
-            .map(Backend::Dask)
-            .map_err(|e| anyhow::anyhow!("${DASK_ENV}: {e}")),
-        Err(_) => Ok(Backend::Dask(DaskTarget::Local(None))),
-    }
-}
-
 /// `points` log-spaced frequencies from `lo` to `hi`.
 fn log_band(lo: f64, hi: f64, points: usize) -> Vec<f64> {
     match points {
@@ -136,7 +117,7 @@ fn spec_of(a: &MonteCarloArgs) -> Result<MonteCarloSpec> {
             .into_iter()
             .filter_map(|(l, v)| v.map(|v| (l, v)))
             .collect(),
-        backend: backend(&a.dask)?,
+        backend: Backend::from_option(a.dask.as_deref()).map_err(anyhow::Error::msg)?,
         fmu: fmu::locate(a.fmu.as_deref())?,
     };
     spec.validate()?;
@@ -149,8 +130,7 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
     fmu::MessageLog::global().set_echo(false);
     let cfg = a.common.config()?;
     let spec = spec_of(&a)?;
-    let gain = |n: &str| cfg.value(n).unwrap_or(0.0);
-    if gain("controller.alpha") == 0.0 && gain("controller.delta") == 0.0 {
+    if qzs_controller::tune::start_gains(&cfg) == [0.0, 0.0] {
         qzs_controller::progress::warn("warning: the design's gains are α = δ = 0, the passive car itself: give the tuned gains with --config tuned.toml (from qzs tune --write-config) or --set controller.alpha=…");
     }
     if let Some(p) = &a.plot {
