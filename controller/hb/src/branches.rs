@@ -54,6 +54,33 @@ pub fn trim_known(new: Branch, known: &Branch, tol: f64) -> Option<Branch> {
     }
 }
 
+/// The runs from the state `seed` down to the low end and up to the high end of the range,
+/// in parallel (`None` where the seed sits at that end or continuation fails).
+fn runs_from<F: Family>(
+    hb: &HarmonicBalance,
+    family: &F,
+    a: &Assembly,
+    seed: &HbSolution,
+) -> (Option<Branch>, Option<Branch>) {
+    let (lo, hi) = a.bounds();
+    let run = |end: f64| {
+        if (end - seed.param).abs() <= 1e-9 * (hi - lo) {
+            return None;
+        }
+        continue_branch(hb, family, &seed.coeffs, a.control.run(seed.param, end)).ok()
+    };
+    rayon::join(|| run(lo), || run(hi))
+}
+
+/// The down run reversed and joined to the up run, or whichever of them there is.
+fn joined(down: Option<Branch>, up: Option<Branch>) -> Option<Branch> {
+    match (down, up) {
+        (Some(d), Some(u)) => Some(d.reversed().extended(u)),
+        (Some(b), None) | (None, Some(b)) => Some(b),
+        (None, None) => None,
+    }
+}
+
 /// Continues the state `seed` both ways to the ends of the range as one branch, cut where it
 /// runs onto `known`. `None` where it is already known or continuation fails.
 pub fn continue_seed<F: Family>(
@@ -63,22 +90,9 @@ pub fn continue_seed<F: Family>(
     seed: &HbSolution,
     known: &Branch,
 ) -> Option<Branch> {
-    let (lo, hi) = a.bounds();
-    let run = |end: f64| {
-        if (end - seed.param).abs() <= 1e-9 * (hi - lo) {
-            return None;
-        }
-        continue_branch(hb, family, &seed.coeffs, a.control.run(seed.param, end))
-            .ok()
-            .and_then(|b| trim_known(b, known, a.known_branch))
-    };
-    // The two runs are independent: in parallel.
-    let (down, up) = rayon::join(|| run(lo), || run(hi));
-    match (down, up) {
-        (Some(d), Some(u)) => Some(d.reversed().extended(u)),
-        (Some(b), None) | (None, Some(b)) => Some(b),
-        (None, None) => None,
-    }
+    let trim = |b: Option<Branch>| b.and_then(|b| trim_known(b, known, a.known_branch));
+    let (down, up) = runs_from(hb, family, a, seed);
+    joined(trim(down), trim(up))
 }
 
 /// The branch continued from `first` (a solution at `a.from`) to `a.to`, joined by the branch
@@ -202,7 +216,7 @@ pub struct Detached {
 }
 
 /// The detached branches through `seeds` (from [`detached_states`]), each continued until it
-/// closes on itself (an isola: the other way is not run) or both ways to the range's ends, and
+/// closes on itself (an isola: the run the other way is dropped) or both ways to the range's ends, and
 /// cut where it runs onto `known` or an earlier one. A seed on a branch already found is
 /// skipped.
 pub fn continue_detached<F: Family>(
@@ -212,7 +226,6 @@ pub fn continue_detached<F: Family>(
     seeds: &[HbSolution],
     known: &Branch,
 ) -> Vec<Detached> {
-    let (lo, hi) = a.bounds();
     let mut found: Vec<Detached> = vec![];
     for seed in seeds {
         let known_all = |sol: &HbSolution| {
@@ -224,24 +237,15 @@ pub fn continue_detached<F: Family>(
         if known_all(seed) {
             continue;
         }
-        let run = |end: f64| {
-            if (end - seed.param).abs() <= 1e-9 * (hi - lo) {
-                return None;
-            }
-            continue_branch(hb, family, &seed.coeffs, a.control.run(seed.param, end)).ok()
-        };
         let closes = |b: &Branch| {
             b.stopped
                 .iter()
                 .any(|s| matches!(s, StopReason::ClosedLoop { .. }))
         };
-        let branch = match run(lo) {
-            Some(d) if closes(&d) => Some(d),
-            down => match (down, run(hi)) {
-                (Some(d), Some(u)) => Some(d.reversed().extended(u)),
-                (Some(b), None) | (None, Some(b)) => Some(b),
-                (None, None) => None,
-            },
+        // A down run that closes on itself is the whole isola; the up run is then dropped.
+        let branch = match runs_from(hb, family, a, seed) {
+            (Some(d), _) if closes(&d) => Some(d),
+            (down, up) => joined(down, up),
         };
         let trimmed = branch
             .and_then(|b| trim_known(b, known, a.known_branch))
