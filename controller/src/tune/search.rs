@@ -2,8 +2,9 @@
 //! ([`super::evaluate`]): a global scan of the bounded box; from each of the best few
 //! scanned points, with one gain, a search toward the limit beside a better scanned neighbour
 //! that breaks it, then trust-region refinement by convex (SOCP) steps; then a descent on the
-//! verified objective (optimality probes, line searches along a better probe, and a linear
-//! program on the probes' slopes that moves along an active limit), which restarts the
+//! verified objective (optimality probes, line searches along a better probe, a linear
+//! program on the probes' slopes that moves along an active limit, and a walk along an active
+//! limit's boundary in steps relative to the interval, [`walk`]), which restarts the
 //! refinement from each better point.
 //!
 //! Trust region (radius relative to each gain's interval): a step is accepted when its
@@ -26,6 +27,8 @@ use crate::config::Config;
 use crate::progress::Progress;
 use std::sync::Arc;
 
+mod walk;
+
 /// Most rounds of probes that each find a better point and restart the descent.
 const PROBE_ROUNDS: usize = 12;
 
@@ -44,6 +47,9 @@ struct Log {
     /// Searches from a start toward the limit beside a better scanned point that improved on
     /// it ([`toward_better_neighbour`]).
     boundary_moves: usize,
+    /// Walks along an active limit's boundary that improved on their start
+    /// ([`walk::follow_boundary`]).
+    boundary_walks: usize,
 }
 
 /// Tunes the gains of `spec` on `cfg`: scan, refine, probe (see the module documentation).
@@ -78,6 +84,7 @@ pub fn tune_with(
         model_failures: 0,
         descents: 0,
         boundary_moves: 0,
+        boundary_walks: 0,
     };
     let scanned = scan(spec, ev, &start, progress)?;
     let mut best = start.clone();
@@ -175,20 +182,26 @@ fn refinement_starts(
 
 /// The moves on the verified objective that found the result, in words.
 fn moves(log: &Log) -> String {
-    let lines = format!("{} line-search move(s)", log.descents);
-    match (log.descents, log.boundary_moves) {
-        (_, 0) => lines,
-        (0, b) => format!("{b} search(es) toward a limit beside a better scanned point"),
-        (_, b) => {
-            format!("{lines} and {b} search(es) toward a limit beside a better scanned point")
-        }
+    let mut parts = vec![];
+    if log.descents > 0 || log.boundary_moves + log.boundary_walks == 0 {
+        parts.push(format!("{} line-search move(s)", log.descents));
     }
+    if log.boundary_moves > 0 {
+        parts.push(format!(
+            "{} search(es) toward a limit beside a better scanned point",
+            log.boundary_moves
+        ));
+    }
+    if log.boundary_walks > 0 {
+        parts.push(format!("{} walk(s) along a limit", log.boundary_walks));
+    }
+    parts.join(" and ")
 }
 
 /// What the user must know about how the search went: a convex model that failed, a result
 /// equal to the start.
 fn search_warnings(spec: &TuneSpec, best: &Evaluation, start: &Evaluation, log: &mut Log) {
-    if log.model_failures > 0 && log.descents + log.boundary_moves > 0 {
+    if log.model_failures > 0 && log.descents + log.boundary_moves + log.boundary_walks > 0 {
         log.warnings.push(format!("the convex model's step was rejected in {} local search(es) (it predicted a decrease the verified objective did not show: the open loop identified at the nonlinear states is a small-signal model), and {} on the verified objective found the result{}", log.model_failures, moves(log), if matches!(spec.sampler, super::samples::Sampler::Fmu(_)) { "; with --samples fmu also check the sign of --fmu-measured and the order of --fmu-gains" } else { "" }));
     }
     if best.gains == start.gains {
@@ -531,26 +544,58 @@ fn descend(
             break;
         }
         let near = probes(spec, ev, &best, ProbeReach::Near)?;
-        let better = match best_probe(spec, &near, ev)? {
-            Some(p) => Some(p),
-            // No probe alone is better: a step of the linear models the probes define (it
-            // can move along an active limit, which no single-gain probe does).
-            None => match model_step(spec, ev, &best, &near, log)? {
-                Some(p) => Some(p),
-                None => best_probe(spec, &probes(spec, ev, &best, ProbeReach::All)?, ev)?,
-            },
-        };
-        let Some(p) = better else {
+        let Some(moved) = next_point(spec, ev, &best, &near, log)? else {
             break;
         };
-        let moved = line_search(spec, ev, &best, p, log)?;
-        log.descents += 1;
         let k = log.iterations.last().map_or(0, |i| i.search + 1);
         (best, test) = refine(spec, ev, moved, k, log)?;
     }
     // Every probe at the result (cached where the last round evaluated it).
     let optimality = probes(spec, ev, &best, ProbeReach::All)?;
     Ok((best, test, optimality))
+}
+
+/// The next point of the descent from `best` with its near probes `near`, or `None` where
+/// nothing better is found: a line search through a better near probe or a step of the
+/// probes' linear models; else a walk along an active limit (it moves farther than any probe
+/// where the optimum lies along a boundary that jumps); else a line search through a better
+/// far probe. (Walking first was measured: α+δ at 1500 N then ends 0.9 % worse, on a boundary
+/// in α that the walk in δ cannot follow.)
+fn next_point(
+    spec: &TuneSpec,
+    ev: &Evaluator<'_>,
+    best: &Arc<Evaluation>,
+    near: &[Probe],
+    log: &mut Log,
+) -> Result<Option<Arc<Evaluation>>> {
+    let better = match best_probe(spec, near, ev)? {
+        Some(p) => Some(p),
+        // No probe alone is better: a step of the linear models the probes define (it can
+        // move along an active limit, which no single-gain probe does).
+        None => model_step(spec, ev, best, near, log)?,
+    };
+    let better = match better {
+        Some(p) => Some(p),
+        None => {
+            if let Some(w) = walk::follow_boundary(spec, ev, best, near, log)? {
+                return Ok(Some(w));
+            }
+            best_probe(spec, &probes(spec, ev, best, ProbeReach::All)?, ev)?
+        }
+    };
+    let Some(p) = better else {
+        return Ok(None);
+    };
+    log.descents += 1;
+    let moved = line_search(spec, ev, best, p, log)?;
+    // A line search that ends on an active limit close to where it started (a boundary that
+    // jumps stops it short) goes on along the limit, on the tangent of `best`'s probes.
+    if step_length(spec, &best.gains, &moved.gains) < walk::FIRST_STEP {
+        if let Some(w) = walk::follow_boundary(spec, ev, &moved, near, log)? {
+            return Ok(Some(w));
+        }
+    }
+    Ok(Some(moved))
 }
 
 /// The model step aims this far inside each limit: the limits measured on motion without a
