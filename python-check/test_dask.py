@@ -238,3 +238,27 @@ def test_qzs_run_on_dask_gives_the_threads_table():
                 except ValueError:
                     assert x == y
     assert any("stopped by the FMU" in c for row in threads for c in row)
+
+
+def test_tune_with_fmu_samples_on_dask_gives_the_threads_gains():
+    # Black-box tuning of α: every evaluation's 400 runs (the road alone and with the added
+    # force at 200 frequencies) go to the cluster through one client kept up over the tuning;
+    # the workers drive the FMU in fmpy. One convex step and the probes (6 gain points), short
+    # settling: the same path, the same gains and objective as in process.
+    args = [str(QZS), "tune", "--gains", "alpha", "--samples", "fmu", "--scan", "0",
+            "--max-iterations", "1", "--settle", "10", "--band", "3,12", "--max-force", "1500",
+            "--format", "json"]
+    runs = {}
+    for name, extra in (("threads", []), ("dask", ["--dask", "local:2"])):
+        r = subprocess.run(args + extra, capture_output=True, text=True, timeout=900)
+        # The iteration limit of 1 ends the search before it converges: an error after the
+        # report.
+        assert r.returncode != 0 and "did not converge" in r.stderr, r.stderr[-2000:]
+        runs[name] = json.loads(r.stdout)
+    t, d = runs["threads"], runs["dask"]
+    assert t["evaluations"] == d["evaluations"] >= 3
+    assert [i["gains"] for i in t["iterations"]] == [i["gains"] for i in d["iterations"]]
+    for k, v in t["gains"].items():
+        assert math.isclose(v, d["gains"][k], rel_tol=1e-9), (k, v, d["gains"][k])
+    assert t["gains"]["controller.alpha"] != 0.0
+    assert math.isclose(t["objective"]["tuned"], d["objective"]["tuned"], rel_tol=1e-9)

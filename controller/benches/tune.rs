@@ -52,6 +52,9 @@ fn verification(s: &TuneSpec, cfg: &Config, t: &tune::Tuned) -> f64 {
         .expect("the FMU is built (cargo run --release -p qzs-model-description)"),
         names: FmuNames::default(),
         settle: 60.0,
+        runner: qzs_controller::experiments::Runner::new(
+            qzs_controller::experiments::Backend::Threads,
+        ),
     };
     verify::fmu_check(&target, s, cfg, g, Some(&e)).expect("the FMU check runs");
     start.elapsed().as_secs_f64()

@@ -280,6 +280,11 @@ fn status<T>(what: &str, r: std::result::Result<T, fmi::fmi2::Fmi2Error>) -> Res
 }
 
 impl<'a> Session<'a> {
+    /// The FMU this instance belongs to.
+    pub fn fmu(&self) -> &'a Fmu {
+        self.fmu
+    }
+
     /// Instance name.
     pub fn name(&self) -> &str {
         &self.name

@@ -400,6 +400,65 @@ fn a_limit_no_scanned_point_meets_is_reached_when_the_box_holds_feasible_gains()
     );
 }
 
+/// The lowest verified objective along a force limit's boundary over `alphas`: at each α,
+/// bisection on δ between a feasible δ and an infeasible (or unstable) one, twelve halvings,
+/// keeping the feasible end. An upper bound on the constrained optimum (the boundary may
+/// cross more than once), independent of the tuner.
+fn boundary_profile(
+    cfg: &Config,
+    limit: f64,
+    alphas: &[f64],
+    (feasible, infeasible): (f64, f64),
+) -> (f64, f64, f64) {
+    use rayon::prelude::*;
+    let at =
+        |a: f64, d: f64| verified_truth(cfg, tune::DEFAULT_BAND, a, d).filter(|v| v.1 <= limit);
+    alphas
+        .par_iter()
+        .filter_map(|&a| {
+            let mut ok = (feasible, at(a, feasible)?.0);
+            let mut bad = infeasible;
+            if at(a, bad).is_some() {
+                return Some((at(a, bad)?.0, a, bad));
+            }
+            for _ in 0..12 {
+                let mid = 0.5 * (ok.0 + bad);
+                match at(a, mid) {
+                    Some((p, _)) => ok = (mid, p),
+                    None => bad = mid,
+                }
+            }
+            Some((ok.1, a, ok.0))
+        })
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .unwrap()
+}
+
+#[test]
+fn alpha_and_delta_follow_a_jumping_force_boundary_to_its_best_point() {
+    // At 1000 N with the default bounds and scan only α = δ = 0 of the 7 × 7 grid is
+    // feasible; the feasible set is a thin band at δ < 0 whose force boundary jumps where
+    // windows without a periodic state open and close, and the objective falls along it from
+    // α ≈ 800 (where the local search stopped before the walk along a limit) to α ≈ 4400.
+    let cfg = Config::default();
+    let limit = 1000.0;
+    let s = TuneSpec::new(vec![Gain::Alpha, Gain::Delta]).with_limit(Limit::MaxForce, limit);
+    let t = tune::tune(&s, &cfg, Progress::Hidden).unwrap();
+    let g = t.gains();
+    let (got, force) = verified_truth(&cfg, tune::DEFAULT_BAND, g[0], g[1]).unwrap();
+    assert!(
+        force <= limit * 1.005,
+        "force {force} N over {limit} N at {g:?}"
+    );
+    let alphas: Vec<f64> = (0..=8).map(|i| 1000.0 * i as f64).collect();
+    let (best, a, d) = boundary_profile(&cfg, limit, &alphas, (-300.0, -1500.0));
+    assert!(
+        got <= best * 1.005,
+        "tuned {got} at {g:?} vs {best} on the force boundary at α = {a}, δ = {d}"
+    );
+    assert_probes_back_the_stop(&t);
+}
+
 #[test]
 fn far_starts_reach_the_same_result() {
     // The linear car without a limit, from α = 0 and from the upper bound, with and without
@@ -480,6 +539,9 @@ fn fmu_sampler_agrees_with_the_hb_sampler_at_small_amplitude() {
         path: path.clone(),
         names: Default::default(),
         settle: 40.0,
+        runner: qzs_controller::experiments::Runner::new(
+            qzs_controller::experiments::Backend::Threads,
+        ),
     }));
     let a = tune::samples::sample(&fmu, &cfg, &g, &omegas, 5, Progress::Hidden, None).unwrap();
     let b =

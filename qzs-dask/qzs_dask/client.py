@@ -1,5 +1,6 @@
-"""The client of the line protocol (docs/dask.md): reads the run's settings and its
-experiments as JSON lines on stdin, runs them in batches on a Dask cluster (a LocalCluster or
+"""The client of the line protocol (docs/dask.md): reads the run's settings and groups of
+experiments as JSON lines on stdin (each group ends with an ``end`` line; the client stays up
+until its input ends), runs them in batches on a Dask cluster (a LocalCluster or
 an existing scheduler) and writes one JSON line per result to stdout as each batch finishes.
 
 Every experiment's result is written exactly once: a batch whose worker dies is run again
@@ -29,18 +30,26 @@ def fail(message, code=3):
     return code
 
 
-def read_request(stream):
-    """The header and the experiments, up to the ``end`` line."""
+def read_header(stream):
+    """The run's settings (the first line)."""
     header = json.loads(stream.readline() or "{}")
     if header.get("protocol") != PROTOCOL:
         raise ValueError(f"protocol {header.get('protocol')!r}: this client speaks {PROTOCOL}")
+    return header
+
+
+def read_group(stream):
+    """The experiments up to the next ``end`` line; ``None`` where the input ends first with
+    no experiment (the caller is done)."""
     experiments = []
     for line in stream:
         msg = json.loads(line)
         if msg.get("end"):
-            return header, experiments
+            return experiments
         experiments.append(msg)
-    raise ValueError("the input ended before its end line")
+    if experiments:
+        raise ValueError("the input ended before its end line")
+    return None
 
 
 def connect(header):
@@ -61,14 +70,15 @@ def batches(experiments, size):
     return [experiments[i:i + size] for i in range(0, len(experiments), size)]
 
 
-def run(client, header, experiments):
+def run(client, header, experiments, fmu=None):
     """Submits the batches and writes each result line as its batch finishes; returns the
-    number of results written."""
+    number of results written and the FMU's future on the cluster (sent once a session)."""
     from distributed import wait
     from qzs_dask.worker import run_batch
 
-    with open(header["fmu"], "rb") as f:
-        fmu = client.scatter(f.read(), broadcast=True, hash=True)
+    if fmu is None:
+        with open(header["fmu"], "rb") as f:
+            fmu = client.scatter(f.read(), broadcast=True, hash=True)
     groups = batches(experiments, max(1, int(header.get("batch", 16))))
     retries = int(header.get("retries", 3))
     pending = {client.submit(run_batch, fmu, g, retries=retries, pure=False): g for g in groups}
@@ -98,14 +108,19 @@ def run(client, header, experiments):
             for r in results:
                 emit(r)
                 written += 1
-    return written
+    return written, fmu
 
 
 def main(argv=None):
+    """Reads the header and the first group, connects, then runs each group of experiments
+    (the tuner sends one per gain point over one session) until the input ends."""
     try:
-        header, experiments = read_request(sys.stdin)
+        header = read_header(sys.stdin)
+        group = read_group(sys.stdin)
     except (ValueError, json.JSONDecodeError) as e:
         return fail(f"bad request: {e}", 2)
+    if group is None:
+        return fail("bad request: the input ended before its end line", 2)
     target = header.get("scheduler", "local")
     try:
         client, cluster = connect(header)
@@ -114,8 +129,14 @@ def main(argv=None):
     try:
         workers = len(client.scheduler_info().get("workers", {}))
         emit({"ready": {"scheduler": client.scheduler.address, "workers": workers}})
-        written = run(client, header, experiments)
-        emit({"done": {"results": written}})
+        fmu = None
+        while group is not None:
+            written, fmu = run(client, header, group, fmu)
+            emit({"done": {"results": written}})
+            try:
+                group = read_group(sys.stdin)
+            except (ValueError, json.JSONDecodeError) as e:
+                return fail(f"bad request: {e}", 2)
         return 0
     except Exception as e:
         return fail(f"the Dask run stopped: {type(e).__name__}: {e}")

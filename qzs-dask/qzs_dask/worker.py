@@ -1,7 +1,8 @@
 """One batch of experiments on a Dask worker, each run through fmpy's FMU2Slave.
 
 An experiment is the steady-state measurement of ``qzs run`` (``harmonic_point`` in
-controller/src/analysis/run.rs), step for step: the same parameters, the same communication
+controller/src/analysis/run.rs) or, with ``"kind": "harmonics"``, the tuner's
+loop-identification run (``harmonics_run`` in controller/src/experiments/mod.rs), step for step: the same parameters, the same communication
 points (from the start of each recorded stretch, not accumulated), the same sums, so that the
 numbers agree with the threads back-end to rounding.
 """
@@ -50,23 +51,75 @@ def _unpacked(fmu_bytes):
         return _UNPACKED[key]
 
 
-def _record(fmu, t0, t_end, h, vrs):
-    """Steps from t0 to t_end at communication step h as ``Session::record`` does; rows of
-    [time, values...] after every step and once at the start (empty ``vrs``: none)."""
+_STATUS = {2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+
+
+def _calls(fmu):
+    """fmi2DoStep, fmi2GetReal and fmi2SetReal of an instance as fast callables: fmpy's
+    ctypes functions with arrays allocated once (the per-step Python overhead is most of a
+    run's time), or fmpy's methods where its version does not expose the functions. The same
+    C calls either way."""
+    from ctypes import c_double, c_uint
+
+    fn = getattr(fmu, "_functions", None) or {}
+    do, get, put = fn.get("fmi2DoStep"), fn.get("fmi2GetReal"), fn.get("fmi2SetReal")
+    comp = fmu.component
+
+    def step(t, h):
+        if do is None:
+            try:
+                fmu.doStep(t, h)
+            except Exception as e:
+                raise Stopped(t, h, _status_name(e), None) from None
+        else:
+            status = do(comp, t, h, 1)
+            if status > 1:
+                raise Stopped(t, h, _STATUS.get(status, str(status)), None)
+
+    def reader(vrs):
+        if get is None or not vrs:
+            return lambda: fmu.getReal(vrs) if vrs else []
+        refs, buf = (c_uint * len(vrs))(*vrs), (c_double * len(vrs))()
+
+        def read():
+            if get(comp, refs, len(vrs), buf) > 1:
+                raise Refused(f"fmi2GetReal of {len(vrs)} variables failed")
+            return list(buf)
+        return read
+
+    def writer(vr):
+        if put is None:
+            return lambda v: fmu.setReal([vr], [v])
+        ref, buf = (c_uint * 1)(vr), (c_double * 1)()
+
+        def write(v):
+            buf[0] = v
+            if put(comp, ref, 1, buf) > 1:
+                raise Refused(f"fmi2SetReal({v}) failed")
+        return write
+
+    return step, reader, writer
+
+
+def _record(fmu, t0, t_end, h, vrs, before_step=None):
+    """Steps from t0 to t_end at communication step h as ``Session::record_with`` does; rows
+    of [time, values...] after every step and once at the start (empty ``vrs``: none), and
+    ``before_step(t, target)`` called before every step (to set inputs)."""
+    step, reader, _ = _calls(fmu)
+    read = reader(vrs)
     n = max(0, math.ceil((t_end - t0) / h - 1e-9))
     rows = []
     t = t0
     if vrs:
-        rows.append([t] + fmu.getReal(vrs))
+        rows.append([t] + read())
     for k in range(1, n + 1):
         target = min(t0 + k * h, t_end)
-        try:
-            fmu.doStep(t, target - t)
-        except Exception as e:
-            raise Stopped(t, target - t, _status_name(e), None) from None
+        if before_step is not None:
+            before_step(t, target)
+        step(t, target - t)
         t = target
         if vrs:
-            rows.append([t] + fmu.getReal(vrs))
+            rows.append([t] + read())
     return rows, t
 
 
@@ -141,13 +194,54 @@ def _measure(fmu, vrs, exp):
     return out
 
 
+LOOP_PER_PERIOD = 256
+
+
+def _harmonics(fmu, vrs, exp):
+    """The tuner's loop-identification run (``harmonics_run`` in
+    controller/src/experiments/mod.rs), step for step: the added force
+    ``amplitude·cos ωt`` on ``input``, held over each of 256 steps a period at its mid-step
+    value and scaled for the hold; settling on steps of an eighth of a period without it;
+    then the first harmonics [re, im] of each output over ``periods`` periods."""
+    omega, f0 = exp["omega"], exp["amplitude"]
+    period = 2.0 * math.pi / omega
+    h = period / LOOP_PER_PERIOD
+    hold = math.sin(omega * h / 2.0) / (omega * h / 2.0)
+    put = _calls(fmu)[2](vrs[exp["input"]])
+
+    def force(t, end):
+        if f0 != 0.0:
+            put(f0 / hold * math.cos(omega * 0.5 * (t + end)))
+
+    if f0 == 0.0:
+        put(0.0)
+        settle_h = period / 8.0
+    else:
+        settle_h = h
+    periods = math.ceil(exp["settle"] / period)
+    _, t = _record(fmu, 0.0, periods * period, settle_h, [], force)
+    outs = [vrs[n] for n in exp["outputs"]]
+    rows, _ = _record(fmu, t, (periods + exp["periods"]) * period, h, outs, force)
+    rows = rows[:-1]
+    ts = [r[0] for r in rows]
+    out = []
+    for k in range(len(outs)):
+        a, b = _first_harmonic(ts, [r[k + 1] for r in rows], omega)
+        out.append([a, -b])
+    return {"harmonics": out}
+
+
 def run_one(unpacked, exp):
     """The measurement of one experiment (a dict of the protocol), or raises Refused with
     the FMU's messages."""
     from fmpy.fmi2 import FMU2Slave
 
     unzipdir, md, vrs = unpacked
-    for name, _ in list(exp["reals"]) + list(exp["integers"]):
+    loop = exp.get("kind") == "harmonics"
+    named = list(exp["reals"]) + list(exp["integers"])
+    if loop:
+        named += [[n, 0] for n in [exp["input"]] + list(exp["outputs"])]
+    for name, _ in named:
         if name not in vrs:
             raise Refused(f"the FMU has no variable named {name!r}")
     messages = []
@@ -159,12 +253,14 @@ def run_one(unpacked, exp):
     try:
         for name, value in exp["integers"]:
             fmu.setInteger([vrs[name]], [int(value)])
-        for name, value in list(exp["reals"]) + [["road.omega", exp["omega"]]]:
+        # A harmonics run's reals name the road frequency themselves (any FMU's names).
+        omega = [] if loop else [["road.omega", exp["omega"]]]
+        for name, value in list(exp["reals"]) + omega:
             fmu.setReal([vrs[name]], [float(value)])
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        out = _measure(fmu, vrs, exp)
+        out = _harmonics(fmu, vrs, exp) if loop else _measure(fmu, vrs, exp)
         return out, [m for status, m in messages if status == 1 and m]
     except Stopped as e:
         said = [m for status, m in messages if m and status >= 1]

@@ -305,6 +305,7 @@ pub fn run(
                 omega,
                 settle: spec.settle,
                 periods: spec.periods,
+                measurement: experiments::Measurement::Steady,
             }
         })
         .collect();
@@ -323,6 +324,9 @@ pub fn run(
                 experiments::Outcome::Stopped(f) => Outcome::Stopped(f),
                 experiments::Outcome::Failed(why) => {
                     refuse!("α = {alpha} N/m, ω = {omega} rad/s: {why}")
+                }
+                experiments::Outcome::Harmonics(..) => {
+                    refuse!("α = {alpha} N/m, ω = {omega} rad/s: the back-end answered a steady-state experiment with harmonics")
                 }
             };
             Ok(HarmonicPoint {

@@ -2,13 +2,14 @@
 //! protocol of docs/dask.md (JSON lines: the run's settings and one experiment per line on its
 //! stdin, one result per line on its stdout as each batch finishes).
 
-use super::{python, Experiment, ExperimentError, Outcome};
+use super::{python, Experiment, ExperimentError, Measurement, Outcome};
 use crate::analysis::run::{Harmonic, Measured};
 use crate::fmu::StepFailure;
+use nalgebra::Complex;
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 /// Environment variable naming the scheduler `--dask` uses when it is given without a value.
 pub const DASK_ENV: &str = "QZS_DASK";
@@ -58,47 +59,140 @@ pub fn run(
     target: &DaskTarget,
     on_result: &mut dyn FnMut(usize, Outcome),
 ) -> Result<(), ExperimentError> {
-    let fail = |m: String| ExperimentError::Dask(m);
-    let py = python();
-    let mut child = Command::new(&py)
-        .args(["-m", "qzs_dask"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(|e| fail(format!("cannot start {} -m qzs_dask: {e} (run scripts/setup.sh, or set QZS_PYTHON to a Python with the qzs-dask package)", py.display())))?;
-    let request = request_lines(fmu, experiments, target)?;
-    let mut stdin = child.stdin.take().expect("piped stdin");
-    let writer = std::thread::spawn(move || stdin.write_all(request.as_bytes()));
-    let mut stderr = child.stderr.take().expect("piped stderr");
-    let errors = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = stderr.read_to_string(&mut s);
-        s
-    });
-    let stdout = BufReader::new(child.stdout.take().expect("piped stdout"));
-    let read = read_results(stdout, experiments.len(), on_result);
-    let _ = writer.join();
-    let status = child.wait().map_err(|e| fail(e.to_string()))?;
-    let stderr = errors.join().unwrap_or_default();
-    // The client's own errors (exit status 3) say everything; otherwise its stderr tells why.
-    let said = |m: String| match tail(&stderr) {
-        t if t.is_empty() || status.code() == Some(3) => fail(m),
-        t => fail(format!("{m} ({status}: {t})")),
-    };
-    match read {
-        Err(m) => Err(said(m)),
-        Ok(()) if status.success() => Ok(()),
-        Ok(()) => Err(said("the client did not end cleanly".into())),
+    let mut session = Session::start(fmu, target)?;
+    match session.run(experiments, on_result) {
+        Ok(()) => session.finish(),
+        // The client's exit status and stderr add why, unless its error line said it.
+        Err(ExperimentError::Dask(m)) => match session.finish() {
+            Err(ExperimentError::Dask(f))
+                if f != m && !f.starts_with("the client did not end cleanly (exit status: 3") =>
+            {
+                Err(ExperimentError::Dask(format!("{m} ({f})")))
+            }
+            _ => Err(ExperimentError::Dask(m)),
+        },
+        Err(e) => Err(e),
     }
 }
 
-/// The request: the header line, one line per experiment, the end line.
-fn request_lines(
-    fmu: &Path,
-    experiments: &[Experiment],
-    target: &DaskTarget,
-) -> Result<String, ExperimentError> {
+/// A client that stays up over several runs (the tuner's evaluations): one cluster, the FMU
+/// sent to the workers once.
+pub struct Session {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    stdout: BufReader<ChildStdout>,
+    errors: Option<std::thread::JoinHandle<String>>,
+}
+
+impl Session {
+    /// Starts the client and sends the header (the cluster starts on the first run).
+    pub fn start(fmu: &Path, target: &DaskTarget) -> Result<Session, ExperimentError> {
+        let py = python();
+        let mut child = Command::new(&py)
+            .args(["-m", "qzs_dask"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| ExperimentError::Dask(format!("cannot start {} -m qzs_dask: {e} (run scripts/setup.sh, or set QZS_PYTHON to a Python with the qzs-dask package)", py.display())))?;
+        let mut stderr = child.stderr.take().expect("piped stderr");
+        let errors = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = stderr.read_to_string(&mut s);
+            s
+        });
+        let mut session = Session {
+            stdin: child.stdin.take(),
+            stdout: BufReader::new(child.stdout.take().expect("piped stdout")),
+            child,
+            errors: Some(errors),
+        };
+        let header = header_line(fmu, target)?;
+        session.send(&header)?;
+        Ok(session)
+    }
+
+    /// Writes `text` to the client.
+    fn send(&mut self, text: &str) -> Result<(), ExperimentError> {
+        let gone =
+            |e: std::io::Error| ExperimentError::Dask(format!("the client stopped reading: {e}"));
+        let stdin = self
+            .stdin
+            .as_mut()
+            .ok_or_else(|| ExperimentError::Dask("the session is closed".into()))?;
+        stdin.write_all(text.as_bytes()).map_err(gone)?;
+        stdin.flush().map_err(gone)
+    }
+
+    /// Runs one group of experiments; see [`super::run_all`].
+    pub fn run(
+        &mut self,
+        experiments: &[Experiment],
+        on_result: &mut dyn FnMut(usize, Outcome),
+    ) -> Result<(), ExperimentError> {
+        let mut group = String::new();
+        for (i, e) in experiments.iter().enumerate() {
+            group.push_str(&format!("{}\n", experiment_line(i, e)));
+        }
+        group.push_str("{\"end\":true}\n");
+        // The client reads a whole group before it answers, so the write cannot block on it.
+        let sent = self.send(&group);
+        let read = read_results(&mut self.stdout, experiments.len(), on_result);
+        match (sent, read) {
+            (_, Ok(())) => Ok(()),
+            (Err(e), Err(_)) => Err(e),
+            (_, Err(m)) => Err(ExperimentError::Dask(m)),
+        }
+    }
+
+    /// Closes the client's input and waits for it; its exit status and stderr say whether it
+    /// ended cleanly.
+    pub fn finish(mut self) -> Result<(), ExperimentError> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<(), ExperimentError> {
+        drop(self.stdin.take());
+        let status = self
+            .child
+            .wait()
+            .map_err(|e| ExperimentError::Dask(e.to_string()))?;
+        let stderr = self
+            .errors
+            .take()
+            .and_then(|h| h.join().ok())
+            .unwrap_or_default();
+        // Whatever the client said last (an error line) is on stdout.
+        let mut rest = String::new();
+        let _ = self.stdout.read_to_string(&mut rest);
+        let said = rest
+            .lines()
+            .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+            .find_map(|v| v.get("error").and_then(Value::as_str).map(String::from));
+        match (status.success(), said) {
+            (true, _) => Ok(()),
+            (false, Some(m)) => Err(ExperimentError::Dask(m)),
+            (false, None) if status.code() == Some(3) || tail(&stderr).is_empty() => Err(
+                ExperimentError::Dask(format!("the client did not end cleanly ({status})")),
+            ),
+            (false, None) => Err(ExperimentError::Dask(format!(
+                "the client did not end cleanly ({status}: {})",
+                tail(&stderr)
+            ))),
+        }
+    }
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        if self.stdin.is_some() {
+            let _ = self.close();
+        }
+    }
+}
+
+/// The header line: the FMU, the cluster, the batching.
+fn header_line(fmu: &Path, target: &DaskTarget) -> Result<String, ExperimentError> {
     let fmu = fmu
         .canonicalize()
         .map_err(|e| ExperimentError::Dask(format!("{}: {e}", fmu.display())))?;
@@ -108,20 +202,31 @@ fn request_lines(
     };
     let header = json!({"protocol": 1, "fmu": fmu, "scheduler": scheduler, "workers": workers,
         "batch": BATCH, "timeout": 30, "retries": 3});
-    let mut out = format!("{header}\n");
-    for (i, e) in experiments.iter().enumerate() {
-        let line = json!({"id": i, "reals": e.reals, "integers": e.integers, "omega": e.omega,
-            "settle": e.settle, "periods": e.periods});
-        out.push_str(&format!("{line}\n"));
+    Ok(format!("{header}\n"))
+}
+
+/// Experiment `i` as a protocol line.
+fn experiment_line(i: usize, e: &Experiment) -> Value {
+    let mut line = json!({"id": i, "reals": e.reals, "integers": e.integers, "omega": e.omega,
+        "settle": e.settle, "periods": e.periods});
+    if let Measurement::Harmonics {
+        input,
+        amplitude,
+        outputs,
+    } = &e.measurement
+    {
+        line["kind"] = json!("harmonics");
+        line["input"] = json!(input);
+        line["amplitude"] = json!(amplitude);
+        line["outputs"] = json!(outputs);
     }
-    out.push_str("{\"end\":true}\n");
-    Ok(out)
+    line
 }
 
 /// Reads result lines until `done`, passing each to `on_result`; an `error` line, a result
 /// twice, a missing one or a line that is not the protocol's is an error.
 fn read_results(
-    stdout: impl BufRead,
+    stdout: &mut impl BufRead,
     n: usize,
     on_result: &mut dyn FnMut(usize, Outcome),
 ) -> Result<(), String> {
@@ -171,7 +276,24 @@ fn parse_result(v: &Value) -> Option<(usize, Outcome)> {
         let m = v.get("message").and_then(Value::as_str).unwrap_or("failed");
         return Some((i, Outcome::Failed(m.to_string())));
     }
+    let warnings = v
+        .get("warnings")
+        .and_then(Value::as_array)
+        .map(|w| {
+            w.iter()
+                .filter_map(|m| m.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
     let m = v.get("measured")?;
+    if let Some(hs) = m.get("harmonics") {
+        let c = |x: &Value| -> Option<Complex<f64>> {
+            let a = x.as_array()?;
+            Some(Complex::new(a.first()?.as_f64()?, a.get(1)?.as_f64()?))
+        };
+        let hs = hs.as_array()?.iter().map(c).collect::<Option<Vec<_>>>()?;
+        return Some((i, Outcome::Harmonics(hs, warnings)));
+    }
     let h = |k: &str| -> Option<Harmonic> {
         let a = m.get(k)?.as_array()?;
         Some(Harmonic {
@@ -189,15 +311,6 @@ fn parse_result(v: &Value) -> Option<(usize, Outcome)> {
         stroke: m.get("stroke")?.as_f64()?,
         change: m.get("change")?.as_f64()?,
     };
-    let warnings = v
-        .get("warnings")
-        .and_then(Value::as_array)
-        .map(|w| {
-            w.iter()
-                .filter_map(|m| m.as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default();
     Some((i, Outcome::Measured(measured, warnings)))
 }
 

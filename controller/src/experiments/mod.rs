@@ -13,10 +13,11 @@ pub mod dask;
 use crate::analysis::run::{harmonic_point, Measured};
 use crate::config::Config;
 use crate::fmu::{Fmu, FmuError, MessageLog, StepFailure};
+use nalgebra::Complex;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// One steady-state FMU run.
+/// One FMU run.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Experiment {
     /// Real parameters and inputs set before initialisation (FMU names).
@@ -29,6 +30,27 @@ pub struct Experiment {
     pub settle: f64,
     /// Periods measured.
     pub periods: usize,
+    /// What is measured.
+    pub measurement: Measurement,
+}
+
+/// What an experiment measures.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub enum Measurement {
+    /// The steady state of `qzs run` ([`harmonic_point`]; this project's FMU: `road.omega` is
+    /// set to the experiment's ω).
+    Steady,
+    /// The tuner's loop-identification run on any FMU ([`harmonics_run`]): the first
+    /// harmonics of `outputs`, with the added force `amplitude·cos ωt` on `input`. The road
+    /// frequency is one of the reals.
+    Harmonics {
+        /// The force input's name.
+        input: String,
+        /// Its amplitude [N] (0: no added force).
+        amplitude: f64,
+        /// The outputs whose first harmonics are measured.
+        outputs: Vec<String>,
+    },
 }
 
 /// Owned parameter assignments of an experiment: (reals, integers).
@@ -51,6 +73,9 @@ impl Experiment {
 pub enum Outcome {
     /// The steady-state measurement, and the warnings the FMU logged in the run.
     Measured(Measured, Vec<String>),
+    /// The first harmonics `a − i·b` of `y ≈ a cos ωt + b sin ωt` of each output of a
+    /// [`Measurement::Harmonics`] run, and the warnings the FMU logged.
+    Harmonics(Vec<Complex<f64>>, Vec<String>),
     /// The FMU did not complete a step (a motion that grew to a bound, a budget, stiffness).
     Stopped(StepFailure),
     /// The FMU refused the experiment (its message), or the back-end could not run it.
@@ -61,7 +86,7 @@ impl Outcome {
     /// Why the experiment gave no measurement, in one line (`None` for a measurement).
     pub fn failure(&self) -> Option<String> {
         match self {
-            Outcome::Measured(..) => None,
+            Outcome::Measured(..) | Outcome::Harmonics(..) => None,
             Outcome::Stopped(f) => Some(f.to_string()),
             Outcome::Failed(why) => Some(why.clone()),
         }
@@ -128,6 +153,61 @@ pub fn run_all(
     }
 }
 
+/// A back-end that keeps its Dask client up across several batches (the tuner's evaluations,
+/// each a batch): one cluster and one transfer of the FMU for the whole tuning. Clones share
+/// the client.
+#[derive(Clone)]
+pub struct Runner {
+    /// Where the experiments run.
+    pub backend: Backend,
+    session: std::sync::Arc<std::sync::Mutex<Option<(PathBuf, dask::Session)>>>,
+}
+
+impl std::fmt::Debug for Runner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Runner({})", self.backend.name())
+    }
+}
+
+impl PartialEq for Runner {
+    fn eq(&self, other: &Self) -> bool {
+        self.backend == other.backend
+    }
+}
+
+impl Runner {
+    /// A runner on `backend` (the client starts with the first Dask batch).
+    pub fn new(backend: Backend) -> Runner {
+        Runner {
+            backend,
+            session: Default::default(),
+        }
+    }
+
+    /// [`run_all`] on this runner's back-end; a failed Dask batch closes the client (the next
+    /// batch starts a new one).
+    pub fn run(
+        &self,
+        fmu: &Path,
+        experiments: &[Experiment],
+        mut on_result: impl FnMut(usize, Outcome),
+    ) -> Result<(), ExperimentError> {
+        let Backend::Dask(target) = &self.backend else {
+            return run_threads(fmu, experiments, &mut on_result);
+        };
+        let mut held = self.session.lock().unwrap_or_else(|e| e.into_inner());
+        if held.as_ref().is_none_or(|(p, _)| p != fmu) {
+            *held = Some((fmu.to_path_buf(), dask::Session::start(fmu, target)?));
+        }
+        let (_, session) = held.as_mut().expect("started above");
+        let result = session.run(experiments, &mut on_result);
+        if result.is_err() {
+            *held = None;
+        }
+        result
+    }
+}
+
 /// The threads back-end: one loaded FMU, an instance per experiment, in parallel; results
 /// pass to the caller's thread through a channel.
 fn run_threads(
@@ -136,6 +216,19 @@ fn run_threads(
     on_result: &mut dyn FnMut(usize, Outcome),
 ) -> Result<(), ExperimentError> {
     let fmu = Fmu::load(fmu)?;
+    if rayon::current_thread_index().is_some() {
+        // On a pool thread (the tuner's parallel evaluations) a wait on the channel would hold
+        // a thread the experiments need: run them as nested parallel work, then report.
+        let outcomes: Vec<Outcome> = experiments
+            .par_iter()
+            .enumerate()
+            .map(|(i, e)| run_one(&fmu, i, e))
+            .collect();
+        for (i, o) in outcomes.into_iter().enumerate() {
+            on_result(i, o);
+        }
+        return Ok(());
+    }
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::scope(|scope| {
         let fmu = &fmu;
@@ -159,7 +252,32 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
     let reals: Vec<(&str, f64)> = e.reals.iter().map(|(n, v)| (n.as_str(), *v)).collect();
     let ints: Vec<(&str, i32)> = e.integers.iter().map(|(n, v)| (n.as_str(), *v)).collect();
     let name = format!("experiment-{index}");
-    let result = harmonic_point(fmu, &name, &reals, &ints, e.omega, e.settle, e.periods);
+    let result = match &e.measurement {
+        Measurement::Steady => {
+            harmonic_point(fmu, &name, &reals, &ints, e.omega, e.settle, e.periods)
+                .map(Record::Steady)
+        }
+        Measurement::Harmonics {
+            input,
+            amplitude,
+            outputs,
+        } => {
+            let outputs: Vec<&str> = outputs.iter().map(String::as_str).collect();
+            let run = HarmonicsRun {
+                omega: e.omega,
+                settle: e.settle,
+                periods: e.periods,
+                input,
+                amplitude: *amplitude,
+            };
+            fmu.instantiate(&name).and_then(|mut s| {
+                s.set_integers(&ints)?;
+                s.set_reals(&reals)?;
+                s.initialize(0.0, None)?;
+                harmonics_run(&mut s, &run, &outputs).map(Record::Harmonics)
+            })
+        }
+    };
     let logged = MessageLog::global().take_instance(&name);
     match result {
         Ok(m) => {
@@ -168,7 +286,10 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
                 .filter(|m| m.level == log::Level::Warn)
                 .map(|m| m.text)
                 .collect();
-            Outcome::Measured(m, warnings)
+            match m {
+                Record::Steady(m) => Outcome::Measured(m, warnings),
+                Record::Harmonics(h) => Outcome::Harmonics(h, warnings),
+            }
         }
         Err(FmuError::Step(f)) => Outcome::Stopped(f),
         Err(err) => {
@@ -187,6 +308,89 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
             Outcome::Failed(text)
         }
     }
+}
+
+/// A run's measurement, before its warnings are attached.
+enum Record {
+    Steady(Measured),
+    Harmonics(Vec<Complex<f64>>),
+}
+
+/// Communication steps per period of a [`harmonics_run`].
+pub const LOOP_PER_PERIOD: f64 = 256.0;
+
+/// The settings of a [`harmonics_run`].
+pub struct HarmonicsRun<'a> {
+    /// Road frequency ω [rad/s].
+    pub omega: f64,
+    /// Settling time [s] (rounded up to whole periods).
+    pub settle: f64,
+    /// Periods measured.
+    pub periods: usize,
+    /// The force input's name.
+    pub input: &'a str,
+    /// The added force's amplitude [N] (0: none).
+    pub amplitude: f64,
+}
+
+/// On an initialised instance: the added force `amplitude·cos ωt` on `input` (held over each
+/// of [`LOOP_PER_PERIOD`] steps a period at its mid-step value, scaled by the hold's first
+/// harmonic so that the applied force's first harmonic is the amplitude); settling for
+/// `settle` s (whole periods; on steps of an eighth of a period, the FMU's integrator
+/// controlling its own, without an added force); then `outputs` over `periods` periods.
+/// Returns each output's first harmonic `a − i·b` (phase relative to `cos ωt`).
+pub fn harmonics_run(
+    s: &mut crate::fmu::Session<'_>,
+    run: &HarmonicsRun<'_>,
+    outputs: &[&str],
+) -> Result<Vec<Complex<f64>>, FmuError> {
+    let (t, columns) = harmonics_rows(s, run, outputs)?;
+    Ok(columns
+        .iter()
+        .map(|y| {
+            let (a, b) = crate::analysis::run::first_harmonic(&t, y, run.omega);
+            Complex::new(a, -b)
+        })
+        .collect())
+}
+
+/// The rows of [`harmonics_run`]: time and one column per output over the measured periods.
+pub fn harmonics_rows(
+    s: &mut crate::fmu::Session<'_>,
+    run: &HarmonicsRun<'_>,
+    outputs: &[&str],
+) -> Result<(Vec<f64>, Vec<Vec<f64>>), FmuError> {
+    let (w, f0) = (run.omega, run.amplitude);
+    let period = 2.0 * std::f64::consts::PI / w;
+    let h = period / LOOP_PER_PERIOD;
+    let hold = (w * h / 2.0).sin() / (w * h / 2.0);
+    let input = s.fmu().input(run.input)?;
+    let mut force = |sess: &mut crate::fmu::Session<'_>, end: f64| {
+        if f0 == 0.0 {
+            return Ok(());
+        }
+        sess.set_real(&input, f0 / hold * (w * 0.5 * (sess.time + end)).cos())
+    };
+    let settle_h = if f0 == 0.0 {
+        s.set_real(&input, 0.0)?;
+        period / 8.0
+    } else {
+        h
+    };
+    let periods = (run.settle / period).ceil();
+    s.record_with(&[], periods * period, settle_h, &mut force)?;
+    let rows = s.record_with(
+        outputs,
+        (periods + run.periods as f64) * period,
+        h,
+        &mut force,
+    )?;
+    let rows = &rows[..rows.len() - 1];
+    let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    let columns = (0..outputs.len())
+        .map(|k| rows.iter().map(|r| r[k + 1]).collect())
+        .collect();
+    Ok((t, columns))
 }
 
 /// An FMU error with its causes, in one line.

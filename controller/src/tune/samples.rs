@@ -12,6 +12,7 @@
 use super::error::{Result, TuneError, While};
 use super::Gains;
 use crate::config::Config;
+use crate::experiments::{harmonics_rows, Experiment, HarmonicsRun, Measurement, Outcome};
 use crate::fmu::Fmu;
 use crate::plants::PlantSystem;
 use crate::progress::Progress;
@@ -23,7 +24,6 @@ use qzs_model::sensor::Feedback;
 use qzs_model::variables::{self, Var};
 use rayon::prelude::*;
 use serde::Serialize;
-use std::f64::consts::PI;
 use std::path::PathBuf;
 
 /// A complex amplitude.
@@ -339,6 +339,8 @@ pub struct FmuSampler {
     pub names: FmuNames,
     /// Settling time per run [s].
     pub settle: f64,
+    /// Where its runs go (threads, or a Dask cluster kept up over the tuning).
+    pub runner: crate::experiments::Runner,
 }
 
 impl Sampler {
@@ -602,7 +604,7 @@ pub(crate) fn fmu_run(
         initial,
         tolerances: None,
     };
-    let (t, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, 8.0)?;
+    let (t, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, 8)?;
     let harmonic = |k: usize| {
         let (a, b) = crate::analysis::run::first_harmonic(&t, &columns[k], w);
         C::new(a, -b)
@@ -634,7 +636,7 @@ pub(crate) fn fmu_extremes(
         tolerances: Some(crate::plants::WINDOW_TOLERANCES),
     };
     let outs = [Var::BodyX, Var::ActuatorG, Var::SuspensionTravel].map(|v| v.name());
-    let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, periods as f64)?;
+    let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, periods)?;
     let half = |k: usize| {
         let (lo, hi) = columns[k]
             .iter()
@@ -669,7 +671,7 @@ fn fmu_rows(
     g: &Gains,
     run: &FmuRun<'_>,
     outs: &[&str],
-    measured: f64,
+    measured: usize,
 ) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
     let FmuRun {
         w,
@@ -705,37 +707,18 @@ fn fmu_rows(
         (n.road_omega.as_str(), w),
     ])?;
     s.initialize(0.0, None)?;
-    let period = 2.0 * PI / w;
-    let h = period / 256.0;
-    let hold = (w * h / 2.0).sin() / (w * h / 2.0);
-    // Set before every communication step: resolved once.
-    let input = fmu.input(&n.force_input)?;
-    let mut force = |sess: &mut crate::fmu::Session, end: f64| {
-        if f0 == 0.0 {
-            return Ok(());
-        }
-        sess.set_real(&input, f0 / hold * (w * 0.5 * (sess.time + end)).cos())
+    let run = HarmonicsRun {
+        omega: w,
+        settle,
+        periods: measured,
+        input: &n.force_input,
+        amplitude: f0,
     };
-    // Without an added force the input stays at 0 and the settling needs no fine
-    // communication grid: the FMU's integrator controls its own steps.
-    let settle_h = if f0 == 0.0 {
-        s.set_real(&input, 0.0)?;
-        period / 8.0
-    } else {
-        h
-    };
-    let periods = (settle / period).ceil();
-    s.record_with(&[], periods * period, settle_h, &mut force)?;
-    let rows = s.record_with(outs, (periods + measured) * period, h, &mut force)?;
-    let rows = &rows[..rows.len() - 1];
-    let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-    let columns = (0..outs.len())
-        .map(|k| rows.iter().map(|r| r[k + 1]).collect())
-        .collect();
-    Ok((t, columns))
+    Ok(harmonics_rows(&mut s, &run, outs)?)
 }
 
-/// The loop identified from black-box FMU runs at gains `g` (two runs per frequency).
+/// The loop identified from black-box FMU runs at gains `g` (two runs per frequency: the road
+/// alone, and with the added force), through the sampler's runner.
 fn fmu(
     f: &FmuSampler,
     cfg: &Config,
@@ -743,24 +726,89 @@ fn fmu(
     omegas: &[f64],
     progress: Progress,
 ) -> Result<Vec<LoopSample>> {
-    let fmu = Fmu::load(&f.path)?;
     let n = &f.names;
     let sys = cfg.plant_at_rest()?;
     let (z0, f0, scale) = (sys.road.z0, probe_force(&sys), Scale::of(&sys));
-    let bar = progress.bar("FMU samples", omegas.len(), "frequencies");
-    let out = omegas
-        .par_iter()
+    let experiments = loop_experiments(f, cfg, g, z0, omegas, f0);
+    let bar = progress.bar("FMU samples", experiments.len(), "runs");
+    let mut got: Vec<Option<std::result::Result<Vec<C>, String>>> = vec![None; experiments.len()];
+    f.runner
+        .run(&f.path, &experiments, |i, o| {
+            got[i] = Some(match o {
+                Outcome::Harmonics(h, _) => Ok(h),
+                other => Err(other
+                    .failure()
+                    .unwrap_or_else(|| "not a harmonics result".into())),
+            });
+            bar.inc(1);
+        })
+        .map_err(|e| TuneError::Refused(format!("the FMU runs of --samples fmu: {e}")))?;
+    bar.finish_and_clear();
+    let harmonics = |k: usize| -> Result<RunHarmonics> {
+        let h = got[k].clone().expect("every result arrives");
+        let h = h.map_err(|why| {
+            TuneError::Refused(format!(
+                "--samples fmu: the FMU run at ω = {} rad/s ({}) failed: {why}",
+                omegas[k / 2],
+                if k % 2 == 0 { "road" } else { "added force" }
+            ))
+        })?;
+        Ok(RunHarmonics {
+            measured: h[0],
+            perf: [h[1], h[2], h[3], h[4]],
+        })
+    };
+    omegas
+        .iter()
         .enumerate()
         .map(|(i, &w)| {
-            let road = fmu_run(&fmu, f, cfg, g, (w, 0.0), &format!("tune-{i}-road"), None)?;
-            let probed = fmu_run(&fmu, f, cfg, g, (w, f0), &format!("tune-{i}-probe"), None)?;
+            let (road, probed) = (harmonics(2 * i)?, harmonics(2 * i + 1)?);
             let pair = |a: C, b: C, sign: f64| (a * sign / z0, (b - a) * sign / f0);
             let t_y = pair(road.measured, probed.measured, n.measured.1);
             let t_o = Perf::ALL.map(|p| pair(road.perf(p), probed.perf(p), 1.0));
-            bar.inc(1);
             Ok(LoopSample::from_closed(w, g, t_y, t_o, scale))
         })
+        .collect()
+}
+
+/// The runs of [`fmu`]: per frequency, the road alone and with the added force `f0`, at gains
+/// `g` and road amplitude `z0`, each measuring the measured signal and the performance
+/// outputs over 8 periods.
+fn loop_experiments(
+    f: &FmuSampler,
+    cfg: &Config,
+    g: &Gains,
+    z0: f64,
+    omegas: &[f64],
+    f0: f64,
+) -> Vec<Experiment> {
+    let n = &f.names;
+    let (base, integers) = Experiment::assignments_of(cfg);
+    let outputs: Vec<String> = std::iter::once(n.measured.0.clone())
+        .chain(n.perf.iter().cloned())
         .collect();
-    bar.finish_and_clear();
-    out
+    omegas
+        .iter()
+        .flat_map(|&w| {
+            let mut reals = base.clone();
+            reals.extend([
+                (n.gains[0].clone(), g[0]),
+                (n.gains[1].clone(), g[1]),
+                (n.road_z0.clone(), z0),
+                (n.road_omega.clone(), w),
+            ]);
+            [0.0, f0].map(|amplitude| Experiment {
+                reals: reals.clone(),
+                integers: integers.clone(),
+                omega: w,
+                settle: f.settle,
+                periods: 8,
+                measurement: Measurement::Harmonics {
+                    input: n.force_input.clone(),
+                    amplitude,
+                    outputs: outputs.clone(),
+                },
+            })
+        })
+        .collect()
 }

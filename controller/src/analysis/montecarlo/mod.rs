@@ -13,7 +13,7 @@ pub mod spread;
 use crate::analysis::error::{refuse, Result};
 use crate::analysis::run::Measured;
 use crate::config::Config;
-use crate::experiments::{run_all, Assignments, Backend, Experiment, Outcome};
+use crate::experiments::{run_all, Assignments, Backend, Experiment, Measurement, Outcome};
 use crate::progress::Progress;
 use crate::tune::samples::Scale;
 use crate::tune::Limit;
@@ -191,6 +191,7 @@ fn experiments_of(
                 omega,
                 settle: spec.settle,
                 periods: spec.periods,
+                measurement: Measurement::Steady,
             })
         })
         .collect()
@@ -239,6 +240,11 @@ fn draw_of(
                 if warning.is_none() {
                     warning = warnings.into_iter().next();
                 }
+            }
+            Outcome::Harmonics(..) => {
+                failure = failure.or(Some(
+                    "the back-end answered a steady-state experiment with harmonics".into(),
+                ));
             }
             other => {
                 failure = failure.or(other.failure());

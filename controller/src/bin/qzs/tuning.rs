@@ -86,6 +86,11 @@ pub(crate) struct TuneArgs {
     /// FMU sampler: settling time per run [s].
     #[arg(long, default_value_t = 40.0)]
     settle: f64,
+    /// FMU sampler: run its FMU runs on Dask: `local` (a LocalCluster), `local:N`, or a
+    /// scheduler address `tcp://HOST:8786`; without a value `$QZS_DASK`, else `local`
+    /// (docs/dask.md). The verification runs in this process.
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    dask: Option<String>,
     /// Also write an SVG plot (transmissibility before/after, the limits' use) to this file.
     #[arg(long)]
     plot: Option<PathBuf>,
@@ -329,13 +334,19 @@ pub(crate) fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune
         tune::samples::SamplerKind::Hb => tune::samples::Sampler::Hb,
         tune::samples::SamplerKind::Linear => tune::samples::Sampler::Linear,
         tune::samples::SamplerKind::Fmu => {
+            let backend = qzs_controller::experiments::Backend::from_option(a.dask.as_deref())
+                .map_err(anyhow::Error::msg)?;
             tune::samples::Sampler::Fmu(Box::new(tune::samples::FmuSampler {
                 path: fmu_path.to_path_buf(),
                 names: fmu_names(a)?,
                 settle: a.settle,
+                runner: qzs_controller::experiments::Runner::new(backend),
             }))
         }
     };
+    if a.dask.is_some() && a.samples != tune::samples::SamplerKind::Fmu {
+        anyhow::bail!("--dask runs the FMU runs of --samples fmu; with --samples {} there are none to send (the verification runs in this process)", sampler.name());
+    }
     let limits = [
         (tune::Limit::MaxForce, a.max_force),
         (tune::Limit::MaxTravel, a.max_travel),
@@ -397,6 +408,9 @@ pub(crate) fn cmd_tune(a: TuneArgs) -> Result<()> {
         path,
         names: fmu_names(&a)?,
         settle: a.settle.max(60.0),
+        runner: qzs_controller::experiments::Runner::new(
+            qzs_controller::experiments::Backend::Threads,
+        ),
     };
     let ours = target.names == tune::samples::FmuNames::default();
     let (hb, hb_eval) = if ours {
