@@ -559,8 +559,10 @@ fn descend(
 /// nothing better is found: a line search through a better near probe or a step of the
 /// probes' linear models; else a walk along an active limit (it moves farther than any probe
 /// where the optimum lies along a boundary that jumps); else a line search through a better
-/// far probe. (Walking first was measured: α+δ at 1500 N then ends 0.9 % worse, on a boundary
-/// in α that the walk in δ cannot follow.)
+/// far probe. Measured and not kept: walking first (α+δ at 1500 N then ends 0.9 % worse, on a
+/// boundary in α that the walk in δ cannot follow), and walking on after every line search
+/// that moved less than the walk's first step (α+δ at 1250 N in 10 s instead of 19 s, but the
+/// main job's RMS front at 1000 N then ends 0.7 % above a single tuning there).
 fn next_point(
     spec: &TuneSpec,
     ev: &Evaluator<'_>,
@@ -587,15 +589,7 @@ fn next_point(
         return Ok(None);
     };
     log.descents += 1;
-    let moved = line_search(spec, ev, best, p, log)?;
-    // A line search that ends on an active limit close to where it started (a boundary that
-    // jumps stops it short) goes on along the limit, on the tangent of `best`'s probes.
-    if step_length(spec, &best.gains, &moved.gains) < walk::FIRST_STEP {
-        if let Some(w) = walk::follow_boundary(spec, ev, &moved, near, log)? {
-            return Ok(Some(w));
-        }
-    }
-    Ok(Some(moved))
+    Ok(Some(line_search(spec, ev, best, p, log)?))
 }
 
 /// The model step aims this far inside each limit: the limits measured on motion without a

@@ -18,7 +18,7 @@ use std::sync::Arc;
 const ACTIVE: f64 = 0.99;
 
 /// The walk's first step, relative to the walk gain's interval; later ones double it.
-pub(super) const FIRST_STEP: f64 = 0.01;
+const FIRST_STEP: f64 = 0.01;
 
 /// Most steps of one walk.
 const WALK_STEPS: usize = 6;
