@@ -242,12 +242,16 @@ def test_qzs_run_on_dask_gives_the_threads_table():
 
 def test_tune_with_fmu_samples_on_dask_gives_the_threads_gains():
     # Black-box tuning of α: every evaluation's 400 runs (the road alone and with the added
-    # force at 200 frequencies) go to the cluster through one client kept up over the tuning;
-    # the workers drive the FMU in fmpy. One convex step and the probes (6 gain points), short
-    # settling: the same path, the same gains and objective as in process.
+    # force at 200 frequencies) and then the verification's runs (from harmonic-balance states,
+    # and in the windows without a periodic state) go to the cluster through one client kept
+    # up over the tuning; the workers drive the FMU in fmpy. One convex step and the probes
+    # (6 gain points), short settling: the same path, gains, objective and verification as in
+    # process.
+    # From α = 778, δ = −716 under 1000 N: the verification has 26 runs in windows without a
+    # periodic state (half the peak-to-peak) beside its 57 first-harmonic runs.
     args = [str(QZS), "tune", "--gains", "alpha", "--samples", "fmu", "--scan", "0",
-            "--max-iterations", "1", "--settle", "10", "--band", "3,12", "--max-force", "1500",
-            "--format", "json"]
+            "--max-iterations", "1", "--settle", "10", "--set", "controller.alpha=778",
+            "--set", "controller.delta=-716", "--max-force", "1000", "--format", "json"]
     runs = {}
     for name, extra in (("threads", []), ("dask", ["--dask", "local:2"])):
         r = subprocess.run(args + extra, capture_output=True, text=True, timeout=900)
@@ -262,3 +266,8 @@ def test_tune_with_fmu_samples_on_dask_gives_the_threads_gains():
         assert math.isclose(v, d["gains"][k], rel_tol=1e-9), (k, v, d["gains"][k])
     assert t["gains"]["controller.alpha"] != 0.0
     assert math.isclose(t["objective"]["tuned"], d["objective"]["tuned"], rel_tol=1e-9)
+    vt, vd = t["verification"]["fmu"], d["verification"]["fmu"]
+    assert vt["points"] == vd["points"] > 0
+    assert vt["notes"] == vd["notes"] and " 0 runs in windows" not in vt["notes"][0]
+    for k in ("objective", "max_force", "max_travel", "max_tyre_load"):
+        assert math.isclose(vt[k], vd[k], rel_tol=1e-9), (k, vt[k], vd[k])

@@ -202,7 +202,8 @@ def _harmonics(fmu, vrs, exp):
     controller/src/experiments/mod.rs), step for step: the added force
     ``amplitude·cos ωt`` on ``input``, held over each of 256 steps a period at its mid-step
     value and scaled for the hold; settling on steps of an eighth of a period without it;
-    then the first harmonics [re, im] of each output over ``periods`` periods."""
+    then the first harmonics [re, im] of each output over ``periods`` periods, or with
+    ``"reduce": "half_range"`` half of each output's peak-to-peak there."""
     omega, f0 = exp["omega"], exp["amplitude"]
     period = 2.0 * math.pi / omega
     h = period / LOOP_PER_PERIOD
@@ -224,9 +225,13 @@ def _harmonics(fmu, vrs, exp):
     rows, _ = _record(fmu, t, (periods + exp["periods"]) * period, h, outs, force)
     rows = rows[:-1]
     ts = [r[0] for r in rows]
+    columns = [[r[k + 1] for r in rows] for k in range(len(outs))]
+    if exp.get("reduce", "first_harmonic") == "half_range":
+        # Half the peak-to-peak of each column (motion that need not be periodic).
+        return {"half_ranges": [0.5 * (max(c) - min(c)) for c in columns]}
     out = []
-    for k in range(len(outs)):
-        a, b = _first_harmonic(ts, [r[k + 1] for r in rows], omega)
+    for c in columns:
+        a, b = _first_harmonic(ts, c, omega)
         out.append([a, -b])
     return {"harmonics": out}
 

@@ -325,7 +325,7 @@ pub fn run(
                 experiments::Outcome::Failed(why) => {
                     refuse!("α = {alpha} N/m, ω = {omega} rad/s: {why}")
                 }
-                experiments::Outcome::Harmonics(..) => {
+                experiments::Outcome::Harmonics(..) | experiments::Outcome::HalfRanges(..) => {
                     refuse!("α = {alpha} N/m, ω = {omega} rad/s: the back-end answered a steady-state experiment with harmonics")
                 }
             };

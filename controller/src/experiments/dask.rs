@@ -213,12 +213,14 @@ fn experiment_line(i: usize, e: &Experiment) -> Value {
         input,
         amplitude,
         outputs,
+        reduce,
     } = &e.measurement
     {
         line["kind"] = json!("harmonics");
         line["input"] = json!(input);
         line["amplitude"] = json!(amplitude);
         line["outputs"] = json!(outputs);
+        line["reduce"] = json!(reduce);
     }
     line
 }
@@ -293,6 +295,14 @@ fn parse_result(v: &Value) -> Option<(usize, Outcome)> {
         };
         let hs = hs.as_array()?.iter().map(c).collect::<Option<Vec<_>>>()?;
         return Some((i, Outcome::Harmonics(hs, warnings)));
+    }
+    if let Some(hs) = m.get("half_ranges") {
+        let hs = hs
+            .as_array()?
+            .iter()
+            .map(Value::as_f64)
+            .collect::<Option<Vec<_>>>()?;
+        return Some((i, Outcome::HalfRanges(hs, warnings)));
     }
     let h = |k: &str| -> Option<Harmonic> {
         let a = m.get(k)?.as_array()?;

@@ -48,9 +48,21 @@ pub enum Measurement {
         input: String,
         /// Its amplitude [N] (0: no added force).
         amplitude: f64,
-        /// The outputs whose first harmonics are measured.
+        /// The outputs measured.
         outputs: Vec<String>,
+        /// How each output's record is reduced.
+        reduce: Reduce,
     },
+}
+
+/// How a [`Measurement::Harmonics`] run reduces each output's record.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reduce {
+    /// The first harmonic ([`Outcome::Harmonics`]).
+    FirstHarmonic,
+    /// Half the peak-to-peak, for motion that need not be periodic ([`Outcome::HalfRanges`]).
+    HalfRange,
 }
 
 /// Owned parameter assignments of an experiment: (reals, integers).
@@ -76,6 +88,8 @@ pub enum Outcome {
     /// The first harmonics `a − i·b` of `y ≈ a cos ωt + b sin ωt` of each output of a
     /// [`Measurement::Harmonics`] run, and the warnings the FMU logged.
     Harmonics(Vec<Complex<f64>>, Vec<String>),
+    /// Half the peak-to-peak of each output of a [`Reduce::HalfRange`] run, and the warnings.
+    HalfRanges(Vec<f64>, Vec<String>),
     /// The FMU did not complete a step (a motion that grew to a bound, a budget, stiffness).
     Stopped(StepFailure),
     /// The FMU refused the experiment (its message), or the back-end could not run it.
@@ -86,7 +100,7 @@ impl Outcome {
     /// Why the experiment gave no measurement, in one line (`None` for a measurement).
     pub fn failure(&self) -> Option<String> {
         match self {
-            Outcome::Measured(..) | Outcome::Harmonics(..) => None,
+            Outcome::Measured(..) | Outcome::Harmonics(..) | Outcome::HalfRanges(..) => None,
             Outcome::Stopped(f) => Some(f.to_string()),
             Outcome::Failed(why) => Some(why.clone()),
         }
@@ -261,6 +275,7 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
             input,
             amplitude,
             outputs,
+            reduce,
         } => {
             let outputs: Vec<&str> = outputs.iter().map(String::as_str).collect();
             let run = HarmonicsRun {
@@ -274,7 +289,17 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
                 s.set_integers(&ints)?;
                 s.set_reals(&reals)?;
                 s.initialize(0.0, None)?;
-                harmonics_run(&mut s, &run, &outputs).map(Record::Harmonics)
+                match reduce {
+                    Reduce::FirstHarmonic => {
+                        harmonics_run(&mut s, &run, &outputs).map(Record::Harmonics)
+                    }
+                    Reduce::HalfRange => {
+                        let (_, columns) = harmonics_rows(&mut s, &run, &outputs)?;
+                        Ok(Record::HalfRanges(
+                            columns.iter().map(|c| half_range(c)).collect(),
+                        ))
+                    }
+                }
             })
         }
     };
@@ -289,6 +314,7 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
             match m {
                 Record::Steady(m) => Outcome::Measured(m, warnings),
                 Record::Harmonics(h) => Outcome::Harmonics(h, warnings),
+                Record::HalfRanges(h) => Outcome::HalfRanges(h, warnings),
             }
         }
         Err(FmuError::Step(f)) => Outcome::Stopped(f),
@@ -314,6 +340,17 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
 enum Record {
     Steady(Measured),
     Harmonics(Vec<Complex<f64>>),
+    HalfRanges(Vec<f64>),
+}
+
+/// Half the peak-to-peak of a record.
+pub fn half_range(y: &[f64]) -> f64 {
+    let (lo, hi) = y
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    0.5 * (hi - lo)
 }
 
 /// Communication steps per period of a [`harmonics_run`].

@@ -12,8 +12,7 @@
 use super::error::{Result, TuneError, While};
 use super::Gains;
 use crate::config::Config;
-use crate::experiments::{harmonics_rows, Experiment, HarmonicsRun, Measurement, Outcome};
-use crate::fmu::Fmu;
+use crate::experiments::{Experiment, Measurement, Outcome, Reduce};
 use crate::plants::PlantSystem;
 use crate::progress::Progress;
 use nalgebra::Complex;
@@ -580,141 +579,126 @@ impl RunHarmonics {
     }
 }
 
-/// First harmonics of the measured signal and the performance outputs in one FMU run: the
-/// road at `w`, the gains `g`, the added force `f0·cos ωt` (held over each of 256 steps per
-/// period at its mid-step value, its first harmonic corrected for the hold), from rest or from
-/// `initial` (dof positions and velocities at t = 0, this project's FMU).
-pub(crate) fn fmu_run(
-    fmu: &Fmu,
-    f: &FmuSampler,
-    cfg: &Config,
-    g: &Gains,
-    (w, f0): (f64, f64),
-    name: &str,
-    initial: Option<&(Vec<f64>, Vec<f64>)>,
-) -> Result<RunHarmonics> {
-    let n = &f.names;
-    let outs: Vec<&str> = std::iter::once(n.measured.0.as_str())
-        .chain(n.perf.iter().map(String::as_str))
-        .collect();
-    let run = FmuRun {
-        w,
-        f0,
-        name,
-        initial,
-        tolerances: None,
-    };
-    let (t, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, 8)?;
-    let harmonic = |k: usize| {
-        let (a, b) = crate::analysis::run::first_harmonic(&t, &columns[k], w);
-        C::new(a, -b)
-    };
-    Ok(RunHarmonics {
-        measured: harmonic(0),
-        perf: [1, 2, 3, 4].map(harmonic),
-    })
+/// One FMU run's set-up beyond the gains: road frequency, added force amplitude, settling
+/// time, periods measured, start state (dof positions and velocities at t = 0, this project's
+/// FMU), and the integrator's tolerances where they are not the configuration's (this
+/// project's FMU only).
+pub(crate) struct FmuRun<'a> {
+    pub w: f64,
+    pub f0: f64,
+    pub settle: f64,
+    pub periods: usize,
+    pub initial: Option<&'a (Vec<f64>, Vec<f64>)>,
+    pub tolerances: Option<qzs_model::integrator::Tolerances>,
 }
 
-/// Half the peak-to-peak of `body.x`, `actuator.g` and `suspension.travel` (this project's
-/// FMU) over `periods` periods after settling, from `initial`: motion that need not be
-/// periodic.
-pub(crate) fn fmu_extremes(
-    fmu: &Fmu,
-    f: &FmuSampler,
-    cfg: &Config,
-    g: &Gains,
-    (w, name): (f64, &str),
-    initial: &(Vec<f64>, Vec<f64>),
-    periods: usize,
-) -> Result<crate::plants::Extremes> {
-    let run = FmuRun {
-        w,
-        f0: 0.0,
-        name,
-        initial: Some(initial),
-        // The same integrator tolerances as the harmonic-balance side's measurement.
-        tolerances: Some(crate::plants::WINDOW_TOLERANCES),
-    };
-    let outs = [Var::BodyX, Var::ActuatorG, Var::SuspensionTravel].map(|v| v.name());
-    let (_, columns) = fmu_rows(fmu, f, cfg, g, &run, &outs, periods)?;
-    let half = |k: usize| {
-        let (lo, hi) = columns[k]
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
-        0.5 * (hi - lo)
-    };
-    Ok(crate::plants::Extremes {
-        body: half(0),
-        force: half(1),
-        travel: half(2),
-    })
-}
-
-/// One FMU run's set-up: road frequency, added force amplitude, instance name, start state,
-/// and the integrator's tolerances where they are not the configuration's (this project's FMU
-/// only).
-struct FmuRun<'a> {
-    w: f64,
-    f0: f64,
-    name: &'a str,
-    initial: Option<&'a (Vec<f64>, Vec<f64>)>,
-    tolerances: Option<qzs_model::integrator::Tolerances>,
-}
-
-/// The run of [`fmu_run`]: after settling, `measured` periods of `outs` (time, columns).
-fn fmu_rows(
-    fmu: &Fmu,
+/// The experiment of one black-box run at gains `g`: the configuration's values, the start
+/// state and tolerances of `run`, the gains, the road amplitude and frequency; the outputs
+/// `outputs` reduced by `reduce`.
+pub(crate) fn fmu_experiment(
     f: &FmuSampler,
     cfg: &Config,
     g: &Gains,
     run: &FmuRun<'_>,
-    outs: &[&str],
-    measured: usize,
-) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
-    let FmuRun {
-        w,
-        f0,
-        name,
-        initial,
-        tolerances,
-    } = *run;
-    let (n, settle) = (&f.names, f.settle);
-    let mut s = fmu.instantiate(name)?;
-    let (reals, ints) = cfg.assignments();
-    s.set_integers(&ints)?;
-    s.set_reals(&reals)?;
-    if let Some((x0, v0)) = initial {
+    outputs: Vec<String>,
+    reduce: Reduce,
+) -> Result<Experiment> {
+    let n = &f.names;
+    let (mut reals, integers) = Experiment::assignments_of(cfg);
+    if let Some((x0, v0)) = run.initial {
         // The start state is in the plant's dof order (harmonic balance's).
         let params = cfg.parameters()?;
         for (d, dof) in params.host().dofs().iter().enumerate() {
             let (xv, vv) = variables::initial_condition(dof.role);
-            s.set_reals(&[(xv.name(), x0[d]), (vv.name(), v0[d])])?;
+            reals.extend([
+                (xv.name().to_string(), x0[d]),
+                (vv.name().to_string(), v0[d]),
+            ]);
         }
     }
-    if let Some(t) = tolerances {
-        s.set_reals(&[
-            (Var::SolverRtol.name(), t.rtol),
-            (Var::SolverAtol.name(), t.atol),
-        ])?;
+    if let Some(t) = run.tolerances {
+        reals.extend([
+            (Var::SolverRtol.name().to_string(), t.rtol),
+            (Var::SolverAtol.name().to_string(), t.atol),
+        ]);
     }
-    let z0 = cfg.harmonic_road().z0;
-    s.set_reals(&[
-        (n.gains[0].as_str(), g[0]),
-        (n.gains[1].as_str(), g[1]),
-        (n.road_z0.as_str(), z0),
-        (n.road_omega.as_str(), w),
-    ])?;
-    s.initialize(0.0, None)?;
-    let run = HarmonicsRun {
-        omega: w,
-        settle,
-        periods: measured,
-        input: &n.force_input,
-        amplitude: f0,
-    };
-    Ok(harmonics_rows(&mut s, &run, outs)?)
+    reals.extend([
+        (n.gains[0].clone(), g[0]),
+        (n.gains[1].clone(), g[1]),
+        (n.road_z0.clone(), cfg.harmonic_road().z0),
+        (n.road_omega.clone(), run.w),
+    ]);
+    Ok(Experiment {
+        reals,
+        integers,
+        omega: run.w,
+        settle: run.settle,
+        periods: run.periods,
+        measurement: Measurement::Harmonics {
+            input: n.force_input.clone(),
+            amplitude: run.f0,
+            outputs,
+            reduce,
+        },
+    })
+}
+
+/// The measured signal and the performance outputs (the outputs of a run whose first
+/// harmonics [`RunHarmonics::of`] reads).
+pub(crate) fn loop_outputs(n: &FmuNames) -> Vec<String> {
+    std::iter::once(n.measured.0.clone())
+        .chain(n.perf.iter().cloned())
+        .collect()
+}
+
+impl RunHarmonics {
+    /// The first harmonics of a run measuring [`loop_outputs`].
+    pub(crate) fn of(h: &[C]) -> RunHarmonics {
+        RunHarmonics {
+            measured: h[0],
+            perf: [h[1], h[2], h[3], h[4]],
+        }
+    }
+}
+
+/// The outputs of a window run: body displacement, actuator force, suspension travel (this
+/// project's FMU).
+pub(crate) fn window_outputs() -> Vec<String> {
+    [Var::BodyX, Var::ActuatorG, Var::SuspensionTravel]
+        .map(|v| v.name().to_string())
+        .to_vec()
+}
+
+/// The outcomes of `experiments` through the sampler's runner, in order; `what` names them in
+/// errors.
+pub(crate) fn run_experiments(
+    f: &FmuSampler,
+    experiments: &[Experiment],
+    what: &str,
+    progress: Progress,
+) -> Result<Vec<Outcome>> {
+    let bar = progress.bar(what, experiments.len(), "runs");
+    let mut got: Vec<Option<Outcome>> = vec![None; experiments.len()];
+    f.runner
+        .run(&f.path, experiments, |i, o| {
+            got[i] = Some(o);
+            bar.inc(1);
+        })
+        .map_err(|e| TuneError::Refused(format!("{what}: {e}")))?;
+    bar.finish_and_clear();
+    Ok(got
+        .into_iter()
+        .map(|o| o.expect("the runner gives every result"))
+        .collect())
+}
+
+/// The failure of outcome `o` of a run at ω = `w` as an error.
+pub(crate) fn run_failed(what: &str, w: f64, o: &Outcome) -> TuneError {
+    TuneError::Refused(format!(
+        "{what}: the FMU run at ω = {w} rad/s failed: {}",
+        o.failure()
+            .unwrap_or_else(|| "it gave another kind of result".into())
+    ))
 }
 
 /// The loop identified from black-box FMU runs at gains `g` (two runs per frequency: the road
@@ -729,34 +713,32 @@ fn fmu(
     let n = &f.names;
     let sys = cfg.plant_at_rest()?;
     let (z0, f0, scale) = (sys.road.z0, probe_force(&sys), Scale::of(&sys));
-    let experiments = loop_experiments(f, cfg, g, z0, omegas, f0);
-    let bar = progress.bar("FMU samples", experiments.len(), "runs");
-    let mut got: Vec<Option<std::result::Result<Vec<C>, String>>> = vec![None; experiments.len()];
-    f.runner
-        .run(&f.path, &experiments, |i, o| {
-            got[i] = Some(match o {
-                Outcome::Harmonics(h, _) => Ok(h),
-                other => Err(other
-                    .failure()
-                    .unwrap_or_else(|| "not a harmonics result".into())),
-            });
-            bar.inc(1);
-        })
-        .map_err(|e| TuneError::Refused(format!("the FMU runs of --samples fmu: {e}")))?;
-    bar.finish_and_clear();
-    let harmonics = |k: usize| -> Result<RunHarmonics> {
-        let h = got[k].clone().expect("every result arrives");
-        let h = h.map_err(|why| {
-            TuneError::Refused(format!(
-                "--samples fmu: the FMU run at ω = {} rad/s ({}) failed: {why}",
-                omegas[k / 2],
-                if k % 2 == 0 { "road" } else { "added force" }
-            ))
-        })?;
-        Ok(RunHarmonics {
-            measured: h[0],
-            perf: [h[1], h[2], h[3], h[4]],
-        })
+    let mut experiments = vec![];
+    for &w in omegas {
+        for amplitude in [0.0, f0] {
+            let run = FmuRun {
+                w,
+                f0: amplitude,
+                settle: f.settle,
+                periods: 8,
+                initial: None,
+                tolerances: None,
+            };
+            experiments.push(fmu_experiment(
+                f,
+                cfg,
+                g,
+                &run,
+                loop_outputs(n),
+                Reduce::FirstHarmonic,
+            )?);
+        }
+    }
+    let what = "the FMU runs of --samples fmu";
+    let outcomes = run_experiments(f, &experiments, what, progress)?;
+    let harmonics = |k: usize| match &outcomes[k] {
+        Outcome::Harmonics(h, _) => Ok(RunHarmonics::of(h)),
+        o => Err(run_failed(what, omegas[k / 2], o)),
     };
     omegas
         .iter()
@@ -767,48 +749,6 @@ fn fmu(
             let t_y = pair(road.measured, probed.measured, n.measured.1);
             let t_o = Perf::ALL.map(|p| pair(road.perf(p), probed.perf(p), 1.0));
             Ok(LoopSample::from_closed(w, g, t_y, t_o, scale))
-        })
-        .collect()
-}
-
-/// The runs of [`fmu`]: per frequency, the road alone and with the added force `f0`, at gains
-/// `g` and road amplitude `z0`, each measuring the measured signal and the performance
-/// outputs over 8 periods.
-fn loop_experiments(
-    f: &FmuSampler,
-    cfg: &Config,
-    g: &Gains,
-    z0: f64,
-    omegas: &[f64],
-    f0: f64,
-) -> Vec<Experiment> {
-    let n = &f.names;
-    let (base, integers) = Experiment::assignments_of(cfg);
-    let outputs: Vec<String> = std::iter::once(n.measured.0.clone())
-        .chain(n.perf.iter().cloned())
-        .collect();
-    omegas
-        .iter()
-        .flat_map(|&w| {
-            let mut reals = base.clone();
-            reals.extend([
-                (n.gains[0].clone(), g[0]),
-                (n.gains[1].clone(), g[1]),
-                (n.road_z0.clone(), z0),
-                (n.road_omega.clone(), w),
-            ]);
-            [0.0, f0].map(|amplitude| Experiment {
-                reals: reals.clone(),
-                integers: integers.clone(),
-                omega: w,
-                settle: f.settle,
-                periods: 8,
-                measurement: Measurement::Harmonics {
-                    input: n.force_input.clone(),
-                    amplitude,
-                    outputs: outputs.clone(),
-                },
-            })
         })
         .collect()
 }

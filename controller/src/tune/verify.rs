@@ -8,10 +8,14 @@
 use super::error::{refuse, Result};
 use super::evaluate::{Evaluation, Evaluator};
 use super::road::{self, IsoRoad, RoadRun};
-use super::samples::{fmu_run, FmuNames, FmuSampler, Perf};
+use super::samples::{
+    fmu_experiment, loop_outputs, run_experiments, run_failed, window_outputs, FmuNames, FmuRun,
+    FmuSampler, Perf, RunHarmonics,
+};
 use super::{Gains, Objective, TuneSpec};
 use crate::analysis::freq::{describe, stable_states_at, stable_valid_peak, Curve, Event};
 use crate::config::Config;
+use crate::experiments::{Experiment, Outcome, Reduce};
 use crate::fmu::Fmu;
 use crate::plants::Param;
 use nalgebra::Complex;
@@ -354,7 +358,6 @@ fn fmu_check_one(
     g: &Gains,
     hb: Option<&Evaluation>,
 ) -> Result<Check> {
-    let fmu = Fmu::load(&f.path)?;
     let ours = f.names == FmuNames::default();
     let omegas = match hb {
         Some(e) => check_omegas(spec, e),
@@ -367,14 +370,15 @@ fn fmu_check_one(
         (Some(e), true) => e.non_periodic.iter().collect(),
         _ => vec![],
     };
-    // The first-harmonic runs and the window runs are independent: together, so that the
-    // cores stay busy.
-    let (runs, np) = rayon::join(
-        || first_harmonic_runs(&fmu, f, cfg, g, &jobs),
-        || window_runs(&fmu, f, cfg, g, &windows),
-    );
-    let mut runs = runs?;
-    runs.extend(np?);
+    // The first-harmonic runs and the window runs are independent: one batch, so that the
+    // cores (or the cluster's workers) stay busy.
+    let mut experiments = first_harmonic_experiments(f, cfg, g, &jobs)?;
+    experiments.extend(window_experiments(f, cfg, g, &windows)?);
+    let what = "the verification through the FMU";
+    let outcomes = run_experiments(f, &experiments, what, crate::progress::Progress::Hidden)?;
+    let (first, rest) = outcomes.split_at(jobs.len());
+    let mut runs = first_harmonic_runs(f, cfg, g, &jobs, first)?;
+    runs.extend(window_runs(cfg, &windows, rest)?);
     let notes = vec![if ours && curve.is_some() {
         format!("{} runs at {} frequencies, each started on a stable harmonic-balance state there (from rest where there is none), {:.0} s settling; {} runs in windows without a periodic state (half the peak-to-peak over 100 periods after 400, at rtol 1e-5 as the harmonic-balance side's)", runs.len(), omegas.len(), f.settle, windows.len())
     } else {
@@ -389,26 +393,50 @@ fn fmu_check_one(
 }
 
 /// One FMU run per job `(ω, start)`: the first harmonics after settling.
-fn first_harmonic_runs(
-    fmu: &Fmu,
+fn first_harmonic_experiments(
     f: &FmuSampler,
     cfg: &Config,
     g: &Gains,
     jobs: &[(f64, Option<StartState>)],
-) -> Result<Vec<Run>> {
-    let scale = super::samples::Scale::of_config(cfg)?;
-    jobs.par_iter()
-        .enumerate()
-        .map(|(i, (w, init))| {
-            let h = fmu_run(
-                fmu,
+) -> Result<Vec<Experiment>> {
+    jobs.iter()
+        .map(|(w, init)| {
+            let run = FmuRun {
+                w: *w,
+                f0: 0.0,
+                settle: f.settle,
+                periods: 8,
+                initial: init.as_ref(),
+                tolerances: None,
+            };
+            fmu_experiment(
                 f,
                 cfg,
                 g,
-                (*w, 0.0),
-                &format!("verify-{i}"),
-                init.as_ref(),
-            )?;
+                &run,
+                loop_outputs(&f.names),
+                Reduce::FirstHarmonic,
+            )
+        })
+        .collect()
+}
+
+/// The runs of [`first_harmonic_experiments`] from their outcomes.
+fn first_harmonic_runs(
+    f: &FmuSampler,
+    cfg: &Config,
+    g: &Gains,
+    jobs: &[(f64, Option<StartState>)],
+    outcomes: &[Outcome],
+) -> Result<Vec<Run>> {
+    let scale = super::samples::Scale::of_config(cfg)?;
+    jobs.iter()
+        .zip(outcomes)
+        .map(|((w, init), o)| {
+            let Outcome::Harmonics(h, _) = o else {
+                return Err(run_failed("the verification through the FMU", *w, o));
+            };
+            let h = RunHarmonics::of(h);
             let force = (Complex::new(g[0], w * g[1]) * h.measured).norm();
             let tyre = scale.tyre_load(*w, h.perf(Perf::Tyre));
             Ok(Run {
@@ -425,45 +453,58 @@ fn first_harmonic_runs(
         .collect()
 }
 
+/// The settling of a window run: that of the harmonic-balance side's simulation [s].
+fn window_settle(n: &super::evaluate::NonPeriodic) -> f64 {
+    super::evaluate::WINDOW_SETTLE_PERIODS as f64 * 2.0 * std::f64::consts::PI / n.omega
+}
+
 /// FMU runs inside the windows without a periodic state: half the peak-to-peak after the
-/// same settling as the harmonic-balance side's simulations.
-fn window_runs(
-    fmu: &Fmu,
+/// same settling, and at the same tolerances, as the harmonic-balance side's simulations.
+fn window_experiments(
     f: &FmuSampler,
     cfg: &Config,
     g: &Gains,
     windows: &[&super::evaluate::NonPeriodic],
+) -> Result<Vec<Experiment>> {
+    windows
+        .iter()
+        .map(|n| {
+            let run = FmuRun {
+                w: n.omega,
+                f0: 0.0,
+                settle: window_settle(n),
+                periods: super::evaluate::WINDOW_MEASURE_PERIODS,
+                initial: Some(&n.start),
+                tolerances: Some(crate::plants::WINDOW_TOLERANCES),
+            };
+            fmu_experiment(f, cfg, g, &run, window_outputs(), Reduce::HalfRange)
+        })
+        .collect()
+}
+
+/// The runs of [`window_experiments`] from their outcomes.
+fn window_runs(
+    cfg: &Config,
+    windows: &[&super::evaluate::NonPeriodic],
+    outcomes: &[Outcome],
 ) -> Result<Vec<Run>> {
     let z0 = cfg.harmonic_road().z0;
     windows
-        .par_iter()
-        .enumerate()
-        .map(|(i, n)| {
-            // The same settling as the harmonic-balance side's simulation.
-            let settle = super::evaluate::WINDOW_SETTLE_PERIODS as f64 * 2.0 * std::f64::consts::PI
-                / n.omega;
-            let same = FmuSampler {
-                settle,
-                ..f.clone()
+        .iter()
+        .zip(outcomes)
+        .map(|(n, o)| {
+            let Outcome::HalfRanges(e, _) = o else {
+                return Err(run_failed("the verification through the FMU", n.omega, o));
             };
-            let e = super::samples::fmu_extremes(
-                fmu,
-                &same,
-                cfg,
-                g,
-                (n.omega, &format!("verify-window-{i}")),
-                &n.start,
-                super::evaluate::WINDOW_MEASURE_PERIODS,
-            )?;
             Ok(Run {
                 omega: n.omega,
-                body: e.body / z0,
-                force: e.force,
-                travel: e.travel,
+                body: e[0] / z0,
+                force: e[1],
+                travel: e[2],
                 tyre: 0.0,
                 start: Some(n.start.clone()),
                 first_harmonic: false,
-                settle,
+                settle: window_settle(n),
             })
         })
         .collect()

@@ -241,7 +241,7 @@ fn draw_of(
                     warning = warnings.into_iter().next();
                 }
             }
-            Outcome::Harmonics(..) => {
+            Outcome::Harmonics(..) | Outcome::HalfRanges(..) => {
                 failure = failure.or(Some(
                     "the back-end answered a steady-state experiment with harmonics".into(),
                 ));

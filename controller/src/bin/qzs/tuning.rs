@@ -86,9 +86,9 @@ pub(crate) struct TuneArgs {
     /// FMU sampler: settling time per run [s].
     #[arg(long, default_value_t = 40.0)]
     settle: f64,
-    /// FMU sampler: run its FMU runs on Dask: `local` (a LocalCluster), `local:N`, or a
-    /// scheduler address `tcp://HOST:8786`; without a value `$QZS_DASK`, else `local`
-    /// (docs/dask.md). The verification runs in this process.
+    /// FMU sampler: run its FMU runs and the verification's on Dask: `local` (a LocalCluster),
+    /// `local:N`, or a scheduler address `tcp://HOST:8786`; without a value `$QZS_DASK`, else
+    /// `local` (docs/dask.md).
     #[arg(long, num_args = 0..=1, default_missing_value = "")]
     dask: Option<String>,
     /// Also write an SVG plot (transmissibility before/after, the limits' use) to this file.
@@ -345,7 +345,7 @@ pub(crate) fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune
         }
     };
     if a.dask.is_some() && a.samples != tune::samples::SamplerKind::Fmu {
-        anyhow::bail!("--dask runs the FMU runs of --samples fmu; with --samples {} there are none to send (the verification runs in this process)", sampler.name());
+        anyhow::bail!("--dask runs the FMU runs of --samples fmu; with --samples {} the tuning has none to send", sampler.name());
     }
     let limits = [
         (tune::Limit::MaxForce, a.max_force),
@@ -408,9 +408,14 @@ pub(crate) fn cmd_tune(a: TuneArgs) -> Result<()> {
         path,
         names: fmu_names(&a)?,
         settle: a.settle.max(60.0),
-        runner: qzs_controller::experiments::Runner::new(
-            qzs_controller::experiments::Backend::Threads,
-        ),
+        // The sampler's runner, so that with --dask the verification's runs go to the same
+        // cluster through the same client.
+        runner: match &spec.sampler {
+            tune::samples::Sampler::Fmu(f) => f.runner.clone(),
+            _ => qzs_controller::experiments::Runner::new(
+                qzs_controller::experiments::Backend::Threads,
+            ),
+        },
     };
     let ours = target.names == tune::samples::FmuNames::default();
     let (hb, hb_eval) = if ours {
