@@ -60,7 +60,8 @@ pub enum Format {
     /// Comma-separated values.
     Csv,
     /// JSON: an object with `title`, `columns`, `rows`, `notes` (and `settings` where
-    /// numerical settings apply); `qzs tune` prints its report instead (docs/tuning.md).
+    /// numerical settings apply); `qzs tune` and `qzs montecarlo` print their reports instead
+    /// (docs/tuning.md, docs/dask.md).
     Json,
 }
 

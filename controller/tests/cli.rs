@@ -253,3 +253,51 @@ fn negative_values_reach_the_range_checks_and_the_readme_spelling_parses() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_plot_that_is_not_svg_and_a_negative_band_are_refused_before_any_run() {
+    // Every --plot writes SVG: another extension is refused at parsing (nothing has run yet).
+    for args in [
+        &[
+            "montecarlo",
+            "--spread",
+            "configs/spread.toml",
+            "--draws",
+            "2",
+            "--plot",
+            "x.png",
+        ][..],
+        &["tune", "--plot", "t.pdf"][..],
+        &["freq", "--plot", "f.png"][..],
+    ] {
+        let o = qzs(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("ending in .svg"),
+            "{args:?}: {}",
+            stderr(&o)
+        );
+    }
+    // A negative band edge reaches the band's own check (not clap's "unexpected argument").
+    for (args, says) in [
+        (
+            &[
+                "montecarlo",
+                "--spread",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/spread.toml"),
+                "--draws",
+                "2",
+                "--band",
+                "-1,5",
+            ][..],
+            "--band -1,5: give 0 < ω_min < ω_max",
+        ),
+        (
+            &["tune", "--band", "-1,5"][..],
+            "--band: need 0 < ω_min < ω_max",
+        ),
+    ] {
+        let o = qzs(args);
+        assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -1,7 +1,7 @@
 //! The analysis commands (`run`, `design`, `force`, `freq`, `accuracy`, `simulate`, `figures`,
 //! `ssp`): one options struct and one function each.
 
-use super::units::frequency;
+use super::units::{frequency, svg_file};
 use super::{load_fmu, Common};
 use anyhow::{anyhow, bail, Result};
 use clap::Args;
@@ -71,7 +71,7 @@ pub(crate) struct ForceArgs {
     #[arg(long, default_value_t = 31)]
     points: usize,
     /// Also write an SVG plot to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE.svg", value_parser = svg_file)]
     plot: Option<PathBuf>,
 }
 
@@ -104,7 +104,7 @@ pub(crate) struct FreqArgs {
     #[arg(long)]
     no_stability: bool,
     /// Also write an SVG plot to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE.svg", value_parser = svg_file)]
     plot: Option<PathBuf>,
 }
 
@@ -129,7 +129,7 @@ pub(crate) struct AccuracyArgs {
     #[arg(long, default_value_t = 0.05)]
     tolerance: f64,
     /// Also write an SVG plot to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE.svg", value_parser = svg_file)]
     plot: Option<PathBuf>,
 }
 
@@ -156,7 +156,7 @@ pub(crate) struct SimulateArgs {
     #[arg(long)]
     road_csv: Option<PathBuf>,
     /// Also write an SVG plot to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE.svg", value_parser = svg_file)]
     plot: Option<PathBuf>,
 }
 

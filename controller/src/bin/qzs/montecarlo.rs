@@ -1,7 +1,7 @@
 //! `qzs montecarlo`: the robustness of a tuned design over parameter spread, on the threads
 //! or the Dask back-end (options, spec, run, output).
 
-use super::units::{force, frequency, length};
+use super::units::{force, frequency, length, svg_file};
 use super::Common;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -30,7 +30,7 @@ pub(crate) struct MonteCarloArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Band `ω_min,ω_max` of the steady-state runs [rad/s, or with a unit].
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_parser = frequency, default_values_t = [1.0, 40.0])]
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_hyphen_values = true, value_parser = frequency, default_values_t = [1.0, 40.0])]
     band: Vec<f64>,
     /// Number of band frequencies (log-spaced, both ends included).
     #[arg(long, default_value_t = 16)]
@@ -61,7 +61,7 @@ pub(crate) struct MonteCarloArgs {
     #[arg(long)]
     resume: bool,
     /// Write the distribution (ECDF) of the peak |X2|/z0, design against passive, as SVG.
-    #[arg(long, value_name = "FILE.svg")]
+    #[arg(long, value_name = "FILE.svg", value_parser = svg_file)]
     plot: Option<PathBuf>,
     /// The FMU (default: found as the other commands find it).
     #[arg(long)]
@@ -178,6 +178,12 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
             "{}",
             serde_json::to_string_pretty(&views::montecarlo::summary_json(&mc, &spec))?
         ),
+        Format::Csv => {
+            // The draws' count (the table's title) as a comment line first: CSV has no title.
+            let t = views::montecarlo::summary_table(&mc, &spec);
+            println!("# {}", t.title);
+            a.common.emit(&t);
+        }
         _ => a.common.emit(&views::montecarlo::summary_table(&mc, &spec)),
     }
     Ok(())

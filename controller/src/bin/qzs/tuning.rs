@@ -1,6 +1,6 @@
 //! `qzs tune`: its options, the spec built from them, the front and the scenarios, the report.
 
-use super::units::{force, frequency, length};
+use super::units::{force, frequency, length, svg_file};
 use super::Common;
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
@@ -25,7 +25,7 @@ pub(crate) struct TuneArgs {
     #[arg(long, value_name = "NAME=LO:HI")]
     bounds: Vec<String>,
     /// Band of the objective `ω_min,ω_max` [rad/s, or with a unit].
-    #[arg(long, value_delimiter = ',', num_args = 1.., value_parser = frequency, default_values_t = [tune::DEFAULT_BAND.0, tune::DEFAULT_BAND.1])]
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_hyphen_values = true, value_parser = frequency, default_values_t = [tune::DEFAULT_BAND.0, tune::DEFAULT_BAND.1])]
     band: Vec<f64>,
     /// Objective: `peak` (largest body transmissibility) or `rms` (measured on an ISO 8608
     /// road over the band, in time: docs/tuning.md).
@@ -92,7 +92,7 @@ pub(crate) struct TuneArgs {
     #[arg(long, num_args = 0..=1, default_missing_value = "")]
     dask: Option<String>,
     /// Also write an SVG plot (transmissibility before/after, the limits' use) to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE.svg", value_parser = svg_file)]
     plot: Option<PathBuf>,
     /// Write the configuration with the tuned gains to this TOML file.
     #[arg(long)]

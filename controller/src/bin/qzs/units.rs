@@ -53,3 +53,14 @@ pub(crate) fn length(s: &str) -> Result<f64, String> {
         "a length in m",
     )
 }
+
+/// A plot file: every `--plot` writes SVG, so its name ends in `.svg`.
+pub(crate) fn svg_file(s: &str) -> Result<std::path::PathBuf, String> {
+    let p = std::path::PathBuf::from(s);
+    match p.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("svg") => Ok(p),
+        _ => Err(format!(
+            "{s:?}: the plot is written as SVG, so give a file name ending in .svg"
+        )),
+    }
+}
