@@ -12,15 +12,9 @@ use std::path::Path;
 
 /// The first line: what a resumed run must match.
 pub fn settings_line(spec: &MonteCarloSpec, config: &str) -> String {
-    let spread: Vec<String> = spec
-        .spread
-        .entries
-        .iter()
-        .map(|(n, d)| format!("{n}={d:?}"))
-        .collect();
     format!(
         "# qzs montecarlo: seed {}, band {:?} rad/s, settle {} s, {} periods, spread {}, config {config}",
-        spec.seed, spec.omegas, spec.settle, spec.periods, spread.join("; ")
+        spec.seed, spec.omegas, spec.settle, spec.periods, spec.spread.describe()
     )
 }
 

@@ -1,6 +1,15 @@
 //! The spread of a Monte Carlo run: per FMU parameter a distribution, read from a TOML table
-//! `[spread."name"]`, and the draws, each a pure function of the seed and its index (so draw
-//! k is the same whatever the back-end, the worker count or a resume).
+//! `[spread."name"]`, optional correlated pairs (`[[correlation]]` tables: `pair = [A, B]`,
+//! `rho`), and the draws, each a pure function of the seed and its index (so draw k is the
+//! same whatever the back-end, the worker count or a resume).
+//!
+//! Correlation is a Gaussian copula: every parameter in a pair is drawn from a normal score
+//! `z` (standard normal), the scores of the correlated parameters are mixed by the Cholesky
+//! factor of their correlation matrix, and each score is mapped to its distribution (normal:
+//! `mean + sd·z`; uniform and relative: through the normal CDF Φ(z)). `rho` is the scores'
+//! correlation: the correlation of two normal parameters, and for two uniform ones a Pearson
+//! correlation of (6/π)·asin(rho/2). Parameters in no pair are drawn as without correlations,
+//! bit for bit.
 
 use crate::analysis::error::{refuse, Result};
 use qzs_model::variables::{self, Causality};
@@ -29,11 +38,16 @@ pub enum Dist {
     },
 }
 
-/// The distributions, by FMU parameter name (sorted by name).
+/// The distributions, by FMU parameter name (sorted by name), and their correlations.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Spread {
     /// `(name, distribution)`.
     pub entries: Vec<(String, Dist)>,
+    /// Correlated pairs: `(index, index, rho)` into `entries`, the first index the smaller.
+    pub correlations: Vec<(usize, usize, f64)>,
+    /// The correlated entries (ascending) and the lower Cholesky factor of their scores'
+    /// correlation matrix; empty without correlations.
+    copula: (Vec<usize>, nalgebra::DMatrix<f64>),
 }
 
 impl Spread {
@@ -59,29 +73,164 @@ impl Spread {
             refuse!("{origin}: [spread] names no parameter");
         }
         entries.sort_by(|a, b| a.0.cmp(&b.0));
-        Ok(Spread { entries })
+        let correlations = correlations_of(&doc, &entries, origin)?;
+        let copula = copula_of(&correlations, origin)?;
+        Ok(Spread {
+            entries,
+            correlations,
+            copula,
+        })
     }
 
     /// The parameter values of draw `k` under `seed`; `base(name)` is the configuration's
     /// value (for relative spreads).
     pub fn draw(&self, seed: u64, k: usize, base: impl Fn(&str) -> f64) -> Vec<f64> {
         let mut rng = SplitMix64::new(seed, k as u64);
-        self.entries
+        // Every parameter takes two uniforms, whatever its distribution, so adding a
+        // distribution of another kind does not shift the others' draws.
+        let uniforms: Vec<(f64, f64)> = self
+            .entries
             .iter()
-            .map(|(name, d)| {
-                // Every parameter takes two uniforms, whatever its distribution, so adding a
-                // distribution of another kind does not shift the others' draws.
-                let (u1, u2) = (rng.uniform(), rng.uniform());
-                match *d {
-                    Dist::Normal { mean, sd } => {
-                        let r = (-2.0 * (1.0 - u1).ln()).sqrt();
-                        mean + sd * r * (2.0 * std::f64::consts::PI * u2).cos()
-                    }
-                    Dist::Uniform { lo, hi } => lo + (hi - lo) * u1,
-                    Dist::Relative { fraction } => base(name) * (1.0 + fraction * (2.0 * u1 - 1.0)),
+            .map(|_| (rng.uniform(), rng.uniform()))
+            .collect();
+        // Box–Muller: the radius and the cosine, multiplied in the order of the draws made
+        // before correlations existed (the same bits).
+        let polar = |(u1, u2): (f64, f64)| {
+            (
+                (-2.0 * (1.0 - u1).ln()).sqrt(),
+                (2.0 * std::f64::consts::PI * u2).cos(),
+            )
+        };
+        let score = |u: (f64, f64)| {
+            let (r, c) = polar(u);
+            r * c
+        };
+        let mut out: Vec<f64> = self
+            .entries
+            .iter()
+            .zip(&uniforms)
+            .map(|((name, d), &(u1, u2))| match *d {
+                Dist::Normal { mean, sd } => {
+                    let (r, c) = polar((u1, u2));
+                    mean + sd * r * c
                 }
+                Dist::Uniform { lo, hi } => lo + (hi - lo) * u1,
+                Dist::Relative { fraction } => base(name) * (1.0 + fraction * (2.0 * u1 - 1.0)),
             })
-            .collect()
+            .collect();
+        let (members, l) = &self.copula;
+        if !members.is_empty() {
+            let z = nalgebra::DVector::from_iterator(
+                members.len(),
+                members.iter().map(|&i| score(uniforms[i])),
+            );
+            let x = l * z;
+            for (j, &i) in members.iter().enumerate() {
+                let (name, d) = &self.entries[i];
+                let p = 0.5 * libm::erfc(-x[j] / std::f64::consts::SQRT_2);
+                out[i] = match *d {
+                    Dist::Normal { mean, sd } => mean + sd * x[j],
+                    Dist::Uniform { lo, hi } => lo + (hi - lo) * p,
+                    Dist::Relative { fraction } => base(name) * (1.0 + fraction * (2.0 * p - 1.0)),
+                };
+            }
+        }
+        out
+    }
+
+    /// The spread in one line (the draws file's settings, which a resume must match).
+    pub fn describe(&self) -> String {
+        let mut parts: Vec<String> = self
+            .entries
+            .iter()
+            .map(|(n, d)| format!("{n}={d:?}"))
+            .collect();
+        for &(a, b, rho) in &self.correlations {
+            parts.push(format!(
+                "rho({}, {})={rho:?}",
+                self.entries[a].0, self.entries[b].0
+            ));
+        }
+        parts.join("; ")
+    }
+}
+
+/// The `[[correlation]]` tables of `doc`: each `pair = [A, B]` of two spread parameters and
+/// `rho` in (−1, 1), no pair twice.
+fn correlations_of(
+    doc: &toml::Table,
+    entries: &[(String, Dist)],
+    origin: &str,
+) -> Result<Vec<(usize, usize, f64)>> {
+    let Some(v) = doc.get("correlation") else {
+        return Ok(vec![]);
+    };
+    let how = "[[correlation]] tables, each pair = [\"A\", \"B\"] (two spread parameters) and rho in (-1, 1)";
+    let Some(tables) = v.as_array() else {
+        refuse!("{origin}: correlation: give {how}");
+    };
+    let mut out: Vec<(usize, usize, f64)> = vec![];
+    for (k, t) in tables.iter().enumerate() {
+        let place = format!("{origin}: correlation {}", k + 1);
+        let Some(t) = t.as_table() else {
+            refuse!("{place}: give {how}");
+        };
+        if let Some(key) = t.keys().find(|k| *k != "pair" && *k != "rho") {
+            refuse!("{place}: unknown key {key} (give pair and rho)");
+        }
+        let names: Vec<&str> = t
+            .get("pair")
+            .and_then(|p| p.as_array())
+            .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+            .unwrap_or_default();
+        let [a, b] = names[..] else {
+            refuse!("{place}: pair must name two parameters, pair = [\"A\", \"B\"]");
+        };
+        let index = |n: &str| -> Result<usize> {
+            match entries.iter().position(|e| e.0 == n) {
+                Some(i) => Ok(i),
+                None => refuse!("{place}: {n} has no [spread.\"{n}\"] table, so it has no distribution to correlate"),
+            }
+        };
+        let (i, j) = (index(a)?, index(b)?);
+        if i == j {
+            refuse!("{place}: pair names {a} twice");
+        }
+        let rho = t
+            .get("rho")
+            .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+        let Some(rho) = rho.filter(|r| r.is_finite() && r.abs() < 1.0) else {
+            refuse!("{place}: needs rho strictly between -1 and 1");
+        };
+        let (i, j) = (i.min(j), i.max(j));
+        if out.iter().any(|c| (c.0, c.1) == (i, j)) {
+            refuse!("{place}: the pair {a}, {b} is correlated twice");
+        }
+        out.push((i, j, rho));
+    }
+    Ok(out)
+}
+
+/// The copula of `correlations`: the correlated entries and the Cholesky factor of their
+/// correlation matrix, refused where the matrix is not positive definite.
+fn copula_of(
+    correlations: &[(usize, usize, f64)],
+    origin: &str,
+) -> Result<(Vec<usize>, nalgebra::DMatrix<f64>)> {
+    let mut members: Vec<usize> = correlations.iter().flat_map(|c| [c.0, c.1]).collect();
+    members.sort_unstable();
+    members.dedup();
+    let n = members.len();
+    let at = |i: usize| members.iter().position(|&m| m == i).expect("a member");
+    let mut r = nalgebra::DMatrix::<f64>::identity(n, n);
+    for &(i, j, rho) in correlations {
+        let (a, b) = (at(i), at(j));
+        r[(a, b)] = rho;
+        r[(b, a)] = rho;
+    }
+    match r.cholesky() {
+        Some(c) => Ok((members, c.l())),
+        None => refuse!("{origin}: the correlations cannot hold together (their correlation matrix is not positive definite): lower some rho"),
     }
 }
 
@@ -199,6 +348,89 @@ mod tests {
         assert!(draws.iter().all(|d| (1.0..3.0).contains(&d[1])));
         assert_eq!(s.draw(7, 123, |_| 0.0), draws[123]);
         assert_ne!(s.draw(8, 123, |_| 0.0), draws[123]);
+    }
+
+    #[test]
+    fn correlated_pairs_have_their_correlation_and_keep_the_others_draws() {
+        let base = "[spread.\"body.m\"]\ndist = \"normal\"\nmean = 1000.0\nsd = 100.0\n[spread.\"tyre.k\"]\ndist = \"uniform\"\nlo = 1.0\nhi = 3.0\n[spread.\"sensor.m\"]\ndist = \"normal\"\nmean = 5.0\nsd = 1.0\n";
+        let plain = Spread::parse(base, "t").unwrap();
+        let rho = 0.6;
+        let s = Spread::parse(
+            &format!("{base}[[correlation]]\npair = [\"body.m\", \"tyre.k\"]\nrho = {rho}\n"),
+            "t",
+        )
+        .unwrap();
+        let n = 40_000;
+        let draws: Vec<Vec<f64>> = (0..n).map(|k| s.draw(3, k, |_| 0.0)).collect();
+        // Entries sorted by name: body.m, sensor.m, tyre.k.
+        let col = |j: usize| draws.iter().map(|d| d[j]).collect::<Vec<f64>>();
+        let pearson = |x: &[f64], y: &[f64]| {
+            let (mx, my) = (
+                x.iter().sum::<f64>() / n as f64,
+                y.iter().sum::<f64>() / n as f64,
+            );
+            let c: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+            let vx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+            let vy: f64 = y.iter().map(|b| (b - my).powi(2)).sum();
+            c / (vx * vy).sqrt()
+        };
+        let (m, sm, k) = (col(0), col(1), col(2));
+        // A normal against a uniform through the Gaussian copula: the Pearson correlation is
+        // rho·√(3/π) (standard error about 0.004 here).
+        let expect = rho * (3.0 / std::f64::consts::PI).sqrt();
+        assert!(
+            (pearson(&m, &k) - expect).abs() < 0.02,
+            "{} vs {expect}",
+            pearson(&m, &k)
+        );
+        assert!(pearson(&m, &sm).abs() < 0.02);
+        // The marginals stay: the normal's mean and sd, the uniform's range and mean.
+        let mean = m.iter().sum::<f64>() / n as f64;
+        assert!((mean - 1000.0).abs() < 3.0);
+        assert!(k.iter().all(|v| (1.0..=3.0).contains(v)));
+        assert!((k.iter().sum::<f64>() / n as f64 - 2.0).abs() < 0.02);
+        // The parameter in no pair has the draws of the spread without correlations, bit for
+        // bit, and the settings line names the pair.
+        for i in [0, 17, 999] {
+            assert_eq!(s.draw(3, i, |_| 0.0)[1], plain.draw(3, i, |_| 0.0)[1]);
+        }
+        assert!(s.describe().contains("rho(body.m, tyre.k)=0.6"));
+        assert_eq!(plain.describe().matches("rho").count(), 0);
+    }
+
+    #[test]
+    fn bad_correlations_are_refused_with_the_place() {
+        let base = "[spread.\"body.m\"]\ndist = \"normal\"\nmean = 1.0\nsd = 1.0\n[spread.\"tyre.k\"]\ndist = \"normal\"\nmean = 1.0\nsd = 1.0\n[spread.\"sensor.m\"]\ndist = \"normal\"\nmean = 1.0\nsd = 1.0\n";
+        let pair = |a: &str, b: &str, rho: f64| {
+            format!("[[correlation]]\npair = [\"{a}\", \"{b}\"]\nrho = {rho}\n")
+        };
+        for (extra, says) in [
+            (
+                pair("body.m", "tyre.k", 1.0),
+                "rho strictly between -1 and 1",
+            ),
+            (pair("body.m", "body.c", 0.5), "body.c has no [spread"),
+            (pair("body.m", "body.m", 0.5), "names body.m twice"),
+            (
+                pair("body.m", "tyre.k", 0.5) + &pair("tyre.k", "body.m", 0.2),
+                "correlated twice",
+            ),
+            (
+                pair("body.m", "tyre.k", 0.9)
+                    + &pair("tyre.k", "sensor.m", 0.9)
+                    + &pair("body.m", "sensor.m", -0.9),
+                "not positive definite",
+            ),
+            (
+                "[[correlation]]\npair = [\"body.m\"]\nrho = 0.5\n".into(),
+                "two parameters",
+            ),
+        ] {
+            let e = Spread::parse(&format!("{base}{extra}"), "s.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(says), "{extra}: {e}");
+        }
     }
 
     #[test]
