@@ -57,6 +57,13 @@ impl Spread {
             Ok(d) => d,
             Err(e) => refuse!("{origin}: not TOML: {e}"),
         };
+        if let Some(key) = doc.keys().find(|k| *k != "spread" && *k != "correlation") {
+            let hint = ["spread", "correlation"]
+                .into_iter()
+                .find(|known| strsim::levenshtein(known, key) <= 3)
+                .map_or(String::new(), |known| format!(" (did you mean {known}?)"));
+            refuse!("{origin}: unknown table or key {key}{hint}: a spread has [spread.\"NAME\"] tables and optional [[correlation]] tables");
+        }
         let Some(toml::Value::Table(spread)) = doc.get("spread") else {
             refuse!("{origin}: no [spread.\"NAME\"] table (one per FMU parameter, e.g. [spread.\"body.m\"] dist = \"normal\", mean = 1000.0, sd = 100.0)");
         };
@@ -74,7 +81,7 @@ impl Spread {
         }
         entries.sort_by(|a, b| a.0.cmp(&b.0));
         let correlations = correlations_of(&doc, &entries, origin)?;
-        let copula = copula_of(&correlations, origin)?;
+        let copula = copula_of(&correlations, &entries, origin)?;
         Ok(Spread {
             entries,
             correlations,
@@ -196,12 +203,16 @@ fn correlations_of(
         if i == j {
             refuse!("{place}: pair names {a} twice");
         }
-        let rho = t
-            .get("rho")
-            .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
-        let Some(rho) = rho.filter(|r| r.is_finite() && r.abs() < 1.0) else {
-            refuse!("{place}: needs rho strictly between -1 and 1");
+        let rho = match t.get("rho") {
+            None => refuse!("{place}: needs rho = a number strictly between -1 and 1"),
+            Some(v) => match v.as_float().or(v.as_integer().map(|i| i as f64)) {
+                Some(r) => r,
+                None => refuse!("{place}: rho = {v} is not a number"),
+            },
         };
+        if !(rho.is_finite() && rho.abs() < 1.0) {
+            refuse!("{place}: rho = {rho} must be strictly between -1 and 1");
+        }
         let (i, j) = (i.min(j), i.max(j));
         if out.iter().any(|c| (c.0, c.1) == (i, j)) {
             refuse!("{place}: the pair {a}, {b} is correlated twice");
@@ -215,6 +226,7 @@ fn correlations_of(
 /// correlation matrix, refused where the matrix is not positive definite.
 fn copula_of(
     correlations: &[(usize, usize, f64)],
+    entries: &[(String, Dist)],
     origin: &str,
 ) -> Result<(Vec<usize>, nalgebra::DMatrix<f64>)> {
     let mut members: Vec<usize> = correlations.iter().flat_map(|c| [c.0, c.1]).collect();
@@ -230,7 +242,13 @@ fn copula_of(
     }
     match r.cholesky() {
         Some(c) => Ok((members, c.l())),
-        None => refuse!("{origin}: the correlations cannot hold together (their correlation matrix is not positive definite): lower some rho"),
+        None => {
+            let pairs: Vec<String> = correlations
+                .iter()
+                .map(|&(i, j, rho)| format!("{}–{} {rho}", entries[i].0, entries[j].0))
+                .collect();
+            refuse!("{origin}: the correlations {} cannot hold together (their correlation matrix is not positive definite): lower some rho", pairs.join(", "))
+        }
     }
 }
 
@@ -407,7 +425,7 @@ mod tests {
         for (extra, says) in [
             (
                 pair("body.m", "tyre.k", 1.0),
-                "rho strictly between -1 and 1",
+                "rho = 1 must be strictly between -1 and 1",
             ),
             (pair("body.m", "body.c", 0.5), "body.c has no [spread"),
             (pair("body.m", "body.m", 0.5), "names body.m twice"),
@@ -424,6 +442,18 @@ mod tests {
             (
                 "[[correlation]]\npair = [\"body.m\"]\nrho = 0.5\n".into(),
                 "two parameters",
+            ),
+            (
+                "[[correlation]]\npair = [\"body.m\", \"tyre.k\"]\n".into(),
+                "needs rho = a number",
+            ),
+            (
+                "[[correlation]]\npair = [\"body.m\", \"tyre.k\"]\nrho = \"0.3\"\n".into(),
+                "rho = \"0.3\" is not a number",
+            ),
+            (
+                "[[correlations]]\npair = [\"body.m\", \"tyre.k\"]\nrho = 0.3\n".into(),
+                "unknown table or key correlations (did you mean correlation?)",
             ),
         ] {
             let e = Spread::parse(&format!("{base}{extra}"), "s.toml")
@@ -453,7 +483,11 @@ mod tests {
                 "[spread.\"body.x\"]\ndist = \"relative\"\nfraction = 0.1",
                 "not a parameter",
             ),
-            ("x = 1", "no [spread"),
+            ("x = 1", "unknown table or key x"),
+            (
+                "[[correlation]]\npair = [\"body.m\", \"tyre.k\"]\nrho = 0.3",
+                "no [spread",
+            ),
         ] {
             let e = Spread::parse(text, "s.toml").unwrap_err().to_string();
             assert!(e.contains(says), "{text}: {e}");

@@ -20,7 +20,8 @@ pub(crate) struct MonteCarloArgs {
     #[command(flatten)]
     common: Common,
     /// The spread: TOML with a `[spread."NAME"]` table per FMU parameter (`dist = "normal"`
-    /// with mean, sd; `"uniform"` with lo, hi; `"relative"` with fraction).
+    /// with mean, sd; `"uniform"` with lo, hi; `"relative"` with fraction), and optional
+    /// `[[correlation]]` tables (`pair = ["A", "B"]`, `rho`; docs/dask.md).
     #[arg(long, value_name = "FILE")]
     spread: PathBuf,
     /// Number of draws.
