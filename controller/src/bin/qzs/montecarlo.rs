@@ -31,7 +31,7 @@ pub(crate) struct MonteCarloArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Band `ω_min,ω_max` of the steady-state runs [rad/s, or with a unit].
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_hyphen_values = true, value_parser = frequency, default_values_t = [1.0, 40.0])]
+    #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, value_parser = frequency, default_values_t = [1.0, 40.0])]
     band: Vec<f64>,
     /// Number of band frequencies (log-spaced, both ends included).
     #[arg(long, default_value_t = 16)]

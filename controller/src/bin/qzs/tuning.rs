@@ -25,7 +25,7 @@ pub(crate) struct TuneArgs {
     #[arg(long, value_name = "NAME=LO:HI")]
     bounds: Vec<String>,
     /// Band of the objective `ω_min,ω_max` [rad/s, or with a unit].
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_hyphen_values = true, value_parser = frequency, default_values_t = [tune::DEFAULT_BAND.0, tune::DEFAULT_BAND.1])]
+    #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, value_parser = frequency, default_values_t = [tune::DEFAULT_BAND.0, tune::DEFAULT_BAND.1])]
     band: Vec<f64>,
     /// Objective: `peak` (largest body transmissibility) or `rms` (measured on an ISO 8608
     /// road over the band, in time: docs/tuning.md).
