@@ -322,12 +322,7 @@ pub fn run(
             let outcome = match o.expect("run_all gives every result") {
                 experiments::Outcome::Measured(m, _) => Outcome::Measured(m),
                 experiments::Outcome::Stopped(f) => Outcome::Stopped(f),
-                experiments::Outcome::Failed(why) => {
-                    refuse!("α = {alpha} N/m, ω = {omega} rad/s: {why}")
-                }
-                experiments::Outcome::Harmonics(..) | experiments::Outcome::HalfRanges(..) => {
-                    refuse!("α = {alpha} N/m, ω = {omega} rad/s: the back-end answered a steady-state experiment with harmonics")
-                }
+                other => refuse!("α = {alpha} N/m, ω = {omega} rad/s: {}", other.unexpected()),
             };
             Ok(HarmonicPoint {
                 alpha,

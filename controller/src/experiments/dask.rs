@@ -60,19 +60,8 @@ pub fn run(
     on_result: &mut dyn FnMut(usize, Outcome),
 ) -> Result<(), ExperimentError> {
     let mut session = Session::start(fmu, target)?;
-    match session.run(experiments, on_result) {
-        Ok(()) => session.finish(),
-        // The client's exit status and stderr add why, unless its error line said it.
-        Err(ExperimentError::Dask(m)) => match session.finish() {
-            Err(ExperimentError::Dask(f))
-                if f != m && !f.starts_with("the client did not end cleanly (exit status: 3") =>
-            {
-                Err(ExperimentError::Dask(format!("{m} ({f})")))
-            }
-            _ => Err(ExperimentError::Dask(m)),
-        },
-        Err(e) => Err(e),
-    }
+    session.run(experiments, on_result)?;
+    session.finish()
 }
 
 /// A client that stays up over several runs (the tuner's evaluations): one cluster, the FMU
@@ -138,20 +127,36 @@ impl Session {
         // The client reads a whole group before it answers, so the write cannot block on it.
         let sent = self.send(&group);
         let read = read_results(&mut self.stdout, experiments.len(), on_result);
-        match (sent, read) {
-            (_, Ok(())) => Ok(()),
-            (Err(e), Err(_)) => Err(e),
-            (_, Err(m)) => Err(ExperimentError::Dask(m)),
-        }
+        let Err(m) = read else {
+            return Ok(());
+        };
+        // The run failed: the client is done. Its exit adds why, unless its error line (exit
+        // status 3) said it.
+        let exit = self.close()?;
+        let m = match sent {
+            Err(ExperimentError::Dask(e)) => e,
+            _ => m,
+        };
+        let why = exit
+            .account()
+            .filter(|_| exit.error.is_some() || exit.status.code() != Some(3));
+        Err(ExperimentError::Dask(match why {
+            Some(why) if why != m => format!("{m} ({why})"),
+            _ => m,
+        }))
     }
 
     /// Closes the client's input and waits for it; its exit status and stderr say whether it
     /// ended cleanly.
     pub fn finish(mut self) -> Result<(), ExperimentError> {
-        self.close()
+        match self.close()?.account() {
+            None => Ok(()),
+            Some(why) => Err(ExperimentError::Dask(why)),
+        }
     }
 
-    fn close(&mut self) -> Result<(), ExperimentError> {
+    /// Closes the client's input and waits for it to end.
+    fn close(&mut self) -> Result<ClientExit, ExperimentError> {
         drop(self.stdin.take());
         let status = self
             .child
@@ -165,21 +170,43 @@ impl Session {
         // Whatever the client said last (an error line) is on stdout.
         let mut rest = String::new();
         let _ = self.stdout.read_to_string(&mut rest);
-        let said = rest
+        let error = rest
             .lines()
             .filter_map(|l| serde_json::from_str::<Value>(l).ok())
             .find_map(|v| v.get("error").and_then(Value::as_str).map(String::from));
-        match (status.success(), said) {
-            (true, _) => Ok(()),
-            (false, Some(m)) => Err(ExperimentError::Dask(m)),
-            (false, None) if status.code() == Some(3) || tail(&stderr).is_empty() => Err(
-                ExperimentError::Dask(format!("the client did not end cleanly ({status})")),
-            ),
-            (false, None) => Err(ExperimentError::Dask(format!(
-                "the client did not end cleanly ({status}: {})",
-                tail(&stderr)
-            ))),
+        Ok(ClientExit {
+            status,
+            error,
+            stderr,
+        })
+    }
+}
+
+/// How the client ended: its exit status, an error line it wrote after the last one read,
+/// its stderr.
+struct ClientExit {
+    status: std::process::ExitStatus,
+    error: Option<String>,
+    stderr: String,
+}
+
+impl ClientExit {
+    /// Why it did not end cleanly (`None` when it did): its error line, else its exit status
+    /// with the end of its stderr (not for exit status 3, whose error line says everything).
+    fn account(&self) -> Option<String> {
+        if self.status.success() {
+            return None;
         }
+        if let Some(m) = &self.error {
+            return Some(m.clone());
+        }
+        let status = self.status;
+        Some(match tail(&self.stderr) {
+            t if t.is_empty() || status.code() == Some(3) => {
+                format!("the client did not end cleanly ({status})")
+            }
+            t => format!("the client did not end cleanly ({status}: {t})"),
+        })
     }
 }
 

@@ -40,7 +40,7 @@ pub enum Measurement {
     /// The steady state of `qzs run` ([`harmonic_point`]; this project's FMU: `road.omega` is
     /// set to the experiment's ω).
     Steady,
-    /// The tuner's loop-identification run on any FMU ([`harmonics_run`]): the first
+    /// The tuner's loop-identification run on any FMU ([`loop_record`]): the first
     /// harmonics of `outputs`, with the added force `amplitude·cos ωt` on `input`. The road
     /// frequency is one of the reals.
     Harmonics {
@@ -104,6 +104,15 @@ impl Outcome {
             Outcome::Stopped(f) => Some(f.to_string()),
             Outcome::Failed(why) => Some(why.clone()),
         }
+    }
+
+    /// Why this is not the result its experiment's kind asks for, in one line: its
+    /// [`Outcome::failure`], or that it is a result of another kind (for the caller who got a
+    /// result other than the one it expected).
+    pub fn unexpected(&self) -> String {
+        self.failure().unwrap_or_else(|| {
+            "the back-end answered with a result of another kind than the experiment's".into()
+        })
     }
 }
 
@@ -276,32 +285,12 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
             amplitude,
             outputs,
             reduce,
-        } => {
-            let outputs: Vec<&str> = outputs.iter().map(String::as_str).collect();
-            let run = HarmonicsRun {
-                omega: e.omega,
-                settle: e.settle,
-                periods: e.periods,
-                input,
-                amplitude: *amplitude,
-            };
-            fmu.instantiate(&name).and_then(|mut s| {
-                s.set_integers(&ints)?;
-                s.set_reals(&reals)?;
-                s.initialize(0.0, None)?;
-                match reduce {
-                    Reduce::FirstHarmonic => {
-                        harmonics_run(&mut s, &run, &outputs).map(Record::Harmonics)
-                    }
-                    Reduce::HalfRange => {
-                        let (_, columns) = harmonics_rows(&mut s, &run, &outputs)?;
-                        Ok(Record::HalfRanges(
-                            columns.iter().map(|c| half_range(c)).collect(),
-                        ))
-                    }
-                }
-            })
-        }
+        } => fmu.instantiate(&name).and_then(|mut s| {
+            s.set_integers(&ints)?;
+            s.set_reals(&reals)?;
+            s.initialize(0.0, None)?;
+            loop_record(&mut s, e, (input, *amplitude), outputs, *reduce)
+        }),
     };
     let logged = MessageLog::global().take_instance(&name);
     match result {
@@ -344,7 +333,7 @@ enum Record {
 }
 
 /// Half the peak-to-peak of a record.
-pub fn half_range(y: &[f64]) -> f64 {
+fn half_range(y: &[f64]) -> f64 {
     let (lo, hi) = y
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
@@ -353,55 +342,28 @@ pub fn half_range(y: &[f64]) -> f64 {
     0.5 * (hi - lo)
 }
 
-/// Communication steps per period of a [`harmonics_run`].
-pub const LOOP_PER_PERIOD: f64 = 256.0;
+/// Communication steps per period of a [`Measurement::Harmonics`] run.
+const LOOP_PER_PERIOD: f64 = 256.0;
 
-/// The settings of a [`harmonics_run`].
-pub struct HarmonicsRun<'a> {
-    /// Road frequency ω [rad/s].
-    pub omega: f64,
-    /// Settling time [s] (rounded up to whole periods).
-    pub settle: f64,
-    /// Periods measured.
-    pub periods: usize,
-    /// The force input's name.
-    pub input: &'a str,
-    /// The added force's amplitude [N] (0: none).
-    pub amplitude: f64,
-}
-
-/// On an initialised instance: the added force `amplitude·cos ωt` on `input` (held over each
-/// of [`LOOP_PER_PERIOD`] steps a period at its mid-step value, scaled by the hold's first
-/// harmonic so that the applied force's first harmonic is the amplitude); settling for
-/// `settle` s (whole periods; on steps of an eighth of a period, the FMU's integrator
-/// controlling its own, without an added force); then `outputs` over `periods` periods.
-/// Returns each output's first harmonic `a − i·b` (phase relative to `cos ωt`).
-pub fn harmonics_run(
+/// A [`Measurement::Harmonics`] run of `e` on an initialised instance: the added force
+/// `f0·cos ωt` on `input` (held over each of [`LOOP_PER_PERIOD`] steps a period at its
+/// mid-step value, scaled by the hold's first harmonic so that the applied force's first
+/// harmonic is the amplitude); settling for `e.settle` s (whole periods; on steps of an eighth
+/// of a period, the FMU's integrator controlling its own, without an added force); then the
+/// outputs over `e.periods` periods, each reduced to its first harmonic `a − i·b` (phase
+/// relative to `cos ωt`) or to half its peak-to-peak.
+fn loop_record(
     s: &mut crate::fmu::Session<'_>,
-    run: &HarmonicsRun<'_>,
-    outputs: &[&str],
-) -> Result<Vec<Complex<f64>>, FmuError> {
-    let (t, columns) = harmonics_rows(s, run, outputs)?;
-    Ok(columns
-        .iter()
-        .map(|y| {
-            let (a, b) = crate::analysis::run::first_harmonic(&t, y, run.omega);
-            Complex::new(a, -b)
-        })
-        .collect())
-}
-
-/// The rows of [`harmonics_run`]: time and one column per output over the measured periods.
-pub fn harmonics_rows(
-    s: &mut crate::fmu::Session<'_>,
-    run: &HarmonicsRun<'_>,
-    outputs: &[&str],
-) -> Result<(Vec<f64>, Vec<Vec<f64>>), FmuError> {
-    let (w, f0) = (run.omega, run.amplitude);
+    e: &Experiment,
+    (input, f0): (&str, f64),
+    outputs: &[String],
+    reduce: Reduce,
+) -> Result<Record, FmuError> {
+    let w = e.omega;
     let period = 2.0 * std::f64::consts::PI / w;
     let h = period / LOOP_PER_PERIOD;
     let hold = (w * h / 2.0).sin() / (w * h / 2.0);
-    let input = s.fmu().input(run.input)?;
+    let input = s.fmu().input(input)?;
     let mut force = |sess: &mut crate::fmu::Session<'_>, end: f64| {
         if f0 == 0.0 {
             return Ok(());
@@ -414,20 +376,25 @@ pub fn harmonics_rows(
     } else {
         h
     };
-    let periods = (run.settle / period).ceil();
+    let periods = (e.settle / period).ceil();
     s.record_with(&[], periods * period, settle_h, &mut force)?;
-    let rows = s.record_with(
-        outputs,
-        (periods + run.periods as f64) * period,
-        h,
-        &mut force,
-    )?;
+    let names: Vec<&str> = outputs.iter().map(String::as_str).collect();
+    let end = (periods + e.periods as f64) * period;
+    let rows = s.record_with(&names, end, h, &mut force)?;
     let rows = &rows[..rows.len() - 1];
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-    let columns = (0..outputs.len())
-        .map(|k| rows.iter().map(|r| r[k + 1]).collect())
-        .collect();
-    Ok((t, columns))
+    let columns = (0..names.len()).map(|k| rows.iter().map(|r| r[k + 1]).collect::<Vec<f64>>());
+    Ok(match reduce {
+        Reduce::FirstHarmonic => Record::Harmonics(
+            columns
+                .map(|y| {
+                    let (a, b) = crate::analysis::run::first_harmonic(&t, &y, w);
+                    Complex::new(a, -b)
+                })
+                .collect(),
+        ),
+        Reduce::HalfRange => Record::HalfRanges(columns.map(|y| half_range(&y)).collect()),
+    })
 }
 
 /// An FMU error with its causes, in one line.

@@ -696,8 +696,7 @@ pub(crate) fn run_experiments(
 pub(crate) fn run_failed(what: &str, w: f64, o: &Outcome) -> TuneError {
     TuneError::Refused(format!(
         "{what}: the FMU run at ω = {w} rad/s failed: {}",
-        o.failure()
-            .unwrap_or_else(|| "it gave another kind of result".into())
+        o.unexpected()
     ))
 }
 

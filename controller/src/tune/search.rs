@@ -52,6 +52,35 @@ struct Log {
     boundary_walks: usize,
 }
 
+impl Log {
+    /// An empty record with `budget` evaluations to spend.
+    fn new(budget: usize) -> Log {
+        Log {
+            iterations: vec![],
+            budget,
+            warnings: vec![],
+            model_failures: 0,
+            descents: 0,
+            boundary_moves: 0,
+            boundary_walks: 0,
+        }
+    }
+}
+
+/// The scan's points as the result reports them.
+fn scan_points(spec: &TuneSpec, scanned: &[Arc<Evaluation>]) -> Vec<ScanPoint> {
+    scanned
+        .iter()
+        .map(|e| ScanPoint {
+            gains: e.gains,
+            objective: e.objective,
+            feasible: e.feasible(spec),
+            windows_skipped: e.cut.is_some(),
+            cut: e.cut,
+        })
+        .collect()
+}
+
 /// Tunes the gains of `spec` on `cfg`: scan, refine, probe (see the module documentation).
 pub fn tune(spec: &TuneSpec, cfg: &Config, progress: Progress) -> Result<Tuned> {
     spec.validate(cfg)?;
@@ -77,15 +106,7 @@ pub fn tune_with(
             start.reason.clone().unwrap_or_default()
         );
     }
-    let mut log = Log {
-        iterations: vec![],
-        budget: spec.max_iterations,
-        warnings: vec![],
-        model_failures: 0,
-        descents: 0,
-        boundary_moves: 0,
-        boundary_walks: 0,
-    };
+    let mut log = Log::new(spec.max_iterations);
     let scanned = scan(spec, ev, &start, progress)?;
     let mut best = start.clone();
     for e in &scanned {
@@ -116,16 +137,7 @@ pub fn tune_with(
     Ok(Tuned {
         start,
         best,
-        scan: scanned
-            .iter()
-            .map(|e| ScanPoint {
-                gains: e.gains,
-                objective: e.objective,
-                feasible: e.feasible(spec),
-                windows_skipped: e.cut.is_some(),
-                cut: e.cut,
-            })
-            .collect(),
+        scan: scan_points(spec, &scanned),
         iterations: log.iterations,
         optimality,
         evaluations: ev.points(),

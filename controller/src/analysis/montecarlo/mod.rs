@@ -241,13 +241,8 @@ fn draw_of(
                     warning = warnings.into_iter().next();
                 }
             }
-            Outcome::Harmonics(..) | Outcome::HalfRanges(..) => {
-                failure = failure.or(Some(
-                    "the back-end answered a steady-state experiment with harmonics".into(),
-                ));
-            }
             other => {
-                failure = failure.or(other.failure());
+                failure = failure.or(Some(other.unexpected()));
             }
         }
     }

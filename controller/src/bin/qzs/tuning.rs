@@ -385,6 +385,60 @@ pub(crate) fn tune_spec(a: &TuneArgs, fmu_path: &std::path::Path) -> Result<tune
     })
 }
 
+/// The FMU the result is verified through: the tuned FMU with at least 60 s settling, on the
+/// sampler's runner, so that with --dask the verification's runs go to the same cluster
+/// through the same client.
+fn verification_target(
+    a: &TuneArgs,
+    path: std::path::PathBuf,
+    spec: &tune::TuneSpec,
+) -> Result<tune::samples::FmuSampler> {
+    Ok(tune::samples::FmuSampler {
+        path,
+        names: fmu_names(a)?,
+        settle: a.settle.max(60.0),
+        runner: match &spec.sampler {
+            tune::samples::Sampler::Fmu(f) => f.runner.clone(),
+            _ => qzs_controller::experiments::Runner::new(
+                qzs_controller::experiments::Backend::Threads,
+            ),
+        },
+    })
+}
+
+/// The verification of `tuned` by harmonic balance (this project's FMU only) and through
+/// `target`; the start's objective by harmonic balance (the sampler's where harmonic balance
+/// does not apply); the harmonic-balance evaluation of the result.
+fn verify(
+    target: &tune::samples::FmuSampler,
+    spec: &tune::TuneSpec,
+    cfg: &qzs_controller::config::Config,
+    tuned: &tune::Tuned,
+) -> Result<(
+    tune::verify::Verification,
+    f64,
+    Option<tune::evaluate::Evaluation>,
+)> {
+    let ours = target.names == tune::samples::FmuNames::default();
+    let (hb, hb_eval) = if ours {
+        let (c, e) = tune::verify::hb_check(spec, cfg, &tuned.gains(), Some(&tuned.best))?;
+        (c, Some(e))
+    } else {
+        (tune::verify::Check { objective: f64::NAN, peak_omega: f64::NAN, max_force: f64::NAN, max_travel: f64::NAN, max_tyre_load: f64::NAN, points: 0, runs: vec![], notes: vec!["skipped: harmonic balance verifies this project's model, and the FMU is driven by other variable names".into()] }, None)
+    };
+    let hb_before = match (&spec.sampler, ours) {
+        (tune::samples::Sampler::Hb, _) => tuned.start.objective,
+        (_, true) => {
+            tune::verify::hb_check(spec, cfg, &tuned.start.gains, None)?
+                .0
+                .objective
+        }
+        (_, false) => tuned.start.objective,
+    };
+    let fmu = tune::verify::fmu_check(target, spec, cfg, &tuned.gains(), hb_eval.as_ref())?;
+    Ok((tune::verify::Verification { hb, fmu }, hb_before, hb_eval))
+}
+
 pub(crate) fn cmd_tune(a: TuneArgs) -> Result<()> {
     let cfg = a.common.config()?;
     let path = fmu::locate(a.fmu.as_deref())?;
@@ -404,42 +458,13 @@ pub(crate) fn cmd_tune(a: TuneArgs) -> Result<()> {
     }
     let tuned = tune::tune(&spec, &cfg, Progress::Shown)?;
     let bar = Progress::Shown.spinner("verifying by harmonic balance and through the FMU");
-    let target = tune::samples::FmuSampler {
-        path,
-        names: fmu_names(&a)?,
-        settle: a.settle.max(60.0),
-        // The sampler's runner, so that with --dask the verification's runs go to the same
-        // cluster through the same client.
-        runner: match &spec.sampler {
-            tune::samples::Sampler::Fmu(f) => f.runner.clone(),
-            _ => qzs_controller::experiments::Runner::new(
-                qzs_controller::experiments::Backend::Threads,
-            ),
-        },
-    };
-    let ours = target.names == tune::samples::FmuNames::default();
-    let (hb, hb_eval) = if ours {
-        let (c, e) = tune::verify::hb_check(&spec, &cfg, &tuned.gains(), Some(&tuned.best))?;
-        (c, Some(e))
-    } else {
-        (tune::verify::Check { objective: f64::NAN, peak_omega: f64::NAN, max_force: f64::NAN, max_travel: f64::NAN, max_tyre_load: f64::NAN, points: 0, runs: vec![], notes: vec!["skipped: harmonic balance verifies this project's model, and the FMU is driven by other variable names".into()] }, None)
-    };
-    let hb_before = match (&spec.sampler, ours) {
-        (tune::samples::Sampler::Hb, _) => tuned.start.objective,
-        (_, true) => {
-            tune::verify::hb_check(&spec, &cfg, &tuned.start.gains, None)?
-                .0
-                .objective
-        }
-        (_, false) => tuned.start.objective,
-    };
-    let fmu_check =
-        tune::verify::fmu_check(&target, &spec, &cfg, &tuned.gains(), hb_eval.as_ref())?;
+    let target = verification_target(&a, path, &spec)?;
+    let (verification, hb_before, hb_eval) = verify(&target, &spec, &cfg, &tuned)?;
     bar.finish_and_clear();
     let report = tune::view::report(
         &spec,
         &tuned,
-        tune::verify::Verification { hb, fmu: fmu_check },
+        verification,
         hb_before,
         a.accept_model_design,
     );

@@ -11,7 +11,7 @@
 
 use super::{improves, probe_slopes, to_boundary, Log, Result};
 use crate::tune::evaluate::{Evaluation, Evaluator};
-use crate::tune::{Gains, Probe, TuneSpec};
+use crate::tune::{Gains, Limit, Probe, TuneSpec};
 use std::sync::Arc;
 
 /// A limit counts as active, and the walk applies, when its ratio is at least this.
@@ -32,7 +32,9 @@ struct Tangent {
     /// The gain walked along the boundary and the corrector (indices into a gain vector).
     walk: usize,
     corrector: usize,
-    /// The binding limit's slope in the corrector (limit units per gain unit).
+    /// The binding limit that is walked along and its value.
+    limit: (Limit, f64),
+    /// Its slope in the corrector (limit units per gain unit).
     limit_slope: f64,
     /// The corrector's change per unit change of the walk gain along the boundary.
     dc_dw: f64,
@@ -74,6 +76,7 @@ fn tangent(spec: &TuneSpec, x: &Evaluation, probes: &[Probe]) -> Option<Tangent>
     Some(Tangent {
         walk: w.0,
         corrector: c.0,
+        limit: spec.limits[k],
         limit_slope,
         dc_dw,
         direction: -along.signum(),
@@ -143,12 +146,14 @@ fn on_boundary(
     g[c] = g[c].clamp(lo, hi);
     let first = ev.evaluate(&g)?;
     log.budget = log.budget.saturating_sub(1);
-    let (ratio, limit) = first.limit_ratio(spec);
-    let value = limit.and_then(|l| spec.limits.iter().find(|x| x.0 == l).map(|x| x.1));
-    // The corrector's move the limit's linear model asks for, at least 0.1 % of its interval.
-    let gap = match (first.stable && ratio.is_finite(), value) {
-        (true, Some(v)) => ((1.0 - ratio) * v / t.limit_slope).abs(),
-        _ => 0.0,
+    // The corrector's move the walked limit's linear model asks for, at least 0.1 % of its
+    // interval.
+    let (limit, value) = t.limit;
+    let ratio = first.limit_value(limit) / value;
+    let gap = if first.stable && ratio.is_finite() {
+        ((1.0 - ratio) * value / t.limit_slope).abs()
+    } else {
+        0.0
     };
     let toward_limit = t.limit_slope.signum();
     let feasible = first.feasible(spec);
