@@ -18,8 +18,10 @@
 //! term and even harmonics are kept. The nonlinear accelerations are evaluated by alternating
 //! frequency–time (AFT): on `N = 4H + 4` samples of one period, projected back with a real FFT
 //! (`realfft`). The Jacobian is analytic: the model's accelerations are differentiated with dual
-//! numbers at every sample. Newton's method with a backtracking line search solves the
-//! residual `R(X) = D²X − AFT(a) = 0`.
+//! numbers at every sample, and each block is assembled from the Fourier coefficients of those
+//! sensitivities (product-to-sum identities: `O(H²)` a block after one FFT, not a product of
+//! `(2H+1) × N` and `N × (2H+1)` matrices). Newton's method with a backtracking line search
+//! solves the residual `R(X) = D²X − AFT(a) = 0`.
 //!
 //! Coefficient layout: dof-major, each dof `[c0, a1, b1, a2, b2, …]` (length `2H + 1`).
 
@@ -204,8 +206,6 @@ pub struct HarmonicBalance {
     /// Number of time samples per period N.
     pub samples: usize,
     fft: Arc<dyn RealToComplex<f64>>,
-    /// Samples → coefficients, `(2H+1) × N`.
-    project: DMatrix<f64>,
     /// Coefficients → positions at the samples, `N × (2H+1)` (for unit ω).
     synth: DMatrix<f64>,
     /// Coefficients → velocities at the samples, `N × (2H+1)` (for unit ω).
@@ -236,17 +236,13 @@ impl HarmonicBalance {
         let m = 2 * h + 1;
         let fft = RealFftPlanner::<f64>::new().plan_fft_forward(n);
         let theta = |j: usize| 2.0 * PI * j as f64 / n as f64;
-        let mut project = DMatrix::zeros(m, n);
         let mut synth = DMatrix::zeros(n, m);
         let mut synth_rate = DMatrix::zeros(n, m);
         for j in 0..n {
             let th = theta(j);
-            project[(0, j)] = 1.0 / n as f64;
             synth[(j, 0)] = 1.0;
             for k in 1..=h {
                 let (s, c) = (k as f64 * th).sin_cos();
-                project[(2 * k - 1, j)] = 2.0 * c / n as f64;
-                project[(2 * k, j)] = 2.0 * s / n as f64;
                 synth[(j, 2 * k - 1)] = c;
                 synth[(j, 2 * k)] = s;
                 synth_rate[(j, 2 * k - 1)] = -(k as f64) * s;
@@ -258,7 +254,6 @@ impl HarmonicBalance {
             newton: NewtonSettings::default(),
             samples: n,
             fft,
-            project,
             synth,
             synth_rate,
         }
@@ -358,29 +353,73 @@ impl HarmonicBalance {
                 }
             }
         }
-        // Block (d, e) of the Jacobian: −[P·diag(∂a/∂x) | P·diag(ω∂a/∂v)]·[E; Ė].
-        let stacked = {
-            let mut st = DMatrix::zeros(2 * ns, m);
-            st.view_mut((0, 0), (ns, m)).copy_from(&self.synth);
-            st.view_mut((ns, 0), (ns, m)).copy_from(&self.synth_rate);
-            st
-        };
-        let mut weighted = DMatrix::zeros(m, 2 * ns);
+        // Block (d, e) of the Jacobian: −[P·diag(∂a/∂x) | P·diag(ω∂a/∂v)]·[E; Ė], from the
+        // sensitivities' Fourier coefficients (see [`HarmonicBalance::product_block`]).
+        let mut samples = vec![0.0; ns];
+        let mut spectrum = self.fft.make_output_vec();
+        let (mut gx, mut gv) = (Spectrum::new(ns), Spectrum::new(ns));
         for (d, row) in sens.iter().enumerate() {
             for (e, g) in row.iter().enumerate() {
                 if g.iter().all(|&v| v == 0.0) {
                     continue;
                 }
-                for (c, &gc) in g.iter().enumerate() {
-                    let pj = self.project.column(c % ns);
-                    weighted.column_mut(c).zip_apply(&pj, |w, p| *w = p * gc);
+                for (part, spec) in [(&g[..ns], &mut gx), (&g[ns..], &mut gv)] {
+                    samples.copy_from_slice(part);
+                    self.fft
+                        .process(&mut samples, &mut spectrum)
+                        .expect("FFT buffer sizes match the plan");
+                    spec.set(&spectrum, ns);
                 }
-                let block = &weighted * &stacked;
-                let mut target = jac.view_mut((d * m, e * m), (m, m));
-                target -= block;
+                let target = jac.view_mut((d * m, e * m), (m, m));
+                self.product_block(&gx, &gv, target);
             }
         }
         jac
+    }
+
+    /// Subtracts `P·diag(gx)·E + P·diag(gv)·Ė` from `block` (`(2H+1)²`), with `gx` and `gv`
+    /// given by their discrete Fourier coefficients on the `N` samples `θ_j = 2πj/N`: with
+    /// `C_p = (1/N)·Σ_j g_j·cos pθ_j` and `S_p = (1/N)·Σ_j g_j·sin pθ_j` (`S_{−p} = −S_p`),
+    /// product-to-sum identities give the entries exactly: `(c0, c0) = C0`, `(c0, a_l) = C_l`, `(c0, b_l) = S_l`, `(a_k, c0) =
+    /// 2C_k`, `(b_k, c0) = 2S_k`, `(a_k, a_l) = C_{k−l} + C_{k+l}`, `(a_k, b_l) = S_{l+k} +
+    /// S_{l−k}`, `(b_k, a_l) = S_{k+l} + S_{k−l}`, `(b_k, b_l) = C_{k−l} − C_{k+l}`; the rate
+    /// columns are `Ė`'s `a_l → −l·sin lθ`, `b_l → l·cos lθ`. Indices stay below `2H + 1 < N/2`.
+    fn product_block(
+        &self,
+        gx: &Spectrum,
+        gv: &Spectrum,
+        mut block: nalgebra::DMatrixViewMut<'_, f64>,
+    ) {
+        let h = self.harmonics;
+        // Row `r` (0: c0, then a_k, b_k) of `P·diag(g)` against `cos lθ` and `sin lθ`.
+        let against = |g: &Spectrum, r: usize, l: usize| -> (f64, f64) {
+            if r == 0 {
+                return (g.c(l), g.s(l as isize));
+            }
+            let k = r.div_ceil(2);
+            if r % 2 == 1 {
+                (
+                    g.c(k.abs_diff(l)) + g.c(k + l),
+                    g.s((l + k) as isize) + g.s(l as isize - k as isize),
+                )
+            } else {
+                (
+                    g.s((k + l) as isize) + g.s(k as isize - l as isize),
+                    g.c(k.abs_diff(l)) - g.c(k + l),
+                )
+            }
+        };
+        for r in 0..=2 * h {
+            let (c0, _) = against(gx, r, 0);
+            block[(r, 0)] -= c0;
+            for l in 1..=h {
+                let (xc, xs) = against(gx, r, l);
+                let (vc, vs) = against(gv, r, l);
+                let lf = l as f64;
+                block[(r, 2 * l - 1)] -= xc - lf * vs;
+                block[(r, 2 * l)] -= xs + lf * vc;
+            }
+        }
     }
 
     /// Solves `R(X) = 0` from `guess` by Newton's method with a backtracking line search.
@@ -510,4 +549,41 @@ pub fn harmonic(c: &[f64], k: usize) -> (f64, f64) {
 /// (so the signal is `A·cos(ωt + φ)`).
 pub fn amplitude_phase(a: f64, b: f64) -> (f64, f64) {
     (a.hypot(b), (-b).atan2(a))
+}
+
+/// The discrete Fourier coefficients `C_p = (1/N)·Σ_j g_j·cos pθ_j` and `S_p = (1/N)·Σ_j
+/// g_j·sin pθ_j` of `N` samples, `p = 0 … N/2`, for [`HarmonicBalance::product_block`].
+struct Spectrum {
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+}
+
+impl Spectrum {
+    fn new(samples: usize) -> Self {
+        Spectrum {
+            cos: vec![0.0; samples / 2 + 1],
+            sin: vec![0.0; samples / 2 + 1],
+        }
+    }
+
+    /// From a forward real FFT `spectrum` of `samples` points.
+    fn set(&mut self, spectrum: &[nalgebra::Complex<f64>], samples: usize) {
+        let scale = 1.0 / samples as f64;
+        for (p, z) in spectrum.iter().enumerate() {
+            self.cos[p] = z.re * scale;
+            self.sin[p] = -z.im * scale;
+        }
+    }
+
+    fn c(&self, p: usize) -> f64 {
+        self.cos[p]
+    }
+
+    fn s(&self, p: isize) -> f64 {
+        if p < 0 {
+            -self.sin[p.unsigned_abs()]
+        } else {
+            self.sin[p as usize]
+        }
+    }
 }
