@@ -12,7 +12,9 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
+from fmpy import simulate_fmu
 
 from conftest import ROOT
 
@@ -271,3 +273,56 @@ def test_tune_with_fmu_samples_on_dask_gives_the_threads_gains():
     assert vt["notes"] == vd["notes"] and " 0 runs in windows" not in vt["notes"][0]
     for k in ("objective", "max_force", "max_travel", "max_tyre_load"):
         assert math.isclose(vt[k], vd[k], rel_tol=1e-9), (k, vt[k], vd[k])
+
+
+def iso_road_run(fmu_path, values, seed, settle=60.0, measure=240.0, band=(1.0, 40.0), speed=20.0):
+    """One montecarlo road run repeated in fmpy's own simulation loop, with numpy statistics:
+    the FMU over the ISO 8608 class-C road at 20 m/s limited to the band, realisation
+    ``road.seed = seed``, from rest; over [settle, settle + measure] (16 samples per period of
+    the band's top) the RMS of body.a about its mean, 3× the RMS of actuator.g and 3× the
+    standard deviation of suspension.travel."""
+    k = 1.0 / (2.0 * math.pi * speed)
+    values = dict(values, **{"road.source": 4, "road.iso.class": 3, "road.iso.speed": speed,
+                             "road.iso.n_min": band[0] * k, "road.iso.n_max": band[1] * k,
+                             "road.seed": seed})
+    step = 2.0 * math.pi / (16.0 * band[1])
+    res = simulate_fmu(fmu_path, start_values=values, stop_time=settle + measure + step,
+                       output_interval=step, output=["body.a", "actuator.g", "suspension.travel"])
+    window = (res["time"] >= settle) & (res["time"] <= settle + measure)
+    force = res["actuator.g"][window]
+    return (float(np.std(res["body.a"][window])), float(3.0 * np.sqrt(np.mean(force * force))),
+            float(3.0 * np.std(res["suspension.travel"][window])))
+
+
+def test_montecarlo_on_the_iso_road_is_the_same_on_dask_and_fmpy_confirms_its_draws(files, fmu_path):
+    def run(out, *extra):
+        args = [str(QZS), "montecarlo", "--spread", str(files / "spread.toml"), "--draws", "6",
+                "--config", str(files / "tuned.toml"), "--objective", "rms", "--settle", "60",
+                "--max-force", "1500", "--out", str(out), "--format", "json", *extra]
+        r = subprocess.run(args, capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, r.stderr[-3000:]
+        return json.loads(r.stdout)
+
+    threads, dask = files / "iso-threads.csv", files / "iso-dask.csv"
+    summary = run(threads)
+    assert run(dask, "--dask", "local:2")["summary"] == summary["summary"]
+    a = rows(threads)
+    assert_same_draws(a, rows(dask))
+    assert summary["road"] == {"class": 3, "speed": 20.0, "band": [1.0, 40.0]}
+    assert set(summary["summary"]["design"]) == {"rms_accel", "force", "travel", "tyre_load"}
+    gains = {"controller.alpha": 5491.24443, "controller.delta": -846.314034}
+    for r in a[:2]:
+        drawn = {n: float(r[n]) for n in ("body.m", "tyre.k", "sensor.lambda0")}
+        # road.seed is the configured one (1) plus the draw's index.
+        seed = 1 + int(r["draw"])
+        for variant, g in (("design", gains), ("passive", {})):
+            rms, force, travel = iso_road_run(fmu_path, dict(drawn, **g), seed)
+            # fmpy samples from t = 0 on its own grid, qzs from the end of the settling.
+            assert math.isclose(rms, float(r[f"{variant}_rms_accel"]), rel_tol=2e-4), (variant, r)
+            assert math.isclose(travel, float(r[f"{variant}_travel"]), rel_tol=2e-4), (variant, r)
+            assert math.isclose(force, float(r[f"{variant}_force"]), rel_tol=2e-4, abs_tol=1e-9)
+    # Each draw has its own realisation: the passive car's RMS differs from draw to draw more
+    # than its mass alone moves it (checked on the two draws above against one road).
+    same_road = [iso_road_run(fmu_path, {n: float(r[n]) for n in ("body.m", "tyre.k", "sensor.lambda0")}, 1)[0]
+                 for r in a[:2]]
+    assert not math.isclose(same_road[1], float(a[1]["passive_rms_accel"]), rel_tol=2e-4)

@@ -99,15 +99,18 @@ def road_run(fmu_path, values, band=(1.0, 40.0), speed=20.0, road_class=3):
     return float(np.std(accel)), float(3.0 * np.sqrt(np.mean(force * force)))
 
 
-def test_fmpy_confirms_the_tuned_rms_on_the_iso_road(fmu_path, tmp_path):
+def test_fmpy_confirms_the_tuned_rms_and_what_it_does_on_another_realisation(fmu_path, tmp_path):
+    """On the road it was tuned on, fmpy confirms the tuned RMS and the force limit; on the other
+    realisation the verification runs, fmpy confirms what the tuner says there: that the design
+    holds (within 25 %) or, with an error and a non-zero exit, that it does not."""
     qzs = ROOT / "target" / "release" / "qzs"
     config = tmp_path / "tuned.toml"
     run = subprocess.run(
         [str(qzs), "tune", "--objective", "rms", "--gains", "alpha,delta", "--max-force", "1500",
          "--format", "json", "--fmu", fmu_path, "--write-config", str(config)],
-        capture_output=True, text=True, check=True)
+        capture_output=True, text=True)
     report = json.loads(run.stdout)
-    assert report["stop"] == "converged" and not report["errors"], report["errors"]
+    assert report["stop"] == "converged"
     assert report["objective"]["unit"] == "m/s2"
     start = {k: v for k, v in flatten(tomllib.loads(config.read_text())).items()
              if not k.startswith("numerics")}
@@ -117,3 +120,12 @@ def test_fmpy_confirms_the_tuned_rms_on_the_iso_road(fmu_path, tmp_path):
     assert abs(rms - report["verification"]["fmu"]["objective"]) <= 1e-2 * rms
     assert force <= 1500.0 * 1.01, force
     assert after < 0.8 * report["objective"]["before"], report["objective"]
+    real = report["verification"]["hb"]["realisation"]
+    assert real["seed"] != 1
+    other, _ = road_run(fmu_path, dict(start, **{"road.seed": real["seed"]}))
+    assert abs(other - real["other"]["rms"]) <= 1e-2 * other, (other, real)
+    fails = [e for e in report["errors"] if "does not hold on another realisation" in e]
+    if other > 1.25 * rms:
+        assert fails and run.returncode != 0, (other, rms, report["errors"])
+    else:
+        assert not fails and run.returncode == 0, (other, rms, report["errors"])

@@ -4,7 +4,8 @@
 # transmissibility under a 1500 N actuator-force limit, robustly over two road amplitudes
 # (z0 = 15 and 35 mm), on the nonlinear model, verified by harmonic balance and through the
 # FMU; then the trade-off front of the RMS body acceleration on the ISO 8608 road (α+δ and α
-# alone, each beside the linear model's prediction) against the force limit. Everything lands in
+# alone, each beside the linear model's prediction) against the force limit, robust over three
+# realisations of the road (a design tuned on one realisation can fail on another). Everything lands in
 # target/tune/: result.json, tuned.toml, transmissibility.svg, notes.txt, front.json,
 # front.svg. Extra arguments go to the first `qzs tune` (see `qzs tune --help`).
 set -euo pipefail
@@ -19,9 +20,10 @@ echo "== tuning α and δ under 1500 N, robust over z0 = 15 and 35 mm"
     --report target/tune/result.json --write-config target/tune/tuned.toml \
     --plot target/tune/transmissibility.svg --notes target/tune/notes.txt "$@"
 echo
-echo "== the trade-off front on the ISO 8608 class-C road at 20 m/s: RMS body acceleration of"
-echo "   α+δ and α alone (verified) and the linear model's predictions, against the force limit (3σ)"
-"$qzs" tune --objective rms --gains alpha,delta --sweep max-force=500:2500:5 \
+echo "== the trade-off front on the ISO 8608 class-C road at 20 m/s, robust over three realisations"
+echo "   (road.seed = 1, 2, 3; checked on a fourth): RMS body acceleration of α+δ and α alone"
+echo "   (verified) and the linear model's predictions, against the force limit (3σ)"
+"$qzs" tune --objective rms --gains alpha,delta --sweep max-force=500:2500:5 --vary road.seed=1,2,3 \
     --report target/tune/front.json --plot target/tune/front.svg
 echo
 echo "written: $(ls target/tune | tr '\n' ' ')"

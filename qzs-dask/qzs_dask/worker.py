@@ -1,8 +1,9 @@
 """One batch of experiments on a Dask worker, each run through fmpy's FMU2Slave.
 
 An experiment is the steady-state measurement of ``qzs run`` (``harmonic_point`` in
-controller/src/analysis/run.rs) or, with ``"kind": "harmonics"``, the tuner's
-loop-identification run (``harmonics_run`` in controller/src/experiments/mod.rs), step for step: the same parameters, the same communication
+controller/src/analysis/run.rs), with ``"kind": "harmonics"`` the tuner's loop-identification
+run (``loop_record`` in controller/src/experiments/mod.rs), or with ``"kind": "road"`` a run on
+a random or ISO 8608 road reduced to RMS values (``road_record`` there), step for step: the same parameters, the same communication
 points (from the start of each recorded stretch, not accumulated), the same sums, so that the
 numbers agree with the threads back-end to rounding.
 """
@@ -198,7 +199,7 @@ LOOP_PER_PERIOD = 256
 
 
 def _harmonics(fmu, vrs, exp):
-    """The tuner's loop-identification run (``harmonics_run`` in
+    """The tuner's loop-identification run (``loop_record`` in
     controller/src/experiments/mod.rs), step for step: the added force
     ``amplitude·cos ωt`` on ``input``, held over each of 256 steps a period at its mid-step
     value and scaled for the hold; settling on steps of an eighth of a period without it;
@@ -236,16 +237,56 @@ def _harmonics(fmu, vrs, exp):
     return {"harmonics": out}
 
 
+def _road_statistic(y, h, out):
+    """``road_statistic`` in controller/src/experiments/mod.rs, summed in the same order: the
+    RMS of (weight·y + rate_weight·ẏ)/scale, ẏ by fourth-order central differences, about
+    the mean or about zero."""
+    w, r, scale = out["weight"], out["rate_weight"], out["scale"]
+    if r == 0.0:
+        v = [w * x / scale for x in y]
+    else:
+        v = []
+        for i in range(2, max(len(y) - 2, 2)):
+            rate = (y[i - 2] - 8.0 * y[i - 1] + 8.0 * y[i + 1] - y[i + 2]) / (12.0 * h)
+            v.append((w * y[i] + r * rate) / scale)
+    n = float(max(len(v), 1))
+    mean = 0.0
+    if out["about_mean"]:
+        total = 0.0
+        for x in v:
+            total += x
+        mean = total / n
+    total = 0.0
+    for x in v:
+        total += (x - mean) * (x - mean)
+    return math.sqrt(total / n)
+
+
+def _road(fmu, vrs, exp):
+    """A road run (``road_record`` in controller/src/experiments/mod.rs): from rest, settling
+    for ``settle`` s at the communication step ``step``, then ``measure`` s recorded at it, each
+    output reduced by ``_road_statistic``."""
+    step, settle = exp["step"], exp["settle"]
+    _, t = _record(fmu, 0.0, settle, step, [])
+    outs = [vrs[o["name"]] for o in exp["outputs"]]
+    rows, _ = _record(fmu, t, settle + exp["measure"], step, outs)
+    return {"road": [_road_statistic([r[k + 1] for r in rows], step, o)
+                     for k, o in enumerate(exp["outputs"])]}
+
+
 def run_one(unpacked, exp):
     """The measurement of one experiment (a dict of the protocol), or raises Refused with
     the FMU's messages."""
     from fmpy.fmi2 import FMU2Slave
 
     unzipdir, md, vrs = unpacked
-    loop = exp.get("kind") == "harmonics"
+    kind = exp.get("kind", "steady")
+    loop = kind == "harmonics"
     named = list(exp["reals"]) + list(exp["integers"])
     if loop:
         named += [[n, 0] for n in [exp["input"]] + list(exp["outputs"])]
+    if kind == "road":
+        named += [[o["name"], 0] for o in exp["outputs"]]
     for name, _ in named:
         if name not in vrs:
             raise Refused(f"the FMU has no variable named {name!r}")
@@ -258,14 +299,18 @@ def run_one(unpacked, exp):
     try:
         for name, value in exp["integers"]:
             fmu.setInteger([vrs[name]], [int(value)])
-        # A harmonics run's reals name the road frequency themselves (any FMU's names).
-        omega = [] if loop else [["road.omega", exp["omega"]]]
+        # A harmonics or road run's reals name the road themselves.
+        omega = [["road.omega", exp["omega"]]] if kind == "steady" else []
         for name, value in list(exp["reals"]) + omega:
             fmu.setReal([vrs[name]], [float(value)])
-        fmu.setupExperiment(startTime=0.0)
+        if kind == "road":
+            fmu.setupExperiment(startTime=0.0, stopTime=exp["settle"] + exp["measure"] + 1.0)
+        else:
+            fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        out = _harmonics(fmu, vrs, exp) if loop else _measure(fmu, vrs, exp)
+        run = {"harmonics": _harmonics, "road": _road}.get(kind, _measure)
+        out = run(fmu, vrs, exp)
         return out, [m for status, m in messages if status == 1 and m]
     except Stopped as e:
         said = [m for status, m in messages if m and status >= 1]

@@ -249,6 +249,17 @@ fn experiment_line(i: usize, e: &Experiment) -> Value {
         line["outputs"] = json!(outputs);
         line["reduce"] = json!(reduce);
     }
+    if let Measurement::Road {
+        outputs,
+        step,
+        measure,
+    } = &e.measurement
+    {
+        line["kind"] = json!("road");
+        line["outputs"] = json!(outputs);
+        line["step"] = json!(step);
+        line["measure"] = json!(measure);
+    }
     line
 }
 
@@ -322,6 +333,14 @@ fn parse_result(v: &Value) -> Option<(usize, Outcome)> {
         };
         let hs = hs.as_array()?.iter().map(c).collect::<Option<Vec<_>>>()?;
         return Some((i, Outcome::Harmonics(hs, warnings)));
+    }
+    if let Some(rs) = m.get("road") {
+        let rs = rs
+            .as_array()?
+            .iter()
+            .map(Value::as_f64)
+            .collect::<Option<Vec<_>>>()?;
+        return Some((i, Outcome::Road(rs, warnings)));
     }
     if let Some(hs) = m.get("half_ranges") {
         let hs = hs

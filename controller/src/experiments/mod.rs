@@ -53,6 +53,70 @@ pub enum Measurement {
         /// How each output's record is reduced.
         reduce: Reduce,
     },
+    /// A run on the road the reals set (a random or ISO 8608 road: `road.source`, its
+    /// parameters and `road.seed`), from rest: settling for the experiment's `settle` s, then
+    /// each of `outputs` reduced over `measure` s sampled every `step` s ([`road_statistic`]).
+    /// `omega` and `periods` are not used.
+    Road {
+        /// The statistics, one per entry.
+        outputs: Vec<RoadOutput>,
+        /// Communication step, and the sampling interval of the record [s].
+        step: f64,
+        /// Measured duration after settling [s].
+        measure: f64,
+    },
+}
+
+/// One statistic of a [`Measurement::Road`] run: the RMS of `(weight·y + rate_weight·ẏ) /
+/// scale` of output `name` (`ẏ` by fourth-order central differences of the samples, over the
+/// samples where it is defined when `rate_weight ≠ 0`), about its mean or about zero.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RoadOutput {
+    /// The FMU output.
+    pub name: String,
+    /// Weight of the value.
+    pub weight: f64,
+    /// Weight of its rate [s].
+    pub rate_weight: f64,
+    /// The unit the statistic is given in (e.g. the static wheel load for a tyre load).
+    pub scale: f64,
+    /// Whether the RMS is taken about the mean (a standard deviation) rather than about zero.
+    pub about_mean: bool,
+}
+
+impl RoadOutput {
+    /// The RMS of output `name` itself, about its mean (`about_mean`) or about zero.
+    pub fn plain(name: &str, about_mean: bool) -> RoadOutput {
+        RoadOutput {
+            name: name.to_string(),
+            weight: 1.0,
+            rate_weight: 0.0,
+            scale: 1.0,
+            about_mean,
+        }
+    }
+}
+
+/// The statistic `out` of samples `y` taken every `h` s (see [`RoadOutput`]): sums in sample
+/// order, the mean first where it is taken about the mean (the Dask worker sums the same way).
+pub fn road_statistic(y: &[f64], h: f64, out: &RoadOutput) -> f64 {
+    let v: Vec<f64> = if out.rate_weight == 0.0 {
+        y.iter().map(|v| out.weight * v / out.scale).collect()
+    } else {
+        (2..y.len().saturating_sub(2))
+            .map(|i| {
+                let rate = (y[i - 2] - 8.0 * y[i - 1] + 8.0 * y[i + 1] - y[i + 2]) / (12.0 * h);
+                (out.weight * y[i] + out.rate_weight * rate) / out.scale
+            })
+            .collect()
+    };
+    let n = v.len().max(1) as f64;
+    let mean = if out.about_mean {
+        v.iter().sum::<f64>() / n
+    } else {
+        0.0
+    };
+    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt()
 }
 
 /// How a [`Measurement::Harmonics`] run reduces each output's record.
@@ -90,6 +154,9 @@ pub enum Outcome {
     Harmonics(Vec<Complex<f64>>, Vec<String>),
     /// Half the peak-to-peak of each output of a [`Reduce::HalfRange`] run, and the warnings.
     HalfRanges(Vec<f64>, Vec<String>),
+    /// The statistics of a [`Measurement::Road`] run, one per [`RoadOutput`], and the
+    /// warnings.
+    Road(Vec<f64>, Vec<String>),
     /// The FMU did not complete a step (a motion that grew to a bound, a budget, stiffness).
     Stopped(StepFailure),
     /// The FMU refused the experiment (its message), or the back-end could not run it.
@@ -100,7 +167,10 @@ impl Outcome {
     /// Why the experiment gave no measurement, in one line (`None` for a measurement).
     pub fn failure(&self) -> Option<String> {
         match self {
-            Outcome::Measured(..) | Outcome::Harmonics(..) | Outcome::HalfRanges(..) => None,
+            Outcome::Measured(..)
+            | Outcome::Harmonics(..)
+            | Outcome::HalfRanges(..)
+            | Outcome::Road(..) => None,
             Outcome::Stopped(f) => Some(f.to_string()),
             Outcome::Failed(why) => Some(why.clone()),
         }
@@ -291,6 +361,15 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
             s.initialize(0.0, None)?;
             loop_record(&mut s, e, (input, *amplitude), outputs, *reduce)
         }),
+        Measurement::Road {
+            outputs,
+            step,
+            measure,
+        } => fmu.instantiate(&name).and_then(|mut s| {
+            s.set_integers(&ints)?;
+            s.set_reals(&reals)?;
+            road_record(&mut s, e.settle, (*step, *measure), outputs)
+        }),
     };
     let logged = MessageLog::global().take_instance(&name);
     match result {
@@ -304,6 +383,7 @@ pub fn run_one(fmu: &Fmu, index: usize, e: &Experiment) -> Outcome {
                 Record::Steady(m) => Outcome::Measured(m, warnings),
                 Record::Harmonics(h) => Outcome::Harmonics(h, warnings),
                 Record::HalfRanges(h) => Outcome::HalfRanges(h, warnings),
+                Record::Road(r) => Outcome::Road(r, warnings),
             }
         }
         Err(FmuError::Step(f)) => Outcome::Stopped(f),
@@ -330,6 +410,7 @@ enum Record {
     Steady(Measured),
     Harmonics(Vec<Complex<f64>>),
     HalfRanges(Vec<f64>),
+    Road(Vec<f64>),
 }
 
 /// Half the peak-to-peak of a record.
@@ -395,6 +476,32 @@ fn loop_record(
         ),
         Reduce::HalfRange => Record::HalfRanges(columns.map(|y| half_range(&y)).collect()),
     })
+}
+
+/// A [`Measurement::Road`] run on an instance with its parameters set: initialised from
+/// rest, stepped at `step` without recording for `settle` s, then recorded at `step` for
+/// `measure` s (the samples at both ends included) and reduced.
+fn road_record(
+    s: &mut crate::fmu::Session<'_>,
+    settle: f64,
+    (step, measure): (f64, f64),
+    outputs: &[RoadOutput],
+) -> Result<Record, FmuError> {
+    let stop = settle + measure;
+    s.initialize(0.0, Some(stop + 1.0))?;
+    s.record(&[], settle, step)?;
+    let names: Vec<&str> = outputs.iter().map(|o| o.name.as_str()).collect();
+    let rows = s.record(&names, stop, step)?;
+    Ok(Record::Road(
+        outputs
+            .iter()
+            .enumerate()
+            .map(|(k, o)| {
+                let y: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
+                road_statistic(&y, step, o)
+            })
+            .collect(),
+    ))
 }
 
 /// An FMU error with its causes, in one line.

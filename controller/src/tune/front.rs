@@ -52,12 +52,12 @@ fn front_of(
         out.push(
             match search::tune_with(&s, cfg, &ev, &seeds, Progress::Hidden) {
                 Ok(t) => {
-                    let after = if verified {
-                        verify::hb_check(&s, cfg, &t.gains(), Some(&t.best))?
-                            .0
-                            .objective
+                    let (after, warning) = if verified {
+                        let (check, _) = verify::hb_check(&s, cfg, &t.gains(), Some(&t.best))?;
+                        let holds = check.realisation.and_then(|r| r.fails(&s));
+                        (check.objective, holds)
                     } else {
-                        f64::NAN
+                        (f64::NAN, None)
                     };
                     seeds.push(t.gains());
                     let (ratio, binding) = t.best.limit_ratio(&s);
@@ -75,6 +75,7 @@ fn front_of(
                             .collect(),
                         binding: binding.filter(|_| ratio >= 0.99).map(|l| l.name()),
                         error: None,
+                        warning,
                     }
                 }
                 Err(e) => FrontPoint::failed(v, e.chain()),

@@ -13,14 +13,15 @@
 //! fourth-order central differences of the samples) — peak values of that run, not
 //! amplitudes of a harmonic.
 //!
-//! The same numbers come from the FMU ([`fmu_road_run`]) and from the model in process
-//! ([`road_run`]), from the same samples through [`RoadRun::of_samples`].
+//! The same numbers come from the FMU ([`fmu_road_experiment`], on either back-end of the
+//! experiment runner) and from the model in process ([`road_run`]), reduced by the same
+//! [`statistics`].
 
 use super::error::{Result, TuneError, While};
 use super::samples::{Perf, Scale};
 use super::{Gains, Limit};
 use crate::config::Config;
-use crate::fmu::Fmu;
+use crate::experiments::{road_statistic, Experiment, Measurement, RoadOutput};
 use qzs_model::variables::Var;
 use qzs_model::Simulation;
 use serde::Serialize;
@@ -47,6 +48,14 @@ pub struct IsoRoad {
 }
 
 impl IsoRoad {
+    /// The class's letter, A … H (`?` outside 1 … 8).
+    pub fn class_letter(&self) -> char {
+        match self.class {
+            1..=8 => (b'A' + (self.class - 1) as u8) as char,
+            _ => '?',
+        }
+    }
+
     /// Spatial-frequency limits `[n_min, n_max]` [cycles/m] of the band at the speed.
     pub fn spatial_band(&self) -> (f64, f64) {
         let k = 1.0 / (2.0 * PI * self.speed);
@@ -109,18 +118,6 @@ pub struct RoadRun {
 /// 0.27 % of the time.
 pub const SIGMAS: f64 = 3.0;
 
-/// Standard deviation about the mean.
-fn std_dev(x: &[f64]) -> f64 {
-    let n = x.len().max(1) as f64;
-    let mean = x.iter().sum::<f64>() / n;
-    (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt()
-}
-
-/// Root mean square (about zero).
-fn rms_value(x: &[f64]) -> f64 {
-    (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt()
-}
-
 /// The outputs a road run records, in this order.
 pub const RECORDED: [Var; 5] = [
     Var::BodyX,
@@ -148,19 +145,23 @@ impl RoadRun {
         scale: &Scale,
         time_constant: f64,
     ) -> RoadRun {
-        let column = |k: usize| -> Vec<f64> { rows.iter().map(|r| r[k]).collect() };
-        let d = column(4);
-        let tyre: Vec<f64> = (2..d.len().saturating_sub(2))
-            .map(|i| {
-                let rate = (d[i - 2] - 8.0 * d[i - 1] + 8.0 * d[i + 1] - d[i + 2]) / (12.0 * h);
-                (scale.tyre.0 * d[i] + scale.tyre.1 * rate) / scale.wheel_load
+        let stats: Vec<f64> = statistics(output, scale)
+            .iter()
+            .map(|(column, stat)| {
+                let y: Vec<f64> = rows.iter().map(|r| r[*column]).collect();
+                road_statistic(&y, h, stat)
             })
             .collect();
+        RoadRun::of_statistics(&stats, time_constant)
+    }
+
+    /// The run from its [`statistics`]' values, in their order.
+    pub fn of_statistics(stats: &[f64], time_constant: f64) -> RoadRun {
         RoadRun {
-            rms: std_dev(&column(if output == Perf::Accel { 1 } else { 0 })),
-            max_force: SIGMAS * rms_value(&column(2)),
-            max_travel: SIGMAS * std_dev(&column(3)),
-            max_tyre_load: SIGMAS * std_dev(&tyre),
+            rms: stats[0],
+            max_force: SIGMAS * stats[1],
+            max_travel: SIGMAS * stats[2],
+            max_tyre_load: SIGMAS * stats[3],
             time_constant,
         }
     }
@@ -169,6 +170,32 @@ impl RoadRun {
     pub fn settled(&self) -> bool {
         8.0 * self.time_constant <= SETTLE
     }
+}
+
+/// The statistics of a road run, each with the [`RECORDED`] column it reduces: the RMS of the
+/// objective's output about its mean (body.a or body.x), the RMS of actuator.g about zero, the
+/// standard deviations of suspension.travel and of the dynamic tyre load `K1·d + C1·ḋ` over
+/// the static wheel load.
+pub fn statistics(output: Perf, scale: &Scale) -> [(usize, RoadOutput); 4] {
+    let objective = if output == Perf::Accel { 1 } else { 0 };
+    [
+        (
+            objective,
+            RoadOutput::plain(RECORDED[objective].name(), true),
+        ),
+        (2, RoadOutput::plain(RECORDED[2].name(), false)),
+        (3, RoadOutput::plain(RECORDED[3].name(), true)),
+        (
+            4,
+            RoadOutput {
+                name: RECORDED[4].name().to_string(),
+                weight: scale.tyre.0,
+                rate_weight: scale.tyre.1,
+                scale: scale.wheel_load,
+                about_mean: true,
+            },
+        ),
+    ]
 }
 
 /// The time constant [s] of a pole with real part `worst` [1/s] (∞ if it does not decay).
@@ -181,7 +208,7 @@ fn time_constant(worst: f64) -> f64 {
 }
 
 /// The sampling of a run after settling: `(h, number of samples)`.
-fn sampling(road: &IsoRoad) -> (f64, usize) {
+pub fn sampling(road: &IsoRoad) -> (f64, usize) {
     let h = road.sample_step();
     (h, (MEASURE / h).round() as usize + 1)
 }
@@ -218,43 +245,36 @@ pub fn road_run(road: &IsoRoad, cfg: &Config, g: &Gains, output: Perf) -> Result
     Ok(RoadRun::of_samples(&rows, h, output, &scale, tau))
 }
 
-/// The same run through the FMU `fmu` (instance `name`): the road's parameters and the gains
-/// set, stepped at the sampling interval.
-pub fn fmu_road_run(
-    fmu: &Fmu,
+/// The same run as an FMU experiment for the experiment runner (this project's FMU: the
+/// road's parameters and the gains set, stepped at the sampling interval, reduced by
+/// [`statistics`]), with the loop's time constant [s] for [`RoadRun::of_statistics`].
+pub fn fmu_road_experiment(
     road: &IsoRoad,
     cfg: &Config,
     g: &Gains,
     output: Perf,
-    name: &str,
-) -> Result<RoadRun> {
+) -> Result<(Experiment, f64)> {
     let tau = time_constant(super::linear_stability(cfg, g)?);
     let rc = road.config(cfg)?;
-    let mut s = fmu.instantiate(name)?;
-    let (reals, ints) = rc.assignments();
-    let mut reals: Vec<(&str, f64)> = reals;
-    reals.push((Var::Alpha.name(), g[0]));
-    reals.push((Var::Delta.name(), g[1]));
-    s.set_reals(&reals)?;
-    s.set_integers(&ints)?;
+    let (mut reals, integers) = Experiment::assignments_of(&rc);
+    reals.push((Var::Alpha.name().to_string(), g[0]));
+    reals.push((Var::Delta.name().to_string(), g[1]));
     let (h, n) = sampling(road);
-    let stop = SETTLE + (n - 1) as f64 * h;
-    s.initialize(0.0, Some(stop + 1.0))?;
-    s.record(&[], SETTLE, h)
-        .doing(|| "the FMU's road run, settling".into())?;
-    let names: Vec<&str> = RECORDED.iter().map(|v| v.name()).collect();
-    let rows = s
-        .record(&names, stop, h)
-        .doing(|| "the FMU's road run, measuring".into())?;
-    let rows: Vec<[f64; 5]> = rows
-        .iter()
-        .map(|r| std::array::from_fn(|k| r[k + 1]))
+    let outputs = statistics(output, &Scale::of_config(cfg)?)
+        .into_iter()
+        .map(|(_, o)| o)
         .collect();
-    Ok(RoadRun::of_samples(
-        &rows,
-        h,
-        output,
-        &Scale::of_config(cfg)?,
-        tau,
-    ))
+    let experiment = Experiment {
+        reals,
+        integers,
+        omega: 0.0,
+        settle: SETTLE,
+        periods: 0,
+        measurement: Measurement::Road {
+            outputs,
+            step: h,
+            measure: (n - 1) as f64 * h,
+        },
+    };
+    Ok((experiment, tau))
 }

@@ -16,13 +16,11 @@ use super::{Gains, Objective, TuneSpec};
 use crate::analysis::freq::{describe, stable_states_at, stable_valid_peak, Curve, Event};
 use crate::config::Config;
 use crate::experiments::{Experiment, Outcome, Reduce};
-use crate::fmu::Fmu;
 use crate::plants::Param;
 use nalgebra::Complex;
 use qzs_hb::continuation::Family;
 use qzs_hb::Oscillator;
 use qzs_model::variables::Var;
-use rayon::prelude::*;
 use serde::Serialize;
 
 /// One verification's numbers.
@@ -45,6 +43,64 @@ pub struct Check {
     pub runs: Vec<RunStart>,
     /// What the user must know (coexisting branches, jumps, strokes, instability).
     pub notes: Vec<String>,
+    /// RMS objective: the gains on another realisation of the same road.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realisation: Option<Realisation>,
+}
+
+/// The tuned gains run on another realisation of the RMS objective's road (a seed none of
+/// the scenarios uses), beside the tuned road's run in the base configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Realisation {
+    /// Its `road.seed`.
+    pub seed: i32,
+    /// The run on it.
+    pub other: RoadRun,
+    /// The run on the tuned road.
+    pub tuned: RoadRun,
+}
+
+/// How far another realisation's RMS may lie above the tuned road's before the design is said
+/// not to hold on the road (one realisation of 240 s spreads by a few per cent), and a
+/// limit's 3σ value above the limit.
+pub const REALISATION_SPREAD: f64 = 0.25;
+
+impl Realisation {
+    /// Why the design does not hold on this realisation (`None` where it does): its RMS more
+    /// than [`REALISATION_SPREAD`] above the tuned road's, or a limit of `spec` broken by more
+    /// than that.
+    pub fn fails(&self, spec: &TuneSpec) -> Option<String> {
+        let margin = 1.0 + REALISATION_SPREAD;
+        let broken: Vec<String> = spec
+            .limits
+            .iter()
+            .filter(|&&(l, v)| self.other.limit_value(l) > margin * v)
+            .map(|&(l, v)| {
+                format!(
+                    "3σ {} {:.4} {} against --{} {v}",
+                    l.name(),
+                    self.other.limit_value(l),
+                    l.unit(),
+                    l.name().replace('_', "-")
+                )
+            })
+            .collect();
+        if self.other.rms <= margin * self.tuned.rms && broken.is_empty() {
+            return None;
+        }
+        let broken = if broken.is_empty() {
+            String::new()
+        } else {
+            format!(", {}", broken.join(", "))
+        };
+        Some(format!(
+            "the design does not hold on another realisation of the same road (road.seed = {}): RMS {:.4} against {:.4} on the tuned one ({:.1}×){broken}; tune over several realisations (--vary road.seed=1,2,3)",
+            self.seed,
+            self.other.rms,
+            self.tuned.rms,
+            self.other.rms / self.tuned.rms
+        ))
+    }
 }
 
 /// How an FMU run of the verification started and what it measured.
@@ -121,8 +177,11 @@ pub fn hb_check(
     if let Some(r) = &e.reason {
         notes.push(r.clone());
     }
+    let mut realisation = None;
     if let Some(road) = spec.iso_road() {
-        notes.extend(road_notes(spec, &road, cfg, &e)?);
+        let (more, other) = road_notes(spec, &road, cfg, &e)?;
+        notes.extend(more);
+        realisation = other;
     }
     let check = Check {
         objective: e.objective,
@@ -136,6 +195,7 @@ pub fn hb_check(
         },
         runs: vec![],
         notes,
+        realisation,
     };
     Ok((check, e))
 }
@@ -147,15 +207,15 @@ fn road_notes(
     road: &IsoRoad,
     cfg: &Config,
     e: &Evaluation,
-) -> Result<Vec<String>> {
+) -> Result<(Vec<String>, Option<Realisation>)> {
     let Objective::Rms { output, .. } = spec.objective else {
-        return Ok(vec![]);
+        return Ok((vec![], None));
     };
     let (n_min, n_max) = road.spatial_band();
     let sigma = road.road_rms(cfg)?;
     let mut notes = vec![format!(
         "the road: ISO 8608 class {} at {} m/s over {}–{} rad/s ({n_min:.4}–{n_max:.4} cycles/m), {} components from road.seed = {}: road RMS {:.2} mm; each run settles {:.0} s from rest and is measured over the next {:.0} s",
-        (b'A' + (road.class - 1) as u8) as char,
+        road.class_letter(),
         road.speed,
         road.band.0,
         road.band.1,
@@ -170,19 +230,39 @@ fn road_notes(
         notes.push(format!("the convex model (the loop sampled at the road's equivalent harmonic amplitude √2·σ = {:.2} mm) predicts {:.4} here, {:+.1} % from the road run", 2f64.sqrt() * sigma * 1e3, e.objective / c.objective, (1.0 / c.objective - 1.0) * 100.0));
     }
     let mut other = cfg.clone();
-    let seed = cfg.values.i(Var::RoadSeed);
-    other.set_value(Var::RoadSeed.name(), f64::from(seed.wrapping_add(1).max(0)))?;
+    other.set_value(Var::RoadSeed.name(), f64::from(unused_seed(spec, cfg)))?;
     let first = road::road_run(road, cfg, &e.gains, output)?;
     let second = road::road_run(road, &other, &e.gains, output)?;
     notes.push(format!(
-        "on a second realisation of the road (road.seed = {}) the RMS is {:.4} against {:.4} ({:+.1} %){}: the spread of one realisation",
+        "on another realisation of the road (road.seed = {}) the RMS is {:.4} against {:.4} ({:+.1} %){}: the spread of one realisation",
         other.values.i(Var::RoadSeed),
         second.rms,
         first.rms,
         (second.rms / first.rms - 1.0) * 100.0,
         if spec.scenarios.is_empty() { "" } else { " in the base configuration" }
     ));
-    Ok(notes)
+    let realisation = Realisation {
+        seed: other.values.i(Var::RoadSeed),
+        other: second,
+        tuned: first,
+    };
+    Ok((notes, Some(realisation)))
+}
+
+/// A road seed neither the configuration nor any scenario uses: one above the largest.
+fn unused_seed(spec: &TuneSpec, cfg: &Config) -> i32 {
+    let name = Var::RoadSeed.name();
+    let varied = spec
+        .scenarios
+        .iter()
+        .flatten()
+        .filter(|(n, _)| n == name)
+        .map(|(_, v)| *v as i32);
+    varied
+        .chain([cfg.values.i(Var::RoadSeed)])
+        .max()
+        .unwrap_or(1)
+        .saturating_add(1)
 }
 
 /// RMS objective: the FMU driven over the same road at `g`, in every scenario (their worst
@@ -191,14 +271,30 @@ fn fmu_road_check(f: &FmuSampler, spec: &TuneSpec, cfg: &Config, g: &Gains) -> R
     let Objective::Rms { output, .. } = spec.objective else {
         refuse!("the road check needs the RMS objective");
     };
-    let fmu = Fmu::load(&f.path)?;
     let cfgs = super::scenario_configs(spec, cfg)?;
-    let runs: Vec<RoadRun> = cfgs
-        .par_iter()
-        .enumerate()
-        .map(|(k, c)| {
-            let road = spec.iso_road_in(c).expect("rms");
-            road::fmu_road_run(&fmu, &road, c, g, output, &format!("verify-road-{k}"))
+    let (experiments, taus): (Vec<_>, Vec<_>) = cfgs
+        .iter()
+        .map(|c| road::fmu_road_experiment(&spec.iso_road_in(c).expect("rms"), c, g, output))
+        .collect::<Result<Vec<_>>>()?
+        .into_iter()
+        .unzip();
+    let outcomes = run_experiments(
+        f,
+        &experiments,
+        "the FMU's road runs",
+        crate::progress::Progress::Hidden,
+    )?;
+    let runs: Vec<RoadRun> = outcomes
+        .iter()
+        .zip(taus)
+        .map(|(o, tau)| match o {
+            Outcome::Road(stats, _) if stats.len() == 4 => Ok(RoadRun::of_statistics(stats, tau)),
+            other => Err(super::error::TuneError::Refused(format!(
+                "the FMU's road run at α = {}, δ = {} failed: {}",
+                g[0],
+                g[1],
+                other.unexpected()
+            ))),
         })
         .collect::<Result<_>>()?;
     let top = |k: fn(&RoadRun) -> f64| runs.iter().map(k).fold(0.0, f64::max);
@@ -215,6 +311,7 @@ fn fmu_road_check(f: &FmuSampler, spec: &TuneSpec, cfg: &Config, g: &Gains) -> R
             runs.len(),
             spec.iso_road().expect("rms").sample_step()
         )],
+        realisation: None,
     })
 }
 
@@ -347,6 +444,7 @@ fn merge(a: Check, b: Check) -> Check {
         points: a.points + b.points,
         runs: a.runs.into_iter().chain(b.runs).collect(),
         notes: a.notes.into_iter().chain(b.notes).collect(),
+        realisation: a.realisation.or(b.realisation),
     }
 }
 
@@ -566,5 +664,6 @@ fn check_of_runs(runs: &[Run], notes: Vec<String>) -> Check {
         points: runs.len(),
         runs: starts.into_iter().flatten().collect(),
         notes,
+        realisation: None,
     }
 }

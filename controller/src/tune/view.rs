@@ -314,6 +314,9 @@ fn errors(
             AGREEMENT * 100.0
         ));
     }
+    if let Some(why) = v.hb.realisation.and_then(|r| r.fails(spec)) {
+        out.push(why);
+    }
     if !verified_sampler && v.hb.objective > hb_before && !linear_design {
         out.push(format!("on the nonlinear loop the result is worse than the start: {} = {:.4} against {hb_before:.4} at the start gains (the {} sampler's model does not describe the loop at this amplitude; --accept-model-design accepts it)", objective_label(spec), v.hb.objective, spec.sampler.name()));
     }
@@ -793,6 +796,10 @@ pub struct FrontPoint {
     pub binding: Option<&'static str>,
     /// Why there is no result at this limit, if there is none.
     pub error: Option<String>,
+    /// Why the result does not hold on another realisation of the RMS objective's road (see
+    /// [`super::verify::Realisation::fails`]), if it does not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
 }
 
 impl FrontPoint {
@@ -808,6 +815,7 @@ impl FrontPoint {
             gains: Default::default(),
             binding: None,
             error: Some(why),
+            warning: None,
         }
     }
 }
@@ -920,6 +928,11 @@ pub fn front_table(r: &FrontReport) -> Table {
                 .map(|e| format!("{} = {}: {e}", r.limit, p.limit))
         })
         .collect();
+    t.notes.extend(r.front.iter().filter_map(|p| {
+        p.warning
+            .as_ref()
+            .map(|w| format!("warning: {} = {}: {w}", r.limit, p.limit))
+    }));
     for c in &r.curves {
         let pts: Vec<String> = c
             .points

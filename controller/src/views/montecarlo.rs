@@ -1,7 +1,7 @@
 //! `qzs montecarlo`'s result as a summary table (percentiles of each quantity for the design
 //! and passive, the probability that each limit is broken) and as the JSON contract.
 
-use crate::analysis::montecarlo::{MonteCarlo, MonteCarloSpec, Quantities, QUANTITIES};
+use crate::analysis::montecarlo::{MonteCarlo, MonteCarloSpec, Quantities};
 use crate::plot::Series;
 use crate::table::{Cell, Table};
 use serde_json::{json, Map, Value};
@@ -9,22 +9,31 @@ use serde_json::{json, Map, Value};
 /// The summary table.
 pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
     let ok = mc.successful().len();
+    let runs = match &spec.road {
+        Some(r) => format!(
+            "ISO 8608 class {} road at {} m/s (a realisation per draw)",
+            r.class_letter(),
+            r.speed
+        ),
+        None => format!("{} band frequencies", spec.omegas.len()),
+    };
     let mut t = Table::new(
         format!(
-            "qzs montecarlo: {} draws ({} failed, {} from the draws file), {} band frequencies, back-end {}",
+            "qzs montecarlo: {} draws ({} failed, {} from the draws file), {runs}, back-end {}",
             mc.draws.len(),
             mc.failed(),
             mc.resumed,
-            spec.omegas.len(),
             mc.backend
         ),
-        &["quantity", "unit", "variant", "P5", "P50", "P95", "P99", "mean"],
+        &[
+            "quantity", "unit", "variant", "P5", "P50", "P95", "P99", "mean",
+        ],
     );
     for (design, variant) in [(true, "design"), (false, "passive")] {
         let Some(stats) = mc.stats(design) else {
             continue;
         };
-        for ((name, unit, _), s) in QUANTITIES.iter().zip(stats) {
+        for ((name, unit, _), s) in spec.quantities().iter().zip(stats) {
             t.push(vec![
                 Cell::Text(name.to_string()),
                 Cell::Text(unit.to_string()),
@@ -79,7 +88,7 @@ pub fn summary_json(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Value {
     for (design, variant) in [(true, "design"), (false, "passive")] {
         let mut q = Map::new();
         if let Some(stats) = mc.stats(design) {
-            for ((name, _, _), s) in QUANTITIES.iter().zip(stats) {
+            for ((name, _, _), s) in spec.quantities().iter().zip(stats) {
                 q.insert(name.to_string(), json!(s));
             }
         }
@@ -103,12 +112,14 @@ pub fn summary_json(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Value {
         "limits": limits,
         "backend": mc.backend,
         "omegas": spec.omegas,
+        "road": spec.road,
     })
 }
 
-/// The empirical distribution functions of each variant's peak |X2|/z0 (fraction of the
-/// successful draws at or below a value), design and passive.
-pub fn peak_ecdf(mc: &MonteCarlo) -> Vec<Series> {
+/// The empirical distribution functions of each variant's objective (peak |X2|/z0, or the RMS
+/// body acceleration on the ISO road: the fraction of the successful draws at or below a
+/// value), design and passive.
+pub fn objective_ecdf(mc: &MonteCarlo) -> Vec<Series> {
     let ok = mc.successful();
     let ecdf = |pick: fn(&(Quantities, Quantities)) -> f64| {
         let mut v: Vec<f64> = ok.iter().map(pick).collect();
@@ -120,7 +131,7 @@ pub fn peak_ecdf(mc: &MonteCarlo) -> Vec<Series> {
             .collect::<Vec<_>>()
     };
     vec![
-        Series::line("design", ecdf(|q| q.0.peak), 0),
-        Series::line("passive (α = δ = 0)", ecdf(|q| q.1.peak), 1),
+        Series::line("design", ecdf(|q| q.0.objective), 0),
+        Series::line("passive (α = δ = 0)", ecdf(|q| q.1.objective), 1),
     ]
 }

@@ -12,10 +12,17 @@ use std::path::Path;
 
 /// The first line: what a resumed run must match.
 pub fn settings_line(spec: &MonteCarloSpec, config: &str) -> String {
-    format!(
-        "# qzs montecarlo: seed {}, band {:?} rad/s, settle {} s, {} periods, spread {}, config {config}",
-        spec.seed, spec.omegas, spec.settle, spec.periods, spec.spread.describe()
-    )
+    let spread = spec.spread.describe();
+    match &spec.road {
+        Some(r) => format!(
+            "# qzs montecarlo: seed {}, ISO 8608 class {} road at {} m/s over {:?} rad/s (road.seed + draw), settle {} s, spread {spread}, config {config}",
+            spec.seed, r.class, r.speed, r.band, spec.settle
+        ),
+        None => format!(
+            "# qzs montecarlo: seed {}, band {:?} rad/s, settle {} s, {} periods, spread {spread}, config {config}",
+            spec.seed, spec.omegas, spec.settle, spec.periods
+        ),
+    }
 }
 
 /// The header row.
@@ -23,7 +30,11 @@ pub fn header(spec: &MonteCarloSpec) -> String {
     let mut cols = vec!["draw".to_string()];
     cols.extend(spec.spread.entries.iter().map(|(n, _)| n.clone()));
     for variant in ["design", "passive"] {
-        cols.extend(QUANTITIES.iter().map(|(q, _, _)| format!("{variant}_{q}")));
+        cols.extend(
+            spec.quantities()
+                .iter()
+                .map(|(q, _, _)| format!("{variant}_{q}")),
+        );
     }
     cols.push("warning".into());
     cols.push("failed".into());
@@ -97,7 +108,7 @@ fn parse_row(line: &str, n_values: usize) -> Option<Draw> {
                 .map(num)
                 .collect::<Option<_>>()?;
             let of = |s: &[f64]| Quantities {
-                peak: s[0],
+                objective: s[0],
                 force: s[1],
                 travel: s[2],
                 tyre_load: s[3],
@@ -198,7 +209,7 @@ mod tests {
     #[test]
     fn rows_read_back_to_the_same_draws() {
         let q = Quantities {
-            peak: 5.634389846684259,
+            objective: 5.634389846684259,
             force: 1498.0012,
             travel: 0.1,
             tyre_load: 1.0 / 3.0,

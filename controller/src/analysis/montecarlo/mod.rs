@@ -1,9 +1,12 @@
 //! `qzs montecarlo`: the robustness of one design over parameter spread. Each draw sets the
 //! spread parameters (see [`spread`]) and runs the car with the design's gains and passive
-//! (α = δ = 0) at the band's sample frequencies through the FMU (steady-state runs, as
-//! `qzs run`); per draw and variant the largest |X2|/z0 (first harmonic of body.x over the
-//! road amplitude), actuator force, suspension travel and dynamic tyre load over those
-//! frequencies. Experiments run on the threads or the Dask back-end
+//! (α = δ = 0) through the FMU. On the harmonic road (the default): at the band's sample
+//! frequencies (steady-state runs, as `qzs run`), per draw and variant the largest |X2|/z0
+//! (first harmonic of body.x over the road amplitude), actuator force, suspension travel and
+//! dynamic tyre load over those frequencies. On an ISO 8608 road (`road`): one run per variant
+//! on the draw's own road realisation (`road.seed` = the configured seed + the draw's index),
+//! the RMS body acceleration and the 3σ force, travel and tyre load, as the tuner's RMS
+//! objective measures them ([`crate::tune::road`]). Experiments run on the threads or the Dask back-end
 //! ([`crate::experiments`]); draws are written to the draws file as they complete, and a
 //! resumed run skips the draws the file holds.
 
@@ -13,9 +16,12 @@ pub mod spread;
 use crate::analysis::error::{refuse, Result};
 use crate::analysis::run::Measured;
 use crate::config::Config;
-use crate::experiments::{run_all, Assignments, Backend, Experiment, Measurement, Outcome};
+use crate::experiments::{
+    run_all, Assignments, Backend, Experiment, Measurement, Outcome, RoadOutput,
+};
 use crate::progress::Progress;
-use crate::tune::samples::Scale;
+use crate::tune::road::{self, IsoRoad};
+use crate::tune::samples::{Perf, Scale};
 use crate::tune::Limit;
 use nalgebra::Complex;
 use qzs_model::variables::Var;
@@ -51,6 +57,9 @@ pub struct MonteCarloSpec {
     pub backend: Backend,
     /// The FMU.
     pub fmu: PathBuf,
+    /// The ISO 8608 road of road runs (`None`: steady-state runs on the harmonic road at
+    /// `omegas`).
+    pub road: Option<IsoRoad>,
 }
 
 impl MonteCarloSpec {
@@ -59,7 +68,9 @@ impl MonteCarloSpec {
         if self.draws == 0 || self.draws > MAX_DRAWS {
             refuse!("--draws {}: give 1 to {MAX_DRAWS}", self.draws);
         }
-        if self.omegas.len() < 2 || self.omegas.len() > MAX_POINTS {
+        if let Some(road) = &self.road {
+            self.validate_road(road)?;
+        } else if self.omegas.len() < 2 || self.omegas.len() > MAX_POINTS {
             refuse!(
                 "--points {}: give 2 to {MAX_POINTS} band frequencies (both ends of --band are sampled)",
                 self.omegas.len()
@@ -73,8 +84,18 @@ impl MonteCarloSpec {
         {
             refuse!("the spread draws {name}, which every run sets itself (road.omega is the band frequency; controller.alpha and controller.delta are the design's gains from --config or --set, and 0 for passive): leave it out of the spread");
         }
-        if let Some(w) = self
-            .omegas
+        // The band's ends (the frequencies between them lie within).
+        let band: Vec<f64> = match &self.road {
+            Some(r) => vec![r.band.0, r.band.1],
+            None => self
+                .omegas
+                .first()
+                .into_iter()
+                .chain(self.omegas.last())
+                .copied()
+                .collect(),
+        };
+        if let Some(w) = band
             .iter()
             .find(|w| !(w.is_finite() && **w > 0.0 && **w <= crate::analysis::run::MAX_OMEGA))
         {
@@ -101,13 +122,41 @@ impl MonteCarloSpec {
         }
         Ok(())
     }
+
+    /// The checks of a run on the ISO road.
+    fn validate_road(&self, road: &IsoRoad) -> Result<()> {
+        let set = [
+            Var::RoadSeed,
+            Var::RoadSourceCode,
+            Var::IsoClass,
+            Var::IsoSpeed,
+            Var::IsoNMin,
+            Var::IsoNMax,
+        ];
+        if let Some((name, _)) = self
+            .spread
+            .entries
+            .iter()
+            .find(|(n, _)| set.iter().any(|v| v.name() == n))
+        {
+            refuse!("the spread draws {name}, which --objective rms sets itself (the ISO road of --road-class, --speed and --band; road.seed is the configured seed plus the draw's index): leave it out of the spread");
+        }
+        if !(1..=8).contains(&road.class) {
+            refuse!("--road-class {}: give 1 (A) to 8 (H)", road.class);
+        }
+        if !(road.speed.is_finite() && road.speed > 0.0 && road.speed <= 100.0) {
+            refuse!("--speed {} m/s: give a speed in (0, 100]", road.speed);
+        }
+        Ok(())
+    }
 }
 
-/// The largest values of one variant over the band, in one draw.
+/// The largest values of one variant over the band (on the ISO road: its RMS and 3σ values),
+/// in one draw.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Quantities {
-    /// Largest |X2|/z0 [-].
-    pub peak: f64,
+    /// Largest |X2|/z0 [-] (on the ISO road: RMS body acceleration [m/s²]).
+    pub objective: f64,
     /// Largest actuator force amplitude [N].
     pub force: f64,
     /// Largest suspension travel amplitude [m].
@@ -119,13 +168,33 @@ pub struct Quantities {
 /// A reported quantity: name, unit, and how to read it.
 pub type Quantity = (&'static str, &'static str, fn(&Quantities) -> f64);
 
-/// The quantities in report order.
+/// The quantities in report order (harmonic road).
 pub const QUANTITIES: [Quantity; 4] = [
-    ("peak", "|X2|/z0", |q| q.peak),
+    ("peak", "|X2|/z0", |q| q.objective),
     ("force", "N", |q| q.force),
     ("travel", "m", |q| q.travel),
     ("tyre_load", "× static", |q| q.tyre_load),
 ];
+
+/// The quantities in report order on the ISO road (3σ: a Gaussian response exceeds it 0.27 %
+/// of the time).
+pub const ROAD_QUANTITIES: [Quantity; 4] = [
+    ("rms_accel", "m/s2", |q| q.objective),
+    ("force", "N (3σ)", |q| q.force),
+    ("travel", "m (3σ)", |q| q.travel),
+    ("tyre_load", "× static (3σ)", |q| q.tyre_load),
+];
+
+impl MonteCarloSpec {
+    /// The quantities this run reports, in order.
+    pub fn quantities(&self) -> &'static [Quantity; 4] {
+        if self.road.is_some() {
+            &ROAD_QUANTITIES
+        } else {
+            &QUANTITIES
+        }
+    }
+}
 
 impl Quantities {
     /// Its value of limit `l`.
@@ -162,9 +231,22 @@ pub struct MonteCarlo {
     pub backend: String,
 }
 
-/// The experiments of draw `values` (spread parameters in order): design then passive, each
-/// at every band frequency.
+/// The experiments of draw `index` with `values` (spread parameters in order): design then
+/// passive, each at every band frequency or (on the ISO road) one road run each.
 fn experiments_of(
+    spec: &MonteCarloSpec,
+    cfg: &Config,
+    assignments: &Assignments,
+    (index, values): (usize, &[f64]),
+) -> Vec<Experiment> {
+    match &spec.road {
+        Some(road) => road_experiments(spec, cfg, road, (index, values)),
+        None => band_experiments(spec, assignments, values),
+    }
+}
+
+/// [`experiments_of`] on the harmonic road.
+fn band_experiments(
     spec: &MonteCarloSpec,
     (reals, integers): &Assignments,
     values: &[f64],
@@ -197,6 +279,67 @@ fn experiments_of(
         .collect()
 }
 
+/// The road seed of draw `index`: the configured `road.seed` plus the index (wrapping within
+/// the parameter's range), so that design and passive meet the same realisation and draw k
+/// the same whatever the back-end or resume.
+pub fn road_seed(cfg: &Config, index: usize) -> i32 {
+    let base = cfg.value(Var::RoadSeed.name()).unwrap_or(1.0) as i64;
+    ((base + index as i64) % i32::MAX as i64) as i32
+}
+
+/// [`experiments_of`] on the ISO road: the draw's configuration (its values set on `cfg`)
+/// with the road's parameters and the draw's road seed, design then passive.
+fn road_experiments(
+    spec: &MonteCarloSpec,
+    cfg: &Config,
+    road: &IsoRoad,
+    (index, values): (usize, &[f64]),
+) -> Vec<Experiment> {
+    let mut c = cfg.clone();
+    for ((name, _), v) in spec.spread.entries.iter().zip(values) {
+        // A value the model refuses is the FMU's to refuse: the run carries it as set.
+        let _ = c.set_value(name, *v);
+    }
+    let _ = c.set_value(Var::RoadSeed.name(), road_seed(cfg, index) as f64);
+    let c = road.config(&c).unwrap_or(c);
+    let (mut reals, integers) = Experiment::assignments_of(&c);
+    for ((name, _), v) in spec.spread.entries.iter().zip(values) {
+        if !reals.iter().any(|(n, _)| n == name) && !integers.iter().any(|(n, _)| n == name) {
+            reals.push((name.clone(), *v));
+        }
+    }
+    // The tyre statistic's scale; a draw the model refuses fails through its runs.
+    let scale = Scale::of_config(&c).unwrap_or(Scale {
+        z0: 1.0,
+        wheel_load: 1.0,
+        tyre: (0.0, 0.0),
+    });
+    let outputs: Vec<RoadOutput> = road::statistics(Perf::Accel, &scale)
+        .into_iter()
+        .map(|(_, o)| o)
+        .collect();
+    let (step, samples) = road::sampling(road);
+    let passive = [
+        (Var::Alpha.name().to_string(), 0.0),
+        (Var::Delta.name().to_string(), 0.0),
+    ];
+    [vec![], passive.to_vec()]
+        .into_iter()
+        .map(|gains| Experiment {
+            reals: reals.iter().cloned().chain(gains).collect(),
+            integers: integers.clone(),
+            omega: 0.0,
+            settle: spec.settle,
+            periods: 0,
+            measurement: Measurement::Road {
+                outputs: outputs.clone(),
+                step,
+                measure: (samples - 1) as f64 * step,
+            },
+        })
+        .collect()
+}
+
 /// The scale (road amplitude, static wheel load, tyre) of draw `values`, `None` where the
 /// model refuses a value (the FMU's refusal is then the draw's result).
 fn scale_of(spec: &MonteCarloSpec, cfg: &Config, values: &[f64]) -> Option<Scale> {
@@ -216,10 +359,21 @@ fn quantities(scale: &Scale, omegas: &[f64], m: &[Measured]) -> Quantities {
             .fold(0.0, f64::max)
     };
     Quantities {
-        peak: max(&|m, _| m.body.amplitude / scale.z0),
+        objective: max(&|m, _| m.body.amplitude / scale.z0),
         force: max(&|m, _| m.force.amplitude),
         travel: max(&|m, _| m.travel.amplitude),
         tyre_load: max(&|m, w| scale.tyre_load(w, Complex::new(m.tyre.amplitude, 0.0))),
+    }
+}
+
+/// One variant's quantities from its road run's statistics ([`road::statistics`] order).
+fn road_quantities(stats: &[f64]) -> Quantities {
+    let r = road::RoadRun::of_statistics(stats, f64::NAN);
+    Quantities {
+        objective: r.rms,
+        force: r.max_force,
+        travel: r.max_travel,
+        tyre_load: r.max_tyre_load,
     }
 }
 
@@ -231,24 +385,33 @@ fn draw_of(
     values: Vec<f64>,
     outcomes: Vec<Outcome>,
 ) -> Draw {
-    let mut measured = vec![];
+    let (mut measured, mut roads) = (vec![], vec![]);
     let (mut failure, mut warning) = (None, None);
     for o in outcomes {
-        match o {
-            Outcome::Measured(m, warnings) => {
+        let warnings = match o {
+            Outcome::Measured(m, warnings) if spec.road.is_none() => {
                 measured.push(m);
-                if warning.is_none() {
-                    warning = warnings.into_iter().next();
-                }
+                warnings
+            }
+            Outcome::Road(r, warnings) if spec.road.is_some() && r.len() == 4 => {
+                roads.push(r);
+                warnings
             }
             other => {
                 failure = failure.or(Some(other.unexpected()));
+                vec![]
             }
+        };
+        if warning.is_none() {
+            warning = warnings.into_iter().next();
         }
     }
     let outcome = match (failure, scale_of(spec, cfg, &values)) {
         (Some(why), _) => Err(why),
         (None, None) => Err("the model refuses a drawn value".to_string()),
+        (None, Some(_)) if spec.road.is_some() => {
+            Ok((road_quantities(&roads[0]), road_quantities(&roads[1])))
+        }
         (None, Some(scale)) => {
             let n = spec.omegas.len();
             Ok((
@@ -330,15 +493,20 @@ fn run_chunk(
     done: &mut dyn FnMut(Draw),
 ) -> Result<()> {
     let base = |name: &str| cfg.value(name).unwrap_or(f64::NAN);
-    let per_draw = 2 * spec.omegas.len();
+    let per_draw = if spec.road.is_some() {
+        2
+    } else {
+        2 * spec.omegas.len()
+    };
     let assignments = Experiment::assignments_of(cfg);
     let values: Vec<Vec<f64>> = indices
         .iter()
         .map(|&k| spec.spread.draw(spec.seed, k, base))
         .collect();
-    let experiments: Vec<Experiment> = values
+    let experiments: Vec<Experiment> = indices
         .iter()
-        .flat_map(|v| experiments_of(spec, &assignments, v))
+        .zip(&values)
+        .flat_map(|(&k, v)| experiments_of(spec, cfg, &assignments, (k, v)))
         .collect();
     let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; per_draw]; indices.len()];
     let mut remaining = vec![per_draw; indices.len()];

@@ -10,6 +10,8 @@ use qzs_controller::experiments::Backend;
 use qzs_controller::fmu;
 use qzs_controller::progress::Progress;
 use qzs_controller::table::Format;
+use qzs_controller::tune::road::IsoRoad;
+use qzs_controller::tune::view::ObjectiveKind;
 use qzs_controller::tune::Limit;
 use qzs_controller::views;
 use std::path::PathBuf;
@@ -30,9 +32,23 @@ pub(crate) struct MonteCarloArgs {
     /// Seed of the draws (draw k is the same for any back-end, worker count or resume).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Band `ω_min,ω_max` of the steady-state runs [rad/s, or with a unit].
+    /// Band `ω_min,ω_max` of the steady-state runs [rad/s, or with a unit] (with `rms`: the
+    /// angular frequencies the ISO road covers at the speed).
     #[arg(long, value_delimiter = ',', num_args = 1, allow_hyphen_values = true, value_parser = frequency, default_values_t = [1.0, 40.0])]
     band: Vec<f64>,
+    /// What each draw measures: `peak` (steady-state runs on the harmonic road at the band's
+    /// frequencies: the largest |X2|/z0, force, travel and tyre load) or `rms` (one run per
+    /// variant on the draw's own ISO 8608 road realisation, road.seed + the draw's index: the
+    /// RMS body acceleration and the 3σ force, travel and tyre load, as `qzs tune --objective
+    /// rms` measures them).
+    #[arg(long, value_enum, default_value = "peak")]
+    objective: ObjectiveKind,
+    /// ISO 8608 road class of `rms` (1 = A … 8 = H).
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
+    road_class: i32,
+    /// Vehicle speed of `rms` [m/s].
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+    speed: f64,
     /// Number of band frequencies (log-spaced, both ends included).
     #[arg(long, default_value_t = 16)]
     points: usize,
@@ -61,7 +77,8 @@ pub(crate) struct MonteCarloArgs {
     /// Continue the run of `--out`: draws already there are not run again.
     #[arg(long)]
     resume: bool,
-    /// Write the distribution (ECDF) of the peak |X2|/z0, design against passive, as SVG.
+    /// Write the distribution (ECDF) of the peak |X2|/z0 (with `rms`: of the RMS body
+    /// acceleration), design against passive, as SVG.
     #[arg(long, value_name = "FILE.svg", value_parser = svg_file)]
     plot: Option<PathBuf>,
     /// The FMU (default: found as the other commands find it).
@@ -120,6 +137,11 @@ fn spec_of(a: &MonteCarloArgs) -> Result<MonteCarloSpec> {
             .collect(),
         backend: Backend::from_option(a.dask.as_deref()).map_err(anyhow::Error::msg)?,
         fmu: fmu::locate(a.fmu.as_deref())?,
+        road: (a.objective == ObjectiveKind::Rms).then_some(IsoRoad {
+            class: a.road_class,
+            speed: a.speed,
+            band: (lo, hi),
+        }),
     };
     spec.validate()?;
     Ok(spec)
@@ -131,6 +153,10 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
     fmu::MessageLog::global().set_echo(false);
     let cfg = a.common.config()?;
     let spec = spec_of(&a)?;
+    if let Some(road) = &spec.road {
+        // The road's parameters, refused before anything runs (not once per draw).
+        road.config(&cfg)?;
+    }
     if qzs_controller::tune::start_gains(&cfg) == [0.0, 0.0] {
         qzs_controller::progress::warn("warning: the design's gains are α = δ = 0, the passive car itself: give the tuned gains with --config tuned.toml (from qzs tune --write-config) or --set controller.alpha=…");
     }
@@ -167,12 +193,16 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
         bail!("no draw succeeded, so there is nothing to summarise (the draws' failures are above and in --out)");
     }
     if let Some(p) = &a.plot {
+        let quantity = match spec.road {
+            Some(_) => "RMS body acceleration [m/s²]",
+            None => "peak |X2|/z0",
+        };
         let title = format!(
-            "peak |X2|/z0 over {} draws: design and passive",
+            "{quantity} over {} draws: design and passive",
             mc.successful().len()
         );
-        let spec = qzs_controller::plot::PlotSpec::new(title, "peak |X2|/z0", "fraction of draws");
-        qzs_controller::plot::plot(p, &spec, &views::montecarlo::peak_ecdf(&mc))?;
+        let spec = qzs_controller::plot::PlotSpec::new(title, quantity, "fraction of draws");
+        qzs_controller::plot::plot(p, &spec, &views::montecarlo::objective_ecdf(&mc))?;
     }
     match a.common.format {
         Format::Json => println!(

@@ -424,7 +424,7 @@ fn verify(
         let (c, e) = tune::verify::hb_check(spec, cfg, &tuned.gains(), Some(&tuned.best))?;
         (c, Some(e))
     } else {
-        (tune::verify::Check { objective: f64::NAN, peak_omega: f64::NAN, max_force: f64::NAN, max_travel: f64::NAN, max_tyre_load: f64::NAN, points: 0, runs: vec![], notes: vec!["skipped: harmonic balance verifies this project's model, and the FMU is driven by other variable names".into()] }, None)
+        (tune::verify::Check { objective: f64::NAN, peak_omega: f64::NAN, max_force: f64::NAN, max_travel: f64::NAN, max_tyre_load: f64::NAN, points: 0, runs: vec![], notes: vec!["skipped: harmonic balance verifies this project's model, and the FMU is driven by other variable names".into()], realisation: None }, None)
     };
     let hb_before = match (&spec.sampler, ours) {
         (tune::samples::Sampler::Hb, _) => tuned.start.objective,
