@@ -98,6 +98,10 @@ def test_dask_local_two_workers_gives_the_threads_results(files, threads_run):
                 assert math.isclose(v, summary["summary"][variant][q][k], rel_tol=1e-9, abs_tol=1e-12)
     # The design is better than passive on every draw here.
     assert all(float(r["design_peak"]) < float(r["passive_peak"]) for r in a)
+    # The draws whose wheel would lift off are counted.
+    for variant in ("design", "passive"):
+        lifting = sum(float(r[f"{variant}_tyre_load"]) > 1.0 for r in a)
+        assert summary["lifting_off"][variant] == lifting
 
 
 def worker_pids(root_pid):

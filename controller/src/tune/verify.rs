@@ -249,20 +249,23 @@ fn road_notes(
     Ok((notes, Some(realisation)))
 }
 
-/// A road seed neither the configuration nor any scenario uses: one above the largest.
+/// A road seed neither the configuration nor any scenario uses: one above the largest, or
+/// (at the top of the parameter's range) the smallest unused one.
 fn unused_seed(spec: &TuneSpec, cfg: &Config) -> i32 {
     let name = Var::RoadSeed.name();
-    let varied = spec
+    let used: Vec<i32> = spec
         .scenarios
         .iter()
         .flatten()
         .filter(|(n, _)| n == name)
-        .map(|(_, v)| *v as i32);
-    varied
+        .map(|(_, v)| *v as i32)
         .chain([cfg.values.i(Var::RoadSeed)])
-        .max()
-        .unwrap_or(1)
-        .saturating_add(1)
+        .collect();
+    let top = used.iter().copied().max().unwrap_or(1);
+    match top.checked_add(1) {
+        Some(next) => next,
+        None => (0..).find(|s| !used.contains(s)).unwrap_or(0),
+    }
 }
 
 /// RMS objective: the FMU driven over the same road at `g`, in every scenario (their worst

@@ -53,13 +53,20 @@ pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
                 n => format!(" ({n} failed draws are not counted)"),
             };
             t.notes.push(format!(
-                "{} = {limit} {}: broken in {:.2} % of the {ok} successful draws with the design, {:.2} % passive{failed}",
+                "{} = {limit} {}{}: broken in {:.2} % of the {ok} successful draws with the design, {:.2} % passive{failed}",
                 l.name(),
                 l.unit(),
+                if spec.road.is_some() { " (3σ on the road)" } else { "" },
                 100.0 * d,
                 100.0 * p
             ));
         }
+    }
+    let (design, passive) = mc.lifting_off();
+    if design + passive > 0 {
+        t.notes.push(format!(
+            "warning: the dynamic tyre load exceeds the static wheel load in {design} of the {ok} successful draws with the design and {passive} passive: the wheel would lift off the road, which the linear tyre model does not represent (it pulls on the road), so those draws hold only for a tyre that stays in contact"
+        ));
     }
     if let (n, Some(d)) = mc.warned() {
         t.notes.push(format!(
@@ -107,10 +114,12 @@ pub fn summary_json(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Value {
         "draws": mc.draws.len(),
         "failed": mc.failed(),
         "warned": mc.warned().0,
+        "lifting_off": {"design": mc.lifting_off().0, "passive": mc.lifting_off().1},
         "resumed": mc.resumed,
         "summary": summary,
         "limits": limits,
         "backend": mc.backend,
+        "objective": if spec.road.is_some() { "rms" } else { "peak" },
         "omegas": spec.omegas,
         "road": spec.road,
     })

@@ -134,7 +134,7 @@ pub fn read(path: &Path, settings: &str, header_line: &str, n_values: usize) -> 
     };
     let mut lines = text.lines();
     if lines.next() != Some(settings) || lines.next() != Some(header_line) {
-        refuse!("--resume: {} is from a run with other settings (its first line names them: seed, band and points, settling, periods, spread, config): remove it or give another --out", path.display());
+        refuse!("--resume: {} is from a run with other settings (its first line names them: seed, the road (harmonic: band and points, periods; ISO: class, speed and band), settling, spread, config): remove it or give another --out", path.display());
     }
     let complete = text.ends_with('\n');
     let rows: Vec<&str> = lines.collect();

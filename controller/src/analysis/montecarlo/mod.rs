@@ -144,8 +144,8 @@ impl MonteCarloSpec {
         if !(1..=8).contains(&road.class) {
             refuse!("--road-class {}: give 1 (A) to 8 (H)", road.class);
         }
-        if !(road.speed.is_finite() && road.speed > 0.0 && road.speed <= 100.0) {
-            refuse!("--speed {} m/s: give a speed in (0, 100]", road.speed);
+        if !(road.speed.is_finite() && road.speed > 0.0 && road.speed <= 200.0) {
+            refuse!("--speed must be in (0, 200] m/s, got {}", road.speed);
         }
         Ok(())
     }
@@ -573,6 +573,16 @@ impl MonteCarlo {
     pub fn warned(&self) -> (usize, Option<&Draw>) {
         let w = self.draws.iter().filter(|d| d.warning.is_some());
         (w.clone().count(), w.clone().next())
+    }
+
+    /// Successful draws whose dynamic tyre load (largest amplitude, or 3σ on the ISO road)
+    /// exceeds the static wheel load: (design, passive). The wheel would lift off there, which
+    /// the linear tyre (it pulls on the road) does not represent.
+    pub fn lifting_off(&self) -> (usize, usize) {
+        let ok = self.successful();
+        let count =
+            |f: &dyn Fn(&(Quantities, Quantities)) -> f64| ok.iter().filter(|q| f(q) > 1.0).count();
+        (count(&|q| q.0.tyre_load), count(&|q| q.1.tyre_load))
     }
 
     /// Number of failed draws.

@@ -254,6 +254,9 @@ fn copula_of(
 
 fn check_parameter(name: &str, place: &str) -> Result<()> {
     match variables::by_name(name) {
+        Some(v) if matches!(v.kind, variables::Kind::Integer { .. }) => refuse!(
+            "{place}: {name} is an Integer parameter (a count, a seed or a choice); a spread draws Real parameters"
+        ),
         Some(v) if v.causality == Causality::Parameter => Ok(()),
         Some(v) => refuse!(
             "{place}: {name} is {} of the FMU, not a parameter",

@@ -10,7 +10,7 @@ use qzs_controller::experiments::Backend;
 use qzs_controller::fmu;
 use qzs_controller::progress::Progress;
 use qzs_controller::table::Format;
-use qzs_controller::tune::road::IsoRoad;
+use qzs_controller::tune::road::{self, IsoRoad};
 use qzs_controller::tune::view::ObjectiveKind;
 use qzs_controller::tune::Limit;
 use qzs_controller::views;
@@ -43,21 +43,22 @@ pub(crate) struct MonteCarloArgs {
     /// rms` measures them).
     #[arg(long, value_enum, default_value = "peak")]
     objective: ObjectiveKind,
-    /// ISO 8608 road class of `rms` (1 = A … 8 = H).
-    #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
-    road_class: i32,
-    /// Vehicle speed of `rms` [m/s].
-    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
-    speed: f64,
-    /// Number of band frequencies (log-spaced, both ends included).
-    #[arg(long, default_value_t = 16)]
-    points: usize,
-    /// Settling time of each run before measuring [s].
-    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
-    settle: f64,
-    /// Periods measured in each run.
-    #[arg(long, default_value_t = 8)]
-    periods: usize,
+    /// ISO 8608 road class of `rms` (1 = A … 8 = H; default 3).
+    #[arg(long, allow_negative_numbers = true)]
+    road_class: Option<i32>,
+    /// Vehicle speed of `rms` [m/s] (default 20).
+    #[arg(long, allow_negative_numbers = true)]
+    speed: Option<f64>,
+    /// Number of band frequencies (log-spaced, both ends included; default 16; `peak` only).
+    #[arg(long)]
+    points: Option<usize>,
+    /// Settling time of each run before measuring [s] (default 100; with `rms` 60, as the
+    /// tuner's road runs).
+    #[arg(long, allow_negative_numbers = true)]
+    settle: Option<f64>,
+    /// Periods measured in each run (default 8; `peak` only).
+    #[arg(long)]
+    periods: Option<usize>,
     /// Actuator force limit whose probability of being broken is reported [N].
     #[arg(long, value_parser = force, allow_negative_numbers = true)]
     max_force: Option<f64>,
@@ -124,24 +125,45 @@ fn spec_of(a: &MonteCarloArgs) -> Result<MonteCarloSpec> {
         (Limit::MaxTravel, a.max_travel),
         (Limit::MaxTyreLoad, a.max_tyre_load),
     ];
+    let rms = a.objective == ObjectiveKind::Rms;
+    // (option, given, whether it belongs to --objective rms)
+    let options = [
+        ("--road-class", a.road_class.is_some(), true),
+        ("--speed", a.speed.is_some(), true),
+        ("--points", a.points.is_some(), false),
+        ("--periods", a.periods.is_some(), false),
+    ];
+    if let Some((name, _, of_rms)) = options.iter().find(|(_, given, of)| *given && *of != rms) {
+        bail!(
+            "{name} has no effect with --objective {}: it belongs to --objective {}",
+            if rms { "rms" } else { "peak" },
+            if *of_rms { "rms" } else { "peak" }
+        );
+    }
+    let road = rms.then(|| IsoRoad {
+        class: a.road_class.unwrap_or(3),
+        speed: a.speed.unwrap_or(20.0),
+        band: (lo, hi),
+    });
+    let settle = a.settle.unwrap_or(if rms { road::SETTLE } else { 100.0 });
     let spec = MonteCarloSpec {
         spread,
         draws: a.draws,
         seed: a.seed,
-        omegas: log_band(lo, hi, a.points),
-        settle: a.settle,
-        periods: a.periods,
+        omegas: if rms {
+            vec![]
+        } else {
+            log_band(lo, hi, a.points.unwrap_or(16))
+        },
+        settle,
+        periods: a.periods.unwrap_or(8),
         limits: limits
             .into_iter()
             .filter_map(|(l, v)| v.map(|v| (l, v)))
             .collect(),
         backend: Backend::from_option(a.dask.as_deref()).map_err(anyhow::Error::msg)?,
         fmu: fmu::locate(a.fmu.as_deref())?,
-        road: (a.objective == ObjectiveKind::Rms).then_some(IsoRoad {
-            class: a.road_class,
-            speed: a.speed,
-            band: (lo, hi),
-        }),
+        road,
     };
     spec.validate()?;
     Ok(spec)
@@ -154,6 +176,21 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
     let cfg = a.common.config()?;
     let spec = spec_of(&a)?;
     if let Some(road) = &spec.road {
+        use qzs_model::variables::Var;
+        let set_by_road = [
+            Var::RoadSourceCode,
+            Var::IsoClass,
+            Var::IsoSpeed,
+            Var::IsoNMin,
+            Var::IsoNMax,
+        ];
+        if let Some(n) = cfg
+            .set
+            .iter()
+            .find(|n| set_by_road.iter().any(|v| v.name() == *n))
+        {
+            bail!("--objective rms: {n} is set by --road-class, --speed and --band (the ISO road over the band); set those instead");
+        }
         // The road's parameters, refused before anything runs (not once per draw).
         road.config(&cfg)?;
     }
@@ -189,7 +226,13 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
         draws::write_all(path, &settings, &header, &mc.draws)?;
     }
     if mc.successful().is_empty() {
-        a.common.emit(&views::montecarlo::summary_table(&mc, &spec));
+        match a.common.format {
+            Format::Json => println!(
+                "{}",
+                serde_json::to_string_pretty(&views::montecarlo::summary_json(&mc, &spec))?
+            ),
+            _ => a.common.emit(&views::montecarlo::summary_table(&mc, &spec)),
+        }
         bail!("no draw succeeded, so there is nothing to summarise (the draws' failures are above and in --out)");
     }
     if let Some(p) = &a.plot {
