@@ -19,8 +19,9 @@ pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
     };
     let mut t = Table::new(
         format!(
-            "qzs montecarlo: {} draws ({} failed, {} from the draws file), {runs}, back-end {}",
+            "qzs montecarlo: {} draw{} ({} failed, {} from the draws file), {runs}, back-end {}",
             mc.draws.len(),
+            if mc.draws.len() == 1 { "" } else { "s" },
             mc.failed(),
             mc.resumed,
             mc.backend
