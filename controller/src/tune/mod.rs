@@ -282,18 +282,8 @@ impl TuneSpec {
     /// its class and speed.
     fn validate_road(&self, cfg: &Config) -> Result<()> {
         use qzs_model::variables::Var;
-        let road_vars = [
-            Var::RoadSourceCode,
-            Var::IsoClass,
-            Var::IsoSpeed,
-            Var::IsoNMin,
-            Var::IsoNMax,
-        ];
-        if let Some(n) = cfg
-            .set
-            .iter()
-            .find(|n| road_vars.iter().any(|v| v.name() == *n))
-        {
+        let road_vars = road::SET_BY_OPTIONS;
+        if let Some(n) = road::set_by_options(cfg) {
             refuse!("--objective rms: {n} is set by --road-class, --speed and --band (the road over the tuner's band); set those instead");
         }
         let varied = |n: &str| n == Var::IsoClass.name() || n == Var::IsoSpeed.name();

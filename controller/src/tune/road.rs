@@ -36,6 +36,24 @@ pub const MEASURE: f64 = 240.0;
 /// Samples per period of the band's highest frequency.
 const SAMPLES_PER_PERIOD: f64 = 16.0;
 
+/// The FMU parameters of the road that `--road-class`, `--speed` and `--band` set (a
+/// configuration must not set them itself under the RMS objective).
+pub const SET_BY_OPTIONS: [Var; 5] = [
+    Var::RoadSourceCode,
+    Var::IsoClass,
+    Var::IsoSpeed,
+    Var::IsoNMin,
+    Var::IsoNMax,
+];
+
+/// The first of [`SET_BY_OPTIONS`] that `cfg` sets, if any.
+pub fn set_by_options(cfg: &Config) -> Option<&str> {
+    cfg.set
+        .iter()
+        .map(String::as_str)
+        .find(|n| SET_BY_OPTIONS.iter().any(|v| v.name() == *n))
+}
+
 /// The ISO 8608 road of the RMS objective.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct IsoRoad {

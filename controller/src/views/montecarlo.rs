@@ -8,7 +8,6 @@ use serde_json::{json, Map, Value};
 
 /// The summary table.
 pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
-    let ok = mc.successful().len();
     let runs = match &spec.road {
         Some(r) => format!(
             "ISO 8608 class {} road at {} m/s (a realisation per draw)",
@@ -47,13 +46,22 @@ pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
             ]);
         }
     }
+    t.notes = summary_notes(mc, spec);
+    t
+}
+
+/// The summary's notes: each limit's probability of being broken, the warnings (wheel
+/// lift-off, FMU warnings, nothing to summarise) and the first failed draws.
+fn summary_notes(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Vec<String> {
+    let ok = mc.successful().len();
+    let mut notes = vec![];
     for &(l, limit) in &spec.limits {
         if let Some((d, p)) = mc.broken(l, limit) {
             let failed = match mc.failed() {
                 0 => String::new(),
                 n => format!(" ({n} failed draws are not counted)"),
             };
-            t.notes.push(format!(
+            notes.push(format!(
                 "{} = {limit} {}{}: broken in {:.2} % of the {ok} successful draws with the design, {:.2} % passive{failed}",
                 l.name(),
                 l.unit(),
@@ -65,12 +73,12 @@ pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
     }
     let (design, passive) = mc.lifting_off();
     if design + passive > 0 {
-        t.notes.push(format!(
+        notes.push(format!(
             "warning: the dynamic tyre load exceeds the static wheel load in {design} of the {ok} successful draws with the design and {passive} passive: the wheel would lift off the road, which the linear tyre model does not represent (it pulls on the road), so those draws hold only for a tyre that stays in contact"
         ));
     }
     if let (n, Some(d)) = mc.warned() {
-        t.notes.push(format!(
+        notes.push(format!(
             "warning: in {n} of {} draws the FMU logged a warning (the results stand; check whether the draws describe the device); the first, in draw {}: {}",
             mc.draws.len(),
             d.index,
@@ -78,15 +86,14 @@ pub fn summary_table(mc: &MonteCarlo, spec: &MonteCarloSpec) -> Table {
         ));
     }
     if ok == 0 {
-        t.notes
-            .push("warning: no draw succeeded, so there is nothing to summarise".into());
+        notes.push("warning: no draw succeeded, so there is nothing to summarise".into());
     }
     for d in mc.draws.iter().filter(|d| d.outcome.is_err()).take(5) {
         if let Err(why) = &d.outcome {
-            t.notes.push(format!("draw {} failed: {why}", d.index));
+            notes.push(format!("draw {} failed: {why}", d.index));
         }
     }
-    t
+    notes
 }
 
 /// The JSON contract: `draws`, `failed`, `summary` (design and passive: quantity → p5, p50,

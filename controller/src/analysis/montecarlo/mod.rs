@@ -125,14 +125,9 @@ impl MonteCarloSpec {
 
     /// The checks of a run on the ISO road.
     fn validate_road(&self, road: &IsoRoad) -> Result<()> {
-        let set = [
-            Var::RoadSeed,
-            Var::RoadSourceCode,
-            Var::IsoClass,
-            Var::IsoSpeed,
-            Var::IsoNMin,
-            Var::IsoNMax,
-        ];
+        let set: Vec<Var> = std::iter::once(Var::RoadSeed)
+            .chain(road::SET_BY_OPTIONS)
+            .collect();
         if let Some((name, _)) = self
             .spread
             .entries

@@ -169,34 +169,28 @@ fn spec_of(a: &MonteCarloArgs) -> Result<MonteCarloSpec> {
     Ok(spec)
 }
 
+/// Refuses a design the run cannot check as asked, and warns about one that is the passive car.
+fn check_design(spec: &MonteCarloSpec, cfg: &qzs_controller::config::Config) -> Result<()> {
+    if let Some(road) = &spec.road {
+        if let Some(n) = road::set_by_options(cfg) {
+            bail!("--objective rms: {n} is set by --road-class, --speed and --band (the ISO road over the band); set those instead");
+        }
+        // The road's parameters, refused before anything runs (not once per draw).
+        road.config(cfg)?;
+    }
+    if qzs_controller::tune::start_gains(cfg) == [0.0, 0.0] {
+        qzs_controller::progress::warn("warning: the design's gains are α = δ = 0, the passive car itself: give the tuned gains with --config tuned.toml (from qzs tune --write-config) or --set controller.alpha=…");
+    }
+    Ok(())
+}
+
 pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
     // The FMU's warnings (thousands of runs) are not echoed; a run it refuses or does not
     // complete carries its messages in the draw's result.
     fmu::MessageLog::global().set_echo(false);
     let cfg = a.common.config()?;
     let spec = spec_of(&a)?;
-    if let Some(road) = &spec.road {
-        use qzs_model::variables::Var;
-        let set_by_road = [
-            Var::RoadSourceCode,
-            Var::IsoClass,
-            Var::IsoSpeed,
-            Var::IsoNMin,
-            Var::IsoNMax,
-        ];
-        if let Some(n) = cfg
-            .set
-            .iter()
-            .find(|n| set_by_road.iter().any(|v| v.name() == *n))
-        {
-            bail!("--objective rms: {n} is set by --road-class, --speed and --band (the ISO road over the band); set those instead");
-        }
-        // The road's parameters, refused before anything runs (not once per draw).
-        road.config(&cfg)?;
-    }
-    if qzs_controller::tune::start_gains(&cfg) == [0.0, 0.0] {
-        qzs_controller::progress::warn("warning: the design's gains are α = δ = 0, the passive car itself: give the tuned gains with --config tuned.toml (from qzs tune --write-config) or --set controller.alpha=…");
-    }
+    check_design(&spec, &cfg)?;
     if let Some(p) = &a.plot {
         qzs_controller::tune::view::check_writable(p, "--plot")?;
     }
@@ -227,31 +221,16 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
     }
     if mc.successful().is_empty() {
         match a.common.format {
-            Format::Json => println!(
-                "{}",
-                serde_json::to_string_pretty(&views::montecarlo::summary_json(&mc, &spec))?
-            ),
+            Format::Json => print_json(&mc, &spec)?,
             _ => a.common.emit(&views::montecarlo::summary_table(&mc, &spec)),
         }
         bail!("no draw succeeded, so there is nothing to summarise (the draws' failures are above and in --out)");
     }
     if let Some(p) = &a.plot {
-        let quantity = match spec.road {
-            Some(_) => "RMS body acceleration [m/s²]",
-            None => "peak |X2|/z0",
-        };
-        let title = format!(
-            "{quantity} over {} draws: design and passive",
-            mc.successful().len()
-        );
-        let spec = qzs_controller::plot::PlotSpec::new(title, quantity, "fraction of draws");
-        qzs_controller::plot::plot(p, &spec, &views::montecarlo::objective_ecdf(&mc))?;
+        plot_ecdf(p, &mc, &spec)?;
     }
     match a.common.format {
-        Format::Json => println!(
-            "{}",
-            serde_json::to_string_pretty(&views::montecarlo::summary_json(&mc, &spec))?
-        ),
+        Format::Json => print_json(&mc, &spec)?,
         Format::Csv => {
             // The draws' count (the table's title) as a comment line first: CSV has no title.
             let t = views::montecarlo::summary_table(&mc, &spec);
@@ -260,5 +239,31 @@ pub(crate) fn cmd_montecarlo(a: MonteCarloArgs) -> Result<()> {
         }
         _ => a.common.emit(&views::montecarlo::summary_table(&mc, &spec)),
     }
+    Ok(())
+}
+
+/// The JSON contract on stdout.
+fn print_json(mc: &montecarlo::MonteCarlo, spec: &MonteCarloSpec) -> Result<()> {
+    let json = views::montecarlo::summary_json(mc, spec);
+    println!("{}", serde_json::to_string_pretty(&json)?);
+    Ok(())
+}
+
+/// The ECDF of the objective, design against passive, as SVG at `path`.
+fn plot_ecdf(
+    path: &std::path::Path,
+    mc: &montecarlo::MonteCarlo,
+    spec: &MonteCarloSpec,
+) -> Result<()> {
+    let quantity = match spec.road {
+        Some(_) => "RMS body acceleration [m/s²]",
+        None => "peak |X2|/z0",
+    };
+    let title = format!(
+        "{quantity} over {} draws: design and passive",
+        mc.successful().len()
+    );
+    let plot = qzs_controller::plot::PlotSpec::new(title, quantity, "fraction of draws");
+    qzs_controller::plot::plot(path, &plot, &views::montecarlo::objective_ecdf(mc))?;
     Ok(())
 }
